@@ -1,0 +1,182 @@
+"""Build ``models/HalfTruck.fmu`` (FMI 2.0 co-simulation) with pythonfmu.
+
+What this adds to a plain ``pythonfmu build``:
+
+* The physics package and the slave module get content-hashed import names
+  (``halftruck_phys_<hash>``, ``halftruck_slave_<hash>``). pythonfmu imports them by name and
+  Python caches modules for the whole process, so two different builds loaded in one process (or
+  this source tree imported by the host) would otherwise silently share the first one's code.
+* ``ModelStructure/InitialUnknowns`` is written (pythonfmu omits it), so that
+  ``fmpy.validation.validate_fmu`` reports no problem.
+* On Linux, the status shim (``fmu_src/shim/status_shim.c``) is compiled and becomes
+  ``binaries/linux64/HalfTruck.so``; pythonfmu's own library sits beside it. It turns the
+  slave's logged failures into fmi2Error. Without a C compiler the FMU is still built, with a
+  warning, and reports such failures as fmi2Discard.
+* ``canGetAndSetFMUstate`` is declared: the slave snapshots its whole integrator state.
+
+Usage: ``python build_fmu.py [--out models/HalfTruck.fmu]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+HERE = Path(__file__).resolve().parent
+SRC = HERE / "fmu_src"
+PHYSICS = SRC / "halftruck_phys"
+SLAVE = SRC / "HalfTruck.py"
+SHIM = SRC / "shim" / "status_shim.c"
+DEFAULT_OUT = HERE / "models" / "HalfTruck.fmu"
+MODEL_IDENTIFIER = "HalfTruck"
+INNER_LIBRARY = "pythonfmu-export.so"
+
+
+def source_hash() -> str:
+    """Hash of every file that goes into the FMU's Python code (12 hex digits)."""
+    h = hashlib.sha256()
+    for path in sorted([SLAVE, SHIM, *PHYSICS.rglob("*.py")]):
+        h.update(path.relative_to(SRC).as_posix().encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def _stage(stage: Path, tag: str) -> tuple[Path, Path]:
+    package = f"halftruck_phys_{tag}"
+    pkg_dir = stage / package
+    shutil.copytree(PHYSICS, pkg_dir, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    text = SLAVE.read_text()
+    text, n = re.subn(r'^PHYSICS_PACKAGE = "halftruck_phys"$', f'PHYSICS_PACKAGE = "{package}"',
+                      text, flags=re.M)
+    if n != 1:
+        raise RuntimeError("PHYSICS_PACKAGE line not found in HalfTruck.py")
+    slave = stage / f"halftruck_slave_{tag}.py"
+    slave.write_text(text)
+    return slave, pkg_dir
+
+
+def _fix_model_description(xml: bytes) -> tuple[bytes, int]:
+    """Add InitialUnknowns for every output; return the XML and error_code's value reference."""
+    root = ET.fromstring(xml)
+    variables = root.find("ModelVariables")
+    outputs_idx = []
+    error_vr = None
+    for i, sv in enumerate(variables.findall("ScalarVariable"), start=1):
+        if sv.get("causality") == "output":
+            outputs_idx.append(i)
+        if sv.get("name") == "error_code":
+            error_vr = int(sv.get("valueReference"))
+    if error_vr is None:
+        raise RuntimeError("error_code variable missing from the model description")
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        if child.tag == "InitialUnknowns":
+            structure.remove(child)
+    initial = ET.SubElement(structure, "InitialUnknowns")
+    for i in outputs_idx:
+        ET.SubElement(initial, "Unknown", index=str(i))
+    cosim = root.find("CoSimulation")
+    cosim.set("canGetAndSetFMUstate", "true")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True), error_vr
+
+
+def _compile_shim(error_vr: int, out_so: Path) -> str | None:
+    """Compile the status shim; return None on success or the reason it was skipped."""
+    if not sys.platform.startswith("linux"):
+        return f"status shim is built for linux only (this is {sys.platform})"
+    cc = os.environ.get("CC") or (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(cc) is None:
+        cc = "cc" if shutil.which("cc") else None
+    if cc is None:
+        return "no C compiler found (set CC)"
+    import fmpy
+
+    include = Path(fmpy.__file__).parent / "c-code"
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", f"-I{include}",
+           f"-DERROR_CODE_VR={error_vr}", f'-DINNER_LIBRARY="{INNER_LIBRARY}"',
+           str(SHIM), "-o", str(out_so), "-ldl"]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    if result.returncode != 0:
+        return f"compiling the status shim failed: {result.stderr.strip()}"
+    return None
+
+
+def build(out: Path = DEFAULT_OUT, *, shim: bool = True, quiet: bool = False) -> Path:
+    """Build the FMU at ``out`` and return its path.
+
+    Parameters
+    ----------
+    out : Path
+        Destination ``.fmu`` file; its folder is created.
+    shim : bool
+        Compile and install the status shim (Linux; needs a C compiler).
+    quiet : bool
+        Print nothing but warnings.
+    """
+    from pythonfmu import FmuBuilder
+
+    out = Path(out).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tag = source_hash()
+    with tempfile.TemporaryDirectory(prefix="halftruck_build_") as tmp:
+        tmp = Path(tmp)
+        stage = tmp / "stage"
+        stage.mkdir()
+        slave, pkg_dir = _stage(stage, tag)
+        raw = tmp / "raw.fmu"
+        sys.path.insert(0, str(stage))
+        try:
+            FmuBuilder.build_FMU(slave, dest=raw, project_files=[pkg_dir])
+        finally:
+            sys.path.remove(str(stage))
+            for name in [m for m in sys.modules if m.endswith(tag)
+                         or m.startswith(f"halftruck_phys_{tag}.")]:
+                del sys.modules[name]
+        with zipfile.ZipFile(raw) as zin:
+            md, error_vr = _fix_model_description(zin.read("modelDescription.xml"))
+            shim_so = tmp / "shim.so"
+            reason = _compile_shim(error_vr, shim_so) if shim else "disabled by --no-shim"
+            tmp_out = out.with_suffix(".fmu.part")
+            with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as zout:
+                for item in zin.infolist():
+                    name = item.filename
+                    if name == "modelDescription.xml":
+                        zout.writestr(name, md)
+                    elif name == f"binaries/linux64/{MODEL_IDENTIFIER}.so" and reason is None:
+                        zout.writestr(f"binaries/linux64/{INNER_LIBRARY}", zin.read(name))
+                        zout.write(shim_so, name)
+                    else:
+                        zout.writestr(item, zin.read(name))
+        os.replace(tmp_out, out)
+    if reason is not None:
+        print(f"warning: {reason}; failures will be reported as fmi2Discard, not fmi2Error",
+              file=sys.stderr)
+    if not quiet:
+        print(f"wrote {out} (code tag {tag}{', status shim' if reason is None else ''})")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Build the HalfTruck FMI 2.0 co-simulation FMU.")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"destination .fmu (default: {DEFAULT_OUT.relative_to(HERE)})")
+    parser.add_argument("--no-shim", action="store_true",
+                        help="do not compile the fmi2Error status shim")
+    args = parser.parse_args(argv)
+    build(args.out, shim=not args.no_shim)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,226 @@
+"""Run ``HalfTruck.fmu`` through fmpy: extract and instantiate once, reset per run.
+
+pythonfmu re-creates the Python slave on fmi2Reset, so every parameter is applied again for each
+run; re-instantiating per run would leak memory and grow ``sys.path`` in the host.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+import zipfile
+from ctypes import byref
+from pathlib import Path
+
+import numpy as np
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from .records import SimulationRun
+
+INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r")
+LOG_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+class FmuRunError(RuntimeError):
+    """An FMI call failed; the message carries the FMU's logged reason."""
+
+
+def cache_root() -> Path:
+    """Folder for extracted FMUs: ``$HALFTRUCK_CACHE_DIR`` or ``~/.cache/halftruck``."""
+    env = os.environ.get("HALFTRUCK_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "halftruck"
+
+
+def extract_cached(fmu_path: Path, root: Path | None = None) -> Path:
+    """Extract ``fmu_path`` once into a folder named by its SHA-256 and return that folder.
+
+    A stable folder lets numba's on-disk cache (keyed by source path) survive between processes,
+    so the kernel is compiled once per FMU build and machine, not once per process. The folder
+    name holds only hex digits: no characters that trouble the FMU's resource URI.
+    """
+    fmu_path = Path(fmu_path)
+    digest = hashlib.sha256(fmu_path.read_bytes()).hexdigest()[:20]
+    root = Path(root) if root is not None else cache_root()
+    target = root / "fmu" / digest
+    if (target / "modelDescription.xml").exists():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f"{digest}.", dir=target.parent))
+    with zipfile.ZipFile(fmu_path) as z:
+        z.extractall(tmp)
+    try:
+        tmp.rename(target)
+    except OSError:  # another process won the race: theirs is identical
+        shutil.rmtree(tmp, ignore_errors=True)
+    return target
+
+
+class FmuRunner:
+    """One FMU instance, reused for many runs.
+
+    Parameters
+    ----------
+    fmu_path : Path
+        The ``.fmu`` file.
+    instance_name : str
+        FMI instance name.
+    cache_dir : Path, optional
+        Root of the extraction cache (default :func:`cache_root`).
+
+    Examples
+    --------
+    >>> runner = FmuRunner("models/HalfTruck.fmu")          # doctest: +SKIP
+    >>> run = runner.run({"road": 2}, stop_time=5.0)         # doctest: +SKIP
+    >>> run.indices["road_damage"]                           # doctest: +SKIP
+    """
+
+    def __init__(self, fmu_path, instance_name: str = "halftruck", cache_dir=None):
+        self.fmu_path = Path(fmu_path)
+        if not self.fmu_path.is_file():
+            raise FileNotFoundError(f"FMU not found: {self.fmu_path} (build it with "
+                                    f"`python build_fmu.py`)")
+        self.model_description = read_model_description(str(self.fmu_path))
+        self.unzip_dir = extract_cached(self.fmu_path, cache_dir)
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self.messages: list[tuple[str, str]] = []
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        from fmpy import calloc, free
+
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            # The FMI logger is variadic; the proxy formats the message in C for us.
+            addLoggerProxy(byref(self._callbacks))
+        except Exception:  # pragma: no cover - proxy missing on exotic platforms
+            pass
+        self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=str(self.unzip_dir),
+                             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+                             instanceName=instance_name)
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        self._needs_reset = False
+        self._closed = False
+        out_names = [v.name for v in self.model_description.modelVariables
+                     if v.causality == "output"]
+        self.output_names = tuple(out_names)
+        self._start_values = self.start_values()
+
+    # -- logging ------------------------------------------------------------------------------
+    def _log(self, env, instance, status, category, message):
+        label = LOG_LABELS[status] if 0 <= status < len(LOG_LABELS) else str(status)
+        self.messages.append((label, message.decode("utf-8", "replace") if message else ""))
+
+    def _reason(self) -> str:
+        bad = [m for label, m in self.messages if label in ("ERROR", "FATAL", "DISCARD")]
+        return "; ".join(bad) if bad else "no reason logged"
+
+    # -- runs ---------------------------------------------------------------------------------
+    def _set(self, params: dict) -> None:
+        groups = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], [])}
+        for name, value in params.items():
+            var = self.variables.get(name)
+            if var is None or var.causality != "parameter":
+                raise KeyError(f"{name!r} is not a parameter of {self.fmu_path.name}")
+            refs, vals = groups[var.type]
+            refs.append(var.valueReference)
+            vals.append(value)
+        if groups["Real"][0]:
+            self.fmu.setReal(groups["Real"][0], [float(v) for v in groups["Real"][1]])
+        if groups["Integer"][0]:
+            self.fmu.setInteger(groups["Integer"][0], [int(v) for v in groups["Integer"][1]])
+        if groups["Boolean"][0]:
+            self.fmu.setBoolean(groups["Boolean"][0], [bool(v) for v in groups["Boolean"][1]])
+
+    def start_values(self) -> dict:
+        """Start value of every parameter, from the model description."""
+        out = {}
+        for name, var in self.variables.items():
+            if var.causality != "parameter":
+                continue
+            if var.type == "Real":
+                out[name] = float(var.start)
+            elif var.type == "Integer":
+                out[name] = int(var.start)
+            else:
+                out[name] = str(var.start).lower() in ("true", "1")
+        return out
+
+    def run(self, params: dict | None = None, stop_time: float = 10.0, *,
+            output_interval: float | None = None, outputs=None) -> SimulationRun:
+        """Simulate from t = 0 to ``stop_time`` [s] with ``params`` over the FMU's defaults.
+
+        Parameters
+        ----------
+        params : dict, optional
+            Parameter name -> value (SI). Unnamed parameters keep their start values.
+        stop_time : float
+            End of the run [s].
+        output_interval : float, optional
+            Communication step [s]; the run is sampled at its multiples. ``None``: one
+            communication step over the whole run, which is the fastest way to the indices.
+        outputs : iterable of str, optional
+            Outputs to record (default: all).
+
+        Raises
+        ------
+        FmuRunError
+            When an FMI call fails, with the FMU's logged reason.
+        """
+        if self._closed:
+            raise FmuRunError("runner is closed")
+        names = tuple(outputs) if outputs is not None else self.output_names
+        refs = [self.variables[n].valueReference for n in names]
+        index_refs = [self.variables[n].valueReference for n in INDEX_NAMES]
+        self.messages.clear()
+        try:
+            if self._needs_reset:
+                self.fmu.reset()
+            self._needs_reset = True
+            self.fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
+            self.fmu.enterInitializationMode()
+            if params:
+                self._set(params)
+            self.fmu.exitInitializationMode()
+            if output_interval is None:
+                n = 1
+                times = np.array([0.0, stop_time])
+            else:
+                n = max(1, int(round(stop_time / output_interval)))
+                times = np.arange(n + 1) * (stop_time / n)
+            samples = np.empty((n + 1, len(refs)))
+            samples[0] = self.fmu.getReal(refs)
+            for i in range(n):
+                self.fmu.doStep(times[i], times[i + 1] - times[i])
+                samples[i + 1] = self.fmu.getReal(refs)
+            index_values = self.fmu.getReal(index_refs)
+        except FMICallException as exc:
+            raise FmuRunError(f"{exc} Reason: {self._reason()}") from None
+        # After fmi2Reset every parameter is back at its start value, so these are the values used.
+        used = {**self._start_values, **(params or {})}
+        return SimulationRun(params=used, time=times,
+                             series={nm: samples[:, j] for j, nm in enumerate(names)},
+                             indices=dict(zip(INDEX_NAMES, map(float, index_values))),
+                             source="fmu")
+
+    def close(self) -> None:
+        """Free the instance (the runner is unusable afterwards)."""
+        if not self._closed:
+            try:
+                self.fmu.terminate()
+            except Exception:
+                pass
+            self.fmu.freeInstance()
+            self._closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

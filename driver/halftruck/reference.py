@@ -1,0 +1,189 @@
+"""Independent reference: the half truck integrated directly with scipy's ``solve_ivp``.
+
+Written from the study's eqs. (1)-(7) in matrix form, separately from the FMU's physics::
+
+    M q'' + C q' + K q + f_nl(q) + M g e = B_k u(t) + B_c u'(t),   q = [y_s, theta, y_uf, y_ur]
+
+with suspension deflections ``d = G q`` (``G = [[1, a1, -1, 0], [1, -a2, 0, -1]]``), so that
+``K = G' diag(k1, k3) G + diag(0, 0, k_tf, k_tr)``, ``C`` likewise with the dampers, and
+``f_nl = G' [k2 d_f^3, k4 d_r^3]``. Springs have zero force at zero deflection (the study's
+convention); gravity ``g e`` (``e = [1, 0, 1, 1]``) acts only in preloaded mode, whose static
+equilibrium is found here by a root solve of the full 4-DOF system, and whose outputs are
+deviations from it.
+
+It imports none of the FMU's dynamics or index code: only the parameter table (data) and the road
+profiles (inputs), which are tested against their own definitions. Indices are computed from the
+dense trajectory with their textbook formulas.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import simpson, solve_ivp
+from scipy.optimize import root
+
+from halftruck_phys.parameters import G as GRAVITY
+from halftruck_phys.parameters import ROAD_BUMP, ROAD_RANDOM, ROAD_SINE, defaults
+from halftruck_phys.roads import (random_road_length_needed, random_road_samples,
+                                  road_param_vector, road_table)
+
+from .records import SimulationRun
+
+
+class ReferenceModel:
+    """Matrix-form half truck for ``solve_ivp``.
+
+    Parameters
+    ----------
+    params : dict
+        Parameters (SI) over the defaults; see ``halftruck_phys.parameters``.
+    """
+
+    def __init__(self, params: dict | None = None):
+        p = defaults()
+        p.update(params or {})
+        self.p = p
+        a1, a2 = p["a1"], p["a2"]
+        self.G = np.array([[1.0, a1, -1.0, 0.0], [1.0, -a2, 0.0, -1.0]])
+        self.M = np.diag([p["m_s"], p["I_s"], p["m_uf"], p["m_ur"]])
+        ks = np.diag([p["k1"], p["k3"]])
+        cs = np.diag([p["c_sf"], p["c_sr"]])
+        self.K = self.G.T @ ks @ self.G + np.diag([0.0, 0.0, p["k_tf"], p["k_tr"]])
+        self.C = self.G.T @ cs @ self.G + np.diag([0.0, 0.0, p["c_tf"], p["c_tr"]])
+        self.k_cubic = np.array([p["k2"], p["k4"]])
+        self.Bk = np.array([[0.0, 0.0], [0.0, 0.0], [p["k_tf"], 0.0], [0.0, p["k_tr"]]])
+        self.Bc = np.array([[0.0, 0.0], [0.0, 0.0], [p["c_tf"], 0.0], [0.0, p["c_tr"]]])
+        self.Minv = np.linalg.inv(self.M)
+        self.gravity = bool(p["gravity"])
+        self.gvec = GRAVITY * (self.M @ np.array([1.0, 0.0, 1.0, 1.0])) if self.gravity \
+            else np.zeros(4)
+        self.kind = int(p["road"])
+        self._rp = road_param_vector(p)
+        self._samples = np.zeros(4)
+        self.q_eq = self.static_equilibrium() if self.gravity else np.zeros(4)
+
+    # -- pieces -------------------------------------------------------------------------------
+    def restoring(self, q: np.ndarray) -> np.ndarray:
+        """Spring forces K q + f_nl(q) [N, N m] at absolute coordinates ``q``."""
+        d = self.G @ q
+        return self.K @ q + self.G.T @ (self.k_cubic * d**3)
+
+    def static_equilibrium(self) -> np.ndarray:
+        """Absolute coordinates where springs carry gravity on a flat road."""
+        sol = root(lambda q: self.restoring(q) + self.gvec, np.zeros(4),
+                   jac=lambda q: self.K + self.G.T @ np.diag(3.0 * self.k_cubic
+                                                            * (self.G @ q) ** 2) @ self.G,
+                   method="hybr")
+        residual = np.max(np.abs(self.restoring(sol.x) + self.gvec))
+        if residual > 1e-8 * np.max(np.abs(self.gvec)):
+            raise RuntimeError(f"no static equilibrium: {sol.message} (residual {residual:g} N)")
+        return sol.x
+
+    def road(self, t) -> np.ndarray:
+        """(n, 4) road inputs y_rf, y_rf', y_rr, y_rr' at times ``t``."""
+        return road_table(self.kind, self._rp, self._samples, t)
+
+    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        q, v = x[:4], x[4:]
+        r = self.road(t)[0]
+        u = np.array([r[0], r[2]])
+        du = np.array([r[1], r[3]])
+        force = self.Bk @ u + self.Bc @ du - self.C @ v - self.restoring(q) - self.gvec
+        return np.concatenate([v, self.Minv @ force])
+
+    def breakpoints(self, t_end: float) -> list[float]:
+        """Times where the road input has a kink or jump: integrate across none of them."""
+        p = self.p
+        td = (p["a1"] + p["a2"]) / p["V"]
+        pts = []
+        if self.kind == ROAD_SINE:
+            pts = [td]
+        elif self.kind == ROAD_BUMP:
+            t0 = p["bump_start"] / p["V"]
+            t1 = (p["bump_start"] + p["bump_length"]) / p["V"]
+            pts = [t0, t1, t0 + td, t1 + td]
+        elif self.kind == ROAD_RANDOM:
+            pts = [td]
+        return sorted(t for t in pts if 0.0 < t < t_end)
+
+    # -- run ----------------------------------------------------------------------------------
+    def simulate(self, t_end: float, t_out: np.ndarray, *, rtol: float | None = None,
+                 atol: float = 1e-13, dense_dt: float = 1e-4) -> SimulationRun:
+        """Integrate to ``t_end`` [s]; sample outputs at ``t_out`` and indices on a dense grid.
+
+        Smooth roads use DOP853 at ``rtol = 1e-10``. The random road is only C1 (cubic Hermite
+        between knots every few milliseconds), where a high order buys nothing: RK45 at
+        ``rtol = 1e-8`` is then both faster and as accurate. Indices use a grid of spacing
+        ``<= dense_dt`` [s] (composite Simpson for the integrals, max over the grid for peaks).
+        """
+        p = self.p
+        method = "RK45" if self.kind == ROAD_RANDOM else "DOP853"
+        if rtol is None:
+            rtol = 1e-8 if self.kind == ROAD_RANDOM else 1e-10
+        if self.kind == ROAD_RANDOM:
+            self._samples = random_road_samples(p["road_sigma"], p["road_alpha"], p["road_dx"],
+                                                p["road_seed"],
+                                                random_road_length_needed(t_end, p))
+        n_dense = int(np.ceil(t_end / dense_dt))
+        n_dense += n_dense % 2  # Simpson wants an even number of intervals
+        t_dense = np.linspace(0.0, t_end, n_dense + 1)
+        t_all = np.union1d(t_dense, np.asarray(t_out, dtype=float))
+        edges = [0.0, *self.breakpoints(t_end), t_end]
+        x = np.concatenate([self.q_eq, np.zeros(4)])
+        states = np.empty((t_all.size, 8))
+        for a, b in zip(edges[:-1], edges[1:]):
+            inside = (t_all >= a) & (t_all <= b)
+            sol = solve_ivp(self.rhs, (a, b), x, method=method, rtol=rtol, atol=atol,
+                            t_eval=t_all[inside], dense_output=True)
+            if not sol.success:
+                raise RuntimeError(f"reference integration failed: {sol.message}")
+            states[inside] = sol.y.T
+            x = sol.sol(b)
+        signals = self._signals(t_all, states)
+        dense = np.isin(t_all, t_dense)
+        out = np.isin(t_all, t_out)
+        indices = self._indices(t_dense, {k: v[dense] for k, v in signals.items()})
+        return SimulationRun(params=dict(p), time=t_all[out],
+                             series={k: v[out] for k, v in signals.items()},
+                             indices=indices, source="reference")
+
+    def _signals(self, t: np.ndarray, x: np.ndarray) -> dict:
+        q = x[:, :4]
+        v = x[:, 4:]
+        r = self.road(t)
+        u = r[:, [0, 2]]
+        du = r[:, [1, 3]]
+        d = q @ self.G.T
+        restoring = q @ self.K.T + (self.k_cubic * d**3) @ self.G
+        force = u @ self.Bk.T + du @ self.Bc.T - v @ self.C.T - restoring - self.gvec
+        acc = force @ self.Minv.T
+        dq = q - self.q_eq
+        defl = dq @ self.G.T
+        return {
+            "y_s": dq[:, 0], "theta": dq[:, 1], "y_uf": dq[:, 2], "y_ur": dq[:, 3],
+            "y_rf": r[:, 0], "y_rr": r[:, 2], "a_s": acc[:, 0],
+            "F_tf": self.p["k_tf"] * (dq[:, 2] - r[:, 0]),
+            "F_tr": self.p["k_tr"] * (dq[:, 3] - r[:, 2]),
+            "defl_f": defl[:, 0], "defl_r": defl[:, 1],
+        }
+
+    def _indices(self, t: np.ndarray, s: dict) -> dict:
+        duration = t[-1] - t[0]
+        a = s["a_s"]
+        rd = simpson(s["F_tf"] ** 4 + self.p["rho"] * s["F_tr"] ** 4, x=t) / duration
+        rms = np.sqrt(simpson(a**2, x=t) / duration)
+        return {
+            "road_damage": float(rd),
+            "ride_rms": float(rms),
+            "vdv": float(simpson(a**4, x=t) ** 0.25),
+            "crest_factor": float(np.max(np.abs(a)) / rms) if rms > 0 else 0.0,
+            "max_defl_f": float(np.max(np.abs(s["defl_f"]))),
+            "max_defl_r": float(np.max(np.abs(s["defl_r"]))),
+        }
+
+
+def simulate_reference(params: dict | None, t_end: float, t_out=None, **kw) -> SimulationRun:
+    """Convenience: :meth:`ReferenceModel.simulate` with outputs every 1 ms by default."""
+    if t_out is None:
+        t_out = np.linspace(0.0, t_end, int(round(t_end / 1e-3)) + 1)
+    return ReferenceModel(params).simulate(t_end, np.asarray(t_out), **kw)

@@ -1,0 +1,159 @@
+"""FMU-vs-reference validation, as the study checks Simulink against MATLAB code (Figs. 2, 3, 6, 7).
+
+Each case runs the FMU through fmpy (stepped at 1 ms, as a co-simulation host would) and the
+independent scipy reference, and compares the sprung-mass displacement and every index.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
+
+from .fmu_runner import INDEX_NAMES, FmuRunner
+from .plots import validation_figure
+from .records import CaseMetrics, SimulationRun, write_json
+from .reference import simulate_reference
+
+#: Displacement: max |FMU - reference| over the run, relative to the reference's peak |y_s|.
+DISPLACEMENT_TOL = 1e-3
+#: Relative tolerance per index. Integral indices are integrated by both sides; peak indices
+#: are sampled on the FMU's internal 1 ms grid against the reference's 0.1 ms grid.
+INDEX_TOL = {"road_damage": 1e-3, "ride_rms": 1e-3, "vdv": 1e-3,
+             "crest_factor": 2e-3, "max_defl_f": 2e-3, "max_defl_r": 2e-3}
+COMMUNICATION_STEP = 1e-3
+
+
+@dataclass
+class ValidationCase:
+    """One FMU-vs-reference comparison."""
+
+    name: str
+    description: str
+    params: dict
+    duration: float
+    tags: list = field(default_factory=list)
+
+
+CASES: tuple[ValidationCase, ...] = (
+    ValidationCase("linear_sine", "linear suspension (Table 3), sine road, 10 s (study Fig. 2)",
+                   {**TABLE3_LINEAR, "road": 1}, 10.0),
+    ValidationCase("nonlinear_sine",
+                   "nonlinear suspension (Table 4), sine road, 10 s (study Fig. 3)",
+                   {**TABLE4_NONLINEAR, "road": 1}, 10.0),
+    ValidationCase("linear_bump", "linear suspension (Table 3), bump road, 5 s (study Fig. 6)",
+                   {**TABLE3_LINEAR, "road": 2}, 5.0),
+    ValidationCase("nonlinear_bump",
+                   "nonlinear suspension (Table 4), bump road, 5 s (study Fig. 7)",
+                   {**TABLE4_NONLINEAR, "road": 2}, 5.0),
+    ValidationCase("nonlinear_random",
+                   "nonlinear suspension (Table 4), random road (eqs. 8-9, seed 1), 10 s",
+                   {**TABLE4_NONLINEAR, "road": 3, "road_seed": 1}, 10.0),
+    ValidationCase("preloaded_nonlinear_bump",
+                   "nonlinear suspension (Table 4), gravity on, from static equilibrium, "
+                   "bump road, 5 s", {**TABLE4_NONLINEAR, "road": 2, "gravity": True}, 5.0),
+)
+
+
+def compare(case: ValidationCase, fmu: SimulationRun, ref: SimulationRun) -> CaseMetrics:
+    """Agreement metrics of one case against the stated tolerances."""
+    if fmu.time.shape != ref.time.shape or np.max(np.abs(fmu.time - ref.time)) > 1e-12:
+        raise ValueError("FMU and reference are sampled at different times")
+    diff = fmu.series["y_s"] - ref.series["y_s"]
+    peak = float(np.max(np.abs(ref.series["y_s"])))
+    span = float(np.ptp(ref.series["y_s"]))
+    max_abs = float(np.max(np.abs(diff)))
+    nrmse = float(np.sqrt(np.mean(diff**2)) / span) if span > 0 else math.inf
+    rel = {}
+    failures = []
+    if not max_abs <= DISPLACEMENT_TOL * peak:
+        failures.append(f"y_s max error {max_abs:.3g} m > {DISPLACEMENT_TOL:g} x peak {peak:.3g} m")
+    for name in INDEX_NAMES:
+        r, f = ref.indices[name], fmu.indices[name]
+        rel[name] = (f - r) / abs(r) if r != 0 else (0.0 if f == 0 else math.inf)
+        if not abs(rel[name]) <= INDEX_TOL[name]:
+            failures.append(f"{name} relative difference {rel[name]:.3g} > {INDEX_TOL[name]:g}")
+    return CaseMetrics(name=case.name, passed=not failures, max_abs_error=max_abs, nrmse=nrmse,
+                       peak=peak, index_rel_diff=rel,
+                       tolerances={"y_s_max_abs_over_peak": DISPLACEMENT_TOL, **INDEX_TOL},
+                       failures=failures, description=case.description)
+
+
+def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRunner | None = None,
+                   log=print) -> dict:
+    """Run every case, write ``report.md``, one PNG per case and ``metrics.json`` in ``out_dir``.
+
+    Returns the metrics dict ``{"passed": bool, "cases": [...]}``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    own_runner = runner is None
+    runner = runner or FmuRunner(fmu_path)
+    results = []
+    try:
+        for case in cases:
+            fmu = runner.run(case.params, case.duration, output_interval=COMMUNICATION_STEP)
+            ref = simulate_reference(fmu.params, case.duration, fmu.time)
+            metrics = compare(case, fmu, ref)
+            fig = validation_figure(fmu.time, fmu.series["y_s"], ref.series["y_s"],
+                                    title=f"{case.name}: sprung-mass displacement")
+            fig.savefig(out_dir / f"{case.name}.png", dpi=110)
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
+            results.append((case, metrics, fmu, ref))
+            log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} "
+                f"(y_s max err {metrics.max_abs_error:.2e} m, road damage rel diff "
+                f"{metrics.index_rel_diff['road_damage']:+.1e})")
+    finally:
+        if own_runner:
+            runner.close()
+    report = {"passed": all(m.passed for _, m, _, _ in results),
+              "cases": [m.to_dict() for _, m, _, _ in results]}
+    write_json(out_dir / "metrics.json", report)
+    (out_dir / "report.md").write_text(_markdown(results, report["passed"], Path(fmu_path)))
+    return report
+
+
+def _markdown(results, passed: bool, fmu_path: Path) -> str:
+    lines = [
+        "# HalfTruck FMU validation against an independent scipy reference",
+        "",
+        f"FMU: `{fmu_path.name}`, run through fmpy with a {COMMUNICATION_STEP * 1e3:g} ms "
+        "communication step (internal fixed-step RK4, 1 ms). Reference: direct `solve_ivp` "
+        "integration of the matrix form M q'' + C q' + K q + f_nl(q) = B u (DOP853, rtol 1e-10; "
+        "RK45, rtol 1e-8 on the C1 random road), split at every kink of the road input, indices "
+        "by composite Simpson on a 0.1 ms grid. It shares no dynamics or index code with the FMU.",
+        "",
+        f"**Overall: {'PASS' if passed else 'FAIL'}**",
+        "",
+        "## Tolerances",
+        "",
+        f"- sprung-mass displacement: max |FMU - reference| <= {DISPLACEMENT_TOL:g} x peak |y_s|",
+        *[f"- {k}: relative difference <= {v:g}" for k, v in INDEX_TOL.items()],
+        "",
+        "## Summary",
+        "",
+        "| case | result | peak y_s [m] | max abs error [m] | NRMSE | road damage rel. diff |",
+        "|---|---|---|---|---|---|",
+    ]
+    for case, m, _, _ in results:
+        lines.append(f"| {case.name} | {'PASS' if m.passed else 'FAIL'} | {m.peak:.4g} | "
+                     f"{m.max_abs_error:.3e} | {m.nrmse:.3e} | "
+                     f"{m.index_rel_diff['road_damage']:+.2e} |")
+    for case, m, fmu, ref in results:
+        lines += ["", f"## {case.name}", "", case.description, "",
+                  f"![{case.name}]({case.name}.png)", "",
+                  "| index | FMU | reference | relative difference | tolerance |",
+                  "|---|---|---|---|---|"]
+        for name in INDEX_NAMES:
+            lines.append(f"| {name} | {fmu.indices[name]:.8g} | {ref.indices[name]:.8g} | "
+                         f"{m.index_rel_diff[name]:+.2e} | {INDEX_TOL[name]:g} |")
+        if m.failures:
+            lines += ["", "Failures:", *[f"- {f}" for f in m.failures]]
+    lines.append("")
+    return "\n".join(lines)

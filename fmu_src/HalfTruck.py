@@ -1,0 +1,130 @@
+"""FMI 2.0 co-simulation slave of the half-truck model (pythonfmu).
+
+Thin by design: it declares the variables and forwards to the pure physics package, whose
+import name ``build_fmu.py`` replaces with a content-hashed one (see ``PHYSICS_PACKAGE``).
+
+The slave never lets an exception escape into pythonfmu (which would turn it into fmi2Fatal and
+free this object). A failure is logged with its reason and recorded in ``error_code``; the
+FMU's status shim turns a non-zero ``error_code`` into fmi2Error for the call that caused it.
+"""
+
+import importlib
+import math
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
+
+#: Import name of the physics package. build_fmu.py rewrites this line.
+PHYSICS_PACKAGE = "halftruck_phys"
+_phys = importlib.import_module(PHYSICS_PACKAGE)
+
+ERROR_OK = 0
+ERROR_PARAMETER = 1
+ERROR_STEP = 2
+ERROR_INTERNAL = 3
+
+#: Relative slack when comparing the host's communication time with the model's own.
+_TIME_SLACK = 1e-9
+
+
+class HalfTruck(Fmi2Slave):
+    author = "halftruck project"
+    description = ("4-DOF half truck (bounce, pitch, two unsprung masses) with cubic nonlinear "
+                   "suspension springs, linear dampers and linear damped tyres, on a sine, "
+                   "bump or random road; running road-damage and ride indices.")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.model = _phys.HalfTruckModel()
+        self.error_code = ERROR_OK
+        # Zeros until initialization: computing real outputs here would JIT-compile the kernel
+        # at fmi2Instantiate and at every fmi2Reset.
+        self._values = dict.fromkeys(_phys.OUTPUTS, 0.0)
+        self._start_time = 0.0
+        self._stop_time = None
+        for spec in _phys.PARAMETERS:
+            self._declare_parameter(spec)
+        for name, (unit, text) in _phys.OUTPUTS.items():
+            self.register_variable(Real(
+                name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                description=f"{text} [{unit}]",
+                getter=(lambda n=name: self._values[n])))
+        self.register_variable(Integer(
+            "error_code", causality=Fmi2Causality.local, variability=Fmi2Variability.discrete,
+            description="0 ok; 1 invalid parameter; 2 failed step; 3 internal error "
+                        "(the reason is logged)",
+            getter=lambda: self.error_code, setter=None))
+
+    def _declare_parameter(self, spec):
+        kind = {"real": Real, "integer": Integer, "boolean": Boolean}[spec.kind]
+        unit = f" [{spec.unit}]" if spec.unit else ""
+        self.register_variable(kind(
+            spec.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+            description=f"{spec.description}{unit}; allowed {spec.allowed()}",
+            getter=(lambda n=spec.name: self.model.params[n]),
+            setter=(lambda v, n=spec.name: self._set_parameter(n, v))))
+
+    # -- failures -------------------------------------------------------------------------------
+    def _fail(self, code, message):
+        if self.error_code == ERROR_OK:
+            self.error_code = code
+        self.log(message, Fmi2Status.error, category="logStatusError")
+
+    def _guard(self, code, action, *args):
+        """Run ``action``; on any exception log it and set ``error_code``. Returns success."""
+        try:
+            action(*args)
+            return True
+        except _phys.ModelError as exc:
+            self._fail(code, str(exc))
+        except Exception as exc:  # noqa: BLE001 - nothing may escape into pythonfmu
+            self._fail(ERROR_INTERNAL, f"internal error: {type(exc).__name__}: {exc}")
+        return False
+
+    def _set_parameter(self, name, value):
+        self._guard(ERROR_PARAMETER, self.model.set, name, value)
+
+    # -- FMI life cycle --------------------------------------------------------------------------
+    def setup_experiment(self, start_time=0.0, stop_time=None, tolerance=None):
+        self._start_time = float(start_time)
+        self._stop_time = None if stop_time is None else float(stop_time)
+
+    def exit_initialization_mode(self):
+        if self.error_code != ERROR_OK:
+            return
+        if self._guard(ERROR_PARAMETER, self.model.initialize, self._start_time,
+                       self._stop_time):
+            self._values = self.model.outputs()
+
+    def do_step(self, current_time, step_size):
+        if self.error_code != ERROR_OK:
+            return False
+        if not self.model.initialized:
+            self._fail(ERROR_STEP, "doStep before a successful initialization")
+            return False
+        gap = abs(current_time - self.model.time)
+        if gap > _TIME_SLACK * max(1.0, abs(current_time)) or not math.isfinite(step_size):
+            self._fail(ERROR_STEP, f"doStep from t = {current_time!r} but the model is at "
+                                   f"t = {self.model.time!r}")
+            return False
+        # The host's step end, not model.time + step, so the two clocks cannot drift apart.
+        if not self._guard(ERROR_STEP, self.model.advance, current_time + step_size):
+            return False
+        self._values = self.model.outputs()
+        return True
+
+    # -- FMU state: the whole run, not only the registered variables ---------------------------
+    def _get_fmu_state(self):
+        return {"model": self.model.get_snapshot(), "error_code": self.error_code,
+                "start_time": self._start_time, "stop_time": self._stop_time}
+
+    def _set_fmu_state(self, state):
+        def restore():
+            self.model.set_snapshot(state["model"])
+            self.error_code = int(state["error_code"])
+            self._start_time = state["start_time"]
+            self._stop_time = state["stop_time"]
+            self._values = self.model.outputs()
+        self._guard(ERROR_INTERNAL, restore)

@@ -1,0 +1,211 @@
+"""Equations of motion of the 4-DOF half truck and their fixed-step RK4 integration.
+
+State ``s`` (12 entries):
+
+====  =========  ========================================================
+ 0    y_s        sprung-mass CG bounce [m] (up positive)
+ 1    theta      pitch [rad] (front up positive)
+ 2    y_uf       front unsprung displacement [m]
+ 3    y_ur       rear unsprung displacement [m]
+ 4-7  rates      of the four above [m/s, rad/s]
+ 8    Q_f        integral of F_tf^4 dt [N^4 s]
+ 9    Q_r        integral of F_tr^4 dt [N^4 s]
+ 10   Q_a2       integral of a_s^2 dt [m^2/s^3]
+ 11   Q_a4       integral of a_s^4 dt [m^4/s^7]
+====  =========  ========================================================
+
+The quadratures ride along as extra states so that the running indices are integrated with the
+same fourth-order accuracy as the motion, independently of how often a host samples outputs.
+
+Suspension force (front; rear alike with k3, k4, c_sr), positive when it pulls body and wheel
+together, with ``d = y_sf - y_uf`` and ``y_sf = y_s + a1 theta``::
+
+    F_f = c_sf d' + k1 (d0 + d) + k2 (d0 + d)^3 - (k1 d0 + k2 d0^3)
+
+``d0`` is the signed static deflection (0 in paper mode, the negative static compression in
+preloaded mode, where gravity and the static forces cancel exactly). Then::
+
+    m_s  y_s''  = -F_f - F_r
+    I_s  th''   = -a1 F_f + a2 F_r
+    m_uf y_uf'' =  F_f - k_tf (y_uf - y_rf) - c_tf (y_uf' - y_rf')
+    m_ur y_ur'' =  F_r - k_tr (y_ur - y_rr) - c_tr (y_ur' - y_rr')
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import kernel
+
+N_STATE = 12
+
+# Layout of the vehicle-parameter vector.
+(P_MS, P_IS, P_MUF, P_MUR, P_A1, P_A2, P_KTF, P_KTR, P_CTF, P_CTR,
+ P_K1, P_K2, P_K3, P_K4, P_CSF, P_CSR, P_D0F, P_D0R,
+ P_INV_MS, P_INV_IS, P_INV_MUF, P_INV_MUR) = range(22)
+N_PARAMS = 22
+VEHICLE_NAMES = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
+                 "k1", "k2", "k3", "k4", "c_sf", "c_sr")
+
+# Layout of the instantaneous-output vector written by ``instant_outputs``.
+(O_YRF, O_YRR, O_AS, O_FTF, O_FTR, O_DEFLF, O_DEFLR) = range(7)
+N_OUT = 7
+
+# Layout of the running-peak vector.
+PK_AS, PK_DEFLF, PK_DEFLR = range(3)
+N_PEAKS = 3
+
+
+def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0) -> np.ndarray:
+    """Pack the vehicle parameters and signed static deflections [m] into the kernel vector."""
+    v = np.empty(N_PARAMS)
+    for i, name in enumerate(VEHICLE_NAMES):
+        v[i] = p[name]
+    v[P_D0F] = d0f
+    v[P_D0R] = d0r
+    # Reciprocals: a multiply is several times cheaper than a divide in the inner loop.
+    v[P_INV_MS] = 1.0 / p["m_s"]
+    v[P_INV_IS] = 1.0 / p["I_s"]
+    v[P_INV_MUF] = 1.0 / p["m_uf"]
+    v[P_INV_MUR] = 1.0 / p["m_ur"]
+    return v
+
+
+@kernel(inline=True)
+def derivatives(s, p, road, r, ds):
+    """Time derivative of the 12-state vector; returns the sprung-mass CG acceleration [m/s^2].
+
+    ``road[r]`` holds y_rf, y_rf', y_rr, y_rr' at the time of this evaluation.
+    """
+    a1 = p[P_A1]
+    a2 = p[P_A2]
+    d_f = s[0] + a1 * s[1] - s[2]
+    d_r = s[0] - a2 * s[1] - s[3]
+    dd_f = s[4] + a1 * s[5] - s[6]
+    dd_r = s[4] - a2 * s[5] - s[7]
+    d0f = p[P_D0F]
+    d0r = p[P_D0R]
+    ef = d0f + d_f
+    er = d0r + d_r
+    f_f = (p[P_CSF] * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef
+           - (p[P_K1] * d0f + p[P_K2] * d0f * d0f * d0f))
+    f_r = (p[P_CSR] * dd_r + p[P_K3] * er + p[P_K4] * er * er * er
+           - (p[P_K3] * d0r + p[P_K4] * d0r * d0r * d0r))
+    tyre_f = p[P_KTF] * (s[2] - road[r, 0])
+    tyre_r = p[P_KTR] * (s[3] - road[r, 2])
+    a_s = -(f_f + f_r) * p[P_INV_MS]
+    ds[0] = s[4]
+    ds[1] = s[5]
+    ds[2] = s[6]
+    ds[3] = s[7]
+    ds[4] = a_s
+    ds[5] = (-a1 * f_f + a2 * f_r) * p[P_INV_IS]
+    ds[6] = (f_f - tyre_f - p[P_CTF] * (s[6] - road[r, 1])) * p[P_INV_MUF]
+    ds[7] = (f_r - tyre_r - p[P_CTR] * (s[7] - road[r, 3])) * p[P_INV_MUR]
+    tf2 = tyre_f * tyre_f
+    tr2 = tyre_r * tyre_r
+    a2s = a_s * a_s
+    ds[8] = tf2 * tf2
+    ds[9] = tr2 * tr2
+    ds[10] = a2s
+    ds[11] = a2s * a2s
+    return a_s
+
+
+@kernel
+def instant_outputs(s, p, road, out):
+    """Instantaneous outputs at state ``s`` with road inputs ``road[0]`` into ``out``."""
+    ds = np.empty(N_STATE)
+    a_s = derivatives(s, p, road, 0, ds)
+    out[O_YRF] = road[0, 0]
+    out[O_YRR] = road[0, 2]
+    out[O_AS] = a_s
+    out[O_FTF] = p[P_KTF] * (s[2] - road[0, 0])
+    out[O_FTR] = p[P_KTR] * (s[3] - road[0, 2])
+    out[O_DEFLF] = s[0] + p[P_A1] * s[1] - s[2]
+    out[O_DEFLR] = s[0] - p[P_A2] * s[1] - s[3]
+
+
+@kernel(inline=True)
+def _update_peaks(s, p, a_s, peaks):
+    aa = abs(a_s)
+    if aa > peaks[PK_AS]:
+        peaks[PK_AS] = aa
+    df = abs(s[0] + p[P_A1] * s[1] - s[2])
+    if df > peaks[PK_DEFLF]:
+        peaks[PK_DEFLF] = df
+    dr = abs(s[0] - p[P_A2] * s[1] - s[3])
+    if dr > peaks[PK_DEFLR]:
+        peaks[PK_DEFLR] = dr
+
+
+@kernel
+def start_peaks(s, p, road, peaks):
+    """Reset ``peaks`` to the values at the initial point (road inputs ``road[0]``)."""
+    ds = np.empty(N_STATE)
+    a_s = derivatives(s, p, road, 0, ds)
+    for i in range(N_PEAKS):
+        peaks[i] = 0.0
+    _update_peaks(s, p, a_s, peaks)
+
+
+def stage_times(boundaries: np.ndarray) -> np.ndarray:
+    """Times of the road table that :func:`integrate` reads: each step's start, midpoint, end."""
+    n = boundaries.shape[0] - 1
+    t = np.empty(2 * n + 1)
+    t[0::2] = boundaries
+    t[1::2] = 0.5 * (boundaries[:-1] + boundaries[1:])
+    return t
+
+
+@kernel
+def integrate(s, boundaries, p, road, peaks):
+    """Advance ``s`` in place by classical RK4 steps between consecutive ``boundaries`` [s].
+
+    ``road`` is the table of road inputs at :func:`stage_times`: row ``2i`` at the start of
+    step ``i``, ``2i+1`` at its midpoint, ``2i+2`` at its end. ``peaks`` is updated at the end
+    of every step.
+
+    Returns
+    -------
+    int
+        The number of steps completed. When a step produces a non-finite state, ``s`` keeps the
+        last finite state and the count of the steps before it is returned.
+    """
+    n_steps = boundaries.shape[0] - 1
+    k1 = np.empty(N_STATE)
+    k2 = np.empty(N_STATE)
+    k3 = np.empty(N_STATE)
+    k4 = np.empty(N_STATE)
+    tmp = np.empty(N_STATE)
+    # The slope at the end of one step is the first stage of the next (FSAL), and it also
+    # gives the end-of-step acceleration for the peaks: four evaluations per step, not five.
+    derivatives(s, p, road, 0, k1)
+    for i in range(n_steps):
+        h = boundaries[i + 1] - boundaries[i]
+        half = 0.5 * h
+        sixth = h / 6.0
+        r = 2 * i
+        for j in range(N_STATE):
+            tmp[j] = s[j] + half * k1[j]
+        derivatives(tmp, p, road, r + 1, k2)
+        for j in range(N_STATE):
+            tmp[j] = s[j] + half * k2[j]
+        derivatives(tmp, p, road, r + 1, k3)
+        for j in range(N_STATE):
+            tmp[j] = s[j] + h * k3[j]
+        derivatives(tmp, p, road, r + 2, k4)
+        finite = True
+        for j in range(N_STATE):
+            tmp[j] = s[j] + sixth * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+            if not math.isfinite(tmp[j]):
+                finite = False
+        if not finite:
+            return i
+        for j in range(N_STATE):
+            s[j] = tmp[j]
+        a_end = derivatives(s, p, road, r + 2, k1)
+        _update_peaks(s, p, a_end, peaks)
+    return n_steps

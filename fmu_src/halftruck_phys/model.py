@@ -1,0 +1,257 @@
+"""The half-truck simulation as a plain object: parameters in, outputs and indices out.
+
+:class:`HalfTruckModel` owns everything a run needs (parameters, road realisation, state,
+running indices). It knows nothing of FMI: the FMU's slave only forwards to it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kernel as K
+from .parameters import PARAM_BY_NAME, ROAD_RANDOM, defaults, validate
+from .roads import (input_breakpoints, random_road_length_needed, random_road_samples,
+                    road_param_vector, road_table)
+from .statics import static_suspension_deflections
+
+#: Outputs: name -> (unit, description). Order is the FMU's declaration order.
+OUTPUTS: dict[str, tuple[str, str]] = {
+    "y_s": ("m", "sprung-mass CG bounce (deviation from the start/equilibrium), up positive"),
+    "theta": ("rad", "sprung-mass pitch, front up positive"),
+    "y_uf": ("m", "front unsprung-mass displacement"),
+    "y_ur": ("m", "rear unsprung-mass displacement"),
+    "y_rf": ("m", "road displacement under the front tyre"),
+    "y_rr": ("m", "road displacement under the rear tyre"),
+    "a_s": ("m/s2", "sprung-mass CG vertical acceleration"),
+    "F_tf": ("N", "front dynamic tyre force k_tf*(y_uf - y_rf)"),
+    "F_tr": ("N", "rear dynamic tyre force k_tr*(y_ur - y_rr)"),
+    "defl_f": ("m", "front suspension deflection y_sf - y_uf (dynamic part), extension positive"),
+    "defl_r": ("m", "rear suspension deflection y_sr - y_ur (dynamic part), extension positive"),
+    "road_damage": ("N4", "time mean over [0, t] of F_tf^4 + rho*F_tr^4 (study eq. 13)"),
+    "ride_rms": ("m/s2", "RMS of a_s over [0, t] (study eq. 10/12, unweighted)"),
+    "vdv": ("m/s1.75", "vibration dose value (integral of a_s^4 dt)^(1/4) over [0, t]"),
+    "crest_factor": ("1", "max |a_s| / ride_rms over [0, t] (0 before the first step)"),
+    "max_defl_f": ("m", "max |defl_f| over [0, t] (sampled at the internal steps)"),
+    "max_defl_r": ("m", "max |defl_r| over [0, t] (sampled at the internal steps)"),
+}
+
+INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r")
+
+#: Relative slack when deciding whether a communication step is a whole number of solver steps.
+_GRID_SLACK = 1e-9
+
+
+class ModelError(Exception):
+    """Invalid parameters or a failed integration; the message names the cause."""
+
+
+class HalfTruckModel:
+    """One half-truck run.
+
+    Typical use::
+
+        m = HalfTruckModel()
+        m.set("road", 2)
+        m.initialize(start_time=0.0, stop_time=5.0)
+        m.advance(5.0)
+        m.outputs()["road_damage"]
+
+    Parameters are set with :meth:`set` (checked against their ranges at once), then
+    :meth:`initialize` checks cross-parameter conditions, solves the static equilibrium
+    (preloaded mode) and puts every state at zero.
+    """
+
+    def __init__(self):
+        self.params: dict = defaults()
+        self.time = 0.0
+        self.start_time = 0.0
+        self.stop_time: float | None = None
+        self.state = np.zeros(K.N_STATE)
+        self.peaks = np.zeros(K.N_PEAKS)
+        self.static_deflection = (0.0, 0.0)
+        self._pvec = np.zeros(K.N_PARAMS)
+        self._rp = np.zeros(8)
+        self._samples = np.zeros(4)
+        self._out = np.zeros(K.N_OUT)
+        self._kind = 1
+        self.initialized = False
+
+    # -- parameters ---------------------------------------------------------------------------
+    def set(self, name: str, value) -> None:
+        """Set parameter ``name``; raise :class:`ModelError` naming it when out of range."""
+        spec = PARAM_BY_NAME.get(name)
+        if spec is None:
+            raise ModelError(f"unknown parameter {name!r}")
+        if spec.kind == "boolean":
+            value = bool(value)
+        elif spec.kind == "integer":
+            value = int(value)
+        else:
+            value = float(value)
+        msg = spec.check(value)
+        if msg:
+            raise ModelError(msg)
+        self.params[name] = value
+
+    def update(self, values: dict) -> None:
+        """Set several parameters (see :meth:`set`)."""
+        for name, value in values.items():
+            self.set(name, value)
+
+    # -- run ----------------------------------------------------------------------------------
+    def initialize(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
+        """Check parameters, prepare kernel data and reset the state to zero at ``start_time``."""
+        problems = validate(self.params)
+        if problems:
+            raise ModelError("; ".join(problems))
+        p = self.params
+        if p["gravity"]:
+            c_f, c_r = static_suspension_deflections(p)
+            # Compression shortens y_s* - y_u*: the signed static deflection is negative.
+            self.static_deflection = (c_f, c_r)
+            self._pvec = K.param_vector(p, -c_f, -c_r)
+        else:
+            self.static_deflection = (0.0, 0.0)
+            self._pvec = K.param_vector(p)
+        self._rp = road_param_vector(p)
+        self._kind = int(p["road"])
+        self.start_time = float(start_time)
+        self.stop_time = None if stop_time is None else float(stop_time)
+        self._samples = np.zeros(4)
+        if self._kind == ROAD_RANDOM:
+            horizon = self.stop_time if self.stop_time is not None else self.start_time + 10.0
+            self._ensure_road(horizon)
+        self.time = self.start_time
+        self.state = np.zeros(K.N_STATE)
+        K.start_peaks(self.state, self._pvec, self._road_at(self.time), self.peaks)
+        self.initialized = True
+
+    def _road_at(self, t) -> np.ndarray:
+        return road_table(self._kind, self._rp, self._samples, t)
+
+    def _ensure_road(self, t_end: float) -> None:
+        p = self.params
+        needed = random_road_length_needed(t_end, p)
+        if self._samples.shape[0] < needed:
+            # Grow geometrically so that open-ended runs regenerate rarely; the realisation is a
+            # pure function of (seed, grid), so regenerating never changes what was already used.
+            n = max(needed, 2 * self._samples.shape[0])
+            self._samples = random_road_samples(p["road_sigma"], p["road_alpha"],
+                                                p["road_dx"], p["road_seed"], n)
+
+    def step_boundaries(self, t_end: float) -> np.ndarray:
+        """Internal step boundaries from the current time to ``t_end`` [s].
+
+        The union of a fixed grid ``start_time + k*solver_step``, the road's input breakpoints
+        and the two ends. When communication points lie on the grid (1 ms stepping, or one
+        10-s step, with the default 1 ms solver step) the boundaries, and so the results, are
+        the same however the run is cut into communication steps.
+        """
+        h = self.params["solver_step"]
+        t0 = self.time
+        k_first = math.floor((t0 - self.start_time) / h + _GRID_SLACK) + 1
+        k_last = math.ceil((t_end - self.start_time) / h - _GRID_SLACK) - 1
+        grid = self.start_time + np.arange(k_first, k_last + 1) * h
+        inner = [b for b in input_breakpoints(self._kind, self._rp)
+                 if t0 + _GRID_SLACK * h < b < t_end - _GRID_SLACK * h]
+        pts = np.concatenate(([t0], grid, inner, [t_end]))
+        pts.sort()
+        keep = np.concatenate(([True], np.diff(pts) > _GRID_SLACK * h))
+        pts = pts[keep]
+        pts[-1] = t_end
+        return pts
+
+    def advance(self, t_end: float) -> None:
+        """Integrate from the current time to ``t_end`` [s] (see :meth:`step_boundaries`).
+
+        Raises
+        ------
+        ModelError
+            When the state becomes non-finite; the model stays at the last finite state.
+        """
+        if not self.initialized:
+            raise ModelError("advance() before initialize()")
+        dt = t_end - self.time
+        if dt < 0.0 or not math.isfinite(dt):
+            raise ModelError(f"cannot step from t = {self.time!r} to t = {t_end!r}")
+        if dt == 0.0:
+            return
+        if self._kind == ROAD_RANDOM:
+            self._ensure_road(t_end)
+        pts = self.step_boundaries(t_end)
+        # Integrate segment by segment between input breakpoints, each segment seeing the
+        # input's left limit at its end and its right limit at its start.
+        cuts = [0]
+        for b in input_breakpoints(self._kind, self._rp):
+            i = int(np.searchsorted(pts, b))
+            if 0 < i < len(pts) - 1 and pts[i] == b:
+                cuts.append(i)
+        cuts.append(len(pts) - 1)
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            seg = pts[a:b + 1]
+            road = road_table(self._kind, self._rp, self._samples, K.stage_times(seg),
+                              left_limit_last=b < len(pts) - 1)
+            done = K.integrate(self.state, seg, self._pvec, road, self.peaks)
+            if done < len(seg) - 1:
+                self.time = float(seg[done])
+                raise ModelError(
+                    f"non-finite state in the step from t = {self.time:.6g} s; the parameters "
+                    f"make the model diverge (try a smaller solver_step)")
+        self.time = t_end
+
+    # -- results ------------------------------------------------------------------------------
+    def outputs(self) -> dict[str, float]:
+        """Every output of :data:`OUTPUTS` at the current time."""
+        s = self.state
+        K.instant_outputs(s, self._pvec, self._road_at(self.time), self._out)
+        o = self._out
+        elapsed = self.time - self.start_time
+        if elapsed > 0.0:
+            rho = self.params["rho"]
+            road_damage = (s[8] + rho * s[9]) / elapsed
+            ride_rms = math.sqrt(max(s[10], 0.0) / elapsed)
+            vdv = max(s[11], 0.0) ** 0.25
+            crest = self.peaks[K.PK_AS] / ride_rms if ride_rms > 0.0 else 0.0
+        else:
+            road_damage = ride_rms = vdv = crest = 0.0
+        return {
+            "y_s": s[0], "theta": s[1], "y_uf": s[2], "y_ur": s[3],
+            "y_rf": o[K.O_YRF], "y_rr": o[K.O_YRR], "a_s": o[K.O_AS],
+            "F_tf": o[K.O_FTF], "F_tr": o[K.O_FTR],
+            "defl_f": o[K.O_DEFLF], "defl_r": o[K.O_DEFLR],
+            "road_damage": road_damage, "ride_rms": ride_rms, "vdv": vdv,
+            "crest_factor": crest,
+            "max_defl_f": self.peaks[K.PK_DEFLF], "max_defl_r": self.peaks[K.PK_DEFLR],
+        }
+
+    # -- state snapshot -----------------------------------------------------------------------
+    def get_snapshot(self) -> dict:
+        """Everything needed to continue this run exactly, as JSON-compatible data."""
+        return {
+            "params": dict(self.params),
+            "time": self.time,
+            "start_time": self.start_time,
+            "stop_time": self.stop_time,
+            "state": self.state.tolist(),
+            "peaks": self.peaks.tolist(),
+            "initialized": self.initialized,
+            "road_samples": int(self._samples.shape[0]),
+        }
+
+    def set_snapshot(self, snap: dict) -> None:
+        """Restore a snapshot from :meth:`get_snapshot` (possibly of another instance)."""
+        self.params = dict(snap["params"])
+        if snap["initialized"]:
+            self.initialize(snap["start_time"], snap["stop_time"])
+            if self._kind == ROAD_RANDOM and self._samples.shape[0] < snap["road_samples"]:
+                p = self.params
+                self._samples = random_road_samples(p["road_sigma"], p["road_alpha"],
+                                                    p["road_dx"], p["road_seed"],
+                                                    snap["road_samples"])
+        else:
+            self.initialized = False
+        self.time = float(snap["time"])
+        self.state = np.array(snap["state"], dtype=float)
+        self.peaks = np.array(snap["peaks"], dtype=float)

@@ -1,0 +1,184 @@
+"""Parameter table of the half-truck model: names, SI units, defaults and allowed ranges.
+
+This module is data only. It is shipped inside the FMU (the FMU declares its variables from it)
+and imported by the driver, so that both sides agree on names, units and defaults.
+
+Defaults: vehicle from Table 1 of the study, suspension from its Table 4 (nonlinear validation
+set), road from its Table 3. See ``docs/paper-deviations.md`` for every reading we chose.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: Standard gravity [m/s^2] (ISO 80000-3).
+G = 9.80665
+
+ROAD_SINE = 1
+ROAD_BUMP = 2
+ROAD_RANDOM = 3
+ROAD_NAMES = {ROAD_SINE: "sine", ROAD_BUMP: "bump", ROAD_RANDOM: "random"}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One model parameter.
+
+    Parameters
+    ----------
+    name : str
+        FMI variable name.
+    default : float or int or bool
+        Start value.
+    unit : str
+        SI unit, as printed in the FMU description.
+    description : str
+        What it is.
+    kind : str
+        ``"real"``, ``"integer"`` or ``"boolean"``.
+    lower, upper : float
+        Allowed closed or open interval (see ``lower_open``/``upper_open``).
+    """
+
+    name: str
+    default: float | int | bool
+    unit: str
+    description: str
+    kind: str = "real"
+    lower: float = -math.inf
+    upper: float = math.inf
+    lower_open: bool = False
+    upper_open: bool = False
+
+    def allowed(self) -> str:
+        """Human-readable allowed range, e.g. ``(0, inf) kg``."""
+        if self.kind == "boolean":
+            return "true or false"
+        if self.name == "road":
+            return "1 (sine), 2 (bump) or 3 (random)"
+        lo = "(" if self.lower_open else "["
+        hi = ")" if self.upper_open or math.isinf(self.upper) else "]"
+        lo = "(" if math.isinf(self.lower) else lo
+
+        def fmt(v: float) -> str:
+            return "inf" if math.isinf(v) else f"{v:g}"
+
+        text = f"{lo}{fmt(self.lower)}, {fmt(self.upper)}{hi}"
+        return f"{text} {self.unit}".rstrip()
+
+    def check(self, value) -> str | None:
+        """Return ``None`` when ``value`` is allowed, else a message naming this parameter."""
+        if self.kind == "boolean":
+            return None
+        v = float(value)
+        bad = not math.isfinite(v)
+        if not bad:
+            bad = v < self.lower or (self.lower_open and v == self.lower)
+            bad = bad or v > self.upper or (self.upper_open and v == self.upper)
+        if self.kind == "integer" and not bad and v != int(v):
+            bad = True
+        if bad:
+            return f"{self.name} = {value!r} is outside the allowed range {self.allowed()}"
+        return None
+
+
+def _pos(name, default, unit, description):
+    return ParamSpec(name, default, unit, description, lower=0.0, lower_open=True)
+
+
+def _nonneg(name, default, unit, description):
+    return ParamSpec(name, default, unit, description, lower=0.0)
+
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    # Vehicle: Table 1
+    _pos("m_s", 9000.0, "kg", "sprung mass"),
+    _pos("I_s", 20439.0, "kg.m2", "pitch moment of inertia of the sprung mass about its CG"),
+    _pos("m_uf", 450.0, "kg", "front unsprung mass"),
+    _pos("m_ur", 550.0, "kg", "rear unsprung mass"),
+    _pos("a1", 2.340, "m", "distance from CG to the front suspension"),
+    _pos("a2", 2.885, "m", "distance from CG to the rear suspension"),
+    _pos("k_tf", 101115.0, "N/m", "front tyre stiffness"),
+    _pos("k_tr", 101115.0, "N/m", "rear tyre stiffness"),
+    _nonneg("c_tf", 700.0, "N.s/m", "front tyre damping"),
+    _nonneg("c_tr", 700.0, "N.s/m", "rear tyre damping"),
+    # Suspension: Table 4 (nonlinear validation set); linear is k2 = k4 = 0
+    _nonneg("k1", 66824.4, "N/m", "front suspension linear stiffness (k_sf when linear)"),
+    _nonneg("k2", 3098210.0, "N/m3", "front suspension cubic stiffness"),
+    _nonneg("k3", 66824.4, "N/m", "rear suspension linear stiffness (k_sr when linear)"),
+    _nonneg("k4", 2098120.0, "N/m3", "rear suspension cubic stiffness"),
+    _nonneg("c_sf", 1190.0, "N.s/m", "front suspension damping"),
+    _nonneg("c_sr", 1000.0, "N.s/m", "rear suspension damping"),
+    # Indices
+    _nonneg("rho", 1.0, "1", "weight of the rear tyre in the road-damage index"),
+    # Mode
+    ParamSpec("gravity", False, "", "false: paper mode (no gravity, all states start at zero); "
+              "true: preloaded mode (gravity, start at the static equilibrium, outputs are "
+              "deviations from it)", kind="boolean"),
+    # Road
+    ParamSpec("road", ROAD_SINE, "", "road profile: 1 sine, 2 bump, 3 random", kind="integer",
+              lower=1, upper=3),
+    _nonneg("y_r", 0.0198, "m", "sine road amplitude"),
+    _nonneg("omega", 41.20, "rad/s", "sine road angular frequency (temporal)"),
+    _pos("V", 50.0 / 3.6, "m/s", "forward speed"),
+    ParamSpec("bump_height", 0.08, "m", "height of the 1-cos hump (negative: a dip)"),
+    _pos("bump_length", 3.7, "m", "length of the 1-cos hump along the road"),
+    _nonneg("bump_start", 7.0, "m", "distance from the front wheel to the start of the hump at t = 0"),
+    _nonneg("road_sigma", 0.005, "m", "standard deviation of the random road"),
+    _pos("road_alpha", 0.15, "1/m", "shape coefficient of the random road PSD (eq. 8)"),
+    ParamSpec("road_seed", 1, "", "seed of the random road realisation", kind="integer",
+              lower=0, upper=2**31 - 1),
+    _pos("road_dx", 0.05, "m", "spatial grid of the random road realisation"),
+    # Solver
+    ParamSpec("solver_step", 1e-3, "s", "largest internal fixed step of the RK4 integrator",
+              lower=0.0, lower_open=True, upper=0.01),
+)
+
+PARAM_BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
+
+#: Parameters of the suspension that a designer varies.
+SUSPENSION_NAMES = ("k1", "k2", "k3", "k4", "c_sf", "c_sr")
+
+
+def defaults() -> dict[str, float | int | bool]:
+    """Return a fresh dict of every parameter's default value."""
+    return {p.name: p.default for p in PARAMETERS}
+
+
+#: The study's Table 3: linear half HGV validation set (tyre damping zero there).
+TABLE3_LINEAR = {
+    "k1": 66824.4, "k2": 0.0, "k3": 66824.4, "k4": 0.0,
+    "c_sf": 1190.0, "c_sr": 1000.0, "c_tf": 0.0, "c_tr": 0.0,
+    "k_tf": 101115.0, "k_tr": 101115.0, "y_r": 0.0198, "omega": 41.20, "V": 50.0 / 3.6,
+}
+
+#: The study's Table 4: nonlinear half HGV validation set.
+TABLE4_NONLINEAR = {
+    "k1": 66824.4, "k2": 3098210.0, "k3": 66824.4, "k4": 2098120.0,
+    "c_sf": 1190.0, "c_sr": 1000.0, "c_tf": 700.0, "c_tr": 700.0,
+    "k_tf": 101115.0, "k_tr": 101115.0, "y_r": 0.0198, "omega": 41.20, "V": 50.0 / 3.6,
+}
+
+
+def validate(values: dict) -> list[str]:
+    """Check a full parameter dict; return one message per problem (empty when valid).
+
+    Checks every value against its range, then the cross-parameter condition that
+    preloaded mode needs a static equilibrium (some stiffness on each axle).
+    """
+    problems = []
+    for name, value in values.items():
+        spec = PARAM_BY_NAME.get(name)
+        if spec is None:
+            problems.append(f"unknown parameter {name!r}")
+            continue
+        msg = spec.check(value)
+        if msg:
+            problems.append(msg)
+    if values.get("gravity"):
+        for k_lin, k_cub, axle in (("k1", "k2", "front"), ("k3", "k4", "rear")):
+            if values.get(k_lin, 1.0) == 0.0 and values.get(k_cub, 1.0) == 0.0:
+                problems.append(f"{k_lin} and {k_cub} are both 0: the {axle} suspension has no "
+                                f"static equilibrium under gravity; need {k_lin} > 0 or {k_cub} > 0")
+    return problems

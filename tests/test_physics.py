@@ -1,0 +1,246 @@
+"""Physics of the shipped model (halftruck_phys) against closed forms and conservation laws."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from halftruck_phys import HalfTruckModel, ModelError
+from halftruck_phys.parameters import G, TABLE3_LINEAR, TABLE4_NONLINEAR, defaults, validate
+from halftruck_phys.statics import axle_loads, cubic_spring_deflection
+
+
+def cardano(k, kc, w):
+    """Real root of kc d^3 + k d - w = 0 by Cardano's formula (k, kc > 0: one real root)."""
+    p, q = k / kc, -w / kc
+    disc = math.sqrt(q * q / 4 + p**3 / 27)
+    return np.cbrt(-q / 2 + disc) + np.cbrt(-q / 2 - disc)
+
+
+@pytest.mark.parametrize("k,kc,w", [(66824.4, 3098210.0, 48750.0), (1e5, 1e8, 5e4),
+                                    (5e5, 1e3, 4e4), (1e3, 1e8, 4e4), (2e5, 2e7, 1.0)])
+def test_cubic_static_deflection_matches_cardano(k, kc, w):
+    d = cubic_spring_deflection(k, kc, w)
+    # Cardano loses digits to cancellation when k is small; the residual is the sharp check.
+    assert d == pytest.approx(cardano(k, kc, w), rel=1e-9)
+    assert k * d + kc * d**3 == pytest.approx(w, rel=1e-12)
+
+
+def test_static_deflection_limits():
+    assert cubic_spring_deflection(1e5, 0.0, 5e4) == pytest.approx(0.5, rel=1e-15)
+    assert cubic_spring_deflection(0.0, 8e6, 1e6) == pytest.approx(0.5, rel=1e-14)
+    assert cubic_spring_deflection(0.0, 0.0, 1.0) == math.inf
+    assert cubic_spring_deflection(1e5, 1e6, 0.0) == 0.0
+
+
+def test_axle_loads_balance_weight_and_moment():
+    w_f, w_r = axle_loads(9000.0, 2.34, 2.885)
+    assert w_f + w_r == pytest.approx(9000.0 * G, rel=1e-15)
+    assert w_f * 2.34 == pytest.approx(w_r * 2.885, rel=1e-14)
+
+
+def run_model(params, t_end, steps=None):
+    m = HalfTruckModel()
+    m.update(params)
+    m.initialize(0.0, t_end)
+    if steps is None:
+        m.advance(t_end)
+    else:
+        for t in np.linspace(0.0, t_end, steps + 1)[1:]:
+            m.advance(float(t))
+    return m
+
+
+def test_preloaded_model_rests_at_static_equilibrium_on_flat_road():
+    m = run_model({**TABLE4_NONLINEAR, "gravity": True, "y_r": 0.0}, 3.0)
+    out = m.outputs()
+    assert max(abs(out[k]) for k in ("y_s", "theta", "y_uf", "y_ur")) < 1e-13
+    c_f, c_r = m.static_deflection
+    w_f, w_r = axle_loads(9000.0, 2.34, 2.885)
+    assert 66824.4 * c_f + 3098210.0 * c_f**3 == pytest.approx(w_f, rel=1e-12)
+    assert 66824.4 * c_r + 2098120.0 * c_r**3 == pytest.approx(w_r, rel=1e-12)
+
+
+def mechanical_energy(m: HalfTruckModel) -> float:
+    p = m.params
+    s = m.state
+    d_f = s[0] + p["a1"] * s[1] - s[2]
+    d_r = s[0] - p["a2"] * s[1] - s[3]
+    kinetic = 0.5 * (p["m_s"] * s[4] ** 2 + p["I_s"] * s[5] ** 2 + p["m_uf"] * s[6] ** 2
+                     + p["m_ur"] * s[7] ** 2)
+    springs = (0.5 * p["k1"] * d_f**2 + 0.25 * p["k2"] * d_f**4
+               + 0.5 * p["k3"] * d_r**2 + 0.25 * p["k4"] * d_r**4)
+    tyres = 0.5 * (p["k_tf"] * s[2] ** 2 + p["k_tr"] * s[3] ** 2)
+    return kinetic + springs + tyres
+
+
+def test_energy_is_conserved_without_damping_on_a_flat_road():
+    m = HalfTruckModel()
+    m.update({**TABLE4_NONLINEAR, "c_sf": 0.0, "c_sr": 0.0, "c_tf": 0.0, "c_tr": 0.0,
+              "y_r": 0.0})
+    m.initialize(0.0, 5.0)
+    m.state[:4] = [0.05, 0.01, -0.02, 0.03]  # large enough that the cubic terms matter
+    e0 = mechanical_energy(m)
+    energies = []
+    for t in np.arange(1, 51) * 0.1:
+        m.advance(float(t))
+        energies.append(mechanical_energy(m))
+    drift = max(abs(e - e0) for e in energies) / e0
+    assert drift < 1e-8
+    # and it did move: the energy is exchanged, not frozen
+    assert abs(m.state[0] - 0.05) > 1e-3
+
+
+def linear_matrices(p):
+    a1, a2 = p["a1"], p["a2"]
+    M = np.diag([p["m_s"], p["I_s"], p["m_uf"], p["m_ur"]])
+    Gm = np.array([[1, a1, -1, 0], [1, -a2, 0, -1]], dtype=float)
+    K = Gm.T @ np.diag([p["k1"], p["k3"]]) @ Gm + np.diag([0, 0, p["k_tf"], p["k_tr"]])
+    C = Gm.T @ np.diag([p["c_sf"], p["c_sr"]]) @ Gm + np.diag([0, 0, p["c_tf"], p["c_tr"]])
+    return M, C, K
+
+
+def test_linear_steady_state_matches_exact_frequency_response():
+    # Strong dampers so that the transient has decayed to far below 1e-6 within 25 s.
+    params = {**defaults(), **TABLE3_LINEAR, "c_sf": 2.0e4, "c_sr": 2.0e4,
+              "c_tf": 700.0, "c_tr": 700.0}
+    M, C, K = linear_matrices(params)
+    w, yr = params["omega"], params["y_r"]
+    td = (params["a1"] + params["a2"]) / params["V"]
+    Bk = np.array([[0, 0], [0, 0], [params["k_tf"], 0], [0, params["k_tr"]]])
+    Bc = np.array([[0, 0], [0, 0], [params["c_tf"], 0], [0, params["c_tr"]]])
+    u_hat = yr * np.array([1.0, np.exp(-1j * w * td)])
+    q_hat = np.linalg.solve(-w**2 * M + 1j * w * C + K, (Bk + 1j * w * Bc) @ u_hat)
+    m = HalfTruckModel()
+    m.update(params)
+    m.initialize(0.0, 27.0)
+    errs = []
+    for t in np.arange(25.0, 27.0 + 1e-9, 0.01):
+        m.advance(float(t))
+        exact = np.imag(q_hat * np.exp(1j * w * t))
+        errs.append(np.abs(m.state[:4] - exact) / np.abs(q_hat))
+    assert np.max(errs) < 1e-6
+
+
+def test_free_vibration_follows_each_undamped_mode_at_its_eigenfrequency():
+    params = {**defaults(), **TABLE3_LINEAR}
+    params.update({"c_sf": 0.0, "c_sr": 0.0, "c_tf": 0.0, "c_tr": 0.0, "y_r": 0.0})
+    M, _, K = linear_matrices(params)
+    lam, modes = np.linalg.eig(np.linalg.solve(M, K))
+    freqs = np.sqrt(lam.real)
+    # two body modes (bounce/pitch, ~1 Hz) and two wheel-hop modes (~3 Hz)
+    assert sorted(freqs / (2 * np.pi))[1] < 1.5 < sorted(freqs / (2 * np.pi))[2]
+    for j in range(4):
+        phi = modes[:, j].real / np.max(np.abs(modes[:, j].real)) * 0.01
+        m = HalfTruckModel()
+        m.update(params)
+        m.initialize(0.0, 2.0)
+        m.state[:4] = phi
+        worst = 0.0
+        for t in np.arange(1, 201) * 0.01:
+            m.advance(float(t))
+            worst = max(worst, np.max(np.abs(m.state[:4] - phi * np.cos(freqs[j] * t))))
+        assert worst < 1e-7 * 0.01, (j, worst)  # 1e-7 of the modal amplitude
+
+
+@pytest.mark.parametrize("road", [1, 2, 3])
+def test_indices_do_not_depend_on_the_communication_step(road):
+    params = {**TABLE4_NONLINEAR, "road": road}
+    one = run_model(params, 10.0).outputs()
+    many = run_model(params, 10.0, steps=10000).outputs()
+    for name in ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f",
+                 "max_defl_r", "y_s"):
+        assert many[name] == pytest.approx(one[name], rel=1e-9, abs=1e-15), name
+
+
+def test_running_indices_follow_their_definitions_on_a_step_grid():
+    m = HalfTruckModel()
+    m.update({**TABLE4_NONLINEAR, "road": 2})
+    m.initialize(0.0, 5.0)
+    times = np.arange(1, 50001) * 1e-4
+    f4, a2, a4, amax, dmax = [], [], [], 0.0, 0.0
+    out0 = m.outputs()
+    samples = [out0]
+    for t in times:
+        m.advance(float(t))
+        samples.append(m.outputs())
+    t = np.concatenate(([0.0], times))
+    ftf = np.array([s["F_tf"] for s in samples])
+    ftr = np.array([s["F_tr"] for s in samples])
+    a = np.array([s["a_s"] for s in samples])
+    from scipy.integrate import simpson
+
+    rd = simpson(ftf**4 + ftr**4, x=t) / 5.0
+    rms = math.sqrt(simpson(a**2, x=t) / 5.0)
+    final = samples[-1]
+    assert final["road_damage"] == pytest.approx(rd, rel=1e-6)
+    assert final["ride_rms"] == pytest.approx(rms, rel=1e-6)
+    assert final["vdv"] == pytest.approx(simpson(a**4, x=t) ** 0.25, rel=1e-6)
+    assert final["crest_factor"] == pytest.approx(np.max(np.abs(a)) / rms, rel=1e-6)
+    defl = np.array([s["defl_f"] for s in samples])
+    assert final["max_defl_f"] == pytest.approx(np.max(np.abs(defl)), rel=1e-9)
+
+
+def test_rho_weights_the_rear_tyre():
+    base = run_model({"road": 2, "rho": 0.0}, 5.0)
+    both = run_model({"road": 2, "rho": 1.0}, 5.0)
+    rear_only = both.state[9] / 5.0
+    assert both.outputs()["road_damage"] == pytest.approx(
+        base.outputs()["road_damage"] + rear_only, rel=1e-12)
+
+
+def test_out_of_range_parameters_are_rejected_by_name():
+    m = HalfTruckModel()
+    for name, value in [("m_s", 0.0), ("I_s", -1.0), ("k_tf", 0.0), ("c_sf", -5.0),
+                        ("k2", math.nan), ("V", math.inf), ("road", 4), ("solver_step", 0.5)]:
+        with pytest.raises(ModelError, match=name):
+            m.set(name, value)
+    with pytest.raises(ModelError, match="unknown parameter"):
+        m.set("mass", 1.0)
+    problems = validate({**defaults(), "gravity": True, "k1": 0.0, "k2": 0.0})
+    assert problems and "k1 and k2" in problems[0]
+
+
+def test_divergence_is_an_error_not_garbage():
+    m = HalfTruckModel()
+    m.update({"k2": 1e18, "y_r": 0.5})
+    m.initialize(0.0, 1.0)
+    with pytest.raises(ModelError, match="non-finite"):
+        m.advance(1.0)
+    assert np.all(np.isfinite(m.state))
+    assert m.time < 1.0
+
+
+def test_snapshot_restores_the_run_exactly():
+    m = run_model({**TABLE4_NONLINEAR, "road": 3}, 2.0)
+    snap = json.loads(json.dumps(m.get_snapshot()))  # survives serialisation
+    m.advance(6.0)
+    expected = m.outputs()
+    other = HalfTruckModel()
+    other.set_snapshot(snap)
+    other.advance(6.0)
+    assert other.outputs() == expected
+
+
+def test_compiled_and_plain_python_kernels_give_the_same_numbers():
+    code = ("import json; from halftruck_phys import HalfTruckModel, _jit;"
+            "from halftruck_phys.parameters import TABLE4_NONLINEAR as T;"
+            "out = {};"
+            "exec('for r in (1, 2, 3):\\n m = HalfTruckModel(); m.update({**T, \"road\": r});"
+            " m.initialize(0, 2.0); m.advance(2.0); out[r] = m.outputs()');"
+            "print(json.dumps({'jit': _jit.JIT_ENABLED, 'out': out}))")
+    results = {}
+    for flag in ("0", "1"):
+        env = {**os.environ, "HALFTRUCK_DISABLE_JIT": flag}
+        proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                              text=True, check=True)
+        results[flag] = json.loads(proc.stdout)
+    assert results["1"]["jit"] is False
+    for road in ("1", "2", "3"):
+        jit, plain = results["0"]["out"][road], results["1"]["out"][road]
+        for name, value in plain.items():
+            assert jit[name] == pytest.approx(value, rel=1e-12, abs=1e-18), (road, name)
