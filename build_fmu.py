@@ -13,6 +13,11 @@ What this adds to a plain ``pythonfmu build``:
   slave's logged failures into fmi2Error. Without a C compiler the FMU is still built, with a
   warning, and reports such failures as fmi2Discard.
 * ``canGetAndSetFMUstate`` is declared: the slave snapshots its whole integrator state.
+* numba's on-disk cache of the kernels is compiled at build time and shipped in the FMU.
+  numba (>= 0.59) keys a cache entry by the source file's content, the numba version and the
+  CPU, and finds it in ``__pycache__`` beside the source: so an FMU extracted to a fresh temp
+  folder on the build machine starts without the JIT compile (about 3 s here). On another CPU
+  or numba version the kernels are simply compiled at first use.
 
 Usage: ``python build_fmu.py [--out models/HalfTruck.fmu]``.
 """
@@ -63,6 +68,36 @@ def _stage(stage: Path, tag: str) -> tuple[Path, Path]:
     slave = stage / f"halftruck_slave_{tag}.py"
     slave.write_text(text)
     return slave, pkg_dir
+
+
+WARM_UP = """
+import importlib, sys
+sys.path.insert(0, sys.argv[1])
+phys = importlib.import_module(sys.argv[2])
+if not phys._jit.JIT_ENABLED:
+    raise SystemExit(0)
+for road in (1, 2, 3):
+    m = phys.HalfTruckModel()
+    m.set("road", road)
+    m.initialize(0.0, 0.5)
+    for t in (0.25, 0.5):
+        m.advance(t)
+    m.outputs()
+"""
+
+
+def _warm_jit_cache(stage: Path, package: str) -> list[Path]:
+    """Compile the kernels in a clean process; return the numba cache files it wrote."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT", "HALFTRUCK_DISABLE_JIT")}
+    result = subprocess.run([sys.executable, "-c", WARM_UP, str(stage), package], env=env,
+                            capture_output=True, text=True)
+    if result.returncode != 0:
+        print(f"warning: JIT warm-up failed, the FMU will compile at first use:\n"
+              f"{result.stderr.strip()}", file=sys.stderr)
+        return []
+    cache = stage / package / "__pycache__"
+    return sorted(p for p in cache.glob("*") if p.suffix in (".nbi", ".nbc"))
 
 
 def _fix_model_description(xml: bytes) -> tuple[bytes, int]:
@@ -143,6 +178,7 @@ def build(out: Path = DEFAULT_OUT, *, shim: bool = True, quiet: bool = False) ->
             for name in [m for m in sys.modules if m.endswith(tag)
                          or m.startswith(f"halftruck_phys_{tag}.")]:
                 del sys.modules[name]
+        jit_files = _warm_jit_cache(stage, pkg_dir.name)
         with zipfile.ZipFile(raw) as zin:
             md, error_vr = _fix_model_description(zin.read("modelDescription.xml"))
             shim_so = tmp / "shim.so"
@@ -158,6 +194,8 @@ def build(out: Path = DEFAULT_OUT, *, shim: bool = True, quiet: bool = False) ->
                         zout.write(shim_so, name)
                     else:
                         zout.writestr(item, zin.read(name))
+                for f in jit_files:
+                    zout.write(f, f"resources/{pkg_dir.name}/__pycache__/{f.name}")
         os.replace(tmp_out, out)
     if reason is not None:
         print(f"warning: {reason}; failures will be reported as fmi2Discard, not fmi2Error",

@@ -7,6 +7,7 @@ run; re-instantiating per run would leak memory and grow ``sys.path`` in the hos
 from __future__ import annotations
 
 import hashlib
+import itertools
 import os
 import shutil
 import tempfile
@@ -28,6 +29,23 @@ LOG_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
 class FmuRunError(RuntimeError):
     """An FMI call failed; the message carries the FMU's logged reason."""
+
+
+# fmpy's native logger proxy (which formats the variadic FMI message) keeps one Python callback
+# per process, so every runner shares this one and messages are routed by componentEnvironment.
+_MESSAGE_SINKS: dict[int, list] = {}
+_next_sink = itertools.count(1)
+
+
+def _route_log(env, instance, status, category, message):
+    sink = _MESSAGE_SINKS.get(env or 0)
+    if sink is None:
+        return
+    label = LOG_LABELS[status] if 0 <= status < len(LOG_LABELS) else str(status)
+    sink.append((label, message.decode("utf-8", "replace") if message else ""))
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_route_log)
 
 
 def cache_root() -> Path:
@@ -88,8 +106,11 @@ class FmuRunner:
         self.unzip_dir = extract_cached(self.fmu_path, cache_dir)
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self.messages: list[tuple[str, str]] = []
+        self._sink_id = next(_next_sink)
+        _MESSAGE_SINKS[self._sink_id] = self.messages
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.logger = _LOGGER
+        self._callbacks.componentEnvironment = self._sink_id
         from fmpy import calloc, free
 
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -113,10 +134,6 @@ class FmuRunner:
         self._start_values = self.start_values()
 
     # -- logging ------------------------------------------------------------------------------
-    def _log(self, env, instance, status, category, message):
-        label = LOG_LABELS[status] if 0 <= status < len(LOG_LABELS) else str(status)
-        self.messages.append((label, message.decode("utf-8", "replace") if message else ""))
-
     def _reason(self) -> str:
         bad = [m for label, m in self.messages if label in ("ERROR", "FATAL", "DISCARD")]
         return "; ".join(bad) if bad else "no reason logged"
@@ -217,6 +234,7 @@ class FmuRunner:
             except Exception:
                 pass
             self.fmu.freeInstance()
+            _MESSAGE_SINKS.pop(self._sink_id, None)
             self._closed = True
 
     def __enter__(self):

@@ -49,13 +49,9 @@ N_PARAMS = 22
 VEHICLE_NAMES = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
                  "k1", "k2", "k3", "k4", "c_sf", "c_sr")
 
-# Layout of the instantaneous-output vector written by ``instant_outputs``.
-(O_YRF, O_YRR, O_AS, O_FTF, O_FTR, O_DEFLF, O_DEFLR) = range(7)
-N_OUT = 7
-
-# Layout of the running-peak vector.
-PK_AS, PK_DEFLF, PK_DEFLR = range(3)
-N_PEAKS = 3
+# Layout of the running-peak vector; PK_A_LAST is not a peak but a_s at the final state.
+PK_AS, PK_DEFLF, PK_DEFLR, PK_A_LAST = range(4)
+N_PEAKS = 4
 
 
 def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0) -> np.ndarray:
@@ -114,20 +110,6 @@ def derivatives(s, p, road, r, ds):
     return a_s
 
 
-@kernel
-def instant_outputs(s, p, road, out):
-    """Instantaneous outputs at state ``s`` with road inputs ``road[0]`` into ``out``."""
-    ds = np.empty(N_STATE)
-    a_s = derivatives(s, p, road, 0, ds)
-    out[O_YRF] = road[0, 0]
-    out[O_YRR] = road[0, 2]
-    out[O_AS] = a_s
-    out[O_FTF] = p[P_KTF] * (s[2] - road[0, 0])
-    out[O_FTR] = p[P_KTR] * (s[3] - road[0, 2])
-    out[O_DEFLF] = s[0] + p[P_A1] * s[1] - s[2]
-    out[O_DEFLR] = s[0] - p[P_A2] * s[1] - s[3]
-
-
 @kernel(inline=True)
 def _update_peaks(s, p, a_s, peaks):
     aa = abs(a_s)
@@ -141,14 +123,11 @@ def _update_peaks(s, p, a_s, peaks):
         peaks[PK_DEFLR] = dr
 
 
-@kernel
-def start_peaks(s, p, road, peaks):
-    """Reset ``peaks`` to the values at the initial point (road inputs ``road[0]``)."""
-    ds = np.empty(N_STATE)
-    a_s = derivatives(s, p, road, 0, ds)
-    for i in range(N_PEAKS):
-        peaks[i] = 0.0
-    _update_peaks(s, p, a_s, peaks)
+def acceleration(s, p, road_row) -> float:
+    """Sprung-mass CG acceleration [m/s^2] at state ``s`` with road inputs ``road_row`` (1x4)."""
+    scratch = np.zeros(N_PEAKS)
+    integrate(s.copy(), np.zeros(1), p, road_row, scratch)
+    return float(scratch[PK_A_LAST])
 
 
 def stage_times(boundaries: np.ndarray) -> np.ndarray:
@@ -166,7 +145,8 @@ def integrate(s, boundaries, p, road, peaks):
 
     ``road`` is the table of road inputs at :func:`stage_times`: row ``2i`` at the start of
     step ``i``, ``2i+1`` at its midpoint, ``2i+2`` at its end. ``peaks`` is updated at the end
-    of every step.
+    of every step, and ``peaks[PK_A_LAST]`` receives the acceleration at the final state (with a
+    single boundary: at the given state, which is how callers evaluate it without stepping).
 
     Returns
     -------
@@ -182,7 +162,7 @@ def integrate(s, boundaries, p, road, peaks):
     tmp = np.empty(N_STATE)
     # The slope at the end of one step is the first stage of the next (FSAL), and it also
     # gives the end-of-step acceleration for the peaks: four evaluations per step, not five.
-    derivatives(s, p, road, 0, k1)
+    peaks[PK_A_LAST] = derivatives(s, p, road, 0, k1)
     for i in range(n_steps):
         h = boundaries[i + 1] - boundaries[i]
         half = 0.5 * h
@@ -208,4 +188,5 @@ def integrate(s, boundaries, p, road, peaks):
             s[j] = tmp[j]
         a_end = derivatives(s, p, road, r + 2, k1)
         _update_peaks(s, p, a_end, peaks)
+        peaks[PK_A_LAST] = a_end
     return n_steps

@@ -74,7 +74,6 @@ class HalfTruckModel:
         self._pvec = np.zeros(K.N_PARAMS)
         self._rp = np.zeros(8)
         self._samples = np.zeros(4)
-        self._out = np.zeros(K.N_OUT)
         self._kind = 1
         self.initialized = False
 
@@ -125,7 +124,11 @@ class HalfTruckModel:
             self._ensure_road(horizon)
         self.time = self.start_time
         self.state = np.zeros(K.N_STATE)
-        K.start_peaks(self.state, self._pvec, self._road_at(self.time), self.peaks)
+        self.peaks = np.zeros(K.N_PEAKS)
+        out = self.outputs()
+        self.peaks[K.PK_AS] = abs(out["a_s"])
+        self.peaks[K.PK_DEFLF] = abs(out["defl_f"])
+        self.peaks[K.PK_DEFLR] = abs(out["defl_r"])
         self.initialized = True
 
     def _road_at(self, t) -> np.ndarray:
@@ -205,11 +208,12 @@ class HalfTruckModel:
     def outputs(self) -> dict[str, float]:
         """Every output of :data:`OUTPUTS` at the current time."""
         s = self.state
-        K.instant_outputs(s, self._pvec, self._road_at(self.time), self._out)
-        o = self._out
+        p = self.params
+        road = self._road_at(self.time)
+        y_rf, y_rr = road[0, 0], road[0, 2]
         elapsed = self.time - self.start_time
         if elapsed > 0.0:
-            rho = self.params["rho"]
+            rho = p["rho"]
             road_damage = (s[8] + rho * s[9]) / elapsed
             ride_rms = math.sqrt(max(s[10], 0.0) / elapsed)
             vdv = max(s[11], 0.0) ** 0.25
@@ -218,9 +222,9 @@ class HalfTruckModel:
             road_damage = ride_rms = vdv = crest = 0.0
         return {
             "y_s": s[0], "theta": s[1], "y_uf": s[2], "y_ur": s[3],
-            "y_rf": o[K.O_YRF], "y_rr": o[K.O_YRR], "a_s": o[K.O_AS],
-            "F_tf": o[K.O_FTF], "F_tr": o[K.O_FTR],
-            "defl_f": o[K.O_DEFLF], "defl_r": o[K.O_DEFLR],
+            "y_rf": y_rf, "y_rr": y_rr, "a_s": K.acceleration(s, self._pvec, road),
+            "F_tf": p["k_tf"] * (s[2] - y_rf), "F_tr": p["k_tr"] * (s[3] - y_rr),
+            "defl_f": s[0] + p["a1"] * s[1] - s[2], "defl_r": s[0] - p["a2"] * s[1] - s[3],
             "road_damage": road_damage, "ride_rms": ride_rms, "vdv": vdv,
             "crest_factor": crest,
             "max_defl_f": self.peaks[K.PK_DEFLF], "max_defl_r": self.peaks[K.PK_DEFLR],

@@ -1,0 +1,149 @@
+"""Speed of one 10-s sine-road simulation: FMU path vs compiled kernel vs scipy reference.
+
+Prints medians over repeated runs (after a warm-up), their ratios measured in this one run, the
+start-up of the FMU in fresh processes (fresh extraction with the shipped numba cache, again,
+and with the kernels compiled from scratch), and the
+time per reset-and-run cycle early and late in 2000 cycles (no slowdown expected).
+
+    python benchmarks/bench_simulation.py [--fmu models/HalfTruck.fmu] [--repeat 50]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def median_time(fn, repeat: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def startup(fmu: Path, cache: Path, numba_cache: Path | None = None) -> float:
+    """Seconds from process start (after imports) to the first 10-s result, in a new process.
+
+    With ``numba_cache`` set (an empty folder) numba cannot use the cache shipped in the FMU and
+    compiles the kernels from scratch.
+    """
+    env = dict(os.environ)
+    if numba_cache is not None:
+        env["NUMBA_CACHE_DIR"] = str(numba_cache)
+    code = (
+        "import time, sys; from halftruck.fmu_runner import FmuRunner;"
+        f"t0 = time.perf_counter(); r = FmuRunner({str(fmu)!r}, cache_dir={str(cache)!r});"
+        "r.run({}, 10.0); print(time.perf_counter() - t0)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=env)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fmu", type=Path, default=ROOT / "models" / "HalfTruck.fmu")
+    parser.add_argument("--repeat", type=int, default=50)
+    parser.add_argument("--cycles", type=int, default=2000)
+    args = parser.parse_args()
+
+    from halftruck.fmu_runner import FmuRunner
+    from halftruck.reference import ReferenceModel
+    from halftruck_phys import HalfTruckModel
+    from halftruck_phys import kernel as K
+    from halftruck_phys.parameters import TABLE4_NONLINEAR
+
+    params = {**TABLE4_NONLINEAR, "road": 1}
+    with tempfile.TemporaryDirectory() as tmp:
+        runner = FmuRunner(args.fmu, cache_dir=tmp)
+        t_fmu = median_time(lambda: runner.run(params, 10.0), args.repeat)
+
+        def model_run():
+            m = HalfTruckModel()
+            m.update(params)
+            m.initialize(0.0, 10.0)
+            m.advance(10.0)
+            return m.outputs()
+
+        t_model = median_time(model_run, args.repeat)
+
+        m = HalfTruckModel()
+        m.update(params)
+        m.initialize(0.0, 10.0)
+        pts = m.step_boundaries(10.0)
+        road = m._road_at(K.stage_times(pts))
+
+        def kernel_only():
+            K.integrate(np.zeros(K.N_STATE), pts, m._pvec, road, np.zeros(K.N_PEAKS))
+
+        t_kernel = median_time(kernel_only, args.repeat)
+        ref = ReferenceModel(params)
+        t_ref = median_time(lambda: ref.simulate(10.0, np.array([10.0])), max(3, args.repeat // 10))
+
+        def cycle():
+            runner.run({"road": 2, "bump_start": 0.0}, 0.5)
+
+        cyc = []
+        for _ in range(args.cycles):
+            t0 = time.perf_counter()
+            cycle()
+            cyc.append(time.perf_counter() - t0)
+        runner.close()
+
+        compiled = startup(args.fmu, Path(tmp) / "c1", Path(tmp) / "empty_numba_cache")
+        cold = startup(args.fmu, Path(tmp) / "c2")
+        warm = startup(args.fmu, Path(tmp) / "c2")
+    early = statistics.median(cyc[:200])
+    late = statistics.median(cyc[-200:])
+    figures = {
+        "fmu_runner_ms": t_fmu * 1e3,
+        "model_direct_ms": t_model * 1e3,
+        "kernel_integrate_ms": t_kernel * 1e3,
+        "scipy_reference_ms": t_ref * 1e3,
+        "ratio_fmu_over_model": t_fmu / t_model,
+        "ratio_fmu_over_kernel": t_fmu / t_kernel,
+        "ratio_reference_over_fmu": t_ref / t_fmu,
+        "startup_jit_compile_s": compiled,
+        "jit_startup_cold_s": cold,
+        "jit_startup_warm_s": warm,
+        "reset_cycle_first200_ms": early * 1e3,
+        "reset_cycle_last200_ms": late * 1e3,
+        "reset_cycle_slowdown": late / early,
+    }
+    print(f"10-s sine road, Table 4 suspension, medians of {args.repeat} runs "
+          f"(numba kernel, 1 ms RK4):")
+    print(f"  FMU via FmuRunner (reset + params + one doStep): {figures['fmu_runner_ms']:8.3f} ms")
+    print(f"  HalfTruckModel direct (road table + kernel):     {figures['model_direct_ms']:8.3f} ms")
+    print(f"  kernel integrate() alone:                        "
+          f"{figures['kernel_integrate_ms']:8.3f} ms")
+    print(f"  scipy reference (DOP853, rtol 1e-10):            "
+          f"{figures['scipy_reference_ms']:8.1f} ms")
+    print(f"  ratio FMU / direct model: {figures['ratio_fmu_over_model']:.2f}   "
+          f"FMU / kernel alone: {figures['ratio_fmu_over_kernel']:.2f}   "
+          f"reference / FMU: {figures['ratio_reference_over_fmu']:.0f}")
+    print(f"  start-up to the first result in a new process: {cold:.2f} s on a fresh extraction "
+          f"(numba cache shipped in the FMU), {warm:.2f} s again, {compiled:.2f} s when numba "
+          f"must compile (empty NUMBA_CACHE_DIR)")
+    print(f"  reset cycle (0.5-s bump run): first 200 {early * 1e3:.3f} ms, last 200 "
+          f"{late * 1e3:.3f} ms of {args.cycles} (ratio {late / early:.2f})")
+    print(json.dumps(figures))
+    return 0
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONHASHSEED", "0")
+    raise SystemExit(main())
