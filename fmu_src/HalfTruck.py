@@ -81,6 +81,8 @@ class HalfTruck(Fmi2Slave):
             self._fail(code, str(exc))
         except Exception as exc:  # noqa: BLE001 - nothing may escape into pythonfmu
             self._fail(ERROR_INTERNAL, f"internal error: {type(exc).__name__}: {exc}")
+        except BaseException as exc:  # a host's Ctrl-C landing here must not kill the instance
+            self._fail(ERROR_INTERNAL, f"interrupted: {type(exc).__name__}")
         return False
 
     def _set_parameter(self, name, value):

@@ -1,4 +1,4 @@
-"""Command line: ``halftruck validate`` and ``halftruck simulate``.
+"""Command line: ``halftruck validate | simulate | optimize | sweep | verify``.
 
 Bad input exits with status 2 and one line that names the field and what is allowed; nothing is
 written in that case.
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import sys
 import tomllib
 from pathlib import Path
@@ -122,7 +123,227 @@ def build_parser() -> argparse.ArgumentParser:
                    help="TOML file of parameters (top level or a [params] table)")
     s.add_argument("--set", action="append", metavar="NAME=VALUE", dest="pairs",
                    help="set one parameter (repeatable; wins over --params)")
+    ga_flags = _Parser(add_help=False)
+    g = ga_flags.add_argument_group("GA settings (defaults: the study's Table 2)")
+    g.add_argument("--population", type=int, default=20, help="designs per generation (20)")
+    g.add_argument("--generations", type=int, default=100, help="max generations (100)")
+    g.add_argument("--elitism", type=int, default=2, help="elite count (2)")
+    g.add_argument("--crossover", type=float, default=None,
+                   help="crossover probability (0.8 linear, 0.9 nonlinear)")
+    g.add_argument("--mutation", type=float, default=None,
+                   help="per-gene mutation probability (default 1 / number of variables)")
+    g.add_argument("--operators", choices=["sbx", "uniform"], default="sbx",
+                   help="sbx: SBX crossover + polynomial mutation (default); uniform: scattered "
+                   "crossover + uniform replacement (MATLAB-like)")
+    g.add_argument("--stall-generations", type=int, default=50,
+                   help="stop when the best improved <= tolerance over this many generations")
+    g.add_argument("--tolerance", type=float, default=1e-6, help="relative stall tolerance")
+    g.add_argument("--seed", type=int, default=1, help="seed of the GA (same seed, same result)")
+    g.add_argument("--no-refine", action="store_true", help="skip the COBYLA refinement")
+    g.add_argument("--refine-evaluations", type=int, default=150,
+                   help="simulation budget of the refinement (150)")
+    g.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="simulation processes (1: serial; default: CPU count)")
+    g.add_argument("--bounds", type=Path, metavar="TOML",
+                   help="bounds overrides: [linear]/[nonlinear] tables of name = [low, high] (SI)")
+    g.add_argument("--params", type=Path, metavar="TOML",
+                   help="fixed FMU parameters (vehicle, mode) as for simulate")
+    g.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
+
+    o = sub.add_parser("optimize", parents=[ga_flags], help="GA road-damage optimisation",
+                       description="Minimise the FMU's road damage over the suspension for one "
+                       "road and static-deflection limit s. Writes DIR/result.json and "
+                       "DIR/convergence.png; checkpoints every generation and resumes when the "
+                       "same command is run again.")
+    o.add_argument("--suspension", required=True, choices=["linear", "nonlinear"])
+    o.add_argument("--road", required=True, choices=["sine", "bump", "random"])
+    o.add_argument("--s", required=True, type=float, help="allowed static deflection [m], > 0")
+    o.add_argument("--out", type=Path, required=True, metavar="DIR")
+
+    w = sub.add_parser("sweep", parents=[ga_flags], help="optimise a grid of s (study tables)",
+                       description="Optimise every suspension x road x s point (default: the "
+                       "study's grid) and write DIR/sweep.json, tables, Figs. 4/8 and "
+                       "DIR/report.md. Finished points are never recomputed.")
+    w.add_argument("--suspension", default="linear,nonlinear", help="comma list")
+    w.add_argument("--road", default="sine,bump", help="comma list of sine, bump, random")
+    w.add_argument("--s", default="0.05:0.23:0.02", help="START:STOP:STEP or comma list [m]")
+    w.add_argument("--out", type=Path, required=True, metavar="DIR")
+
+    f = sub.add_parser("verify", help="gap of a finished sweep to differential evolution",
+                       description="For each point of a finished sweep in DIR, run scipy's "
+                       "differential_evolution on the same problem with a larger budget and "
+                       "add the GA's gap to the tables and report.")
+    f.add_argument("dir", type=Path, metavar="DIR")
+    f.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
+    f.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    f.add_argument("--seed", type=int, default=1)
+    f.add_argument("--popsize", type=int, default=15, help="DE population per variable (15)")
+    f.add_argument("--maxiter", type=int, default=60, help="DE generations (60)")
     return parser
+
+
+def _settings(args):
+    from .optimize import GASettings
+
+    s = GASettings(population=args.population, generations=args.generations,
+                   elitism=args.elitism, crossover=args.crossover, mutation=args.mutation,
+                   stall_generations=args.stall_generations, tolerance=args.tolerance,
+                   seed=args.seed, refine=not args.no_refine, operators=args.operators,
+                   refine_evaluations=args.refine_evaluations)
+    try:
+        s.check()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers} must be >= 1")
+    return s
+
+
+def _bounds(path: Path | None) -> dict:
+    if path is None:
+        return {}
+    data = _read_toml(path, "--bounds")
+    out = {}
+    for susp, table in data.items():
+        if susp not in ("linear", "nonlinear") or not isinstance(table, dict):
+            raise UsageError(f"--bounds: top-level tables must be [linear] or [nonlinear], "
+                             f"got {susp!r}")
+        out[susp] = table
+    return out
+
+
+def _read_toml(path: Path, flag: str) -> dict:
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise UsageError(f"{flag}: file not found: {path}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as exc:
+        raise UsageError(f"{flag}: cannot read {path} as TOML: {exc}") from None
+
+
+def _split(text: str, allowed: tuple, flag: str) -> list[str]:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    for t in items:
+        if t not in allowed:
+            raise UsageError(f"{flag} {t!r} unknown; allowed: {', '.join(allowed)}")
+    if not items:
+        raise UsageError(f"{flag} is empty; allowed: {', '.join(allowed)}")
+    return items
+
+
+def _interruptible():
+    from . import interrupt
+
+    interrupt.install()
+
+
+def cmd_optimize(args) -> int:
+    from .executors import make_executor
+    from .optimize import optimize
+    from .problem import ProblemError, SuspensionProblem
+
+    settings = _settings(args)
+    params = parse_params(None, args.params)
+    try:
+        problem = SuspensionProblem(args.suspension, args.road, args.s,
+                                    bounds=_bounds(args.bounds).get(args.suspension),
+                                    base_params=params)
+    except ProblemError as exc:
+        raise UsageError(str(exc)) from None
+    _require_fmu(args.fmu)
+    _check_checkpoint(args.out, problem, settings)
+    _interruptible()
+    executor = make_executor(args.fmu, args.workers)
+    try:
+        result = optimize(problem, executor, settings, out_dir=args.out, log=_log)
+    finally:
+        executor.close()
+    best = result.best_road_damage()
+    print(f"{result.message}; road damage {best:.6g} N^4 -> {args.out / 'result.json'}"
+          if best is not None else f"{result.message} -> {args.out / 'result.json'}")
+    return 0
+
+
+def _check_checkpoint(out: Path, problem, settings) -> None:
+    """Refuse, before anything is written, to mix a different run into ``out``."""
+    from .optimize import CHECKPOINT, _fingerprint, load_result
+    from .sweep import _same_run
+
+    ckpt = Path(out) / CHECKPOINT
+    if ckpt.exists():
+        import cloudpickle
+
+        try:
+            state = cloudpickle.loads(ckpt.read_bytes())
+        except Exception:
+            raise UsageError(f"{ckpt} is unreadable; remove it to start afresh") from None
+        if state.get("fingerprint") != _fingerprint(problem, settings.resolved(
+                problem.suspension)):
+            raise UsageError(f"{ckpt} belongs to a different run (problem or GA settings "
+                             f"differ); use another --out")
+    try:
+        done = load_result(out)
+    except (ValueError, TypeError):
+        raise UsageError(f"{out / 'result.json'} is unreadable; use another --out") from None
+    if done is not None and not _same_run(done, problem, settings):
+        raise UsageError(f"{out / 'result.json'} holds a different run; use another --out")
+
+
+def cmd_sweep(args) -> int:
+    from .executors import make_executor
+    from .problem import ProblemError, SuspensionProblem
+    from .sweep import parse_s_grid, point_dir, run_sweep
+
+    settings = _settings(args)
+    suspensions = _split(args.suspension, ("linear", "nonlinear"), "--suspension")
+    roads = _split(args.road, ("sine", "bump", "random"), "--road")
+    try:
+        s_values = parse_s_grid(args.s)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    params = parse_params(None, args.params)
+    bounds = _bounds(args.bounds)
+    try:
+        problems = [SuspensionProblem(su, ro, s, bounds=bounds.get(su), base_params=params)
+                    for su in suspensions for ro in roads for s in s_values]
+    except ProblemError as exc:
+        raise UsageError(str(exc)) from None
+    _require_fmu(args.fmu)
+    for p in problems:
+        _check_checkpoint(point_dir(args.out, p.suspension, p.road, p.s), p, settings)
+    _interruptible()
+    executor = make_executor(args.fmu, args.workers)
+    try:
+        run_sweep(args.out, executor, suspensions=suspensions, roads=roads, s_values=s_values,
+                  settings=settings, bounds=bounds, base_params=params, log=_log)
+    finally:
+        executor.close()
+    print(f"sweep done: {args.out / 'report.md'}")
+    return 0
+
+
+def cmd_verify(args) -> int:
+    from .executors import make_executor
+    from .verify import verify_sweep
+
+    if not (args.dir / "sweep.json").is_file():
+        raise UsageError(f"{args.dir}: no sweep.json (run halftruck sweep --out {args.dir})")
+    if args.workers < 1 or args.popsize < 1 or args.maxiter < 1:
+        raise UsageError("--workers, --popsize and --maxiter must be >= 1")
+    _require_fmu(args.fmu)
+    _interruptible()
+    executor = make_executor(args.fmu, args.workers)
+    try:
+        verify_sweep(args.dir, executor, log=_log, seed=args.seed, popsize=args.popsize,
+                     maxiter=args.maxiter)
+    finally:
+        executor.close()
+    print(f"verified: {args.dir / 'report.md'}")
+    return 0
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
 
 
 def cmd_validate(args) -> int:
@@ -180,10 +401,15 @@ def _require_fmu(path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        return {"validate": cmd_validate, "simulate": cmd_simulate}[args.command](args)
+        return {"validate": cmd_validate, "simulate": cmd_simulate, "optimize": cmd_optimize,
+                "sweep": cmd_sweep, "verify": cmd_verify}[args.command](args)
     except UsageError as exc:
         print(f"halftruck: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("halftruck: interrupted; the last finished generation is checkpointed: run the "
+              "same command again to resume", file=sys.stderr)
+        return 130
     except Exception as exc:  # an FMU failure and the like: one line, not a traceback
         from .fmu_runner import FmuRunError
 

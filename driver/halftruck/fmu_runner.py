@@ -78,6 +78,48 @@ def extract_cached(fmu_path: Path, root: Path | None = None) -> Path:
     return target
 
 
+class _Instance:
+    """An instantiated FMU with its logger routing; lives until the process ends."""
+
+    def __init__(self, md, unzip_dir: Path, instance_name: str):
+        self.messages: list[tuple[str, str]] = []
+        self.sink_id = next(_next_sink)
+        _MESSAGE_SINKS[self.sink_id] = self.messages
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = _LOGGER
+        self.callbacks.componentEnvironment = self.sink_id
+        from fmpy import calloc, free
+
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            # The FMI logger is variadic; the proxy formats the message in C for us.
+            addLoggerProxy(byref(self.callbacks))
+        except Exception:  # pragma: no cover - proxy missing on exotic platforms
+            pass
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
+                             modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=instance_name)
+        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
+        self.used = False
+
+
+_FREE_INSTANCES: dict[str, list[_Instance]] = {}
+
+
+def _acquire(md, unzip_dir: Path, instance_name: str) -> _Instance:
+    free = _FREE_INSTANCES.get(str(unzip_dir))
+    if free:
+        return free.pop()
+    return _Instance(md, unzip_dir, instance_name)
+
+
+def _release(inst: _Instance) -> None:
+    _FREE_INSTANCES.setdefault(str(Path(inst.fmu.unzipDirectory)), []).append(inst)
+
+
 class FmuRunner:
     """One FMU instance, reused for many runs.
 
@@ -86,7 +128,7 @@ class FmuRunner:
     fmu_path : Path
         The ``.fmu`` file.
     instance_name : str
-        FMI instance name.
+        FMI instance name (of a new instance; a pooled one keeps its name).
     cache_dir : Path, optional
         Root of the extraction cache (default :func:`cache_root`).
 
@@ -105,28 +147,11 @@ class FmuRunner:
         self.model_description = read_model_description(str(self.fmu_path))
         self.unzip_dir = extract_cached(self.fmu_path, cache_dir)
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self.messages: list[tuple[str, str]] = []
-        self._sink_id = next(_next_sink)
-        _MESSAGE_SINKS[self._sink_id] = self.messages
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = _LOGGER
-        self._callbacks.componentEnvironment = self._sink_id
-        from fmpy import calloc, free
-
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            # The FMI logger is variadic; the proxy formats the message in C for us.
-            addLoggerProxy(byref(self._callbacks))
-        except Exception:  # pragma: no cover - proxy missing on exotic platforms
-            pass
-        self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=str(self.unzip_dir),
-                             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
-                             instanceName=instance_name)
-        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
-        self._needs_reset = False
+        self._inst = _acquire(self.model_description, self.unzip_dir, instance_name)
+        self.fmu = self._inst.fmu
+        self.messages = self._inst.messages
+        self._needs_reset = self._inst.used
+        self._inst.used = True
         self._closed = False
         out_names = [v.name for v in self.model_description.modelVariables
                      if v.causality == "output"]
@@ -218,7 +243,10 @@ class FmuRunner:
                 samples[i + 1] = self.fmu.getReal(refs)
             index_values = self.fmu.getReal(index_refs)
         except FMICallException as exc:
-            raise FmuRunError(f"{exc} Reason: {self._reason()}") from None
+            reason = self._reason()
+            if "KeyboardInterrupt" in reason:  # the host's Ctrl-C, caught inside the slave
+                raise KeyboardInterrupt from None
+            raise FmuRunError(f"{exc} Reason: {reason}") from None
         # After fmi2Reset every parameter is back at its start value, so these are the values used.
         used = {**self._start_values, **(params or {})}
         return SimulationRun(params=used, time=times,
@@ -227,14 +255,15 @@ class FmuRunner:
                              source="fmu")
 
     def close(self) -> None:
-        """Free the instance (the runner is unusable afterwards)."""
+        """Give the instance back to this process's pool (the runner is unusable afterwards).
+
+        The instance is not freed: with pythonfmu 0.7, freeing an instance and then
+        instantiating the same FMU again in one process corrupts the heap (seen here as
+        "corrupted double-linked list" at exit), and re-instantiating leaks anyway. A later
+        runner of the same FMU takes the instance over and resets it.
+        """
         if not self._closed:
-            try:
-                self.fmu.terminate()
-            except Exception:
-                pass
-            self.fmu.freeInstance()
-            _MESSAGE_SINKS.pop(self._sink_id, None)
+            _release(self._inst)
             self._closed = True
 
     def __enter__(self):

@@ -61,3 +61,43 @@ def simulation_figure(time: np.ndarray, series: dict, *, title: str) -> Figure:
     axes[0].set_title(title)
     axes[-1].set_xlabel("time [s]")
     return fig
+
+
+def convergence_figure(history: list, *, title: str) -> Figure:
+    """Best road damage per generation (feasible designs), and the violation before that."""
+    gens = [h["generation"] for h in history]
+    rd = [h["best_road_damage"] if h["best_road_damage"] is not None else np.nan
+          for h in history]
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    ax.plot(gens, np.asarray(rd, dtype=float) / 1e13, marker=".", lw=1.2)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("best feasible road damage [10^13 N^4]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    if any(h["best_road_damage"] is None for h in history):
+        ax2 = ax.twinx()
+        viol = [h["best_violation"] if h["best_road_damage"] is None else np.nan
+                for h in history]
+        ax2.plot(gens, viol, color="tab:red", ls=":", label="violation (no feasible yet)")
+        ax2.set_ylabel("constraint violation [-]", color="tab:red")
+    return fig
+
+
+def sweep_figure(rows: list, *, road: str) -> Figure:
+    """Road damage of the optimum vs allowed static deflection, linear vs nonlinear (Figs. 4, 8).
+
+    ``rows`` are result dicts with ``suspension``, ``s``, ``feasible`` and ``best_road_damage``.
+    """
+    fig, ax = plt.subplots(figsize=(7, 4.2), layout="constrained")
+    for susp, marker in (("linear", "s"), ("nonlinear", "o")):
+        pts = sorted((r["s"], r["best_road_damage"]) for r in rows
+                     if r["suspension"] == susp and r["road"] == road and r["feasible"])
+        if pts:
+            s, rd = zip(*pts)
+            ax.plot(s, np.asarray(rd) / 1e13, marker=marker, label=f"{susp} suspension")
+    ax.set_xlabel("allowed static deflection s [m]")
+    ax.set_ylabel("optimal road damage [10^13 N^4]")
+    ax.set_title(f"{road} road: optimal road damage vs static-deflection limit")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return fig

@@ -1,0 +1,146 @@
+"""GA, sweep and verify on the real FMU: parallel = serial, resume after SIGTERM, bad input."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from halftruck.executors import ProcessExecutor, SerialExecutor
+from halftruck.optimize import GASettings, optimize
+from halftruck.problem import SuspensionProblem
+
+SMALL = ["--population", "8", "--generations", "4", "--no-refine"]
+
+
+def _strip(d):
+    d = dict(d)
+    d.pop("wall_time_s", None)
+    return d
+
+
+def test_parallel_equals_serial(fmu_path, cache_dir):
+    problem = SuspensionProblem("nonlinear", "bump", 0.15)
+    settings = GASettings(population=8, generations=4, seed=3, refine_evaluations=20)
+    serial = SerialExecutor(fmu_path, cache_dir)
+    try:
+        a = optimize(problem, serial, settings)
+    finally:
+        serial.close()
+    pool = ProcessExecutor(fmu_path, 2, cache_dir)
+    try:
+        b = optimize(problem, pool, settings)
+    finally:
+        pool.close()
+    assert a.feasible and _strip(a.to_dict()) == _strip(b.to_dict())
+
+
+def test_failed_simulations_make_candidates_infeasible(fmu_path, cache_dir):
+    # cubic springs so stiff that RK4 at a 5 ms step cannot follow them: every run diverges
+    problem = SuspensionProblem("nonlinear", "sine", 0.3,
+                                bounds={"k2": (1e18, 1e19), "k4": (1e18, 1e19)},
+                                base_params={"y_r": 0.5, "solver_step": 0.005})
+    logs = []
+    ex = SerialExecutor(fmu_path, cache_dir)
+    try:
+        res = optimize(problem, ex, GASettings(population=4, generations=2, refine=False),
+                       log=logs.append)
+    finally:
+        ex.close()
+    assert res.feasible is False and "no feasible design" in res.message
+    assert any("simulation failed" in m and "non-finite" in m for m in logs)
+
+
+def _cli(*args, cwd, env=None):
+    return subprocess.run([sys.executable, "-m", "halftruck", *args], capture_output=True,
+                          text=True, cwd=cwd, env=env)
+
+
+def test_sigterm_then_rerun_resumes_to_the_uninterrupted_result(fmu_path, tmp_path, cache_dir):
+    env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(cache_dir)}
+    args = ["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1",
+            "--population", "20", "--generations", "40", "--workers", "1", "--seed", "7",
+            "--refine-evaluations", "30", "--fmu", str(fmu_path)]
+    whole = _cli(*args, "--out", str(tmp_path / "whole"), cwd=tmp_path, env=env)
+    assert whole.returncode == 0, whole.stderr
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "halftruck", *args, "--out", str(out)],
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / "checkpoint.pkl").exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and (out / "checkpoint.pkl").exists()
+    assert not (out / "result.json").exists()
+    again = _cli(*args, "--out", str(out), cwd=tmp_path, env=env)
+    assert again.returncode == 0, again.stderr
+    assert "resuming after generation" in again.stderr
+    a = json.loads((tmp_path / "whole" / "result.json").read_text())
+    b = json.loads((out / "result.json").read_text())
+    assert _strip(a) == _strip(b)
+    assert set(b) >= {"suspension", "road", "s", "feasible", "message", "params",
+                      "road_damage", "ride_rms", "static_deflection",
+                      "max_dynamic_deflection", "seed", "generations_run", "evaluations",
+                      "history", "refined"}
+    assert (out / "convergence.png").exists()
+
+
+def test_sweep_tables_resume_and_verify(fmu_path, tmp_path, cache_dir):
+    env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(cache_dir)}
+    out = tmp_path / "sw"
+    args = ["sweep", "--suspension", "linear,nonlinear", "--road", "bump", "--s", "0.05,0.15",
+            *SMALL, "--workers", "2", "--fmu", str(fmu_path), "--out", str(out)]
+    first = _cli(*args, cwd=tmp_path, env=env)
+    assert first.returncode == 0, first.stderr
+    data = json.loads((out / "sweep.json").read_text())
+    pts = {(p["suspension"], p["s"]): p for p in data["points"]}
+    assert pts[("nonlinear", 0.05)]["feasible"] is False  # stiffest springs deflect > 0.05 m
+    assert pts[("linear", 0.15)]["feasible"] is True
+    for name in ("tables.md", "table_linear_bump.csv", "table_nonlinear_bump.csv",
+                 "road_damage_vs_s_bump.png", "report.md"):
+        assert (out / name).exists(), name
+    result = out / "points" / "linear_bump_s0.1500" / "result.json"
+    stamp = result.stat().st_mtime_ns
+    second = _cli(*args, cwd=tmp_path, env=env)
+    assert second.returncode == 0 and second.stderr.count("finished earlier, kept") == 4
+    assert result.stat().st_mtime_ns == stamp
+    ver = _cli("verify", str(out), "--popsize", "2", "--maxiter", "2", "--workers", "2",
+               "--fmu", str(fmu_path), cwd=tmp_path, env=env)
+    assert ver.returncode == 0, ver.stderr
+    verify = json.loads((out / "verify.json").read_text())
+    assert "refined_gap_pct" in verify["linear/bump/0.1500"]
+    assert "GA gap to DE" in (out / "tables.md").read_text()
+
+
+@pytest.mark.parametrize("extra,needle", [
+    (["--s", "-0.1"], "s = -0.1 must be a finite static deflection > 0 m"),
+    (["--road", "gravel"], "invalid choice: 'gravel'"),
+    (["--suspension", "soft"], "invalid choice: 'soft'"),
+    (["--bounds", "BOUNDS_REVERSED"], "bounds: k_sf = [2e+06, 1e+06] must satisfy"),
+    (["--bounds", "BOUNDS_BROKEN"], "--bounds: cannot read"),
+    (["--population", "1"], "population = 1 must be >= 2"),
+])
+def test_invalid_input_exits_2_and_overwrites_nothing(fmu_path, tmp_path, extra, needle):
+    (tmp_path / "BOUNDS_REVERSED").write_text("[linear]\nk_sf = [2e6, 1e6]\n")
+    (tmp_path / "BOUNDS_BROKEN").write_text("[linear\nk_sf = 1\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    sentinel = out / "result.json"
+    sentinel.write_text("keep me")
+    base = {"--suspension": "linear", "--road": "sine", "--s": "0.1"}
+    for flag, value in zip(extra[::2], extra[1::2]):
+        base[flag] = value
+    args = ["optimize", *[x for kv in base.items() for x in kv], "--out", str(out),
+            "--fmu", str(fmu_path)]
+    proc = _cli(*args, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], proc.stderr
+    assert sentinel.read_text() == "keep me" and sorted(p.name for p in out.iterdir()) == [
+        "result.json"]
