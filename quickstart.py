@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """One-command setup and run, for a fresh clone with only python3 (>= 3.11).
 
-    python3 quickstart.py        # set up .venv, build models/HalfTruck.fmu, validate into results/
+    python3 quickstart.py        # set up .venv, build the FMU, validate and run the study's sweep
     python3 quickstart.py test   # set up .venv (if needed) and run the test suite
 
 The virtual environment is (re)installed whenever pyproject.toml changes.
@@ -48,7 +48,9 @@ def main(argv: list[str]) -> int:
         raise SystemExit(f"unknown command {argv[0]!r}; use no argument or 'test'")
     run(str(PY), "build_fmu.py")
     run(str(PY), "-m", "halftruck", "validate", "--out", "results/validation")
-    print(f"\ndone: models/HalfTruck.fmu and {ROOT / 'results/validation/report.md'}")
+    run(str(PY), "-m", "halftruck", "sweep", "--out", "results/sweep")
+    print(f"\ndone: models/HalfTruck.fmu, {ROOT / 'results/validation/report.md'} and "
+          f"{ROOT / 'results/sweep/report.md'}")
     return 0
 
 

@@ -162,7 +162,6 @@ def test_running_indices_follow_their_definitions_on_a_step_grid():
     m.update({**TABLE4_NONLINEAR, "road": 2})
     m.initialize(0.0, 5.0)
     times = np.arange(1, 50001) * 1e-4
-    f4, a2, a4, amax, dmax = [], [], [], 0.0, 0.0
     out0 = m.outputs()
     samples = [out0]
     for t in times:

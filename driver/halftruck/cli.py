@@ -87,7 +87,7 @@ def _positive(flag: str):
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag} must be a number > 0, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{flag} must be a number > 0, got {text!r}") from None
         if not v > 0 or v == float("inf"):
             raise argparse.ArgumentTypeError(f"{flag} must be a finite number > 0, got {text!r}")
         return v

@@ -57,9 +57,9 @@ def cache_root() -> Path:
 def extract_cached(fmu_path: Path, root: Path | None = None) -> Path:
     """Extract ``fmu_path`` once into a folder named by its SHA-256 and return that folder.
 
-    A stable folder lets numba's on-disk cache (keyed by source path) survive between processes,
-    so the kernel is compiled once per FMU build and machine, not once per process. The folder
-    name holds only hex digits: no characters that trouble the FMU's resource URI.
+    Workers and later processes then share one extraction (and numba's cache beside the
+    sources, should the shipped one not fit this CPU). The folder name holds only hex digits:
+    no characters that trouble the FMU's resource URI.
     """
     fmu_path = Path(fmu_path)
     digest = hashlib.sha256(fmu_path.read_bytes()).hexdigest()[:20]

@@ -29,7 +29,7 @@ import numpy as np
 
 from . import interrupt
 from .problem import Evaluation, SuspensionProblem
-from .records import _jsonable, write_json
+from .records import jsonable, write_json
 
 CHECKPOINT = "checkpoint.pkl"
 RESULT = "result.json"
@@ -195,7 +195,7 @@ class _Interrupted(BaseException):  # not Exception: pygad logs and re-raises th
 
 
 def _fingerprint(problem: SuspensionProblem, settings: GASettings) -> str:
-    text = json.dumps(_jsonable({"problem": problem.describe(), "settings": asdict(settings)}),
+    text = json.dumps(jsonable({"problem": problem.describe(), "settings": asdict(settings)}),
                       sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -267,7 +267,7 @@ class OptimizationResult:
     wall_time_s: float = 0.0
 
     def to_dict(self) -> dict:
-        return _jsonable(asdict(self))
+        return jsonable(asdict(self))
 
     @classmethod
     def from_dict(cls, d: dict) -> "OptimizationResult":

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 
 
-def _jsonable(value):
+def jsonable(value):
     if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     if isinstance(value, (np.floating, float)):
         v = float(value)
         return v if math.isfinite(v) else None
@@ -31,7 +31,7 @@ def write_json(path: Path, data) -> None:
     """Write ``data`` as indented JSON atomically (temp file, then rename)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+    tmp.write_text(json.dumps(jsonable(data), indent=2) + "\n")
     tmp.replace(path)
 
 
@@ -65,7 +65,7 @@ class SimulationRun:
         if with_series:
             d["time"] = self.time
             d["series"] = self.series
-        return _jsonable(d)
+        return jsonable(d)
 
 
 @dataclass
@@ -83,4 +83,4 @@ class CaseMetrics:
     description: str = ""
 
     def to_dict(self) -> dict:
-        return _jsonable(asdict(self))
+        return jsonable(asdict(self))

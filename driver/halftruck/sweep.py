@@ -25,7 +25,7 @@ from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 
 from .optimize import GASettings, OptimizationResult, load_result, optimize
 from .problem import SuspensionProblem
-from .records import _jsonable, write_json
+from .records import jsonable, write_json
 
 STUDY_S = (0.05, 0.07, 0.09, 0.11, 0.13, 0.15, 0.17, 0.19, 0.21, 0.23)
 #: The study's road-damage PI [10^13 N^4] per s in STUDY_S (Tables 5, 6, 9, 10).
@@ -75,9 +75,9 @@ def point_dir(root: Path, suspension: str, road: str, s: float) -> Path:
 
 
 def _same_run(result: OptimizationResult, problem: SuspensionProblem, settings: GASettings):
-    want = _jsonable({"problem": problem.describe(),
+    want = jsonable({"problem": problem.describe(),
                       "settings": settings.resolved(problem.suspension).__dict__})
-    have = _jsonable({"problem": result.problem, "settings": result.settings})
+    have = jsonable({"problem": result.problem, "settings": result.settings})
     return json.dumps(want, sort_keys=True) == json.dumps(have, sort_keys=True)
 
 
@@ -154,16 +154,25 @@ def _pct_less(ref, new):
 def comparisons(rows: list[dict], initial: dict) -> dict:
     """Tables 7/11 (best design vs initial set-up) and Table 8 (nonlinear vs linear)."""
     best = {}
-    for r in rows:
-        if not r["feasible"] or r["best_road_damage"] is None:
+    for key in {(r["suspension"], r["road"]) for r in rows}:
+        pts = [r for r in rows if (r["suspension"], r["road"]) == key and r["feasible"]
+               and r["best_road_damage"] is not None]
+        if not pts:
             continue
-        key = (r["suspension"], r["road"])
-        if key not in best or r["best_road_damage"] < best[key]["best_road_damage"]:
-            best[key] = r
+        low = min(r["best_road_damage"] for r in pts)
+        # Where the static limit is not active the optimum is flat in s: report the smallest s
+        # that reaches it (within 1e-6), as the study reports the s of its minimum.
+        best[key] = min((r for r in pts if r["best_road_damage"] <= low * (1 + 1e-6)),
+                        key=lambda r: r["s"])
     vs_initial = []
     for (susp, road), r in sorted(best.items()):
         init = initial.get(f"{susp}/{road}", {})
+        setup = SuspensionProblem(susp, road, 1.0)
+        d_f, d_r = setup.static_deflections(
+            [INITIAL_SETUP[susp][k] for k in (("k1", "k3", "c_sf", "c_sr") if susp == "linear"
+                                              else SUSPENSION_KEYS)])
         vs_initial.append({
+            "initial_static_deflection": {"front": d_f, "rear": d_r},
             "suspension": susp, "road": road, "s": r["s"], "params": r["best_params"],
             "road_damage": r["best_road_damage"], "ride_rms": r["best_ride_rms"],
             "initial_road_damage": init.get("road_damage"),
@@ -272,14 +281,20 @@ def write_outputs(out: Path, rows: list[dict], initial: dict, verify: dict | Non
 
 def _comparison_md(comp: dict) -> list[str]:
     md = ["## Best design vs the initial set-up (study Tables 7 and 11)", "",
+          "The initial set-up's springs are far softer than any static limit of the sweep "
+          "allows (its static deflection is in the last column but one), so on a road where "
+          "soft springs pay, it can beat every feasible optimum.", "",
           "| suspension | road | best s [m] | road damage [10^13 N^4] | initial [10^13 N^4] | "
-          "road damage less [%] | ride better [%] | study: less / better [%] |",
-          "|---|---|---|---|---|---|---|---|"]
+          "road damage less [%] | ride better [%] | initial static f/r [m] | "
+          "study: less / better [%] |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for c in comp["vs_initial"]:
         study = c["study"]
         md.append(f"| {c['suspension']} | {c['road']} | {c['s']:g} | "
                   f"{_fmt(c['road_damage'], 1e13)} | {_fmt(c['initial_road_damage'], 1e13)} | "
                   f"{_fmt(c['road_damage_less_pct'], 1, 4)} | {_fmt(c['ride_better_pct'], 1, 4)}"
+                  f" | {_fmt(c['initial_static_deflection']['front'], 1, 3)}/"
+                  f"{_fmt(c['initial_static_deflection']['rear'], 1, 3)}"
                   f" | {f'{study[0]} / {study[1]}' if study else '-'} |")
     md += ["", "## Nonlinear vs linear optimum (study Table 8)", "",
            "| road | linear s [m] | nonlinear s [m] | road damage less [%] | ride better [%] | "
