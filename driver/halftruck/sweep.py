@@ -321,6 +321,40 @@ def _static_facts() -> dict:
             "study_f": study_f, "study_r": study_r}
 
 
+def _physics_notes(rows, comp) -> list[str]:
+    """Explanations that depend on the designs found, computed from them."""
+    from halftruck_phys.parameters import defaults
+
+    p = defaults()
+    notes = []
+    lin = [r for r in rows if r["suspension"] == "linear" and r["road"] == "sine"
+           and r["feasible"]]
+    verdict = {c["road"]: c["road_damage_less_pct"] for c in comp["nonlinear_vs_linear"]}
+    if lin and verdict.get("sine") is not None and verdict["sine"] < 0:
+        best = min(lin, key=lambda r: r["best_road_damage"])["best_params"]
+        w_f = math.sqrt(best["k1"] / p["m_uf"])
+        w_r = math.sqrt(best["k3"] / p["m_ur"])
+        notes.append(
+            f"- **A tuned absorber on the sine road.** A single-frequency input rewards tuning, "
+            f"not softness: the best linear design puts each wheel's frequency on its suspension "
+            f"spring, sqrt(k_sf/m_uf) = {w_f:.1f} rad/s and sqrt(k_sr/m_ur) = {w_r:.1f} rad/s, "
+            f"near the road's {p['omega']:.1f} rad/s, with the dampers at their lower bound, so "
+            f"the wheel absorbs the input and the tyre force falls. The nonlinear suspension "
+            f"cannot tune that far (k1, k3 <= 500 kN/m by eq. 14, and the cubic term adds little "
+            f"stiffness at millimetre amplitudes), which is why it loses on the sine road "
+            f"({-verdict['sine']:.0f} % more road damage than the linear optimum). The study "
+            f"reports the opposite there.")
+    bump = [r for r in rows if r["road"] == "bump" and r["feasible"]]
+    if bump:
+        notes.append(
+            f"- **The bump's size.** Our hump (H = {p['bump_height']:g} m, L = "
+            f"{p['bump_length']:g} m at {p['V'] * 3.6:.0f} km/h, docs/model.md) is our reading of "
+            f"a profile the study shows only as a figure; road damage grows with the fourth "
+            f"power of the tyre force, so its absolute PI is not comparable with Tables 9/10, "
+            f"only the trends are.")
+    return notes
+
+
 def _report(rows, comp, verify, tables_md: str) -> str:
     n_feas = sum(r["feasible"] for r in rows)
     f = _static_facts()
@@ -350,6 +384,7 @@ def _report(rows, comp, verify, tables_md: str) -> str:
         "- **Road and model readings.** Rear sine flat until t_d, wheelbase a1 + a2 (not 2.987 m)"
         ", the hump profile (the study's is only a figure), and the wheel-equation sign "
         "corrections change the absolute numbers (docs/paper-deviations.md).",
+        *_physics_notes(rows, comp),
         "- **Where s stops mattering.** When the static constraint is not active at the optimum "
         "(the optimal springs are stiffer than s demands), the optimum is the same for every "
         "larger s; a flat stretch in the curve is that, not a failure.",
