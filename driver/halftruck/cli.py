@@ -135,6 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--operators", choices=["sbx", "uniform"], default="sbx",
                    help="sbx: SBX crossover + polynomial mutation (default); uniform: scattered "
                    "crossover + uniform replacement (MATLAB-like)")
+    g.add_argument("--parents", type=int, default=None,
+                   help="parents selected by rank per generation (default: half the population)")
     g.add_argument("--stall-generations", type=int, default=50,
                    help="stop when the best improved <= tolerance over this many generations")
     g.add_argument("--tolerance", type=float, default=1e-6, help="relative stall tolerance")
@@ -187,6 +189,7 @@ def _settings(args):
 
     s = GASettings(population=args.population, generations=args.generations,
                    elitism=args.elitism, crossover=args.crossover, mutation=args.mutation,
+                   parents=args.parents,
                    stall_generations=args.stall_generations, tolerance=args.tolerance,
                    seed=args.seed, refine=not args.no_refine, operators=args.operators,
                    refine_evaluations=args.refine_evaluations)
