@@ -269,27 +269,12 @@ def cmd_optimize(args) -> int:
 
 def _check_checkpoint(out: Path, problem, settings) -> None:
     """Refuse, before anything is written, to mix a different run into ``out``."""
-    from .optimize import CHECKPOINT, _fingerprint, load_result
-    from .sweep import _same_run
+    from .optimize import check_output_dir
 
-    ckpt = Path(out) / CHECKPOINT
-    if ckpt.exists():
-        import cloudpickle
-
-        try:
-            state = cloudpickle.loads(ckpt.read_bytes())
-        except Exception:
-            raise UsageError(f"{ckpt} is unreadable; remove it to start afresh") from None
-        if state.get("fingerprint") != _fingerprint(problem, settings.resolved(
-                problem.suspension)):
-            raise UsageError(f"{ckpt} belongs to a different run (problem or GA settings "
-                             f"differ); use another --out")
     try:
-        done = load_result(out)
-    except (ValueError, TypeError):
-        raise UsageError(f"{out / 'result.json'} is unreadable; use another --out") from None
-    if done is not None and not _same_run(done, problem, settings):
-        raise UsageError(f"{out / 'result.json'} holds a different run; use another --out")
+        check_output_dir(out, problem, settings)
+    except ValueError as exc:
+        raise UsageError(str(exc).replace("another output folder", "another --out")) from None
 
 
 def cmd_sweep(args) -> int:

@@ -194,10 +194,48 @@ class _Interrupted(BaseException):  # not Exception: pygad logs and re-raises th
     pass
 
 
+def _identity(problem_desc: dict, settings: dict) -> str:
+    """Canonical text of what defines a run: the problem and the resolved GA settings."""
+    return json.dumps(jsonable({"problem": problem_desc, "settings": settings}), sort_keys=True)
+
+
 def _fingerprint(problem: SuspensionProblem, settings: GASettings) -> str:
-    text = json.dumps(jsonable({"problem": problem.describe(), "settings": asdict(settings)}),
-                      sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
+    resolved = asdict(settings.resolved(problem.suspension))
+    return hashlib.sha256(_identity(problem.describe(), resolved).encode()).hexdigest()
+
+
+def check_output_dir(out_dir: Path, problem: SuspensionProblem,
+                     settings: GASettings) -> "OptimizationResult | None":
+    """Refuse a folder that holds another run's checkpoint or result, before anything is written.
+
+    Returns the finished result of this very run when ``out_dir`` has one, else None.
+
+    Raises
+    ------
+    ValueError
+        When the checkpoint or result is unreadable or belongs to a different problem or GA
+        settings.
+    """
+    out_dir = Path(out_dir)
+    ckpt = out_dir / CHECKPOINT
+    if ckpt.exists():
+        try:
+            state = cloudpickle.loads(ckpt.read_bytes())
+        except Exception:
+            raise ValueError(f"{ckpt} is unreadable; remove it to start afresh") from None
+        if state.get("fingerprint") != _fingerprint(problem, settings):
+            raise ValueError(f"{ckpt} belongs to a different run (problem or GA settings "
+                             f"differ); use another output folder")
+    try:
+        done = load_result(out_dir)
+    except (ValueError, TypeError):
+        raise ValueError(f"{out_dir / RESULT} is unreadable; use another output folder") from None
+    if done is not None:
+        want = _identity(problem.describe(), asdict(settings.resolved(problem.suspension)))
+        if _identity(done.problem, done.settings) != want:
+            raise ValueError(f"{out_dir / RESULT} holds a different run (problem or GA settings "
+                             f"differ); use another output folder")
+    return done
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
@@ -381,11 +419,10 @@ def optimize(problem: SuspensionProblem, executor, settings: GASettings | None =
     fingerprint = _fingerprint(problem, settings)
     ckpt_path = Path(out_dir) / CHECKPOINT if out_dir is not None else None
     state = None
-    if ckpt_path is not None and ckpt_path.exists():
-        state = cloudpickle.loads(ckpt_path.read_bytes())
-        if state.get("fingerprint") != fingerprint:
-            raise ValueError(f"{ckpt_path} belongs to a different run (problem or GA settings "
-                             f"differ); use another output folder")
+    if ckpt_path is not None:
+        check_output_dir(out_dir, problem, settings)
+        if ckpt_path.exists():
+            state = cloudpickle.loads(ckpt_path.read_bytes())
 
     if state is not None:
         evaluator: Evaluator = state["evaluator"]
@@ -456,10 +493,8 @@ def optimize(problem: SuspensionProblem, executor, settings: GASettings | None =
         ga.on_generation = None
     bar.close()
 
-    best = best_of_population(ga)
-    all_best = min(evaluator.cache.values(), key=lambda e: e.rank_key())
-    if all_best.rank_key() < best.rank_key():  # elitism keeps it; guard against float ties
-        best = all_best
+    # The cache holds every design the GA evaluated, so its minimum is the best ever seen.
+    best = min(evaluator.cache.values(), key=lambda e: e.rank_key())
     generations_run = ga.generations_completed
     if best.feasible:
         message = (f"feasible optimum after {generations_run} generations"

@@ -23,9 +23,9 @@ import numpy as np
 
 from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 
-from .optimize import GASettings, OptimizationResult, load_result, optimize
+from .optimize import GASettings, OptimizationResult, check_output_dir, optimize
 from .problem import SuspensionProblem
-from .records import jsonable, write_json
+from .records import write_json
 
 STUDY_S = (0.05, 0.07, 0.09, 0.11, 0.13, 0.15, 0.17, 0.19, 0.21, 0.23)
 #: The study's road-damage PI [10^13 N^4] per s in STUDY_S (Tables 5, 6, 9, 10).
@@ -74,13 +74,6 @@ def point_dir(root: Path, suspension: str, road: str, s: float) -> Path:
     return Path(root) / "points" / f"{suspension}_{road}_s{s:.4f}"
 
 
-def _same_run(result: OptimizationResult, problem: SuspensionProblem, settings: GASettings):
-    want = jsonable({"problem": problem.describe(),
-                      "settings": settings.resolved(problem.suspension).__dict__})
-    have = jsonable({"problem": result.problem, "settings": result.settings})
-    return json.dumps(want, sort_keys=True) == json.dumps(have, sort_keys=True)
-
-
 def run_sweep(out: Path, executor, *, suspensions, roads, s_values, settings: GASettings,
               bounds: dict | None = None, base_params: dict | None = None, log=print,
               progress=None) -> list[dict]:
@@ -95,11 +88,8 @@ def run_sweep(out: Path, executor, *, suspensions, roads, s_values, settings: GA
     for i, problem in enumerate(problems, 1):
         interrupt.check()
         pdir = point_dir(out, problem.suspension, problem.road, problem.s)
-        done = load_result(pdir)
+        done = check_output_dir(pdir, problem, settings)
         if done is not None:
-            if not _same_run(done, problem, settings):
-                raise ValueError(f"{pdir} holds a result of a different problem or GA settings; "
-                                 f"use another output folder")
             log(f"[{i}/{len(problems)}] {problem.suspension}/{problem.road}/s={problem.s:g}: "
                 f"finished earlier, kept")
             result = done
@@ -110,7 +100,10 @@ def run_sweep(out: Path, executor, *, suspensions, roads, s_values, settings: GA
         rows.append(_row(result))
     initial = initial_setups(executor, sorted({r["road"] for r in rows}),
                              sorted({r["suspension"] for r in rows}), base_params)
-    write_outputs(out, rows, initial)
+    # Finished points never change, so an earlier verification still applies to them.
+    verify_path = out / "verify.json"
+    verify = json.loads(verify_path.read_text()) if verify_path.exists() else None
+    write_outputs(out, rows, initial, verify=verify)
     return rows
 
 
