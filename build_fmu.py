@@ -100,8 +100,9 @@ def _warm_jit_cache(stage: Path, package: str) -> list[Path]:
     return sorted(p for p in cache.glob("*") if p.suffix in (".nbi", ".nbc"))
 
 
-def _fix_model_description(xml: bytes) -> tuple[bytes, int]:
-    """Add InitialUnknowns for every output; return the XML and error_code's value reference."""
+def _fix_model_description(xml: bytes) -> tuple[bytes, int, str]:
+    """Add InitialUnknowns for every output; return the XML, error_code's value reference and
+    the GUID."""
     root = ET.fromstring(xml)
     variables = root.find("ModelVariables")
     outputs_idx = []
@@ -123,10 +124,10 @@ def _fix_model_description(xml: bytes) -> tuple[bytes, int]:
     cosim = root.find("CoSimulation")
     cosim.set("canGetAndSetFMUstate", "true")
     ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True), error_vr
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True), error_vr, root.get("guid")
 
 
-def _compile_shim(error_vr: int, out_so: Path) -> str | None:
+def _compile_shim(error_vr: int, guid: str, out_so: Path) -> str | None:
     """Compile the status shim; return None on success or the reason it was skipped."""
     if not sys.platform.startswith("linux"):
         return f"status shim is built for linux only (this is {sys.platform})"
@@ -138,12 +139,17 @@ def _compile_shim(error_vr: int, out_so: Path) -> str | None:
     import fmpy
 
     include = Path(fmpy.__file__).parent / "c-code"
-    cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", f"-I{include}",
-           f"-DERROR_CODE_VR={error_vr}", f'-DINNER_LIBRARY="{INNER_LIBRARY}"',
-           str(SHIM), "-o", str(out_so), "-ldl"]
+    if not re.fullmatch(r"[0-9A-Za-z{}-]+", guid or ""):
+        return f"unexpected GUID {guid!r} in the model description"
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-pthread",
+           f"-I{include}", f"-DERROR_CODE_VR={error_vr}", f'-DINNER_LIBRARY="{INNER_LIBRARY}"',
+           f'-DMODEL_GUID="{guid}"', str(SHIM), "-o", str(out_so), "-ldl"]
     result = subprocess.run(cmd, capture_output=True, text=True)
     if result.returncode != 0:
         return f"compiling the status shim failed: {result.stderr.strip()}"
+    if result.stderr.strip():
+        print(f"warning: the status shim compiled with warnings:\n{result.stderr.strip()}",
+              file=sys.stderr)
     return None
 
 
@@ -180,9 +186,9 @@ def build(out: Path = DEFAULT_OUT, *, shim: bool = True, quiet: bool = False) ->
                 del sys.modules[name]
         jit_files = _warm_jit_cache(stage, pkg_dir.name)
         with zipfile.ZipFile(raw) as zin:
-            md, error_vr = _fix_model_description(zin.read("modelDescription.xml"))
+            md, error_vr, guid = _fix_model_description(zin.read("modelDescription.xml"))
             shim_so = tmp / "shim.so"
-            reason = _compile_shim(error_vr, shim_so) if shim else "disabled by --no-shim"
+            reason = _compile_shim(error_vr, guid, shim_so) if shim else "disabled by --no-shim"
             tmp_out = out.with_suffix(".fmu.part")
             with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as zout:
                 for item in zin.infolist():

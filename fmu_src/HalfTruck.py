@@ -10,6 +10,7 @@ FMU's status shim turns a non-zero ``error_code`` into fmi2Error for the call th
 
 import importlib
 import math
+import sys
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
@@ -27,6 +28,15 @@ ERROR_INTERNAL = 3
 #: Relative slack when comparing the host's communication time with the model's own.
 _TIME_SLACK = 1e-9
 
+_announced = False  # the backend is logged once per process, not at every fmi2Reset
+
+
+def _drop_repeated_path(resources):
+    """pythonfmu puts the resources folder on sys.path at every fmi2Instantiate; keep one."""
+    if resources and sys.path.count(resources) > 1:
+        first = sys.path.index(resources)
+        sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != resources]
+
 
 class HalfTruck(Fmi2Slave):
     author = "halftruck project"
@@ -36,7 +46,13 @@ class HalfTruck(Fmi2Slave):
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
 
     def __init__(self, **kwargs):
+        global _announced
         super().__init__(**kwargs)
+        _drop_repeated_path(kwargs.get("resources"))
+        if not _announced:
+            _announced = True
+            self.log(f"physics backend: {_phys.BACKEND} (Python {sys.version.split()[0]})",
+                     Fmi2Status.ok, category="logAll")
         self.model = _phys.HalfTruckModel()
         self.error_code = ERROR_OK
         # Zeros until initialization: computing real outputs here would JIT-compile the kernel

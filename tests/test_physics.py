@@ -5,6 +5,7 @@ import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -226,20 +227,27 @@ def test_snapshot_restores_the_run_exactly():
 
 
 def test_compiled_and_plain_python_kernels_give_the_same_numbers():
-    code = ("import json; from halftruck_phys import HalfTruckModel, _jit;"
+    """numba and plain-Python backends of the one kernel source agree to the last bit.
+
+    The plain path runs in a Python started with ``-I -S`` (no site-packages: no numpy, no
+    numba), as it does in a host whose Python has no packages.
+    """
+    pytest.importorskip("numba", reason="numba is not installed: only one backend to compare")
+    code = ("import json, sys; sys.path.insert(0, sys.argv[1]);"
+            "from halftruck_phys import HalfTruckModel, _jit;"
             "from halftruck_phys.parameters import TABLE4_NONLINEAR as T;"
             "out = {};"
             "exec('for r in (1, 2, 3):\\n m = HalfTruckModel(); m.update({**T, \"road\": r});"
-            " m.initialize(0, 2.0); m.advance(2.0); out[r] = m.outputs()');"
-            "print(json.dumps({'jit': _jit.JIT_ENABLED, 'out': out}))")
-    results = {}
-    for flag in ("0", "1"):
-        env = {**os.environ, "HALFTRUCK_DISABLE_JIT": flag}
-        proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                              text=True, check=True)
-        results[flag] = json.loads(proc.stdout)
-    assert results["1"]["jit"] is False
-    for road in ("1", "2", "3"):
-        jit, plain = results["0"]["out"][road], results["1"]["out"][road]
-        for name, value in plain.items():
-            assert jit[name] == pytest.approx(value, rel=1e-12, abs=1e-18), (road, name)
+            " m.initialize(0, 2.0); m.advance(2.0); out[r] = {k: float(v) for k, v in"
+            " m.outputs().items()}');"
+            "print(json.dumps({'backend': _jit.BACKEND, 'numpy': 'numpy' in sys.modules,"
+            " 'out': out}))")
+    src = str(Path(__file__).resolve().parents[1] / "fmu_src")
+    jit = subprocess.run([sys.executable, "-c", code, src], capture_output=True, text=True,
+                         check=True)
+    plain = subprocess.run([sys.executable, "-I", "-S", "-c", code, src], capture_output=True,
+                           text=True, check=True)
+    jit, plain = json.loads(jit.stdout), json.loads(plain.stdout)
+    assert jit["backend"] == "numba"
+    assert plain["backend"] == "python" and plain["numpy"] is False
+    assert jit["out"] == plain["out"]  # bit-identical

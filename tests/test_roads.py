@@ -6,8 +6,20 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from halftruck_phys.parameters import defaults
-from halftruck_phys.roads import random_road_samples, road_profile, road_psd
+from halftruck_phys.parameters import ROAD_RANDOM, defaults
+from halftruck_phys.roads import (random_road_length_needed, random_road_samples,
+                                  road_param_vector, road_psd, road_table, standard_normals)
+
+
+def road_profile(t, p, samples=None):
+    """(n, 4) road inputs at times ``t`` for parameters ``p`` (random road drawn if needed)."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    if samples is None:
+        samples = np.zeros(4)
+        if p["road"] == ROAD_RANDOM:
+            samples = random_road_samples(p["road_sigma"], p["road_alpha"], p["road_dx"],
+                                          p["road_seed"], random_road_length_needed(t.max(), p))
+    return np.reshape(road_table(p["road"], road_param_vector(p), samples, t), (-1, 4))
 
 
 def params(**kw):
@@ -53,6 +65,21 @@ def test_random_road_is_reproducible_and_extends_itself():
     assert np.array_equal(a, b[:5000])
     assert not np.allclose(a, c)
     assert a[0] == 0.0
+
+
+def test_innovations_are_standard_normal_and_independent_per_block():
+    w = np.concatenate([standard_normals(5, b) for b in range(64)])
+    n = w.size
+    assert abs(w.mean()) < 4 / math.sqrt(n)  # 4 standard errors
+    assert w.var() == pytest.approx(1.0, abs=4 * math.sqrt(2 / n))
+    # kurtosis of a normal is 3 (standard error sqrt(24/n))
+    assert np.mean(w**4) / w.var() ** 2 == pytest.approx(3.0, abs=4 * math.sqrt(24 / n))
+    lag1 = np.corrcoef(w[:-1], w[1:])[0, 1]
+    assert abs(lag1) < 4 / math.sqrt(n)
+    # other seeds and blocks draw other numbers; the same ones draw the same
+    assert standard_normals(5, 0) == standard_normals(5, 0)
+    assert standard_normals(5, 1) != standard_normals(5, 0)
+    assert standard_normals(6, 0) != standard_normals(5, 0)
 
 
 def test_random_road_interpolates_its_samples_with_consistent_slope():

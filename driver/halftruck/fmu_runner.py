@@ -1,7 +1,9 @@
 """Run ``HalfTruck.fmu`` through fmpy: extract and instantiate once, reset per run.
 
 pythonfmu re-creates the Python slave on fmi2Reset, so every parameter is applied again for each
-run; re-instantiating per run would leak memory and grow ``sys.path`` in the host.
+run. Instantiating once and resetting is the fast path (an instantiation re-imports nothing but
+costs a model-description pass in pythonfmu); :meth:`FmuRunner.close` frees the instance and
+unloads the binary, and a later runner instantiates afresh.
 """
 
 from __future__ import annotations
@@ -58,8 +60,9 @@ def extract_cached(fmu_path: Path, root: Path | None = None) -> Path:
     """Extract ``fmu_path`` once into a folder named by its SHA-256 and return that folder.
 
     Workers and later processes then share one extraction (and numba's cache beside the
-    sources, should the shipped one not fit this CPU). The folder name holds only hex digits:
-    no characters that trouble the FMU's resource URI.
+    sources, should the shipped one not fit this CPU). The root may contain any character
+    (spaces, ``+``, ``#``, non-ASCII): fmpy percent-encodes it in the resource URI and the FMU
+    decodes every form.
     """
     fmu_path = Path(fmu_path)
     digest = hashlib.sha256(fmu_path.read_bytes()).hexdigest()[:20]
@@ -79,7 +82,7 @@ def extract_cached(fmu_path: Path, root: Path | None = None) -> Path:
 
 
 class _Instance:
-    """An instantiated FMU with its logger routing; lives until the process ends."""
+    """An instantiated FMU with its logger routing."""
 
     def __init__(self, md, unzip_dir: Path, instance_name: str):
         self.messages: list[tuple[str, str]] = []
@@ -102,22 +105,17 @@ class _Instance:
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
                              modelIdentifier=md.coSimulation.modelIdentifier,
                              instanceName=instance_name)
-        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
-        self.used = False
+        try:
+            self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
+        except Exception as exc:
+            _MESSAGE_SINKS.pop(self.sink_id, None)
+            reason = "; ".join(m for _, m in self.messages) or "no reason logged"
+            raise FmuRunError(f"cannot instantiate {unzip_dir}: {exc} Reason: {reason}") from None
 
-
-_FREE_INSTANCES: dict[str, list[_Instance]] = {}
-
-
-def _acquire(md, unzip_dir: Path, instance_name: str) -> _Instance:
-    free = _FREE_INSTANCES.get(str(unzip_dir))
-    if free:
-        return free.pop()
-    return _Instance(md, unzip_dir, instance_name)
-
-
-def _release(inst: _Instance) -> None:
-    _FREE_INSTANCES.setdefault(str(Path(inst.fmu.unzipDirectory)), []).append(inst)
+    def free(self) -> None:
+        """fmi2FreeInstance, unload the binary, and stop routing messages here."""
+        self.fmu.freeInstance()
+        _MESSAGE_SINKS.pop(self.sink_id, None)
 
 
 class FmuRunner:
@@ -147,11 +145,10 @@ class FmuRunner:
         self.model_description = read_model_description(str(self.fmu_path))
         self.unzip_dir = extract_cached(self.fmu_path, cache_dir)
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self._inst = _acquire(self.model_description, self.unzip_dir, instance_name)
+        self._inst = _Instance(self.model_description, self.unzip_dir, instance_name)
         self.fmu = self._inst.fmu
         self.messages = self._inst.messages
-        self._needs_reset = self._inst.used
-        self._inst.used = True
+        self._needs_reset = False
         self._closed = False
         out_names = [v.name for v in self.model_description.modelVariables
                      if v.causality == "output"]
@@ -255,16 +252,10 @@ class FmuRunner:
                              source="fmu")
 
     def close(self) -> None:
-        """Give the instance back to this process's pool (the runner is unusable afterwards).
-
-        The instance is not freed: with pythonfmu 0.7, freeing an instance and then
-        instantiating the same FMU again in one process corrupts the heap (seen here as
-        "corrupted double-linked list" at exit), and re-instantiating leaks anyway. A later
-        runner of the same FMU takes the instance over and resets it.
-        """
+        """Free the instance and unload the binary (the runner is unusable afterwards)."""
         if not self._closed:
-            _release(self._inst)
             self._closed = True
+            self._inst.free()
 
     def __enter__(self):
         return self

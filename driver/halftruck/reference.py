@@ -59,7 +59,7 @@ class ReferenceModel:
             else np.zeros(4)
         self.kind = int(p["road"])
         self._rp = road_param_vector(p)
-        self._samples = np.zeros(4)
+        self._samples = np.zeros(4)  # the random road's samples, drawn per run in simulate()
         self.q_eq = self.static_equilibrium() if self.gravity else np.zeros(4)
 
     # -- pieces -------------------------------------------------------------------------------
@@ -81,7 +81,7 @@ class ReferenceModel:
 
     def road(self, t) -> np.ndarray:
         """(n, 4) road inputs y_rf, y_rf', y_rr, y_rr' at times ``t``."""
-        return road_table(self.kind, self._rp, self._samples, t)
+        return np.reshape(road_table(self.kind, self._rp, self._samples, t), (-1, 4))
 
     def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
         q, v = x[:4], x[4:]

@@ -5,8 +5,9 @@ or this source tree, never share cached modules in one process) and importable b
 as ``halftruck_phys`` for shared data (parameter table, road profiles).
 """
 
+from ._jit import BACKEND
 from .model import INDEX_NAMES, OUTPUTS, HalfTruckModel, ModelError
 from .parameters import PARAMETERS, PARAM_BY_NAME, defaults
 
-__all__ = ["HalfTruckModel", "ModelError", "OUTPUTS", "INDEX_NAMES", "PARAMETERS",
+__all__ = ["BACKEND", "HalfTruckModel", "ModelError", "OUTPUTS", "INDEX_NAMES", "PARAMETERS",
            "PARAM_BY_NAME", "defaults"]

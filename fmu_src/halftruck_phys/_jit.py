@@ -1,10 +1,19 @@
-"""Optional numba compilation from one kernel source.
+"""The array backend the kernels run on: numba + numpy when present, plain Python otherwise.
 
-The kernels in this package are written in the subset of Python that numba compiles. When numba
-is importable (and not disabled), they are compiled with ``numba.njit``; otherwise they run as
-plain Python on numpy arrays and give the same numbers, only slower.
+The kernels of this package are written once, in the subset of Python that numba compiles and
+that plain CPython runs unchanged: flat 1-D arrays indexed by integers, scalar float arithmetic
+and ``math`` functions, no numpy calls. Two backends execute that one source:
 
-Set ``HALFTRUCK_DISABLE_JIT=1`` to force the plain-Python path.
+* **numba** (numba importable and not disabled): kernels are compiled with ``numba.njit`` and
+  arrays are numpy ``float64`` arrays.
+* **python** (no numba, or ``HALFTRUCK_DISABLE_JIT=1``): kernels run as plain Python on
+  ``list`` objects. This path imports neither numpy nor numba, so the FMU runs in a host whose
+  Python has no packages at all. Every operation is the same IEEE double operation in the same
+  order (fastmath off), so both backends give the same numbers (tested to 1e-12; in practice
+  bit-identical), only slower.
+
+Callers allocate through :func:`zeros` and :func:`array` and read back through :func:`tolist`,
+so no module outside this one needs to know which backend is active.
 """
 
 from __future__ import annotations
@@ -12,18 +21,21 @@ from __future__ import annotations
 import os
 
 JIT_ENABLED = False
+BACKEND = "python"
 _numba_njit = None
+_np = None
 
 if os.environ.get("HALFTRUCK_DISABLE_JIT", "0") not in ("1", "true", "yes"):
     try:
         import numba as _numba
+        import numpy as _np
 
-        # fastmath stays off: it would let LLVM reorder sums and break equality with the
-        # plain-Python path. cache=True keys the on-disk cache by this file's path.
         _numba_njit = _numba.njit
         JIT_ENABLED = True
-    except ImportError:  # pragma: no cover - exercised on hosts without numba
+        BACKEND = "numba"
+    except ImportError:  # the plain-Python path: a host Python without numba (or numpy)
         _numba_njit = None
+        _np = None
 
 
 def kernel(func=None, *, inline: bool = False):
@@ -35,8 +47,47 @@ def kernel(func=None, *, inline: bool = False):
     def wrap(f):
         if _numba_njit is None:
             return f
-        # fastmath stays off: it would let LLVM reorder sums and break equality with the
-        # plain-Python path. cache=True keys the on-disk cache by this file's path.
+        # fastmath stays off: it would let LLVM reorder sums and contract multiply-adds, and
+        # break equality with the plain-Python path. cache=True keys numba's on-disk cache by
+        # this source's content, the numba version and the CPU.
         return _numba_njit(cache=True, nogil=True, fastmath=False, error_model="numpy",
                            inline="always" if inline else "never")(f)
     return wrap if func is None else wrap(func)
+
+
+def zeros(n: int):
+    """A new float array of ``n`` zeros in the active backend's type."""
+    if _np is not None:
+        return _np.zeros(int(n))
+    return [0.0] * int(n)
+
+
+def array(values):
+    """A float array of the backend's type holding ``values`` (an iterable or a scalar)."""
+    if _np is not None:
+        return _np.array(values, dtype=float, ndmin=1).ravel()
+    if isinstance(values, (int, float)):
+        return [float(values)]
+    return [float(v) for v in values]
+
+
+def as_array(values):
+    """``values`` itself when it already is a backend array, else :func:`array` of it."""
+    if _np is not None:
+        if isinstance(values, _np.ndarray) and values.dtype == _np.float64 and values.ndim == 1:
+            return values
+    elif type(values) is list:
+        return values
+    return array(values)
+
+
+def largest(values) -> float:
+    """The largest entry of a non-empty backend array."""
+    if _np is not None:
+        return float(values.max())
+    return max(values)
+
+
+def tolist(values) -> list:
+    """Plain Python floats of a backend array (for snapshots and JSON)."""
+    return [float(v) for v in values]

@@ -35,8 +35,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
+from . import _jit
 from ._jit import kernel
 
 N_STATE = 12
@@ -54,26 +53,24 @@ PK_AS, PK_DEFLF, PK_DEFLR, PK_A_LAST = range(4)
 N_PEAKS = 4
 
 
-def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0) -> np.ndarray:
+def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0):
     """Pack the vehicle parameters and signed static deflections [m] into the kernel vector."""
-    v = np.empty(N_PARAMS)
-    for i, name in enumerate(VEHICLE_NAMES):
-        v[i] = p[name]
-    v[P_D0F] = d0f
-    v[P_D0R] = d0r
+    v = [float(p[name]) for name in VEHICLE_NAMES]
     # Reciprocals: a multiply is several times cheaper than a divide in the inner loop.
-    v[P_INV_MS] = 1.0 / p["m_s"]
-    v[P_INV_IS] = 1.0 / p["I_s"]
-    v[P_INV_MUF] = 1.0 / p["m_uf"]
-    v[P_INV_MUR] = 1.0 / p["m_ur"]
-    return v
+    v += [d0f, d0r, 1.0 / p["m_s"], 1.0 / p["I_s"], 1.0 / p["m_uf"], 1.0 / p["m_ur"]]
+    return _jit.array(v)
+
+
+def work_arrays() -> tuple:
+    """Scratch for :func:`integrate`: the four RK4 stages and the trial state."""
+    return tuple(_jit.zeros(N_STATE) for _ in range(5))
 
 
 @kernel(inline=True)
 def derivatives(s, p, road, r, ds):
     """Time derivative of the 12-state vector; returns the sprung-mass CG acceleration [m/s^2].
 
-    ``road[r]`` holds y_rf, y_rf', y_rr, y_rr' at the time of this evaluation.
+    ``road[4r:4r+4]`` holds y_rf, y_rf', y_rr, y_rr' at the time of this evaluation.
     """
     a1 = p[P_A1]
     a2 = p[P_A2]
@@ -89,8 +86,8 @@ def derivatives(s, p, road, r, ds):
            - (p[P_K1] * d0f + p[P_K2] * d0f * d0f * d0f))
     f_r = (p[P_CSR] * dd_r + p[P_K3] * er + p[P_K4] * er * er * er
            - (p[P_K3] * d0r + p[P_K4] * d0r * d0r * d0r))
-    tyre_f = p[P_KTF] * (s[2] - road[r, 0])
-    tyre_r = p[P_KTR] * (s[3] - road[r, 2])
+    tyre_f = p[P_KTF] * (s[2] - road[4 * r])
+    tyre_r = p[P_KTR] * (s[3] - road[4 * r + 2])
     a_s = -(f_f + f_r) * p[P_INV_MS]
     ds[0] = s[4]
     ds[1] = s[5]
@@ -98,8 +95,8 @@ def derivatives(s, p, road, r, ds):
     ds[3] = s[7]
     ds[4] = a_s
     ds[5] = (-a1 * f_f + a2 * f_r) * p[P_INV_IS]
-    ds[6] = (f_f - tyre_f - p[P_CTF] * (s[6] - road[r, 1])) * p[P_INV_MUF]
-    ds[7] = (f_r - tyre_r - p[P_CTR] * (s[7] - road[r, 3])) * p[P_INV_MUR]
+    ds[6] = (f_f - tyre_f - p[P_CTF] * (s[6] - road[4 * r + 1])) * p[P_INV_MUF]
+    ds[7] = (f_r - tyre_r - p[P_CTR] * (s[7] - road[4 * r + 3])) * p[P_INV_MUR]
     tf2 = tyre_f * tyre_f
     tr2 = tyre_r * tyre_r
     a2s = a_s * a_s
@@ -123,28 +120,73 @@ def _update_peaks(s, p, a_s, peaks):
         peaks[PK_DEFLR] = dr
 
 
-def acceleration(s, p, road_row) -> float:
-    """Sprung-mass CG acceleration [m/s^2] at state ``s`` with road inputs ``road_row`` (1x4)."""
-    scratch = np.zeros(N_PEAKS)
-    integrate(s.copy(), np.zeros(1), p, road_row, scratch)
-    return float(scratch[PK_A_LAST])
+@kernel
+def acceleration(s, p, road, ds):
+    """Sprung-mass CG acceleration [m/s^2] at state ``s`` with road inputs ``road[0:4]``.
 
-
-def stage_times(boundaries: np.ndarray) -> np.ndarray:
-    """Times of the road table that :func:`integrate` reads: each step's start, midpoint, end."""
-    n = boundaries.shape[0] - 1
-    t = np.empty(2 * n + 1)
-    t[0::2] = boundaries
-    t[1::2] = 0.5 * (boundaries[:-1] + boundaries[1:])
-    return t
+    ``ds`` is scratch of :data:`N_STATE` entries (it receives the state derivative).
+    """
+    return derivatives(s, p, road, 0, ds)
 
 
 @kernel
-def integrate(s, boundaries, p, road, peaks):
+def fill_stage_times(boundaries, n, out):
+    """Write the road-table times :func:`integrate` reads for ``boundaries[0:n]`` into ``out``.
+
+    Row ``2i`` is the start of step ``i``, ``2i+1`` its midpoint, ``2i+2`` its end.
+    """
+    out[0] = boundaries[0]
+    for i in range(n - 1):
+        out[2 * i + 1] = 0.5 * (boundaries[i] + boundaries[i + 1])
+        out[2 * i + 2] = boundaries[i + 1]
+
+
+def stage_times(boundaries):
+    """Times of the road table that :func:`integrate` reads: each step's start, midpoint, end."""
+    n = len(boundaries)
+    out = _jit.zeros(2 * n - 1)
+    fill_stage_times(boundaries, n, out)
+    return out
+
+
+@kernel
+def fill_step_grid(t0, t_end, start, h, k_first, k_last, inner, n_inner, slack, out):
+    """Write the sorted step boundaries from ``t0`` to ``t_end`` [s] into ``out``; return count.
+
+    The boundaries are ``t0``, the grid points ``start + k h`` for ``k_first <= k <= k_last``,
+    the sorted ``inner[0:n_inner]`` (all strictly between ``t0`` and ``t_end``) and ``t_end``; a
+    point within ``slack`` [s] of the one before it is dropped, and the last is exactly
+    ``t_end``. ``out`` must hold ``k_last - k_first + 3 + n_inner`` entries.
+    """
+    out[0] = t0
+    n = 1
+    j = 0
+    k = k_first
+    while k <= k_last or j < n_inner:
+        if k > k_last or (j < n_inner and inner[j] <= start + k * h):
+            x = inner[j]
+            j += 1
+        else:
+            x = start + k * h
+            k += 1
+        if x - out[n - 1] > slack:
+            out[n] = x
+            n += 1
+    if t_end - out[n - 1] > slack:
+        out[n] = t_end
+        n += 1
+    else:
+        out[n - 1] = t_end
+    return n
+
+
+@kernel
+def integrate(s, boundaries, p, road, peaks, work):
     """Advance ``s`` in place by classical RK4 steps between consecutive ``boundaries`` [s].
 
-    ``road`` is the table of road inputs at :func:`stage_times`: row ``2i`` at the start of
-    step ``i``, ``2i+1`` at its midpoint, ``2i+2`` at its end. ``peaks`` is updated at the end
+    ``road`` is the flat table of road inputs at :func:`stage_times` (four entries a row): row
+    ``2i`` at the start of step ``i``, ``2i+1`` at its midpoint, ``2i+2`` at its end. ``work``
+    is the scratch of :func:`work_arrays`. ``peaks`` is updated at the end
     of every step, and ``peaks[PK_A_LAST]`` receives the acceleration at the final state (with a
     single boundary: at the given state, which is how callers evaluate it without stepping).
 
@@ -154,12 +196,8 @@ def integrate(s, boundaries, p, road, peaks):
         The number of steps completed. When a step produces a non-finite state, ``s`` keeps the
         last finite state and the count of the steps before it is returned.
     """
-    n_steps = boundaries.shape[0] - 1
-    k1 = np.empty(N_STATE)
-    k2 = np.empty(N_STATE)
-    k3 = np.empty(N_STATE)
-    k4 = np.empty(N_STATE)
-    tmp = np.empty(N_STATE)
+    n_steps = len(boundaries) - 1
+    k1, k2, k3, k4, tmp = work
     # The slope at the end of one step is the first stage of the next (FSAL), and it also
     # gives the end-of-step acceleration for the peaks: four evaluations per step, not five.
     peaks[PK_A_LAST] = derivatives(s, p, road, 0, k1)

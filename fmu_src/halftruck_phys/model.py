@@ -6,10 +6,10 @@ running indices). It knows nothing of FMI: the FMU's slave only forwards to it.
 
 from __future__ import annotations
 
+import bisect
 import math
 
-import numpy as np
-
+from . import _jit
 from . import kernel as K
 from .parameters import PARAM_BY_NAME, ROAD_RANDOM, defaults, validate
 from .roads import (input_breakpoints, random_road_length_needed, random_road_samples,
@@ -68,12 +68,13 @@ class HalfTruckModel:
         self.time = 0.0
         self.start_time = 0.0
         self.stop_time: float | None = None
-        self.state = np.zeros(K.N_STATE)
-        self.peaks = np.zeros(K.N_PEAKS)
+        self.state = _jit.zeros(K.N_STATE)
+        self.peaks = _jit.zeros(K.N_PEAKS)
         self.static_deflection = (0.0, 0.0)
-        self._pvec = np.zeros(K.N_PARAMS)
-        self._rp = np.zeros(8)
-        self._samples = np.zeros(4)
+        self._pvec = _jit.zeros(K.N_PARAMS)
+        self._rp = _jit.zeros(8)
+        self._samples = _jit.zeros(4)
+        self._work = K.work_arrays()
         self._kind = 1
         self.initialized = False
 
@@ -118,33 +119,33 @@ class HalfTruckModel:
         self._kind = int(p["road"])
         self.start_time = float(start_time)
         self.stop_time = None if stop_time is None else float(stop_time)
-        self._samples = np.zeros(4)
+        self._samples = _jit.zeros(4)
         if self._kind == ROAD_RANDOM:
             horizon = self.stop_time if self.stop_time is not None else self.start_time + 10.0
             self._ensure_road(horizon)
         self.time = self.start_time
-        self.state = np.zeros(K.N_STATE)
-        self.peaks = np.zeros(K.N_PEAKS)
+        self.state = _jit.zeros(K.N_STATE)
+        self.peaks = _jit.zeros(K.N_PEAKS)
         out = self.outputs()
         self.peaks[K.PK_AS] = abs(out["a_s"])
         self.peaks[K.PK_DEFLF] = abs(out["defl_f"])
         self.peaks[K.PK_DEFLR] = abs(out["defl_r"])
         self.initialized = True
 
-    def _road_at(self, t) -> np.ndarray:
+    def _road_at(self, t):
         return road_table(self._kind, self._rp, self._samples, t)
 
     def _ensure_road(self, t_end: float) -> None:
         p = self.params
         needed = random_road_length_needed(t_end, p)
-        if self._samples.shape[0] < needed:
+        if len(self._samples) < needed:
             # Grow geometrically so that open-ended runs regenerate rarely; the realisation is a
             # pure function of (seed, grid), so regenerating never changes what was already used.
-            n = max(needed, 2 * self._samples.shape[0])
+            n = max(needed, 2 * len(self._samples))
             self._samples = random_road_samples(p["road_sigma"], p["road_alpha"],
                                                 p["road_dx"], p["road_seed"], n)
 
-    def step_boundaries(self, t_end: float) -> np.ndarray:
+    def step_boundaries(self, t_end: float):
         """Internal step boundaries from the current time to ``t_end`` [s].
 
         The union of a fixed grid ``start_time + k*solver_step``, the road's input breakpoints
@@ -156,15 +157,12 @@ class HalfTruckModel:
         t0 = self.time
         k_first = math.floor((t0 - self.start_time) / h + _GRID_SLACK) + 1
         k_last = math.ceil((t_end - self.start_time) / h - _GRID_SLACK) - 1
-        grid = self.start_time + np.arange(k_first, k_last + 1) * h
-        inner = [b for b in input_breakpoints(self._kind, self._rp)
-                 if t0 + _GRID_SLACK * h < b < t_end - _GRID_SLACK * h]
-        pts = np.concatenate(([t0], grid, inner, [t_end]))
-        pts.sort()
-        keep = np.concatenate(([True], np.diff(pts) > _GRID_SLACK * h))
-        pts = pts[keep]
-        pts[-1] = t_end
-        return pts
+        inner = sorted(b for b in input_breakpoints(self._kind, self._rp)
+                       if t0 + _GRID_SLACK * h < b < t_end - _GRID_SLACK * h)
+        out = _jit.zeros(max(k_last - k_first + 1, 0) + 2 + len(inner))
+        n = K.fill_step_grid(t0, t_end, self.start_time, h, k_first, k_last,
+                             _jit.array(inner or [0.0]), len(inner), _GRID_SLACK * h, out)
+        return out[:n]
 
     def advance(self, t_end: float) -> None:
         """Integrate from the current time to ``t_end`` [s] (see :meth:`step_boundaries`).
@@ -188,7 +186,7 @@ class HalfTruckModel:
         # input's left limit at its end and its right limit at its start.
         cuts = [0]
         for b in input_breakpoints(self._kind, self._rp):
-            i = int(np.searchsorted(pts, b))
+            i = bisect.bisect_left(pts, b)
             if 0 < i < len(pts) - 1 and pts[i] == b:
                 cuts.append(i)
         cuts.append(len(pts) - 1)
@@ -196,7 +194,7 @@ class HalfTruckModel:
             seg = pts[a:b + 1]
             road = road_table(self._kind, self._rp, self._samples, K.stage_times(seg),
                               left_limit_last=b < len(pts) - 1)
-            done = K.integrate(self.state, seg, self._pvec, road, self.peaks)
+            done = K.integrate(self.state, seg, self._pvec, road, self.peaks, self._work)
             if done < len(seg) - 1:
                 self.time = float(seg[done])
                 raise ModelError(
@@ -210,7 +208,7 @@ class HalfTruckModel:
         s = self.state
         p = self.params
         road = self._road_at(self.time)
-        y_rf, y_rr = road[0, 0], road[0, 2]
+        y_rf, y_rr = road[0], road[2]
         elapsed = self.time - self.start_time
         if elapsed > 0.0:
             rho = p["rho"]
@@ -222,7 +220,7 @@ class HalfTruckModel:
             road_damage = ride_rms = vdv = crest = 0.0
         return {
             "y_s": s[0], "theta": s[1], "y_uf": s[2], "y_ur": s[3],
-            "y_rf": y_rf, "y_rr": y_rr, "a_s": K.acceleration(s, self._pvec, road),
+            "y_rf": y_rf, "y_rr": y_rr, "a_s": K.acceleration(s, self._pvec, road, self._work[0]),
             "F_tf": p["k_tf"] * (s[2] - y_rf), "F_tr": p["k_tr"] * (s[3] - y_rr),
             "defl_f": s[0] + p["a1"] * s[1] - s[2], "defl_r": s[0] - p["a2"] * s[1] - s[3],
             "road_damage": road_damage, "ride_rms": ride_rms, "vdv": vdv,
@@ -238,10 +236,10 @@ class HalfTruckModel:
             "time": self.time,
             "start_time": self.start_time,
             "stop_time": self.stop_time,
-            "state": self.state.tolist(),
-            "peaks": self.peaks.tolist(),
+            "state": _jit.tolist(self.state),
+            "peaks": _jit.tolist(self.peaks),
             "initialized": self.initialized,
-            "road_samples": int(self._samples.shape[0]),
+            "road_samples": len(self._samples),
         }
 
     def set_snapshot(self, snap: dict) -> None:
@@ -249,7 +247,7 @@ class HalfTruckModel:
         self.params = dict(snap["params"])
         if snap["initialized"]:
             self.initialize(snap["start_time"], snap["stop_time"])
-            if self._kind == ROAD_RANDOM and self._samples.shape[0] < snap["road_samples"]:
+            if self._kind == ROAD_RANDOM and len(self._samples) < snap["road_samples"]:
                 p = self.params
                 self._samples = random_road_samples(p["road_sigma"], p["road_alpha"],
                                                     p["road_dx"], p["road_seed"],
@@ -257,5 +255,5 @@ class HalfTruckModel:
         else:
             self.initialized = False
         self.time = float(snap["time"])
-        self.state = np.array(snap["state"], dtype=float)
-        self.peaks = np.array(snap["peaks"], dtype=float)
+        self.state = _jit.array(snap["state"])
+        self.peaks = _jit.array(snap["peaks"])

@@ -10,7 +10,9 @@ Three profiles (the ``road`` parameter):
    (eq. 9) ``dy/dx = -alpha y + white noise`` in space, i.e. ``dy/dt = -V alpha y + zeta`` in
    time, whose one-sided PSD is eq. 8. It is sampled exactly (AR(1) recursion) on a spatial grid
    ``dx`` from a seed and interpolated with C1 cubic Hermite (Catmull-Rom) segments, so that the
-   FMU and any reference see the same continuous, differentiable profile.
+   FMU and any reference see the same continuous, differentiable profile. The innovations come
+   from the standard library's Mersenne Twister (see :func:`standard_normals`), so the same seed
+   gives the same road in every host, with or without numpy.
 
 Evaluation fills a table (:func:`road_table`) at many times in one compiled loop: the integrator
 asks for the road inputs at all its stage times once per communication step.
@@ -19,9 +21,9 @@ asks for the road inputs at all its stage times once per communication step.
 from __future__ import annotations
 
 import math
+import random
 
-import numpy as np
-
+from . import _jit
 from ._jit import kernel
 from .parameters import ROAD_BUMP, ROAD_RANDOM, ROAD_SINE
 
@@ -33,9 +35,9 @@ N_ROAD_PARAMS = 8
 RANDOM_BLOCK = 4096
 
 
-def road_param_vector(p: dict) -> np.ndarray:
+def road_param_vector(p: dict):
     """Pack the road parameters of a parameter dict into the kernel's vector."""
-    rp = np.zeros(N_ROAD_PARAMS)
+    rp = [0.0] * N_ROAD_PARAMS
     rp[RP_Y_R] = p["y_r"]
     rp[RP_OMEGA] = p["omega"]
     rp[RP_V] = p["V"]
@@ -44,10 +46,33 @@ def road_param_vector(p: dict) -> np.ndarray:
     rp[RP_BUMP_L] = p["bump_length"]
     rp[RP_BUMP_X0] = p["bump_start"]
     rp[RP_DX] = p["road_dx"]
-    return rp
+    return _jit.array(rp)
 
 
-def random_road_samples(sigma: float, alpha: float, dx: float, seed: int, n: int) -> np.ndarray:
+def standard_normals(seed: int, block: int) -> list[float]:
+    """The ``RANDOM_BLOCK`` standard-normal innovations of block ``block`` of seed ``seed``.
+
+    Uniforms come from ``random.Random(seed * 2**32 + block).random()``: the one sequence the
+    standard library promises to keep the same across Python versions for an integer seed (its
+    Mersenne Twister). They are turned into normals by the Box-Muller transform written out here
+    (not ``random.gauss``, whose algorithm carries no such promise)::
+
+        z0 = sqrt(-2 ln(1 - u1)) cos(2 pi u2),   z1 = sqrt(-2 ln(1 - u1)) sin(2 pi u2)
+
+    ``1 - u1`` lies in (0, 1], so the logarithm is always finite.
+    """
+    uniform = random.Random(int(seed) * 2**32 + int(block)).random
+    out = []
+    two_pi = 2.0 * math.pi
+    for _ in range(RANDOM_BLOCK // 2):
+        radius = math.sqrt(-2.0 * math.log(1.0 - uniform()))
+        angle = two_pi * uniform()
+        out.append(radius * math.cos(angle))
+        out.append(radius * math.sin(angle))
+    return out
+
+
+def random_road_samples(sigma: float, alpha: float, dx: float, seed: int, n: int):
     """Exact AR(1) samples of the spatial shape-filter road at ``x_k = k dx``, ``k < n``.
 
     Parameters
@@ -59,36 +84,34 @@ def random_road_samples(sigma: float, alpha: float, dx: float, seed: int, n: int
     dx : float
         Grid spacing [m].
     seed : int
-        Seed; block ``b`` of ``RANDOM_BLOCK`` innovations comes from
-        ``SeedSequence(seed, spawn_key=(b,))``, so a longer realisation extends a shorter one.
+        Seed, 0 <= seed < 2**31; block ``b`` of ``RANDOM_BLOCK`` innovations is
+        :func:`standard_normals` ``(seed, b)``, so a longer realisation extends a shorter one.
     n : int
         Number of samples.
 
     Returns
     -------
-    numpy.ndarray
+    array (backend type, see ``_jit``)
         ``z[0] = 0`` (the vehicle starts on a flat, level point), then
         ``z[k+1] = phi z[k] + sigma sqrt(1 - phi^2) w[k]`` with ``phi = exp(-alpha dx)`` and
         ``w`` standard normal: the exact discretisation, whose stationary variance is sigma^2.
     """
     n = int(n)
     n_blocks = max(1, -(-(n - 1) // RANDOM_BLOCK))
-    w = np.concatenate([
-        np.random.Generator(np.random.PCG64(np.random.SeedSequence(int(seed), spawn_key=(b,))))
-        .standard_normal(RANDOM_BLOCK)
-        for b in range(n_blocks)
-    ])
+    w = []
+    for b in range(n_blocks):
+        w += standard_normals(seed, b)
     phi = math.exp(-alpha * dx)
     gain = sigma * math.sqrt(1.0 - phi * phi)
-    z = np.empty(n)
-    _ar1(z, w, phi, gain)
+    z = _jit.zeros(n)
+    _ar1(z, _jit.array(w), phi, gain)
     return z
 
 
 @kernel
 def _ar1(z, w, phi, gain):
     z[0] = 0.0
-    for k in range(z.shape[0] - 1):
+    for k in range(len(z) - 1):
         z[k + 1] = phi * z[k] + gain * w[k]
 
 
@@ -97,13 +120,12 @@ def random_road_length_needed(t_end: float, p: dict) -> int:
     return int(math.ceil((p["V"] * t_end) / p["road_dx"])) + 4
 
 
-def road_psd(omega, sigma: float, alpha: float, V: float):
+def road_psd(omega: float, sigma: float, alpha: float, V: float) -> float:
     """One-sided temporal PSD of the random road, the study's eq. 8 [m^2 s/rad].
 
     ``Phi(w) = (2 alpha V sigma^2 / pi) / (alpha^2 V^2 + w^2)``; its integral over
-    ``w`` in [0, inf) is sigma^2.
+    ``w`` in [0, inf) is sigma^2. Plain arithmetic: it also accepts numpy arrays.
     """
-    omega = np.asarray(omega, dtype=float)
     return (2.0 * alpha * V * sigma**2 / math.pi) / ((alpha * V) ** 2 + omega**2)
 
 
@@ -146,13 +168,13 @@ def _bump(rp, x):
 
 @kernel
 def fill_road_table(kind, rp, samples, t, left_limit_last, out):
-    """Write y_rf, y_rf', y_rr, y_rr' at each time ``t[i]`` into ``out[i, 0:4]``.
+    """Write y_rf, y_rf', y_rr, y_rr' at each time ``t[i]`` into ``out[4i:4i+4]``.
 
     Where the input jumps (the rear wheel meeting the sine at ``t_d``: its slope jumps), values
     are right limits, except the last row when ``left_limit_last``: an integration step that
     ends on the jump must see the input from before it.
     """
-    last = t.shape[0] - 1
+    last = len(t) - 1
     td = rp[RP_TD]
     v = rp[RP_V]
     amp = rp[RP_Y_R]
@@ -161,65 +183,66 @@ def fill_road_table(kind, rp, samples, t, left_limit_last, out):
     # Rear phase of the sine by angle addition: half the transcendental calls.
     sd = math.sin(w * td)
     cd = math.cos(w * td)
-    for i in range(t.shape[0]):
+    for i in range(len(t)):
         ti = t[i]
         if kind == ROAD_SINE:
             sn = math.sin(w * ti)
             cs = math.cos(w * ti)
             if ti >= 0.0:
-                out[i, 0] = amp * sn
-                out[i, 1] = amp * w * cs
+                out[4 * i] = amp * sn
+                out[4 * i + 1] = amp * w * cs
             else:
-                out[i, 0] = 0.0
-                out[i, 1] = 0.0
+                out[4 * i] = 0.0
+                out[4 * i + 1] = 0.0
             if ti > td or (ti == td and not (left_limit_last and i == last)):
-                out[i, 2] = amp * (sn * cd - cs * sd)
-                out[i, 3] = amp * w * (cs * cd + sn * sd)
+                out[4 * i + 2] = amp * (sn * cd - cs * sd)
+                out[4 * i + 3] = amp * w * (cs * cd + sn * sd)
             else:
-                out[i, 2] = 0.0
-                out[i, 3] = 0.0
+                out[4 * i + 2] = 0.0
+                out[4 * i + 3] = 0.0
         elif kind == ROAD_BUMP:
             y, sl = _bump(rp, v * ti)
-            out[i, 0] = y
-            out[i, 1] = v * sl
+            out[4 * i] = y
+            out[4 * i + 1] = v * sl
             y, sl = _bump(rp, v * (ti - td))
-            out[i, 2] = y
-            out[i, 3] = v * sl
+            out[4 * i + 2] = y
+            out[4 * i + 3] = v * sl
         else:
             y, sl = _hermite(samples, dx, v * ti)
-            out[i, 0] = y
-            out[i, 1] = v * sl
+            out[4 * i] = y
+            out[4 * i + 1] = v * sl
             y, sl = _hermite(samples, dx, v * (ti - td))
-            out[i, 2] = y
-            out[i, 3] = v * sl
+            out[4 * i + 2] = y
+            out[4 * i + 3] = v * sl
 
 
-def road_table(kind: int, rp: np.ndarray, samples: np.ndarray, t,
-               left_limit_last: bool = False) -> np.ndarray:
+def road_table(kind: int, rp, samples, t, left_limit_last: bool = False):
     """Road displacement and velocity under both wheels at times ``t`` [s].
 
-    ``left_limit_last``: evaluate the last time as a left limit (see :func:`fill_road_table`).
+    ``t`` is a scalar, a sequence or a backend array (see ``_jit``); ``left_limit_last``:
+    evaluate the last time as a left limit (see :func:`fill_road_table`).
 
     Returns
     -------
-    numpy.ndarray
-        Shape ``(len(t), 4)``: columns y_rf [m], dy_rf/dt [m/s], y_rr [m], dy_rr/dt [m/s].
+    array (backend type)
+        Flat, four entries per time: y_rf [m], dy_rf/dt [m/s], y_rr [m], dy_rr/dt [m/s]
+        (``numpy.reshape(out, (-1, 4))`` gives one row per time).
     """
-    t = np.atleast_1d(np.asarray(t, dtype=float))
+    t = _jit.as_array(t)
     kind = int(kind)
     if kind not in (ROAD_SINE, ROAD_BUMP, ROAD_RANDOM):
         raise ValueError(f"road = {kind!r} is not one of 1 (sine), 2 (bump), 3 (random)")
-    if kind == ROAD_RANDOM and t.size:
-        reach = rp[RP_V] * float(t.max())
-        if reach >= (samples.shape[0] - 2) * rp[RP_DX]:
+    if kind == ROAD_RANDOM and len(t):
+        reach = rp[RP_V] * _jit.largest(t)
+        if reach >= (len(samples) - 2) * rp[RP_DX]:
             raise ValueError(f"random road evaluated at x = {reach:.6g} m, beyond its generated "
-                             f"length {(samples.shape[0] - 2) * rp[RP_DX]:.6g} m")
-    out = np.empty((t.size, 4))
+                             f"length {(len(samples) - 2) * rp[RP_DX]:.6g} m")
+    out = _jit.zeros(4 * len(t))
     fill_road_table(kind, rp, samples, t, bool(left_limit_last), out)
     return out
 
 
-def input_breakpoints(kind: int, rp: np.ndarray) -> tuple[float, ...]:
+def input_breakpoints(kind: int, rp) -> tuple[float, ...]:
     """Times [s] where the road input is not C1 in time: the rear wheel meeting the sine.
 
     The bump (1 - cos) and the Hermite random road are C1, so a fixed-step integrator loses no
@@ -229,17 +252,3 @@ def input_breakpoints(kind: int, rp: np.ndarray) -> tuple[float, ...]:
     if int(kind) == ROAD_SINE:
         return (float(rp[RP_TD]),)
     return ()
-
-
-def road_profile(t, p: dict, samples: np.ndarray | None = None) -> np.ndarray:
-    """:func:`road_table` from a parameter dict, generating the random road when needed."""
-    t = np.atleast_1d(np.asarray(t, dtype=float))
-    kind = int(p["road"])
-    if samples is None:
-        if kind == ROAD_RANDOM:
-            samples = random_road_samples(p["road_sigma"], p["road_alpha"], p["road_dx"],
-                                          p["road_seed"],
-                                          random_road_length_needed(float(t.max()), p))
-        else:
-            samples = np.zeros(4)
-    return road_table(kind, road_param_vector(p), samples, t)

@@ -1,24 +1,59 @@
 /*
- * FMI 2.0 status shim for the HalfTruck FMU (linux64).
+ * FMI 2.0 shim for the HalfTruck FMU (linux64): status mapping, a Python for hosts without one,
+ * a clean process exit, and every resource-URI form.
  *
- * Why: pythonfmu 0.7 has only two ways to report a failure from Python. A Python exception
- * becomes fmi2Fatal *and* destroys the Python slave object, and do_step() returning False
- * becomes fmi2Discard. Neither is the fmi2Error (with a logged reason) that FMI asks for when a
- * parameter is out of range or a step fails, and a call after the fatal path can touch freed
- * memory.
+ * This library is the FMU's binaries/linux64/<modelIdentifier>.so. It loads pythonfmu's export
+ * library (shipped beside it as INNER_LIBRARY) and forwards every FMI call, adding:
  *
- * How: this library is the FMU's binaries/linux64/<modelIdentifier>.so. It loads pythonfmu's
- * export library (shipped beside it as INNER_LIBRARY) and forwards every FMI call. The Python
- * slave never raises; it logs the reason and sets its Integer variable `error_code` (value
- * reference ERROR_CODE_VR, fixed at build time). After each call that can fail, the shim reads
- * that variable and returns fmi2Error when it is non-zero. After an fmi2Fatal from the inner
- * library the instance is marked dead: every later call returns fmi2Fatal without touching it.
+ * 1. fmi2Error. pythonfmu 0.7 can report a failure from Python only as fmi2Fatal (and it then
+ *    destroys the slave object) or, from do_step, as fmi2Discard. The Python slave never raises;
+ *    it logs the reason and sets its Integer variable `error_code` (value reference
+ *    ERROR_CODE_VR, fixed at build time). After each call that can fail the shim reads it and
+ *    returns fmi2Error when it is non-zero. After an fmi2Fatal the instance is marked dead.
+ *
+ * 2. A Python in hosts that have none. pythonfmu's library has no NEEDED libpython: it expects
+ *    the host process to provide the Py_* symbols. When the process has no Py_IsInitialized,
+ *    the shim finds a Python (HALFTRUCK_PYTHON, else `python3` on PATH), asks it where its shared
+ *    libpython is, loads that (or HALFTRUCK_LIBPYTHON) with RTLD_GLOBAL, and initialises the
+ *    interpreter itself with that executable as program name (so the interpreter finds its own
+ *    standard library and, for a venv, its site-packages) and without signal handlers (the
+ *    host's stay in place). When nothing usable is found, fmi2Instantiate returns NULL after one
+ *    message saying what is missing and how to point the FMU at a Python.
+ *
+ * 3. A clean exit. pythonfmu keeps a global std::shared_ptr<PyState>; the C++ exit handlers
+ *    destroy it and its __attribute__((destructor)) then assigns to it again: a use-after-free
+ *    that aborts hosts ("corrupted double-linked list", "unsorted chunks") at exit or after
+ *    fmi2FreeInstance + dlclose + a new instantiation. The shim loads the inner library with
+ *    RTLD_NODELETE, pins itself likewise (so a host's dlclose unloads neither), and registers an
+ *    atexit handler *after* the inner library's static constructors ran: exit handlers run in
+ *    reverse order, so it releases pythonfmu's PyState through the exported
+ *    finalizePythonInterpreter() first, and the later destructors find an empty pointer. An
+ *    interpreter the shim started is not finalised: the process is ending, and finalising
+ *    numpy or numba there can itself crash.
+ *
+ * 4. Resource URIs. pythonfmu strips only a literal "file://" and decodes only "%20". The shim
+ *    accepts file:///p, file:/p, file://localhost/p, a trailing slash, and percent-encoding of
+ *    any byte (RFC 8089 / RFC 3986), checks the folder, and hands pythonfmu a plain file:// path.
+ *
+ * 5. Messages. pythonfmu drops every message, errors included, when logging is off, and passes
+ *    the message text as a printf format. The inner instance is always created with logging
+ *    on and with the shim's own logger, which forwards each message as "%s" to the host's
+ *    logger when the host turned logging on; when it did not, warnings and errors go to stderr.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <errno.h>
+#include <limits.h>
+#include <pthread.h>
+#include <spawn.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <wchar.h>
 
 #include "fmi2Functions.h"
 
@@ -28,11 +63,18 @@
 #ifndef INNER_LIBRARY
 #define INNER_LIBRARY "pythonfmu-export.so"
 #endif
+#ifndef MODEL_GUID
+#define MODEL_GUID ""
+#endif
+
+extern char** environ;
 
 typedef struct {
     fmi2Component inner;
-    const fmi2CallbackFunctions* callbacks;
+    const fmi2CallbackFunctions* host;   /* the host's callbacks, as given */
+    fmi2CallbackFunctions to_inner;      /* what pythonfmu sees: our logger, host's allocators */
     char* instance_name;
+    int logging_on;                      /* the host's wish */
     int dead;
 } Shim;
 
@@ -73,16 +115,410 @@ static fmi2GetIntegerStatusTYPE* p_GetIntegerStatus;
 static fmi2GetBooleanStatusTYPE* p_GetBooleanStatus;
 static fmi2GetStringStatusTYPE* p_GetStringStatus;
 
-static void shim_log(const fmi2CallbackFunctions* cb, const char* name, fmi2Status status,
-                     const char* message)
+/* ---- messages ------------------------------------------------------------------------------ */
+
+static const char* status_label(fmi2Status status)
 {
-    if (cb != NULL && cb->logger != NULL) {
-        cb->logger(cb->componentEnvironment, name ? name : "HalfTruck", status,
-                   status == fmi2Error ? "logStatusError" : "logStatusFatal", "%s", message);
-    } else {
-        fprintf(stderr, "[HalfTruck shim] %s\n", message);
+    switch (status) {
+    case fmi2OK: return "OK";
+    case fmi2Warning: return "WARNING";
+    case fmi2Discard: return "DISCARD";
+    case fmi2Error: return "ERROR";
+    case fmi2Fatal: return "FATAL";
+    default: return "PENDING";
     }
 }
+
+/* One message to the host: its logger when it turned logging on, else stderr for anything
+   that is not OK. Never passes the text as a format. */
+static void emit(const fmi2CallbackFunctions* cb, int logging_on, const char* name,
+                 fmi2Status status, const char* category, const char* text)
+{
+    if (logging_on && cb != NULL && cb->logger != NULL) {
+        cb->logger(cb->componentEnvironment, name ? name : "HalfTruck", status,
+                   category ? category : "logAll", "%s", text);
+    } else if (status != fmi2OK) {
+        fprintf(stderr, "HalfTruck.fmu [%s] %s: %s\n", name ? name : "HalfTruck",
+                status_label(status), text);
+        fflush(stderr);
+    }
+}
+
+static void shim_log(const fmi2CallbackFunctions* cb, int logging_on, const char* name,
+                     fmi2Status status, const char* text)
+{
+    emit(cb, logging_on, name, status,
+         status == fmi2Error ? "logStatusError" : (status == fmi2Fatal ? "logStatusFatal" : "logAll"),
+         text);
+}
+
+/* The logger pythonfmu's instance calls. pythonfmu hands the message itself as the format and no
+   arguments, so the format is the text: a '%' in a message must not be expanded. */
+static void inner_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                         fmi2String category, fmi2String message, ...)
+{
+    Shim* s = (Shim*)env;
+    if (s == NULL || message == NULL) return;
+    emit(s->host, s->logging_on, name, status, category, message);
+}
+
+/* ---- finding and starting a Python ------------------------------------------------------- */
+
+/* The Py_* entry points the shim itself uses (all in the stable ABI but Py_SetProgramName,
+   which is looked up and skipped when absent). */
+typedef int (*PyIsInitializedFn)(void);
+typedef void (*PyInitializeExFn)(int);
+typedef void* (*PyEvalSaveThreadFn)(void);
+typedef const char* (*PyGetVersionFn)(void);
+typedef void (*PySetProgramNameFn)(const wchar_t*);
+typedef wchar_t* (*PyDecodeLocaleFn)(const char*, size_t*);
+
+static int is_executable_file(const char* path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISREG(st.st_mode) && access(path, X_OK) == 0;
+}
+
+/* `name` on PATH (or confstr's default path when PATH is unset) into out; 1 when found. */
+static int find_on_path(const char* name, char* out, size_t size)
+{
+    const char* path = getenv("PATH");
+    char fallback[256];
+    char buf[PATH_MAX];
+    const char* p;
+    if (path == NULL || *path == '\0') {
+        if (confstr(_CS_PATH, fallback, sizeof(fallback)) == 0) return 0;
+        path = fallback;
+    }
+    p = path;
+    while (*p != '\0') {
+        const char* colon = strchr(p, ':');
+        size_t len = colon ? (size_t)(colon - p) : strlen(p);
+        if (len > 0 && len + strlen(name) + 2 < sizeof(buf)) {
+            memcpy(buf, p, len);
+            buf[len] = '/';
+            strcpy(buf + len + 1, name);
+            if (is_executable_file(buf)) {
+                snprintf(out, size, "%s", buf);
+                return 1;
+            }
+        }
+        if (colon == NULL) break;
+        p = colon + 1;
+    }
+    return 0;
+}
+
+/* What the probe prints, one item a line: "MAJOR.MINOR", sys.executable, then candidate paths
+   of the shared libpython, most specific first. */
+static const char PROBE[] =
+    "import os, sys, sysconfig\n"
+    "v = sysconfig.get_config_var\n"
+    "print('%d.%d' % sys.version_info[:2])\n"
+    "print(sys.executable)\n"
+    "for d in (v('LIBDIR'), v('LIBPL'), os.path.join(sys.base_prefix, 'lib')):\n"
+    "    for n in (v('INSTSONAME'), v('LDLIBRARY')):\n"
+    "        if d and n and '.so' in n:\n"
+    "            print(os.path.join(d, n))\n"
+    "print('libpython%d.%d.so.1.0' % sys.version_info[:2])\n";
+
+/* Run `python -c PROBE`; its output (at most size-1 bytes) into out. 1 on success. */
+static int run_probe(const char* python, char* out, size_t size)
+{
+    int fds[2];
+    pid_t pid;
+    int status = 0;
+    size_t used = 0;
+    ssize_t got;
+    posix_spawn_file_actions_t actions;
+    char* argv[4];
+    if (pipe(fds) != 0) return 0;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_adddup2(&actions, fds[1], 1);
+    posix_spawn_file_actions_addclose(&actions, fds[0]);
+    posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", 01 /* O_WRONLY */, 0);
+    argv[0] = (char*)python;
+    argv[1] = (char*)"-c";
+    argv[2] = (char*)PROBE;
+    argv[3] = NULL;
+    if (posix_spawn(&pid, python, &actions, NULL, argv, environ) != 0) {
+        posix_spawn_file_actions_destroy(&actions);
+        close(fds[0]);
+        close(fds[1]);
+        return 0;
+    }
+    posix_spawn_file_actions_destroy(&actions);
+    close(fds[1]);
+    while (used + 1 < size && (got = read(fds[0], out + used, size - 1 - used)) != 0) {
+        if (got < 0) {
+            if (errno == EINTR) continue;
+            break;
+        }
+        used += (size_t)got;
+    }
+    out[used] = '\0';
+    close(fds[0]);
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    return WIFEXITED(status) && WEXITSTATUS(status) == 0 && used > 0;
+}
+
+static void* g_libpython = NULL;     /* our handle on libpython, when the shim loaded it */
+static int g_python_ready = 0;
+
+static void* py_symbol(const char* name)
+{
+    void* sym = g_libpython ? dlsym(g_libpython, name) : NULL;
+    return sym ? sym : dlsym(RTLD_DEFAULT, name);
+}
+
+static const char HOW_TO[] =
+    "Point the FMU at a Python 3 (3.10 or newer, no packages needed) with HALFTRUCK_PYTHON="
+    "/path/to/python3, or at its shared library with HALFTRUCK_LIBPYTHON=/path/to/"
+    "libpython3.X.so.1.0 (Debian/Ubuntu: apt-get install libpython3-dev or libpython3.X).";
+
+/* Make sure an initialised interpreter is in the process; 1 on success, else err is filled. */
+static int ensure_python(char* err, size_t err_size)
+{
+    char python[PATH_MAX] = "";
+    char probe[8192];
+    char version[32] = "";
+    const char* env_python = getenv("HALFTRUCK_PYTHON");
+    const char* env_lib = getenv("HALFTRUCK_LIBPYTHON");
+    int have_probe = 0;
+    PyIsInitializedFn is_initialized;
+    PyInitializeExFn initialize_ex;
+    PyEvalSaveThreadFn save_thread;
+    PyGetVersionFn get_version;
+    PySetProgramNameFn set_program_name;
+    PyDecodeLocaleFn decode_locale;
+
+    if (g_python_ready) return 1;
+    is_initialized = (PyIsInitializedFn)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    if (is_initialized != NULL && is_initialized()) {
+        g_python_ready = 1; /* a Python host (fmpy, libcosimpy, ...): use its interpreter */
+        return 1;
+    }
+
+    /* Which python executable: it tells where its libpython and standard library are. */
+    if (env_python != NULL && *env_python != '\0') {
+        if (strchr(env_python, '/') != NULL) {
+            if (!is_executable_file(env_python)) {
+                snprintf(err, err_size, "HALFTRUCK_PYTHON=%s is not an executable file. %s",
+                         env_python, HOW_TO);
+                return 0;
+            }
+            snprintf(python, sizeof(python), "%s", env_python);
+        } else if (!find_on_path(env_python, python, sizeof(python))) {
+            snprintf(err, err_size, "HALFTRUCK_PYTHON=%s was not found on PATH. %s",
+                     env_python, HOW_TO);
+            return 0;
+        }
+    } else if (!find_on_path("python3", python, sizeof(python))) {
+        python[0] = '\0';
+    }
+    if (python[0] != '\0') {
+        have_probe = run_probe(python, probe, sizeof(probe));
+        if (!have_probe) {
+            snprintf(err, err_size, "%s did not run (it should print its version and library "
+                     "folder). %s", python, HOW_TO);
+            return 0;
+        }
+        snprintf(version, sizeof(version), "%.*s", (int)strcspn(probe, "\n"), probe);
+    }
+
+    /* Load libpython unless the process already has one (linked in, or LD_PRELOAD). */
+    if (is_initialized == NULL) {
+        if (env_lib != NULL && *env_lib != '\0') {
+            g_libpython = dlopen(env_lib, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
+            if (g_libpython == NULL) {
+                snprintf(err, err_size, "HALFTRUCK_LIBPYTHON=%s cannot be loaded: %s. %s",
+                         env_lib, dlerror(), HOW_TO);
+                return 0;
+            }
+        } else if (have_probe) {
+            char* line = strchr(probe, '\n');               /* skip the version */
+            line = line ? strchr(line + 1, '\n') : NULL;    /* skip sys.executable */
+            while (line != NULL && g_libpython == NULL) {
+                char* next = strchr(line + 1, '\n');
+                if (next) *next = '\0';
+                if (line[1] != '\0') {
+                    g_libpython = dlopen(line + 1, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
+                }
+                line = next;
+            }
+            if (g_libpython == NULL) {
+                snprintf(err, err_size, "%s is Python %s but its shared library "
+                         "libpython%s.so.1.0 was not found (a statically linked Python "
+                         "cannot host the FMU). %s", python, version, version, HOW_TO);
+                return 0;
+            }
+        } else {
+            snprintf(err, err_size, "no Python found: this process has no libpython, "
+                     "HALFTRUCK_PYTHON and HALFTRUCK_LIBPYTHON are unset and there is no "
+                     "python3 on PATH. %s", HOW_TO);
+            return 0;
+        }
+    }
+
+    is_initialized = (PyIsInitializedFn)py_symbol("Py_IsInitialized");
+    initialize_ex = (PyInitializeExFn)py_symbol("Py_InitializeEx");
+    save_thread = (PyEvalSaveThreadFn)py_symbol("PyEval_SaveThread");
+    get_version = (PyGetVersionFn)py_symbol("Py_GetVersion");
+    set_program_name = (PySetProgramNameFn)py_symbol("Py_SetProgramName");
+    decode_locale = (PyDecodeLocaleFn)py_symbol("Py_DecodeLocale");
+    if (is_initialized == NULL || initialize_ex == NULL || save_thread == NULL
+        || get_version == NULL) {
+        snprintf(err, err_size, "the loaded libpython lacks Py_InitializeEx or "
+                 "PyEval_SaveThread: not a CPython 3 library. %s", HOW_TO);
+        return 0;
+    }
+    if (is_initialized()) {
+        g_python_ready = 1;
+        return 1;
+    }
+    {
+        /* The library and the executable must be one Python, or the interpreter would look
+           for its standard library in the wrong place and abort the host. */
+        const char* lib_version = get_version();
+        size_t n = strlen(version);
+        if (n == 0 && getenv("PYTHONHOME") == NULL) {
+            snprintf(err, err_size, "libpython %.*s is loaded but no python executable was "
+                     "found to locate its standard library; set HALFTRUCK_PYTHON (or "
+                     "PYTHONHOME). %s", (int)strcspn(lib_version, " "), lib_version, HOW_TO);
+            return 0;
+        }
+        if (n > 0 && (strncmp(lib_version, version, n) != 0
+                      || (lib_version[n] != '.' && lib_version[n] != ' '
+                          && lib_version[n] != '\0'))) {
+            snprintf(err, err_size, "the loaded libpython is %.*s but %s is Python %s; they "
+                     "must be the same Python. %s", (int)strcspn(lib_version, " "),
+                     lib_version, python, version, HOW_TO);
+            return 0;
+        }
+    }
+    if (python[0] != '\0' && set_program_name != NULL && decode_locale != NULL) {
+        /* Never freed: Python keeps the pointer. */
+        wchar_t* name = decode_locale(python, NULL);
+        if (name != NULL) set_program_name(name);
+    }
+    initialize_ex(0);         /* 0: leave the host's signal handlers alone */
+    (void)save_thread();      /* release the GIL; pythonfmu takes it per call */
+    g_python_ready = 1;
+    return 1;
+}
+
+/* ---- resource URI -------------------------------------------------------------------------- */
+
+static int hex_value(char c)
+{
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+
+static int valid_utf8(const unsigned char* p)
+{
+    while (*p) {
+        int extra;
+        if (*p < 0x80) { p++; continue; }
+        if ((*p & 0xE0) == 0xC0 && *p >= 0xC2) extra = 1;
+        else if ((*p & 0xF0) == 0xE0) extra = 2;
+        else if ((*p & 0xF8) == 0xF0 && *p <= 0xF4) extra = 3;
+        else return 0;
+        p++;
+        while (extra--) {
+            if ((*p & 0xC0) != 0x80) return 0;
+            p++;
+        }
+    }
+    return 1;
+}
+
+/* The resource folder of an FMI 2.0 resource URI as a plain path; 1 on success. */
+static int resource_path(const char* uri, char* out, size_t size, char* err, size_t err_size)
+{
+    const char* p = uri;
+    size_t n = 0;
+    struct stat st;
+    char check[PATH_MAX + 32];
+    if (uri == NULL || *uri == '\0') {
+        snprintf(err, err_size, "fmuResourceLocation is empty; pass the URI of the extracted "
+                 "FMU's resources folder, e.g. file:///tmp/HalfTruck/resources");
+        return 0;
+    }
+    if (strncasecmp(p, "file:", 5) == 0) {
+        p += 5;
+        if (p[0] == '/' && p[1] == '/') {            /* an authority: empty or localhost */
+            p += 2;
+            if (strncasecmp(p, "localhost", 9) == 0 && (p[9] == '/' || p[9] == '\0')) p += 9;
+            if (*p != '/') {
+                snprintf(err, err_size, "fmuResourceLocation %s names a remote host; only "
+                         "local file URIs (file:///path, file:/path, file://localhost/path) "
+                         "can be loaded", uri);
+                return 0;
+            }
+        }
+    } else if (strstr(p, "://") != NULL) {
+        snprintf(err, err_size, "fmuResourceLocation %s is not a file URI", uri);
+        return 0;
+    }
+    if (*p != '/') {
+        snprintf(err, err_size, "fmuResourceLocation %s is not an absolute file URI", uri);
+        return 0;
+    }
+    while (*p != '\0' && *p != '?' && *p != '#') {
+        char c = *p;
+        if (c == '%') {
+            int hi = hex_value(p[1]);
+            int lo = hi < 0 ? -1 : hex_value(p[2]);
+            if (lo < 0) {
+                snprintf(err, err_size, "fmuResourceLocation %s has a malformed percent "
+                         "escape", uri);
+                return 0;
+            }
+            c = (char)(hi * 16 + lo);
+            if (c == '\0') {
+                snprintf(err, err_size, "fmuResourceLocation %s encodes a NUL byte", uri);
+                return 0;
+            }
+            p += 3;
+        } else {
+            p++;
+        }
+        if (n + 1 >= size) {
+            snprintf(err, err_size, "fmuResourceLocation %s is too long", uri);
+            return 0;
+        }
+        out[n++] = c;
+    }
+    while (n > 1 && out[n - 1] == '/') n--;   /* a trailing slash is allowed */
+    out[n] = '\0';
+    if (!valid_utf8((const unsigned char*)out)) {
+        snprintf(err, err_size, "the resource folder %s is not valid UTF-8, which Python "
+                 "cannot put on sys.path; extract the FMU to a UTF-8 path", out);
+        return 0;
+    }
+    if (strstr(out, "%20") != NULL) {
+        snprintf(err, err_size, "the resource folder %s contains the text \"%%20\", which "
+                 "pythonfmu 0.7 would read as a space; extract the FMU elsewhere", out);
+        return 0;
+    }
+    if (stat(out, &st) != 0 || !S_ISDIR(st.st_mode)) {
+        snprintf(err, err_size, "the resource folder %s (from %s) does not exist", out, uri);
+        return 0;
+    }
+    snprintf(check, sizeof(check), "%s/slavemodule.txt", out);
+    if (access(check, R_OK) != 0) {
+        snprintf(err, err_size, "the resource folder %s has no readable slavemodule.txt: "
+                 "not the resources of this FMU", out);
+        return 0;
+    }
+    return 1;
+}
+
+/* ---- the inner library --------------------------------------------------------------------- */
 
 #define RESOLVE(var, sym)                                                      \
     do {                                                                       \
@@ -92,6 +528,16 @@ static void shim_log(const fmi2CallbackFunctions* cb, const char* name, fmi2Stat
             return 0;                                                          \
         }                                                                      \
     } while (0)
+
+typedef void (*FinalizeFn)(void);
+static FinalizeFn p_finalizePythonInterpreter;
+static pthread_mutex_t g_setup_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* Runs at exit, before the inner library's C++ static destructors (registered earlier). */
+static void release_inner_state_at_exit(void)
+{
+    if (p_finalizePythonInterpreter != NULL) p_finalizePythonInterpreter();
+}
 
 static int load_inner(char* err, size_t err_size)
 {
@@ -103,6 +549,9 @@ static int load_inner(char* err, size_t err_size)
         snprintf(err, err_size, "cannot locate the shim library on disk");
         return 0;
     }
+    /* Pin this library: a host's dlclose must not unmap the exit handler registered below,
+       nor forget the process-wide state kept here. */
+    (void)dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
     snprintf(path, sizeof(path), "%s", info.dli_fname);
     slash = strrchr(path, '/');
     if (slash == NULL) {
@@ -110,7 +559,7 @@ static int load_inner(char* err, size_t err_size)
     } else {
         snprintf(slash + 1, sizeof(path) - (size_t)(slash + 1 - path), "%s", INNER_LIBRARY);
     }
-    g_handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    g_handle = dlopen(path, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
     if (g_handle == NULL) {
         snprintf(err, err_size, "cannot load %s: %s", path, dlerror());
         return 0;
@@ -149,6 +598,13 @@ static int load_inner(char* err, size_t err_size)
     RESOLVE(p_GetIntegerStatus, fmi2GetIntegerStatus);
     RESOLVE(p_GetBooleanStatus, fmi2GetBooleanStatus);
     RESOLVE(p_GetStringStatus, fmi2GetStringStatus);
+    *(void**)(&p_finalizePythonInterpreter) = dlsym(g_handle, "finalizePythonInterpreter");
+    /* After dlopen, so that it runs before the static destructors the inner library
+       registered while loading (exit handlers run last-registered first). */
+    if (atexit(release_inner_state_at_exit) != 0) {
+        snprintf(err, err_size, "cannot register the exit handler");
+        return 0;
+    }
     return 1;
 }
 
@@ -164,7 +620,7 @@ static fmi2Status checked(Shim* s, fmi2Status st)
     if (st == fmi2Error) return st;
     if (p_GetInteger(s->inner, &vr, 1, &code) != fmi2OK) {
         s->dead = 1;
-        shim_log(s->callbacks, s->instance_name, fmi2Fatal,
+        shim_log(s->host, s->logging_on, s->instance_name, fmi2Fatal,
                  "cannot read error_code from the slave");
         return fmi2Fatal;
     }
@@ -176,8 +632,8 @@ static fmi2Status checked(Shim* s, fmi2Status st)
     do {                                                                             \
         if ((c) == NULL) return fmi2Error;                                           \
         if (SHIM(c)->dead) {                                                         \
-            shim_log(SHIM(c)->callbacks, SHIM(c)->instance_name, fmi2Fatal,          \
-                     "instance is unusable after an earlier fatal error; free it");   \
+            shim_log(SHIM(c)->host, SHIM(c)->logging_on, SHIM(c)->instance_name,    \
+                     fmi2Fatal, "instance is unusable after an earlier fatal error; free it"); \
             return fmi2Fatal;                                                        \
         }                                                                            \
     } while (0)
@@ -185,29 +641,64 @@ static fmi2Status checked(Shim* s, fmi2Status st)
 const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char* fmi2GetVersion(void) { return fmi2Version; }
 
+/* Everything the process needs once: the inner library, a Python, the exit handler. */
+static int setup_process(char* err, size_t err_size)
+{
+    int ok;
+    pthread_mutex_lock(&g_setup_lock);
+    ok = ensure_python(err, err_size) && load_inner(err, err_size);
+    pthread_mutex_unlock(&g_setup_lock);
+    return ok;
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions* functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn)
 {
-    char err[4400];
+    char err[8600];
+    char resources[PATH_MAX];
+    char uri[PATH_MAX + 16];
+    const char* name = instanceName ? instanceName : "HalfTruck";
     Shim* s;
     fmi2Component inner;
-    if (!load_inner(err, sizeof(err))) {
-        shim_log(functions, instanceName, fmi2Fatal, err);
+    if (fmuType != fmi2CoSimulation) {
+        shim_log(functions, loggingOn, name, fmi2Error,
+                 "HalfTruck.fmu supports co-simulation only (fmuType must be fmi2CoSimulation)");
         return NULL;
     }
-    inner = p_Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
-                          visible, loggingOn);
-    if (inner == NULL) return NULL;
+    if (MODEL_GUID[0] != '\0' && (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0)) {
+        snprintf(err, sizeof(err), "fmuGUID %s does not match this binary's %s: the "
+                 "modelDescription.xml and the binary come from different builds",
+                 fmuGUID ? fmuGUID : "(null)", MODEL_GUID);
+        shim_log(functions, loggingOn, name, fmi2Error, err);
+        return NULL;
+    }
+    if (!resource_path(fmuResourceLocation, resources, sizeof(resources), err, sizeof(err))) {
+        shim_log(functions, loggingOn, name, fmi2Error, err);
+        return NULL;
+    }
+    if (!setup_process(err, sizeof(err))) {
+        shim_log(functions, loggingOn, name, fmi2Fatal, err);
+        return NULL;
+    }
     s = (Shim*)calloc(1, sizeof(Shim));
-    if (s == NULL) {
-        p_FreeInstance(inner);
+    if (s == NULL) return NULL;
+    s->host = functions;
+    s->logging_on = loggingOn ? 1 : 0;
+    s->instance_name = strdup(name);
+    if (functions != NULL) s->to_inner = *functions;
+    s->to_inner.logger = inner_logger;
+    s->to_inner.componentEnvironment = s;
+    snprintf(uri, sizeof(uri), "file://%s", resources);
+    /* Logging always on inside: the shim decides what reaches the host (see emit()). */
+    inner = p_Instantiate(name, fmuType, fmuGUID, uri, &s->to_inner, visible, fmi2True);
+    if (inner == NULL) {
+        free(s->instance_name);
+        free(s);
         return NULL;
     }
     s->inner = inner;
-    s->callbacks = functions;
-    s->instance_name = strdup(instanceName ? instanceName : "HalfTruck");
     return s;
 }
 
@@ -225,8 +716,12 @@ void fmi2FreeInstance(fmi2Component c)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
                                const fmi2String categories[])
 {
+    (void)n;
+    (void)categories;
     GUARD(c);
-    return p_SetDebugLogging(SHIM(c)->inner, loggingOn, n, categories);
+    /* The inner instance keeps logging on; this only changes what the host is sent. */
+    SHIM(c)->logging_on = loggingOn ? 1 : 0;
+    return fmi2OK;
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
