@@ -325,6 +325,15 @@ static int ensure_python(char* err, size_t err_size)
             return 0;
         }
         snprintf(version, sizeof(version), "%.*s", (int)strcspn(probe, "\n"), probe);
+        {
+            /* sys.executable, not the PATH hit: that may be a wrapper script (pyenv's shims),
+               and the interpreter locates its prefix and any venv from the real one. */
+            const char* exe = probe + strcspn(probe, "\n");
+            if (*exe == '\n' && exe[1] == '/') {
+                int len = (int)strcspn(exe + 1, "\n");
+                if (len < (int)sizeof(python)) snprintf(python, sizeof(python), "%.*s", len, exe + 1);
+            }
+        }
     }
 
     /* Load libpython unless the process already has one (linked in, or LD_PRELOAD). */
@@ -401,6 +410,13 @@ static int ensure_python(char* err, size_t err_size)
         /* Never freed: Python keeps the pointer. */
         wchar_t* name = decode_locale(python, NULL);
         if (name != NULL) set_program_name(name);
+    }
+    {
+        /* FMI paths are UTF-8, but an embedded interpreter in a host that never called
+           setlocale() (the C locale) would decode them as ASCII and fail on the first
+           non-ASCII folder name. UTF-8 mode fixes that, unless the user chose otherwise. */
+        int* utf8_mode = (int*)py_symbol("Py_UTF8Mode");
+        if (utf8_mode != NULL && getenv("PYTHONUTF8") == NULL) *utf8_mode = 1;
     }
     initialize_ex(0);         /* 0: leave the host's signal handlers alone */
     (void)save_thread();      /* release the GIL; pythonfmu takes it per call */
