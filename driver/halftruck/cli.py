@@ -1,4 +1,5 @@
-"""Command line: ``halftruck validate | simulate | optimize | sweep | verify``.
+"""Command line: ``halftruck validate | simulate | optimize | sweep | verify | export |
+check-host``.
 
 Bad input exits with status 2 and one line that names the field and what is allowed; nothing is
 written in that case.
@@ -181,6 +182,21 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--seed", type=int, default=1)
     f.add_argument("--popsize", type=int, default=15, help="DE population per variable (15)")
     f.add_argument("--maxiter", type=int, default=60, help="DE generations (60)")
+
+    e = sub.add_parser("export", help="build the FMU for another machine, with HOSTING.md",
+                       description="Build HalfTruck.fmu from this source tree into DIR, check "
+                       "it in a C host and a Python host without packages on this machine, and "
+                       "write DIR/HOSTING.md (what a host needs, the check's results, every "
+                       "failure message with its fix) with the host check itself "
+                       "(DIR/check_host.py, DIR/fmi2_master.c) for the target machine.")
+    e.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+
+    c = sub.add_parser("check-host", help="does the FMU run in a C host and a bare Python here?",
+                       description="Run a 10-s simulation of FMU in a C FMI master (compiled "
+                       "with cc; in this environment and in a clean one) and in a Python host "
+                       "without packages; print each result. Exit status 1 when one fails.")
+    c.add_argument("fmu", type=Path, nargs="?", default=DEFAULT_FMU, metavar="FMU",
+                   help=f"the .fmu file (default {DEFAULT_FMU})")
     return parser
 
 
@@ -381,6 +397,28 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from . import host_check
+    from .export import export
+
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out {args.out}: exists and is not a folder")
+    facts = export(args.out)
+    print(host_check.format_report(facts["checks"]))
+    print(f"wrote {args.out / 'HalfTruck.fmu'} ({facts['size_bytes'] / 1024:.0f} KiB), "
+          f"{args.out / 'HOSTING.md'}, check_host.py, fmi2_master.c")
+    return 0 if all(r["ok"] is not False for r in facts["checks"]) else 1
+
+
+def cmd_check_host(args) -> int:
+    from . import host_check
+
+    _require_fmu(args.fmu)
+    results = host_check.check_host(args.fmu)
+    print(host_check.format_report(results))
+    return 0 if all(r["ok"] is not False for r in results) else 1
+
+
 def _require_fmu(path: Path) -> None:
     if not Path(path).is_file():
         raise UsageError(f"--fmu {path}: file not found (build it: python build_fmu.py)")
@@ -390,7 +428,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return {"validate": cmd_validate, "simulate": cmd_simulate, "optimize": cmd_optimize,
-                "sweep": cmd_sweep, "verify": cmd_verify}[args.command](args)
+                "sweep": cmd_sweep, "verify": cmd_verify, "export": cmd_export,
+                "check-host": cmd_check_host}[args.command](args)
     except UsageError as exc:
         print(f"halftruck: error: {exc}", file=sys.stderr)
         return 2

@@ -224,3 +224,63 @@ def test_cli_with_a_home_and_cache_folder_full_of_special_characters(fmu_path, t
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (home / ".cache" / "halftruck" / "fmu").is_dir()
     assert "road_damage" in proc.stdout
+
+
+def _fake_python(tmp_path, version, library):
+    """An executable that answers the FMU's probe like a Python would, with chosen facts."""
+    folder = tmp_path / f"fake-{version}"
+    folder.mkdir()
+    exe = folder / "python3"
+    exe.write_text(f"#!/bin/sh\nprintf '%s\\n' {version} {exe} {library}\n")
+    exe.chmod(0o755)
+    return str(exe)
+
+
+def test_every_failure_in_hosting_md_is_what_the_fmu_says(master, unzip, md, tmp_path):
+    """Provoke each failure HOSTING.md lists and find its quoted fragment in the real message."""
+    from halftruck.export import FAILURES
+
+    real_lib = subprocess.run(
+        ["/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable, "-c",
+         "import sysconfig as s, os; print(os.path.join(s.get_config_var('LIBDIR'),"
+         " s.get_config_var('INSTSONAME')))"], capture_output=True, text=True).stdout.strip()
+    k1 = md["variables"]["k1"][1]
+    resources = str((unzip / "resources").resolve())
+    provoke = {
+        "no Python found": dict(env={"PATH": "/nonexistent"}),
+        "but its shared library": dict(env={**CLEAN, "HALFTRUCK_PYTHON": _fake_python(
+            tmp_path, "3.11", "/nonexistent/libpython3.11.so.1.0")}),
+        "is not an executable file": dict(env={**CLEAN, "HALFTRUCK_PYTHON": "/no/python3"}),
+        "they must be the same Python": dict(env={**CLEAN, "HALFTRUCK_LIBPYTHON": real_lib,
+                                                  "HALFTRUCK_PYTHON": _fake_python(
+                                                      tmp_path, "3.99", real_lib)}),
+        "does not exist": dict(uri="file:///nonexistent/resources"),
+        "names a remote host": dict(uri=f"file://example.org{resources}"),
+        "does not match this binary's": dict(guid="{00000000-0000-0000-0000-000000000000}"),
+        "is outside the allowed range": dict(cmds=["init", "0", "1", "real", str(k1), "-1"]),
+    }
+    for failure in FAILURES:
+        key = next(k for k in provoke if k in failure.message)
+        how = provoke[key]
+        args = [str(master), str(hc.binary_path(unzip, md)), how.get("uri", hc.resource_uri(unzip)),
+                how.get("guid", md["guid"]), "inst", "0", "0", *how.get("cmds", [])]
+        proc = subprocess.run(args, capture_output=True, text=True, env=how.get("env", CLEAN))
+        assert proc.returncode == 0, proc.stderr
+        assert failure.message in proc.stderr, (failure.situation, proc.stderr)
+
+
+def test_export_writes_the_fmu_hosting_notes_and_the_check(tmp_path):
+    from halftruck.cli import main
+
+    if hc.compile_master(tmp_path)[0] is None:
+        pytest.skip("no C compiler: export refuses an FMU without its shim")
+    out = tmp_path / "export"
+    assert main(["export", "--out", str(out)]) == 0
+    text = (out / "HOSTING.md").read_text()
+    assert "HALFTRUCK_PYTHON" in text and "C host, clean environment" in text
+    # the shipped check runs standalone, with nothing but the standard library
+    proc = subprocess.run([sys.executable, "-I", "-S", str(out / "check_host.py"),
+                           str(out / "HalfTruck.fmu")], capture_output=True, text=True,
+                          cwd=out)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("OK ") == 3
