@@ -86,9 +86,10 @@ def main() -> int:
         m.initialize(0.0, 10.0)
         pts = m.step_boundaries(10.0)
         road = m._road_at(K.stage_times(pts))
+        work = K.work_arrays()
 
         def kernel_only():
-            K.integrate(np.zeros(K.N_STATE), pts, m._pvec, road, np.zeros(K.N_PEAKS))
+            K.integrate(np.zeros(K.N_STATE), pts, m._pvec, road, np.zeros(K.N_PEAKS), work)
 
         t_kernel = median_time(kernel_only, args.repeat)
         ref = ReferenceModel(params)

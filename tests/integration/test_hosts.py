@@ -284,3 +284,16 @@ def test_export_writes_the_fmu_hosting_notes_and_the_check(tmp_path):
                           cwd=out)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count("OK ") == 3
+
+
+def test_no_invalid_memory_access_at_exit_under_valgrind(master, unzip, md):
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("valgrind is not installed")
+    cmds = (hc.master_commands(md, stop_time=0.05) + ["free", "dlclose", "dlopen"]
+            + hc.master_commands(md, stop_time=0.05))  # and exit with a live instance
+    args = [valgrind, "--error-exitcode=97", "--quiet", str(master),
+            str(hc.binary_path(unzip, md)), hc.resource_uri(unzip), md["guid"], *cmds]
+    proc = subprocess.run(args, capture_output=True, text=True, env=CLEAN, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Invalid read" not in proc.stderr and "Invalid free" not in proc.stderr
