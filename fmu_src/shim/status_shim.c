@@ -724,7 +724,16 @@ void fmi2FreeInstance(fmi2Component c)
     if (s == NULL) return;
     /* After a fatal error pythonfmu has already released the Python objects this instance
        holds; freeing it again would release them twice, so a dead instance is leaked. */
-    if (!s->dead) p_FreeInstance(s->inner);
+    if (!s->dead) {
+        /* pythonfmu destroys an instance's logger before its slave, whose destructor then
+           delivers any message still queued through that logger: a crash whenever a message
+           is pending (logged in the constructor, or by the last call's slave after fmi2Reset).
+           Any getter delivers the queue first. */
+        fmi2ValueReference vr = ERROR_CODE_VR;
+        fmi2Integer code = 0;
+        (void)p_GetInteger(s->inner, &vr, 1, &code);
+        p_FreeInstance(s->inner);
+    }
     free(s->instance_name);
     free(s);
 }

@@ -90,6 +90,14 @@ def test_free_and_instantiate_again_three_times(master, unzip, md, unload):
     assert out["values"][0] == out["values"][1] == out["values"][2]
 
 
+def test_free_right_after_instantiate_or_reset(master, unzip, md):
+    """Freeing with a message still queued in pythonfmu (none delivered yet) must not crash."""
+    out, _ = run(master, unzip, ["inst", "0", "1", "free", "inst", "0", "0", "free",
+                                 "inst", "0", "1", "reset", "free",
+                                 "inst", "0", "1", "init", "0", "1", "reset", "reset", "free"])
+    assert out["inst"] == ["ok"] * 4
+
+
 def test_exit_without_free_or_after_dlclose_is_clean(master, unzip, md):
     base = hc.master_commands(md, stop_time=0.5)
     run(master, unzip, base)                          # no fmi2FreeInstance at all
