@@ -407,7 +407,7 @@ def cmd_export(args) -> int:
     print(host_check.format_report(facts["checks"]))
     print(f"wrote {args.out / 'HalfTruck.fmu'} ({facts['size_bytes'] / 1024:.0f} KiB), "
           f"{args.out / 'HOSTING.md'}, check_host.py, fmi2_master.c")
-    return 0 if all(r["ok"] is not False for r in facts["checks"]) else 1
+    return 0 if host_check.all_passed(facts["checks"]) else 1
 
 
 def cmd_check_host(args) -> int:
@@ -416,7 +416,7 @@ def cmd_check_host(args) -> int:
     _require_fmu(args.fmu)
     results = host_check.check_host(args.fmu)
     print(host_check.format_report(results))
-    return 0 if all(r["ok"] is not False for r in results) else 1
+    return 0 if host_check.all_passed(results) else 1
 
 
 def _require_fmu(path: Path) -> None:

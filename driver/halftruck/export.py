@@ -15,6 +15,7 @@ import sys
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree as ET
 
 from . import host_check
 
@@ -93,10 +94,9 @@ def fmu_facts(fmu: Path) -> dict:
     data = Path(fmu).read_bytes()
     with zipfile.ZipFile(fmu) as z:
         names = z.namelist()
-        md = z.read("modelDescription.xml").decode()
+        guid = ET.fromstring(z.read("modelDescription.xml")).get("guid")
         shim = "binaries/linux64/pythonfmu-export.so" in names
         jit = sorted(n for n in names if n.endswith(".nbi"))
-    guid = md.split('guid="', 1)[1].split('"', 1)[0]
     return {"size_bytes": len(data), "sha256": hashlib.sha256(data).hexdigest(), "guid": guid,
             "binaries": sorted({n.split("/")[1] for n in names if n.startswith("binaries/")}),
             "shim": shim, "jit_cache_files": len(jit),

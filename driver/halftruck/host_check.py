@@ -251,6 +251,11 @@ def _backend(messages) -> str | None:
     return None
 
 
+def all_passed(results: list[dict]) -> bool:
+    """True when no check failed (a skipped check, ``ok is None``, is not a failure)."""
+    return all(r["ok"] is not False for r in results)
+
+
 def format_report(results: list[dict]) -> str:
     """A plain-text table of :func:`check_host` results."""
     lines = []
@@ -294,7 +299,7 @@ def main(argv=None) -> int:
         return 2
     results = check_host(args.fmu, stop_time=args.stop_time)
     print(format_report(results))
-    return 0 if all(r["ok"] is not False for r in results) else 1
+    return 0 if all_passed(results) else 1
 
 
 if __name__ == "__main__":

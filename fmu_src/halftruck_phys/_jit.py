@@ -9,8 +9,7 @@ and ``math`` functions, no numpy calls. Two backends execute that one source:
 * **python** (no numba, or ``HALFTRUCK_DISABLE_JIT=1``): kernels run as plain Python on
   ``list`` objects. This path imports neither numpy nor numba, so the FMU runs in a host whose
   Python has no packages at all. Every operation is the same IEEE double operation in the same
-  order (fastmath off), so both backends give the same numbers (tested to 1e-12; in practice
-  bit-identical), only slower.
+  order (fastmath off), so both backends give bit-identical numbers (tested), only slower.
 
 Callers allocate through :func:`zeros` and :func:`array` and read back through :func:`tolist`,
 so no module outside this one needs to know which backend is active.
@@ -20,7 +19,6 @@ from __future__ import annotations
 
 import os
 
-JIT_ENABLED = False
 BACKEND = "python"
 _numba_njit = None
 _np = None
@@ -31,11 +29,13 @@ if os.environ.get("HALFTRUCK_DISABLE_JIT", "0") not in ("1", "true", "yes"):
         import numpy as _np
 
         _numba_njit = _numba.njit
-        JIT_ENABLED = True
         BACKEND = "numba"
     except ImportError:  # the plain-Python path: a host Python without numba (or numpy)
         _numba_njit = None
         _np = None
+
+#: Whether the kernels are compiled (the numba backend).
+JIT_ENABLED = BACKEND == "numba"
 
 
 def kernel(func=None, *, inline: bool = False):

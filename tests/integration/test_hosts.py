@@ -49,9 +49,16 @@ def run(master, unzip, commands, env=CLEAN, uri=None):
     return hc.parse_master(proc.stdout), proc
 
 
+_FMPY_RUNS: dict = {}
+
+
 def fmpy_reference(runner, params, names=OUTPUTS):
-    r = runner.run(params, 10.0, output_interval=1e-3, outputs=names)
-    return [float(r.series[n][-1]) for n in names]
+    """Final values of a 10-s run at 1 ms steps through fmpy (each distinct run made once)."""
+    key = (tuple(sorted(params.items())), tuple(names))
+    if key not in _FMPY_RUNS:
+        r = runner.run(params, 10.0, output_interval=1e-3, outputs=names)
+        _FMPY_RUNS[key] = [float(r.series[n][-1]) for n in names]
+    return _FMPY_RUNS[key]
 
 
 def test_c_host_in_a_clean_environment_equals_fmpy(master, unzip, md, runner):
