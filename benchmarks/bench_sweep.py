@@ -36,9 +36,11 @@ def main() -> int:
     args = parser.parse_args()
 
     from halftruck.executors import SerialExecutor, make_executor
-    from halftruck.optimize import Evaluator, GASettings
+    from halftruck.evaluation import Evaluator
+    from halftruck.ga import GASettings
     from halftruck.problem import SuspensionProblem
-    from halftruck.sweep import STUDY_S, run_sweep
+    from halftruck.study import STUDY_S
+    from halftruck.sweep import run_sweep, sweep_problems
     from halftruck_phys import HalfTruckModel
 
     problem = SuspensionProblem("nonlinear", "sine", 0.15)
@@ -82,14 +84,13 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as out:
             ex = make_executor(args.fmu, args.workers)
             t0 = time.perf_counter()
-            rows = run_sweep(Path(out), ex, suspensions=("linear", "nonlinear"),
-                             roads=("sine", "bump"), s_values=STUDY_S, settings=GASettings(),
-                             log=lambda m: None)
+            problems = sweep_problems(("linear", "nonlinear"), ("sine", "bump"), STUDY_S)
+            rows = run_sweep(Path(out), ex, problems, GASettings(), log=lambda m: None)
             wall = time.perf_counter() - t0
             ex.close()
-        ga_sims = sum(r["evaluations"] for r in rows)
-        ref_sims = sum((r.get("refined") or {}).get("evaluations", 0) for r in rows)
-        ga_time = sum(r["wall_time_s"] for r in rows)
+        ga_sims = sum(r.ga.evaluations for r in rows if r.ga)
+        ref_sims = sum(r.refinement.evaluations for r in rows if r.refinement)
+        ga_time = sum(r.wall_time_s for r in rows)
         figures.update({"full_study_wall_s": wall, "points": len(rows),
                         "ga_simulations": ga_sims, "refine_simulations": ref_sims,
                         "simulations_per_s": (ga_sims + ref_sims) / wall,

@@ -122,8 +122,12 @@ class HalfTruck(Fmi2Slave):
         if not self.model.initialized:
             self._fail(ERROR_STEP, "doStep before a successful initialization")
             return False
+        if not (math.isfinite(step_size) and step_size >= 0.0):
+            self._fail(ERROR_STEP, f"doStep with communicationStepSize = {step_size!r}: it must "
+                                   f"be a finite number >= 0 s")
+            return False
         gap = abs(current_time - self.model.time)
-        if gap > _TIME_SLACK * max(1.0, abs(current_time)) or not math.isfinite(step_size):
+        if not math.isfinite(current_time) or gap > _TIME_SLACK * max(1.0, abs(current_time)):
             self._fail(ERROR_STEP, f"doStep from t = {current_time!r} but the model is at "
                                    f"t = {self.model.time!r}")
             return False

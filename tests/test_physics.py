@@ -185,18 +185,34 @@ def test_running_indices_follow_their_definitions_on_a_step_grid():
     assert final["max_defl_f"] == pytest.approx(np.max(np.abs(defl)), rel=1e-9)
 
 
-def test_rho_weights_the_rear_tyre():
-    base = run_model({"road": 2, "rho": 0.0}, 5.0)
-    both = run_model({"road": 2, "rho": 1.0}, 5.0)
-    rear_only = both.state[9] / 5.0
-    assert both.outputs()["road_damage"] == pytest.approx(
-        base.outputs()["road_damage"] + rear_only, rel=1e-12)
+def test_rho_weights_the_rear_tyre_by_the_sampled_tyre_forces():
+    """RD(rho) - RD(0) = rho * mean(F_tr^4), with F_tr from the sampled output, not the
+    model's own quadrature."""
+    rho = 2.5
+    base = run_model({"road": 2, "rho": 0.0}, 5.0).outputs()["road_damage"]
+    m = HalfTruckModel()
+    m.update({"road": 2, "rho": rho})
+    m.initialize(0.0, 5.0)
+    times = np.arange(1, 50001) * 1e-4
+    f_tr = [m.outputs()["F_tr"]]
+    for t in times:
+        m.advance(float(t))
+        f_tr.append(m.outputs()["F_tr"])
+    from scipy.integrate import simpson
+
+    rear = simpson(np.asarray(f_tr) ** 4, x=np.concatenate(([0.0], times))) / 5.0
+    assert rear > 0.1 * base  # the rear tyre carries a real share: the check has teeth
+    assert m.outputs()["road_damage"] - base == pytest.approx(rho * rear, rel=1e-6)
 
 
 def test_out_of_range_parameters_are_rejected_by_name():
     m = HalfTruckModel()
     for name, value in [("m_s", 0.0), ("I_s", -1.0), ("k_tf", 0.0), ("c_sf", -5.0),
-                        ("k2", math.nan), ("V", math.inf), ("road", 4), ("solver_step", 0.5)]:
+                        ("k2", math.nan), ("V", math.inf), ("road", 4), ("solver_step", 0.5),
+                        # physical ranges: outside them a run silently gave zeros, ran out
+                        # of memory or returned an infinite road damage
+                        ("V", 1e-300), ("V", 1e300), ("solver_step", 1e-300),
+                        ("road_dx", 1e-9), ("rho", 1e300), ("bump_height", -math.inf)]:
         with pytest.raises(ModelError, match=name):
             m.set(name, value)
     with pytest.raises(ModelError, match="unknown parameter"):
@@ -251,3 +267,51 @@ def test_compiled_and_plain_python_kernels_give_the_same_numbers():
     assert jit["backend"] == "numba"
     assert plain["backend"] == "python" and plain["numpy"] is False
     assert jit["out"] == plain["out"]  # bit-identical
+
+
+def test_allowed_ranges_print_as_they_are():
+    from halftruck_phys.parameters import PARAM_BY_NAME, ParamSpec
+
+    assert ParamSpec("x", 0.0, "m", "", lower=-math.inf).allowed() == "(-inf, inf) m"
+    assert PARAM_BY_NAME["bump_height"].allowed() == "[-1, 1] m"
+    assert PARAM_BY_NAME["road_seed"].allowed() == "[0, 2147483647]"
+    assert PARAM_BY_NAME["road"].allowed() == "1 (sine), 2 (bump) or 3 (random)"
+
+
+@pytest.mark.parametrize("name,value,needle", [
+    ("k1", True, "is not a number"), ("road", True, "is not an integer"),
+    ("road_seed", 1.5, "is not an integer"), ("gravity", 1, "is not true or false"),
+    ("k1", "12x", "is not a number"), ("gravity", "maybe", "is not true or false"),
+    ("road", "gravel", "is not an integer"),
+])
+def test_values_of_the_wrong_type_are_refused_by_name(name, value, needle):
+    from halftruck_phys.parameters import PARAM_BY_NAME, ParameterError
+
+    with pytest.raises(ParameterError, match=f"{name} = .*{needle}"):
+        PARAM_BY_NAME[name].coerce(value)
+
+
+def test_text_and_typed_values_are_coerced_by_kind():
+    from halftruck_phys.parameters import PARAM_BY_NAME
+
+    assert PARAM_BY_NAME["road"].coerce("bump") == 2
+    assert PARAM_BY_NAME["road"].coerce(3) == 3
+    assert PARAM_BY_NAME["gravity"].coerce("on") is True
+    assert PARAM_BY_NAME["k1"].coerce(5) == 5.0 and isinstance(PARAM_BY_NAME["k1"].coerce(5),
+                                                               float)
+
+
+def test_fixed_parameters_cannot_change_during_a_run():
+    m = HalfTruckModel()
+    m.set("k1", 2e5)
+    m.initialize(0.0, 1.0)
+    with pytest.raises(ModelError, match="k1 is a fixed parameter"):
+        m.set("k1", 3e5)
+    assert m.params["k1"] == 2e5
+
+
+def test_a_random_road_too_long_to_hold_is_refused():
+    m = HalfTruckModel()
+    m.update({"road": 3, "V": 70.0, "road_dx": 0.005})
+    with pytest.raises(ModelError, match="road_dx"):
+        m.initialize(0.0, 1e6)

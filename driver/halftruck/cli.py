@@ -8,16 +8,18 @@ written in that case.
 from __future__ import annotations
 
 import argparse
-import csv
+import dataclasses
 import os
 import sys
-import tomllib
 from pathlib import Path
 
-from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_NAMES
+from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_CODE, ROAD_DURATION, ROAD_NAMES
 
 DEFAULT_FMU = Path("models/HalfTruck.fmu")
-ROAD_BY_NAME = {v: k for k, v in ROAD_NAMES.items()}
+#: Longest simulated time one ``simulate`` call accepts [s] (a day), and most output samples.
+MAX_DURATION = 86400.0
+MAX_SAMPLES = 10_000_000
+MAX_WORKERS = 256
 
 
 class UsageError(Exception):
@@ -27,60 +29,6 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, not the usage block
         raise UsageError(message)
-
-
-def _coerce(name: str, raw) -> object:
-    spec = PARAM_BY_NAME.get(name)
-    if spec is None:
-        raise UsageError(f"unknown parameter {name!r}; known: {', '.join(PARAM_BY_NAME)}")
-    try:
-        if spec.kind == "boolean":
-            if isinstance(raw, bool):
-                value = raw
-            elif str(raw).lower() in ("1", "true", "yes", "on"):
-                value = True
-            elif str(raw).lower() in ("0", "false", "no", "off"):
-                value = False
-            else:
-                raise ValueError
-        elif spec.kind == "integer":
-            if name == "road" and str(raw) in ROAD_BY_NAME:
-                raw = ROAD_BY_NAME[str(raw)]
-            value = int(raw)
-            if isinstance(raw, float) and raw != value:
-                raise ValueError
-        else:
-            value = float(raw)
-    except (TypeError, ValueError):
-        raise UsageError(f"{name} = {raw!r} is not a valid {spec.kind}; allowed "
-                         f"{spec.allowed()}") from None
-    problem = spec.check(value)
-    if problem:
-        raise UsageError(problem)
-    return value
-
-
-def parse_params(pairs, toml_file: Path | None) -> dict:
-    """Merge a TOML file (top-level keys or a ``[params]`` table) with ``NAME=VALUE`` pairs."""
-    params: dict = {}
-    if toml_file is not None:
-        try:
-            data = tomllib.loads(Path(toml_file).read_text())
-        except FileNotFoundError:
-            raise UsageError(f"--params: file not found: {toml_file}") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as exc:
-            raise UsageError(f"--params: cannot read {toml_file} as TOML: {exc}") from None
-        table = data.get("params", data)
-        if not isinstance(table, dict):
-            raise UsageError("--params: [params] must be a table of NAME = value")
-        for name, raw in table.items():
-            params[name] = _coerce(name, raw)
-    for pair in pairs or []:
-        name, sep, raw = pair.partition("=")
-        if not sep:
-            raise UsageError(f"--set {pair!r}: expected NAME=VALUE")
-        params[name.strip()] = _coerce(name.strip(), raw.strip())
-    return params
 
 
 def _positive(flag: str):
@@ -95,7 +43,46 @@ def _positive(flag: str):
     return conv
 
 
+def _finite(flag: str):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = float("nan")
+        if v != v or v in (float("inf"), float("-inf")):
+            raise argparse.ArgumentTypeError(f"{flag} must be a finite number, got {text!r}")
+        return v
+    return conv
+
+
+def _add_ga_flags(group) -> None:
+    """One flag per :class:`~halftruck.ga.GASettings` field, its default and help from there."""
+    from .ga import GASettings
+
+    defaults = GASettings()
+    for f in dataclasses.fields(GASettings):
+        flag = f.metadata.get("flag") or "--" + f.name.replace("_", "-")
+        default = getattr(defaults, f.name)
+        help_text = f.metadata["help"]
+        if f.type == "bool":
+            group.add_argument(flag, dest=f.name, action="store_false" if default else
+                               "store_true", help=help_text)
+            continue
+        if f.name == "operators":
+            from .ga import OPERATORS
+
+            group.add_argument(flag, dest=f.name, choices=sorted(OPERATORS), default=default,
+                               help=f"{help_text} (default {default})")
+            continue
+        kind = int if f.type.startswith("int") else _finite(flag)
+        shown = "" if default is None else f" (default {default:g})"
+        group.add_argument(flag, dest=f.name, type=kind, default=default,
+                           help=help_text + shown)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from .problem import SUSPENSIONS
+
     parser = _Parser(prog="halftruck", description="Half-truck suspension FMU: simulate and "
                      "validate against an independent scipy reference.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -115,9 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "DIR/indices.json and DIR/simulation.png.")
     s.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     s.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
-    s.add_argument("--road", choices=sorted(ROAD_BY_NAME), help="road profile (default: sine)")
+    s.add_argument("--road", choices=list(ROAD_CODE), help="road profile (default: sine)")
     s.add_argument("--duration", type=_positive("--duration"), default=None,
-                   help="simulated time [s] (default 10 for sine/random, 5 for bump)")
+                   help="simulated time [s], at most 86400 (default: "
+                   + ", ".join(f"{d:g} for {r}" for r, d in ROAD_DURATION.items()) + ")")
     s.add_argument("--interval", type=_positive("--interval"), default=1e-3,
                    help="output (communication) interval [s] (default 0.001)")
     s.add_argument("--params", type=Path, metavar="TOML",
@@ -126,25 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="set one parameter (repeatable; wins over --params)")
     ga_flags = _Parser(add_help=False)
     g = ga_flags.add_argument_group("GA settings (defaults: the study's Table 2)")
-    g.add_argument("--population", type=int, default=20, help="designs per generation (20)")
-    g.add_argument("--generations", type=int, default=100, help="max generations (100)")
-    g.add_argument("--elitism", type=int, default=2, help="elite count (2)")
-    g.add_argument("--crossover", type=float, default=None,
-                   help="crossover probability (0.8 linear, 0.9 nonlinear)")
-    g.add_argument("--mutation", type=float, default=None,
-                   help="per-gene mutation probability (default 1 / number of variables)")
-    g.add_argument("--operators", choices=["sbx", "uniform"], default="sbx",
-                   help="sbx: SBX crossover + polynomial mutation (default); uniform: scattered "
-                   "crossover + uniform replacement (MATLAB-like)")
-    g.add_argument("--parents", type=int, default=None,
-                   help="parents selected by rank per generation (default: half the population)")
-    g.add_argument("--stall-generations", type=int, default=50,
-                   help="stop when the best improved <= tolerance over this many generations")
-    g.add_argument("--tolerance", type=float, default=1e-6, help="relative stall tolerance")
-    g.add_argument("--seed", type=int, default=1, help="seed of the GA (same seed, same result)")
-    g.add_argument("--no-refine", action="store_true", help="skip the COBYLA refinement")
-    g.add_argument("--refine-evaluations", type=int, default=150,
-                   help="simulation budget of the refinement (150)")
+    _add_ga_flags(g)
     g.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="simulation processes (1: serial; default: CPU count)")
     g.add_argument("--bounds", type=Path, metavar="TOML",
@@ -158,9 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "road and static-deflection limit s. Writes DIR/result.json and "
                        "DIR/convergence.png; checkpoints every generation and resumes when the "
                        "same command is run again.")
-    o.add_argument("--suspension", required=True, choices=["linear", "nonlinear"])
-    o.add_argument("--road", required=True, choices=["sine", "bump", "random"])
-    o.add_argument("--s", required=True, type=float, help="allowed static deflection [m], > 0")
+    o.add_argument("--suspension", required=True, choices=list(SUSPENSIONS))
+    o.add_argument("--road", required=True, choices=list(ROAD_CODE))
+    o.add_argument("--s", required=True, type=_finite("--s"),
+                   help="allowed static deflection [m], > 0")
     o.add_argument("--out", type=Path, required=True, metavar="DIR")
 
     w = sub.add_parser("sweep", parents=[ga_flags], help="optimise a grid of s (study tables)",
@@ -168,7 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "study's grid) and write DIR/sweep.json, tables, Figs. 4/8 and "
                        "DIR/report.md. Finished points are never recomputed.")
     w.add_argument("--suspension", default="linear,nonlinear", help="comma list")
-    w.add_argument("--road", default="sine,bump", help="comma list of sine, bump, random")
+    w.add_argument("--road", default="sine,bump",
+                   help="comma list of " + ", ".join(ROAD_CODE))
     w.add_argument("--s", default="0.05:0.23:0.02", help="START:STOP:STEP or comma list [m]")
     w.add_argument("--out", type=Path, required=True, metavar="DIR")
 
@@ -179,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("dir", type=Path, metavar="DIR")
     f.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
     f.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    f.add_argument("--seed", type=int, default=1)
+    f.add_argument("--seed", type=int, default=1, help="seed of the DE, in [0, 2^32) (1)")
     f.add_argument("--popsize", type=int, default=15, help="DE population per variable (15)")
     f.add_argument("--maxiter", type=int, default=60, help="DE generations (60)")
 
@@ -201,43 +173,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _settings(args):
-    from .optimize import GASettings
+    from .ga import GASettings
 
-    s = GASettings(population=args.population, generations=args.generations,
-                   elitism=args.elitism, crossover=args.crossover, mutation=args.mutation,
-                   parents=args.parents,
-                   stall_generations=args.stall_generations, tolerance=args.tolerance,
-                   seed=args.seed, refine=not args.no_refine, operators=args.operators,
-                   refine_evaluations=args.refine_evaluations)
+    s = GASettings(**{f.name: getattr(args, f.name) for f in dataclasses.fields(GASettings)})
     try:
         s.check()
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    if args.workers < 1:
-        raise UsageError(f"--workers {args.workers} must be >= 1")
+    _check_workers(args.workers)
     return s
 
 
-def _bounds(path: Path | None) -> dict:
-    if path is None:
-        return {}
-    data = _read_toml(path, "--bounds")
-    out = {}
-    for susp, table in data.items():
-        if susp not in ("linear", "nonlinear") or not isinstance(table, dict):
-            raise UsageError(f"--bounds: top-level tables must be [linear] or [nonlinear], "
-                             f"got {susp!r}")
-        out[susp] = table
-    return out
-
-
-def _read_toml(path: Path, flag: str) -> dict:
-    try:
-        return tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise UsageError(f"{flag}: file not found: {path}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as exc:
-        raise UsageError(f"{flag}: cannot read {path} as TOML: {exc}") from None
+def _check_workers(n: int) -> None:
+    if not 1 <= n <= MAX_WORKERS:
+        raise UsageError(f"--workers {n} must be in [1, {MAX_WORKERS}]")
 
 
 def _split(text: str, allowed: tuple, flag: str) -> list[str]:
@@ -247,6 +196,8 @@ def _split(text: str, allowed: tuple, flag: str) -> list[str]:
             raise UsageError(f"{flag} {t!r} unknown; allowed: {', '.join(allowed)}")
     if not items:
         raise UsageError(f"{flag} is empty; allowed: {', '.join(allowed)}")
+    if len(set(items)) != len(items):
+        raise UsageError(f"{flag} {text!r} names a value twice")
     return items
 
 
@@ -256,70 +207,66 @@ def _interruptible():
     interrupt.install()
 
 
+def _model_id(fmu: Path) -> str:
+    from .fmu_runner import check_fmu, fmu_sha256
+
+    check_fmu(fmu)
+    return fmu_sha256(fmu)
+
+
 def cmd_optimize(args) -> int:
     from .executors import make_executor
-    from .optimize import optimize
-    from .problem import ProblemError, SuspensionProblem
+    from .files import check_output_dir
+    from .optimize import optimize, run_folder
+    from .param_files import read_bounds, read_params
+    from .problem import SuspensionProblem
 
     settings = _settings(args)
-    params = parse_params(None, args.params)
-    try:
-        problem = SuspensionProblem(args.suspension, args.road, args.s,
-                                    bounds=_bounds(args.bounds).get(args.suspension),
-                                    base_params=params)
-    except ProblemError as exc:
-        raise UsageError(str(exc)) from None
-    _require_fmu(args.fmu)
-    _check_checkpoint(args.out, problem, settings)
+    params = read_params(args.params) if args.params else {}
+    bounds = read_bounds(args.bounds) if args.bounds else {}
+    problem = SuspensionProblem(args.suspension, args.road, args.s,
+                                bounds=bounds.get(args.suspension), base_params=params)
+    model = _model_id(args.fmu)
+    run_folder(args.out, problem, settings, model).check()
+    check_output_dir(args.out)
     _interruptible()
     executor = make_executor(args.fmu, args.workers)
     try:
         result = optimize(problem, executor, settings, out_dir=args.out, log=_log)
     finally:
         executor.close()
-    best = result.best_road_damage()
-    print(f"{result.message}; road damage {best:.6g} N^4 -> {args.out / 'result.json'}"
-          if best is not None else f"{result.message} -> {args.out / 'result.json'}")
+    where = args.out / "result.json"
+    if result.design is not None:
+        print(f"{result.message}; road damage {result.design.road_damage:.6g} N^4 "
+              f"({result.chosen}) -> {where}")
+    else:
+        print(f"{result.message} -> {where}")
     return 0
-
-
-def _check_checkpoint(out: Path, problem, settings) -> None:
-    """Refuse, before anything is written, to mix a different run into ``out``."""
-    from .optimize import check_output_dir
-
-    try:
-        check_output_dir(out, problem, settings)
-    except ValueError as exc:
-        raise UsageError(str(exc).replace("another output folder", "another --out")) from None
 
 
 def cmd_sweep(args) -> int:
     from .executors import make_executor
-    from .problem import ProblemError, SuspensionProblem
-    from .sweep import parse_s_grid, point_dir, run_sweep
+    from .files import check_output_dir
+    from .param_files import read_bounds, read_params
+    from .problem import SUSPENSIONS
+    from .sweep import check_sweep_folder, parse_s_grid, run_sweep, sweep_problems
 
     settings = _settings(args)
-    suspensions = _split(args.suspension, ("linear", "nonlinear"), "--suspension")
-    roads = _split(args.road, ("sine", "bump", "random"), "--road")
+    suspensions = _split(args.suspension, SUSPENSIONS, "--suspension")
+    roads = _split(args.road, tuple(ROAD_CODE), "--road")
     try:
         s_values = parse_s_grid(args.s)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    params = parse_params(None, args.params)
-    bounds = _bounds(args.bounds)
-    try:
-        problems = [SuspensionProblem(su, ro, s, bounds=bounds.get(su), base_params=params)
-                    for su in suspensions for ro in roads for s in s_values]
-    except ProblemError as exc:
-        raise UsageError(str(exc)) from None
-    _require_fmu(args.fmu)
-    for p in problems:
-        _check_checkpoint(point_dir(args.out, p.suspension, p.road, p.s), p, settings)
+    params = read_params(args.params) if args.params else {}
+    bounds = read_bounds(args.bounds) if args.bounds else {}
+    problems = sweep_problems(suspensions, roads, s_values, bounds, params)
+    check_sweep_folder(args.out, problems, settings, _model_id(args.fmu))
+    check_output_dir(args.out)
     _interruptible()
     executor = make_executor(args.fmu, args.workers)
     try:
-        run_sweep(args.out, executor, suspensions=suspensions, roads=roads, s_values=s_values,
-                  settings=settings, bounds=bounds, base_params=params, log=_log)
+        run_sweep(args.out, executor, problems, settings, log=_log)
     finally:
         executor.close()
     print(f"sweep done: {args.out / 'report.md'}")
@@ -328,13 +275,17 @@ def cmd_sweep(args) -> int:
 
 def cmd_verify(args) -> int:
     from .executors import make_executor
-    from .verify import verify_sweep
+    from .files import check_output_dir
+    from .verify import load_sweep, verify_sweep
 
-    if not (args.dir / "sweep.json").is_file():
-        raise UsageError(f"{args.dir}: no sweep.json (run halftruck sweep --out {args.dir})")
-    if args.workers < 1 or args.popsize < 1 or args.maxiter < 1:
-        raise UsageError("--workers, --popsize and --maxiter must be >= 1")
-    _require_fmu(args.fmu)
+    _check_workers(args.workers)
+    if args.popsize < 1 or args.maxiter < 1:
+        raise UsageError("--popsize and --maxiter must be >= 1")
+    if not 0 <= args.seed < 2**32:
+        raise UsageError(f"--seed {args.seed} must be in [0, 2^32)")
+    load_sweep(args.dir)
+    check_output_dir(args.dir, "DIR")
+    _model_id(args.fmu)
     _interruptible()
     executor = make_executor(args.fmu, args.workers)
     try:
@@ -367,31 +318,36 @@ def cmd_validate(args) -> int:
 
 
 def cmd_simulate(args) -> int:
+    from .files import atomic_write, check_output_dir, ensure_output_dir, save_figure, write_json
     from .fmu_runner import FmuRunner
-    from .plots import simulation_figure
-    from .records import write_json
+    from .param_files import parse_pairs, read_params
 
-    params = parse_params(args.pairs, args.params)
+    params = read_params(args.params) if args.params else {}
+    params.update(parse_pairs(args.pairs))
     if args.road:
-        params["road"] = ROAD_BY_NAME[args.road]
-    road = params.get("road", PARAM_BY_NAME["road"].default)
-    duration = args.duration or (5.0 if road == 2 else 10.0)
+        params["road"] = ROAD_CODE[args.road]
+    road = ROAD_NAMES[params.get("road", PARAM_BY_NAME["road"].default)]
+    duration = args.duration or ROAD_DURATION[road]
+    if duration > MAX_DURATION:
+        raise UsageError(f"--duration {duration:g} s must be at most {MAX_DURATION:g} s")
     if args.interval > duration:
         raise UsageError(f"--interval {args.interval:g} s exceeds --duration {duration:g} s")
-    _require_fmu(args.fmu)
+    if duration / args.interval > MAX_SAMPLES:
+        raise UsageError(f"--interval {args.interval:g} s gives {duration / args.interval:.3g} "
+                         f"samples over {duration:g} s; at most {MAX_SAMPLES:.0e}")
+    _model_id(args.fmu)
+    check_output_dir(args.out)
     with FmuRunner(args.fmu) as runner:
         run = runner.run(params, duration, output_interval=args.interval)
-    args.out.mkdir(parents=True, exist_ok=True)
-    names = list(run.series)
-    with open(args.out / "outputs.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["time", *names])
-        for i, t in enumerate(run.time):
-            w.writerow([f"{t:.9g}", *(f"{run.series[n][i]:.12g}" for n in names)])
+    ensure_output_dir(args.out)
+    table = run.to_structured()
+    names = table.dtype.names
+    lines = [",".join(names)]
+    lines += [",".join([f"{row[0]:.9g}", *(f"{v:.12g}" for v in list(row)[1:])])
+              for row in table]
+    atomic_write(args.out / "outputs.csv", "\n".join(lines) + "\n")
     write_json(args.out / "indices.json", {"duration": duration, **run.to_dict()})
-    fig = simulation_figure(run.time, run.series,
-                            title=f"{ROAD_NAMES[int(run.params['road'])]} road, {duration:g} s")
-    fig.savefig(args.out / "simulation.png", dpi=110)
+    save_figure(run.plot(title=f"{road} road, {duration:g} s"), args.out / "simulation.png")
     print(f"road_damage = {run.indices['road_damage']:.6g} N^4, ride_rms = "
           f"{run.indices['ride_rms']:.6g} m/s^2 -> {args.out}")
     return 0
@@ -420,30 +376,46 @@ def cmd_check_host(args) -> int:
 
 
 def _require_fmu(path: Path) -> None:
-    if not Path(path).is_file():
-        raise UsageError(f"--fmu {path}: file not found (build it: python build_fmu.py)")
+    _model_id(path)
+
+
+#: What an interruption of each command leaves behind (the line printed on Ctrl-C / SIGTERM).
+_INTERRUPTED = {
+    "optimize": "every finished simulation is checkpointed: run the same command again to "
+                "resume",
+    "sweep": "finished points and every finished simulation of the current one are kept: run "
+             "the same command again to resume",
+    "verify": "verification keeps no checkpoint: run it again to start over",
+}
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .executors import ExecutorError
+    from .files import OutputError
+    from .fmu_runner import FmuFileError, FmuRunError
+    from .param_files import InputFileError
+    from .problem import ProblemError
+    from .run_folder import RunFolderError
+    from .verify import SweepFileError
+
+    command = None
     try:
         args = build_parser().parse_args(argv)
+        command = args.command
         return {"validate": cmd_validate, "simulate": cmd_simulate, "optimize": cmd_optimize,
                 "sweep": cmd_sweep, "verify": cmd_verify, "export": cmd_export,
-                "check-host": cmd_check_host}[args.command](args)
-    except UsageError as exc:
+                "check-host": cmd_check_host}[command](args)
+    except (UsageError, InputFileError, ProblemError, RunFolderError, OutputError,
+            FmuFileError, ExecutorError, SweepFileError) as exc:
         print(f"halftruck: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("halftruck: interrupted; the last finished generation is checkpointed: run the "
-              "same command again to resume", file=sys.stderr)
+        print(f"halftruck: interrupted; {_INTERRUPTED.get(command, 'nothing is kept')}",
+              file=sys.stderr)
         return 130
-    except Exception as exc:  # an FMU failure and the like: one line, not a traceback
-        from .fmu_runner import FmuRunError
-
-        if isinstance(exc, FmuRunError):
-            print(f"halftruck: error: {exc}", file=sys.stderr)
-            return 1
-        raise
+    except FmuRunError as exc:  # an FMU failure: one line, not a traceback
+        print(f"halftruck: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

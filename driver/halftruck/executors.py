@@ -1,10 +1,10 @@
 """Where simulations run: in this process, or in a pool of worker processes.
 
 An executor takes a batch of FMU parameter dicts and returns, in order, one outcome per dict:
-``(indices, "")`` on success or ``(None, reason)`` when the FMU reported an error. Each worker
-holds one FMU instance for its whole life and resets it between candidates (pythonfmu leaks when
-re-instantiated). Anything with the same ``map_runs`` method (a Dask or Ray client wrapper, say)
-can be plugged in.
+``(indices, "")`` on success or ``(None, reason)`` when the FMU reported an error. It names
+the model it runs (``model_id``: the FMU's SHA-256), which is part of every run's identity.
+Each worker holds one FMU instance for its whole life and resets it between candidates.
+Anything with the same two methods and attribute (a Dask client wrapper, say) can be plugged in.
 """
 
 from __future__ import annotations
@@ -12,13 +12,21 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Protocol
 
 Outcome = tuple  # (dict | None, str)
 
 
+class ExecutorError(RuntimeError):
+    """The executor cannot run simulations (a worker died or could not start)."""
+
+
 class Executor(Protocol):
+    model_id: str  #: SHA-256 of the FMU the simulations run on
+
     def map_runs(self, runs: list[dict], stop_time: float) -> list[Outcome]:
         """Simulate each parameter dict for ``stop_time`` seconds; return outcomes in order."""
 
@@ -44,6 +52,7 @@ class SerialExecutor:
         from .fmu_runner import FmuRunner
 
         self.runner = FmuRunner(fmu_path, instance_name="serial", cache_dir=cache_dir)
+        self.model_id = self.runner.sha256
 
     def map_runs(self, runs, stop_time):
         return [_run_one(self.runner, p, stop_time) for p in runs]
@@ -53,22 +62,31 @@ class SerialExecutor:
 
 
 _worker_runner = None
+_worker_failure = ""
 
 
 def _worker_init(fmu_path: str, cache_dir):
-    # The parent handles Ctrl-C and SIGTERM; a worker must not die half-way through a batch
-    # and leave the parent waiting.
+    # The parent handles Ctrl-C and SIGTERM; a worker must not die half-way through a batch.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    global _worker_runner
+    global _worker_runner, _worker_failure
     from .fmu_runner import FmuRunner
 
-    _worker_runner = FmuRunner(fmu_path, instance_name=f"worker{os.getpid()}",
-                               cache_dir=cache_dir)
+    try:
+        _worker_runner = FmuRunner(fmu_path, instance_name=f"worker{os.getpid()}",
+                                   cache_dir=cache_dir)
+    except BaseException as exc:  # reported with the first batch, not as a stderr traceback
+        _worker_failure = f"{type(exc).__name__}: {exc}"
+
+
+def _worker_ready(_=None) -> str:
+    return _worker_failure
 
 
 def _worker_batch(args):
     runs, stop_time = args
+    if _worker_runner is None:
+        raise ExecutorError(f"a simulation worker could not start: {_worker_failure}")
     return [_run_one(_worker_runner, p, stop_time) for p in runs]
 
 
@@ -77,17 +95,37 @@ class ProcessExecutor:
 
     Workers are started with ``spawn``: the FMU embeds the host's Python, and forking a process
     that has loaded it is not safe. A batch is split into one contiguous chunk per worker, so a
-    generation costs one round trip per worker.
+    generation costs one round trip per worker. A worker that dies (killed, crashed) breaks the
+    pool: the batch ends with :class:`ExecutorError` at once instead of waiting forever.
     """
 
     def __init__(self, fmu_path: Path, workers: int | None = None, cache_dir=None):
-        self.workers = max(1, workers or os.cpu_count() or 1)
-        from .fmu_runner import extract_cached
+        from .fmu_runner import extract_cached, fmu_sha256
 
-        extract_cached(fmu_path, cache_dir)  # once here, not raced by every worker
-        ctx = mp.get_context("spawn")
-        self.pool = ctx.Pool(self.workers, initializer=_worker_init,
-                             initargs=(str(fmu_path), cache_dir))
+        self.workers = max(1, workers or os.cpu_count() or 1)
+        self.model_id = fmu_sha256(fmu_path)
+        try:
+            extract_cached(fmu_path, cache_dir)  # once here, not raced by every worker
+        except OSError as exc:
+            raise ExecutorError(f"cannot extract {Path(fmu_path).name} into the cache "
+                                f"{cache_dir or 'folder'}: {exc.strerror or exc}") from None
+        self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                        initializer=_worker_init,
+                                        initargs=(str(fmu_path), cache_dir))
+        # Start every worker now, so that an FMU that cannot run fails here with its reason.
+        failures = {f for f in self._gather([(_worker_ready, None)] * self.workers) if f}
+        if failures:
+            self.close()
+            raise ExecutorError(f"simulation workers could not start: {'; '.join(failures)}")
+
+    def _gather(self, calls):
+        try:
+            futures = [self.pool.submit(fn, arg) for fn, arg in calls]
+            return [f.result() for f in futures]
+        except BrokenProcessPool:
+            self.close()
+            raise ExecutorError("a simulation worker died (killed or crashed); the batch was "
+                                "not finished") from None
 
     def map_runs(self, runs, stop_time):
         if not runs:
@@ -96,13 +134,21 @@ class ProcessExecutor:
         size = -(-len(runs) // n)
         chunks = [(runs[i:i + size], stop_time) for i in range(0, len(runs), size)]
         out = []
-        for part in self.pool.map(_worker_batch, chunks):
+        for part in self._gather([(_worker_batch, c) for c in chunks]):
             out.extend(part)
         return out
 
     def close(self):
-        self.pool.terminate()
-        self.pool.join()
+        pool, self.pool = getattr(self, "pool", None), None
+        if pool is None:
+            return
+        procs = list((pool._processes or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:  # no orphans: a worker in the middle of a run is stopped too
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=5)
 
 
 def make_executor(fmu_path: Path, workers: int, cache_dir=None) -> Executor:

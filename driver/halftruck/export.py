@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import shutil
 import sys
 import zipfile
 from dataclasses import dataclass
@@ -18,6 +17,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from . import host_check
+from .files import atomic_write
 
 SOURCE_TREE = Path(__file__).resolve().parents[2]
 
@@ -188,7 +188,7 @@ def export(out_dir: Path) -> dict:
         raise RuntimeError("the FMU was built without its linux64 shim (no C compiler?): it "
                            "would not run in non-Python hosts; install cc and export again")
     checks = host_check.check_host(fmu)
-    (out_dir / "HOSTING.md").write_text(hosting_text(facts, checks))
-    shutil.copyfile(host_check.__file__, out_dir / "check_host.py")
-    shutil.copyfile(host_check.MASTER_SOURCE, out_dir / "fmi2_master.c")
+    atomic_write(out_dir / "HOSTING.md", hosting_text(facts, checks))
+    atomic_write(out_dir / "check_host.py", Path(host_check.__file__).read_bytes())
+    atomic_write(out_dir / "fmi2_master.c", Path(host_check.MASTER_SOURCE).read_bytes())
     return {**facts, "checks": checks}

@@ -23,14 +23,91 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
+from halftruck_phys.model import INDEX_NAMES
+
 from .records import SimulationRun
 
-INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r")
 LOG_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
 
 class FmuRunError(RuntimeError):
     """An FMI call failed; the message carries the FMU's logged reason."""
+
+
+class FmuFileError(ValueError):
+    """A file that is not a usable HalfTruck-style FMU here; the message says why."""
+
+
+def fmu_sha256(fmu_path: Path) -> str:
+    """SHA-256 of the ``.fmu`` file (hex): the model's identity in every run record."""
+    h = hashlib.sha256()
+    with open(fmu_path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _elf_is_complete(blob: bytes) -> bool:
+    """Whether ``blob`` is an x86-64 ELF shared object whose loadable segments all lie inside
+    it (a truncated one would be mapped past its end and kill the process with SIGBUS)."""
+    import struct
+
+    if len(blob) < 64 or blob[:4] != b"\x7fELF" or blob[4] != 2 or blob[5] != 1:
+        return False
+    e_type, e_machine = struct.unpack_from("<HH", blob, 16)
+    if e_type != 3 or e_machine != 62:  # ET_DYN, EM_X86_64
+        return False
+    e_phoff, = struct.unpack_from("<Q", blob, 32)
+    e_phentsize, e_phnum = struct.unpack_from("<HH", blob, 54)
+    if e_phnum == 0 or e_phoff + e_phnum * e_phentsize > len(blob):
+        return False
+    for i in range(e_phnum):
+        p_type, _, p_offset, _, _, p_filesz = struct.unpack_from("<IIQQQQ", blob,
+                                                                  e_phoff + i * e_phentsize)
+        if p_type == 1 and p_offset + p_filesz > len(blob):  # PT_LOAD
+            return False
+    return True
+
+
+def check_fmu(fmu_path: Path):
+    """Read and check an FMU before anything loads it; return its model description.
+
+    Raises
+    ------
+    FmuFileError
+        For a missing, empty, non-zip or corrupt file, a malformed modelDescription.xml, a
+        model without co-simulation, or a missing or incomplete linux64 binary.
+    """
+    fmu_path = Path(fmu_path)
+    if not fmu_path.is_file():
+        raise FmuFileError(f"{fmu_path}: file not found (build it: python build_fmu.py)")
+    if fmu_path.stat().st_size == 0:
+        raise FmuFileError(f"{fmu_path}: empty file, not an FMU")
+    try:
+        with zipfile.ZipFile(fmu_path) as z:
+            bad = z.testzip()
+            if bad is not None:
+                raise FmuFileError(f"{fmu_path}: corrupt FMU ({bad} fails its CRC check)")
+            names = set(z.namelist())
+            if "modelDescription.xml" not in names:
+                raise FmuFileError(f"{fmu_path}: not an FMU (no modelDescription.xml)")
+            try:
+                md = read_model_description(str(fmu_path), validate=False)
+            except Exception as exc:  # lxml, fmpy's own checks: all mean the same here
+                raise FmuFileError(f"{fmu_path}: malformed modelDescription.xml "
+                                   f"({type(exc).__name__}: {str(exc).splitlines()[0][:200]})"
+                                   ) from None
+            if md.coSimulation is None:
+                raise FmuFileError(f"{fmu_path}: not a co-simulation FMU")
+            binary = f"binaries/linux64/{md.coSimulation.modelIdentifier}.so"
+            if binary not in names:
+                raise FmuFileError(f"{fmu_path}: no Linux x86-64 binary ({binary})")
+            if not _elf_is_complete(z.read(binary)):
+                raise FmuFileError(f"{fmu_path}: {binary} is truncated or not an x86-64 shared "
+                                   f"library")
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError) as exc:
+        raise FmuFileError(f"{fmu_path}: not a readable FMU (zip archive): {exc}") from None
+    return md
 
 
 # fmpy's native logger proxy (which formats the variadic FMI message) keeps one Python callback
@@ -60,16 +137,20 @@ def extract_cached(fmu_path: Path, root: Path | None = None) -> Path:
     """Extract ``fmu_path`` once into a folder named by its SHA-256 and return that folder.
 
     Workers and later processes then share one extraction (and numba's cache beside the
-    sources, should the shipped one not fit this CPU). The root may contain any character
-    (spaces, ``+``, ``#``, non-ASCII): fmpy percent-encodes it in the resource URI and the FMU
-    decodes every form.
+    sources, should the shipped one not fit this CPU). An existing extraction is used only
+    when every file of the FMU is there with the FMU's bytes; otherwise (tampered, damaged,
+    half-written) it is replaced by a fresh one. The root may contain any character (spaces,
+    ``+``, ``#``, non-ASCII): fmpy percent-encodes it in the resource URI and the FMU decodes
+    every form.
     """
     fmu_path = Path(fmu_path)
-    digest = hashlib.sha256(fmu_path.read_bytes()).hexdigest()[:20]
+    digest = fmu_sha256(fmu_path)[:20]
     root = Path(root) if root is not None else cache_root()
     target = root / "fmu" / digest
-    if (target / "modelDescription.xml").exists():
-        return target
+    if target.exists():
+        if _matches(fmu_path, target):
+            return target
+        shutil.rmtree(target, ignore_errors=True)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f"{digest}.", dir=target.parent))
     with zipfile.ZipFile(fmu_path) as z:
@@ -79,6 +160,23 @@ def extract_cached(fmu_path: Path, root: Path | None = None) -> Path:
     except OSError:  # another process won the race: theirs is identical
         shutil.rmtree(tmp, ignore_errors=True)
     return target
+
+
+def _matches(fmu_path: Path, folder: Path) -> bool:
+    """Whether every member of the FMU is in ``folder`` as a regular file with its bytes."""
+    with zipfile.ZipFile(fmu_path) as z:
+        for info in z.infolist():
+            if info.is_dir():
+                continue
+            path = folder / info.filename
+            try:
+                if path.is_symlink() or path.stat().st_size != info.file_size:
+                    return False
+                if path.read_bytes() != z.read(info):
+                    return False
+            except OSError:
+                return False
+    return True
 
 
 class _Instance:
@@ -110,7 +208,9 @@ class _Instance:
         except Exception as exc:
             _MESSAGE_SINKS.pop(self.sink_id, None)
             reason = "; ".join(m for _, m in self.messages) or "no reason logged"
-            raise FmuRunError(f"cannot instantiate {unzip_dir}: {exc} Reason: {reason}") from None
+            # The FMU cannot run here at all (no Python for it, a missing library): a problem
+            # of the file and this machine, not of one simulation.
+            raise FmuFileError(f"cannot instantiate {unzip_dir}: {exc} Reason: {reason}") from None
 
     def free(self) -> None:
         """fmi2FreeInstance, unload the binary, and stop routing messages here."""
@@ -139,11 +239,13 @@ class FmuRunner:
 
     def __init__(self, fmu_path, instance_name: str = "halftruck", cache_dir=None):
         self.fmu_path = Path(fmu_path)
-        if not self.fmu_path.is_file():
-            raise FileNotFoundError(f"FMU not found: {self.fmu_path} (build it with "
-                                    f"`python build_fmu.py`)")
-        self.model_description = read_model_description(str(self.fmu_path))
-        self.unzip_dir = extract_cached(self.fmu_path, cache_dir)
+        self.model_description = check_fmu(self.fmu_path)
+        self.sha256 = fmu_sha256(self.fmu_path)
+        try:
+            self.unzip_dir = extract_cached(self.fmu_path, cache_dir)
+        except OSError as exc:
+            raise FmuFileError(f"cannot extract {self.fmu_path.name} into the cache "
+                               f"{cache_dir or cache_root()}: {exc.strerror or exc}") from None
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self._inst = _Instance(self.model_description, self.unzip_dir, instance_name)
         self.fmu = self._inst.fmu

@@ -1,14 +1,14 @@
-"""Plots as functions: data in, matplotlib Figure out (the caller saves or shows it)."""
+"""Plots as functions: data in, ``matplotlib.figure.Figure`` out; the caller saves or shows it.
+
+Figures are built without pyplot, so no global state or backend is touched: importing this
+module in a notebook leaves its backend alone, and nothing needs closing (save with
+:func:`halftruck.files.save_figure`; in Jupyter a Figure displays itself).
+"""
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")  # headless: the CLI only writes files
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 
 def validation_figure(time: np.ndarray, fmu: np.ndarray, reference: np.ndarray, *,
@@ -26,8 +26,8 @@ def validation_figure(time: np.ndarray, fmu: np.ndarray, reference: np.ndarray, 
     signal, unit : str
         Label of the signal and its unit.
     """
-    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5),
-                                   gridspec_kw={"height_ratios": [2, 1]}, layout="constrained")
+    fig = Figure(figsize=(8, 5.5), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2, 1]})
     ax1.plot(time, reference, color="tab:blue", lw=2.2, label="reference (scipy solve_ivp)")
     ax1.plot(time, fmu, color="tab:orange", lw=1.0, ls="--", label="FMU (fmpy)")
     ax1.set_ylabel(f"{signal} [{unit}]")
@@ -44,7 +44,8 @@ def validation_figure(time: np.ndarray, fmu: np.ndarray, reference: np.ndarray, 
 
 def simulation_figure(time: np.ndarray, series: dict, *, title: str) -> Figure:
     """Four panels of one run: body motion, wheel motion and road, tyre forces, deflections."""
-    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(8, 9), layout="constrained")
+    fig = Figure(figsize=(8, 9), layout="constrained")
+    axes = fig.subplots(4, 1, sharex=True)
     panels = [
         (("y_s", "y_uf", "y_ur"), "displacement [m]"),
         (("y_rf", "y_rr"), "road [m]"),
@@ -68,7 +69,8 @@ def convergence_figure(history: list, *, title: str) -> Figure:
     gens = [h["generation"] for h in history]
     rd = [h["best_road_damage"] if h["best_road_damage"] is not None else np.nan
           for h in history]
-    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    fig = Figure(figsize=(7, 4), layout="constrained")
+    ax = fig.subplots()
     ax.plot(gens, np.asarray(rd, dtype=float) / 1e13, marker=".", lw=1.2)
     ax.set_xlabel("generation")
     ax.set_ylabel("best feasible road damage [10^13 N^4]")
@@ -83,15 +85,17 @@ def convergence_figure(history: list, *, title: str) -> Figure:
     return fig
 
 
-def sweep_figure(rows: list, *, road: str) -> Figure:
+def sweep_figure(results: list, *, road: str) -> Figure:
     """Road damage of the optimum vs allowed static deflection, linear vs nonlinear (Figs. 4, 8).
 
-    ``rows`` are result dicts with ``suspension``, ``s``, ``feasible`` and ``best_road_damage``.
+    ``results`` are :class:`~halftruck.results.OptimizationResult` records (the final design of
+    each feasible one is plotted).
     """
-    fig, ax = plt.subplots(figsize=(7, 4.2), layout="constrained")
+    fig = Figure(figsize=(7, 4.2), layout="constrained")
+    ax = fig.subplots()
     for susp, marker in (("linear", "s"), ("nonlinear", "o")):
-        pts = sorted((r["s"], r["best_road_damage"]) for r in rows
-                     if r["suspension"] == susp and r["road"] == road and r["feasible"])
+        pts = sorted((r.s, r.design.road_damage) for r in results
+                     if r.suspension == susp and r.road == road and r.feasible)
         if pts:
             s, rd = zip(*pts)
             ax.plot(s, np.asarray(rd) / 1e13, marker=marker, label=f"{susp} suspension")

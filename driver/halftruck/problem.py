@@ -14,19 +14,20 @@ compare by objective, infeasible ones by total violation. No penalty weight is i
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from halftruck_phys.parameters import ROAD_NAMES, defaults
+from halftruck_phys.parameters import (PARAM_BY_NAME, ROAD_CODE, ROAD_DURATION, SUSPENSION_NAMES,
+                                      ParameterError, defaults)
 from halftruck_phys.statics import axle_loads, cubic_spring_deflection
 
+from .design import Design
+
 SUSPENSIONS = ("linear", "nonlinear")
-ROADS = ("sine", "bump", "random")
-ROAD_CODE = {name: code for code, name in ROAD_NAMES.items()}
-#: Simulated time per road, as in the study (10 s sine, 5 s bump); random like the sine.
-DURATION = {"sine": 10.0, "bump": 5.0, "random": 10.0}
+ROADS = tuple(ROAD_CODE)
 TRAVEL_LIMIT = 0.2
+#: Constraint names, each a normalised ``g <= 0`` (the order of every constraint vector).
+CONSTRAINTS = ("static_front", "static_rear", "travel_front", "travel_rear")
 
 #: The study's eq. 14 bounds in SI: N/m, N/m^3, N s/m.
 DEFAULT_BOUNDS = {
@@ -44,60 +45,6 @@ class ProblemError(ValueError):
     """Invalid problem definition; the message names the field and what is allowed."""
 
 
-@dataclass
-class Evaluation:
-    """Outcome of one design.
-
-    Attributes
-    ----------
-    x : list[float]
-        Design variables [SI] in :attr:`SuspensionProblem.names` order.
-    road_damage : float
-        Objective [N^4] (``nan`` when the simulation failed).
-    constraints : dict[str, float]
-        Normalised ``g <= 0`` values: ``static_front``, ``static_rear``, ``travel_front``,
-        ``travel_rear``.
-    violation : float
-        Sum of the positive constraint values (0 when feasible).
-    indices : dict
-        Every index of the run (ride_rms, max_defl_f, ...).
-    static_deflection : tuple[float, float]
-        Front, rear static deflection [m].
-    error : str
-        Why the simulation failed ("" when it did not).
-    """
-
-    x: list
-    road_damage: float
-    constraints: dict
-    violation: float
-    indices: dict = field(default_factory=dict)
-    static_deflection: tuple = (math.nan, math.nan)
-    error: str = ""
-
-    @property
-    def feasible(self) -> bool:
-        return self.violation == 0.0 and not self.error
-
-    def rank_key(self) -> tuple:
-        """Smaller is better: (infeasible?, violation, objective)."""
-        if self.feasible:
-            return (0, 0.0, self.road_damage)
-        return (1, self.violation, math.inf)
-
-    def fitness(self) -> float:
-        """Scalar for a maximising GA that orders exactly like :meth:`rank_key`.
-
-        Feasible designs map to ``(0, 1]`` (``1 / (1 + RD / 1e13 N^4)``, decreasing in road
-        damage), infeasible ones to ``-violation < 0``; the GA uses rank-based selection, so only
-        this order matters and the scale constants carry no weight. This is the one place
-        where the sign convention lives.
-        """
-        if self.feasible:
-            return 1.0 / (1.0 + self.road_damage / 1e13)
-        return -self.violation
-
-
 class SuspensionProblem:
     """Road-damage minimisation for one suspension type, road and static-deflection limit.
 
@@ -106,7 +53,7 @@ class SuspensionProblem:
     suspension : {"linear", "nonlinear"}
         Linear: variables k_sf, k_sr, c_sf, c_sr (k2 = k4 = 0). Nonlinear: k1..k4, c_sf, c_sr.
     road : {"sine", "bump", "random"}
-        Road profile; the simulated time follows :data:`DURATION` unless ``duration`` is given.
+        Road profile; the simulated time follows ``ROAD_DURATION`` unless ``duration`` is given.
     s : float
         Allowed static deflection [m], > 0.
     bounds : dict, optional
@@ -126,24 +73,30 @@ class SuspensionProblem:
             raise ProblemError(f"suspension {suspension!r} unknown; allowed: linear, nonlinear")
         if road not in ROADS:
             raise ProblemError(f"road {road!r} unknown; allowed: {', '.join(ROADS)}")
-        if not (isinstance(s, (int, float)) and math.isfinite(s) and s > 0):
+        if isinstance(s, bool) or not (isinstance(s, (int, float)) and math.isfinite(s)
+                                       and s > 0):
             raise ProblemError(f"s = {s!r} must be a finite static deflection > 0 m")
-        if not (math.isfinite(travel_limit) and travel_limit > 0):
+        if not (isinstance(travel_limit, (int, float)) and math.isfinite(travel_limit)
+                and travel_limit > 0):
             raise ProblemError(f"travel_limit = {travel_limit!r} must be > 0 m")
         self.suspension = suspension
         self.road = road
         self.s = float(s)
         self.travel_limit = float(travel_limit)
-        self.duration = float(duration) if duration is not None else DURATION[road]
+        self.duration = float(duration) if duration is not None else ROAD_DURATION[road]
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ProblemError(f"duration = {duration!r} must be a finite time > 0 s")
         box = dict(DEFAULT_BOUNDS[suspension])
         for name, pair in (bounds or {}).items():
             if name not in box:
                 raise ProblemError(f"bounds: {name!r} is not a {suspension} design variable; "
                                    f"allowed: {', '.join(box)}")
-            try:
-                lo, hi = (float(v) for v in pair)
-            except (TypeError, ValueError):
-                raise ProblemError(f"bounds: {name} must be [low, high] numbers") from None
+            if not (isinstance(pair, (list, tuple)) and len(pair) == 2
+                    and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                            for v in pair)):
+                raise ProblemError(f"bounds: {name} = {pair!r} must be [low, high], two numbers "
+                                   f"in SI")
+            lo, hi = float(pair[0]), float(pair[1])
             if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
                 raise ProblemError(f"bounds: {name} = [{lo:g}, {hi:g}] must satisfy "
                                    f"0 <= low <= high (finite, SI)")
@@ -152,7 +105,14 @@ class SuspensionProblem:
         self.xl = np.array([box[n][0] for n in self.names])
         self.xu = np.array([box[n][1] for n in self.names])
         params = defaults()
-        params.update(base_params or {})
+        for name, value in (base_params or {}).items():
+            spec = PARAM_BY_NAME.get(name)
+            if spec is None:
+                raise ProblemError(f"base_params: unknown parameter {name!r}")
+            try:
+                params[name] = spec.coerce(value)
+            except ParameterError as exc:
+                raise ProblemError(f"base_params: {exc}") from None
         params["road"] = ROAD_CODE[road]
         self.base_params = params
         self.loads = axle_loads(params["m_s"], params["a1"], params["a2"])
@@ -166,9 +126,14 @@ class SuspensionProblem:
         """The six FMU suspension parameters [SI] of design ``x``."""
         v = dict(zip(self.names, map(float, x)))
         if self.suspension == "linear":
-            return {"k1": v["k_sf"], "k2": 0.0, "k3": v["k_sr"], "k4": 0.0,
-                    "c_sf": v["c_sf"], "c_sr": v["c_sr"]}
-        return {k: v[k] for k in ("k1", "k2", "k3", "k4", "c_sf", "c_sr")}
+            v = {"k1": v["k_sf"], "k2": 0.0, "k3": v["k_sr"], "k4": 0.0, **v}
+        return {k: v[k] for k in SUSPENSION_NAMES}
+
+    def to_x(self, suspension_params: dict) -> list[float]:
+        """Design variables of a set of the six suspension parameters (the inverse of
+        :meth:`suspension_params` for a design of this suspension type)."""
+        alias = {"k_sf": "k1", "k_sr": "k3"}
+        return [float(suspension_params[alias.get(n, n)]) for n in self.names]
 
     def to_params(self, x) -> dict:
         """Every FMU parameter for design ``x``."""
@@ -197,25 +162,49 @@ class SuspensionProblem:
     def statically_feasible_exists(self) -> bool:
         return max(self.min_static_deflection()) <= self.s
 
-    def evaluate_outcome(self, x, indices: dict | None, error: str = "") -> Evaluation:
-        """Build the :class:`Evaluation` of ``x`` from a run's indices (or its error)."""
+    def evaluate_outcome(self, x, indices: dict | None, error: str = "") -> Design:
+        """The :class:`~halftruck.design.Design` of ``x`` from a run's indices (or its error).
+
+        A run whose road damage or travel is not a finite number counts as failed: no ranking
+        can use it.
+        """
+        x = [float(v) for v in x]
         d_f, d_r = self.static_deflections(x)
         g = {"static_front": (d_f - self.s) / self.s, "static_rear": (d_r - self.s) / self.s}
+        static = {"front": d_f, "rear": d_r}
+        if not error and indices is not None:
+            bad = [n for n in ("road_damage", "max_defl_f", "max_defl_r")
+                   if not math.isfinite(indices.get(n, math.nan))]
+            if bad:
+                error = f"non-finite {', '.join(bad)} ({', '.join(str(indices.get(n)) for n in bad)})"
         if error or indices is None:
             g.update({"travel_front": math.nan, "travel_rear": math.nan})
-            return Evaluation(x=list(map(float, x)), road_damage=math.nan, constraints=g,
-                              violation=FAILED_VIOLATION, indices={},
-                              static_deflection=(d_f, d_r), error=error or "no result")
+            return Design(x=x, params=self.suspension_params(x), road_damage=math.nan,
+                          indices={}, static_deflection=static, constraints=g,
+                          violation=FAILED_VIOLATION, error=error or "no result")
         g["travel_front"] = (indices["max_defl_f"] - self.travel_limit) / self.travel_limit
         g["travel_rear"] = (indices["max_defl_r"] - self.travel_limit) / self.travel_limit
-        violation = float(sum(max(0.0, v) for v in g.values()))
-        return Evaluation(x=list(map(float, x)), road_damage=float(indices["road_damage"]),
-                          constraints=g, violation=violation, indices=dict(indices),
-                          static_deflection=(d_f, d_r))
+        violation = float(sum(max(0.0, g[c]) for c in CONSTRAINTS))
+        return Design(x=x, params=self.suspension_params(x),
+                      road_damage=float(indices["road_damage"]), indices=dict(indices),
+                      static_deflection=static, constraints={c: g[c] for c in CONSTRAINTS},
+                      violation=violation)
 
     def describe(self) -> dict:
+        """Everything that defines the problem, as JSON data (see :meth:`from_description`)."""
         return {"suspension": self.suspension, "road": self.road, "s": self.s,
                 "travel_limit": self.travel_limit, "duration": self.duration,
                 "bounds": {n: [float(lo), float(hi)] for n, lo, hi in
                            zip(self.names, self.xl, self.xu)},
                 "base_params": self.base_params}
+
+    @classmethod
+    def from_description(cls, desc: dict) -> "SuspensionProblem":
+        """The problem of a :meth:`describe` record (e.g. from a sweep's ``sweep.json``)."""
+        try:
+            bounds = {n: tuple(v) for n, v in desc["bounds"].items()}
+            return cls(desc["suspension"], desc["road"], desc["s"], bounds=bounds,
+                       base_params=desc["base_params"], travel_limit=desc["travel_limit"],
+                       duration=desc["duration"])
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise ProblemError(f"problem record is incomplete or malformed ({exc!r})") from None

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 
 def jsonable(value):
+    """``value`` with NumPy scalars and arrays as Python ones, and non-finite floats as None."""
     if isinstance(value, dict):
         return {k: jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -25,14 +24,6 @@ def jsonable(value):
     if isinstance(value, np.bool_):
         return bool(value)
     return value
-
-
-def write_json(path: Path, data) -> None:
-    """Write ``data`` as indented JSON atomically (temp file, then rename)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(jsonable(data), indent=2) + "\n")
-    tmp.replace(path)
 
 
 @dataclass
@@ -66,6 +57,29 @@ class SimulationRun:
             d["time"] = self.time
             d["series"] = self.series
         return jsonable(d)
+
+    def to_structured(self) -> np.ndarray:
+        """The samples as a structured array with a ``time`` field first, then every output:
+        the layout of ``fmpy.simulate_fmu`` results, so ``fmpy.util.write_csv`` and
+        ``fmpy.util.plot_result`` take it."""
+        names = list(self.series)
+        out = np.empty(len(self.time), dtype=[("time", np.float64)]
+                       + [(n, np.float64) for n in names])
+        out["time"] = self.time
+        for n in names:
+            out[n] = self.series[n]
+        return out
+
+    def plot(self, title: str | None = None):
+        """The four-panel figure of this run (a ``matplotlib.figure.Figure``)."""
+        from halftruck_phys.parameters import ROAD_NAMES
+
+        from .plots import simulation_figure
+
+        if title is None:
+            road = ROAD_NAMES.get(int(self.params.get("road", 1)), "?")
+            title = f"{road} road, {self.time[-1] - self.time[0]:g} s"
+        return simulation_figure(self.time, self.series, title=title)
 
 
 @dataclass

@@ -7,16 +7,19 @@ independent scipy reference, and compares the sprung-mass displacement and every
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 
-from .fmu_runner import INDEX_NAMES, FmuRunner
+from halftruck_phys.model import INDEX_NAMES
+
+from .files import atomic_write, save_figure, write_json
+from .fmu_runner import FmuRunner
 from .plots import validation_figure
-from .records import CaseMetrics, SimulationRun, write_json
+from .records import CaseMetrics, SimulationRun
 from .reference import simulate_reference
 
 #: Displacement: max |FMU - reference| over the run, relative to the reference's peak |y_s|.
@@ -36,7 +39,6 @@ class ValidationCase:
     description: str
     params: dict
     duration: float
-    tags: list = field(default_factory=list)
 
 
 CASES: tuple[ValidationCase, ...] = (
@@ -101,10 +103,7 @@ def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRun
             metrics = compare(case, fmu, ref)
             fig = validation_figure(fmu.time, fmu.series["y_s"], ref.series["y_s"],
                                     title=f"{case.name}: sprung-mass displacement")
-            fig.savefig(out_dir / f"{case.name}.png", dpi=110)
-            import matplotlib.pyplot as plt
-
-            plt.close(fig)
+            save_figure(fig, out_dir / f"{case.name}.png")
             results.append((case, metrics, fmu, ref))
             log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} "
                 f"(y_s max err {metrics.max_abs_error:.2e} m, road damage rel diff "
@@ -115,7 +114,7 @@ def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRun
     report = {"passed": all(m.passed for _, m, _, _ in results),
               "cases": [m.to_dict() for _, m, _, _ in results]}
     write_json(out_dir / "metrics.json", report)
-    (out_dir / "report.md").write_text(_markdown(results, report["passed"], Path(fmu_path)))
+    atomic_write(out_dir / "report.md", _markdown(results, report["passed"], Path(fmu_path)))
     return report
 
 

@@ -1,10 +1,11 @@
 """``halftruck verify``: the GA's gap to an independent global optimiser at every sweep point.
 
-scipy's ``differential_evolution`` gets the same objective (the FMU's road damage) and the same
-constraints (as ``NonlinearConstraint``, which it handles by feasibility first, like our ranking),
-a larger budget, and the same COBYLA polish as our refinement. Populations are evaluated in one
-batch through the executor (``vectorized=True``), so the constraint and objective calls of a
-generation cost one parallel batch of simulations.
+scipy's ``differential_evolution`` gets the same objective and constraints through the one
+scipy adapter (:class:`~halftruck.evaluation.ScipyAdapter`; constraints as
+``NonlinearConstraint``, which it handles by feasibility first, like our ranking), a larger
+budget, and the same COBYLA polish as our refinement. Populations are evaluated in one batch
+through the executor (``vectorized=True``). Verification keeps no checkpoint: an interrupted
+one starts over.
 """
 
 from __future__ import annotations
@@ -13,83 +14,95 @@ import json
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import NonlinearConstraint, differential_evolution
 
-from .optimize import Evaluator, refine
-from .problem import SuspensionProblem
-from .records import write_json
+from .evaluation import Evaluator, ScipyAdapter
+from .files import FolderLock, write_json
+from .problem import ProblemError, SuspensionProblem
+from .refinement import refine
+from .results import OptimizationResult
 
-CONSTRAINTS = ("static_front", "static_rear", "travel_front", "travel_rear")
+
+class SweepFileError(ValueError):
+    """A sweep folder whose ``sweep.json`` is missing or malformed."""
 
 
-def _problem_from(desc: dict) -> SuspensionProblem:
-    bounds = {n: tuple(v) for n, v in desc["bounds"].items()}
-    return SuspensionProblem(desc["suspension"], desc["road"], desc["s"], bounds=bounds,
-                             base_params=desc["base_params"], travel_limit=desc["travel_limit"],
-                             duration=desc["duration"])
+def load_sweep(sweep_dir: Path) -> tuple[list[OptimizationResult], dict]:
+    """The point results and initial set-ups of a finished sweep's ``sweep.json``."""
+    path = Path(sweep_dir) / "sweep.json"
+    if not path.is_file():
+        raise SweepFileError(f"{sweep_dir}: no sweep.json (run halftruck sweep --out "
+                             f"{sweep_dir})")
+    try:
+        data = json.loads(path.read_text())
+        results = [OptimizationResult.from_dict(d) for d in data["points"]]
+        for r in results:
+            SuspensionProblem.from_description(r.problem)
+        initial = dict(data["initial_setup"])
+    except (ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError,
+            ProblemError) as exc:
+        raise SweepFileError(f"{path} is not a halftruck sweep result ({type(exc).__name__}: "
+                             f"{exc}); run the sweep again") from None
+    if not results:
+        raise SweepFileError(f"{path} holds no points")
+    return results, initial
 
 
 def de_optimum(problem: SuspensionProblem, executor, *, seed: int = 1, popsize: int = 15,
                maxiter: int = 60, polish_evaluations: int = 150) -> dict:
     """Differential evolution (+ COBYLA polish) on ``problem``; returns its best design."""
+    from scipy.optimize import NonlinearConstraint, differential_evolution
+
     ev = Evaluator(problem, executor)
-
-    def batch(u_cols):
-        u = np.atleast_2d(np.asarray(u_cols).T)  # (S, N) from scipy's (N, S)
-        return ev.evaluate([problem.from_unit(ui) for ui in u])
-
-    def objective(u_cols):
-        return np.array([np.log(e.road_damage) if e.road_damage > 0 and not e.error else 100.0
-                         for e in batch(u_cols)])
-
-    def constraint(u_cols):
-        return np.array([[e.constraints[c] if not e.error else 1e9 for c in CONSTRAINTS]
-                         for e in batch(u_cols)]).T
-
-    res = differential_evolution(objective, [(0.0, 1.0)] * problem.n_var,
-                                 constraints=NonlinearConstraint(constraint, -np.inf, 0.0),
+    scipy_view = ScipyAdapter(ev)
+    res = differential_evolution(scipy_view.objective, scipy_view.bounds,
+                                 constraints=NonlinearConstraint(scipy_view.constraints,
+                                                                 -np.inf, 0.0),
                                  popsize=popsize, maxiter=maxiter, tol=1e-10, seed=seed,
                                  polish=False, vectorized=True, updating="deferred",
                                  init="sobol")
-    best = ev.evaluate([problem.from_unit(res.x)])[0]
+    best = scipy_view.designs(np.asarray(res.x))[0]
     record = {"de_road_damage": best.road_damage if best.feasible else None,
               "de_feasible": best.feasible, "de_simulations": ev.simulations,
-              "de_params": problem.suspension_params(best.x)}
+              "de_params": best.params}
     if best.feasible:
-        pol = refine(problem, ev, best, polish_evaluations)
-        if pol["accepted"]:
-            record["de_road_damage"] = pol["road_damage"]
-            record["de_params"] = pol["params"]
+        pol = refine(ev, best, polish_evaluations)
+        if pol.accepted:
+            record["de_road_damage"] = pol.design.road_damage
+            record["de_params"] = pol.design.params
         record["de_simulations"] = ev.simulations
     return record
 
 
 def verify_sweep(sweep_dir: Path, executor, *, log=print, **de_kw) -> dict:
     """Verify every feasible point of a finished sweep; rewrite its tables and report."""
-    from .sweep import write_outputs
+    from .sweep_report import write_outputs
 
     sweep_dir = Path(sweep_dir)
-    data = json.loads((sweep_dir / "sweep.json").read_text())
-    rows = data["points"]
+    with FolderLock(sweep_dir):  # a sweep writing the same folder must not race with us
+        results, initial = load_sweep(sweep_dir)
+        out = _verify_points(results, executor, log, de_kw)
+        write_json(sweep_dir / "verify.json", out)
+        write_outputs(sweep_dir, results, initial, verify=out)
+    return out
+
+
+def _verify_points(results, executor, log, de_kw) -> dict:
     out = {}
-    for i, r in enumerate(rows, 1):
-        key = f"{r['suspension']}/{r['road']}/{r['s']:.4f}"
-        if not r["feasible"]:
+    for i, r in enumerate(results, 1):
+        key = f"{r.suspension}/{r.road}/{r.s:.4f}"
+        if not r.feasible:
             out[key] = {"skipped": "infeasible point"}
             continue
-        problem = _problem_from(r["problem"])
-        rec = de_optimum(problem, executor, **de_kw)
+        rec = de_optimum(SuspensionProblem.from_description(r.problem), executor, **de_kw)
         de = rec["de_road_damage"]
         if de:
-            rec["ga_gap_pct"] = 100.0 * (r["road_damage"] - de) / de
-            rec["refined_gap_pct"] = 100.0 * (r["best_road_damage"] - de) / de
+            rec["ga_gap_pct"] = 100.0 * (r.ga.design.road_damage - de) / de
+            rec["refined_gap_pct"] = 100.0 * (r.design.road_damage - de) / de
         out[key] = rec
         if de:
-            log(f"[{i}/{len(rows)}] {key}: DE {de:.5g} N^4, GA gap {rec['ga_gap_pct']:+.3f} %, "
+            log(f"[{i}/{len(results)}] {key}: DE {de:.5g} N^4, GA gap {rec['ga_gap_pct']:+.3f} %, "
                 f"GA+refine gap {rec['refined_gap_pct']:+.3f} % ({rec['de_simulations']} sims)")
         else:
-            log(f"[{i}/{len(rows)}] {key}: DE found no feasible design "
+            log(f"[{i}/{len(results)}] {key}: DE found no feasible design "
                 f"({rec['de_simulations']} sims)")
-    write_json(sweep_dir / "verify.json", out)
-    write_outputs(sweep_dir, rows, data["initial_setup"], verify=out)
     return out

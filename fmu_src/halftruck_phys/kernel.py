@@ -67,6 +67,30 @@ def work_arrays() -> tuple:
 
 
 @kernel(inline=True)
+def deflection_front(s, p):
+    """Front suspension deflection ``y_s + a1 theta - y_uf`` [m], extension positive."""
+    return s[0] + p[P_A1] * s[1] - s[2]
+
+
+@kernel(inline=True)
+def deflection_rear(s, p):
+    """Rear suspension deflection ``y_s - a2 theta - y_ur`` [m], extension positive."""
+    return s[0] - p[P_A2] * s[1] - s[3]
+
+
+@kernel(inline=True)
+def tyre_force_front(s, p, road, r):
+    """Front dynamic tyre force ``k_tf (y_uf - y_rf)`` [N] with the road of row ``r``."""
+    return p[P_KTF] * (s[2] - road[4 * r])
+
+
+@kernel(inline=True)
+def tyre_force_rear(s, p, road, r):
+    """Rear dynamic tyre force ``k_tr (y_ur - y_rr)`` [N] with the road of row ``r``."""
+    return p[P_KTR] * (s[3] - road[4 * r + 2])
+
+
+@kernel(inline=True)
 def derivatives(s, p, road, r, ds):
     """Time derivative of the 12-state vector; returns the sprung-mass CG acceleration [m/s^2].
 
@@ -74,8 +98,9 @@ def derivatives(s, p, road, r, ds):
     """
     a1 = p[P_A1]
     a2 = p[P_A2]
-    d_f = s[0] + a1 * s[1] - s[2]
-    d_r = s[0] - a2 * s[1] - s[3]
+    d_f = deflection_front(s, p)
+    d_r = deflection_rear(s, p)
+    # The same lever arms on the rates: d/dt of the two deflections above.
     dd_f = s[4] + a1 * s[5] - s[6]
     dd_r = s[4] - a2 * s[5] - s[7]
     d0f = p[P_D0F]
@@ -86,8 +111,8 @@ def derivatives(s, p, road, r, ds):
            - (p[P_K1] * d0f + p[P_K2] * d0f * d0f * d0f))
     f_r = (p[P_CSR] * dd_r + p[P_K3] * er + p[P_K4] * er * er * er
            - (p[P_K3] * d0r + p[P_K4] * d0r * d0r * d0r))
-    tyre_f = p[P_KTF] * (s[2] - road[4 * r])
-    tyre_r = p[P_KTR] * (s[3] - road[4 * r + 2])
+    tyre_f = tyre_force_front(s, p, road, r)
+    tyre_r = tyre_force_rear(s, p, road, r)
     a_s = -(f_f + f_r) * p[P_INV_MS]
     ds[0] = s[4]
     ds[1] = s[5]
@@ -112,10 +137,10 @@ def _update_peaks(s, p, a_s, peaks):
     aa = abs(a_s)
     if aa > peaks[PK_AS]:
         peaks[PK_AS] = aa
-    df = abs(s[0] + p[P_A1] * s[1] - s[2])
+    df = abs(deflection_front(s, p))
     if df > peaks[PK_DEFLF]:
         peaks[PK_DEFLF] = df
-    dr = abs(s[0] - p[P_A2] * s[1] - s[3])
+    dr = abs(deflection_rear(s, p))
     if dr > peaks[PK_DEFLR]:
         peaks[PK_DEFLR] = dr
 

@@ -11,7 +11,7 @@ import math
 
 from . import _jit
 from . import kernel as K
-from .parameters import PARAM_BY_NAME, ROAD_RANDOM, defaults, validate
+from .parameters import PARAM_BY_NAME, ROAD_RANDOM, ParameterError, defaults, validate
 from .roads import (input_breakpoints, random_road_length_needed, random_road_samples,
                     road_param_vector, road_table)
 from .statics import static_suspension_deflections
@@ -38,6 +38,10 @@ OUTPUTS: dict[str, tuple[str, str]] = {
 }
 
 INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r")
+
+#: Most random-road samples one run holds (80 MB as float64): 500 km of road on the default
+#: 5-cm grid, two hours at 70 m/s.
+MAX_ROAD_SAMPLES = 10_000_000
 
 #: Relative slack when deciding whether a communication step is a whole number of solver steps.
 _GRID_SLACK = 1e-9
@@ -84,16 +88,15 @@ class HalfTruckModel:
         spec = PARAM_BY_NAME.get(name)
         if spec is None:
             raise ModelError(f"unknown parameter {name!r}")
-        if spec.kind == "boolean":
-            value = bool(value)
-        elif spec.kind == "integer":
-            value = int(value)
-        else:
-            value = float(value)
-        msg = spec.check(value)
-        if msg:
-            raise ModelError(msg)
-        self.params[name] = value
+        if self.initialized:
+            # Every parameter is fixed: the run already uses the old value, so taking a new one
+            # would report a value the results do not come from.
+            raise ModelError(f"{name} is a fixed parameter: set it before the end of "
+                             f"initialization (or after a reset), not during the run")
+        try:
+            self.params[name] = spec.coerce(value)
+        except ParameterError as exc:
+            raise ModelError(str(exc)) from None
 
     def update(self, values: dict) -> None:
         """Set several parameters (see :meth:`set`)."""
@@ -138,10 +141,15 @@ class HalfTruckModel:
     def _ensure_road(self, t_end: float) -> None:
         p = self.params
         needed = random_road_length_needed(t_end, p)
+        if needed > MAX_ROAD_SAMPLES:
+            raise ModelError(
+                f"the random road to t = {t_end:g} s needs {needed} samples (V = {p['V']:g} m/s, "
+                f"road_dx = {p['road_dx']:g} m); at most {MAX_ROAD_SAMPLES} are held: "
+                f"shorten the run or raise road_dx")
         if len(self._samples) < needed:
             # Grow geometrically so that open-ended runs regenerate rarely; the realisation is a
             # pure function of (seed, grid), so regenerating never changes what was already used.
-            n = max(needed, 2 * len(self._samples))
+            n = min(max(needed, 2 * len(self._samples)), MAX_ROAD_SAMPLES)
             self._samples = random_road_samples(p["road_sigma"], p["road_alpha"],
                                                 p["road_dx"], p["road_seed"], n)
 
@@ -207,6 +215,7 @@ class HalfTruckModel:
         """Every output of :data:`OUTPUTS` at the current time."""
         s = self.state
         p = self.params
+        pv = self._pvec
         road = self._road_at(self.time)
         y_rf, y_rr = road[0], road[2]
         elapsed = self.time - self.start_time
@@ -220,9 +229,9 @@ class HalfTruckModel:
             road_damage = ride_rms = vdv = crest = 0.0
         return {
             "y_s": s[0], "theta": s[1], "y_uf": s[2], "y_ur": s[3],
-            "y_rf": y_rf, "y_rr": y_rr, "a_s": K.acceleration(s, self._pvec, road, self._work[0]),
-            "F_tf": p["k_tf"] * (s[2] - y_rf), "F_tr": p["k_tr"] * (s[3] - y_rr),
-            "defl_f": s[0] + p["a1"] * s[1] - s[2], "defl_r": s[0] - p["a2"] * s[1] - s[3],
+            "y_rf": y_rf, "y_rr": y_rr, "a_s": K.acceleration(s, pv, road, self._work[0]),
+            "F_tf": K.tyre_force_front(s, pv, road, 0), "F_tr": K.tyre_force_rear(s, pv, road, 0),
+            "defl_f": K.deflection_front(s, pv), "defl_r": K.deflection_rear(s, pv),
             "road_damage": road_damage, "ride_rms": ride_rms, "vdv": vdv,
             "crest_factor": crest,
             "max_defl_f": self.peaks[K.PK_DEFLF], "max_defl_r": self.peaks[K.PK_DEFLR],

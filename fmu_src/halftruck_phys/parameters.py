@@ -19,6 +19,17 @@ ROAD_SINE = 1
 ROAD_BUMP = 2
 ROAD_RANDOM = 3
 ROAD_NAMES = {ROAD_SINE: "sine", ROAD_BUMP: "bump", ROAD_RANDOM: "random"}
+#: Road name -> the ``road`` parameter's code (the inverse of :data:`ROAD_NAMES`).
+ROAD_CODE = {name: code for code, name in ROAD_NAMES.items()}
+#: Simulated time per road [s], as in the study (10 s sine, 5 s bump); random like the sine.
+ROAD_DURATION = {"sine": 10.0, "bump": 5.0, "random": 10.0}
+
+_TRUE_WORDS = ("1", "true", "yes", "on")
+_FALSE_WORDS = ("0", "false", "no", "off")
+
+
+class ParameterError(ValueError):
+    """A parameter value of the wrong type or outside its range; the message names it."""
 
 
 @dataclass(frozen=True)
@@ -56,16 +67,66 @@ class ParamSpec:
         if self.kind == "boolean":
             return "true or false"
         if self.name == "road":
-            return "1 (sine), 2 (bump) or 3 (random)"
-        lo = "(" if self.lower_open else "["
+            codes = [f"{c} ({n})" for c, n in ROAD_NAMES.items()]
+            return ", ".join(codes[:-1]) + " or " + codes[-1]
+        lo = "(" if self.lower_open or math.isinf(self.lower) else "["
         hi = ")" if self.upper_open or math.isinf(self.upper) else "]"
-        lo = "(" if math.isinf(self.lower) else lo
 
         def fmt(v: float) -> str:
-            return "inf" if math.isinf(v) else f"{v:g}"
+            if math.isinf(v):
+                return "inf" if v > 0 else "-inf"
+            return f"{int(v)}" if self.kind == "integer" else f"{v:g}"
 
         text = f"{lo}{fmt(self.lower)}, {fmt(self.upper)}{hi}"
         return f"{text} {self.unit}".rstrip()
+
+    def expected_type(self) -> str:
+        return {"real": "a number", "integer": "an integer",
+                "boolean": "true or false"}[self.kind]
+
+    def coerce(self, value):
+        """``value`` as this parameter's Python type, checked against its range.
+
+        Text (a command-line ``NAME=VALUE``) is parsed by kind; typed values (TOML, FMI
+        setters) must already be of the kind: a boolean is not a number, ``1.5`` is not an
+        integer. The ``road`` parameter also takes a road name.
+
+        Raises
+        ------
+        ParameterError
+            Naming the parameter, the expected type and the allowed range.
+        """
+        wrong = ParameterError(f"{self.name} = {value!r} is not {self.expected_type()}; "
+                               f"allowed {self.allowed()}")
+        if isinstance(value, str):
+            text = value.strip().lower()
+            if self.kind == "boolean":
+                if text not in _TRUE_WORDS + _FALSE_WORDS:
+                    raise wrong
+                value = text in _TRUE_WORDS
+            elif self.name == "road" and text in ROAD_CODE:
+                value = ROAD_CODE[text]
+            else:
+                try:
+                    value = int(text) if self.kind == "integer" else float(text)
+                except ValueError:
+                    raise wrong from None
+        elif self.kind == "boolean":
+            if not isinstance(value, bool):
+                raise wrong
+        elif isinstance(value, bool):
+            raise wrong
+        elif self.kind == "integer":
+            if not isinstance(value, int):
+                raise wrong
+        elif isinstance(value, (int, float)):
+            value = float(value)
+        else:
+            raise wrong
+        problem = self.check(value)
+        if problem:
+            raise ParameterError(problem)
+        return value
 
     def check(self, value) -> str | None:
         """Return ``None`` when ``value`` is allowed, else a message naming this parameter."""
@@ -83,12 +144,12 @@ class ParamSpec:
         return None
 
 
-def _pos(name, default, unit, description):
-    return ParamSpec(name, default, unit, description, lower=0.0, lower_open=True)
+def _pos(name, default, unit, description, upper=math.inf):
+    return ParamSpec(name, default, unit, description, lower=0.0, lower_open=True, upper=upper)
 
 
-def _nonneg(name, default, unit, description):
-    return ParamSpec(name, default, unit, description, lower=0.0)
+def _nonneg(name, default, unit, description, upper=math.inf):
+    return ParamSpec(name, default, unit, description, lower=0.0, upper=upper)
 
 
 PARAMETERS: tuple[ParamSpec, ...] = (
@@ -111,7 +172,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _nonneg("c_sf", 1190.0, "N.s/m", "front suspension damping"),
     _nonneg("c_sr", 1000.0, "N.s/m", "rear suspension damping"),
     # Indices
-    _nonneg("rho", 1.0, "1", "weight of the rear tyre in the road-damage index"),
+    _nonneg("rho", 1.0, "1", "weight of the rear tyre in the road-damage index", upper=100.0),
     # Mode
     ParamSpec("gravity", False, "", "false: paper mode (no gravity, all states start at zero); "
               "true: preloaded mode (gravity, start at the static equilibrium, outputs are "
@@ -119,25 +180,31 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     # Road
     ParamSpec("road", ROAD_SINE, "", "road profile: 1 sine, 2 bump, 3 random", kind="integer",
               lower=1, upper=3),
-    _nonneg("y_r", 0.0198, "m", "sine road amplitude"),
-    _nonneg("omega", 41.20, "rad/s", "sine road angular frequency (temporal)"),
-    _pos("V", 50.0 / 3.6, "m/s", "forward speed"),
-    ParamSpec("bump_height", 0.08, "m", "height of the 1-cos hump (negative: a dip)"),
-    _pos("bump_length", 3.7, "m", "length of the 1-cos hump along the road"),
+    _nonneg("y_r", 0.0198, "m", "sine road amplitude", upper=1.0),
+    _nonneg("omega", 41.20, "rad/s", "sine road angular frequency (temporal)", upper=1000.0),
+    # Walking pace to well above any truck's top speed: outside it the rear wheel's delay
+    # a/V overflows or vanishes and every index comes out 0.
+    ParamSpec("V", 50.0 / 3.6, "m/s", "forward speed", lower=0.5, upper=70.0),
+    ParamSpec("bump_height", 0.08, "m", "height of the 1-cos hump (negative: a dip)",
+              lower=-1.0, upper=1.0),
+    _pos("bump_length", 3.7, "m", "length of the 1-cos hump along the road", upper=1000.0),
     _nonneg("bump_start", 7.0, "m", "distance from the front wheel to the start of the hump at t = 0"),
-    _nonneg("road_sigma", 0.005, "m", "standard deviation of the random road"),
+    _nonneg("road_sigma", 0.005, "m", "standard deviation of the random road", upper=1.0),
     _pos("road_alpha", 0.15, "1/m", "shape coefficient of the random road PSD (eq. 8)"),
     ParamSpec("road_seed", 1, "", "seed of the random road realisation", kind="integer",
               lower=0, upper=2**31 - 1),
-    _pos("road_dx", 0.05, "m", "spatial grid of the random road realisation"),
+    # From 5 mm (finer than any tyre contact patch resolves) to 1 m; below it a realisation
+    # of a long run would not fit in memory.
+    ParamSpec("road_dx", 0.05, "m", "spatial grid of the random road realisation",
+              lower=0.005, upper=1.0),
     # Solver
     ParamSpec("solver_step", 1e-3, "s", "largest internal fixed step of the RK4 integrator",
-              lower=0.0, lower_open=True, upper=0.01),
+              lower=1e-6, upper=0.01),
 )
 
 PARAM_BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
 
-#: Parameters of the suspension that a designer varies.
+#: The suspension's parameters, which a design sets (the rest is vehicle, road and mode).
 SUSPENSION_NAMES = ("k1", "k2", "k3", "k4", "c_sf", "c_sr")
 
 

@@ -1,8 +1,17 @@
-"""Integration tier: build the FMU once per session into a temp dir."""
+"""Integration tier: build the FMU once per session into a temp dir.
+
+``HALFTRUCK_TEST_NO_SHIM=1`` builds it without the C status shim, as on a machine without a C
+compiler (the README's optional part): tests that need the shim then skip, saying why.
+"""
+
+import os
+import zipfile
 
 import pytest
 
 import build_fmu
+
+NO_SHIM = os.environ.get("HALFTRUCK_TEST_NO_SHIM") == "1"
 
 
 @pytest.fixture(scope="session")
@@ -13,7 +22,22 @@ def cache_dir(tmp_path_factory):
 @pytest.fixture(scope="session")
 def fmu_path(tmp_path_factory, cache_dir):
     out = tmp_path_factory.mktemp("fmu") / "HalfTruck.fmu"
-    return build_fmu.build(out, quiet=True)
+    return build_fmu.build(out, quiet=True, shim=not NO_SHIM)
+
+
+@pytest.fixture(scope="session")
+def has_shim(fmu_path):
+    with zipfile.ZipFile(fmu_path) as z:
+        return any(n.startswith("binaries/linux64/") and n.endswith("pythonfmu-export.so")
+                   for n in z.namelist())
+
+
+@pytest.fixture
+def shim(has_shim):
+    """Skip a test that needs the status shim when the FMU was built without it."""
+    if not has_shim:
+        pytest.skip("FMU built without the status shim (no C compiler): it runs only in "
+                    "Python hosts and reports failures as fmi2Discard, not fmi2Error")
 
 
 @pytest.fixture(scope="session")

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 import subprocess
 import sys
 
@@ -49,13 +50,30 @@ def test_simulate_writes_csv_indices_and_plot(fmu_path, tmp_path, cache_dir, mon
     (["simulate", "--set", "m_s=-3"], "m_s = -3.0 is outside the allowed range (0, inf) kg"),
     (["simulate", "--set", "road=9"], "road = 9 is outside the allowed range 1 (sine)"),
     (["simulate", "--set", "mass=3"], "unknown parameter 'mass'"),
-    (["simulate", "--set", "gravity=maybe"], "gravity = 'maybe' is not a valid boolean"),
+    (["simulate", "--set", "gravity=maybe"], "gravity = 'maybe' is not true or false"),
+    (["simulate", "--interval", "1e-9"], "at most 1e+07"),
+    (["simulate", "--params", "OUTSIDE"], "'k2' is outside [params]"),
+    (["simulate", "--params", "ROAD_BOOL"], "road = True is not an integer"),
+    (["simulate", "--params", "K1_BOOL"], "k1 = True is not a number"),
+    (["simulate", "--params", "SEED_FLOAT"], "road_seed = 1.5 is not an integer"),
+    (["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1", "--bounds",
+      "BOUNDS_STR"], "k_sf = '12' must be [low, high]"),
+    (["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1", "--tolerance",
+      "inf"], "--tolerance must be a finite number"),
+    (["sweep", "--s", "0.10001,0.10002"], "same point to 0.1 mm"),
+    (["sweep", "--s", "0.01:1e7:1e-3"], "at most 2000 per sweep"),
+    (["sweep", "--road", "sine,sine"], "names a value twice"),
     (["simulate", "--duration", "-1"], "--duration must be a finite number > 0"),
     (["simulate", "--road", "cobbles"], "invalid choice: 'cobbles'"),
     (["simulate", "--params", "missing.toml"], "file not found"),
     (["validate", "--case", "nope"], "--case 'nope' unknown"),
 ])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, args, needle, fmu_path):
+    files = {"OUTSIDE": "k2 = 0\n[params]\nk1 = 2e5\n",
+             "ROAD_BOOL": "road = true\n", "K1_BOOL": "k1 = true\n",
+             "SEED_FLOAT": "road_seed = 1.5\n", "BOUNDS_STR": "[linear]\nk_sf = \"12\"\n"}
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
     out = tmp_path / "never"
     proc = subprocess.run([sys.executable, "-m", "halftruck", *args, "--out", str(out),
                            "--fmu", str(fmu_path)], capture_output=True, text=True,
@@ -75,3 +93,93 @@ def test_unreadable_toml_is_one_line(tmp_path, fmu_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "cannot read" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def _one_line_exit_2(proc, needle):
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("halftruck: error: "), proc.stderr
+    assert needle in lines[0], lines[0]
+
+
+def _run(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "halftruck", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd)
+
+
+def _broken_fmus(fmu_path, folder):
+    """FMUs broken every way a careless copy or a hostile user can break one."""
+    import zipfile
+
+    blob = fmu_path.read_bytes()
+    out = {"empty": b"", "random": os.urandom(4096), "truncated zip": blob[: len(blob) // 2]}
+    with zipfile.ZipFile(fmu_path) as z:
+        members = {i.filename: z.read(i) for i in z.infolist()}
+    import xml.etree.ElementTree as ET
+
+    model = ET.fromstring(members["modelDescription.xml"]).find("CoSimulation").get(
+        "modelIdentifier")
+    binary = f"binaries/linux64/{model}.so"
+
+    def rezip(name, changes):
+        path = folder / f"{name.replace(' ', '_')}.fmu"
+        with zipfile.ZipFile(path, "w") as z:
+            for n, data in {**members, **changes}.items():
+                if data is not None:
+                    z.writestr(n, data)
+        return path
+
+    paths = {k: folder / f"{k.replace(' ', '_')}.fmu" for k in out}
+    for k, data in out.items():
+        paths[k].write_bytes(data)
+    paths["malformed modelDescription.xml"] = rezip(
+        "bad_md", {"modelDescription.xml": members["modelDescription.xml"][:300]})
+    paths["no linux64 binary"] = rezip("no_binary", {binary: None})
+    paths["truncated binary"] = rezip("short_binary", {binary: members[binary][:20000]})
+    paths["missing inner library"] = rezip(
+        "no_inner", {n: None for n in members if n.startswith("binaries/linux64/")
+                     and n != binary})
+    return paths
+
+
+def test_broken_fmus_are_one_line_not_a_crash(fmu_path, tmp_path, has_shim):
+    needles = {"empty": "empty file", "random": "not a readable FMU",
+               "truncated zip": "not a readable FMU",
+               "malformed modelDescription.xml": "malformed modelDescription.xml",
+               "no linux64 binary": "no Linux x86-64 binary",
+               "truncated binary": "truncated or not an x86-64 shared library",
+               "missing inner library": "cannot instantiate"}
+    for kind, path in _broken_fmus(fmu_path, tmp_path).items():
+        if kind == "missing inner library" and not has_shim:
+            continue  # without the shim there is no inner library to lose
+        for args in (["simulate", "--out", tmp_path / "o"],
+                     ["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1",
+                      "--workers", "1", "--out", tmp_path / "o"]):
+            proc = _run(*args, "--fmu", path, cwd=tmp_path)
+            _one_line_exit_2(proc, needles[kind])
+        assert not (tmp_path / "o").exists(), kind
+
+
+def test_out_that_is_a_file_is_refused_before_any_work(fmu_path, tmp_path):
+    (tmp_path / "taken").write_text("x")
+    for cmd in (["simulate"], ["optimize", "--suspension", "linear", "--road", "sine", "--s",
+                               "0.1"], ["sweep"]):
+        proc = _run(*cmd, "--out", tmp_path / "taken", "--fmu", fmu_path, cwd=tmp_path)
+        _one_line_exit_2(proc, "exists and is not a folder")
+    assert (tmp_path / "taken").read_text() == "x"
+
+
+@pytest.mark.parametrize("content,needle", [
+    ("{\"points\": [", "is not a halftruck sweep result"),
+    ("{\"points\": [{\"s\": 1}], \"initial_setup\": {}}", "is not a halftruck sweep result"),
+    ("[]", "is not a halftruck sweep result"),
+])
+def test_verify_on_a_malformed_sweep_is_one_line(fmu_path, tmp_path, content, needle):
+    (tmp_path / "sweep.json").write_text(content)
+    _one_line_exit_2(_run("verify", tmp_path, "--fmu", fmu_path, cwd=tmp_path), needle)
+
+
+def test_verify_with_a_negative_seed_is_one_line(fmu_path, tmp_path):
+    (tmp_path / "sweep.json").write_text("{}")
+    proc = _run("verify", tmp_path, "--seed", "-1", "--fmu", fmu_path, cwd=tmp_path)
+    _one_line_exit_2(proc, "--seed -1 must be in [0, 2^32)")

@@ -133,8 +133,10 @@ def test_fmu_state_restores_the_integrator_exactly(runner):
 
 @pytest.mark.parametrize("name,value", [("m_s", 0.0), ("I_s", -20439.0), ("m_uf", math.nan),
                                         ("k_tf", 0.0), ("k1", -1.0), ("V", math.inf),
-                                        ("road", 7), ("bump_length", 0.0), ("road_alpha", 0.0)])
-def test_bad_parameter_is_fmi2error_with_logged_reason(runner, name, value):
+                                        ("road", 7), ("bump_length", 0.0), ("road_alpha", 0.0),
+                                        ("V", 1e-300), ("V", 1e300), ("solver_step", 1e-300),
+                                        ("road_dx", 1e-9), ("rho", 1e300)])
+def test_bad_parameter_is_fmi2error_with_logged_reason(shim, runner, name, value):
     with pytest.raises(FmuRunError) as info:
         runner.run({name: value}, 1.0)
     text = str(info.value)
@@ -143,13 +145,48 @@ def test_bad_parameter_is_fmi2error_with_logged_reason(runner, name, value):
     assert runner.run({"road": 2}, 1.0).indices["road_damage"] > 0
 
 
-def test_missing_static_equilibrium_is_fmi2error(runner):
+def _initialized(runner, stop_time=1.0):
+    """The runner's instance reset, set up and initialised with the defaults."""
+    fmu = runner.fmu
+    fmu.reset()
+    runner._needs_reset = True
+    runner.messages.clear()
+    fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    return fmu
+
+
+def test_a_fixed_parameter_set_during_the_run_is_fmi2error(shim, runner):
+    from fmpy.fmi1 import FMICallException
+
+    fmu = _initialized(runner)
+    k1 = runner.variables["k1"].valueReference
+    used = fmu.getReal([k1])[0]
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.setReal([k1], [2 * used])
+    assert any("k1 is a fixed parameter" in m for _, m in runner.messages)
+    assert fmu.getReal([k1])[0] == used  # what is reported is what the run uses
+
+
+@pytest.mark.parametrize("step", [math.nan, math.inf, -1e-3])
+def test_a_non_finite_or_negative_step_is_named_as_such(shim, runner, step):
+    from fmpy.fmi1 import FMICallException
+
+    fmu = _initialized(runner)
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.doStep(0.0, step)
+    text = " ".join(m for _, m in runner.messages)
+    assert "communicationStepSize" in text and "model is at" not in text
+
+
+def test_missing_static_equilibrium_is_fmi2error(shim, runner):
     with pytest.raises(FmuRunError, match=r"fmi2ExitInitializationMode failed with status 3.*k1 "
                                           r"and k2 are both 0"):
         runner.run({"gravity": True, "k1": 0.0, "k2": 0.0}, 1.0)
 
 
-def test_non_finite_state_is_fmi2error_not_garbage(runner):
+def test_non_finite_state_is_fmi2error_not_garbage(shim, runner):
     with pytest.raises(FmuRunError, match=r"fmi2DoStep failed with status 3.*non-finite state"):
         runner.run({"k2": 1e18, "y_r": 0.5}, 1.0)
     assert runner.run({"road": 1}, 1.0).indices["road_damage"] > 0

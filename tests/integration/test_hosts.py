@@ -24,7 +24,10 @@ def _clean_python_available() -> bool:
 
 
 @pytest.fixture(scope="session")
-def master(tmp_path_factory):
+def master(tmp_path_factory, has_shim):
+    if not has_shim:
+        pytest.skip("FMU built without the status shim (no C compiler): only Python hosts "
+                    "can run it")
     exe, reason = hc.compile_master(tmp_path_factory.mktemp("master"))
     if exe is None:
         pytest.skip(f"C master not built: {reason}")
@@ -284,7 +287,7 @@ def test_every_failure_in_hosting_md_is_what_the_fmu_says(master, unzip, md, tmp
         assert failure.message in proc.stderr, (failure.situation, proc.stderr)
 
 
-def test_export_writes_the_fmu_hosting_notes_and_the_check(tmp_path):
+def test_export_writes_the_fmu_hosting_notes_and_the_check(tmp_path, shim):
     from halftruck.cli import main
 
     if hc.compile_master(tmp_path)[0] is None:

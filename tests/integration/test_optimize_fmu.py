@@ -1,11 +1,13 @@
 """GA, sweep and verify on the real FMU: parallel = serial, resume after SIGTERM, bad input."""
 
+import hashlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -20,6 +22,20 @@ def _strip(d):
     d = dict(d)
     d.pop("wall_time_s", None)
     return d
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
 
 
 def test_parallel_equals_serial(fmu_path, cache_dir):
@@ -51,6 +67,7 @@ def test_failed_simulations_make_candidates_infeasible(fmu_path, cache_dir):
     finally:
         ex.close()
     assert res.feasible is False and "no feasible design" in res.message
+    assert res.design.error
     assert any("simulation failed" in m and "non-finite" in m for m in logs)
 
 
@@ -71,23 +88,23 @@ def test_sigterm_then_rerun_resumes_to_the_uninterrupted_result(fmu_path, tmp_pa
                             cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while not (out / "checkpoint.pkl").exists() and time.monotonic() < deadline:
+    while not (out / "checkpoint.json").exists() and time.monotonic() < deadline:
         time.sleep(0.02)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    assert "interrupted" in err and (out / "checkpoint.pkl").exists()
+    assert "interrupted" in err and "checkpointed" in err and (out / "checkpoint.json").exists()
     assert not (out / "result.json").exists()
     again = _cli(*args, "--out", str(out), cwd=tmp_path, env=env)
     assert again.returncode == 0, again.stderr
-    assert "resuming after generation" in again.stderr
+    assert "resuming: replaying" in again.stderr
     a = json.loads((tmp_path / "whole" / "result.json").read_text())
     b = json.loads((out / "result.json").read_text())
     assert _strip(a) == _strip(b)
-    assert set(b) >= {"suspension", "road", "s", "feasible", "message", "params",
-                      "road_damage", "ride_rms", "static_deflection",
-                      "max_dynamic_deflection", "seed", "generations_run", "evaluations",
-                      "history", "refined"}
+    assert set(b) >= {"suspension", "road", "s", "feasible", "message", "x", "params",
+                      "road_damage", "indices", "static_deflection", "constraints", "chosen",
+                      "ga", "refinement", "problem", "settings", "model"}
+    assert b["model"] == hashlib.sha256(fmu_path.read_bytes()).hexdigest()
     assert (out / "convergence.png").exists()
 
 
@@ -115,6 +132,10 @@ def test_sweep_tables_resume_and_verify(fmu_path, tmp_path, cache_dir):
     assert ver.returncode == 0, ver.stderr
     verify = json.loads((out / "verify.json").read_text())
     assert "refined_gap_pct" in verify["linear/bump/0.1500"]
+    point = json.loads(result.read_text())
+    assert verify["linear/bump/0.1500"]["ga_gap_pct"] == pytest.approx(
+        100 * (point["ga"]["design"]["road_damage"] - verify["linear/bump/0.1500"][
+            "de_road_damage"]) / verify["linear/bump/0.1500"]["de_road_damage"])
     assert "GA gap to DE" in (out / "tables.md").read_text()
 
 
@@ -124,7 +145,7 @@ def test_sweep_tables_resume_and_verify(fmu_path, tmp_path, cache_dir):
     (["--suspension", "soft"], "invalid choice: 'soft'"),
     (["--bounds", "BOUNDS_REVERSED"], "bounds: k_sf = [2e+06, 1e+06] must satisfy"),
     (["--bounds", "BOUNDS_BROKEN"], "--bounds: cannot read"),
-    (["--population", "1"], "population = 1 must be >= 2"),
+    (["--population", "1"], "population = 1 must be in [2, 100000]"),
 ])
 def test_invalid_input_exits_2_and_overwrites_nothing(fmu_path, tmp_path, extra, needle):
     (tmp_path / "BOUNDS_REVERSED").write_text("[linear]\nk_sf = [2e6, 1e6]\n")
@@ -144,3 +165,96 @@ def test_invalid_input_exits_2_and_overwrites_nothing(fmu_path, tmp_path, extra,
     assert len(lines) == 1 and needle in lines[0], proc.stderr
     assert sentinel.read_text() == "keep me" and sorted(p.name for p in out.iterdir()) == [
         "result.json"]
+
+
+def test_scaling_the_sine_amplitude_leaves_the_linear_optimum_unchanged(fmu_path, cache_dir):
+    """The linear model is linear in y_r, so road damage scales as y_r^4 and the ranking of
+    designs does not change: the GA must take the same path (the old fitness 1/(1 + RD/1e13)
+    rounded every design to 1.0 at y_r * 1e-3 and went blind)."""
+    settings = GASettings(population=10, generations=8, seed=4, refine=False)
+    ex = SerialExecutor(fmu_path, cache_dir)
+    try:
+        runs = [optimize(SuspensionProblem("linear", "sine", 0.15, base_params={"y_r": y_r}),
+                         ex, settings) for y_r in (0.0198, 0.0198e-3)]
+    finally:
+        ex.close()
+    big, small = runs
+    assert small.design.x == big.design.x
+    assert small.design.road_damage == pytest.approx(big.design.road_damage * 1e-12, rel=1e-6)
+    assert [h["best_road_damage"] * 1e12 for h in small.ga.history] == pytest.approx(
+        [h["best_road_damage"] for h in big.ga.history], rel=1e-6)
+
+
+def test_a_killed_worker_ends_the_run_with_one_line(fmu_path, tmp_path, cache_dir):
+    env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(cache_dir)}
+    out = tmp_path / "run"
+    args = ["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1",
+            "--population", "40", "--generations", "60", "--workers", "2", "--no-refine",
+            "--fmu", str(fmu_path), "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "halftruck", *args], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / "checkpoint.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    workers = [c for c in _children(proc.pid) if "resource_tracker" not in _cmdline(c)]
+    assert workers, "no worker process found"
+    os.kill(workers[0], signal.SIGKILL)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail("the run hung after a worker died")
+    assert proc.returncode == 2, err
+    lines = err.strip().splitlines()
+    assert "a simulation worker died" in lines[-1]
+    assert not any("Traceback" in line for line in lines), err
+    for pid in workers:  # no orphans left behind
+        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(
+            f"/proc/{pid}/status").read_text()
+    assert (out / "checkpoint.json").exists() and not (out / "result.json").exists()
+
+
+def test_workers_that_cannot_start_fail_at_once_with_the_reason(fmu_path, cache_dir,
+                                                                   monkeypatch, tmp_path):
+    import halftruck.fmu_runner as fr
+    from halftruck.executors import ExecutorError
+
+    gone = tmp_path / "gone.fmu"  # the parent is made to skip extraction; workers find nothing
+    monkeypatch.setattr(fr, "extract_cached", lambda *a, **k: None)
+    monkeypatch.setattr(fr, "fmu_sha256", lambda path: "0" * 64)
+    t0 = time.monotonic()
+    with pytest.raises(ExecutorError, match="could not start: FmuFileError: .*gone.fmu"):
+        ProcessExecutor(gone, 2, cache_dir)
+    assert time.monotonic() - t0 < 60
+
+
+def test_an_unusable_cache_folder_is_one_line(fmu_path, tmp_path):
+    bad = tmp_path / "cache_is_a_file"
+    bad.write_text("x")
+    env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(bad)}
+    for workers in ("1", "2"):
+        proc = _cli("optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1",
+                    "--workers", workers, "--fmu", str(fmu_path), "--out", str(tmp_path / "o"),
+                    cwd=tmp_path, env=env)
+        assert proc.returncode == 2, proc.stderr
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and "cannot extract" in lines[0], proc.stderr
+
+
+def test_a_tampered_extraction_is_replaced_not_trusted(fmu_path, tmp_path):
+    from halftruck.fmu_runner import FmuRunner
+
+    cache = tmp_path / "cache"
+    with FmuRunner(fmu_path, cache_dir=cache) as r:
+        clean = r.run({"road": 2}, 5.0).indices["road_damage"]
+        folder = r.unzip_dir
+    kernel = next(folder.rglob("kernel.py"))
+    kernel.write_text(kernel.read_text().replace("ds[8] = tf2 * tf2", "ds[8] = 0.0 * tf2"))
+    # a fresh process: this one has the physics imported already
+    code = ("import sys; from halftruck.fmu_runner import FmuRunner; "
+            "r = FmuRunner(sys.argv[1], cache_dir=sys.argv[2]); "
+            "print(repr(r.run({'road': 2}, 5.0).indices['road_damage'])); r.close()")
+    proc = subprocess.run([sys.executable, "-c", code, str(fmu_path), str(cache)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert float(proc.stdout) == clean and "0.0 * tf2" not in kernel.read_text()

@@ -1,0 +1,161 @@
+"""An optimisation's output folder: its identity, checkpoint and result files, and its lock.
+
+* ``result.json``: the finished run (:class:`~halftruck.results.OptimizationResult`).
+* ``checkpoint.json``: data only -- the run's identity and the log of every evaluation so far
+  (design variables, indices or error). Nothing in it is executed; resuming replays the log
+  (see :mod:`halftruck.ga`).
+* ``.lock``: held while a run writes into the folder (:class:`~halftruck.files.FolderLock`).
+
+A run's identity is its problem, its resolved GA settings and the SHA-256 of the FMU, so a
+folder never mixes two models or two set-ups.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+
+from .files import FolderLock, OutputError, atomic_write, ensure_output_dir, write_json
+from .records import jsonable
+from .results import OptimizationResult
+
+CHECKPOINT = "checkpoint.json"
+RESULT = "result.json"
+#: A checkpoint of halftruck before 0.2: a pickle, which is never loaded (it could run code).
+LEGACY_CHECKPOINT = "checkpoint.pkl"
+CHECKPOINT_FORMAT = "halftruck-checkpoint"
+CHECKPOINT_VERSION = 1
+
+
+class RunFolderError(ValueError):
+    """A folder that holds something else than this run's files; the message says what."""
+
+
+def identity(problem_desc: dict, settings: dict, model: str) -> dict:
+    """What defines a run: problem, resolved GA settings, model hash (canonical JSON data)."""
+    return json.loads(json.dumps(jsonable({"problem": problem_desc, "settings": settings,
+                                           "model": model}), sort_keys=True))
+
+
+def fingerprint(ident: dict) -> str:
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
+
+
+class RunFolder:
+    """The folder of one run with identity ``ident`` (see :func:`identity`)."""
+
+    def __init__(self, path: Path, ident: dict):
+        self.path = Path(path)
+        self.ident = ident
+        self.fingerprint = fingerprint(ident)
+        self.lock = FolderLock(self.path)
+
+    # -- checks before any work ----------------------------------------------------------------
+    def check(self) -> OptimizationResult | None:
+        """Refuse a folder that holds another run's files; return this run's finished result.
+
+        Raises
+        ------
+        RunFolderError
+            For a foreign, unreadable or malformed checkpoint or result, or a legacy pickle.
+        OutputError
+            When the folder cannot be written.
+        """
+        if self.path.exists() and not self.path.is_dir():
+            raise OutputError(f"{self.path}: exists and is not a folder")
+        legacy = self.path / LEGACY_CHECKPOINT
+        if legacy.exists() or legacy.is_symlink():
+            raise RunFolderError(f"{legacy} is a pickled checkpoint of an older halftruck; it is "
+                                 f"not loaded (unpickling can run code): remove it to start "
+                                 f"afresh")
+        self.load_checkpoint()
+        return self.load_result()
+
+    def load_result(self) -> OptimizationResult | None:
+        path = self.path / RESULT
+        if not (path.exists() or path.is_symlink()):
+            return None
+        if not path.is_file() or path.is_symlink():
+            raise RunFolderError(f"{path} is not a regular file; move it away")
+        try:
+            result = OptimizationResult.from_dict(json.loads(path.read_text()))
+        except (ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError) as exc:
+            raise RunFolderError(f"{path} is not a halftruck result ({type(exc).__name__}); "
+                                 f"use another output folder") from None
+        if identity(result.problem, result.settings, result.model) != self.ident:
+            raise RunFolderError(f"{path} holds a different run (problem, GA settings or FMU "
+                                 f"differ); use another output folder")
+        return result
+
+    def load_checkpoint(self) -> list[dict] | None:
+        """The evaluation log of this run's checkpoint, or None when there is none."""
+        path = self.path / CHECKPOINT
+        if not (path.exists() or path.is_symlink()):
+            return None
+        bad = RunFolderError(f"{path} is not a halftruck checkpoint; remove it to start afresh")
+        if not path.is_file() or path.is_symlink():
+            raise bad
+        try:
+            data = json.loads(path.read_text())
+        except (ValueError, UnicodeDecodeError):
+            raise bad from None
+        if not (isinstance(data, dict) and data.get("format") == CHECKPOINT_FORMAT
+                and data.get("version") == CHECKPOINT_VERSION):
+            raise bad
+        if data.get("fingerprint") != self.fingerprint or data.get("identity") != self.ident:
+            raise RunFolderError(f"{path} belongs to a different run (problem, GA settings or "
+                                 f"FMU differ); use another output folder")
+        log = data.get("evaluations")
+        n_var = len(self.ident["problem"]["bounds"])
+        if not isinstance(log, list) or not all(_valid_outcome(o, n_var) for o in log):
+            raise bad
+        return log
+
+    # -- writing --------------------------------------------------------------------------------
+    def prepare(self) -> None:
+        """Create the folder, prove it writable and take its lock (released by :meth:`close`)."""
+        ensure_output_dir(self.path)
+        self.lock.acquire()
+
+    def close(self) -> None:
+        self.lock.release()
+
+    def write_checkpoint(self, outcomes: list[dict]) -> None:
+        # NaN/inf indices are written as JSON's NaN/Infinity tokens, which Python reads back
+        # exactly; they mark a failed run, never a ranking value.
+        atomic_write(self.path / CHECKPOINT, json.dumps(
+            {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
+             "fingerprint": self.fingerprint, "identity": self.ident,
+             "evaluations": outcomes}))
+
+    def write_result(self, result: OptimizationResult, figure=None) -> None:
+        """``result.json`` (and the convergence figure), then drop the checkpoint."""
+        from .files import save_figure
+
+        write_json(self.path / RESULT, result.to_dict())
+        if figure is not None:
+            save_figure(figure, self.path / "convergence.png")
+        ckpt = self.path / CHECKPOINT
+        if ckpt.exists() or ckpt.is_symlink():
+            ckpt.unlink()
+
+
+def _valid_outcome(o, n_var: int) -> bool:
+    if not (isinstance(o, dict) and set(o) == {"x", "indices", "error"}):
+        return False
+    x, indices, error = o["x"], o["indices"], o["error"]
+    if not (isinstance(x, list) and len(x) == n_var
+            and all(_number(v) and math.isfinite(v) for v in x)):
+        return False
+    if not isinstance(error, str):
+        return False
+    if indices is None:
+        return bool(error)
+    return isinstance(indices, dict) and all(
+        isinstance(k, str) and _number(v) for k, v in indices.items())
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)

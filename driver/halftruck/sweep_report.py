@@ -1,0 +1,343 @@
+"""The sweep's outputs: ``sweep.json``, study-style tables, Figs. 4/8 and ``report.md``.
+
+Every number in the report comes from the sweep's own results and settings (its bounds, vehicle,
+road, GA settings) or from :mod:`halftruck.study` when it is the study's; a sentence whose
+premise does not hold for this run is left out.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from halftruck_phys.statics import cubic_spring_deflection
+
+from .files import atomic_write, save_figure, write_json
+from .ga import GASettings
+from .problem import SuspensionProblem
+from .results import OptimizationResult
+from .study import (STUDY_NL_VS_LIN, STUDY_PI, STUDY_S, STUDY_TABLE, STUDY_TABLE5_S005,
+                    STUDY_TABLE6_K_SF, STUDY_VS_INITIAL)
+
+
+def point_record(result: OptimizationResult) -> dict:
+    """A point of ``sweep.json``: the result without its per-generation history."""
+    d = result.to_dict()
+    if d.get("ga"):
+        d["ga"].pop("history", None)
+    return d
+
+
+def _pct_less(ref, new):
+    if ref in (None, 0) or new is None:
+        return None
+    return 100.0 * (ref - new) / ref
+
+
+def comparisons(results: list[OptimizationResult], initial: dict) -> dict:
+    """Tables 7/11 (best design vs initial set-up) and Table 8 (nonlinear vs linear)."""
+    best: dict[tuple, OptimizationResult] = {}
+    for key in {(r.suspension, r.road) for r in results}:
+        pts = [r for r in results if (r.suspension, r.road) == key and r.feasible]
+        if not pts:
+            continue
+        low = min(r.design.road_damage for r in pts)
+        # Where the static limit is not active the optimum is flat in s: report the smallest s
+        # that reaches it (within 1e-6), as the study reports the s of its minimum.
+        best[key] = min((r for r in pts if r.design.road_damage <= low * (1 + 1e-6)),
+                        key=lambda r: r.s)
+    vs_initial = []
+    for (susp, road), r in sorted(best.items()):
+        init = initial.get(f"{susp}/{road}", {})
+        vs_initial.append({
+            "initial_static_deflection": init.get("static_deflection"),
+            "suspension": susp, "road": road, "s": r.s, "params": r.design.params,
+            "road_damage": r.design.road_damage, "ride_rms": r.design.ride_rms,
+            "initial_road_damage": init.get("road_damage"),
+            "initial_ride_rms": init.get("ride_rms"),
+            "road_damage_less_pct": _pct_less(init.get("road_damage"), r.design.road_damage),
+            "ride_better_pct": _pct_less(init.get("ride_rms"), r.design.ride_rms),
+            "study": STUDY_VS_INITIAL.get((susp, road)),
+        })
+    nl_vs_lin = []
+    for road in sorted({road for _, road in best}):
+        lin, nl = best.get(("linear", road)), best.get(("nonlinear", road))
+        if lin and nl:
+            nl_vs_lin.append({
+                "road": road, "linear_s": lin.s, "nonlinear_s": nl.s,
+                "road_damage_less_pct": _pct_less(lin.design.road_damage, nl.design.road_damage),
+                "ride_better_pct": _pct_less(lin.design.ride_rms, nl.design.ride_rms),
+                "study": STUDY_NL_VS_LIN.get(road),
+            })
+    return {"vs_initial": vs_initial, "nonlinear_vs_linear": nl_vs_lin}
+
+
+def _fmt(v, scale=1.0, digits=4):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return f"{v / scale:.{digits}g}"
+
+
+def _key(r: OptimizationResult) -> str:
+    return f"{r.suspension}/{r.road}/{r.s:.4f}"
+
+
+def _table(results: list[OptimizationResult], susp: str, road: str, verify: dict | None):
+    """Header and rows (lists of strings) of one study-style table."""
+    pts = sorted((r for r in results if r.suspension == susp and r.road == road),
+                 key=lambda r: r.s)
+    study = dict(zip(STUDY_S, STUDY_PI.get((susp, road), ())))
+    if susp == "nonlinear":
+        head = ["s [m]", "k1 [kN/m]", "k2 [10^4 kN/m^3]", "k3 [kN/m]", "k4 [10^4 kN/m^3]",
+                "c_sf [kN s/m]", "c_sr [kN s/m]"]
+    else:
+        head = ["s [m]", "k_sf [kN/m]", "k_sr [kN/m]", "c_sf [kN s/m]", "c_sr [kN s/m]"]
+    head += ["PI GA [10^13 N^4]", "PI refined [10^13 N^4]", "static f/r [m]",
+             "PI study [10^13 N^4]"]
+    if verify:
+        head += ["PI DE [10^13 N^4]", "GA gap to DE [%]", "GA+refine gap [%]"]
+    body = []
+    for r in pts:
+        p = r.design.params if r.design is not None else {}
+        if susp == "nonlinear":
+            cells = [_fmt(p.get("k1"), 1e3), _fmt(p.get("k2"), 1e7), _fmt(p.get("k3"), 1e3),
+                     _fmt(p.get("k4"), 1e7)]
+        else:
+            cells = [_fmt(p.get("k1"), 1e3), _fmt(p.get("k3"), 1e3)]
+        cells += [_fmt(p.get("c_sf"), 1e3), _fmt(p.get("c_sr"), 1e3)]
+        if r.feasible:
+            ga_pi = _fmt(r.ga.design.road_damage, 1e13)
+            ref_pi = _fmt(r.refinement.design.road_damage, 1e13) if r.refinement else "-"
+            sd = r.design.static_deflection
+            static = f"{_fmt(sd.get('front'), 1, 3)}/{_fmt(sd.get('rear'), 1, 3)}"
+        else:
+            ms = r.min_static_deflection or {}
+            ga_pi, ref_pi = "infeasible", "-"
+            static = (f"min {_fmt(ms.get('front'), 1, 3)}/{_fmt(ms.get('rear'), 1, 3)}"
+                      if ms else "-")
+        row = [f"{r.s:g}", *cells, ga_pi, ref_pi, static, _fmt(study.get(round(r.s, 4)), 1, 3)]
+        if verify:
+            v = verify.get(_key(r), {})
+            row += [_fmt(v.get("de_road_damage"), 1e13), _fmt(v.get("ga_gap_pct"), 1, 3),
+                    _fmt(v.get("refined_gap_pct"), 1, 3)]
+        body.append(row)
+    return head, body
+
+
+def write_outputs(out: Path, results: list[OptimizationResult], initial: dict,
+                  verify: dict | None = None) -> None:
+    """sweep.json, tables (Markdown + CSV), Figs. 4/8 and report.md."""
+    from .plots import sweep_figure
+
+    out = Path(out)
+    comp = comparisons(results, initial)
+    write_json(out / "sweep.json", {"points": [point_record(r) for r in results],
+                                    "initial_setup": initial, "comparisons": comp,
+                                    "verify": verify})
+    md = ["# Optimised suspensions, laid out like the study's tables", ""]
+    combos = sorted({(r.suspension, r.road) for r in results},
+                    key=lambda k: (k[1], k[0] != "nonlinear"))
+    for susp, road in combos:
+        head, body = _table(results, susp, road, verify)
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\r\n")
+        w.writerow(head)
+        w.writerows(body)
+        atomic_write(out / f"table_{susp}_{road}.csv", buf.getvalue())
+        n = STUDY_TABLE.get((susp, road))
+        md += [f"## {susp.capitalize()} suspension, {road} road"
+               + (f" (study Table {n})" if n else ""), "",
+               "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        md += ["| " + " | ".join(row) + " |" for row in body]
+        md.append("")
+    md += _comparison_md(comp, results)
+    atomic_write(out / "tables.md", "\n".join(md) + "\n")
+    for road in sorted({r.road for r in results}):
+        save_figure(sweep_figure(results, road=road), out / f"road_damage_vs_s_{road}.png")
+    atomic_write(out / "report.md", report_text(results, comp, verify, "\n".join(md)))
+
+
+def _comparison_md(comp: dict, results: list[OptimizationResult]) -> list[str]:
+    md = ["## Best design vs the initial set-up (study Tables 7 and 11)", ""]
+    s_max = max(r.s for r in results)
+    soft = sorted({c["suspension"] for c in comp["vs_initial"] if c["initial_static_deflection"]
+                   and max(c["initial_static_deflection"].values()) > s_max})
+    if soft:
+        md += [f"The initial set-up of the {' and the '.join(soft)} suspension is softer than "
+               f"the largest s of this sweep ({s_max:g} m) allows (its static deflection is in "
+               f"the last column but one), so on a road where soft springs pay, it can beat "
+               f"every feasible optimum.", ""]
+    md += ["| suspension | road | best s [m] | road damage [10^13 N^4] | initial [10^13 N^4] | "
+           "road damage less [%] | ride better [%] | initial static f/r [m] | "
+           "study: less / better [%] |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for c in comp["vs_initial"]:
+        study = c["study"]
+        sd = c["initial_static_deflection"] or {}
+        md.append(f"| {c['suspension']} | {c['road']} | {c['s']:g} | "
+                  f"{_fmt(c['road_damage'], 1e13)} | {_fmt(c['initial_road_damage'], 1e13)} | "
+                  f"{_fmt(c['road_damage_less_pct'], 1, 4)} | {_fmt(c['ride_better_pct'], 1, 4)}"
+                  f" | {_fmt(sd.get('front'), 1, 3)}/{_fmt(sd.get('rear'), 1, 3)}"
+                  f" | {f'{study[0]} / {study[1]}' if study else '-'} |")
+    md += ["", "## Nonlinear vs linear optimum (study Table 8)", "",
+           "| road | linear s [m] | nonlinear s [m] | road damage less [%] | ride better [%] | "
+           "study: less / better [%] |", "|---|---|---|---|---|---|"]
+    for c in comp["nonlinear_vs_linear"]:
+        study = c["study"]
+        md.append(f"| {c['road']} | {c['linear_s']:g} | {c['nonlinear_s']:g} | "
+                  f"{_fmt(c['road_damage_less_pct'], 1, 4)} | {_fmt(c['ride_better_pct'], 1, 4)}"
+                  f" | {f'{study[0]} / {study[1]}' if study else '-'} |")
+    md.append("")
+    return md
+
+
+def _problem(r: OptimizationResult) -> SuspensionProblem:
+    return SuspensionProblem.from_description(r.problem)
+
+
+def _settings_sentence(results: list[OptimizationResult]) -> str:
+    """How the GA was set, from the runs' own resolved settings."""
+    s = results[0].settings
+    default = GASettings()
+    same = all(s.get(k) == getattr(default, k) for k in
+               ("population", "generations", "elitism", "stall_generations", "tolerance"))
+    per_susp = {}
+    for r in results:
+        per_susp.setdefault(r.suspension, (r.settings["crossover"], r.settings["mutation"]))
+    mix = "; ".join(f"{su}: crossover {c:g}, mutation {m:.3g} per gene"
+                    for su, (c, m) in sorted(per_susp.items()))
+    text = (f"the GA is pygad with a population of {s['population']}, at most "
+            f"{s['generations']} generations, elite count {s['elitism']}, stall after "
+            f"{s['stall_generations']} generations within {s['tolerance']:g} ({mix}; "
+            f"{s['operators']} operators, seed {s['seed']})")
+    if same and all(r.settings["crossover"] == (0.8 if r.suspension == "linear" else 0.9)
+                    for r in results):
+        text += ", the study's Table 2 settings"
+    if s.get("refine"):
+        text += ("; 'refined' is a COBYLA polish of the GA's best (like MATLAB ga's HybridFcn, "
+                 f"at most {s['refine_evaluations']} simulations), reported separately")
+    return text
+
+
+def _run_sentence(results: list[OptimizationResult]) -> str:
+    durations = sorted({(r.road, r.problem["duration"]) for r in results})
+    gravity = {bool(r.problem["base_params"].get("gravity")) for r in results}
+    mode = ("preloaded mode (gravity)" if gravity == {True} else
+            "paper mode (no gravity)" if gravity == {False} else "paper and preloaded mode")
+    runs = ", ".join(f"{d:g} s {road}" for road, d in durations)
+    return f"Each fitness evaluation is a run of `HalfTruck.fmu` through fmpy ({runs}, {mode})"
+
+
+def _static_notes(results: list[OptimizationResult]) -> list[str]:
+    nonlinear = [r for r in results if r.suspension == "nonlinear"]
+    if not nonlinear:
+        return []
+    prob = _problem(nonlinear[0])
+    w_f, w_r = prob.loads
+    stiff_f, stiff_r = prob.min_static_deflection()
+    study_f = cubic_spring_deflection(STUDY_TABLE5_S005["k1"], STUDY_TABLE5_S005["k2"], w_f)
+    study_r = cubic_spring_deflection(STUDY_TABLE5_S005["k3"], STUDY_TABLE5_S005["k4"], w_r)
+    k1_hi = dict(zip(prob.names, prob.xu))["k1"]
+    k2_hi = dict(zip(prob.names, prob.xu))["k2"]
+    text = (f"- **Static deflection.** The static constraint uses the axle loads W_f = m_s g "
+            f"a2/l = {w_f / 1e3:.1f} kN and W_r = m_s g a1/l = {w_r / 1e3:.1f} kN. With this "
+            f"sweep's bounds (k1 <= {k1_hi / 1e3:g} kN/m, k2 <= {k2_hi:.3g} N/m^3, and alike "
+            f"rear) the stiffest nonlinear springs still deflect {stiff_f:.4f} m (front) and "
+            f"{stiff_r:.4f} m (rear), so s below that is infeasible for the nonlinear "
+            f"suspension: we say so instead of returning a design. The study's Table 5 design "
+            f"for s = 0.05 m deflects {study_f:.4f} m / {study_r:.4f} m under the same loads.")
+    return [text]
+
+
+def _physics_notes(results: list[OptimizationResult], comp: dict) -> list[str]:
+    """Explanations that depend on the designs found, computed from them."""
+    notes = []
+    lin = [r for r in results if r.suspension == "linear" and r.road == "sine" and r.feasible]
+    verdict = {c["road"]: c["road_damage_less_pct"] for c in comp["nonlinear_vs_linear"]}
+    if lin and verdict.get("sine") is not None and verdict["sine"] < 0:
+        best_r = min(lin, key=lambda r: r.design.road_damage)
+        prob = _problem(best_r)
+        p, d = prob.base_params, best_r.design.params
+        w_f = math.sqrt(d["k1"] / p["m_uf"])
+        w_r = math.sqrt(d["k3"] / p["m_ur"])
+        low = dict(zip(prob.names, prob.xl))
+        at_low = all(abs(d[c] - low[c]) <= 1e-3 * max(low[c], 1.0) for c in ("c_sf", "c_sr"))
+        nl = [r for r in results if r.suspension == "nonlinear" and r.road == "sine"]
+        k_hi = (dict(zip(_problem(nl[0]).names, _problem(nl[0]).xu)) if nl else {})
+        notes.append(
+            f"- **A tuned absorber on the sine road.** A single-frequency input rewards tuning, "
+            f"not softness: the best linear design puts each wheel's frequency on its suspension "
+            f"spring, sqrt(k_sf/m_uf) = {w_f:.1f} rad/s and sqrt(k_sr/m_ur) = {w_r:.1f} rad/s, "
+            f"near the road's {p['omega']:.1f} rad/s"
+            + (", with the dampers at their lower bound," if at_low else ",")
+            + " so the wheel absorbs the input and the tyre force falls."
+            + (f" The nonlinear suspension cannot tune that far (k1 <= {k_hi['k1'] / 1e3:g}, "
+               f"k3 <= {k_hi['k3'] / 1e3:g} kN/m by its bounds, and the cubic term adds little "
+               f"stiffness at millimetre amplitudes)," if k_hi else " The nonlinear suspension "
+               "does not reach it,")
+            + f" which is why it loses on the sine road ({-verdict['sine']:.0f} % more road "
+            f"damage than the linear optimum). The study reports the opposite there.")
+    bump = [r for r in results if r.road == "bump" and r.feasible]
+    if bump:
+        p = bump[0].problem["base_params"]
+        notes.append(
+            f"- **The bump's size.** Our hump (H = {p['bump_height']:g} m, L = "
+            f"{p['bump_length']:g} m at {p['V'] * 3.6:.0f} km/h, docs/model.md) is our reading of "
+            f"a profile the study shows only as a figure; road damage grows with the fourth "
+            f"power of the tyre force, so its absolute PI is not comparable with Tables 9/10, "
+            f"only the trends are.")
+    return notes
+
+
+def _noise_note() -> str:
+    table5 = dict(zip(STUDY_S, STUDY_PI[("nonlinear", "sine")]))
+    return (f"- **Noisy optimiser.** The study's PI jumps up and down with s (e.g. Table 5: "
+            f"{table5[0.09]:g} at s = 0.09, {table5[0.11]:g} at 0.11) although a larger s only "
+            f"enlarges the feasible set, so the true optimum can only fall (weakly) as s grows. "
+            f"Its GA runs were far from converged; ours are checked against an independent "
+            f"global optimiser by `halftruck verify`.")
+
+
+def report_text(results: list[OptimizationResult], comp: dict, verify: dict | None,
+                tables_md: str) -> str:
+    n_feas = sum(r.feasible for r in results)
+    lines = [
+        "# Road-damage optimisation: our results beside the study's", "",
+        f"{len(results)} optimisations ({n_feas} feasible). {_run_sentence(results)}; "
+        f"{_settings_sentence(results)}. Road damage (PI) is the time-mean of F_tf^4 + rho "
+        f"F_tr^4 in 10^13 N^4, the study's unit.", "",
+        "## How to read the differences", "",
+        *_static_notes(results),
+        f"- **The study's designs break its own bounds.** Table 6 reports k_sf = "
+        f"{STUDY_TABLE6_K_SF / 1e3:g} kN/m (its eq. 14: >= 100 kN/m) and Table 10 designs partly "
+        f"outside too; we keep every design inside the bounds (see docs/paper-deviations.md).",
+        _noise_note(),
+        "- **Road and model readings.** Rear sine flat until t_d, wheelbase a1 + a2, the hump "
+        "profile (the study's is only a figure), and the wheel-equation sign corrections change "
+        "the absolute numbers (docs/paper-deviations.md).",
+        *_physics_notes(results, comp),
+        "- **Where s stops mattering.** When the static constraint is not active at the optimum "
+        "(the optimal springs are stiffer than s demands), the optimum is the same for every "
+        "larger s; a flat stretch in the curve is that, not a failure.",
+        "",
+    ]
+    if verify:
+        gaps = [v["refined_gap_pct"] for v in verify.values()
+                if v.get("refined_gap_pct") is not None]
+        ga_gaps = [v["ga_gap_pct"] for v in verify.values() if v.get("ga_gap_pct") is not None]
+        if gaps:
+            lines += ["## Verification against differential evolution", "",
+                      f"Gap of the GA to scipy's differential_evolution (same objective and "
+                      f"constraints, larger budget, polished the same way): pure GA median "
+                      f"{np.median(ga_gaps):.3g} %, max {max(ga_gaps):.3g} %; GA + refinement "
+                      f"median {np.median(gaps):.3g} %, max {max(gaps):.3g} % over "
+                      f"{len(gaps)} points (goal: within 1 %). A negative gap means the GA "
+                      f"found the better design.", ""]
+    for road in sorted({r.road for r in results}):
+        lines += [f"![{road}](road_damage_vs_s_{road}.png)", ""]
+    lines.append(tables_md)
+    return "\n".join(lines) + "\n"
