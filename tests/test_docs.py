@@ -18,3 +18,36 @@ def test_every_parameter_is_documented_with_unit_default_and_range():
 def test_every_output_is_documented_with_unit():
     for name, (unit, _) in OUTPUTS.items():
         assert f"| `{name}` | output | real | {unit} |" in DOC, name
+
+
+def test_pyproject_license_is_an_spdx_string():
+    # the old `license = { text = ... }` table makes setuptools warn on every install
+    import tomllib
+
+    data = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    assert data["project"]["license"] == "MIT"
+
+
+def test_importing_the_driver_leaves_the_matplotlib_backend_alone():
+    import os
+    import subprocess
+    import sys
+
+    code = ("import matplotlib, halftruck.validate, halftruck.plots, halftruck.sweep_report, "
+            "halftruck.records; print(matplotlib.get_backend())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "MPLBACKEND": "svg"})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "svg"
+
+
+def test_an_interrupted_verify_does_not_claim_a_checkpoint(monkeypatch, tmp_path, capsys):
+    import halftruck.cli as cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "cmd_verify", interrupted)
+    assert cli.main(["verify", str(tmp_path)]) == 130
+    err = capsys.readouterr().err
+    assert "keeps no checkpoint" in err and "resume" not in err

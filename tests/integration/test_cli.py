@@ -183,3 +183,18 @@ def test_verify_with_a_negative_seed_is_one_line(fmu_path, tmp_path):
     (tmp_path / "sweep.json").write_text("{}")
     proc = _run("verify", tmp_path, "--seed", "-1", "--fmu", fmu_path, cwd=tmp_path)
     _one_line_exit_2(proc, "--seed -1 must be in [0, 2^32)")
+
+
+def test_a_run_exports_as_fmpy_results_do(runner, tmp_path):
+    from fmpy.util import write_csv
+
+    run = runner.run({"road": 2}, 1.0, output_interval=0.01)
+    table = run.to_structured()
+    assert table.dtype.names[0] == "time" and len(table) == 101
+    write_csv(str(tmp_path / "run.csv"), table)
+    rows = list(csv.reader(open(tmp_path / "run.csv")))
+    assert [h.strip('"') for h in rows[0][:2]] == ["time", "y_s"] and len(rows) == 102
+    assert float(rows[-1][0]) == pytest.approx(1.0)
+    assert float(rows[-1][1]) == pytest.approx(run.series["y_s"][-1], rel=1e-6)
+    fig = run.plot()
+    assert type(fig).__name__ == "Figure" and len(fig.axes) == 4

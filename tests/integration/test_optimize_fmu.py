@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 from halftruck.executors import ProcessExecutor, SerialExecutor
-from halftruck.optimize import GASettings, optimize
+from halftruck.ga import GASettings
+from halftruck.optimize import optimize
 from halftruck.problem import SuspensionProblem
 
 SMALL = ["--population", "8", "--generations", "4", "--no-refine"]
