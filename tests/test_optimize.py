@@ -243,7 +243,6 @@ def test_resume_after_interruption_equals_the_uninterrupted_run(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         optimize(prob, ex, settings, out_dir=tmp_path / "b", stop_after=5)
     assert (tmp_path / "b" / CHECKPOINT).exists() and not (tmp_path / "b" / RESULT).exists()
-    first_calls = ex.calls
     resumed = optimize(prob, ex, settings, out_dir=tmp_path / "b")
     assert not (tmp_path / "b" / CHECKPOINT).exists()
     assert _same(whole, resumed)

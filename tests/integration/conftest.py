@@ -36,8 +36,10 @@ def has_shim(fmu_path):
 def shim(has_shim):
     """Skip a test that needs the status shim when the FMU was built without it."""
     if not has_shim:
-        pytest.skip("FMU built without the status shim (no C compiler): it runs only in "
-                    "Python hosts and reports failures as fmi2Discard, not fmi2Error")
+        pytest.skip("FMU built without the status shim (no C compiler): it then runs only in "
+                    "Python hosts, reports failures as fmi2Discard, decodes only %20 in its "
+                    "resource URI, and a process that loaded it can abort at exit "
+                    "(pythonfmu's use-after-free, docs/fmu.md)")
 
 
 @pytest.fixture(scope="session")

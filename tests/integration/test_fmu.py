@@ -21,7 +21,7 @@ def test_fmpy_validation_reports_no_problem(fmu_path):
     assert validate_fmu(str(fmu_path)) == []
 
 
-def test_model_description_declares_the_interface(fmu_path):
+def test_model_description_declares_the_interface(fmu_path, has_shim):
     md = read_model_description(str(fmu_path))
     by_name = {v.name: v for v in md.modelVariables}
     for name in NAMES:
@@ -37,7 +37,7 @@ def test_model_description_declares_the_interface(fmu_path):
         names = z.namelist()
     hashed = [n for n in names if n.startswith("resources/halftruck_phys_")]
     assert hashed and "resources/halftruck_phys/__init__.py" not in names
-    if sys.platform.startswith("linux"):
+    if sys.platform.startswith("linux") and has_shim:
         assert "binaries/linux64/pythonfmu-export.so" in names  # the shim's inner library
 
 

@@ -7,7 +7,6 @@ import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -208,7 +207,7 @@ def test_python_host_without_numpy(unzip, runner):
                                rtol=1e-12)
 
 
-def test_fmpy_free_and_instantiate_again_in_one_process(fmu_path):
+def test_fmpy_free_and_instantiate_again_in_one_process(fmu_path, shim):
     code = ("import sys; from fmpy import simulate_fmu\n"
             "for i in range(3):\n"
             "    r = simulate_fmu(sys.argv[1], stop_time=2.0, output_interval=0.01,"
@@ -231,7 +230,8 @@ def test_runner_close_frees_and_a_new_runner_instantiates(fmu_path, cache_dir):
     assert results[0] == results[1] == results[2]
 
 
-def test_cli_with_a_home_and_cache_folder_full_of_special_characters(fmu_path, tmp_path):
+def test_cli_with_a_home_and_cache_folder_full_of_special_characters(fmu_path, tmp_path,
+                                                                      shim):
     home = tmp_path / "ho me+x#y é"
     home.mkdir()
     env = {k: v for k, v in os.environ.items() if k != "HALFTRUCK_CACHE_DIR"}

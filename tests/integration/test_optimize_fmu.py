@@ -77,7 +77,8 @@ def _cli(*args, cwd, env=None):
                           text=True, cwd=cwd, env=env)
 
 
-def test_sigterm_then_rerun_resumes_to_the_uninterrupted_result(fmu_path, tmp_path, cache_dir):
+def test_sigterm_then_rerun_resumes_to_the_uninterrupted_result(fmu_path, tmp_path, cache_dir,
+                                                                shim):
     env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(cache_dir)}
     args = ["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1",
             "--population", "20", "--generations", "40", "--workers", "1", "--seed", "7",
