@@ -122,11 +122,11 @@ class FolderLock:
         self.path = Path(folder) / self.NAME
         self._fd: int | None = None
 
-    def acquire(self) -> "FolderLock":
-        try:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
-        except OSError as exc:
-            raise OutputError(f"{self.path.parent}: cannot take its lock ({exc.strerror})") from None
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def _take(self, fd: int) -> None:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -134,6 +134,25 @@ class FolderLock:
             os.close(fd)
             raise OutputError(f"{self.path.parent} is in use by another run ({holder}); wait "
                               f"for it to finish or use another output folder") from None
+
+    def check_free(self) -> None:
+        """Raise :class:`OutputError` naming the holder when another run holds the folder
+        (creates nothing)."""
+        try:
+            fd = os.open(self.path, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
+        except FileNotFoundError:
+            return
+        except OSError as exc:
+            raise OutputError(f"{self.path.parent}: cannot read its lock ({exc.strerror})") from None
+        self._take(fd)
+        os.close(fd)
+
+    def acquire(self) -> "FolderLock":
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise OutputError(f"{self.path.parent}: cannot take its lock ({exc.strerror})") from None
+        self._take(fd)
         os.ftruncate(fd, 0)
         os.write(fd, (f"pid {os.getpid()} on {socket.gethostname()} since "
                       f"{time.strftime('%Y-%m-%d %H:%M:%S')}: "

@@ -2,8 +2,10 @@
 
 A KeyboardInterrupt raised by the default handler can land inside the FMU's Python slave, where
 pythonfmu turns it into fmi2Fatal and destroys the instance. So the CLI installs handlers that
-only set a flag; the GA checks it after each generation (after its checkpoint is written), the
-sweep between points, verification between batches. A second signal interrupts at once.
+only set a flag; the evaluator checks it before each batch of simulations (no FMU call is under
+way then) and the GA after each generation's checkpoint, the sweep between points. The
+optimisation writes its checkpoint on the way out, so no finished simulation is lost. A second
+signal interrupts at once.
 """
 
 from __future__ import annotations

@@ -61,10 +61,12 @@ class RunFolder:
         RunFolderError
             For a foreign, unreadable or malformed checkpoint or result, or a legacy pickle.
         OutputError
-            When the folder cannot be written.
+            When the path is a file or another run holds the folder's lock.
         """
         if self.path.exists() and not self.path.is_dir():
             raise OutputError(f"{self.path}: exists and is not a folder")
+        if not self.lock.held:  # another run at work here is the first thing to say
+            self.lock.check_free()
         legacy = self.path / LEGACY_CHECKPOINT
         if legacy.exists() or legacy.is_symlink():
             raise RunFolderError(f"{legacy} is a pickled checkpoint of an older halftruck; it is "

@@ -260,3 +260,26 @@ def test_a_tampered_extraction_is_replaced_not_trusted(fmu_path, tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert float(proc.stdout) == clean and "0.0 * tf2" not in kernel.read_text()
+
+
+def test_a_second_run_into_the_same_folder_names_the_first(fmu_path, tmp_path, cache_dir):
+    env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(cache_dir)}
+    out = tmp_path / "shared"
+    first = subprocess.Popen([sys.executable, "-m", "halftruck", "optimize", "--suspension",
+                              "linear", "--road", "sine", "--s", "0.1", "--workers", "1",
+                              "--fmu", str(fmu_path), "--out", str(out)], cwd=tmp_path, env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "checkpoint.json").exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        # other settings too: without the lock both would pass the identity check
+        second = _cli("optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1",
+                      "--seed", "2", "--workers", "1", "--fmu", str(fmu_path), "--out",
+                      str(out), cwd=tmp_path, env=env)
+    finally:
+        first.send_signal(signal.SIGTERM)
+        first.communicate(timeout=60)
+    assert second.returncode == 2, second.stderr
+    line = second.stderr.strip().splitlines()
+    assert len(line) == 1 and f"in use by another run (pid {first.pid}" in line[0]
