@@ -51,6 +51,11 @@ def stiffness_cost(p, scale=1.0):
             "max_defl_r": 0.01}, ""
 
 
+def _checkpoint_log(folder):
+    """The evaluation lines of a checkpoint (JSON Lines after its header line)."""
+    return [json.loads(line) for line in (folder / CHECKPOINT).read_text().splitlines()[1:]]
+
+
 def _same(a, b):
     a, b = a.to_dict(), b.to_dict()
     a.pop("wall_time_s"), b.pop("wall_time_s")
@@ -265,12 +270,28 @@ def test_a_stop_request_during_a_generation_keeps_its_simulations(tmp_path):
             optimize(prob, ex, settings, out_dir=tmp_path)
     finally:
         interrupt.STOP.clear()
-    log = json.loads((tmp_path / CHECKPOINT).read_text())["evaluations"]
+    log = _checkpoint_log(tmp_path)
     assert len(log) == ex.calls  # the fourth generation's batch is in the checkpoint
     again = AnalyticExecutor(stiffness_cost)
     resumed = optimize(prob, again, settings, out_dir=tmp_path)
     assert again.calls == whole.ga.evaluations - ex.calls
     assert resumed.design.x == whole.design.x and resumed.ga.history == whole.ga.history
+
+
+def test_a_checkpoint_grows_by_appending_and_survives_a_torn_last_line(tmp_path):
+    prob = SuspensionProblem("linear", "sine", 0.15)
+    settings = GASettings(generations=6, seed=3, refine=False)
+    whole = optimize(prob, AnalyticExecutor(stiffness_cost), settings)
+    ex = AnalyticExecutor(stiffness_cost)
+    with pytest.raises(KeyboardInterrupt):
+        optimize(prob, ex, settings, out_dir=tmp_path, stop_after=3)
+    assert len(_checkpoint_log(tmp_path)) == ex.calls  # every generation's lines, once each
+    with open(tmp_path / CHECKPOINT, "a") as fh:
+        fh.write('{"x": [1.0, 2')  # a crash in the middle of an append
+    again = AnalyticExecutor(stiffness_cost)
+    resumed = optimize(prob, again, settings, out_dir=tmp_path)
+    assert again.calls == whole.ga.evaluations - ex.calls
+    assert resumed.design.x == whole.design.x
 
 
 def test_interrupted_progress_line_is_closed(tmp_path, capsys):
@@ -339,9 +360,10 @@ def test_a_checkpoint_with_wrong_entries_is_refused(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         optimize(prob, AnalyticExecutor(stiffness_cost), settings, out_dir=tmp_path,
                  stop_after=1)
-    data = json.loads((tmp_path / CHECKPOINT).read_text())
-    data["evaluations"][0]["x"] = "rm -rf /"
-    (tmp_path / CHECKPOINT).write_text(json.dumps(data))
+    header, *log = (tmp_path / CHECKPOINT).read_text().splitlines()
+    first = json.loads(log[0])
+    first["x"] = "rm -rf /"
+    (tmp_path / CHECKPOINT).write_text("\n".join([header, json.dumps(first), *log[1:]]) + "\n")
     with pytest.raises(RunFolderError, match="not a halftruck checkpoint"):
         optimize(prob, AnalyticExecutor(stiffness_cost), settings, out_dir=tmp_path)
 

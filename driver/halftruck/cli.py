@@ -207,16 +207,23 @@ def _interruptible():
     interrupt.install()
 
 
-def _model_id(fmu: Path) -> str:
-    from .fmu_runner import check_fmu, fmu_sha256
+def _require_fmu(path: Path) -> None:
+    """Refuse a missing or broken FMU before any work (one line, exit status 2)."""
+    from .fmu_runner import check_fmu
 
-    check_fmu(fmu)
+    check_fmu(path)
+
+
+def _model_id(fmu: Path) -> str:
+    """The FMU's SHA-256, after :func:`_require_fmu`: part of every run's identity."""
+    from .fmu_runner import fmu_sha256
+
+    _require_fmu(fmu)
     return fmu_sha256(fmu)
 
 
 def cmd_optimize(args) -> int:
     from .executors import make_executor
-    from .files import check_output_dir
     from .optimize import optimize, run_folder
     from .param_files import read_bounds, read_params
     from .problem import SuspensionProblem
@@ -228,7 +235,6 @@ def cmd_optimize(args) -> int:
                                 bounds=bounds.get(args.suspension), base_params=params)
     model = _model_id(args.fmu)
     run_folder(args.out, problem, settings, model).check()
-    check_output_dir(args.out)
     _interruptible()
     executor = make_executor(args.fmu, args.workers)
     try:
@@ -246,7 +252,6 @@ def cmd_optimize(args) -> int:
 
 def cmd_sweep(args) -> int:
     from .executors import make_executor
-    from .files import check_output_dir
     from .param_files import read_bounds, read_params
     from .problem import SUSPENSIONS
     from .sweep import check_sweep_folder, parse_s_grid, run_sweep, sweep_problems
@@ -262,7 +267,6 @@ def cmd_sweep(args) -> int:
     bounds = read_bounds(args.bounds) if args.bounds else {}
     problems = sweep_problems(suspensions, roads, s_values, bounds, params)
     check_sweep_folder(args.out, problems, settings, _model_id(args.fmu))
-    check_output_dir(args.out)
     _interruptible()
     executor = make_executor(args.fmu, args.workers)
     try:
@@ -285,7 +289,7 @@ def cmd_verify(args) -> int:
         raise UsageError(f"--seed {args.seed} must be in [0, 2^32)")
     load_sweep(args.dir)
     check_output_dir(args.dir, "DIR")
-    _model_id(args.fmu)
+    _require_fmu(args.fmu)
     _interruptible()
     executor = make_executor(args.fmu, args.workers)
     try:
@@ -335,7 +339,7 @@ def cmd_simulate(args) -> int:
     if duration / args.interval > MAX_SAMPLES:
         raise UsageError(f"--interval {args.interval:g} s gives {duration / args.interval:.3g} "
                          f"samples over {duration:g} s; at most {MAX_SAMPLES:.0e}")
-    _model_id(args.fmu)
+    _require_fmu(args.fmu)
     check_output_dir(args.out)
     with FmuRunner(args.fmu) as runner:
         run = runner.run(params, duration, output_interval=args.interval)
@@ -375,8 +379,6 @@ def cmd_check_host(args) -> int:
     return 0 if host_check.all_passed(results) else 1
 
 
-def _require_fmu(path: Path) -> None:
-    _model_id(path)
 
 
 #: What an interruption of each command leaves behind (the line printed on Ctrl-C / SIGTERM).

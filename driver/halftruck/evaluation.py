@@ -45,6 +45,9 @@ class Evaluator:
         self.executor = executor
         self.cache: dict[bytes, Design] = {}
         self.outcomes: list[dict] = []
+        #: Outcomes simulated by this evaluator (not replayed), in order: what a checkpoint
+        #: written earlier lacks.
+        self.fresh: list[dict] = []
         self.simulations = 0
         self.log = log or (lambda msg: None)
         self._replay = {self.key(o["x"]): o for o in (replay or [])}
@@ -70,6 +73,7 @@ class Evaluator:
                         runs, self.problem.duration)):
                     self._replay[k] = {"x": [float(v) for v in todo[k]], "indices": indices,
                                        "error": error}
+                    self.fresh.append(self._replay[k])
             for k, x in todo.items():
                 outcome = self._replay.pop(k)
                 design = self.problem.evaluate_outcome(x, outcome["indices"], outcome["error"])

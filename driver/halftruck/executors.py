@@ -105,7 +105,7 @@ class ProcessExecutor:
         self.workers = max(1, workers or os.cpu_count() or 1)
         self.model_id = fmu_sha256(fmu_path)
         try:
-            extract_cached(fmu_path, cache_dir)  # once here, not raced by every worker
+            extract_cached(fmu_path, cache_dir, self.model_id)  # once, not raced by workers
         except OSError as exc:
             raise ExecutorError(f"cannot extract {Path(fmu_path).name} into the cache "
                                 f"{cache_dir or 'folder'}: {exc.strerror or exc}") from None

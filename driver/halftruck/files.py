@@ -70,6 +70,8 @@ def save_figure(fig, path: Path, dpi: int = 110) -> None:
 def check_output_dir(path: Path, flag: str = "--out") -> None:
     """Prove, without creating anything, that ``path`` is or can become a writable folder.
 
+    ``flag`` (the option that named it, or "") starts the error message.
+
     Raises
     ------
     OutputError
@@ -77,15 +79,16 @@ def check_output_dir(path: Path, flag: str = "--out") -> None:
         hold it) does not accept a new entry.
     """
     path = Path(path)
+    name = f"{flag} {path}" if flag else str(path)
     if path.exists() and not path.is_dir():
-        raise OutputError(f"{flag} {path}: exists and is not a folder")
+        raise OutputError(f"{name}: exists and is not a folder")
     existing = path
     while not existing.exists():
         existing = existing.parent
     if not existing.is_dir():
-        raise OutputError(f"{flag} {path}: {existing} is not a folder")
+        raise OutputError(f"{name}: {existing} is not a folder")
     if not os.access(existing, os.W_OK | os.X_OK):
-        raise OutputError(f"{flag} {path}: {existing} is not writable")
+        raise OutputError(f"{name}: {existing} is not writable")
 
 
 def ensure_output_dir(path: Path, flag: str = "--out") -> Path:

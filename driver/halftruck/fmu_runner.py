@@ -133,7 +133,7 @@ def cache_root() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "halftruck"
 
 
-def extract_cached(fmu_path: Path, root: Path | None = None) -> Path:
+def extract_cached(fmu_path: Path, root: Path | None = None, sha256: str | None = None) -> Path:
     """Extract ``fmu_path`` once into a folder named by its SHA-256 and return that folder.
 
     Workers and later processes then share one extraction (and numba's cache beside the
@@ -141,10 +141,10 @@ def extract_cached(fmu_path: Path, root: Path | None = None) -> Path:
     when every file of the FMU is there with the FMU's bytes; otherwise (tampered, damaged,
     half-written) it is replaced by a fresh one. The root may contain any character (spaces,
     ``+``, ``#``, non-ASCII): fmpy percent-encodes it in the resource URI and the FMU decodes
-    every form.
+    every form. ``sha256`` is the FMU's :func:`fmu_sha256`, when the caller has it already.
     """
     fmu_path = Path(fmu_path)
-    digest = fmu_sha256(fmu_path)[:20]
+    digest = (sha256 or fmu_sha256(fmu_path))[:20]
     root = Path(root) if root is not None else cache_root()
     target = root / "fmu" / digest
     if target.exists():
@@ -242,7 +242,7 @@ class FmuRunner:
         self.model_description = check_fmu(self.fmu_path)
         self.sha256 = fmu_sha256(self.fmu_path)
         try:
-            self.unzip_dir = extract_cached(self.fmu_path, cache_dir)
+            self.unzip_dir = extract_cached(self.fmu_path, cache_dir, self.sha256)
         except OSError as exc:
             raise FmuFileError(f"cannot extract {self.fmu_path.name} into the cache "
                                f"{cache_dir or cache_root()}: {exc.strerror or exc}") from None

@@ -71,11 +71,13 @@ def optimize(problem: SuspensionProblem, executor, settings: GASettings | None =
         folder.check()  # before anything is written, also the lock
         folder.prepare()
     try:
-        done = folder.check() if folder else None  # again, now that we hold the lock
+        # Read again, now that we hold the lock: another run may have written meanwhile.
+        done = folder.load_result() if folder else None
         if done is not None:
             log(f"{_label(problem)}: finished earlier, kept ({folder.path})")
             return done
-        return _run(problem, executor, resolved, folder, log, progress, stop_after)
+        replay = folder.load_checkpoint() if folder else None
+        return _run(problem, executor, resolved, folder, replay, log, progress, stop_after)
     finally:
         if folder is not None:
             folder.close()
@@ -90,7 +92,8 @@ def _base(problem, settings, executor) -> dict:
                 problem=problem.describe(), settings=asdict(settings), model=executor.model_id)
 
 
-def _run(problem, executor, settings, folder, log, progress, stop_after) -> OptimizationResult:
+def _run(problem, executor, settings, folder, replay, log, progress,
+         stop_after) -> OptimizationResult:
     t_start = time.monotonic()
     label = _label(problem)
     if not problem.statically_feasible_exists():
@@ -105,19 +108,22 @@ def _run(problem, executor, settings, folder, log, progress, stop_after) -> Opti
             folder.write_result(result)
         return result
 
-    replay = folder.load_checkpoint() if folder is not None else None
     evaluator = Evaluator(problem, executor, log, replay=replay)
     if replay:
         log(f"{label}: resuming: replaying {len(replay)} logged evaluations")
     history: list[dict] = []
     bar = Progress(label, settings.generations, progress)
-    saved = [len(replay or [])]
+    saved: list = [None]  # fresh outcomes in the file; None: this run has not written it yet
     generations_this_call = [0]
 
     def save():
-        if folder is not None and evaluator.simulations > saved[0]:
+        if folder is None or len(evaluator.fresh) == (saved[0] or 0):
+            return
+        if saved[0] is None:  # once per run the whole log, so a torn tail never stays
             folder.write_checkpoint(evaluator.log_for_checkpoint())
-            saved[0] = evaluator.simulations
+        else:
+            folder.append_checkpoint(evaluator.fresh[saved[0]:])
+        saved[0] = len(evaluator.fresh)
 
     def designs(units):
         return evaluator.evaluate([problem.from_unit(np.clip(u, 0.0, 1.0)) for u in units])

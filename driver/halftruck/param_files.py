@@ -9,9 +9,9 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from halftruck_phys.parameters import PARAM_BY_NAME, ParameterError
+from halftruck_phys.parameters import ParameterError, coerce_parameter
 
-from .problem import DEFAULT_BOUNDS, SUSPENSIONS
+from .problem import SUSPENSIONS, ProblemError, design_box
 
 
 class InputFileError(ValueError):
@@ -32,11 +32,8 @@ def read_toml(path: Path, flag: str) -> dict:
 
 def coerce_param(name: str, value) -> object:
     """``value`` for FMU parameter ``name`` (text is parsed, typed values must fit the kind)."""
-    spec = PARAM_BY_NAME.get(name)
-    if spec is None:
-        raise InputFileError(f"unknown parameter {name!r}; known: {', '.join(PARAM_BY_NAME)}")
     try:
-        return spec.coerce(value)
+        return coerce_parameter(name, value)
     except ParameterError as exc:
         raise InputFileError(str(exc)) from None
 
@@ -84,14 +81,9 @@ def read_bounds(path: Path, flag: str = "--bounds") -> dict:
         if susp not in SUSPENSIONS or not isinstance(table, dict):
             raise InputFileError(f"{flag} {path}: top-level tables must be [linear] or "
                                  f"[nonlinear], got {susp!r}")
-        for name, pair in table.items():
-            if name not in DEFAULT_BOUNDS[susp]:
-                raise InputFileError(f"{flag} {path}: [{susp}] {name!r} is not a design "
-                                     f"variable; allowed: {', '.join(DEFAULT_BOUNDS[susp])}")
-            ok = (isinstance(pair, list) and len(pair) == 2
-                  and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in pair))
-            if not ok:
-                raise InputFileError(f"{flag} {path}: [{susp}] {name} = {pair!r} must be "
-                                     f"[low, high], two numbers in SI")
+        try:  # every table, also one the command does not use: a typo there is still a typo
+            design_box(susp, table)
+        except ProblemError as exc:
+            raise InputFileError(f"{flag} {path}: [{susp}] {exc}") from None
         out[susp] = table
     return out

@@ -17,8 +17,8 @@ import math
 
 import numpy as np
 
-from halftruck_phys.parameters import (PARAM_BY_NAME, ROAD_CODE, ROAD_DURATION, SUSPENSION_NAMES,
-                                      ParameterError, defaults)
+from halftruck_phys.parameters import (ROAD_CODE, ROAD_DURATION, SUSPENSION_NAMES, ParameterError,
+                                      coerce_parameter, defaults)
 from halftruck_phys.statics import axle_loads, cubic_spring_deflection
 
 from .design import Design
@@ -43,6 +43,33 @@ FAILED_VIOLATION = 1e9
 
 class ProblemError(ValueError):
     """Invalid problem definition; the message names the field and what is allowed."""
+
+
+def design_box(suspension: str, overrides: dict | None = None) -> dict:
+    """:data:`DEFAULT_BOUNDS` of ``suspension`` with ``overrides`` (name -> [low, high], SI)
+    checked and applied; the one place bounds are validated.
+
+    Raises
+    ------
+    ProblemError
+        For an unknown variable, a value that is not a pair of numbers, or a pair outside
+        ``0 <= low <= high`` (finite).
+    """
+    box = dict(DEFAULT_BOUNDS[suspension])
+    for name, pair in (overrides or {}).items():
+        if name not in box:
+            raise ProblemError(f"bounds: {name!r} is not a {suspension} design variable; "
+                               f"allowed: {', '.join(box)}")
+        if not (isinstance(pair, (list, tuple)) and len(pair) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in pair)):
+            raise ProblemError(f"bounds: {name} = {pair!r} must be [low, high], two numbers "
+                               f"in SI")
+        lo, hi = float(pair[0]), float(pair[1])
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
+            raise ProblemError(f"bounds: {name} = [{lo:g}, {hi:g}] must satisfy "
+                               f"0 <= low <= high (finite, SI)")
+        box[name] = (lo, hi)
+    return box
 
 
 class SuspensionProblem:
@@ -86,31 +113,14 @@ class SuspensionProblem:
         self.duration = float(duration) if duration is not None else ROAD_DURATION[road]
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ProblemError(f"duration = {duration!r} must be a finite time > 0 s")
-        box = dict(DEFAULT_BOUNDS[suspension])
-        for name, pair in (bounds or {}).items():
-            if name not in box:
-                raise ProblemError(f"bounds: {name!r} is not a {suspension} design variable; "
-                                   f"allowed: {', '.join(box)}")
-            if not (isinstance(pair, (list, tuple)) and len(pair) == 2
-                    and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                            for v in pair)):
-                raise ProblemError(f"bounds: {name} = {pair!r} must be [low, high], two numbers "
-                                   f"in SI")
-            lo, hi = float(pair[0]), float(pair[1])
-            if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-                raise ProblemError(f"bounds: {name} = [{lo:g}, {hi:g}] must satisfy "
-                                   f"0 <= low <= high (finite, SI)")
-            box[name] = (lo, hi)
+        box = design_box(suspension, bounds)
         self.names = tuple(box)
         self.xl = np.array([box[n][0] for n in self.names])
         self.xu = np.array([box[n][1] for n in self.names])
         params = defaults()
         for name, value in (base_params or {}).items():
-            spec = PARAM_BY_NAME.get(name)
-            if spec is None:
-                raise ProblemError(f"base_params: unknown parameter {name!r}")
             try:
-                params[name] = spec.coerce(value)
+                params[name] = coerce_parameter(name, value)
             except ParameterError as exc:
                 raise ProblemError(f"base_params: {exc}") from None
         params["road"] = ROAD_CODE[road]

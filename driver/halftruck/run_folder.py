@@ -1,9 +1,11 @@
 """An optimisation's output folder: its identity, checkpoint and result files, and its lock.
 
 * ``result.json``: the finished run (:class:`~halftruck.results.OptimizationResult`).
-* ``checkpoint.json``: data only -- the run's identity and the log of every evaluation so far
-  (design variables, indices or error). Nothing in it is executed; resuming replays the log
-  (see :mod:`halftruck.ga`).
+* ``checkpoint.json``: data only, JSON Lines -- a header line with the run's identity, then one
+  line per evaluation (design variables, indices or error). Nothing in it is executed;
+  resuming replays the log (see :mod:`halftruck.ga`). A run writes the whole file atomically
+  once, then appends each generation's new lines and fsyncs, so a generation costs what it
+  adds, not the whole log; a line torn by a crash at the end is ignored on reading.
 * ``.lock``: held while a run writes into the folder (:class:`~halftruck.files.FolderLock`).
 
 A run's identity is its problem, its resolved GA settings and the SHA-256 of the FMU, so a
@@ -12,12 +14,13 @@ folder never mixes two models or two set-ups.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
+import os
 from pathlib import Path
 
-from .files import FolderLock, OutputError, atomic_write, ensure_output_dir, write_json
+from .files import (FolderLock, atomic_write, check_output_dir, ensure_output_dir, save_figure,
+                    write_json)
 from .records import jsonable
 from .results import OptimizationResult
 
@@ -26,7 +29,7 @@ RESULT = "result.json"
 #: A checkpoint of halftruck before 0.2: a pickle, which is never loaded (it could run code).
 LEGACY_CHECKPOINT = "checkpoint.pkl"
 CHECKPOINT_FORMAT = "halftruck-checkpoint"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 
 
 class RunFolderError(ValueError):
@@ -39,17 +42,12 @@ def identity(problem_desc: dict, settings: dict, model: str) -> dict:
                                            "model": model}), sort_keys=True))
 
 
-def fingerprint(ident: dict) -> str:
-    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
-
-
 class RunFolder:
     """The folder of one run with identity ``ident`` (see :func:`identity`)."""
 
     def __init__(self, path: Path, ident: dict):
         self.path = Path(path)
         self.ident = ident
-        self.fingerprint = fingerprint(ident)
         self.lock = FolderLock(self.path)
 
     # -- checks before any work ----------------------------------------------------------------
@@ -61,10 +59,9 @@ class RunFolder:
         RunFolderError
             For a foreign, unreadable or malformed checkpoint or result, or a legacy pickle.
         OutputError
-            When the path is a file or another run holds the folder's lock.
+            When the path is a file or not writable, or another run holds the folder's lock.
         """
-        if self.path.exists() and not self.path.is_dir():
-            raise OutputError(f"{self.path}: exists and is not a folder")
+        check_output_dir(self.path, flag="")
         if not self.lock.held:  # another run at work here is the first thing to say
             self.lock.check_free()
         legacy = self.path / LEGACY_CHECKPOINT
@@ -100,18 +97,21 @@ class RunFolder:
         if not path.is_file() or path.is_symlink():
             raise bad
         try:
-            data = json.loads(path.read_text())
+            lines = path.read_text().split("\n")
+            if len(lines) > 1 and lines[-1]:
+                lines = lines[:-1]  # torn by a crash during an append: never acknowledged
+            header = json.loads(lines[0])
+            log = [json.loads(line) for line in lines[1:] if line]
         except (ValueError, UnicodeDecodeError):
             raise bad from None
-        if not (isinstance(data, dict) and data.get("format") == CHECKPOINT_FORMAT
-                and data.get("version") == CHECKPOINT_VERSION):
+        if not (isinstance(header, dict) and header.get("format") == CHECKPOINT_FORMAT
+                and header.get("version") == CHECKPOINT_VERSION):
             raise bad
-        if data.get("fingerprint") != self.fingerprint or data.get("identity") != self.ident:
+        if header.get("identity") != self.ident:
             raise RunFolderError(f"{path} belongs to a different run (problem, GA settings or "
                                  f"FMU differ); use another output folder")
-        log = data.get("evaluations")
         n_var = len(self.ident["problem"]["bounds"])
-        if not isinstance(log, list) or not all(_valid_outcome(o, n_var) for o in log):
+        if not all(_valid_outcome(o, n_var) for o in log):
             raise bad
         return log
 
@@ -125,23 +125,33 @@ class RunFolder:
         self.lock.release()
 
     def write_checkpoint(self, outcomes: list[dict]) -> None:
-        # NaN/inf indices are written as JSON's NaN/Infinity tokens, which Python reads back
-        # exactly; they mark a failed run, never a ranking value.
-        atomic_write(self.path / CHECKPOINT, json.dumps(
-            {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
-             "fingerprint": self.fingerprint, "identity": self.ident,
-             "evaluations": outcomes}))
+        """Replace the checkpoint with ``outcomes`` (atomically)."""
+        header = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
+                  "identity": self.ident}
+        atomic_write(self.path / CHECKPOINT, "".join(_line(o) for o in [header, *outcomes]))
+
+    def append_checkpoint(self, outcomes: list[dict]) -> None:
+        """Add ``outcomes`` to the checkpoint this run wrote (durably, never via a link)."""
+        fd = os.open(self.path / CHECKPOINT, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW)
+        with os.fdopen(fd, "w") as fh:
+            fh.write("".join(_line(o) for o in outcomes))
+            fh.flush()
+            os.fsync(fh.fileno())
 
     def write_result(self, result: OptimizationResult, figure=None) -> None:
         """``result.json`` (and the convergence figure), then drop the checkpoint."""
-        from .files import save_figure
-
         write_json(self.path / RESULT, result.to_dict())
         if figure is not None:
             save_figure(figure, self.path / "convergence.png")
         ckpt = self.path / CHECKPOINT
         if ckpt.exists() or ckpt.is_symlink():
             ckpt.unlink()
+
+
+def _line(record: dict) -> str:
+    # NaN/inf indices are written as JSON's NaN/Infinity tokens, which Python reads back
+    # exactly; they mark a failed run, never a ranking value.
+    return json.dumps(record) + "\n"
 
 
 def _valid_outcome(o, n_var: int) -> bool:

@@ -17,7 +17,7 @@ from pathlib import Path
 from halftruck_phys.parameters import ROAD_CODE, defaults
 
 from . import interrupt
-from .files import FolderLock, ensure_output_dir
+from .files import FolderLock, check_output_dir, ensure_output_dir
 from .ga import GASettings
 from .optimize import optimize, run_folder
 from .problem import SuspensionProblem
@@ -89,11 +89,9 @@ def sweep_problems(suspensions, roads, s_values, bounds=None, base_params=None):
 
 
 def check_sweep_folder(out: Path, problems, settings: GASettings, model: str) -> None:
-    """Refuse, before anything is written, a sweep folder holding other runs' points."""
-    if Path(out).exists() and not Path(out).is_dir():
-        from .files import OutputError
-
-        raise OutputError(f"--out {out}: exists and is not a folder")
+    """Refuse, before anything is written, a sweep folder that cannot be written or holds
+    other runs' points."""
+    check_output_dir(out)
     for p in problems:
         run_folder(point_dir(out, p.suspension, p.road, p.s), p, settings, model).check()
 

@@ -241,8 +241,8 @@ def _static_notes(results: list[OptimizationResult]) -> list[str]:
     stiff_f, stiff_r = prob.min_static_deflection()
     study_f = cubic_spring_deflection(STUDY_TABLE5_S005["k1"], STUDY_TABLE5_S005["k2"], w_f)
     study_r = cubic_spring_deflection(STUDY_TABLE5_S005["k3"], STUDY_TABLE5_S005["k4"], w_r)
-    k1_hi = dict(zip(prob.names, prob.xu))["k1"]
-    k2_hi = dict(zip(prob.names, prob.xu))["k2"]
+    upper = dict(zip(prob.names, prob.xu))
+    k1_hi, k2_hi = upper["k1"], upper["k2"]
     text = (f"- **Static deflection.** The static constraint uses the axle loads W_f = m_s g "
             f"a2/l = {w_f / 1e3:.1f} kN and W_r = m_s g a1/l = {w_r / 1e3:.1f} kN. With this "
             f"sweep's bounds (k1 <= {k1_hi / 1e3:g} kN/m, k2 <= {k2_hi:.3g} N/m^3, and alike "
@@ -267,7 +267,8 @@ def _physics_notes(results: list[OptimizationResult], comp: dict) -> list[str]:
         low = dict(zip(prob.names, prob.xl))
         at_low = all(abs(d[c] - low[c]) <= 1e-3 * max(low[c], 1.0) for c in ("c_sf", "c_sr"))
         nl = [r for r in results if r.suspension == "nonlinear" and r.road == "sine"]
-        k_hi = (dict(zip(_problem(nl[0]).names, _problem(nl[0]).xu)) if nl else {})
+        nl_problem = _problem(nl[0]) if nl else None
+        k_hi = dict(zip(nl_problem.names, nl_problem.xu)) if nl_problem else {}
         notes.append(
             f"- **A tuned absorber on the sine road.** A single-frequency input rewards tuning, "
             f"not softness: the best linear design puts each wheel's frequency on its suspension "

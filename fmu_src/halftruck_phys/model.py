@@ -11,7 +11,7 @@ import math
 
 from . import _jit
 from . import kernel as K
-from .parameters import PARAM_BY_NAME, ROAD_RANDOM, ParameterError, defaults, validate
+from .parameters import ROAD_RANDOM, ParameterError, coerce_parameter, defaults, validate
 from .roads import (input_breakpoints, random_road_length_needed, random_road_samples,
                     road_param_vector, road_table)
 from .statics import static_suspension_deflections
@@ -85,16 +85,13 @@ class HalfTruckModel:
     # -- parameters ---------------------------------------------------------------------------
     def set(self, name: str, value) -> None:
         """Set parameter ``name``; raise :class:`ModelError` naming it when out of range."""
-        spec = PARAM_BY_NAME.get(name)
-        if spec is None:
-            raise ModelError(f"unknown parameter {name!r}")
         if self.initialized:
             # Every parameter is fixed: the run already uses the old value, so taking a new one
             # would report a value the results do not come from.
             raise ModelError(f"{name} is a fixed parameter: set it before the end of "
                              f"initialization (or after a reset), not during the run")
         try:
-            self.params[name] = spec.coerce(value)
+            self.params[name] = coerce_parameter(name, value)
         except ParameterError as exc:
             raise ModelError(str(exc)) from None
 

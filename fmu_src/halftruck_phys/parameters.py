@@ -204,6 +204,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
 
 PARAM_BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
 
+def coerce_parameter(name: str, value):
+    """``value`` for parameter ``name`` by :meth:`ParamSpec.coerce`; an unknown name is a
+    :class:`ParameterError` too."""
+    spec = PARAM_BY_NAME.get(name)
+    if spec is None:
+        raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(PARAM_BY_NAME)}")
+    return spec.coerce(value)
+
+
 #: The suspension's parameters, which a design sets (the rest is vehicle, road and mode).
 SUSPENSION_NAMES = ("k1", "k2", "k3", "k4", "c_sf", "c_sr")
 
