@@ -12,7 +12,7 @@ import importlib
 import math
 import sys
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
@@ -41,8 +41,9 @@ def _drop_repeated_path(resources):
 class HalfTruck(Fmi2Slave):
     author = "halftruck project"
     description = ("4-DOF half truck (bounce, pitch, two unsprung masses) with cubic nonlinear "
-                   "suspension springs, linear dampers and linear damped tyres, on a sine, "
-                   "bump or random road; running road-damage and ride indices.")
+                   "suspension springs, linear dampers and linear damped tyres, on a sine, bump, "
+                   "random, ISO 8608 or measured road; running road-damage, ISO 2631-1 "
+                   "weighted comfort, dynamic-load and fourth-power road-stress indices.")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
 
     def __init__(self, **kwargs):
@@ -74,7 +75,7 @@ class HalfTruck(Fmi2Slave):
             getter=lambda: self.error_code, setter=None))
 
     def _declare_parameter(self, spec):
-        kind = {"real": Real, "integer": Integer, "boolean": Boolean}[spec.kind]
+        kind = {"real": Real, "integer": Integer, "boolean": Boolean, "string": String}[spec.kind]
         unit = f" [{spec.unit}]" if spec.unit else ""
         self.register_variable(kind(
             spec.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,

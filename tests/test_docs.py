@@ -10,7 +10,7 @@ DOC = (Path(__file__).resolve().parents[1] / "docs" / "fmu.md").read_text()
 
 def test_every_parameter_is_documented_with_unit_default_and_range():
     for p in PARAMETERS:
-        default = f"{p.default:.10g}" if isinstance(p.default, float) else str(p.default)
+        default = f"{p.default:.10g}" if isinstance(p.default, float) else (str(p.default) or "(empty)")
         row = f"| `{p.name}` | parameter | {p.kind} | {p.unit or '-'} | {default} | {p.allowed()} |"
         assert row in DOC, row
 

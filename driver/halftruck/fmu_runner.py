@@ -264,7 +264,7 @@ class FmuRunner:
 
     # -- runs ---------------------------------------------------------------------------------
     def _set(self, params: dict) -> None:
-        groups = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], [])}
+        groups = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], []), "String": ([], [])}
         for name, value in params.items():
             var = self.variables.get(name)
             if var is None or var.causality != "parameter":
@@ -278,6 +278,8 @@ class FmuRunner:
             self.fmu.setInteger(groups["Integer"][0], [int(v) for v in groups["Integer"][1]])
         if groups["Boolean"][0]:
             self.fmu.setBoolean(groups["Boolean"][0], [bool(v) for v in groups["Boolean"][1]])
+        if groups["String"][0]:
+            self.fmu.setString(groups["String"][0], [str(v) for v in groups["String"][1]])
 
     def start_values(self) -> dict:
         """Start value of every parameter, from the model description."""
@@ -289,6 +291,8 @@ class FmuRunner:
                 out[name] = float(var.start)
             elif var.type == "Integer":
                 out[name] = int(var.start)
+            elif var.type == "String":
+                out[name] = "" if var.start is None else str(var.start)
             else:
                 out[name] = str(var.start).lower() in ("true", "1")
         return out

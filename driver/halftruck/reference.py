@@ -11,23 +11,65 @@ convention); gravity ``g e`` (``e = [1, 0, 1, 1]``) acts only in preloaded mode,
 equilibrium is found here by a root solve of the full 4-DOF system, and whose outputs are
 deviations from it.
 
-It imports none of the FMU's dynamics or index code: only the parameter table (data) and the road
-profiles (inputs), which are tested against their own definitions. Indices are computed from the
-dense trajectory with their textbook formulas.
+It imports none of the FMU's dynamics, filter or index code: only the parameter table and the
+ISO 8041 Wk parameters (data) and the road profiles (inputs), which are tested against their own
+definitions. The ISO 2631-1 weighting is its own: the standard's four transfer functions as
+polynomials, each realised by ``scipy.signal.tf2ss`` and connected in series, its states
+integrated with the motion (with one more state for the exponential running r.m.s. behind
+MTVV). Static wheel loads come from its own root solve of the equilibrium under gravity.
+Indices are computed from the dense trajectory with their textbook formulas.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy import signal
 from scipy.integrate import simpson, solve_ivp
 from scipy.optimize import root
 
+from halftruck_phys.comfort import MTVV_TAU, WK_PARAMETERS
 from halftruck_phys.parameters import G as GRAVITY
-from halftruck_phys.parameters import ROAD_BUMP, ROAD_RANDOM, ROAD_SINE, defaults
-from halftruck_phys.roads import (random_road_length_needed, random_road_samples,
-                                  road_param_vector, road_table)
+from halftruck_phys.parameters import (ROAD_BUMP, ROAD_PROFILE, ROAD_SINE, SAMPLED_ROADS,
+                                       defaults)
+from halftruck_phys.roads import (load_profile, random_road_length_needed, road_param_vector,
+                                  road_table, sampled_road)
 
 from .records import SimulationRun
+
+
+def wk_sections_tf(par: dict = WK_PARAMETERS) -> list[tuple[np.ndarray, np.ndarray]]:
+    """ISO 2631-1 / ISO 8041 Wk as four ``(numerator, denominator)`` polynomials in s.
+
+    High pass, low pass, acceleration-velocity transition and upward step, written from the
+    standard's formulas (the gain K multiplies the last).
+    """
+    w = {k: 2.0 * np.pi * par[k] for k in ("f1", "f2", "f3", "f4", "f5", "f6")}
+    return [
+        (np.array([1.0, 0.0, 0.0]), np.array([1.0, w["f1"] / par["Q1"], w["f1"] ** 2])),
+        (np.array([w["f2"] ** 2]), np.array([1.0, w["f2"] / par["Q2"], w["f2"] ** 2])),
+        (np.array([1.0 / w["f3"], 1.0]),
+         np.array([1.0 / w["f4"] ** 2, 1.0 / (par["Q4"] * w["f4"]), 1.0])),
+        (par["K"] * np.array([1.0 / w["f5"] ** 2, 1.0 / (par["Q5"] * w["f5"]), 1.0])
+         * (w["f5"] / w["f6"]) ** 2,
+         np.array([1.0 / w["f6"] ** 2, 1.0 / (par["Q6"] * w["f6"]), 1.0])),
+    ]
+
+
+def wk_state_space(par: dict = WK_PARAMETERS):
+    """(A, B, C, D) of Wk: each section by ``scipy.signal.tf2ss``, connected in series."""
+    a = np.zeros((0, 0))
+    b = np.zeros((0, 1))
+    c = np.zeros((1, 0))
+    d = np.ones((1, 1))
+    for num, den in wk_sections_tf(par):
+        a2, b2, c2, d2 = signal.tf2ss(num, den)
+        # Series: u -> (a, b, c, d) -> (a2, b2, c2, d2).
+        n1, n2 = a.shape[0], a2.shape[0]
+        a = np.block([[a, np.zeros((n1, n2))], [b2 @ c, a2]])
+        b = np.vstack([b, b2 @ d])
+        c = np.hstack([d2 @ c, c2])
+        d = d2 @ d
+    return a, b, c, d
 
 
 class ReferenceModel:
@@ -59,8 +101,15 @@ class ReferenceModel:
             else np.zeros(4)
         self.kind = int(p["road"])
         self._rp = road_param_vector(p)
-        self._samples = np.zeros(4)  # the random road's samples, drawn per run in simulate()
+        self._samples = np.zeros(4)  # a sampled road's samples, drawn per run in simulate()
         self.q_eq = self.static_equilibrium() if self.gravity else np.zeros(4)
+        self.q0 = self.q_eq + np.array([p["y_s0"], p["theta0"], p["y_uf0"], p["y_ur0"]])
+        self.wk = wk_state_space()
+        self.n_wk = self.wk[0].shape[0]
+        # Static wheel loads: the tyres' forces at the equilibrium under gravity, whatever the
+        # mode (in paper mode the dynamics leave gravity out, but the road still carries it).
+        q_g = self.static_equilibrium(GRAVITY * (self.M @ np.array([1.0, 0.0, 1.0, 1.0])))
+        self.wheel_loads = np.array([-p["k_tf"] * q_g[2], -p["k_tr"] * q_g[3]])
 
     # -- pieces -------------------------------------------------------------------------------
     def restoring(self, q: np.ndarray) -> np.ndarray:
@@ -68,14 +117,16 @@ class ReferenceModel:
         d = self.G @ q
         return self.K @ q + self.G.T @ (self.k_cubic * d**3)
 
-    def static_equilibrium(self) -> np.ndarray:
-        """Absolute coordinates where springs carry gravity on a flat road."""
-        sol = root(lambda q: self.restoring(q) + self.gvec, np.zeros(4),
+    def static_equilibrium(self, gvec: np.ndarray | None = None) -> np.ndarray:
+        """Absolute coordinates where springs carry gravity (``gvec``, default the mode's) on
+        a flat road."""
+        gvec = self.gvec if gvec is None else gvec
+        sol = root(lambda q: self.restoring(q) + gvec, np.zeros(4),
                    jac=lambda q: self.K + self.G.T @ np.diag(3.0 * self.k_cubic
                                                             * (self.G @ q) ** 2) @ self.G,
                    method="hybr")
-        residual = np.max(np.abs(self.restoring(sol.x) + self.gvec))
-        if residual > 1e-8 * np.max(np.abs(self.gvec)):
+        residual = np.max(np.abs(self.restoring(sol.x) + gvec))
+        if residual > 1e-8 * np.max(np.abs(gvec)):
             raise RuntimeError(f"no static equilibrium: {sol.message} (residual {residual:g} N)")
         return sol.x
 
@@ -84,12 +135,17 @@ class ReferenceModel:
         return np.reshape(road_table(self.kind, self._rp, self._samples, t), (-1, 4))
 
     def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
-        q, v = x[:4], x[4:]
+        """Motion (8 states), the Wk filter states and the running mean square of a_w."""
+        q, v = x[:4], x[4:8]
+        xf, e = x[8:8 + self.n_wk], x[8 + self.n_wk]
         r = self.road(t)[0]
         u = np.array([r[0], r[2]])
         du = np.array([r[1], r[3]])
         force = self.Bk @ u + self.Bc @ du - self.C @ v - self.restoring(q) - self.gvec
-        return np.concatenate([v, self.Minv @ force])
+        acc = self.Minv @ force
+        a, b, c, d = self.wk
+        a_w = (c @ xf)[0] + d[0, 0] * acc[0]
+        return np.concatenate([v, acc, a @ xf + b[:, 0] * acc[0], [(a_w**2 - e) / MTVV_TAU]])
 
     def breakpoints(self, t_end: float) -> list[float]:
         """Times where the road input has a kink or jump: integrate across none of them."""
@@ -102,7 +158,7 @@ class ReferenceModel:
             t0 = p["bump_start"] / p["V"]
             t1 = (p["bump_start"] + p["bump_length"]) / p["V"]
             pts = [t0, t1, t0 + td, t1 + td]
-        elif self.kind == ROAD_RANDOM:
+        elif self.kind in SAMPLED_ROADS:
             pts = [td]
         return sorted(t for t in pts if 0.0 < t < t_end)
 
@@ -117,20 +173,20 @@ class ReferenceModel:
         ``<= dense_dt`` [s] (composite Simpson for the integrals, max over the grid for peaks).
         """
         p = self.p
-        method = "RK45" if self.kind == ROAD_RANDOM else "DOP853"
+        sampled = self.kind in SAMPLED_ROADS
+        method = "RK45" if sampled else "DOP853"
         if rtol is None:
-            rtol = 1e-8 if self.kind == ROAD_RANDOM else 1e-10
-        if self.kind == ROAD_RANDOM:
-            self._samples = random_road_samples(p["road_sigma"], p["road_alpha"], p["road_dx"],
-                                                p["road_seed"],
-                                                random_road_length_needed(t_end, p))
+            rtol = 1e-8 if sampled else 1e-10
+        if sampled:
+            profile = load_profile(p["road_file"]) if self.kind == ROAD_PROFILE else None
+            self._samples = sampled_road(p, random_road_length_needed(t_end, p), profile)
         n_dense = int(np.ceil(t_end / dense_dt))
         n_dense += n_dense % 2  # Simpson wants an even number of intervals
         t_dense = np.linspace(0.0, t_end, n_dense + 1)
         t_all = np.union1d(t_dense, np.asarray(t_out, dtype=float))
         edges = [0.0, *self.breakpoints(t_end), t_end]
-        x = np.concatenate([self.q_eq, np.zeros(4)])
-        states = np.empty((t_all.size, 8))
+        x = np.concatenate([self.q0, np.zeros(4 + self.n_wk + 1)])
+        states = np.empty((t_all.size, x.size))
         for a, b in zip(edges[:-1], edges[1:]):
             inside = (t_all >= a) & (t_all <= b)
             sol = solve_ivp(self.rhs, (a, b), x, method=method, rtol=rtol, atol=atol,
@@ -144,12 +200,13 @@ class ReferenceModel:
         out = np.isin(t_all, t_out)
         indices = self._indices(t_dense, {k: v[dense] for k, v in signals.items()})
         return SimulationRun(params=dict(p), time=t_all[out],
-                             series={k: v[out] for k, v in signals.items()},
+                             series={k: v[out] for k, v in signals.items() if k != "E_w"},
                              indices=indices, source="reference")
 
     def _signals(self, t: np.ndarray, x: np.ndarray) -> dict:
         q = x[:, :4]
-        v = x[:, 4:]
+        v = x[:, 4:8]
+        xf = x[:, 8:8 + self.n_wk]
         r = self.road(t)
         u = r[:, [0, 2]]
         du = r[:, [1, 3]]
@@ -159,7 +216,13 @@ class ReferenceModel:
         acc = force @ self.Minv.T
         dq = q - self.q_eq
         defl = dq @ self.G.T
+        _, _, c, d = self.wk
+        p = self.p
         return {
+            "a_w": xf @ c[0] + d[0, 0] * acc[:, 0],
+            "E_w": x[:, 8 + self.n_wk],
+            "F_wf": p["k_tf"] * (dq[:, 2] - r[:, 0]) + p["c_tf"] * (v[:, 2] - r[:, 1]),
+            "F_wr": p["k_tr"] * (dq[:, 3] - r[:, 2]) + p["c_tr"] * (v[:, 3] - r[:, 3]),
             "y_s": dq[:, 0], "theta": dq[:, 1], "y_uf": dq[:, 2], "y_ur": dq[:, 3],
             "y_rf": r[:, 0], "y_rr": r[:, 2], "a_s": acc[:, 0],
             "F_tf": self.p["k_tf"] * (dq[:, 2] - r[:, 0]),
@@ -172,6 +235,14 @@ class ReferenceModel:
         a = s["a_s"]
         rd = simpson(s["F_tf"] ** 4 + self.p["rho"] * s["F_tr"] ** 4, x=t) / duration
         rms = np.sqrt(simpson(a**2, x=t) / duration)
+        a_w = s["a_w"]
+        rms_w = np.sqrt(simpson(a_w**2, x=t) / duration)
+        load = {}
+        for axle, w in zip("fr", self.wheel_loads):
+            f = s[f"F_w{axle}"] / w
+            mean = simpson(f, x=t) / duration
+            load[f"dlc_{axle}"] = float(np.sqrt(simpson(f**2, x=t) / duration - mean**2))
+            load[f"road_stress_{axle}"] = float(simpson((1.0 + f) ** 4, x=t) / duration)
         return {
             "road_damage": float(rd),
             "ride_rms": float(rms),
@@ -179,6 +250,11 @@ class ReferenceModel:
             "crest_factor": float(np.max(np.abs(a)) / rms) if rms > 0 else 0.0,
             "max_defl_f": float(np.max(np.abs(s["defl_f"]))),
             "max_defl_r": float(np.max(np.abs(s["defl_r"]))),
+            "ride_rms_w": float(rms_w),
+            "vdv_w": float(simpson(a_w**4, x=t) ** 0.25),
+            "mtvv": float(np.sqrt(np.max(s["E_w"]))),
+            "crest_factor_w": float(np.max(np.abs(a_w)) / rms_w) if rms_w > 0 else 0.0,
+            **load,
         }
 
 

@@ -1,18 +1,28 @@
 """Equations of motion of the 4-DOF half truck and their fixed-step RK4 integration.
 
-State ``s`` (12 entries):
+State ``s`` (29 entries):
 
-====  =========  ========================================================
- 0    y_s        sprung-mass CG bounce [m] (up positive)
- 1    theta      pitch [rad] (front up positive)
- 2    y_uf       front unsprung displacement [m]
- 3    y_ur       rear unsprung displacement [m]
- 4-7  rates      of the four above [m/s, rad/s]
- 8    Q_f        integral of F_tf^4 dt [N^4 s]
- 9    Q_r        integral of F_tr^4 dt [N^4 s]
- 10   Q_a2       integral of a_s^2 dt [m^2/s^3]
- 11   Q_a4       integral of a_s^4 dt [m^4/s^7]
-====  =========  ========================================================
+======  =========  ======================================================================
+ 0      y_s        sprung-mass CG bounce [m] (up positive)
+ 1      theta      pitch [rad] (front up positive)
+ 2      y_uf       front unsprung displacement [m]
+ 3      y_ur       rear unsprung displacement [m]
+ 4-7    rates      of the four above [m/s, rad/s]
+ 8      Q_f        integral of F_tf^4 dt [N^4 s]
+ 9      Q_r        integral of F_tr^4 dt [N^4 s]
+ 10     Q_a2       integral of a_s^2 dt [m^2/s^3]
+ 11     Q_a4       integral of a_s^4 dt [m^4/s^7]
+ 12-19  x_wk       states of the four ISO 2631-1 Wk sections (``comfort.wk_sections``)
+ 20     Q_w2       integral of a_w^2 dt [m^2/s^3]
+ 21     Q_w4       integral of a_w^4 dt [m^4/s^7]
+ 22     E_w        exponential running mean square of a_w, tau = 1 s [m^2/s^4]
+ 23-25  front      integrals of f, f^2 and (1 + f)^4 dt, f = F_wf / W_f [s]
+ 26-28  rear       the same for f = F_wr / W_r
+======  =========  ======================================================================
+
+``F_w* = k_t (y_u - y_r) + c_t (y_u' - y_r')`` is the dynamic wheel load (tyre spring and
+damper) and ``W_*`` the static wheel load (sprung share plus unsprung weight), so ``W + F_w``
+is the total load the wheel puts on the road.
 
 The quadratures ride along as extra states so that the running indices are integrated with the
 same fourth-order accuracy as the motion, independently of how often a host samples outputs.
@@ -37,27 +47,38 @@ import math
 
 from . import _jit
 from ._jit import kernel
+from .comfort import MTVV_TAU, N_SECTIONS, SECTION_SIZE, wk_sections
 
-N_STATE = 12
+N_STATE = 29
+S_WK = 12  # first Wk filter state
+S_QW2, S_QW4, S_EW = 20, 21, 22
+S_LOAD_F, S_LOAD_R = 23, 26  # first of the three wheel-load integrals per axle
 
 # Layout of the vehicle-parameter vector.
 (P_MS, P_IS, P_MUF, P_MUR, P_A1, P_A2, P_KTF, P_KTR, P_CTF, P_CTR,
  P_K1, P_K2, P_K3, P_K4, P_CSF, P_CSR, P_D0F, P_D0R,
- P_INV_MS, P_INV_IS, P_INV_MUF, P_INV_MUR) = range(22)
-N_PARAMS = 22
+ P_INV_MS, P_INV_IS, P_INV_MUF, P_INV_MUR, P_INV_WF, P_INV_WR, P_INV_TAU) = range(25)
+P_WK = 25  # the Wk sections' coefficients, SECTION_SIZE per section
+N_PARAMS = P_WK + N_SECTIONS * SECTION_SIZE
 VEHICLE_NAMES = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
                  "k1", "k2", "k3", "k4", "c_sf", "c_sr")
 
 # Layout of the running-peak vector; PK_A_LAST is not a peak but a_s at the final state.
-PK_AS, PK_DEFLF, PK_DEFLR, PK_A_LAST = range(4)
-N_PEAKS = 4
+# PK_EW is the largest E_w (the square of MTVV).
+PK_AS, PK_DEFLF, PK_DEFLR, PK_A_LAST, PK_AW, PK_EW = range(6)
+N_PEAKS = 6
 
 
-def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0):
-    """Pack the vehicle parameters and signed static deflections [m] into the kernel vector."""
+def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
+                 wheel_loads: tuple[float, float] = (1.0, 1.0)):
+    """Pack the vehicle parameters, signed static deflections [m], static wheel loads [N] and
+    the Wk coefficients into the kernel vector."""
     v = [float(p[name]) for name in VEHICLE_NAMES]
     # Reciprocals: a multiply is several times cheaper than a divide in the inner loop.
-    v += [d0f, d0r, 1.0 / p["m_s"], 1.0 / p["I_s"], 1.0 / p["m_uf"], 1.0 / p["m_ur"]]
+    v += [d0f, d0r, 1.0 / p["m_s"], 1.0 / p["I_s"], 1.0 / p["m_uf"], 1.0 / p["m_ur"],
+          1.0 / wheel_loads[0], 1.0 / wheel_loads[1], 1.0 / MTVV_TAU]
+    for section in wk_sections():
+        v += list(section)
     return _jit.array(v)
 
 
@@ -91,6 +112,48 @@ def tyre_force_rear(s, p, road, r):
 
 
 @kernel(inline=True)
+def wheel_load_front(s, p, road, r):
+    """Front dynamic wheel load ``k_tf (y_uf - y_rf) + c_tf (y_uf' - y_rf')`` [N]."""
+    return tyre_force_front(s, p, road, r) + p[P_CTF] * (s[6] - road[4 * r + 1])
+
+
+@kernel(inline=True)
+def wheel_load_rear(s, p, road, r):
+    """Rear dynamic wheel load ``k_tr (y_ur - y_rr) + c_tr (y_ur' - y_rr')`` [N]."""
+    return tyre_force_rear(s, p, road, r) + p[P_CTR] * (s[7] - road[4 * r + 3])
+
+
+@kernel(inline=True)
+def weighted(s, p, u):
+    """Wk-weighted acceleration a_w [m/s^2] from the filter states and the input ``u``."""
+    for j in range(N_SECTIONS):
+        o = S_WK + 2 * j
+        q = P_WK + SECTION_SIZE * j
+        u = p[q + 2] * s[o] + p[q + 3] * s[o + 1] + p[q + 4] * u
+    return u
+
+
+@kernel(inline=True)
+def comfort_derivatives(s, p, u, ds):
+    """Derivatives of the Wk states and the a_w quadratures (``ds[12:23]``) for input ``u``.
+
+    The sections run in series: each one's output is the next one's input.
+    """
+    for j in range(N_SECTIONS):
+        o = S_WK + 2 * j
+        q = P_WK + SECTION_SIZE * j
+        x1 = s[o]
+        x2 = s[o + 1]
+        ds[o] = x2
+        ds[o + 1] = u - p[q] * x1 - p[q + 1] * x2
+        u = p[q + 2] * x1 + p[q + 3] * x2 + p[q + 4] * u
+    aw2 = u * u
+    ds[S_QW2] = aw2
+    ds[S_QW4] = aw2 * aw2
+    ds[S_EW] = (aw2 - s[S_EW]) * p[P_INV_TAU]
+
+
+@kernel(inline=True)
 def derivatives(s, p, road, r, ds):
     """Time derivative of the 12-state vector; returns the sprung-mass CG acceleration [m/s^2].
 
@@ -113,6 +176,8 @@ def derivatives(s, p, road, r, ds):
            - (p[P_K3] * d0r + p[P_K4] * d0r * d0r * d0r))
     tyre_f = tyre_force_front(s, p, road, r)
     tyre_r = tyre_force_rear(s, p, road, r)
+    load_f = tyre_f + p[P_CTF] * (s[6] - road[4 * r + 1])
+    load_r = tyre_r + p[P_CTR] * (s[7] - road[4 * r + 3])
     a_s = -(f_f + f_r) * p[P_INV_MS]
     ds[0] = s[4]
     ds[1] = s[5]
@@ -120,8 +185,8 @@ def derivatives(s, p, road, r, ds):
     ds[3] = s[7]
     ds[4] = a_s
     ds[5] = (-a1 * f_f + a2 * f_r) * p[P_INV_IS]
-    ds[6] = (f_f - tyre_f - p[P_CTF] * (s[6] - road[4 * r + 1])) * p[P_INV_MUF]
-    ds[7] = (f_r - tyre_r - p[P_CTR] * (s[7] - road[4 * r + 3])) * p[P_INV_MUR]
+    ds[6] = (f_f - load_f) * p[P_INV_MUF]
+    ds[7] = (f_r - load_r) * p[P_INV_MUR]
     tf2 = tyre_f * tyre_f
     tr2 = tyre_r * tyre_r
     a2s = a_s * a_s
@@ -129,7 +194,19 @@ def derivatives(s, p, road, r, ds):
     ds[9] = tr2 * tr2
     ds[10] = a2s
     ds[11] = a2s * a2s
+    comfort_derivatives(s, p, a_s, ds)
+    _load_integrands(load_f * p[P_INV_WF], ds, S_LOAD_F)
+    _load_integrands(load_r * p[P_INV_WR], ds, S_LOAD_R)
     return a_s
+
+
+@kernel(inline=True)
+def _load_integrands(f, ds, o):
+    """f, f^2 and (1 + f)^4 of the relative wheel load f = F_w / W into ``ds[o:o+3]``."""
+    ds[o] = f
+    ds[o + 1] = f * f
+    t = (1.0 + f) * (1.0 + f)
+    ds[o + 2] = t * t
 
 
 @kernel(inline=True)
@@ -137,6 +214,11 @@ def _update_peaks(s, p, a_s, peaks):
     aa = abs(a_s)
     if aa > peaks[PK_AS]:
         peaks[PK_AS] = aa
+    aw = abs(weighted(s, p, a_s))
+    if aw > peaks[PK_AW]:
+        peaks[PK_AW] = aw
+    if s[S_EW] > peaks[PK_EW]:
+        peaks[PK_EW] = s[S_EW]
     df = abs(deflection_front(s, p))
     if df > peaks[PK_DEFLF]:
         peaks[PK_DEFLF] = df
@@ -152,6 +234,12 @@ def acceleration(s, p, road, ds):
     ``ds`` is scratch of :data:`N_STATE` entries (it receives the state derivative).
     """
     return derivatives(s, p, road, 0, ds)
+
+
+@kernel
+def weighted_acceleration(s, p, a_s):
+    """Wk-weighted acceleration a_w [m/s^2] at state ``s`` given its a_s [m/s^2]."""
+    return weighted(s, p, a_s)
 
 
 @kernel
@@ -223,6 +311,7 @@ def integrate(s, boundaries, p, road, peaks, work):
     """
     n_steps = len(boundaries) - 1
     k1, k2, k3, k4, tmp = work
+    n = N_STATE
     # The slope at the end of one step is the first stage of the next (FSAL), and it also
     # gives the end-of-step acceleration for the peaks: four evaluations per step, not five.
     peaks[PK_A_LAST] = derivatives(s, p, road, 0, k1)
@@ -231,25 +320,57 @@ def integrate(s, boundaries, p, road, peaks, work):
         half = 0.5 * h
         sixth = h / 6.0
         r = 2 * i
-        for j in range(N_STATE):
+        for j in range(n):
             tmp[j] = s[j] + half * k1[j]
         derivatives(tmp, p, road, r + 1, k2)
-        for j in range(N_STATE):
+        for j in range(n):
             tmp[j] = s[j] + half * k2[j]
         derivatives(tmp, p, road, r + 1, k3)
-        for j in range(N_STATE):
+        for j in range(n):
             tmp[j] = s[j] + h * k3[j]
         derivatives(tmp, p, road, r + 2, k4)
         finite = True
-        for j in range(N_STATE):
+        for j in range(n):
             tmp[j] = s[j] + sixth * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
             if not math.isfinite(tmp[j]):
                 finite = False
         if not finite:
             return i
-        for j in range(N_STATE):
+        for j in range(n):
             s[j] = tmp[j]
         a_end = derivatives(s, p, road, r + 2, k1)
         _update_peaks(s, p, a_end, peaks)
         peaks[PK_A_LAST] = a_end
     return n_steps
+
+
+@kernel
+def weigh_signal(s, boundaries, p, u, peaks, work):
+    """RK4 of the comfort states alone (``s[12:23]``) driven by a given input signal.
+
+    ``u[2i]``, ``u[2i+1]``, ``u[2i+2]`` are the input [m/s^2] at the start, midpoint and end
+    of step ``i`` (as :func:`stage_times`). The same section code as :func:`derivatives`: this
+    is how the weighting and its indices are tested against closed forms for a given input.
+    ``peaks[PK_AW]`` and ``peaks[PK_EW]`` are updated at every step end.
+    """
+    k1, k2, k3, k4, tmp = work
+    for i in range(len(boundaries) - 1):
+        h = boundaries[i + 1] - boundaries[i]
+        r = 2 * i
+        comfort_derivatives(s, p, u[r], k1)
+        for j in range(S_WK, S_EW + 1):
+            tmp[j] = s[j] + 0.5 * h * k1[j]
+        comfort_derivatives(tmp, p, u[r + 1], k2)
+        for j in range(S_WK, S_EW + 1):
+            tmp[j] = s[j] + 0.5 * h * k2[j]
+        comfort_derivatives(tmp, p, u[r + 1], k3)
+        for j in range(S_WK, S_EW + 1):
+            tmp[j] = s[j] + h * k3[j]
+        comfort_derivatives(tmp, p, u[r + 2], k4)
+        for j in range(S_WK, S_EW + 1):
+            s[j] = s[j] + h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+        aw = abs(weighted(s, p, u[r + 2]))
+        if aw > peaks[PK_AW]:
+            peaks[PK_AW] = aw
+        if s[S_EW] > peaks[PK_EW]:
+            peaks[PK_EW] = s[S_EW]

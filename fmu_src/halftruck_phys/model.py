@@ -11,10 +11,11 @@ import math
 
 from . import _jit
 from . import kernel as K
-from .parameters import ROAD_RANDOM, ParameterError, coerce_parameter, defaults, validate
-from .roads import (input_breakpoints, random_road_length_needed, random_road_samples,
-                    road_param_vector, road_table)
-from .statics import static_suspension_deflections
+from .parameters import (ROAD_PROFILE, SAMPLED_ROADS, ParameterError, coerce_parameter,
+                         defaults, validate)
+from .roads import (input_breakpoints, load_profile, random_road_length_needed,
+                    road_param_vector, road_table, sampled_road)
+from .statics import static_suspension_deflections, static_wheel_loads
 
 #: Outputs: name -> (unit, description). Order is the FMU's declaration order.
 OUTPUTS: dict[str, tuple[str, str]] = {
@@ -35,9 +36,23 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "crest_factor": ("1", "max |a_s| / ride_rms over [0, t] (0 before the first step)"),
     "max_defl_f": ("m", "max |defl_f| over [0, t] (sampled at the internal steps)"),
     "max_defl_r": ("m", "max |defl_r| over [0, t] (sampled at the internal steps)"),
+    "a_w": ("m/s2", "a_s weighted by ISO 2631-1 Wk (band-limited, filter states from t = 0)"),
+    "F_wf": ("N", "front dynamic wheel load: tyre spring and damper force (static load excluded)"),
+    "F_wr": ("N", "rear dynamic wheel load: tyre spring and damper force (static load excluded)"),
+    "ride_rms_w": ("m/s2", "ISO 2631-1 weighted r.m.s. of a_w over [0, t]"),
+    "vdv_w": ("m/s1.75", "ISO 2631-1 vibration dose value (integral of a_w^4 dt)^(1/4)"),
+    "mtvv": ("m/s2", "ISO 2631-1 maximum transient vibration value: max running r.m.s. of a_w, "
+                     "exponential, tau = 1 s"),
+    "crest_factor_w": ("1", "max |a_w| / ride_rms_w over [0, t] (0 before the first step)"),
+    "dlc_f": ("1", "front dynamic load coefficient: std of F_wf over [0, t] / static wheel load"),
+    "dlc_r": ("1", "rear dynamic load coefficient: std of F_wr over [0, t] / static wheel load"),
+    "road_stress_f": ("1", "fourth-power law: mean((W_f + F_wf)^4) / W_f^4 over [0, t]"),
+    "road_stress_r": ("1", "fourth-power law: mean((W_r + F_wr)^4) / W_r^4 over [0, t]"),
 }
 
-INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r")
+INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r",
+               "ride_rms_w", "vdv_w", "mtvv", "crest_factor_w", "dlc_f", "dlc_r",
+               "road_stress_f", "road_stress_r")
 
 #: Most random-road samples one run holds (80 MB as float64): 500 km of road on the default
 #: 5-cm grid, two hours at 70 m/s.
@@ -45,6 +60,13 @@ MAX_ROAD_SAMPLES = 10_000_000
 
 #: Relative slack when deciding whether a communication step is a whole number of solver steps.
 _GRID_SLACK = 1e-9
+
+
+def _load_measures(s, o: int, elapsed: float) -> tuple[float, float]:
+    """DLC and fourth-power road-stress factor from the three wheel-load integrals at ``o``."""
+    mean = s[o] / elapsed
+    dlc = math.sqrt(max(s[o + 1] / elapsed - mean * mean, 0.0))
+    return dlc, s[o + 2] / elapsed
 
 
 class ModelError(Exception):
@@ -107,24 +129,33 @@ class HalfTruckModel:
         if problems:
             raise ModelError("; ".join(problems))
         p = self.params
+        self.wheel_loads = static_wheel_loads(p)
         if p["gravity"]:
             c_f, c_r = static_suspension_deflections(p)
             # Compression shortens y_s* - y_u*: the signed static deflection is negative.
             self.static_deflection = (c_f, c_r)
-            self._pvec = K.param_vector(p, -c_f, -c_r)
+            self._pvec = K.param_vector(p, -c_f, -c_r, self.wheel_loads)
         else:
             self.static_deflection = (0.0, 0.0)
-            self._pvec = K.param_vector(p)
+            self._pvec = K.param_vector(p, wheel_loads=self.wheel_loads)
         self._rp = road_param_vector(p)
         self._kind = int(p["road"])
         self.start_time = float(start_time)
         self.stop_time = None if stop_time is None else float(stop_time)
         self._samples = _jit.zeros(4)
-        if self._kind == ROAD_RANDOM:
+        self._profile = None
+        if self._kind == ROAD_PROFILE:
+            try:
+                self._profile = load_profile(p["road_file"])
+            except ValueError as exc:
+                raise ModelError(str(exc)) from None
+        if self._kind in SAMPLED_ROADS:
             horizon = self.stop_time if self.stop_time is not None else self.start_time + 10.0
             self._ensure_road(horizon)
         self.time = self.start_time
         self.state = _jit.zeros(K.N_STATE)
+        for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
+            self.state[i] = float(p[name])
         self.peaks = _jit.zeros(K.N_PEAKS)
         out = self.outputs()
         self.peaks[K.PK_AS] = abs(out["a_s"])
@@ -140,15 +171,19 @@ class HalfTruckModel:
         needed = random_road_length_needed(t_end, p)
         if needed > MAX_ROAD_SAMPLES:
             raise ModelError(
-                f"the random road to t = {t_end:g} s needs {needed} samples (V = {p['V']:g} m/s, "
+                f"the sampled road to t = {t_end:g} s needs {needed} samples (V = {p['V']:g} m/s, "
                 f"road_dx = {p['road_dx']:g} m); at most {MAX_ROAD_SAMPLES} are held: "
                 f"shorten the run or raise road_dx")
         if len(self._samples) < needed:
             # Grow geometrically so that open-ended runs regenerate rarely; the realisation is a
             # pure function of (seed, grid), so regenerating never changes what was already used.
             n = min(max(needed, 2 * len(self._samples)), MAX_ROAD_SAMPLES)
-            self._samples = random_road_samples(p["road_sigma"], p["road_alpha"],
-                                                p["road_dx"], p["road_seed"], n)
+            if self._kind == ROAD_PROFILE:
+                n = needed  # a file's length is what it is: ask for no more than the run needs
+            try:
+                self._samples = sampled_road(p, n, self._profile)
+            except ValueError as exc:
+                raise ModelError(str(exc)) from None
 
     def step_boundaries(self, t_end: float):
         """Internal step boundaries from the current time to ``t_end`` [s].
@@ -184,7 +219,7 @@ class HalfTruckModel:
             raise ModelError(f"cannot step from t = {self.time!r} to t = {t_end!r}")
         if dt == 0.0:
             return
-        if self._kind == ROAD_RANDOM:
+        if self._kind in SAMPLED_ROADS:
             self._ensure_road(t_end)
         pts = self.step_boundaries(t_end)
         # Integrate segment by segment between input breakpoints, each segment seeing the
@@ -222,16 +257,31 @@ class HalfTruckModel:
             ride_rms = math.sqrt(max(s[10], 0.0) / elapsed)
             vdv = max(s[11], 0.0) ** 0.25
             crest = self.peaks[K.PK_AS] / ride_rms if ride_rms > 0.0 else 0.0
+            ride_w = math.sqrt(max(s[K.S_QW2], 0.0) / elapsed)
+            vdv_w = max(s[K.S_QW4], 0.0) ** 0.25
+            crest_w = self.peaks[K.PK_AW] / ride_w if ride_w > 0.0 else 0.0
+            dlc_f, stress_f = _load_measures(s, K.S_LOAD_F, elapsed)
+            dlc_r, stress_r = _load_measures(s, K.S_LOAD_R, elapsed)
         else:
-            road_damage = ride_rms = vdv = crest = 0.0
+            road_damage = ride_rms = vdv = crest = ride_w = vdv_w = crest_w = 0.0
+            dlc_f = dlc_r = 0.0
+            stress_f = stress_r = 1.0  # the limit for a run that has not left the static load
+        a_s = K.acceleration(s, pv, road, self._work[0])
+        a_w = K.weighted_acceleration(s, pv, a_s)
+        mtvv = math.sqrt(max(self.peaks[K.PK_EW], 0.0))
         return {
             "y_s": s[0], "theta": s[1], "y_uf": s[2], "y_ur": s[3],
-            "y_rf": y_rf, "y_rr": y_rr, "a_s": K.acceleration(s, pv, road, self._work[0]),
+            "y_rf": y_rf, "y_rr": y_rr, "a_s": a_s,
             "F_tf": K.tyre_force_front(s, pv, road, 0), "F_tr": K.tyre_force_rear(s, pv, road, 0),
             "defl_f": K.deflection_front(s, pv), "defl_r": K.deflection_rear(s, pv),
             "road_damage": road_damage, "ride_rms": ride_rms, "vdv": vdv,
             "crest_factor": crest,
             "max_defl_f": self.peaks[K.PK_DEFLF], "max_defl_r": self.peaks[K.PK_DEFLR],
+            "a_w": a_w,
+            "F_wf": K.wheel_load_front(s, pv, road, 0), "F_wr": K.wheel_load_rear(s, pv, road, 0),
+            "ride_rms_w": ride_w, "vdv_w": vdv_w,
+            "mtvv": mtvv, "crest_factor_w": crest_w,
+            "dlc_f": dlc_f, "dlc_r": dlc_r, "road_stress_f": stress_f, "road_stress_r": stress_r,
         }
 
     # -- state snapshot -----------------------------------------------------------------------
@@ -253,11 +303,12 @@ class HalfTruckModel:
         self.params = dict(snap["params"])
         if snap["initialized"]:
             self.initialize(snap["start_time"], snap["stop_time"])
-            if self._kind == ROAD_RANDOM and len(self._samples) < snap["road_samples"]:
-                p = self.params
-                self._samples = random_road_samples(p["road_sigma"], p["road_alpha"],
-                                                    p["road_dx"], p["road_seed"],
-                                                    snap["road_samples"])
+            if self._kind in SAMPLED_ROADS and len(self._samples) < snap["road_samples"]:
+                try:
+                    self._samples = sampled_road(self.params, snap["road_samples"],
+                                                 self._profile)
+                except ValueError as exc:
+                    raise ModelError(str(exc)) from None
         else:
             self.initialized = False
         self.time = float(snap["time"])

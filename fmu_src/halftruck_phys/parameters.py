@@ -18,11 +18,26 @@ G = 9.80665
 ROAD_SINE = 1
 ROAD_BUMP = 2
 ROAD_RANDOM = 3
-ROAD_NAMES = {ROAD_SINE: "sine", ROAD_BUMP: "bump", ROAD_RANDOM: "random"}
+ROAD_ISO = 4
+ROAD_PROFILE = 5
+ROAD_NAMES = {ROAD_SINE: "sine", ROAD_BUMP: "bump", ROAD_RANDOM: "random", ROAD_ISO: "iso",
+              ROAD_PROFILE: "profile"}
+#: Roads sampled on a spatial grid and interpolated (C1 Catmull-Rom) under both wheels.
+SAMPLED_ROADS = (ROAD_RANDOM, ROAD_ISO, ROAD_PROFILE)
 #: Road name -> the ``road`` parameter's code (the inverse of :data:`ROAD_NAMES`).
 ROAD_CODE = {name: code for code, name in ROAD_NAMES.items()}
 #: Simulated time per road [s], as in the study (10 s sine, 5 s bump); random like the sine.
-ROAD_DURATION = {"sine": 10.0, "bump": 5.0, "random": 10.0}
+ROAD_DURATION = {"sine": 10.0, "bump": 5.0, "random": 10.0, "iso": 10.0, "profile": 10.0}
+
+#: ISO 8608:2016 Table 1: geometric mean of the displacement PSD Gd(n0) at n0 = 0.1 cycle/m
+#: per road class, A (1) to H (8) [m^3].
+ISO_CLASSES = "ABCDEFGH"
+ISO_GD_N0 = {i + 1: 16e-6 * 4.0**i for i in range(8)}
+#: ISO 8608 reference spatial frequency n0 [cycle/m].
+ISO_N0 = 0.1
+
+#: Longest text a string parameter (a file path) takes.
+MAX_STRING = 4096
 
 _TRUE_WORDS = ("1", "true", "yes", "on")
 _FALSE_WORDS = ("0", "false", "no", "off")
@@ -66,6 +81,8 @@ class ParamSpec:
         """Human-readable allowed range, e.g. ``(0, inf) kg``."""
         if self.kind == "boolean":
             return "true or false"
+        if self.kind == "string":
+            return f"a path of at most {MAX_STRING} characters (empty: none)"
         if self.name == "road":
             codes = [f"{c} ({n})" for c, n in ROAD_NAMES.items()]
             return ", ".join(codes[:-1]) + " or " + codes[-1]
@@ -81,8 +98,8 @@ class ParamSpec:
         return f"{text} {self.unit}".rstrip()
 
     def expected_type(self) -> str:
-        return {"real": "a number", "integer": "an integer",
-                "boolean": "true or false"}[self.kind]
+        return {"real": "a number", "integer": "an integer", "boolean": "true or false",
+                "string": "text"}[self.kind]
 
     def coerce(self, value):
         """``value`` as this parameter's Python type, checked against its range.
@@ -98,7 +115,10 @@ class ParamSpec:
         """
         wrong = ParameterError(f"{self.name} = {value!r} is not {self.expected_type()}; "
                                f"allowed {self.allowed()}")
-        if isinstance(value, str):
+        if self.kind == "string":
+            if not isinstance(value, str):
+                raise wrong
+        elif isinstance(value, str):
             text = value.strip().lower()
             if self.kind == "boolean":
                 if text not in _TRUE_WORDS + _FALSE_WORDS:
@@ -131,6 +151,10 @@ class ParamSpec:
     def check(self, value) -> str | None:
         """Return ``None`` when ``value`` is allowed, else a message naming this parameter."""
         if self.kind == "boolean":
+            return None
+        if self.kind == "string":
+            if len(value) > MAX_STRING or "\0" in value:
+                return f"{self.name} is {len(value)} characters long; allowed {self.allowed()}"
             return None
         v = float(value)
         bad = not math.isfinite(v)
@@ -178,8 +202,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "true: preloaded mode (gravity, start at the static equilibrium, outputs are "
               "deviations from it)", kind="boolean"),
     # Road
-    ParamSpec("road", ROAD_SINE, "", "road profile: 1 sine, 2 bump, 3 random", kind="integer",
-              lower=1, upper=3),
+    ParamSpec("road", ROAD_SINE, "", "road profile: 1 sine, 2 bump, 3 random (eq. 8-9), "
+              "4 ISO 8608 random, 5 measured profile (road_file)", kind="integer",
+              lower=1, upper=5),
     _nonneg("y_r", 0.0198, "m", "sine road amplitude", upper=1.0),
     _nonneg("omega", 41.20, "rad/s", "sine road angular frequency (temporal)", upper=1000.0),
     # Walking pace to well above any truck's top speed: outside it the rear wheel's delay
@@ -197,6 +222,27 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     # of a long run would not fit in memory.
     ParamSpec("road_dx", 0.05, "m", "spatial grid of the random road realisation",
               lower=0.005, upper=1.0),
+    # ISO 8608 road (road = 4): Gd(n) = Gd(n0) (n / n0)^-w on [road_n_min, road_n_max]
+    ParamSpec("iso_class", 3, "", "ISO 8608 road class 1..8 = A..H (Gd(n0) 16e-6 x 4^(class-1) "
+              "m3), used when road_gd_n0 = 0", kind="integer", lower=1, upper=8),
+    _nonneg("road_gd_n0", 0.0, "m3", "ISO 8608 Gd(n0) at n0 = 0.1 cycle/m; 0: from iso_class",
+            upper=1.0),
+    ParamSpec("road_waviness", 2.0, "1", "ISO 8608 waviness w (PSD slope -w)", lower=0.5,
+              upper=4.0),
+    # ISO 8608's classification band: 90 m to 0.35 m wavelengths, the band its Table 1 and
+    # its class limits are defined on.
+    _pos("road_n_min", 0.011, "1/m", "lowest spatial frequency of the ISO 8608 road "
+         "[cycle/m]", upper=10.0),
+    _pos("road_n_max", 2.83, "1/m", "highest spatial frequency of the ISO 8608 road "
+         "[cycle/m]", upper=10.0),
+    # Measured profile (road = 5)
+    ParamSpec("road_file", "", "", "CSV file of distance [m], elevation [m] (road = 5); "
+              "absolute, or relative to the host's working directory", kind="string"),
+    # Initial deviations from the start/equilibrium position (zero velocities)
+    ParamSpec("y_s0", 0.0, "m", "initial sprung-mass CG bounce", lower=-1.0, upper=1.0),
+    ParamSpec("theta0", 0.0, "rad", "initial pitch", lower=-0.5, upper=0.5),
+    ParamSpec("y_uf0", 0.0, "m", "initial front unsprung displacement", lower=-1.0, upper=1.0),
+    ParamSpec("y_ur0", 0.0, "m", "initial rear unsprung displacement", lower=-1.0, upper=1.0),
     # Solver
     ParamSpec("solver_step", 1e-3, "s", "largest internal fixed step of the RK4 integrator",
               lower=1e-6, upper=0.01),
@@ -252,6 +298,21 @@ def validate(values: dict) -> list[str]:
         msg = spec.check(value)
         if msg:
             problems.append(msg)
+    road = values.get("road")
+    if road == ROAD_ISO:
+        n_min, n_max = values.get("road_n_min", 0.011), values.get("road_n_max", 2.83)
+        if not n_min < n_max:
+            problems.append(f"road_n_min = {n_min:g} must be below road_n_max = {n_max:g} "
+                            f"cycle/m")
+        elif values.get("road_dx", 0.05) > 0.25 / n_max:
+            # Four samples per shortest wavelength keep the interpolated profile within a few
+            # per cent of the sampled one at n_max.
+            problems.append(f"road_dx = {values.get('road_dx'):g} m is too coarse for "
+                            f"road_n_max = {n_max:g} cycle/m; need road_dx <= "
+                            f"{0.25 / n_max:.4g} m (four samples per shortest wavelength)")
+    if road == ROAD_PROFILE and not str(values.get("road_file", "")).strip():
+        problems.append("road = 5 (profile) needs road_file, the CSV of distance [m], "
+                        "elevation [m]")
     if values.get("gravity"):
         for k_lin, k_cub, axle in (("k1", "k2", "front"), ("k3", "k4", "rear")):
             if values.get(k_lin, 1.0) == 0.0 and values.get(k_cub, 1.0) == 0.0:

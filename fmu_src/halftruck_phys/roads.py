@@ -14,6 +14,23 @@ Three profiles (the ``road`` parameter):
    from the standard library's Mersenne Twister (see :func:`standard_normals`), so the same seed
    gives the same road in every host, with or without numpy.
 
+4. **iso** -- an ISO 8608 random road: displacement PSD ``Gd(n) = Gd(n0) (n / n0)^-w`` on the
+   band ``[road_n_min, road_n_max]`` (cycle/m), zero outside, realised as a sum of
+   :data:`ISO_COMPONENTS` cosines (:func:`iso_components`): the band cut into equal intervals,
+   one cosine per interval at a random frequency inside it, with the amplitude that carries the
+   exact PSD integral of its interval and a random phase. The realisation's variance is
+   therefore exactly the band integral of Gd, its PSD follows Gd interval by interval, and a
+   longer realisation extends a shorter one. It is sampled on the ``road_dx`` grid
+   (:func:`iso_road_samples`, cached per process: an optimisation uses one road throughout)
+   and interpolated as the random road is.
+5. **profile** -- a measured longitudinal profile read from ``road_file`` (CSV of distance
+   [m], elevation [m]; :func:`read_profile`), resampled linearly onto the ``road_dx`` grid from
+   its first distance and interpolated as above. Elevations are taken relative to the first
+   point, so that the run starts level.
+
+In every sampled road the rear wheel runs on the front wheel's track ``t_d = (a1 + a2)/V``
+later, and the profile is flat (0) behind the start.
+
 Evaluation fills a table (:func:`road_table`) at many times in one compiled loop: the integrator
 asks for the road inputs at all its stage times once per communication step.
 """
@@ -25,7 +42,8 @@ import random
 
 from . import _jit
 from ._jit import kernel
-from .parameters import ROAD_BUMP, ROAD_RANDOM, ROAD_SINE
+from .parameters import (ISO_GD_N0, ISO_N0, ROAD_BUMP, ROAD_ISO, ROAD_PROFILE, ROAD_RANDOM,
+                         ROAD_SINE, SAMPLED_ROADS)
 
 # Layout of the road-parameter vector passed to kernels.
 RP_Y_R, RP_OMEGA, RP_V, RP_TD, RP_BUMP_H, RP_BUMP_L, RP_BUMP_X0, RP_DX = range(8)
@@ -33,6 +51,16 @@ N_ROAD_PARAMS = 8
 
 #: Samples drawn per independently seeded block of the random road.
 RANDOM_BLOCK = 4096
+#: Cosines of an ISO 8608 realisation. 1024 over the default band puts one every
+#: 0.0028 cycle/m: several per bin of any PSD estimate over a few hundred metres.
+ISO_COMPONENTS = 1024
+#: Seed offset of the ISO road's random stream, apart from the random road's blocks.
+_ISO_STREAM = 2**63
+#: Realisations kept per process (key: the road's parameters).
+_ISO_CACHE_SIZE = 8
+_iso_cache: dict = {}
+#: Largest road_file read [bytes] (a 50-km profile at 1-cm spacing is about 100 MB).
+MAX_PROFILE_BYTES = 200_000_000
 
 
 def road_param_vector(p: dict):
@@ -113,6 +141,216 @@ def _ar1(z, w, phi, gain):
     z[0] = 0.0
     for k in range(len(z) - 1):
         z[k + 1] = phi * z[k] + gain * w[k]
+
+
+def iso_gd_n0(p: dict) -> float:
+    """Gd(n0) [m^3] of the parameters: ``road_gd_n0`` when > 0, else the class's."""
+    return p["road_gd_n0"] if p["road_gd_n0"] > 0.0 else ISO_GD_N0[int(p["iso_class"])]
+
+
+def iso_psd(n, gd_n0: float, waviness: float, n_min: float, n_max: float):
+    """ISO 8608 displacement PSD Gd(n) [m^3] at spatial frequency ``n`` [cycle/m] (a number),
+    zero outside ``[n_min, n_max]``."""
+    if n < n_min or n > n_max:
+        return 0.0
+    return gd_n0 * (n / ISO_N0) ** (-waviness)
+
+
+def iso_band_integral(gd_n0: float, waviness: float, lo: float, hi: float) -> float:
+    """Closed-form integral of Gd(n) dn over ``[lo, hi]`` [m^2]: the variance it carries."""
+    if abs(waviness - 1.0) < 1e-12:
+        return gd_n0 * ISO_N0 * math.log(hi / lo)
+    e = 1.0 - waviness
+    return gd_n0 * ISO_N0 ** waviness * (hi**e - lo**e) / e
+
+
+def iso_components(gd_n0: float, waviness: float, n_min: float, n_max: float, seed: int):
+    """Frequencies [cycle/m], amplitudes [m] and phases [rad] of the ISO road's cosines.
+
+    Interval ``i`` of :data:`ISO_COMPONENTS` equal ones over ``[n_min, n_max]`` holds one
+    cosine at ``n_i = lo + u_i (hi - lo)`` with amplitude ``sqrt(2 int_lo^hi Gd dn)`` and phase
+    ``2 pi v_i``; ``u_i, v_i`` are uniforms of ``random.Random(2**63 + seed)`` (the Mersenne
+    Twister stream the standard library keeps stable for integer seeds).
+    """
+    uniform = random.Random(_ISO_STREAM + int(seed)).random
+    width = (n_max - n_min) / ISO_COMPONENTS
+    freqs, amps, phases = [], [], []
+    for i in range(ISO_COMPONENTS):
+        lo = n_min + i * width
+        hi = n_max if i == ISO_COMPONENTS - 1 else lo + width
+        freqs.append(lo + uniform() * (hi - lo))
+        amps.append(math.sqrt(2.0 * iso_band_integral(gd_n0, waviness, lo, hi)))
+        phases.append(2.0 * math.pi * uniform())
+    return freqs, amps, phases
+
+
+@kernel
+def _sum_of_cosines(z, freqs, amps, phases, dx):
+    """z[k] = sum_i amps[i] cos(2 pi freqs[i] k dx + phases[i]) - (the same at k = 0)."""
+    n = len(z)
+    for k in range(n):
+        z[k] = 0.0
+    two_pi = 2.0 * math.pi
+    for i in range(len(freqs)):
+        step = two_pi * freqs[i] * dx
+        cs = math.cos(step)
+        sn = math.sin(step)
+        a = amps[i]
+        c = math.cos(phases[i])
+        s = math.sin(phases[i])
+        for k in range(n):
+            z[k] += a * c
+            if (k + 1) % 1024 == 0:
+                # Re-anchor the rotation so that rounding cannot accumulate along the road.
+                angle = phases[i] + step * (k + 1)
+                c = math.cos(angle)
+                s = math.sin(angle)
+            else:
+                c, s = c * cs - s * sn, s * cs + c * sn
+    z0 = z[0]
+    for k in range(n):
+        z[k] -= z0
+
+
+def iso_road_samples(p: dict, n: int):
+    """The first ``n`` grid samples [m] (spacing ``road_dx``) of the ISO road of ``p``.
+
+    ``z[0] = 0`` (the run starts level); cached per process, so that a longer request extends
+    the cached realisation and a shorter one reuses it.
+    """
+    gd = iso_gd_n0(p)
+    key = (gd, float(p["road_waviness"]), float(p["road_n_min"]), float(p["road_n_max"]),
+           int(p["road_seed"]), float(p["road_dx"]))
+    hit = _iso_cache.get(key)
+    if hit is not None and len(hit) >= n:
+        return hit
+    n = max(int(n), 2 * len(hit) if hit is not None else 0)
+    freqs, amps, phases = iso_components(gd, p["road_waviness"], p["road_n_min"],
+                                         p["road_n_max"], p["road_seed"])
+    z = _jit.zeros(n)
+    _sum_of_cosines(z, _jit.array(freqs), _jit.array(amps), _jit.array(phases),
+                    float(p["road_dx"]))
+    if len(_iso_cache) >= _ISO_CACHE_SIZE and key not in _iso_cache:
+        _iso_cache.pop(next(iter(_iso_cache)))
+    _iso_cache[key] = z
+    return z
+
+
+def read_profile(path: str) -> tuple[list[float], list[float]]:
+    """Distance [m] and elevation [m] columns of a profile CSV.
+
+    Lines are ``distance, elevation`` (comma, semicolon, tab or spaces between); blank lines
+    and lines starting with ``#`` are skipped, and a first line that is not numeric is a header.
+
+    Raises
+    ------
+    ValueError
+        Naming the file and the reason: missing or unreadable, too large, a malformed or
+        non-finite line (with its number), fewer than 2 points, distance not increasing.
+    """
+    import os
+
+    try:
+        size = os.path.getsize(path)
+        if size > MAX_PROFILE_BYTES:
+            raise ValueError(f"road_file {path!r} is {size} bytes; at most "
+                             f"{MAX_PROFILE_BYTES} are read")
+        with open(path, encoding="utf-8") as fh:
+            lines = fh.read().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"road_file {path!r} cannot be read: "
+                         f"{getattr(exc, 'strerror', None) or exc}") from None
+    xs, zs = [], []
+    first = True
+    for number, raw in enumerate(lines, 1):
+        text = raw.strip()
+        if not text or text.startswith("#"):
+            continue
+        fields = text.replace(";", ",").replace("\t", ",").split(",")
+        if len(fields) == 1:
+            fields = text.split()
+        try:
+            if len(fields) < 2:
+                raise ValueError
+            x, z = float(fields[0]), float(fields[1])
+        except ValueError:
+            if first:
+                first = False
+                continue  # a header
+            raise ValueError(f"road_file {path!r} line {number}: {text[:60]!r} is not two "
+                             f"numbers (distance [m], elevation [m])") from None
+        first = False
+        if not (math.isfinite(x) and math.isfinite(z)):
+            raise ValueError(f"road_file {path!r} line {number}: non-finite value {text[:60]!r}")
+        if xs and not x > xs[-1]:
+            raise ValueError(f"road_file {path!r} line {number}: distance {x:g} m does not "
+                             f"increase (previous {xs[-1]:g} m)")
+        xs.append(x)
+        zs.append(z)
+    if len(xs) < 2:
+        raise ValueError(f"road_file {path!r} holds {len(xs)} point(s); at least 2 are needed")
+    return xs, zs
+
+
+def profile_samples(xs: list[float], zs: list[float], dx: float, n: int):
+    """``n`` samples [m] of the profile at ``xs[0] + k dx`` by linear interpolation, relative
+    to the first elevation. The caller checks that the grid stays inside the file."""
+    out = _jit.zeros(n)
+    j = 0
+    x0, z0 = xs[0], zs[0]
+    last = len(xs) - 1
+    for k in range(n):
+        x = x0 + k * dx
+        while j < last - 1 and xs[j + 1] < x:
+            j += 1
+        u = (x - xs[j]) / (xs[j + 1] - xs[j])
+        out[k] = zs[j] + min(max(u, 0.0), 1.0) * (zs[j + 1] - zs[j]) - z0
+    return out
+
+
+_profile_cache: dict = {}
+
+
+def load_profile(path: str) -> tuple[list[float], list[float]]:
+    """:func:`read_profile`, cached per process by path, size and modification time."""
+    import os
+
+    try:
+        st = os.stat(path)
+        key = (path, st.st_size, st.st_mtime_ns)
+    except OSError:
+        key = None
+    if key is not None and key in _profile_cache:
+        return _profile_cache[key]
+    data = read_profile(path)
+    if key is not None:
+        _profile_cache.clear()  # one file at a time: a profile can be large
+        _profile_cache[key] = data
+    return data
+
+
+def sampled_road(p: dict, n: int, profile=None):
+    """The first ``n`` grid samples [m] of the sampled road ``p["road"]`` (3, 4 or 5).
+
+    For a profile (5), ``profile`` is its ``(distances, elevations)``; :class:`ValueError`
+    when the file is shorter than the grid.
+    """
+    kind = int(p["road"])
+    if kind == ROAD_RANDOM:
+        return random_road_samples(p["road_sigma"], p["road_alpha"], p["road_dx"],
+                                   p["road_seed"], n)
+    if kind == ROAD_ISO:
+        return iso_road_samples(p, n)
+    if kind == ROAD_PROFILE:
+        xs, zs = profile
+        length = (n - 1) * p["road_dx"]
+        if xs[-1] - xs[0] < length:
+            raise ValueError(
+                f"road_file {p['road_file']!r} covers {xs[-1] - xs[0]:.6g} m but the run "
+                f"needs {length:.6g} m (V = {p['V']:g} m/s, with a {4 * p['road_dx']:g}-m "
+                f"margin): shorten the run or extend the file")
+        return profile_samples(xs, zs, p["road_dx"], n)
+    raise ValueError(f"road = {kind} is not a sampled road")
 
 
 def random_road_length_needed(t_end: float, p: dict) -> int:
@@ -230,12 +468,13 @@ def road_table(kind: int, rp, samples, t, left_limit_last: bool = False):
     """
     t = _jit.as_array(t)
     kind = int(kind)
-    if kind not in (ROAD_SINE, ROAD_BUMP, ROAD_RANDOM):
-        raise ValueError(f"road = {kind!r} is not one of 1 (sine), 2 (bump), 3 (random)")
-    if kind == ROAD_RANDOM and len(t):
+    if kind not in (ROAD_SINE, ROAD_BUMP, *SAMPLED_ROADS):
+        raise ValueError(f"road = {kind!r} is not one of 1 (sine), 2 (bump), 3 (random), "
+                         f"4 (iso), 5 (profile)")
+    if kind in SAMPLED_ROADS and len(t):
         reach = rp[RP_V] * _jit.largest(t)
         if reach >= (len(samples) - 2) * rp[RP_DX]:
-            raise ValueError(f"random road evaluated at x = {reach:.6g} m, beyond its generated "
+            raise ValueError(f"sampled road evaluated at x = {reach:.6g} m, beyond its generated "
                              f"length {(len(samples) - 2) * rp[RP_DX]:.6g} m")
     out = _jit.zeros(4 * len(t))
     fill_road_table(kind, rp, samples, t, bool(left_limit_last), out)
@@ -245,7 +484,7 @@ def road_table(kind: int, rp, samples, t, left_limit_last: bool = False):
 def input_breakpoints(kind: int, rp) -> tuple[float, ...]:
     """Times [s] where the road input is not C1 in time: the rear wheel meeting the sine.
 
-    The bump (1 - cos) and the Hermite random road are C1, so a fixed-step integrator loses no
+    The bump (1 - cos) and the Hermite sampled roads are C1, so a fixed-step integrator loses no
     order on them; the sine's rear onset is a jump in slope (and, through tyre damping, in
     force), so integration steps must end exactly there.
     """

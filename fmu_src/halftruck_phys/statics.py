@@ -54,3 +54,11 @@ def static_suspension_deflections(p: dict, g: float = G) -> tuple[float, float]:
     w_f, w_r = axle_loads(p["m_s"], p["a1"], p["a2"], g)
     return (cubic_spring_deflection(p["k1"], p["k2"], w_f),
             cubic_spring_deflection(p["k3"], p["k4"], w_r))
+
+
+def static_wheel_loads(p: dict, g: float = G) -> tuple[float, float]:
+    """Static loads of the front and rear wheels on the road [N]: the suspension's share of
+    the sprung weight plus the unsprung weight (whatever the mode: it is the load the tyre
+    carries at rest)."""
+    w_f, w_r = axle_loads(p["m_s"], p["a1"], p["a2"], g)
+    return w_f + p["m_uf"] * g, w_r + p["m_ur"] * g
