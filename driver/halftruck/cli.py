@@ -1,5 +1,5 @@
-"""Command line: ``halftruck validate | simulate | optimize | sweep | verify | export |
-check-host``.
+"""Command line: ``halftruck validate | simulate | optimize | sweep | verify | road-friendly |
+speeds | export | check-host``.
 
 Bad input exits with status 2 and one line that names the field and what is allowed; nothing is
 written in that case.
@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import sys
 from pathlib import Path
 
-from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_CODE, ROAD_DURATION, ROAD_NAMES
+from halftruck_phys.parameters import ROAD_DURATION
+
+from .road_spec import ROAD_SPEC_HELP
 
 DEFAULT_FMU = Path("models/HalfTruck.fmu")
 #: Longest simulated time one ``simulate`` call accepts [s] (a day), and most output samples.
@@ -102,7 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "DIR/indices.json and DIR/simulation.png.")
     s.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     s.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
-    s.add_argument("--road", choices=list(ROAD_CODE), help="road profile (default: sine)")
+    s.add_argument("--road", metavar="ROAD", help=f"road: {ROAD_SPEC_HELP} (default: sine)")
+    s.add_argument("--speed", type=_finite("--speed"), metavar="KMH",
+                   help="forward speed [km/h] (default: the parameter V, 50 km/h)")
     s.add_argument("--duration", type=_positive("--duration"), default=None,
                    help="simulated time [s], at most 86400 (default: "
                    + ", ".join(f"{d:g} for {r}" for r, d in ROAD_DURATION.items()) + ")")
@@ -122,6 +127,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--params", type=Path, metavar="TOML",
                    help="fixed FMU parameters (vehicle, mode) as for simulate")
     g.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
+    g.add_argument("--speed", type=_finite("--speed"), metavar="KMH",
+                   help="forward speed [km/h] (default: the parameter V, 50 km/h)")
+    g.add_argument("--road-friendly", action="store_true",
+                   help="add Directive 96/53/EC Annex II's conditions (body frequency <= 2 Hz, "
+                   "damping > 20 %%, dampers removed <= 50 %% of it) as constraints, from the "
+                   "model linearised about its static equilibrium")
 
     o = sub.add_parser("optimize", parents=[ga_flags], help="GA road-damage optimisation",
                        description="Minimise the FMU's road damage over the suspension for one "
@@ -129,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "DIR/convergence.png; checkpoints every generation and resumes when the "
                        "same command is run again.")
     o.add_argument("--suspension", required=True, choices=list(SUSPENSIONS))
-    o.add_argument("--road", required=True, choices=list(ROAD_CODE))
+    o.add_argument("--road", required=True, metavar="ROAD", help=f"road: {ROAD_SPEC_HELP}")
     o.add_argument("--s", required=True, type=_finite("--s"),
                    help="allowed static deflection [m], > 0")
     o.add_argument("--out", type=Path, required=True, metavar="DIR")
@@ -140,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "DIR/report.md. Finished points are never recomputed.")
     w.add_argument("--suspension", default="linear,nonlinear", help="comma list")
     w.add_argument("--road", default="sine,bump",
-                   help="comma list of " + ", ".join(ROAD_CODE))
+                   help=f"comma list of roads: {ROAD_SPEC_HELP} (default sine,bump)")
     w.add_argument("--s", default="0.05:0.23:0.02", help="START:STOP:STEP or comma list [m]")
     w.add_argument("--out", type=Path, required=True, metavar="DIR")
 
@@ -154,6 +165,44 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--seed", type=int, default=1, help="seed of the DE, in [0, 2^32) (1)")
     f.add_argument("--popsize", type=int, default=15, help="DE population per variable (15)")
     f.add_argument("--maxiter", type=int, default=60, help="DE generations (60)")
+
+    design = _Parser(add_help=False)
+    dg = design.add_argument_group("the design (parameters over the FMU's defaults)")
+    dg.add_argument("--result", type=Path, metavar="JSON",
+                    help="an optimize result.json: its final design and fixed parameters")
+    dg.add_argument("--params", type=Path, metavar="TOML",
+                    help="TOML file of parameters (over --result)")
+    dg.add_argument("--set", action="append", metavar="NAME=VALUE", dest="pairs",
+                    help="set one parameter (repeatable; wins over --params)")
+    dg.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
+    dg.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="simulation processes (1: serial; default: CPU count)")
+
+    r = sub.add_parser("road-friendly", parents=[design],
+                       help="EU road-friendly suspension test (Directive 96/53/EC Annex II)",
+                       description="Run the Annex II test in simulation at full load "
+                       "(preloaded mode): free oscillation of the body above the rear (driving) "
+                       "axle after driving off an 80 mm step at 5 km/h, a pull-down to 1.5x the "
+                       "axle load and release, and an 80 mm lift and drop, each with the "
+                       "dampers fitted and removed. Writes DIR/road_friendly.json and "
+                       "DIR/road_friendly.png and prints the verdict (exit status 0 either way).")
+    r.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+
+    q = sub.add_parser("speeds", parents=[design],
+                       help="a design on roads x speeds: damage, road stress, DLC, comfort",
+                       description="Simulate the design on each road at each speed and write "
+                       "DIR/speeds.json, DIR/speeds.csv, DIR/speeds.png and DIR/report.md "
+                       "(road damage, fourth-power road-stress factor, DLC, ISO 2631-1 "
+                       "weighted comfort against speed).")
+    q.add_argument("--road", default="iso:B,iso:C,iso:D",
+                   help=f"comma list of roads: {ROAD_SPEC_HELP} (default iso:B,iso:C,iso:D)")
+    q.add_argument("--speed", default="20:100:10",
+                   help="speeds [km/h]: START:STOP:STEP or a comma list (default 20:100:10)")
+    q.add_argument("--length", type=_positive("--length"), default=None,
+                   help="road length of every run [m] (default 500: the time is length / V)")
+    q.add_argument("--duration", type=_positive("--duration"), default=None,
+                   help="simulated time of every run [s], instead of a common --length")
+    q.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
 
     e = sub.add_parser("export", help="build the FMU for another machine, with HOSTING.md",
                        description="Build HalfTruck.fmu from this source tree into DIR, check "
@@ -229,10 +278,11 @@ def cmd_optimize(args) -> int:
     from .problem import SuspensionProblem
 
     settings = _settings(args)
-    params = read_params(args.params) if args.params else {}
+    params = _with_speed(read_params(args.params) if args.params else {}, args.speed)
     bounds = read_bounds(args.bounds) if args.bounds else {}
     problem = SuspensionProblem(args.suspension, args.road, args.s,
-                                bounds=bounds.get(args.suspension), base_params=params)
+                                bounds=bounds.get(args.suspension), base_params=params,
+                                road_friendly=args.road_friendly)
     model = _model_id(args.fmu)
     run_folder(args.out, problem, settings, model).check()
     _interruptible()
@@ -243,8 +293,10 @@ def cmd_optimize(args) -> int:
         executor.close()
     where = args.out / "result.json"
     if result.design is not None:
+        rf = result.road_friendly or {}
+        verdict = {True: "passes", False: "fails"}.get(rf.get("passed"), "has no verdict in")
         print(f"{result.message}; road damage {result.design.road_damage:.6g} N^4 "
-              f"({result.chosen}) -> {where}")
+              f"({result.chosen}); {verdict} the Annex II road-friendly test -> {where}")
     else:
         print(f"{result.message} -> {where}")
     return 0
@@ -254,18 +306,19 @@ def cmd_sweep(args) -> int:
     from .executors import make_executor
     from .param_files import read_bounds, read_params
     from .problem import SUSPENSIONS
+    from .road_spec import parse_roads
     from .sweep import check_sweep_folder, parse_s_grid, run_sweep, sweep_problems
 
     settings = _settings(args)
     suspensions = _split(args.suspension, SUSPENSIONS, "--suspension")
-    roads = _split(args.road, tuple(ROAD_CODE), "--road")
+    roads = [r.text for r in parse_roads(args.road)]
     try:
         s_values = parse_s_grid(args.s)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    params = read_params(args.params) if args.params else {}
+    params = _with_speed(read_params(args.params) if args.params else {}, args.speed)
     bounds = read_bounds(args.bounds) if args.bounds else {}
-    problems = sweep_problems(suspensions, roads, s_values, bounds, params)
+    problems = sweep_problems(suspensions, roads, s_values, bounds, params, args.road_friendly)
     check_sweep_folder(args.out, problems, settings, _model_id(args.fmu))
     _interruptible()
     executor = make_executor(args.fmu, args.workers)
@@ -323,15 +376,23 @@ def cmd_validate(args) -> int:
 
 def cmd_simulate(args) -> int:
     from .files import atomic_write, check_output_dir, ensure_output_dir, save_figure, write_json
+    from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_NAMES
+
     from .fmu_runner import FmuRunner
     from .param_files import parse_pairs, read_params
+    from .road_spec import parse_road
 
     params = read_params(args.params) if args.params else {}
     params.update(parse_pairs(args.pairs))
+    params = _with_speed(params, args.speed)
     if args.road:
-        params["road"] = ROAD_CODE[args.road]
-    road = ROAD_NAMES[params.get("road", PARAM_BY_NAME["road"].default)]
-    duration = args.duration or ROAD_DURATION[road]
+        spec = parse_road(args.road)
+        params.update(spec.params)
+        road, default_duration = spec.text, spec.duration
+    else:
+        road = ROAD_NAMES[params.get("road", PARAM_BY_NAME["road"].default)]
+        default_duration = ROAD_DURATION[road]
+    duration = args.duration or default_duration
     if duration > MAX_DURATION:
         raise UsageError(f"--duration {duration:g} s must be at most {MAX_DURATION:g} s")
     if args.interval > duration:
@@ -350,10 +411,109 @@ def cmd_simulate(args) -> int:
     lines += [",".join([f"{row[0]:.9g}", *(f"{v:.12g}" for v in list(row)[1:])])
               for row in table]
     atomic_write(args.out / "outputs.csv", "\n".join(lines) + "\n")
-    write_json(args.out / "indices.json", {"duration": duration, **run.to_dict()})
+    from .validate import comfort_sentence
+
+    comfort = comfort_sentence(run.indices, duration)
+    write_json(args.out / "indices.json", {"duration": duration, **run.to_dict(),
+                                           "iso_2631_1": comfort})
     save_figure(run.plot(title=f"{road} road, {duration:g} s"), args.out / "simulation.png")
     print(f"road_damage = {run.indices['road_damage']:.6g} N^4, ride_rms = "
-          f"{run.indices['ride_rms']:.6g} m/s^2 -> {args.out}")
+          f"{run.indices['ride_rms']:.6g} m/s^2, ride_rms_w = "
+          f"{run.indices['ride_rms_w']:.6g} m/s^2, DLC f/r = {run.indices['dlc_f']:.4f}/"
+          f"{run.indices['dlc_r']:.4f} -> {args.out}\n{comfort}")
+    return 0
+
+
+def _with_speed(params: dict, kmh: float | None) -> dict:
+    """``params`` with ``V`` from ``--speed`` [km/h] when given."""
+    from .road_spec import check_speed
+
+    if kmh is not None:
+        params = {**params, "V": check_speed(kmh)}
+    return params
+
+
+def _design_params(args) -> dict:
+    """FMU parameters of the design of ``--result``, ``--params`` and ``--set``, in that order."""
+    from .param_files import parse_pairs, read_params
+
+    params = {}
+    if args.result is not None:
+        from .results import OptimizationResult
+
+        try:
+            result = OptimizationResult.from_dict(json.loads(args.result.read_text()))
+        except OSError as exc:
+            raise UsageError(f"--result {args.result}: cannot be read "
+                             f"({exc.strerror or exc})") from None
+        except (ValueError, TypeError, KeyError, AttributeError) as exc:
+            raise UsageError(f"--result {args.result}: not a halftruck result.json "
+                             f"({type(exc).__name__})") from None
+        if result.design is None:
+            raise UsageError(f"--result {args.result}: the run has no design ({result.message})")
+        params.update(result.problem.get("base_params", {}))
+        params.update(result.design.params)
+    if args.params:
+        params.update(read_params(args.params))
+    params.update(parse_pairs(args.pairs))
+    return params
+
+
+def cmd_road_friendly(args) -> int:
+    from .executors import make_executor
+    from .files import check_output_dir, ensure_output_dir, save_figure, write_json
+    from .road_friendly import road_friendly_test
+
+    params = _design_params(args)
+    _check_workers(args.workers)
+    model = _model_id(args.fmu)
+    check_output_dir(args.out)
+    executor = make_executor(args.fmu, min(args.workers, 6))
+    try:
+        result = road_friendly_test(executor, params)
+    finally:
+        executor.close()
+    result.model = model
+    ensure_output_dir(args.out)
+    write_json(args.out / "road_friendly.json", result.to_dict())
+    save_figure(result.figure(), args.out / "road_friendly.png")
+    print(f"Directive 96/53/EC Annex II: {result.summary()} -> {args.out}")
+    return 0
+
+
+def cmd_speeds(args) -> int:
+    from .executors import make_executor
+    from .files import atomic_write, check_output_dir, ensure_output_dir, save_figure, write_json
+    from .road_spec import parse_roads, parse_speeds
+    from .speeds import DEFAULT_LENGTH, report, run_speed_study
+
+    params = _design_params(args)
+    roads = parse_roads(args.road)
+    speeds = parse_speeds(args.speed)
+    if args.duration is not None and args.length is not None:
+        raise UsageError("--length and --duration exclude each other: give one")
+    longest = args.duration or (args.length or DEFAULT_LENGTH) / (min(speeds) / 3.6)
+    if longest > MAX_DURATION:
+        raise UsageError(f"the longest run would be {longest:g} s; at most {MAX_DURATION:g} s")
+    _check_workers(args.workers)
+    _model_id(args.fmu)
+    check_output_dir(args.out)
+    _interruptible()
+    executor = make_executor(args.fmu, args.workers)
+    try:
+        study = run_speed_study(executor, params, roads, speeds,
+                                length=args.length or DEFAULT_LENGTH, duration=args.duration,
+                                log=_log)
+    finally:
+        executor.close()
+    ensure_output_dir(args.out)
+    write_json(args.out / "speeds.json", study.to_dict())
+    atomic_write(args.out / "speeds.csv", study.table_csv())
+    save_figure(study.figure(), args.out / "speeds.png")
+    atomic_write(args.out / "report.md", report(study))
+    failed = sum(p.indices is None for p in study.points)
+    print(f"{len(study.points)} runs ({failed} failed) in {study.wall_time_s:.1f} s -> "
+          f"{args.out / 'report.md'}")
     return 0
 
 
@@ -388,6 +548,7 @@ _INTERRUPTED = {
     "sweep": "finished points and every finished simulation of the current one are kept: run "
              "the same command again to resume",
     "verify": "verification keeps no checkpoint: run it again to start over",
+    "speeds": "a speed study keeps no checkpoint: run it again to start over",
 }
 
 
@@ -397,6 +558,8 @@ def main(argv: list[str] | None = None) -> int:
     from .fmu_runner import FmuFileError, FmuRunError
     from .param_files import InputFileError
     from .problem import ProblemError
+    from .road_friendly import RoadFriendlyError
+    from .road_spec import RoadSpecError
     from .run_folder import RunFolderError
     from .verify import SweepFileError
 
@@ -406,16 +569,17 @@ def main(argv: list[str] | None = None) -> int:
         command = args.command
         return {"validate": cmd_validate, "simulate": cmd_simulate, "optimize": cmd_optimize,
                 "sweep": cmd_sweep, "verify": cmd_verify, "export": cmd_export,
-                "check-host": cmd_check_host}[command](args)
+                "check-host": cmd_check_host, "road-friendly": cmd_road_friendly,
+                "speeds": cmd_speeds}[command](args)
     except (UsageError, InputFileError, ProblemError, RunFolderError, OutputError,
-            FmuFileError, ExecutorError, SweepFileError) as exc:
+            FmuFileError, ExecutorError, SweepFileError, RoadSpecError) as exc:
         print(f"halftruck: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"halftruck: interrupted; {_INTERRUPTED.get(command, 'nothing is kept')}",
               file=sys.stderr)
         return 130
-    except FmuRunError as exc:  # an FMU failure: one line, not a traceback
+    except (FmuRunError, RoadFriendlyError) as exc:  # an FMU failure: one line, no traceback
         print(f"halftruck: error: {exc}", file=sys.stderr)
         return 1
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import interrupt
 from .design import Design
-from .problem import CONSTRAINTS, SuspensionProblem
+from .problem import SuspensionProblem
 
 #: Objective given to scipy for a failed or non-positive road damage (log scale): worse than
 #: any real design (log(1e30 N^4) is 69).
@@ -131,7 +131,7 @@ class ScipyAdapter:
     def constraints(self, u):
         """The constraint values of :data:`~halftruck.problem.CONSTRAINTS`, ``<= 0`` when met:
         shape ``(m,)`` for one point, ``(m, S)`` for a batch."""
-        values = np.array([[self._constraint(d, c) for c in CONSTRAINTS]
+        values = np.array([[self._constraint(d, c) for c in self.problem.constraint_names]
                            for d in self.designs(u)]).T
         return values[:, 0] if np.ndim(u) == 1 else values
 

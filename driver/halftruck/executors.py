@@ -1,7 +1,9 @@
 """Where simulations run: in this process, or in a pool of worker processes.
 
 An executor takes a batch of FMU parameter dicts and returns, in order, one outcome per dict:
-``(indices, "")`` on success or ``(None, reason)`` when the FMU reported an error. It names
+``(indices, "")`` on success or ``(None, reason)`` when the FMU reported an error
+(:meth:`Executor.map_runs`); :meth:`Executor.map_traces` does the same for runs whose time
+series are wanted (``({"time", "series", "indices"}, "")``). It names
 the model it runs (``model_id``: the FMU's SHA-256), which is part of every run's identity.
 Each worker holds one FMU instance for its whole life and resets it between candidates.
 Anything with the same two methods and attribute (a Dask client wrapper, say) can be plugged in.
@@ -30,6 +32,10 @@ class Executor(Protocol):
     def map_runs(self, runs: list[dict], stop_time: float) -> list[Outcome]:
         """Simulate each parameter dict for ``stop_time`` seconds; return outcomes in order."""
 
+    def map_traces(self, jobs: list[tuple[dict, float]], interval: float,
+                   outputs: tuple) -> list[Outcome]:
+        """Simulate each ``(params, stop_time)`` sampling ``outputs`` every ``interval`` [s]."""
+
     def close(self) -> None:
         """Release workers and FMU instances."""
 
@@ -41,6 +47,16 @@ def _run_one(runner, params: dict, stop_time: float) -> Outcome:
         return runner.run(params, stop_time).indices, ""
     except FmuRunError as exc:
         return None, str(exc)
+
+
+def _trace_one(runner, params: dict, stop_time: float, interval: float, outputs) -> Outcome:
+    from .fmu_runner import FmuRunError
+
+    try:
+        run = runner.run(params, stop_time, output_interval=interval, outputs=outputs)
+    except FmuRunError as exc:
+        return None, str(exc)
+    return {"time": run.time, "series": run.series, "indices": run.indices}, ""
 
 
 class SerialExecutor:
@@ -56,6 +72,9 @@ class SerialExecutor:
 
     def map_runs(self, runs, stop_time):
         return [_run_one(self.runner, p, stop_time) for p in runs]
+
+    def map_traces(self, jobs, interval, outputs):
+        return [_trace_one(self.runner, p, t, interval, outputs) for p, t in jobs]
 
     def close(self):
         self.runner.close()
@@ -88,6 +107,13 @@ def _worker_batch(args):
     if _worker_runner is None:
         raise ExecutorError(f"a simulation worker could not start: {_worker_failure}")
     return [_run_one(_worker_runner, p, stop_time) for p in runs]
+
+
+def _worker_traces(args):
+    jobs, interval, outputs = args
+    if _worker_runner is None:
+        raise ExecutorError(f"a simulation worker could not start: {_worker_failure}")
+    return [_trace_one(_worker_runner, p, t, interval, outputs) for p, t in jobs]
 
 
 class ProcessExecutor:
@@ -127,16 +153,23 @@ class ProcessExecutor:
             raise ExecutorError("a simulation worker died (killed or crashed); the batch was "
                                 "not finished") from None
 
-    def map_runs(self, runs, stop_time):
-        if not runs:
+    def _chunked(self, fn, items: list, *extra) -> list:
+        """``fn`` over one contiguous chunk of ``items`` per worker; results in order."""
+        if not items:
             return []
-        n = min(self.workers, len(runs))
-        size = -(-len(runs) // n)
-        chunks = [(runs[i:i + size], stop_time) for i in range(0, len(runs), size)]
+        n = min(self.workers, len(items))
+        size = -(-len(items) // n)
+        chunks = [(items[i:i + size], *extra) for i in range(0, len(items), size)]
         out = []
-        for part in self._gather([(_worker_batch, c) for c in chunks]):
+        for part in self._gather([(fn, c) for c in chunks]):
             out.extend(part)
         return out
+
+    def map_runs(self, runs, stop_time):
+        return self._chunked(_worker_batch, runs, stop_time)
+
+    def map_traces(self, jobs, interval, outputs):
+        return self._chunked(_worker_traces, jobs, interval, tuple(outputs))
 
     def close(self):
         pool, self.pool = getattr(self, "pool", None), None

@@ -25,6 +25,7 @@ from .problem import SuspensionProblem
 from .progress import Progress
 from .refinement import refine
 from .results import GARun, OptimizationResult
+from .road_friendly import RoadFriendlyError, road_friendly_test
 from .run_folder import RunFolder, identity
 
 
@@ -81,6 +82,19 @@ def optimize(problem: SuspensionProblem, executor, settings: GASettings | None =
     finally:
         if folder is not None:
             folder.close()
+
+
+def annex_verdict(executor, problem: SuspensionProblem, design) -> dict:
+    """Directive 96/53/EC Annex II verdict of ``design`` (six simulations), or its failure;
+    None from an executor that runs no time series (an analytic stand-in)."""
+    if not hasattr(executor, "map_traces"):
+        return None
+    if design.error:
+        return {"passed": None, "error": f"the design's run failed: {design.error}"}
+    try:
+        return road_friendly_test(executor, problem.to_params(design.x)).verdict()
+    except RoadFriendlyError as exc:
+        return {"passed": None, "error": str(exc)}
 
 
 def _label(problem: SuspensionProblem) -> str:
@@ -177,10 +191,11 @@ def _run(problem, executor, settings, folder, replay, log, progress,
         save()  # whatever ended the run, what was simulated is kept
         raise
     accepted = refinement is not None and refinement.accepted
-    result = OptimizationResult(message=message,
-                                design=refinement.design if accepted else ga_best,
+    final = refinement.design if accepted else ga_best
+    result = OptimizationResult(message=message, design=final,
                                 chosen="refinement" if accepted else "ga", ga=ga_run,
-                                refinement=refinement, **_base(problem, settings, executor))
+                                refinement=refinement, **_base(problem, settings, executor),
+                                road_friendly=annex_verdict(executor, problem, final))
     result.wall_time_s = time.monotonic() - t_start
     if folder is not None:
         from .plots import convergence_figure

@@ -4,7 +4,9 @@ Minimise the road-damage index of the FMU over the suspension design variables, 
 
 * static deflection of each suspension <= ``s`` (from its static axle load, solving
   ``k d + k' d^3 = W`` in closed form: no simulation needed), and
-* maximum dynamic suspension travel ``|defl| <= travel_limit`` (0.2 m) on each axle over the run.
+* maximum dynamic suspension travel ``|defl| <= travel_limit`` (0.2 m) on each axle over the run,
+* optionally (``road_friendly``) Directive 96/53/EC Annex II's three conditions, from the model
+  linearised about its static equilibrium (:func:`halftruck.road_friendly.linear_checks`).
 
 Constraints are returned as ``g <= 0`` values normalised by their limits. Ranking uses
 feasibility first (Deb's rules): any feasible design beats any infeasible one, feasible designs
@@ -17,16 +19,19 @@ import math
 
 import numpy as np
 
-from halftruck_phys.parameters import (ROAD_CODE, ROAD_DURATION, SUSPENSION_NAMES, ParameterError,
-                                      coerce_parameter, defaults)
+from halftruck_phys.parameters import (ROAD_PROFILE, SUSPENSION_NAMES, ParameterError,
+                                       coerce_parameter, defaults)
+from halftruck_phys.roads import load_profile
 from halftruck_phys.statics import axle_loads, cubic_spring_deflection
 
 from .design import Design
+from .road_friendly import LINEAR_CONSTRAINTS, linear_checks
+from .road_spec import RoadSpecError, parse_road
 
 SUSPENSIONS = ("linear", "nonlinear")
-ROADS = tuple(ROAD_CODE)
 TRAVEL_LIMIT = 0.2
-#: Constraint names, each a normalised ``g <= 0`` (the order of every constraint vector).
+#: Constraint names, each a normalised ``g <= 0`` (the order of every constraint vector);
+#: a road-friendly problem adds :data:`~halftruck.road_friendly.LINEAR_CONSTRAINTS`.
 CONSTRAINTS = ("static_front", "static_rear", "travel_front", "travel_rear")
 
 #: The study's eq. 14 bounds in SI: N/m, N/m^3, N s/m.
@@ -79,8 +84,9 @@ class SuspensionProblem:
     ----------
     suspension : {"linear", "nonlinear"}
         Linear: variables k_sf, k_sr, c_sf, c_sr (k2 = k4 = 0). Nonlinear: k1..k4, c_sf, c_sr.
-    road : {"sine", "bump", "random"}
-        Road profile; the simulated time follows ``ROAD_DURATION`` unless ``duration`` is given.
+    road : str
+        Road specification (``halftruck.road_spec``: sine, bump, random, iso:C, profile:PATH);
+        the simulated time follows ``ROAD_DURATION`` unless ``duration`` is given.
     s : float
         Allowed static deflection [m], > 0.
     bounds : dict, optional
@@ -91,15 +97,19 @@ class SuspensionProblem:
         Maximum dynamic suspension travel [m].
     duration : float, optional
         Simulated time [s].
+    road_friendly : bool
+        Add Annex II's frequency, damping and removed-damper conditions (linearised).
     """
 
     def __init__(self, suspension: str, road: str, s: float, *, bounds: dict | None = None,
                  base_params: dict | None = None, travel_limit: float = TRAVEL_LIMIT,
-                 duration: float | None = None):
+                 duration: float | None = None, road_friendly: bool = False):
         if suspension not in SUSPENSIONS:
             raise ProblemError(f"suspension {suspension!r} unknown; allowed: linear, nonlinear")
-        if road not in ROADS:
-            raise ProblemError(f"road {road!r} unknown; allowed: {', '.join(ROADS)}")
+        try:
+            spec = parse_road(road)
+        except RoadSpecError as exc:
+            raise ProblemError(str(exc)) from None
         if isinstance(s, bool) or not (isinstance(s, (int, float)) and math.isfinite(s)
                                        and s > 0):
             raise ProblemError(f"s = {s!r} must be a finite static deflection > 0 m")
@@ -107,10 +117,13 @@ class SuspensionProblem:
                 and travel_limit > 0):
             raise ProblemError(f"travel_limit = {travel_limit!r} must be > 0 m")
         self.suspension = suspension
-        self.road = road
+        self.road_spec = spec
+        self.road = spec.text
+        self.road_friendly = bool(road_friendly)
+        self.constraint_names = CONSTRAINTS + (LINEAR_CONSTRAINTS if self.road_friendly else ())
         self.s = float(s)
         self.travel_limit = float(travel_limit)
-        self.duration = float(duration) if duration is not None else ROAD_DURATION[road]
+        self.duration = float(duration) if duration is not None else spec.duration
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ProblemError(f"duration = {duration!r} must be a finite time > 0 s")
         box = design_box(suspension, bounds)
@@ -123,9 +136,22 @@ class SuspensionProblem:
                 params[name] = coerce_parameter(name, value)
             except ParameterError as exc:
                 raise ProblemError(f"base_params: {exc}") from None
-        params["road"] = ROAD_CODE[road]
+        params.update(spec.params)
         self.base_params = params
+        if params["road"] == ROAD_PROFILE:
+            self._check_profile_length()
         self.loads = axle_loads(params["m_s"], params["a1"], params["a2"])
+
+    def _check_profile_length(self) -> None:
+        p = self.base_params
+        try:
+            xs, _ = load_profile(p["road_file"])
+        except ValueError as exc:
+            raise ProblemError(str(exc)) from None
+        need = p["V"] * self.duration + 4 * p["road_dx"]
+        if xs[-1] - xs[0] < need:
+            raise ProblemError(f"road {self.road}: the profile covers {xs[-1] - xs[0]:.6g} m; "
+                               f"{self.duration:g} s at {p['V'] * 3.6:g} km/h need {need:.6g} m")
 
     @property
     def n_var(self) -> int:
@@ -188,22 +214,25 @@ class SuspensionProblem:
             if bad:
                 error = f"non-finite {', '.join(bad)} ({', '.join(str(indices.get(n)) for n in bad)})"
         if error or indices is None:
-            g.update({"travel_front": math.nan, "travel_rear": math.nan})
+            g.update({c: math.nan for c in self.constraint_names if c not in g})
             return Design(x=x, params=self.suspension_params(x), road_damage=math.nan,
                           indices={}, static_deflection=static, constraints=g,
                           violation=FAILED_VIOLATION, error=error or "no result")
         g["travel_front"] = (indices["max_defl_f"] - self.travel_limit) / self.travel_limit
         g["travel_rear"] = (indices["max_defl_r"] - self.travel_limit) / self.travel_limit
-        violation = float(sum(max(0.0, g[c]) for c in CONSTRAINTS))
+        if self.road_friendly:
+            g.update(linear_checks(self.to_params(x)))
+        violation = float(sum(max(0.0, g[c]) for c in self.constraint_names))
         return Design(x=x, params=self.suspension_params(x),
                       road_damage=float(indices["road_damage"]), indices=dict(indices),
-                      static_deflection=static, constraints={c: g[c] for c in CONSTRAINTS},
-                      violation=violation)
+                      static_deflection=static,
+                      constraints={c: g[c] for c in self.constraint_names}, violation=violation)
 
     def describe(self) -> dict:
         """Everything that defines the problem, as JSON data (see :meth:`from_description`)."""
         return {"suspension": self.suspension, "road": self.road, "s": self.s,
                 "travel_limit": self.travel_limit, "duration": self.duration,
+                "road_friendly": self.road_friendly,
                 "bounds": {n: [float(lo), float(hi)] for n, lo, hi in
                            zip(self.names, self.xl, self.xu)},
                 "base_params": self.base_params}
@@ -215,6 +244,7 @@ class SuspensionProblem:
             bounds = {n: tuple(v) for n, v in desc["bounds"].items()}
             return cls(desc["suspension"], desc["road"], desc["s"], bounds=bounds,
                        base_params=desc["base_params"], travel_limit=desc["travel_limit"],
-                       duration=desc["duration"])
+                       duration=desc["duration"],
+                       road_friendly=bool(desc.get("road_friendly", False)))
         except (KeyError, TypeError, AttributeError) as exc:
             raise ProblemError(f"problem record is incomplete or malformed ({exc!r})") from None

@@ -117,13 +117,15 @@ class ReferenceModel:
         d = self.G @ q
         return self.K @ q + self.G.T @ (self.k_cubic * d**3)
 
+    def tangent_stiffness(self, q: np.ndarray) -> np.ndarray:
+        """d(restoring)/dq at ``q``: springs linearised as ``k + 3 k' d^2`` [N/m, N m/rad]."""
+        return self.K + self.G.T @ np.diag(3.0 * self.k_cubic * (self.G @ q) ** 2) @ self.G
+
     def static_equilibrium(self, gvec: np.ndarray | None = None) -> np.ndarray:
         """Absolute coordinates where springs carry gravity (``gvec``, default the mode's) on
         a flat road."""
         gvec = self.gvec if gvec is None else gvec
-        sol = root(lambda q: self.restoring(q) + gvec, np.zeros(4),
-                   jac=lambda q: self.K + self.G.T @ np.diag(3.0 * self.k_cubic
-                                                            * (self.G @ q) ** 2) @ self.G,
+        sol = root(lambda q: self.restoring(q) + gvec, np.zeros(4), jac=self.tangent_stiffness,
                    method="hybr")
         residual = np.max(np.abs(self.restoring(sol.x) + gvec))
         if residual > 1e-8 * np.max(np.abs(gvec)):

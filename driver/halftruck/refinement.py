@@ -6,7 +6,6 @@ import numpy as np
 
 from .design import Design
 from .evaluation import Evaluator, ScipyAdapter
-from .problem import CONSTRAINTS
 from .results import Refinement
 
 
@@ -34,7 +33,7 @@ def refine(evaluator: Evaluator, start: Design, budget: int) -> Refinement:
     scipy_view = ScipyAdapter(evaluator)
     # COBYLA's "ineq" means fun(u) >= 0; ours are c(u) <= 0.
     cons = [{"type": "ineq", "fun": (lambda u, f=scipy_view.constraint(c): -f(u))}
-            for c in CONSTRAINTS]
+            for c in problem.constraint_names]
     res = minimize(scipy_view.objective, problem.to_unit(start.x), method="COBYLA",
                    constraints=cons, bounds=scipy_view.bounds,
                    options={"maxiter": budget, "rhobeg": 0.05, "tol": 1e-7})

@@ -112,6 +112,9 @@ class OptimizationResult:
     model : str
         SHA-256 of the FMU (or the executor's model label) the designs were simulated with.
     wall_time_s : float
+    road_friendly : dict or None
+        Directive 96/53/EC Annex II verdict of :attr:`design` (simulated test; see
+        :meth:`halftruck.road_friendly.RoadFriendlyResult.verdict`).
     """
 
     suspension: str
@@ -127,6 +130,7 @@ class OptimizationResult:
     settings: dict = field(default_factory=dict)
     model: str = ""
     wall_time_s: float = 0.0
+    road_friendly: dict | None = None
 
     @property
     def feasible(self) -> bool:
@@ -150,7 +154,7 @@ class OptimizationResult:
                   "ga": self.ga.to_dict() if self.ga else None,
                   "refinement": self.refinement.to_dict() if self.refinement else None,
                   "problem": self.problem, "settings": self.settings, "model": self.model,
-                  "wall_time_s": self.wall_time_s})
+                  "wall_time_s": self.wall_time_s, "road_friendly": self.road_friendly})
         return jsonable(d)
 
     @classmethod
@@ -166,4 +170,5 @@ class OptimizationResult:
                    else None,
                    min_static_deflection=d.get("min_static_deflection"),
                    problem=dict(d["problem"]), settings=dict(d["settings"]),
-                   model=str(d.get("model", "")), wall_time_s=float(d.get("wall_time_s", 0.0)))
+                   model=str(d.get("model", "")), wall_time_s=float(d.get("wall_time_s", 0.0)),
+                   road_friendly=d.get("road_friendly"))

@@ -14,7 +14,7 @@ import json
 import math
 from pathlib import Path
 
-from halftruck_phys.parameters import ROAD_CODE, defaults
+from halftruck_phys.parameters import defaults
 
 from . import interrupt
 from .files import FolderLock, check_output_dir, ensure_output_dir
@@ -22,6 +22,7 @@ from .ga import GASettings
 from .optimize import optimize, run_folder
 from .problem import SuspensionProblem
 from .results import OptimizationResult
+from .road_spec import parse_road, road_slug
 from .study import initial_setup
 
 #: Most points one sweep may hold (the study's grid has 40).
@@ -79,12 +80,15 @@ def _s_tag(s: float) -> str:
 
 
 def point_dir(root: Path, suspension: str, road: str, s: float) -> Path:
-    return Path(root) / "points" / f"{suspension}_{road}_s{_s_tag(s)}"
+    """Run folder of one point; ``road`` is a road specification (its file-safe slug names it)."""
+    return Path(root) / "points" / f"{suspension}_{road_slug(road)}_s{_s_tag(s)}"
 
 
-def sweep_problems(suspensions, roads, s_values, bounds=None, base_params=None):
+def sweep_problems(suspensions, roads, s_values, bounds=None, base_params=None,
+                   road_friendly: bool = False):
     """The sweep's problems, in its order (suspension, then road, then s)."""
-    return [SuspensionProblem(su, ro, s, bounds=(bounds or {}).get(su), base_params=base_params)
+    return [SuspensionProblem(su, ro, s, bounds=(bounds or {}).get(su), base_params=base_params,
+                              road_friendly=road_friendly)
             for su in suspensions for ro in roads for s in s_values]
 
 
@@ -112,11 +116,63 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
                                     out_dir=point_dir(out, problem.suspension, problem.road,
                                                       problem.s), log=log, progress=progress))
         initial = initial_setups(executor, problems)
+        standards = standards_check(executor, results, problems, log)
         # Finished points never change, so an earlier verification still applies to them.
         verify_path = out / "verify.json"
         verify = json.loads(verify_path.read_text()) if verify_path.is_file() else None
-        write_outputs(out, results, initial, verify=verify)
+        write_outputs(out, results, initial, verify=verify, standards=standards)
     return results
+
+
+#: The road every sweep's optima are also judged on.
+JUDGING_ROAD = "iso:C"
+
+
+def standards_check(executor, results: list[OptimizationResult], problems,
+                    log=print) -> dict | None:
+    """Each (suspension, road)'s best design and the study's initial set-up of that suspension
+    on an ISO 8608 class C road (the optimisation's vehicle, speed and mode, over
+    :data:`~halftruck.speeds.DEFAULT_LENGTH` of road), with the Annex II verdict of each;
+    None from an executor that runs no time series (an analytic stand-in has no FMU)."""
+    if not hasattr(executor, "map_traces"):
+        return None
+    from .road_friendly import RoadFriendlyError, road_friendly_tests
+    from .speeds import DEFAULT_LENGTH
+    from .sweep_report import best_points
+
+    iso = parse_road(JUDGING_ROAD)
+    log(f"judging the optima on {iso.text} and by Directive 96/53/EC Annex II")
+    rows, jobs = [], []
+    first = {}
+    for p in problems:
+        first.setdefault(p.suspension, p)
+    for (susp, road), r in sorted(best_points(results).items()):
+        prob = SuspensionProblem.from_description(r.problem)
+        rows.append({"suspension": susp, "road": road, "design": f"optimum at s = {r.s:g} m",
+                     "road_friendly": r.road_friendly})
+        jobs.append({**prob.to_params(r.design.x), **iso.params})
+    initial_params = {}
+    for susp, p in sorted(first.items()):
+        params = {**p.base_params, **initial_setup(susp)}
+        initial_params[susp] = params
+        rows.append({"suspension": susp, "road": "-", "design": "initial set-up (Table "
+                     f"{3 if susp == 'linear' else 4})"})
+        jobs.append({**params, **iso.params})
+    try:
+        verdicts = road_friendly_tests(executor, list(initial_params.values()))
+        for row in rows:
+            if row["road"] == "-":
+                row["road_friendly"] = verdicts[list(initial_params).index(row["suspension"])
+                                                ].verdict()
+    except RoadFriendlyError as exc:
+        for row in rows:
+            row.setdefault("road_friendly", {"passed": None, "error": str(exc)})
+    speed = jobs[0]["V"] if jobs else 50 / 3.6
+    for row, params in zip(rows, jobs):
+        (indices, error), = executor.map_runs([params], DEFAULT_LENGTH / params["V"])
+        row.update({"indices": indices, "error": error})
+    return {"iso": {"road": iso.text, "speed_kmh": speed * 3.6, "length_m": DEFAULT_LENGTH,
+                    "rows": rows}}
 
 
 def initial_setups(executor, problems) -> dict:
@@ -131,8 +187,7 @@ def initial_setups(executor, problems) -> dict:
         key = f"{p.suspension}/{p.road}"
         if key in out:
             continue
-        params = {**defaults(), **p.base_params, **initial_setup(p.suspension),
-                  "road": ROAD_CODE[p.road]}
+        params = {**defaults(), **p.base_params, **initial_setup(p.suspension)}
         (indices, error), = executor.map_runs([params], p.duration)
         out[key] = {"road_damage": indices["road_damage"] if indices else None,
                     "ride_rms": indices["ride_rms"] if indices else None,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from .files import atomic_write, save_figure, write_json
 from .ga import GASettings
 from .problem import SuspensionProblem
 from .results import OptimizationResult
+from .road_spec import road_slug
 from .study import (STUDY_NL_VS_LIN, STUDY_PI, STUDY_S, STUDY_TABLE, STUDY_TABLE5_S005,
                     STUDY_TABLE6_K_SF, STUDY_VS_INITIAL)
 
@@ -38,8 +40,8 @@ def _pct_less(ref, new):
     return 100.0 * (ref - new) / ref
 
 
-def comparisons(results: list[OptimizationResult], initial: dict) -> dict:
-    """Tables 7/11 (best design vs initial set-up) and Table 8 (nonlinear vs linear)."""
+def best_points(results: list[OptimizationResult]) -> dict:
+    """(suspension, road) -> the point of least road damage (the smallest s that reaches it)."""
     best: dict[tuple, OptimizationResult] = {}
     for key in {(r.suspension, r.road) for r in results}:
         pts = [r for r in results if (r.suspension, r.road) == key and r.feasible]
@@ -50,6 +52,12 @@ def comparisons(results: list[OptimizationResult], initial: dict) -> dict:
         # that reaches it (within 1e-6), as the study reports the s of its minimum.
         best[key] = min((r for r in pts if r.design.road_damage <= low * (1 + 1e-6)),
                         key=lambda r: r.s)
+    return best
+
+
+def comparisons(results: list[OptimizationResult], initial: dict) -> dict:
+    """Tables 7/11 (best design vs initial set-up) and Table 8 (nonlinear vs linear)."""
+    best = best_points(results)
     vs_initial = []
     for (susp, road), r in sorted(best.items()):
         init = initial.get(f"{susp}/{road}", {})
@@ -129,15 +137,18 @@ def _table(results: list[OptimizationResult], susp: str, road: str, verify: dict
 
 
 def write_outputs(out: Path, results: list[OptimizationResult], initial: dict,
-                  verify: dict | None = None) -> None:
+                  verify: dict | None = None, standards: dict | None = None) -> None:
     """sweep.json, tables (Markdown + CSV), Figs. 4/8 and report.md."""
     from .plots import sweep_figure
 
     out = Path(out)
     comp = comparisons(results, initial)
+    if standards is None:  # a re-write (verify) keeps the standards check of the run
+        old = out / "sweep.json"
+        standards = json.loads(old.read_text()).get("standards") if old.is_file() else None
     write_json(out / "sweep.json", {"points": [point_record(r) for r in results],
                                     "initial_setup": initial, "comparisons": comp,
-                                    "verify": verify})
+                                    "verify": verify, "standards": standards})
     md = ["# Optimised suspensions, laid out like the study's tables", ""]
     combos = sorted({(r.suspension, r.road) for r in results},
                     key=lambda k: (k[1], k[0] != "nonlinear"))
@@ -147,7 +158,7 @@ def write_outputs(out: Path, results: list[OptimizationResult], initial: dict,
         w = csv.writer(buf, lineterminator="\r\n")
         w.writerow(head)
         w.writerows(body)
-        atomic_write(out / f"table_{susp}_{road}.csv", buf.getvalue())
+        atomic_write(out / f"table_{susp}_{road_slug(road)}.csv", buf.getvalue())
         n = STUDY_TABLE.get((susp, road))
         md += [f"## {susp.capitalize()} suspension, {road} road"
                + (f" (study Table {n})" if n else ""), "",
@@ -157,8 +168,58 @@ def write_outputs(out: Path, results: list[OptimizationResult], initial: dict,
     md += _comparison_md(comp, results)
     atomic_write(out / "tables.md", "\n".join(md) + "\n")
     for road in sorted({r.road for r in results}):
-        save_figure(sweep_figure(results, road=road), out / f"road_damage_vs_s_{road}.png")
-    atomic_write(out / "report.md", report_text(results, comp, verify, "\n".join(md)))
+        save_figure(sweep_figure(results, road=road),
+                    out / f"road_damage_vs_s_{road_slug(road)}.png")
+    atomic_write(out / "report.md", report_text(results, comp, verify, "\n".join(md))
+                 + standards_md(results, standards))
+
+
+def standards_md(results: list[OptimizationResult], standards: dict | None) -> str:
+    """The report's section on the ISO 8608 class C road and the Annex II test."""
+    if not standards:
+        return ""
+    iso = standards["iso"]
+    lines = ["", f"## The optima on an ISO 8608 class C road and in the EU road-friendly test", "",
+             f"Each best design (and the study's initial set-up for comparison) on "
+             f"{iso['road']} at {iso['speed_kmh']:g} km/h over {iso['length_m']:g} m of road, "
+             f"same vehicle and mode as its optimisation; road stress is mean((W+F)^4)/W^4 of "
+             f"the total wheel load, DLC the standard deviation of the wheel load over the "
+             f"static one, a_w the ISO 2631-1 weighted r.m.s. The Annex II verdict is the "
+             f"simulated test of Directive 96/53/EC (`halftruck road-friendly`, docs/model.md).",
+             "", "| suspension | optimised on | design | road damage [10^13 N^4] | road stress f / r "
+             "| DLC f / r | a_w [m/s^2] | Annex II | body f [Hz] | D [%] | D removed [%] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for row in iso["rows"]:
+        x = row["indices"]
+        rf = row.get("road_friendly") or {}
+        if x is None:
+            lines.append(f"| {row['suspension']} | {row['road']} | {row['design']} | failed: "
+                         f"{row['error']} ||||||||")
+            continue
+        verdict = {True: "PASS", False: "FAIL"}.get(rf.get("passed"), "-")
+        lines.append(
+            f"| {row['suspension']} | {row['road']} | {row['design']} | "
+            f"{x['road_damage'] / 1e13:.4g} | {x['road_stress_f']:.4f} / "
+            f"{x['road_stress_r']:.4f} | {x['dlc_f']:.4f} / {x['dlc_r']:.4f} | "
+            f"{x['ride_rms_w']:.4g} | {verdict} | {_fmt(rf.get('frequency_hz'), 1, 3)} | "
+            f"{_fmt(rf.get('damping_mean'), 0.01, 3)} | {_fmt(rf.get('damping_removed'), 0.01, 3)} |")
+    verdicts = [r.road_friendly for r in results if r.road_friendly]
+    passed = sum(v.get("passed") is True for v in verdicts)
+    lines += ["", f"Annex II over all {len(verdicts)} optimised designs of the sweep: {passed} "
+              f"pass. Per point (frequency [Hz] / mean damping D [%] / D with dampers removed "
+              f"[%]):", "", "| suspension | road | s [m] | Annex II | f [Hz] | D [%] | "
+              "D removed [%] | why |", "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        v = r.road_friendly
+        if not v:
+            continue
+        why = "; ".join(name for name, c in (v.get("checks") or {}).items()
+                        if not c.get("passed")) or ("-" if v.get("passed") else v.get("error", ""))
+        lines.append(f"| {r.suspension} | {r.road} | {r.s:g} | "
+                     f"{ {True: 'PASS', False: 'FAIL'}.get(v.get('passed'), '-') } | "
+                     f"{_fmt(v.get('frequency_hz'), 1, 3)} | {_fmt(v.get('damping_mean'), 0.01, 3)}"
+                     f" | {_fmt(v.get('damping_removed'), 0.01, 3)} | {why} |")
+    return "\n".join(lines) + "\n"
 
 
 def _comparison_md(comp: dict, results: list[OptimizationResult]) -> list[str]:
@@ -339,6 +400,6 @@ def report_text(results: list[OptimizationResult], comp: dict, verify: dict | No
                       f"{len(gaps)} points (goal: within 1 %). A negative gap means the GA "
                       f"found the better design.", ""]
     for road in sorted({r.road for r in results}):
-        lines += [f"![{road}](road_damage_vs_s_{road}.png)", ""]
+        lines += [f"![{road}](road_damage_vs_s_{road_slug(road)}.png)", ""]
     lines.append(tables_md)
     return "\n".join(lines) + "\n"

@@ -12,13 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
-
+from halftruck_phys.comfort import evaluation_method
 from halftruck_phys.model import INDEX_NAMES
+from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 
 from .files import atomic_write, save_figure, write_json
 from .fmu_runner import FmuRunner
 from .plots import validation_figure
+from .profiles import example_profile_path
 from .records import CaseMetrics, SimulationRun
 from .reference import simulate_reference
 
@@ -27,7 +28,11 @@ DISPLACEMENT_TOL = 1e-3
 #: Relative tolerance per index. Integral indices are integrated by both sides; peak indices
 #: are sampled on the FMU's internal 1 ms grid against the reference's 0.1 ms grid.
 INDEX_TOL = {"road_damage": 1e-3, "ride_rms": 1e-3, "vdv": 1e-3,
-             "crest_factor": 2e-3, "max_defl_f": 2e-3, "max_defl_r": 2e-3}
+             "crest_factor": 2e-3, "max_defl_f": 2e-3, "max_defl_r": 2e-3,
+             "ride_rms_w": 1e-3, "vdv_w": 1e-3, "mtvv": 2e-3, "crest_factor_w": 2e-3,
+             "dlc_f": 1e-3, "dlc_r": 1e-3, "road_stress_f": 1e-3, "road_stress_r": 1e-3}
+#: Indices compared by their excess over 1 (a factor of 1.004 agreeing to 1e-3 says nothing).
+EXCESS_INDICES = ("road_stress_f", "road_stress_r")
 COMMUNICATION_STEP = 1e-3
 
 
@@ -58,6 +63,15 @@ CASES: tuple[ValidationCase, ...] = (
     ValidationCase("preloaded_nonlinear_bump",
                    "nonlinear suspension (Table 4), gravity on, from static equilibrium, "
                    "bump road, 5 s", {**TABLE4_NONLINEAR, "road": 2, "gravity": True}, 5.0),
+    ValidationCase("nonlinear_iso_c",
+                   "nonlinear suspension (Table 4), ISO 8608 class C road (seed 1), 80 km/h, "
+                   "gravity on, 10 s", {**TABLE4_NONLINEAR, "road": 4, "iso_class": 3,
+                                        "V": 80 / 3.6, "gravity": True}, 10.0),
+    ValidationCase("linear_measured_profile",
+                   "linear suspension (Table 3, tyre damping 700 N s/m), the shipped example "
+                   "profile (ISO class B with a 25-mm joint at 300 m), 72 km/h, 10 s",
+                   {**TABLE3_LINEAR, "c_tf": 700.0, "c_tr": 700.0, "road": 5,
+                    "road_file": str(example_profile_path()), "V": 20.0}, 10.0),
 )
 
 
@@ -76,6 +90,8 @@ def compare(case: ValidationCase, fmu: SimulationRun, ref: SimulationRun) -> Cas
         failures.append(f"y_s max error {max_abs:.3g} m > {DISPLACEMENT_TOL:g} x peak {peak:.3g} m")
     for name in INDEX_NAMES:
         r, f = ref.indices[name], fmu.indices[name]
+        if name in EXCESS_INDICES:
+            r, f = r - 1.0, f - 1.0
         rel[name] = (f - r) / abs(r) if r != 0 else (0.0 if f == 0 else math.inf)
         if not abs(rel[name]) <= INDEX_TOL[name]:
             failures.append(f"{name} relative difference {rel[name]:.3g} > {INDEX_TOL[name]:g}")
@@ -107,7 +123,8 @@ def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRun
             results.append((case, metrics, fmu, ref))
             log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} "
                 f"(y_s max err {metrics.max_abs_error:.2e} m, road damage rel diff "
-                f"{metrics.index_rel_diff['road_damage']:+.1e})")
+                f"{metrics.index_rel_diff['road_damage']:+.1e}, ride_rms_w "
+                f"{metrics.index_rel_diff['ride_rms_w']:+.1e})")
     finally:
         if own_runner:
             runner.close()
@@ -118,6 +135,21 @@ def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRun
     return report
 
 
+def comfort_sentence(indices: dict, duration: float) -> str:
+    """Which ISO 2631-1 evaluation method applies to a run, in one sentence with its figures."""
+    e = evaluation_method(indices["crest_factor_w"], indices["ride_rms_w"], indices["mtvv"],
+                          indices["vdv_w"], duration)
+    figures = (f"weighted r.m.s. {indices['ride_rms_w']:.4g} m/s^2, crest factor "
+               f"{e['crest_factor']:.3g}, MTVV/a_w {e['mtvv_ratio']:.3g}, "
+               f"VDV/(a_w T^1/4) {e['vdv_ratio']:.3g}")
+    if e["method"] == "basic":
+        return (f"ISO 2631-1: the basic method (weighted r.m.s.) applies ({figures}; limits 9, "
+                f"1.5, 1.75).")
+    return (f"ISO 2631-1: the basic method underestimates this run ({'; '.join(e['reasons'])}); "
+            f"use the running r.m.s. (MTVV {indices['mtvv']:.4g} m/s^2) and VDV "
+            f"({indices['vdv_w']:.4g} m/s^1.75) ({figures}).")
+
+
 def _markdown(results, passed: bool, fmu_path: Path) -> str:
     lines = [
         "# HalfTruck FMU validation against an independent scipy reference",
@@ -125,15 +157,19 @@ def _markdown(results, passed: bool, fmu_path: Path) -> str:
         f"FMU: `{fmu_path.name}`, run through fmpy with a {COMMUNICATION_STEP * 1e3:g} ms "
         "communication step (internal fixed-step RK4, 1 ms). Reference: direct `solve_ivp` "
         "integration of the matrix form M q'' + C q' + K q + f_nl(q) = B u (DOP853, rtol 1e-10; "
-        "RK45, rtol 1e-8 on the C1 random road), split at every kink of the road input, indices "
-        "by composite Simpson on a 0.1 ms grid. It shares no dynamics or index code with the FMU.",
+        "RK45, rtol 1e-8 on the C1 sampled roads), split at every kink of the road input, indices "
+        "by composite Simpson on a 0.1 ms grid. Its ISO 2631-1 Wk weighting is its own (the "
+        "standard's transfer functions realised by scipy.signal.tf2ss), integrated with the "
+        "motion, and its static wheel loads come from its own equilibrium. It shares no "
+        "dynamics, filter or index code with the FMU.",
         "",
         f"**Overall: {'PASS' if passed else 'FAIL'}**",
         "",
         "## Tolerances",
         "",
         f"- sprung-mass displacement: max |FMU - reference| <= {DISPLACEMENT_TOL:g} x peak |y_s|",
-        *[f"- {k}: relative difference <= {v:g}" for k, v in INDEX_TOL.items()],
+        *[f"- {k}: relative difference{' of the excess over 1' if k in EXCESS_INDICES else ''}"
+          f" <= {v:g}" for k, v in INDEX_TOL.items()],
         "",
         "## Summary",
         "",
@@ -152,6 +188,7 @@ def _markdown(results, passed: bool, fmu_path: Path) -> str:
         for name in INDEX_NAMES:
             lines.append(f"| {name} | {fmu.indices[name]:.8g} | {ref.indices[name]:.8g} | "
                          f"{m.index_rel_diff[name]:+.2e} | {INDEX_TOL[name]:g} |")
+        lines += ["", comfort_sentence(fmu.indices, case.duration)]
         if m.failures:
             lines += ["", "Failures:", *[f"- {f}" for f in m.failures]]
     lines.append("")

@@ -62,3 +62,42 @@ def static_wheel_loads(p: dict, g: float = G) -> tuple[float, float]:
     carries at rest)."""
     w_f, w_r = axle_loads(p["m_s"], p["a1"], p["a2"], g)
     return w_f + p["m_uf"] * g, w_r + p["m_ur"] * g
+
+
+def spring_force(k_lin: float, k_cub: float, compression: float) -> float:
+    """Force [N] of a spring ``k_lin d + k_cub d^3`` at signed compression ``d`` [m]."""
+    return k_lin * compression + k_cub * compression**3
+
+
+def signed_spring_deflection(k_lin: float, k_cub: float, load: float) -> float:
+    """Compression [m] (negative: extension) of an odd cubic spring carrying ``load`` [N]."""
+    d = cubic_spring_deflection(k_lin, k_cub, abs(load))
+    return d if load >= 0.0 else -d
+
+
+def rear_held_deviation(p: dict, force: float, g: float = G) -> dict[str, float]:
+    """Static deviation from the equilibrium when a vertical force ``force`` [N] (up positive)
+    holds the body directly above the rear axle (Directive 96/53/EC Annex II pull-down/lift).
+
+    A force on the rear suspension's line changes only the rear suspension load (by
+    ``-force``) and the rear tyre load (likewise); the front stays as it is. Returns the
+    initial-deviation parameters ``y_s0, theta0, y_uf0, y_ur0`` and the rear suspension
+    deflection change ``defl_r`` [m] (extension positive).
+    """
+    _, w_r = axle_loads(p["m_s"], p["a1"], p["a2"], g)
+    c_r = signed_spring_deflection(p["k3"], p["k4"], w_r)
+    c_held = signed_spring_deflection(p["k3"], p["k4"], w_r - force)
+    y_ur = force / p["k_tr"]
+    y_sr = y_ur + (c_r - c_held)
+    wheelbase = p["a1"] + p["a2"]
+    # Front body point stays: y_sf = y_s + a1 theta = 0 and y_sr = y_s - a2 theta.
+    return {"y_s0": p["a1"] * y_sr / wheelbase, "theta0": -y_sr / wheelbase, "y_uf0": 0.0,
+            "y_ur0": y_ur, "defl_r": y_sr - y_ur}
+
+
+def rear_lift_force(p: dict, extension: float, g: float = G) -> float:
+    """Upward force [N] above the rear axle that extends the rear suspension by ``extension``
+    [m] from its static position (the Annex II drop test's 80 mm lift)."""
+    _, w_r = axle_loads(p["m_s"], p["a1"], p["a2"], g)
+    c_r = signed_spring_deflection(p["k3"], p["k4"], w_r)
+    return w_r - spring_force(p["k3"], p["k4"], c_r - extension)

@@ -62,16 +62,25 @@ def test_simulate_writes_csv_indices_and_plot(fmu_path, tmp_path, cache_dir, mon
       "inf"], "--tolerance must be a finite number"),
     (["sweep", "--s", "0.10001,0.10002"], "same point to 0.1 mm"),
     (["sweep", "--s", "0.01:1e7:1e-3"], "at most 2000 per sweep"),
-    (["sweep", "--road", "sine,sine"], "names a value twice"),
+    (["sweep", "--road", "sine,sine"], "names a road twice"),
     (["simulate", "--duration", "-1"], "--duration must be a finite number > 0"),
-    (["simulate", "--road", "cobbles"], "invalid choice: 'cobbles'"),
+    (["simulate", "--road", "cobbles"], "road 'cobbles' unknown; allowed: sine, bump"),
+    (["simulate", "--road", "iso:Z"], "an ISO 8608 road is iso:A .. iso:H"),
+    (["simulate", "--road", "profile:nofile.csv"], "is not a file"),
+    (["simulate", "--speed", "500"], "--speed 500 km/h is outside the allowed range [1.8, 252]"),
+    (["speeds", "--speed", "100:20:10"], "need START <= STOP and STEP > 0"),
+    (["speeds", "--length", "1e9"], "at most 86400 s"),
+    (["road-friendly", "--result", "missing.json"], "--result missing.json: cannot be read"),
+    (["optimize", "--suspension", "linear", "--road", "profile:SHORT", "--s", "0.1"],
+     "the profile covers 1 m"),
     (["simulate", "--params", "missing.toml"], "file not found"),
     (["validate", "--case", "nope"], "--case 'nope' unknown"),
 ])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, args, needle, fmu_path):
     files = {"OUTSIDE": "k2 = 0\n[params]\nk1 = 2e5\n",
              "ROAD_BOOL": "road = true\n", "K1_BOOL": "k1 = true\n",
-             "SEED_FLOAT": "road_seed = 1.5\n", "BOUNDS_STR": "[linear]\nk_sf = \"12\"\n"}
+             "SEED_FLOAT": "road_seed = 1.5\n", "BOUNDS_STR": "[linear]\nk_sf = \"12\"\n",
+             "SHORT": "0,0\n1,0\n"}
     for name, text in files.items():
         (tmp_path / name).write_text(text)
     out = tmp_path / "never"

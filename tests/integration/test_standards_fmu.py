@@ -1,0 +1,134 @@
+"""The standards-grade evaluations through the built FMU: ISO and measured roads, the Annex II
+road-friendliness test, speed studies and their command lines."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from halftruck.cli import main
+from halftruck.fmu_runner import FmuRunError
+from halftruck.road_friendly import road_friendly_test
+from halftruck_phys import HalfTruckModel
+from halftruck_phys.parameters import TABLE3_LINEAR
+
+#: A linear design whose rear end is one mode: dynamic index I_s = m_s a1 a2 (front and rear
+#: body ends uncoupled) and real HGV tyres (1 MN/m), so the drop test excites one rear mode.
+DECOUPLED = {**TABLE3_LINEAR, "I_s": 9000 * 2.34 * 2.885, "k1": 200e3, "k3": 200e3,
+             "k_tf": 1e6, "k_tr": 1e6, "c_sf": 15e3, "c_sr": 15e3}
+
+
+class _Serial:
+    """The runner as an executor (map_traces only), for the in-process runner fixture."""
+
+    def __init__(self, runner):
+        self.runner = runner
+        self.model_id = runner.sha256
+
+    def map_traces(self, jobs, interval, outputs):
+        out = []
+        for params, stop in jobs:
+            run = self.runner.run(params, stop, output_interval=interval, outputs=outputs)
+            out.append(({"time": run.time, "series": run.series, "indices": run.indices}, ""))
+        return out
+
+
+def test_fmu_iso_and_profile_roads_match_the_pure_model(runner, tmp_path):
+    profile = tmp_path / "p.csv"
+    x = np.arange(0, 400.0, 0.05)
+    profile.write_text("d,z\n" + "".join(f"{a:.2f},{0.01 * math.sin(a / 3):.9f}\n" for a in x))
+    for params in ({"road": 4, "iso_class": 4, "V": 25.0, "road_seed": 9},
+                   {"road": 5, "road_file": str(profile), "V": 20.0}):
+        fmu = runner.run(params, 10.0)
+        m = HalfTruckModel()
+        m.update(params)
+        m.initialize(0.0, 10.0)
+        m.advance(10.0)
+        direct = m.outputs()
+        for name, value in fmu.indices.items():
+            assert value == pytest.approx(direct[name], rel=1e-12, abs=1e-300), name
+        assert fmu.indices["dlc_r"] > 0 and fmu.indices["ride_rms_w"] > 0
+
+
+def test_a_bad_profile_is_fmi2error_with_the_reason(runner, tmp_path, shim):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("0,0\n2,0.1\n1,0.2\n")
+    with pytest.raises(FmuRunError, match="status 3 .*distance 1 m does not increase"):
+        runner.run({"road": 5, "road_file": str(bad)}, 1.0)
+    with pytest.raises(FmuRunError, match="status 3 .*cannot be read"):
+        runner.run({"road": 5, "road_file": str(tmp_path / "none.csv")}, 1.0)
+    assert runner.run({"road": 1}, 0.5).indices["road_damage"] > 0  # the instance lives on
+
+
+def test_annex2_test_agrees_with_the_modal_analysis_where_one_mode_dominates(runner):
+    result = road_friendly_test(_Serial(runner), DECOUPLED)
+    modal = result.modal["dampers_fitted"]
+    assert modal["dominance"] > 0.95
+    for test in (t for t in result.tests if t.dampers == "fitted"):
+        assert test.frequency_hz == pytest.approx(modal["frequency_hz"], rel=0.05), test.method
+        assert test.damping_ratio == pytest.approx(modal["damping_ratio"], rel=0.05), test.method
+    removed = result.modal["dampers_removed"]
+    for test in (t for t in result.tests if t.dampers == "removed"):
+        assert test.frequency_hz == pytest.approx(removed["frequency_hz"], rel=0.05)
+    # The verdict follows the Annex's limits from the measured figures.
+    assert result.checks["frequency"]["passed"] == (result.frequency_hz <= 2.0)
+    assert result.checks["damping"]["passed"] == (result.damping_mean > 0.20)
+    assert result.passed == all(c["passed"] for c in result.checks.values())
+
+
+def test_linearised_constraints_agree_with_the_simulated_verdict(runner):
+    from halftruck.road_friendly import annex_damping, linear_checks
+
+    result = road_friendly_test(_Serial(runner), DECOUPLED)
+    g = linear_checks(DECOUPLED)
+    d_linear = annex_damping(result.modal["dampers_fitted"]["damping_ratio"])
+    assert result.damping_mean == pytest.approx(d_linear, rel=0.05)
+    assert (g["rf_damping"] <= 0) == result.checks["damping"]["passed"]
+    assert (g["rf_frequency"] <= 0) == result.checks["frequency"]["passed"]
+
+
+def test_road_friendly_and_speeds_commands(fmu_path, tmp_path, cache_dir, monkeypatch):
+    monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
+    out = tmp_path / "rf"
+    pairs = [a for k, v in DECOUPLED.items() for a in ("--set", f"{k}={v}")]
+    assert main(["road-friendly", "--fmu", str(fmu_path), "--workers", "1", *pairs,
+                 "--out", str(out)]) == 0
+    rf = json.loads((out / "road_friendly.json").read_text())
+    assert rf["standard"].startswith("Council Directive 96/53/EC")
+    assert len(rf["tests"]) == 6 and isinstance(rf["passed"], bool)
+    assert (out / "road_friendly.png").stat().st_size > 10_000
+    sp = tmp_path / "sp"
+    assert main(["speeds", "--fmu", str(fmu_path), "--workers", "1", "--road", "iso:B,iso:D",
+                 "--speed", "40:80:20", "--length", "200", "--out", str(sp)]) == 0
+    study = json.loads((sp / "speeds.json").read_text())
+    assert [p["road"] for p in study["points"]] == ["iso:B"] * 3 + ["iso:D"] * 3
+    b, d = study["points"][1]["indices"], study["points"][4]["indices"]
+    # Class D has 4^2 = 16 times class B's PSD: 4x the elevation, the response of a mildly
+    # nonlinear vehicle close to 4x too.
+    assert 2.5 < d["dlc_r"] / b["dlc_r"] < 5.0
+    assert "rear wheel loads the road most" in (sp / "report.md").read_text()
+    assert (sp / "speeds.png").stat().st_size > 10_000
+
+
+def test_simulate_on_an_iso_road_at_a_speed(fmu_path, tmp_path, cache_dir, monkeypatch):
+    monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
+    out = tmp_path / "sim"
+    assert main(["simulate", "--fmu", str(fmu_path), "--road", "iso:C:4", "--speed", "72",
+                 "--duration", "2", "--interval", "0.01", "--out", str(out)]) == 0
+    data = json.loads((out / "indices.json").read_text())
+    assert data["params"]["road"] == 4 and data["params"]["iso_class"] == 3
+    assert data["params"]["road_seed"] == 4 and data["params"]["V"] == pytest.approx(20.0)
+    assert data["iso_2631_1"].startswith("ISO 2631-1:")
+
+
+def test_optimize_with_road_friendly_constraints(fmu_path, tmp_path, cache_dir, monkeypatch):
+    monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
+    out = tmp_path / "opt"
+    assert main(["optimize", "--fmu", str(fmu_path), "--workers", "1", "--suspension", "linear",
+                 "--road", "iso:C", "--s", "0.2", "--road-friendly", "--population", "8",
+                 "--generations", "2", "--no-refine", "--out", str(out)]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert set(result["constraints"]) >= {"rf_frequency", "rf_damping", "rf_removed"}
+    assert result["problem"]["road_friendly"] is True and result["road"] == "iso:C"
+    assert result["road_friendly"]["standard"].startswith("Council Directive 96/53/EC")
