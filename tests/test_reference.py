@@ -20,6 +20,21 @@ def test_reference_static_equilibrium_matches_axle_load_solution():
     assert -tyre == pytest.approx((9000.0 + 450.0 + 550.0) * G, rel=1e-9)
 
 
+@pytest.mark.parametrize("springs", [
+    {"k1": 0.0, "k2": 1e8, "k3": 0.0, "k4": 1e8},  # pure cubic: no stiffness at zero
+    {"k1": 0.0, "k2": 2.3e6, "k3": 1e3, "k4": 5e7},
+])
+def test_reference_equilibrium_of_pure_cubic_springs(springs):
+    # From q = 0 a pure cubic spring has no tangent stiffness: the solve must still find it.
+    ref = ReferenceModel({**springs, "gravity": True})
+    d_f, d_r = ref.G @ ref.q_eq
+    w_f, w_r = axle_loads(9000.0, 2.34, 2.885)
+    assert -d_f == pytest.approx(cubic_spring_deflection(springs["k1"], springs["k2"], w_f),
+                                 rel=1e-9)
+    assert -d_r == pytest.approx(cubic_spring_deflection(springs["k3"], springs["k4"], w_r),
+                                 rel=1e-9)
+
+
 def test_reference_linear_steady_state_matches_frequency_response():
     p = {**defaults(), **TABLE3_LINEAR, "c_sf": 2.0e4, "c_sr": 2.0e4, "c_tf": 700.0,
          "c_tr": 700.0}

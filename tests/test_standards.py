@@ -257,3 +257,18 @@ def test_a_smooth_ride_has_unit_road_stress_and_zero_dlc():
     out = m.outputs()
     assert out["road_stress_f"] == 1.0 and out["road_stress_r"] == 1.0
     assert out["dlc_f"] == 0.0 and out["ride_rms_w"] == 0.0
+
+
+def test_fmu_model_and_reference_ride_the_same_iso_road():
+    from halftruck.reference import simulate_reference
+
+    params = {"road": 4, "iso_class": 5, "road_seed": 21, "V": 25.0}
+    t = np.linspace(0.0, 1.0, 11)
+    ref = simulate_reference(params, 1.0, t)
+    m = HalfTruckModel()
+    m.update(params)
+    m.initialize(0.0, 1.0)
+    road = np.reshape(m._road_at(t), (-1, 4))
+    assert np.array_equal(ref.series["y_rf"], road[:, 0])
+    assert np.array_equal(ref.series["y_rr"], road[:, 2])
+    assert np.ptp(road[:, 0]) > 1e-3  # a class E road, not a flat one

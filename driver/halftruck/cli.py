@@ -92,7 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("validate", help="FMU vs independent reference report",
                        description="Run the validation cases (linear/nonlinear x sine/bump, "
-                       "random road, preloaded) on the FMU and the scipy reference; write "
+                       "random road, preloaded, ISO 8608 class C, measured profile; every "
+                       "index incl. ISO 2631-1 weighted comfort, DLC and road stress) on the "
+                       "FMU and the scipy reference; write "
                        "DIR/report.md, one PNG per case and DIR/metrics.json. Exit status 1 "
                        "when a case fails.")
     v.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")

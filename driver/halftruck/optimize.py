@@ -93,8 +93,8 @@ def annex_verdict(executor, problem: SuspensionProblem, design) -> dict:
         return {"passed": None, "error": f"the design's run failed: {design.error}"}
     try:
         return road_friendly_test(executor, problem.to_params(design.x)).verdict()
-    except RoadFriendlyError as exc:
-        return {"passed": None, "error": str(exc)}
+    except (RoadFriendlyError, RuntimeError, ArithmeticError) as exc:  # an analysis, not the run
+        return {"passed": None, "error": f"{type(exc).__name__}: {exc}"}
 
 
 def _label(problem: SuspensionProblem) -> str:

@@ -125,12 +125,31 @@ class ReferenceModel:
         """Absolute coordinates where springs carry gravity (``gvec``, default the mode's) on
         a flat road."""
         gvec = self.gvec if gvec is None else gvec
-        sol = root(lambda q: self.restoring(q) + gvec, np.zeros(4), jac=self.tangent_stiffness,
-                   method="hybr")
+        sol = root(lambda q: self.restoring(q) + gvec, self._equilibrium_guess(gvec),
+                   jac=self.tangent_stiffness, method="hybr")
         residual = np.max(np.abs(self.restoring(sol.x) + gvec))
         if residual > 1e-8 * np.max(np.abs(gvec)):
             raise RuntimeError(f"no static equilibrium: {sol.message} (residual {residual:g} N)")
         return sol.x
+
+    def _equilibrium_guess(self, gvec: np.ndarray) -> np.ndarray:
+        """A start for the root solve near the answer: each suspension carrying its lever-rule
+        share of the body weight (real positive root of ``k d + k' d^3 = W`` by np.roots), each
+        tyre its axle's load. From q = 0 a pure cubic spring (k = 0) has no tangent stiffness
+        and the solve stalls."""
+        p = self.p
+        l = p["a1"] + p["a2"]
+        body = gvec[0]  # weight of the body [N] (gvec enters as restoring + gvec = 0)
+        loads = np.array([body * p["a2"] / l, body * p["a1"] / l])
+        compress = []
+        for k, kc, w in zip((p["k1"], p["k3"]), self.k_cubic, loads):
+            roots = np.roots([kc, 0.0, k, -abs(w)]) if kc else np.array([abs(w) / k])
+            real = roots[np.abs(roots.imag) < 1e-9].real
+            compress.append(np.sign(w) * real[real >= 0].min())
+        wheel = -(np.array([gvec[2], gvec[3]]) + loads) / np.array([p["k_tf"], p["k_tr"]])
+        body_points = wheel - np.array(compress)
+        theta = (body_points[0] - body_points[1]) / l
+        return np.array([body_points[1] + p["a2"] * theta, theta, wheel[0], wheel[1]])
 
     def road(self, t) -> np.ndarray:
         """(n, 4) road inputs y_rf, y_rf', y_rr, y_rr' at times ``t``."""

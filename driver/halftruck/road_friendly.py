@@ -146,7 +146,7 @@ class DecayTest:
     trace: np.ndarray = field(repr=False)  # body above the rear axle about its final level [m]
     peak_times: np.ndarray
     peak_heights: np.ndarray
-    frequency_hz: float  # (n - 1) / (t_n - t_1), nan with fewer than two compression peaks
+    frequency_hz: float  # (n - 1) / (t_n - t_1); 0 with fewer than two compression peaks
     damping_annex: float  # decrement / (2 pi), the Annex's D
     damping_ratio: float  # the exact viscous ratio of the same decrement
 
@@ -170,27 +170,33 @@ def low_frequency_part(t: np.ndarray, x: np.ndarray) -> np.ndarray:
 def analyse_trace(method: str, dampers: str, t: np.ndarray, x: np.ndarray) -> DecayTest:
     """Frequency and damping of a (low-passed) decay trace from its compression peaks: the
     mean period over all of them, and the logarithmic decrement per cycle fitted by least
-    squares to ln A over the peak number (with two peaks: ln(A1/A2) exactly)."""
+    squares to ln A over the peak number (with two peaks: ln(A1/A2) exactly).
+
+    A trace with fewer than two compression peaks does not oscillate: its frequency is taken
+    as 0 Hz and its damping as at least critical (D = inf, ratio 1). The Annex describes an
+    oscillating trace only; this reading is the limit of its definitions.
+    """
     pt, ph = compression_peaks(t, x)
-    f = d_annex = zeta = math.nan
-    if len(ph) >= 2:
-        f = (len(pt) - 1) / (pt[-1] - pt[0])
-        delta = -float(np.polyfit(np.arange(len(ph)), np.log(ph), 1)[0])
-        d_annex = delta / (2 * math.pi)
-        zeta = delta / math.sqrt(4 * math.pi**2 + delta**2)
+    if len(ph) < 2:
+        return DecayTest(method, dampers, t, x, pt, ph, 0.0, math.inf, 1.0)
+    f = (len(pt) - 1) / (pt[-1] - pt[0])
+    delta = -float(np.polyfit(np.arange(len(ph)), np.log(ph), 1)[0])
+    d_annex = delta / (2 * math.pi)
+    zeta = delta / math.sqrt(4 * math.pi**2 + delta**2)
     return DecayTest(method, dampers, t, x, pt, ph, f, d_annex, zeta)
 
 
 def rear_body_mode(params: dict, dampers: bool = True) -> dict:
-    """The linearised mode that dominates the free decay of the body above the rear axle after
+    """The linearised mode that dominates the oscillation of the body above the rear axle after
     the drop test.
 
     The model is linearised about its static equilibrium under gravity (tangent stiffness
     ``k + 3 k' d^2`` at the static deflections); the drop test's initial deviation is split into
-    the eigenvectors of the 8-state system and the mode whose share of the rear suspension
-    deflection is largest is returned with its damped frequency, natural frequency, damping
-    ratio and that share (``dominance``: its amplitude, with its conjugate's, over the sum of all
-    modes').
+    the eigenvectors of the 8-state system and, among the oscillating modes below
+    :data:`TRACE_LOWPASS_HZ` (those whose peaks the measured trace shows), the one with the
+    largest share of the motion above the rear axle is returned with its damped frequency,
+    natural frequency, damping ratio and that share (``dominance``: its amplitude, with its
+    conjugate's, over the sum of all modes'). No such mode: 0 Hz and critical damping.
     """
     p = {**defaults(), **params, "gravity": True}
     if not dampers:
@@ -205,16 +211,20 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
     coef = np.linalg.solve(vec, x0)
     above_rear_axle = np.array([1.0, -p["a2"], 0.0, 0.0])  # y_s - a2 theta
     share = np.abs(above_rear_axle @ vec[:4, :] * coef)
-    best = int(np.argmax(share))
+    # The trace's peaks show the oscillating modes the low-pass keeps: an overdamped mode only
+    # shifts the trace, wheel hop is filtered out.
+    seen = (np.abs(lam.imag) > 1e-9 * np.abs(lam)) & (np.abs(lam.imag) / (2 * math.pi)
+                                                      < TRACE_LOWPASS_HZ)
+    if not seen.any():
+        return {"frequency_hz": 0.0, "natural_frequency_hz": 0.0, "damping_ratio": 1.0,
+                "oscillatory": False, "dominance": 0.0}
+    best = int(np.flatnonzero(seen)[np.argmax(share[seen])])
     lb = lam[best]
-    pair = 2.0 if abs(lb.imag) > 0 else 1.0  # a complex mode moves with its conjugate
     wn = abs(lb)
-    oscillatory = abs(lb.imag) > 1e-9 * wn
-    return {"frequency_hz": abs(lb.imag) / (2 * math.pi) if oscillatory else 0.0,
-            "natural_frequency_hz": wn / (2 * math.pi),
-            "damping_ratio": -lb.real / wn if oscillatory else 1.0,
-            "oscillatory": bool(oscillatory),
-            "dominance": float(pair * share[best] / share.sum())}
+    return {"frequency_hz": abs(lb.imag) / (2 * math.pi), "natural_frequency_hz": wn / (2 * math.pi),
+            "damping_ratio": -lb.real / wn, "oscillatory": True,
+            # with its conjugate, over all modes' shares
+            "dominance": float(2.0 * share[best] / share.sum())}
 
 
 def linear_checks(params: dict) -> dict:
@@ -257,6 +267,7 @@ class RoadFriendlyResult:
     passed: bool
     modal: dict
     model: str = ""
+    note: str = ""
 
     def to_dict(self) -> dict:
         return jsonable({
@@ -265,13 +276,13 @@ class RoadFriendlyResult:
             "damping_mean": self.damping_mean, "damping_removed": self.damping_removed,
             "checks": self.checks, "suspension": {k: self.params[k] for k in SUSPENSION_NAMES},
             "tests": [t.to_dict() for t in self.tests], "linearised": self.modal,
-            "params": self.params, "model": self.model})
+            "params": self.params, "model": self.model, "note": self.note})
 
     def verdict(self) -> dict:
         """The verdict and its figures without the traces (for ``result.json`` and reports)."""
         d = self.to_dict()
         return {k: d[k] for k in ("standard", "passed", "frequency_hz", "damping_mean",
-                                  "damping_removed", "checks", "linearised")}
+                                  "damping_removed", "checks", "linearised", "note")}
 
     def summary(self) -> str:
         """One line: verdict and the three figures."""
@@ -351,24 +362,22 @@ class RoadFriendlyError(RuntimeError):
 def _verdict(full: dict, tests: list) -> RoadFriendlyResult:
     fitted = [t for t in tests if t.dampers == "fitted"]
     removed = [t for t in tests if t.dampers == "removed"]
-    freq = max((t.frequency_hz for t in fitted), default=math.nan)
+    freq = max(t.frequency_hz for t in fitted)
     d_mean = float(np.mean([t.damping_annex for t in fitted]))
     d_removed = float(np.mean([t.damping_annex for t in removed]))
-    measured = all(math.isfinite(v) for v in (freq, d_mean, d_removed))
     checks = {
         "frequency": {"value_hz": freq, "limit_hz": FREQUENCY_LIMIT,
-                      "passed": bool(measured and freq <= FREQUENCY_LIMIT)},
-        "damping": {"value": d_mean, "limit": DAMPING_LIMIT,
-                    "passed": bool(measured and d_mean > DAMPING_LIMIT)},
+                      "passed": bool(freq <= FREQUENCY_LIMIT)},
+        "damping": {"value": d_mean, "limit": DAMPING_LIMIT, "passed": bool(d_mean > DAMPING_LIMIT)},
         "dampers_removed": {"value": d_removed, "limit": REMOVED_RATIO_LIMIT * d_mean,
-                            "passed": bool(measured and d_removed <= REMOVED_RATIO_LIMIT * d_mean)},
+                            "passed": bool(d_removed <= REMOVED_RATIO_LIMIT * d_mean)},
     }
-    if not measured:
-        for c in checks.values():
-            c["note"] = ("a trace shows fewer than two compression peaks (critically damped or "
-                         "more): the Annex's frequency and damping cannot be measured")
+    still = [f"{t.method} (dampers {t.dampers})" for t in tests if len(t.peak_heights) < 2]
+    note = (f"no oscillation (fewer than two compression peaks) in: {', '.join(still)}; taken "
+            f"as 0 Hz and at least critical damping" if still else "")
     modal = {"dampers_fitted": rear_body_mode(full, True),
              "dampers_removed": rear_body_mode(full, False)}
     return RoadFriendlyResult(params=full, tests=tests, frequency_hz=freq, damping_mean=d_mean,
                               damping_removed=d_removed, checks=checks,
-                              passed=all(c["passed"] for c in checks.values()), modal=modal)
+                              passed=all(c["passed"] for c in checks.values()), modal=modal,
+                              note=note)

@@ -179,7 +179,7 @@ def standards_md(results: list[OptimizationResult], standards: dict | None) -> s
     if not standards:
         return ""
     iso = standards["iso"]
-    lines = ["", f"## The optima on an ISO 8608 class C road and in the EU road-friendly test", "",
+    lines = ["", "## The optima on an ISO 8608 class C road and in the EU road-friendly test", "",
              f"Each best design (and the study's initial set-up for comparison) on "
              f"{iso['road']} at {iso['speed_kmh']:g} km/h over {iso['length_m']:g} m of road, "
              f"same vehicle and mode as its optimisation; road stress is mean((W+F)^4)/W^4 of "

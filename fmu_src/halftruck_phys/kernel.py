@@ -155,7 +155,7 @@ def comfort_derivatives(s, p, u, ds):
 
 @kernel(inline=True)
 def derivatives(s, p, road, r, ds):
-    """Time derivative of the 12-state vector; returns the sprung-mass CG acceleration [m/s^2].
+    """Time derivative of the state; returns the sprung-mass CG acceleration [m/s^2].
 
     ``road[4r:4r+4]`` holds y_rf, y_rf', y_rr, y_rr' at the time of this evaluation.
     """
