@@ -252,7 +252,7 @@ def test_compiled_and_plain_python_kernels_give_the_same_numbers():
             "from halftruck_phys import HalfTruckModel, _jit;"
             "from halftruck_phys.parameters import TABLE4_NONLINEAR as T;"
             "out = {};"
-            "exec('for r in (1, 2, 3):\\n m = HalfTruckModel(); m.update({**T, \"road\": r});"
+            "exec('for r in (1, 2, 3, 4):\\n m = HalfTruckModel(); m.update({**T, \"road\": r});"
             " m.initialize(0, 2.0); m.advance(2.0); out[r] = {k: float(v) for k, v in"
             " m.outputs().items()}');"
             "print(json.dumps({'backend': _jit.BACKEND, 'numpy': 'numpy' in sys.modules,"

@@ -382,7 +382,7 @@ def cmd_simulate(args) -> int:
 
     from .fmu_runner import FmuRunner
     from .param_files import parse_pairs, read_params
-    from .road_spec import parse_road
+    from .road_spec import check_covers, parse_road
 
     params = read_params(args.params) if args.params else {}
     params.update(parse_pairs(args.pairs))
@@ -402,6 +402,9 @@ def cmd_simulate(args) -> int:
     if duration / args.interval > MAX_SAMPLES:
         raise UsageError(f"--interval {args.interval:g} s gives {duration / args.interval:.3g} "
                          f"samples over {duration:g} s; at most {MAX_SAMPLES:.0e}")
+    if args.road:
+        speed = params.get("V", PARAM_BY_NAME["V"].default)
+        check_covers(spec, speed * duration, f"{duration:g} s at {speed * 3.6:g} km/h")
     _require_fmu(args.fmu)
     check_output_dir(args.out)
     with FmuRunner(args.fmu) as runner:
@@ -486,7 +489,7 @@ def cmd_road_friendly(args) -> int:
 def cmd_speeds(args) -> int:
     from .executors import make_executor
     from .files import atomic_write, check_output_dir, ensure_output_dir, save_figure, write_json
-    from .road_spec import parse_roads, parse_speeds
+    from .road_spec import check_covers, parse_roads, parse_speeds
     from .speeds import DEFAULT_LENGTH, report, run_speed_study
 
     params = _design_params(args)
@@ -497,6 +500,10 @@ def cmd_speeds(args) -> int:
     longest = args.duration or (args.length or DEFAULT_LENGTH) / (min(speeds) / 3.6)
     if longest > MAX_DURATION:
         raise UsageError(f"the longest run would be {longest:g} s; at most {MAX_DURATION:g} s")
+    reach = (args.duration * max(speeds) / 3.6 if args.duration
+             else args.length or DEFAULT_LENGTH)
+    for road in roads:
+        check_covers(road, reach, "the longest run")
     _check_workers(args.workers)
     _model_id(args.fmu)
     check_output_dir(args.out)

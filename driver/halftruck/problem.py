@@ -21,12 +21,11 @@ import numpy as np
 
 from halftruck_phys.parameters import (ROAD_PROFILE, SUSPENSION_NAMES, ParameterError,
                                        coerce_parameter, defaults)
-from halftruck_phys.roads import load_profile
 from halftruck_phys.statics import axle_loads, cubic_spring_deflection
 
 from .design import Design
 from .road_friendly import LINEAR_CONSTRAINTS, linear_checks
-from .road_spec import RoadSpecError, parse_road
+from .road_spec import RoadSpec, RoadSpecError, check_covers, parse_road
 
 SUSPENSIONS = ("linear", "nonlinear")
 TRAVEL_LIMIT = 0.2
@@ -144,14 +143,13 @@ class SuspensionProblem:
 
     def _check_profile_length(self) -> None:
         p = self.base_params
+        spec = RoadSpec(self.road_spec.text, self.road_spec.kind,
+                        {**self.road_spec.params, "road_dx": p["road_dx"]})
         try:
-            xs, _ = load_profile(p["road_file"])
-        except ValueError as exc:
+            check_covers(spec, p["V"] * self.duration,
+                         f"{self.duration:g} s at {p['V'] * 3.6:g} km/h")
+        except RoadSpecError as exc:
             raise ProblemError(str(exc)) from None
-        need = p["V"] * self.duration + 4 * p["road_dx"]
-        if xs[-1] - xs[0] < need:
-            raise ProblemError(f"road {self.road}: the profile covers {xs[-1] - xs[0]:.6g} m; "
-                               f"{self.duration:g} s at {p['V'] * 3.6:g} km/h need {need:.6g} m")
 
     @property
     def n_var(self) -> int:

@@ -100,6 +100,24 @@ def parse_road(text: str) -> RoadSpec:
     raise RoadSpecError(f"road {text!r} unknown; allowed: {ROAD_SPEC_HELP}")
 
 
+def check_covers(spec: RoadSpec, metres: float, what: str) -> None:
+    """Refuse a profile road shorter than ``metres`` [m] (plus the interpolation margin);
+    ``what`` says which run needs it. Other roads are unbounded."""
+    from halftruck_phys.parameters import PARAM_BY_NAME
+    from halftruck_phys.roads import load_profile
+
+    if spec.kind != "profile":
+        return
+    try:
+        xs, _ = load_profile(spec.params["road_file"])
+    except ValueError as exc:
+        raise RoadSpecError(str(exc)) from None
+    need = metres + 4 * spec.params.get("road_dx", PARAM_BY_NAME["road_dx"].default)
+    if xs[-1] - xs[0] < need:
+        raise RoadSpecError(f"road {spec.text}: the profile covers {xs[-1] - xs[0]:.6g} m; "
+                            f"{what} needs {need:.6g} m")
+
+
 def parse_roads(text: str) -> list[RoadSpec]:
     """A comma list of road specifications, each once."""
     specs = [parse_road(t) for t in text.split(",") if t.strip()]
