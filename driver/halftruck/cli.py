@@ -404,7 +404,8 @@ def cmd_simulate(args) -> int:
                          f"samples over {duration:g} s; at most {MAX_SAMPLES:.0e}")
     if args.road:
         speed = params.get("V", PARAM_BY_NAME["V"].default)
-        check_covers(spec, speed * duration, f"{duration:g} s at {speed * 3.6:g} km/h")
+        check_covers(spec, speed * duration, f"{duration:g} s at {speed * 3.6:g} km/h",
+                     params.get("road_dx", PARAM_BY_NAME["road_dx"].default))
     _require_fmu(args.fmu)
     check_output_dir(args.out)
     with FmuRunner(args.fmu) as runner:
@@ -503,7 +504,7 @@ def cmd_speeds(args) -> int:
     reach = (args.duration * max(speeds) / 3.6 if args.duration
              else args.length or DEFAULT_LENGTH)
     for road in roads:
-        check_covers(road, reach, "the longest run")
+        check_covers(road, reach, "the longest run", params.get("road_dx", 0.05))
     _check_workers(args.workers)
     _model_id(args.fmu)
     check_output_dir(args.out)

@@ -102,18 +102,23 @@ def _worker_ready(_=None) -> str:
     return _worker_failure
 
 
-def _worker_batch(args):
-    runs, stop_time = args
+def _worker():
+    """This worker's FMU runner; :class:`ExecutorError` when it could not start."""
     if _worker_runner is None:
         raise ExecutorError(f"a simulation worker could not start: {_worker_failure}")
-    return [_run_one(_worker_runner, p, stop_time) for p in runs]
+    return _worker_runner
+
+
+def _worker_batch(args):
+    runs, stop_time = args
+    runner = _worker()
+    return [_run_one(runner, p, stop_time) for p in runs]
 
 
 def _worker_traces(args):
     jobs, interval, outputs = args
-    if _worker_runner is None:
-        raise ExecutorError(f"a simulation worker could not start: {_worker_failure}")
-    return [_trace_one(_worker_runner, p, t, interval, outputs) for p, t in jobs]
+    runner = _worker()
+    return [_trace_one(runner, p, t, interval, outputs) for p, t in jobs]
 
 
 class ProcessExecutor:

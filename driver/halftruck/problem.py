@@ -25,7 +25,7 @@ from halftruck_phys.statics import axle_loads, cubic_spring_deflection
 
 from .design import Design
 from .road_friendly import LINEAR_CONSTRAINTS, linear_checks
-from .road_spec import RoadSpec, RoadSpecError, check_covers, parse_road
+from .road_spec import RoadSpecError, check_covers, parse_road
 
 SUSPENSIONS = ("linear", "nonlinear")
 TRAVEL_LIMIT = 0.2
@@ -143,11 +143,9 @@ class SuspensionProblem:
 
     def _check_profile_length(self) -> None:
         p = self.base_params
-        spec = RoadSpec(self.road_spec.text, self.road_spec.kind,
-                        {**self.road_spec.params, "road_dx": p["road_dx"]})
         try:
-            check_covers(spec, p["V"] * self.duration,
-                         f"{self.duration:g} s at {p['V'] * 3.6:g} km/h")
+            check_covers(self.road_spec, p["V"] * self.duration,
+                         f"{self.duration:g} s at {p['V'] * 3.6:g} km/h", p["road_dx"])
         except RoadSpecError as exc:
             raise ProblemError(str(exc)) from None
 

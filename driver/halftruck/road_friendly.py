@@ -84,19 +84,28 @@ PEAK_FLOOR = 0.01
 TRACE_LOWPASS_HZ = 5.0
 
 
-def _test_setup(params: dict, method: str, profile_dir: Path) -> tuple[dict, float, float, float]:
+def _step_profile(folder: Path, wheelbase: float, written: dict) -> tuple[str, float]:
+    """Path of the step profile for ``wheelbase`` [m] and the distance [m] where its edge ends;
+    each wheelbase's file is written once per batch (``written`` remembers them)."""
+    if wheelbase not in written:
+        # The front wheel must still be on the file when the rear one's record ends.
+        x, z = step_off_profile(STEP_RUN_UP, run_out=wheelbase + CREEP_SPEED * RECORD_TIME + 1.0)
+        path = write_profile(folder / f"annex2_step_{len(written)}.csv", x, z,
+                             "Directive 96/53/EC Annex II 80 mm step (rolled-off edge)")
+        written[wheelbase] = (str(path), float(x[np.argmax(z <= -STEP_HEIGHT + 1e-12)]))
+    return written[wheelbase]
+
+
+def _test_setup(params: dict, method: str, profile_dir: Path,
+                written: dict) -> tuple[dict, float, float, float]:
     """FMU parameters, analysis start [s] and end [s] and final static level of the body above
     the rear axle [m] of one excitation."""
     p = {**params, "gravity": True}
     if method == "step":
         wheelbase = p["a1"] + p["a2"]
-        # The front wheel must still be on the file when the rear one's record ends.
-        x, z = step_off_profile(STEP_RUN_UP, run_out=wheelbase + CREEP_SPEED * RECORD_TIME + 1.0)
-        path = write_profile(profile_dir / "annex2_step.csv", x, z,
-                             "Directive 96/53/EC Annex II 80 mm step (rolled-off edge)")
-        edge_end = x[np.argmax(z <= -STEP_HEIGHT + 1e-12)]
+        path, edge_end = _step_profile(profile_dir, wheelbase, written)
         t_start = (edge_end + wheelbase) / CREEP_SPEED  # the driving axle has left the step
-        p.update({"road": 5, "road_file": str(path), "V": CREEP_SPEED, "road_dx": 0.005})
+        p.update({"road": 5, "road_file": path, "V": CREEP_SPEED, "road_dx": 0.005})
         return p, t_start, t_start + RECORD_TIME, -STEP_HEIGHT
     flat = {"road": 1, "y_r": 0.0}
     if method == "pull-down":
@@ -326,15 +335,14 @@ def road_friendly_tests(executor, designs: list[dict]) -> list[RoadFriendlyResul
     setups = []
     with tempfile.TemporaryDirectory(prefix="halftruck-annex2-") as tmp:
         jobs = []
+        written: dict = {}
         for i, full in enumerate(fulls):
             for dampers in ("fitted", "removed"):
                 base = dict(full)
                 if dampers == "removed":
                     base.update({"c_sf": 0.0, "c_sr": 0.0})
                 for method in METHODS:
-                    folder = Path(tmp) / str(i)
-                    folder.mkdir(exist_ok=True)
-                    p, t0, t1, level = _test_setup(base, method, folder)
+                    p, t0, t1, level = _test_setup(base, method, Path(tmp), written)
                     jobs.append((p, t1))
                     setups.append((i, method, dampers, t0, level, p["a2"]))
         outcomes = executor.map_traces(jobs, SAMPLE_INTERVAL, ("y_s", "theta"))

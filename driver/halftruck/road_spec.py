@@ -13,6 +13,7 @@ from pathlib import Path
 
 from halftruck_phys.parameters import (ISO_CLASSES, PARAM_BY_NAME, ROAD_CODE, ROAD_DURATION,
                                        ROAD_ISO, ROAD_PROFILE)
+from halftruck_phys.roads import load_profile
 
 ROAD_SPEC_HELP = ("sine, bump, random, iso:A..iso:H (ISO 8608 class, optionally iso:C:SEED) or "
                   "profile:PATH (CSV of distance, elevation [m])")
@@ -100,19 +101,17 @@ def parse_road(text: str) -> RoadSpec:
     raise RoadSpecError(f"road {text!r} unknown; allowed: {ROAD_SPEC_HELP}")
 
 
-def check_covers(spec: RoadSpec, metres: float, what: str) -> None:
-    """Refuse a profile road shorter than ``metres`` [m] (plus the interpolation margin);
-    ``what`` says which run needs it. Other roads are unbounded."""
-    from halftruck_phys.parameters import PARAM_BY_NAME
-    from halftruck_phys.roads import load_profile
-
+def check_covers(spec: RoadSpec, metres: float, what: str,
+                 road_dx: float = PARAM_BY_NAME["road_dx"].default) -> None:
+    """Refuse a profile road shorter than ``metres`` [m] plus the interpolation margin of its
+    ``road_dx`` grid; ``what`` says which run needs it. Other roads are unbounded."""
     if spec.kind != "profile":
         return
     try:
         xs, _ = load_profile(spec.params["road_file"])
     except ValueError as exc:
         raise RoadSpecError(str(exc)) from None
-    need = metres + 4 * spec.params.get("road_dx", PARAM_BY_NAME["road_dx"].default)
+    need = metres + 4 * road_dx
     if xs[-1] - xs[0] < need:
         raise RoadSpecError(f"road {spec.text}: the profile covers {xs[-1] - xs[0]:.6g} m; "
                             f"{what} needs {need:.6g} m")

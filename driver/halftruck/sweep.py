@@ -151,22 +151,17 @@ def standards_check(executor, results: list[OptimizationResult], problems,
         rows.append({"suspension": susp, "road": road, "design": f"optimum at s = {r.s:g} m",
                      "road_friendly": r.road_friendly})
         jobs.append({**prob.to_params(r.design.x), **iso.params})
-    initial_params = {}
-    for susp, p in sorted(first.items()):
-        params = {**p.base_params, **initial_setup(susp)}
-        initial_params[susp] = params
-        rows.append({"suspension": susp, "road": "-", "design": "initial set-up (Table "
-                     f"{3 if susp == 'linear' else 4})"})
-        jobs.append({**params, **iso.params})
+    initial_params = {susp: {**p.base_params, **initial_setup(susp)}
+                      for susp, p in sorted(first.items())}
     try:
-        verdicts = road_friendly_tests(executor, list(initial_params.values()))
-        for row in rows:
-            if row["road"] == "-":
-                row["road_friendly"] = verdicts[list(initial_params).index(row["suspension"])
-                                                ].verdict()
+        tested = road_friendly_tests(executor, list(initial_params.values()))
+        verdicts = {susp: v.verdict() for susp, v in zip(initial_params, tested)}
     except RoadFriendlyError as exc:
-        for row in rows:
-            row.setdefault("road_friendly", {"passed": None, "error": str(exc)})
+        verdicts = dict.fromkeys(initial_params, {"passed": None, "error": str(exc)})
+    for susp, params in initial_params.items():
+        rows.append({"suspension": susp, "road": "-", "road_friendly": verdicts[susp],
+                     "design": f"initial set-up (Table {3 if susp == 'linear' else 4})"})
+        jobs.append({**params, **iso.params})
     speed = jobs[0]["V"] if jobs else 50 / 3.6
     for row, params in zip(rows, jobs):
         (indices, error), = executor.map_runs([params], DEFAULT_LENGTH / params["V"])

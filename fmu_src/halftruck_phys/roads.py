@@ -38,6 +38,7 @@ asks for the road inputs at all its stage times once per communication step.
 from __future__ import annotations
 
 import math
+import os
 import random
 
 from . import _jit
@@ -148,14 +149,6 @@ def iso_gd_n0(p: dict) -> float:
     return p["road_gd_n0"] if p["road_gd_n0"] > 0.0 else ISO_GD_N0[int(p["iso_class"])]
 
 
-def iso_psd(n, gd_n0: float, waviness: float, n_min: float, n_max: float):
-    """ISO 8608 displacement PSD Gd(n) [m^3] at spatial frequency ``n`` [cycle/m] (a number),
-    zero outside ``[n_min, n_max]``."""
-    if n < n_min or n > n_max:
-        return 0.0
-    return gd_n0 * (n / ISO_N0) ** (-waviness)
-
-
 def iso_band_integral(gd_n0: float, waviness: float, lo: float, hi: float) -> float:
     """Closed-form integral of Gd(n) dn over ``[lo, hi]`` [m^2]: the variance it carries."""
     if abs(waviness - 1.0) < 1e-12:
@@ -248,8 +241,6 @@ def read_profile(path: str) -> tuple[list[float], list[float]]:
         Naming the file and the reason: missing or unreadable, too large, a malformed or
         non-finite line (with its number), fewer than 2 points, distance not increasing.
     """
-    import os
-
     try:
         size = os.path.getsize(path)
         if size > MAX_PROFILE_BYTES:
@@ -313,8 +304,6 @@ _profile_cache: dict = {}
 
 def load_profile(path: str) -> tuple[list[float], list[float]]:
     """:func:`read_profile`, cached per process by path, size and modification time."""
-    import os
-
     try:
         st = os.stat(path)
         key = (path, st.st_size, st.st_mtime_ns)
