@@ -152,13 +152,21 @@ def fitness(design: Design) -> float:
 def stalled(history: list, settings: GASettings) -> bool:
     """Whether the best road damage improved by <= ``tolerance`` (relative) over the last
     ``stall_generations`` generations."""
-    n = settings.stall_generations
+    return series_stalled(history, "best_road_damage", settings.stall_generations,
+                          settings.tolerance, larger_is_better=False)
+
+
+def series_stalled(history: list, key: str, n: int, tolerance: float, *,
+                   larger_is_better: bool) -> bool:
+    """The one stall rule: ``history[-1][key]`` improved on ``history[-1 - n][key]`` by no
+    more than ``tolerance`` relative to the newer value (False while either is None)."""
     if len(history) <= n:
         return False
-    old, new = history[-1 - n]["best_road_damage"], history[-1]["best_road_damage"]
+    old, new = history[-1 - n][key], history[-1][key]
     if old is None or new is None:
         return False
-    return (old - new) <= settings.tolerance * abs(new)
+    gain = new - old if larger_is_better else old - new
+    return gain <= tolerance * abs(new)
 
 
 class GAAborted(BaseException):

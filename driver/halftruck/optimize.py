@@ -26,7 +26,7 @@ from .progress import Progress
 from .refinement import refine
 from .results import GARun, OptimizationResult
 from .road_friendly import RoadFriendlyError, road_friendly_test
-from .run_folder import RunFolder, identity
+from .run_folder import RunFolder, identity, resumable
 
 
 class _Interrupted(BaseException):  # not Exception: pygad logs and swallows those
@@ -66,22 +66,10 @@ def optimize(problem: SuspensionProblem, executor, settings: GASettings | None =
     settings = settings or GASettings()
     settings.check()
     resolved = settings.resolved(problem.suspension, problem.n_var)
-    folder = None
-    if out_dir is not None:
-        folder = run_folder(out_dir, problem, settings, executor.model_id)
-        folder.check()  # before anything is written, also the lock
-        folder.prepare()
-    try:
-        # Read again, now that we hold the lock: another run may have written meanwhile.
-        done = folder.load_result() if folder else None
-        if done is not None:
-            log(f"{_label(problem)}: finished earlier, kept ({folder.path})")
-            return done
-        replay = folder.load_checkpoint() if folder else None
-        return _run(problem, executor, resolved, folder, replay, log, progress, stop_after)
-    finally:
-        if folder is not None:
-            folder.close()
+    folder = (run_folder(out_dir, problem, settings, executor.model_id)
+              if out_dir is not None else None)
+    return resumable(folder, _label(problem), log, lambda folder, replay: _run(
+        problem, executor, resolved, folder, replay, log, progress, stop_after))
 
 
 def annex_verdict(executor, problem: SuspensionProblem, design) -> dict:

@@ -24,6 +24,17 @@ class Progress:
         self._open = False
 
     def update(self, gen: int, best: Design | None) -> None:
+        """Generation ``gen`` done; ``best`` is the best single-objective design so far."""
+        if best is not None and best.feasible:
+            text = f"best {best.road_damage:.4e} N^4"
+        elif best is not None:
+            text = f"no feasible yet (violation {best.violation:.3g})"
+        else:
+            text = ""
+        self.show(gen, text)
+
+    def show(self, gen: int, text: str) -> None:
+        """Generation ``gen`` done, with ``text`` (the run's figure of merit) on the line."""
         if not self.enabled:
             return
         if self.start_gen is None:
@@ -31,12 +42,6 @@ class Progress:
         done = gen - self.start_gen
         rate = (time.monotonic() - self.t0) / max(done, 1)
         eta = rate * (self.total - gen)
-        if best is not None and best.feasible:
-            text = f"best {best.road_damage:.4e} N^4"
-        elif best is not None:
-            text = f"no feasible yet (violation {best.violation:.3g})"
-        else:
-            text = ""
         sys.stderr.write(f"\r{self.label}: gen {gen}/{self.total} {text}  ETA {eta:5.0f} s ")
         sys.stderr.flush()
         self._open = True

@@ -236,20 +236,31 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
             "dominance": float(2.0 * share[best] / share.sum())}
 
 
-def linear_checks(params: dict) -> dict:
-    """Annex II's three conditions from :func:`rear_body_mode`, as ``g <= 0`` values:
-    frequency, damping and removed-damper ratio (the optimiser's ``--road-friendly``)."""
+def linear_verdict(params: dict) -> dict:
+    """Annex II's verdict from the linearised model (:func:`rear_body_mode` with the dampers
+    fitted and removed): frequency [Hz], D and D without dampers, the three conditions as
+    ``g <= 0`` values (``checks``, the optimiser's ``--road-friendly`` constraints) and
+    ``passed`` when all three hold. Costs two eigen-analyses, no simulation."""
     fitted = rear_body_mode(params, dampers=True)
     removed = rear_body_mode(params, dampers=False)
     d_fitted = annex_damping(fitted["damping_ratio"])
     d_removed = annex_damping(removed["damping_ratio"])
-    return {
+    checks = {
         "rf_frequency": (fitted["frequency_hz"] - FREQUENCY_LIMIT) / FREQUENCY_LIMIT,
         "rf_damping": (DAMPING_LIMIT - d_fitted) / DAMPING_LIMIT,
         # Normalised by the limit's value at the smallest allowed D, so it stays finite.
         "rf_removed": ((d_removed - REMOVED_RATIO_LIMIT * d_fitted)
                        / (REMOVED_RATIO_LIMIT * DAMPING_LIMIT)),
     }
+    return {"method": "linearised", "passed": all(v <= 0.0 for v in checks.values()),
+            "frequency_hz": fitted["frequency_hz"], "damping": d_fitted,
+            "damping_removed": d_removed, "checks": checks}
+
+
+def linear_checks(params: dict) -> dict:
+    """Annex II's three conditions from :func:`linear_verdict`, as ``g <= 0`` values:
+    frequency, damping and removed-damper ratio (the optimiser's ``--road-friendly``)."""
+    return linear_verdict(params)["checks"]
 
 
 def annex_damping(zeta: float) -> float:

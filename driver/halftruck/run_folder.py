@@ -43,11 +43,20 @@ def identity(problem_desc: dict, settings: dict, model: str) -> dict:
 
 
 class RunFolder:
-    """The folder of one run with identity ``ident`` (see :func:`identity`)."""
+    """The folder of one run with identity ``ident`` (see :func:`identity`).
 
-    def __init__(self, path: Path, ident: dict):
+    ``result_name`` and ``result_type`` (a record with ``from_dict``, ``to_dict`` and the
+    ``problem``, ``settings`` and ``model`` of its identity) are those of the run's final record:
+    ``result.json`` / :class:`OptimizationResult` for ``optimize``, ``front.json`` /
+    :class:`~halftruck.pareto.ParetoResult` for ``pareto``.
+    """
+
+    def __init__(self, path: Path, ident: dict, result_name: str = RESULT,
+                 result_type=OptimizationResult):
         self.path = Path(path)
         self.ident = ident
+        self.result_name = result_name
+        self.result_type = result_type
         self.lock = FolderLock(self.path)
 
     # -- checks before any work ----------------------------------------------------------------
@@ -72,14 +81,15 @@ class RunFolder:
         self.load_checkpoint()
         return self.load_result()
 
-    def load_result(self) -> OptimizationResult | None:
-        path = self.path / RESULT
+    def load_result(self):
+        """This run's finished record, or None when there is none."""
+        path = self.path / self.result_name
         if not (path.exists() or path.is_symlink()):
             return None
         if not path.is_file() or path.is_symlink():
             raise RunFolderError(f"{path} is not a regular file; move it away")
         try:
-            result = OptimizationResult.from_dict(json.loads(path.read_text()))
+            result = self.result_type.from_dict(json.loads(path.read_text()))
         except (ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError) as exc:
             raise RunFolderError(f"{path} is not a halftruck result ({type(exc).__name__}); "
                                  f"use another output folder") from None
@@ -138,14 +148,33 @@ class RunFolder:
             fh.flush()
             os.fsync(fh.fileno())
 
-    def write_result(self, result: OptimizationResult, figure=None) -> None:
-        """``result.json`` (and the convergence figure), then drop the checkpoint."""
-        write_json(self.path / RESULT, result.to_dict())
+    def write_result(self, result, figure=None) -> None:
+        """The final record (and the convergence figure), then drop the checkpoint."""
+        write_json(self.path / self.result_name, result.to_dict())
         if figure is not None:
             save_figure(figure, self.path / "convergence.png")
         ckpt = self.path / CHECKPOINT
         if ckpt.exists() or ckpt.is_symlink():
             ckpt.unlink()
+
+
+def resumable(folder: RunFolder | None, label: str, log, run):
+    """``run(folder, replay)`` in ``folder`` (None: no folder, nothing replayed), the one
+    resume protocol of every checkpointed run: refuse a foreign folder before writing anything,
+    take its lock, return a finished record as it is, else replay the checkpoint's log."""
+    if folder is None:
+        return run(None, None)
+    folder.check()  # before anything is written, also the lock
+    folder.prepare()
+    try:
+        # Read again, now that we hold the lock: another run may have written meanwhile.
+        done = folder.load_result()
+        if done is not None:
+            log(f"{label}: finished earlier, kept ({folder.path})")
+            return done
+        return run(folder, folder.load_checkpoint())
+    finally:
+        folder.close()
 
 
 def _line(record: dict) -> str:

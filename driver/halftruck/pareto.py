@@ -1,0 +1,461 @@
+"""A Pareto front of a :class:`~halftruck.pareto_problem.ParetoProblem`: NSGA-II / NSGA-III.
+
+pymoo's NSGA-II (2 objectives) or NSGA-III (3 objectives, Das-Dennis reference directions)
+runs through its ask-and-tell interface; every population is simulated through the one
+:class:`~halftruck.evaluation.Evaluator` (and so through any executor). Constraints are handled
+by pymoo's constraint domination, Deb's rules: a feasible design beats an infeasible one,
+infeasible ones compare by total violation (the same sum of positive normalised ``g`` as the
+single-objective study), in both the binary tournament and the survival.
+
+* **Front**: the non-dominated set of *every* feasible design the run evaluated (an external
+  archive), not only the last population: a design that crowding pushed out but nothing
+  dominates stays on the front.
+* **Hypervolume** of that front after each generation, normalised once (see
+  :mod:`halftruck.front`); the run stops when it grew by no more than ``tolerance`` (relative)
+  over ``stall_generations`` generations.
+* **Checkpoint and exact resume**: as for ``optimize`` (:mod:`halftruck.run_folder`). pymoo's
+  run is a deterministic function of its seed and the values it is told, so the same call
+  replays the logged evaluations and continues exactly where it stopped.
+* **Single-objective optimum**: the same problem's road-damage optimum (pygad GA + COBYLA, as
+  ``optimize``, in ``DIR/single_objective``) is put next to the front.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from . import interrupt
+from .design import Design
+from .evaluation import Evaluator
+from .ga import series_stalled
+from .front import frozen_scale, hypervolume, knee_index, non_dominated
+from .pareto_problem import ParetoProblem
+from .progress import Progress
+from .records import jsonable
+from .road_friendly import linear_verdict
+from .run_folder import RunFolder, identity, resumable
+
+FRONT = "front.json"
+ALGORITHMS = ("auto", "nsga2", "nsga3")
+
+
+def _setting(default, help: str):
+    return field(default=default, metadata={"help": help})
+
+
+@dataclass
+class ParetoSettings:
+    """Settings of the multi-objective search (each field's ``metadata["help"]`` is its
+    command-line help; the defaults live here only).
+
+    Attributes
+    ----------
+    population : int
+        Designs per generation.
+    generations : int
+        Most generations.
+    algorithm : {"auto", "nsga2", "nsga3"}
+        ``auto``: NSGA-II for 2 objectives, NSGA-III for 3.
+    stall_generations : int
+        Stop when the front's hypervolume grew by no more than ``tolerance`` (relative) over
+        this many generations.
+    tolerance : float
+    seed : int
+    crossover_eta, mutation_eta : float
+        Distribution indices of SBX crossover (probability 0.9) and polynomial mutation
+        (pymoo's defaults).
+    """
+
+    population: int = _setting(64, "designs per generation")
+    generations: int = _setting(100, "max generations")
+    algorithm: str = _setting("auto", "nsga2, nsga3, or auto (NSGA-II for 2 objectives, "
+                              "NSGA-III for 3)")
+    stall_generations: int = _setting(25, "stop when the hypervolume grew <= tolerance over "
+                                      "this many generations")
+    tolerance: float = _setting(1e-4, "relative hypervolume stall tolerance")
+    seed: int = _setting(1, "seed of the search (same seed, same front)")
+    crossover_eta: float = _setting(15.0, "SBX distribution index")
+    mutation_eta: float = _setting(20.0, "polynomial mutation distribution index")
+
+    def check(self) -> None:
+        """Raise ValueError naming the first setting of the wrong type or out of range."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            ok = {"int": isinstance(value, int) and not isinstance(value, bool),
+                  "float": isinstance(value, (int, float)) and not isinstance(value, bool)
+                  and math.isfinite(value), "str": isinstance(value, str)}[f.type]
+            if not ok:
+                raise ValueError(f"front setting {f.name} = {value!r} must be "
+                                 f"{ {'int': 'an integer', 'float': 'a finite number', 'str': 'text'}[f.type]}")
+        rules = [("population", 4 <= self.population <= 100_000, "in [4, 100000]"),
+                 ("generations", 1 <= self.generations <= 100_000, "in [1, 100000]"),
+                 ("algorithm", self.algorithm in ALGORITHMS, " or ".join(ALGORITHMS)),
+                 ("stall_generations", self.stall_generations >= 1, ">= 1"),
+                 ("tolerance", self.tolerance >= 0.0, ">= 0"),
+                 ("seed", 0 <= self.seed < 2**32, "in [0, 2^32)"),
+                 ("crossover_eta", self.crossover_eta > 0, "> 0"),
+                 ("mutation_eta", self.mutation_eta > 0, "> 0")]
+        for name, ok, allowed in rules:
+            if not ok:
+                raise ValueError(f"front setting {name} = {getattr(self, name)!r} must be "
+                                 f"{allowed}")
+
+    def resolved(self, n_obj: int) -> "ParetoSettings":
+        out = ParetoSettings(**asdict(self))
+        if out.algorithm == "auto":
+            out.algorithm = "nsga2" if n_obj == 2 else "nsga3"
+        return out
+
+
+@dataclass
+class FrontPoint:
+    """One non-dominated design.
+
+    Attributes
+    ----------
+    design : Design
+    objectives : dict
+        Objective name -> value in its unit.
+    road_friendly : dict
+        Annex II verdict of the linearised model (:func:`~halftruck.road_friendly.linear_verdict`).
+    """
+
+    design: Design
+    objectives: dict
+    road_friendly: dict
+
+    def to_dict(self) -> dict:
+        return jsonable({"objectives": self.objectives, "road_friendly": self.road_friendly,
+                         "design": self.design.to_dict()})
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "FrontPoint":
+        return cls(design=Design.from_dict(d["design"]),
+                   objectives={k: float(v) for k, v in d["objectives"].items()},
+                   road_friendly=dict(d["road_friendly"]))
+
+
+@dataclass
+class ParetoResult:
+    """Outcome of one front (``front.json``).
+
+    Attributes
+    ----------
+    message : str
+    front : list[FrontPoint]
+        Sorted by the first objective.
+    knee : int or None
+        Index into :attr:`front` of the knee design (:func:`halftruck.front.knee_index`).
+    extremes : dict
+        Objective name -> index into :attr:`front` of the design minimising it.
+    history : list[dict]
+        Per generation: ``generation``, ``hypervolume`` (None before a feasible design),
+        ``front_size``, ``feasible`` (in the population), ``simulations`` (cumulative).
+    scale : dict
+        ``ideal`` and ``nadir`` (scaled objectives) that normalise the hypervolume.
+    generations_run, evaluations : int
+    stalled : bool
+    single_objective : dict or None
+        The same problem's road-damage optimum (``design``, ``objectives``, ``message``,
+        ``run_dir``) and how the front's low-damage end compares (``front_gap_pct``).
+    annex : dict
+        Label (``knee``, ``min <objective>``, ``single-objective``) -> simulated Annex II
+        verdict of that design.
+    problem, settings : dict
+    model : str
+    wall_time_s : float
+    """
+
+    message: str
+    front: list
+    knee: int | None
+    extremes: dict
+    history: list
+    scale: dict
+    generations_run: int
+    evaluations: int
+    stalled: bool
+    problem: dict
+    settings: dict
+    model: str
+    single_objective: dict | None = None
+    annex: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+    @property
+    def objectives(self) -> list:
+        return list(self.problem["objectives"])
+
+    def values(self) -> np.ndarray:
+        """The front's objective values (n, m) in their units."""
+        return np.array([[p.objectives[o] for o in self.objectives] for p in self.front])
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in ("message", "knee", "extremes", "history", "scale",
+                                            "generations_run", "evaluations", "stalled",
+                                            "single_objective", "annex", "problem",
+                                            "settings", "model", "wall_time_s")}
+        d["objectives"] = self.objectives
+        d["front"] = [p.to_dict() for p in self.front]
+        return jsonable(d)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ParetoResult":
+        if not isinstance(d, dict):
+            raise TypeError("a front record must be a JSON object")
+        return cls(message=str(d["message"]), front=[FrontPoint.from_dict(p) for p in d["front"]],
+                   knee=d["knee"], extremes=dict(d["extremes"]), history=list(d["history"]),
+                   scale=dict(d["scale"]), generations_run=int(d["generations_run"]),
+                   evaluations=int(d["evaluations"]), stalled=bool(d["stalled"]),
+                   problem=dict(d["problem"]), settings=dict(d["settings"]),
+                   model=str(d["model"]), single_objective=d.get("single_objective"),
+                   annex=dict(d.get("annex") or {}), wall_time_s=float(d.get("wall_time_s", 0)))
+
+
+class _Interrupted(BaseException):
+    pass
+
+
+def front_folder(out_dir: Path, problem: ParetoProblem, settings: ParetoSettings,
+                 model: str) -> RunFolder:
+    resolved = settings.resolved(problem.n_obj)
+    return RunFolder(out_dir, identity(problem.describe(), asdict(resolved), model),
+                     result_name=FRONT, result_type=ParetoResult)
+
+
+def hv_stalled(history: list, settings: ParetoSettings) -> bool:
+    """Whether the hypervolume grew by <= ``tolerance`` (relative) over the last
+    ``stall_generations`` generations."""
+    return series_stalled(history, "hypervolume", settings.stall_generations,
+                          settings.tolerance, larger_is_better=True)
+
+
+def _algorithm(settings: ParetoSettings, n_obj: int):
+    from pymoo.operators.crossover.sbx import SBX
+    from pymoo.operators.mutation.pm import PM
+    from pymoo.operators.sampling.rnd import FloatRandomSampling
+
+    common = dict(pop_size=settings.population, sampling=FloatRandomSampling(),
+                  crossover=SBX(prob=0.9, eta=settings.crossover_eta),
+                  mutation=PM(eta=settings.mutation_eta), eliminate_duplicates=True)
+    if settings.algorithm == "nsga2":
+        from pymoo.algorithms.moo.nsga2 import NSGA2
+
+        return NSGA2(**common)
+    from pymoo.algorithms.moo.nsga3 import NSGA3
+    from pymoo.util.ref_dirs import get_reference_directions
+
+    return NSGA3(ref_dirs=get_reference_directions("das-dennis", n_obj, n_partitions=
+                                                   reference_partitions(settings.population,
+                                                                        n_obj)), **common)
+
+
+def reference_partitions(population: int, n_obj: int) -> int:
+    """Most Das-Dennis partitions whose reference directions do not outnumber the population."""
+    p = 1
+    while math.comb(p + 1 + n_obj - 1, n_obj - 1) <= population:
+        p += 1
+    return p - 1 if p > 1 else 1
+
+
+def pareto_front(problem: ParetoProblem, executor, settings: ParetoSettings | None = None, *,
+                 out_dir: Path | None = None, log=None, progress: bool | None = None,
+                 stop_after: int | None = None, single_settings=None) -> ParetoResult:
+    """The Pareto front of ``problem``; checkpointed into ``out_dir`` when given.
+
+    Parameters
+    ----------
+    problem : ParetoProblem
+    executor : Executor
+    settings : ParetoSettings
+    out_dir : Path, optional
+        Folder for the checkpoint and ``front.json`` (locked while the run writes); this run's
+        checkpoint there is resumed and its finished record returned. The single-objective
+        optimum runs in ``out_dir / "single_objective"``.
+    log : callable, optional
+    progress : bool, optional
+        The terminal progress line with the hypervolume (default: when stderr is a TTY).
+    stop_after : int, optional
+        Raise KeyboardInterrupt after this many generations of this call (tests of resume).
+    single_settings : GASettings, optional
+        Of the single-objective optimum (default: the study's, with this run's seed); pass
+        ``False`` to leave it out.
+    """
+    log = log or (lambda msg: None)
+    settings = settings or ParetoSettings()
+    settings.check()
+    resolved = settings.resolved(problem.n_obj)
+    folder = (front_folder(out_dir, problem, settings, executor.model_id)
+              if out_dir is not None else None)
+    return resumable(folder, _label(problem), log, lambda folder, replay: _run(
+        problem, executor, resolved, folder, replay, log, progress, stop_after,
+        single_settings))
+
+
+def _label(problem: ParetoProblem) -> str:
+    b = problem.base
+    return f"front {','.join(problem.objective_names)} {b.suspension}/{b.road}/s={b.s:g}"
+
+
+def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
+         single_settings) -> ParetoResult:
+    from pymoo.core.evaluator import Evaluator as PymooEvaluator
+    from pymoo.core.problem import Problem
+    from pymoo.problems.static import StaticProblem
+
+    t_start = time.monotonic()
+    label = _label(problem)
+    base = problem.base
+    if not base.statically_feasible_exists():
+        d_f, d_r = base.min_static_deflection()
+        raise_msg = (f"infeasible: the stiffest springs inside the bounds give static "
+                     f"deflections front {d_f:.4f} m, rear {d_r:.4f} m; s = {base.s:g} m "
+                     f"cannot be met")
+        from .problem import ProblemError
+
+        raise ProblemError(raise_msg)
+    evaluator = Evaluator(base, executor, log, replay=replay)
+    if replay:
+        log(f"{label}: resuming: replaying {len(replay)} logged evaluations")
+    space = Problem(n_var=problem.n_var, n_obj=problem.n_obj,
+                    n_ieq_constr=len(problem.constraint_names), xl=0.0, xu=1.0)
+    algorithm = _algorithm(settings, problem.n_obj)
+    algorithm.setup(space, termination=("n_gen", settings.generations), seed=settings.seed,
+                    verbose=False)
+    bar = Progress(label, settings.generations, progress)
+    history: list[dict] = []
+    front_keys: list[bytes] = []  # the archive's non-dominated designs
+    scale: dict = {}
+    saved: list = [None]
+
+    def save():
+        if folder is None or len(evaluator.fresh) == (saved[0] or 0):
+            return
+        if saved[0] is None:
+            folder.write_checkpoint(evaluator.log_for_checkpoint())
+        else:
+            folder.append_checkpoint(evaluator.fresh[saved[0]:])
+        saved[0] = len(evaluator.fresh)
+
+    def merge(designs):
+        nonlocal front_keys
+        new = [evaluator.key(d.x) for d in designs if problem.usable(d)]
+        keys = list(dict.fromkeys(front_keys + new))
+        if not keys:
+            return
+        f = np.array([problem.scaled(evaluator.cache[k]) for k in keys])
+        if not scale:
+            scale["ideal"], scale["nadir"] = frozen_scale(f)
+        front_keys = [keys[i] for i in non_dominated(f)]
+
+    generation = 0
+    try:
+        while algorithm.has_next():
+            pop = algorithm.ask()
+            units = np.clip(pop.get("X"), 0.0, 1.0)
+            designs = evaluator.evaluate([base.from_unit(u) for u in units])
+            f = np.array([problem.scaled(d) for d in designs])
+            g = np.array([problem.constraint_vector(d) for d in designs])
+            PymooEvaluator().eval(StaticProblem(space, F=f, G=g), pop)
+            algorithm.tell(infills=pop)
+            generation += 1
+            merge(designs)
+            hv = None
+            if scale:
+                hv = hypervolume([problem.scaled(evaluator.cache[k]) for k in front_keys],
+                                 scale["ideal"], scale["nadir"])
+            history.append({"generation": generation, "hypervolume": hv,
+                            "front_size": len(front_keys),
+                            "feasible": int(sum(problem.usable(d) for d in designs)),
+                            "simulations": evaluator.simulations})
+            bar.show(generation, f"hypervolume {hv:.4f}, front {len(front_keys)}"
+                     if hv is not None else "no feasible design yet")
+            save()
+            if interrupt.STOP.is_set() or (stop_after is not None
+                                           and generation >= stop_after):
+                raise _Interrupted()
+            if hv_stalled(history, settings):
+                break
+        bar.close()
+    except _Interrupted:
+        bar.close()
+        save()
+        raise KeyboardInterrupt from None
+    except BaseException:
+        bar.close()
+        save()
+        raise
+    stalled = hv_stalled(history, settings)
+    front = [evaluator.cache[k] for k in front_keys]
+    order = np.argsort([problem.values(d)[problem.objective_names[0]] for d in front],
+                       kind="stable")
+    front = [front[i] for i in order]
+    points = [FrontPoint(design=d, objectives=problem.values(d),
+                         road_friendly=linear_verdict(base.to_params(d.x))) for d in front]
+    if points:
+        scaled = np.array([problem.scaled(d) for d in front])
+        knee = knee_index(scaled)
+        extremes = {n: int(np.argmin(scaled[:, j])) for j, n in
+                    enumerate(problem.objective_names)}
+        message = (f"{len(points)} non-dominated feasible designs after {generation} "
+                   f"generations" + (" (hypervolume stalled)" if stalled else ""))
+    else:
+        knee, extremes = None, {}
+        message = f"no feasible design found in {generation} generations"
+    log(f"{label}: {message}, {evaluator.simulations} simulations")
+    result = ParetoResult(message=message, front=points, knee=knee, extremes=extremes,
+                          history=history, scale=scale, generations_run=generation,
+                          evaluations=evaluator.simulations, stalled=stalled,
+                          problem=problem.describe(), settings=asdict(settings),
+                          model=executor.model_id)
+    if single_settings is not False:
+        result.single_objective = _single_objective(problem, executor, result, folder,
+                                                    single_settings, settings.seed, log)
+    result.annex = _annex_verdicts(problem, executor, result)
+    result.wall_time_s = time.monotonic() - t_start
+    if folder is not None:
+        from .pareto_report import write_outputs
+
+        write_outputs(folder.path, result)
+        folder.write_result(result)
+    return result
+
+
+def _single_objective(problem, executor, result, folder, settings, seed, log) -> dict:
+    from .ga import GASettings
+    from .optimize import optimize
+
+    settings = settings or GASettings(seed=seed)
+    out = folder.path / "single_objective" if folder is not None else None
+    single = optimize(problem.base, executor, settings, out_dir=out, log=log)
+    if single.design is None or not single.design.feasible:
+        return {"message": single.message, "design": None, "objectives": None,
+                "front_gap_pct": None, "run_dir": str(out) if out else None}
+    values = problem.values(single.design)
+    gap = None
+    if result.front and "road_damage" in problem.objective_names:
+        lowest = min(p.objectives["road_damage"] for p in result.front)
+        gap = 100.0 * (lowest - single.design.road_damage) / single.design.road_damage
+    return {"message": single.message, "design": single.design.to_dict(), "objectives": values,
+            "front_gap_pct": gap, "run_dir": "single_objective" if out else None}
+
+
+def _annex_verdicts(problem, executor, result) -> dict:
+    """Simulated Annex II verdicts of the knee, the extremes and the single-objective optimum."""
+    from .optimize import annex_verdict
+
+    picks = {}
+    if result.knee is not None:
+        picks["knee"] = result.front[result.knee].design
+    for name, i in result.extremes.items():
+        picks[f"min {name}"] = result.front[i].design
+    single = (result.single_objective or {}).get("design")
+    if single:
+        picks["single-objective"] = Design.from_dict(single)
+    return {label: annex_verdict(executor, problem.base, d) for label, d in picks.items()}
+
