@@ -9,6 +9,7 @@ import pickle
 import numpy as np
 import pytest
 
+from analytic import AnalyticExecutor
 from halftruck import interrupt
 from halftruck.design import Design
 from halftruck.files import FolderLock, OutputError
@@ -18,29 +19,6 @@ from halftruck.problem import CONSTRAINTS, ProblemError, SuspensionProblem
 from halftruck.run_folder import CHECKPOINT, RESULT, RunFolderError
 from halftruck_phys.parameters import G
 from halftruck_phys.statics import cubic_spring_deflection
-
-
-class AnalyticExecutor:
-    """Stands in for the FMU: indices as closed-form functions of the suspension parameters."""
-
-    workers = 1
-
-    def __init__(self, fn, model_id="analytic", on_call=None):
-        self.fn = fn
-        self.calls = 0
-        self.batches = 0
-        self.model_id = model_id
-        self.on_call = on_call
-
-    def map_runs(self, runs, stop_time):
-        self.calls += len(runs)
-        self.batches += 1
-        if self.on_call:
-            self.on_call(self)
-        return [self.fn(p) for p in runs]
-
-    def close(self):
-        pass
 
 
 def stiffness_cost(p, scale=1.0):

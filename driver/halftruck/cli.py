@@ -1,5 +1,5 @@
-"""Command line: ``halftruck validate | simulate | optimize | sweep | verify | road-friendly |
-speeds | export | check-host``.
+"""Command line: ``halftruck validate | simulate | optimize | sweep | verify | pareto |
+verify-front | sensitivity | road-friendly | speeds | export | check-host``.
 
 Bad input exits with status 2 and one line that names the field and what is allowed; nothing is
 written in that case.
@@ -8,6 +8,7 @@ written in that case.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
@@ -60,10 +61,16 @@ def _finite(flag: str):
 
 def _add_ga_flags(group) -> None:
     """One flag per :class:`~halftruck.ga.GASettings` field, its default and help from there."""
-    from .ga import GASettings
+    from .ga import OPERATORS, GASettings
 
-    defaults = GASettings()
-    for f in dataclasses.fields(GASettings):
+    _add_settings_flags(group, GASettings, {"operators": sorted(OPERATORS)})
+
+
+def _add_settings_flags(group, settings_class, choices: dict) -> None:
+    """One flag per field of the settings dataclass, its default and help from the field (the
+    defaults live there only); ``choices`` gives the allowed values of text fields."""
+    defaults = settings_class()
+    for f in dataclasses.fields(settings_class):
         flag = f.metadata.get("flag") or "--" + f.name.replace("_", "-")
         default = getattr(defaults, f.name)
         help_text = f.metadata["help"]
@@ -71,10 +78,8 @@ def _add_ga_flags(group) -> None:
             group.add_argument(flag, dest=f.name, action="store_false" if default else
                                "store_true", help=help_text)
             continue
-        if f.name == "operators":
-            from .ga import OPERATORS
-
-            group.add_argument(flag, dest=f.name, choices=sorted(OPERATORS), default=default,
+        if f.name in choices:
+            group.add_argument(flag, dest=f.name, choices=choices[f.name], default=default,
                                help=f"{help_text} (default {default})")
             continue
         kind = int if f.type.startswith("int") else _finite(flag)
@@ -120,8 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", metavar="NAME=VALUE", dest="pairs",
                    help="set one parameter (repeatable; wins over --params)")
     ga_flags = _Parser(add_help=False)
-    g = ga_flags.add_argument_group("GA settings (defaults: the study's Table 2)")
-    _add_ga_flags(g)
+    _add_ga_flags(ga_flags.add_argument_group("GA settings (defaults: the study's Table 2)"))
+    problem_flags = _Parser(add_help=False)
+    g = problem_flags.add_argument_group("problem and simulations")
     g.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="simulation processes (1: serial; default: CPU count)")
     g.add_argument("--bounds", type=Path, metavar="TOML",
@@ -136,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "damping > 20 %%, dampers removed <= 50 %% of it) as constraints, from the "
                    "model linearised about its static equilibrium")
 
-    o = sub.add_parser("optimize", parents=[ga_flags], help="GA road-damage optimisation",
+    o = sub.add_parser("optimize", parents=[ga_flags, problem_flags], help="GA road-damage optimisation",
                        description="Minimise the FMU's road damage over the suspension for one "
                        "road and static-deflection limit s. Writes DIR/result.json and "
                        "DIR/convergence.png; checkpoints every generation and resumes when the "
@@ -147,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="allowed static deflection [m], > 0")
     o.add_argument("--out", type=Path, required=True, metavar="DIR")
 
-    w = sub.add_parser("sweep", parents=[ga_flags], help="optimise a grid of s (study tables)",
+    w = sub.add_parser("sweep", parents=[ga_flags, problem_flags], help="optimise a grid of s (study tables)",
                        description="Optimise every suspension x road x s point (default: the "
                        "study's grid) and write DIR/sweep.json, tables, Figs. 4/8 and "
                        "DIR/report.md. Finished points are never recomputed.")
@@ -157,19 +163,59 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--s", default="0.05:0.23:0.02", help="START:STOP:STEP or comma list [m]")
     w.add_argument("--out", type=Path, required=True, metavar="DIR")
 
-    f = sub.add_parser("verify", help="gap of a finished sweep to differential evolution",
+    de_flags = _Parser(add_help=False)
+    de = de_flags.add_argument_group("differential evolution")
+    de.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
+    de.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="simulation processes (1: serial; default: CPU count)")
+    de.add_argument("--seed", type=int, default=1, help="seed of the DE, in [0, 2^32) (1)")
+    de.add_argument("--popsize", type=int, default=15, help="DE population per variable (15)")
+    de.add_argument("--maxiter", type=int, default=60, help="DE generations (60)")
+    f = sub.add_parser("verify", parents=[de_flags], help="gap of a finished sweep to differential evolution",
                        description="For each point of a finished sweep in DIR, run scipy's "
                        "differential_evolution on the same problem with a larger budget and "
                        "add the GA's gap to the tables and report.")
     f.add_argument("dir", type=Path, metavar="DIR")
-    f.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
-    f.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    f.add_argument("--seed", type=int, default=1, help="seed of the DE, in [0, 2^32) (1)")
-    f.add_argument("--popsize", type=int, default=15, help="DE population per variable (15)")
-    f.add_argument("--maxiter", type=int, default=60, help="DE generations (60)")
+
+    from .objectives import OBJECTIVES
+    from .pareto import ALGORITHMS, ParetoSettings
+
+    pareto_flags = _Parser(add_help=False)
+    _add_settings_flags(pareto_flags.add_argument_group("front settings"), ParetoSettings,
+                        {"algorithm": list(ALGORITHMS)})
+    pf = sub.add_parser("pareto", parents=[pareto_flags, problem_flags],
+                        help="Pareto front of 2-3 objectives (NSGA-II/III)",
+                        description="Constrained multi-objective optimisation of the "
+                        "suspension (same constraints as optimize) with pymoo's NSGA-II (2 "
+                        "objectives) or NSGA-III (3). Writes DIR/front.json, DIR/front.csv, "
+                        "pairwise front plots, DIR/hypervolume.png and DIR/report.md (knee "
+                        "design, the single-objective road-damage optimum of the same problem "
+                        "from DIR/single_objective, trade-offs in numbers, Annex II verdicts); "
+                        "checkpoints every generation and resumes when the same command is run "
+                        "again.")
+    pf.add_argument("--suspension", required=True, choices=list(SUSPENSIONS))
+    pf.add_argument("--road", required=True, metavar="ROAD", help=f"road: {ROAD_SPEC_HELP}")
+    pf.add_argument("--s", required=True, type=_finite("--s"),
+                    help="allowed static deflection [m], > 0")
+    pf.add_argument("--objectives", default="road_damage,ride_rms_w", metavar="LIST",
+                    help="2 or 3 of: " + ", ".join(OBJECTIVES)
+                    + " (default road_damage,ride_rms_w)")
+    pf.add_argument("--out", type=Path, required=True, metavar="DIR")
+
+    vf = sub.add_parser("verify-front", parents=[de_flags], help="check a front by the epsilon-constraint method",
+                        description="At several levels along the front in DIR, minimise its "
+                        "first objective with differential evolution (+ COBYLA) with the other "
+                        "objectives bounded by a front design's values; every point found must "
+                        "lie within 1 %% of the front. Writes DIR/verify_front.json and a "
+                        "section of DIR/report.md. Exit status 1 when the front fails.")
+    vf.add_argument("dir", type=Path, metavar="DIR")
+    vf.add_argument("--levels", type=int, default=8, help="levels along the front, 5-10 (8)")
 
     design = _Parser(add_help=False)
     dg = design.add_argument_group("the design (parameters over the FMU's defaults)")
+    dg.add_argument("--setup", choices=("table3", "table4"),
+                    help="start from the study's Table 3 (linear) or Table 4 (nonlinear) "
+                    "validation set: vehicle, tyres, suspension, road amplitude, 50 km/h")
     dg.add_argument("--result", type=Path, metavar="JSON",
                     help="an optimize result.json: its final design and fixed parameters")
     dg.add_argument("--params", type=Path, metavar="TOML",
@@ -205,6 +251,38 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--duration", type=_positive("--duration"), default=None,
                    help="simulated time of every run [s], instead of a common --length")
     q.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+
+    from .sensitivity import DEFAULT_OUTPUTS, METHODS
+
+    gs = sub.add_parser("sensitivity", parents=[design],
+                        help="global sensitivity (Sobol, Morris) of road damage, DLC, comfort",
+                        description="Sobol indices (first and total order, bootstrap 95 %% "
+                        "intervals, checked at N and 2N) and Morris elementary effects of the "
+                        "outputs to the suspension, vehicle and road factors, over ranges from "
+                        "--ranges or the documented defaults (springs and dampers x0.5..1.5, "
+                        "sprung mass and speed x0.75..1.25, tyre stiffness x0.7..1.3, ISO class "
+                        "+-1). Writes DIR/sensitivity.json, DIR/sensitivity.png and "
+                        "DIR/report.md.")
+    gs.add_argument("--road", default="iso:C", metavar="ROAD",
+                    help=f"road: {ROAD_SPEC_HELP} (default iso:C)")
+    gs.add_argument("--speed", type=_finite("--speed"), metavar="KMH",
+                    help="design speed [km/h] (default: the parameter V, 50 km/h)")
+    gs.add_argument("--ranges", type=Path, metavar="TOML",
+                    help="[ranges] table of name = [low, high] (SI; iso_class as a real class "
+                    "number 1-8): exactly these factors vary")
+    gs.add_argument("--outputs", default=",".join(DEFAULT_OUTPUTS), metavar="LIST",
+                    help="comma list of: " + ", ".join(OBJECTIVES)
+                    + f" (default {','.join(DEFAULT_OUTPUTS)})")
+    gs.add_argument("--method", default=",".join(METHODS), metavar="LIST",
+                    help="sobol, morris or both (default sobol,morris)")
+    gs.add_argument("--n", type=int, default=256,
+                    help="Sobol base sample N, a power of 2: 2N(D+2) runs (default 256)")
+    gs.add_argument("--trajectories", type=int, default=20, help="Morris trajectories (20)")
+    gs.add_argument("--length", type=_positive("--length"), default=500.0,
+                    help="every run lasts the time of this much road at the design speed [m] "
+                    "(default 500)")
+    gs.add_argument("--seed", type=int, default=1, help="seed of the samples (1)")
+    gs.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
 
     e = sub.add_parser("export", help="build the FMU for another machine, with HOSTING.md",
                        description="Build HalfTruck.fmu from this source tree into DIR, check "
@@ -252,6 +330,29 @@ def _split(text: str, allowed: tuple, flag: str) -> list[str]:
     return items
 
 
+@contextlib.contextmanager
+def _simulations(args):
+    """The executor of ``--fmu`` and ``--workers`` for one command, Ctrl-C and SIGTERM handled
+    from here on; closed (no worker left behind) however the command ends."""
+    from .executors import make_executor
+
+    _interruptible()
+    executor = make_executor(args.fmu, args.workers)
+    try:
+        yield executor
+    finally:
+        executor.close()
+
+
+def _check_de(args) -> None:
+    """The differential-evolution flags of ``verify`` and ``verify-front``."""
+    _check_workers(args.workers)
+    if args.popsize < 1 or args.maxiter < 1:
+        raise UsageError("--popsize and --maxiter must be >= 1")
+    if not 0 <= args.seed < 2**32:
+        raise UsageError(f"--seed {args.seed} must be in [0, 2^32)")
+
+
 def _interruptible():
     from . import interrupt
 
@@ -274,7 +375,6 @@ def _model_id(fmu: Path) -> str:
 
 
 def cmd_optimize(args) -> int:
-    from .executors import make_executor
     from .optimize import optimize, run_folder
     from .param_files import read_bounds, read_params
     from .problem import SuspensionProblem
@@ -287,12 +387,8 @@ def cmd_optimize(args) -> int:
                                 road_friendly=args.road_friendly)
     model = _model_id(args.fmu)
     run_folder(args.out, problem, settings, model).check()
-    _interruptible()
-    executor = make_executor(args.fmu, args.workers)
-    try:
+    with _simulations(args) as executor:
         result = optimize(problem, executor, settings, out_dir=args.out, log=_log)
-    finally:
-        executor.close()
     where = args.out / "result.json"
     if result.design is not None:
         rf = result.road_friendly or {}
@@ -305,7 +401,6 @@ def cmd_optimize(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .executors import make_executor
     from .param_files import read_bounds, read_params
     from .problem import SUSPENSIONS
     from .road_spec import parse_roads
@@ -322,38 +417,77 @@ def cmd_sweep(args) -> int:
     bounds = read_bounds(args.bounds) if args.bounds else {}
     problems = sweep_problems(suspensions, roads, s_values, bounds, params, args.road_friendly)
     check_sweep_folder(args.out, problems, settings, _model_id(args.fmu))
-    _interruptible()
-    executor = make_executor(args.fmu, args.workers)
-    try:
+    with _simulations(args) as executor:
         run_sweep(args.out, executor, problems, settings, log=_log)
-    finally:
-        executor.close()
     print(f"sweep done: {args.out / 'report.md'}")
     return 0
 
 
 def cmd_verify(args) -> int:
-    from .executors import make_executor
     from .files import check_output_dir
     from .verify import load_sweep, verify_sweep
 
-    _check_workers(args.workers)
-    if args.popsize < 1 or args.maxiter < 1:
-        raise UsageError("--popsize and --maxiter must be >= 1")
-    if not 0 <= args.seed < 2**32:
-        raise UsageError(f"--seed {args.seed} must be in [0, 2^32)")
+    _check_de(args)
     load_sweep(args.dir)
     check_output_dir(args.dir, "DIR")
     _require_fmu(args.fmu)
-    _interruptible()
-    executor = make_executor(args.fmu, args.workers)
-    try:
+    with _simulations(args) as executor:
         verify_sweep(args.dir, executor, log=_log, seed=args.seed, popsize=args.popsize,
                      maxiter=args.maxiter)
-    finally:
-        executor.close()
     print(f"verified: {args.dir / 'report.md'}")
     return 0
+
+
+def cmd_pareto(args) -> int:
+    from .param_files import read_bounds, read_params
+    from .pareto import ParetoSettings, front_folder, pareto_front
+    from .pareto_problem import ParetoProblem
+    from .problem import SuspensionProblem
+
+    settings = ParetoSettings(**{f.name: getattr(args, f.name)
+                                 for f in dataclasses.fields(ParetoSettings)})
+    try:
+        settings.check()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    _check_workers(args.workers)
+    params = _with_speed(read_params(args.params) if args.params else {}, args.speed)
+    bounds = read_bounds(args.bounds) if args.bounds else {}
+    base = SuspensionProblem(args.suspension, args.road, args.s,
+                             bounds=bounds.get(args.suspension), base_params=params,
+                             road_friendly=args.road_friendly)
+    problem = ParetoProblem(base, args.objectives)
+    if not base.statically_feasible_exists():
+        d_f, d_r = base.min_static_deflection()
+        raise UsageError(f"--s {args.s:g}: the stiffest springs inside the bounds give static "
+                         f"deflections front {d_f:.4f} m, rear {d_r:.4f} m; no design meets it")
+    front_folder(args.out, problem, settings, _model_id(args.fmu)).check()
+    with _simulations(args) as executor:
+        result = pareto_front(problem, executor, settings, out_dir=args.out, log=_log)
+    knee = (f"; knee {', '.join(f'{k} {v:.4g}' for k, v in result.front[result.knee].objectives.items())}"
+            if result.knee is not None else "")
+    print(f"{result.message}{knee} -> {args.out / 'report.md'}")
+    return 0
+
+
+def cmd_verify_front(args) -> int:
+    from .files import check_output_dir
+    from .front_verify import load_front, verify_front
+
+    _check_de(args)
+    if not 5 <= args.levels <= 10:
+        raise UsageError(f"--levels {args.levels} must be in [5, 10]")
+    load_front(args.dir)
+    check_output_dir(args.dir, "DIR")
+    _require_fmu(args.fmu)
+    with _simulations(args) as executor:
+        out = verify_front(args.dir, executor, levels=args.levels, seed=args.seed,
+                           popsize=args.popsize, maxiter=args.maxiter, log=_log)
+    largest = out["largest_epsilon_pct"]
+    print(f"{'PASS' if out['passed'] else 'FAIL'}: largest epsilon to the front "
+          + (f"{largest:+.3f} %" if largest is not None else "n/a")
+          + f" (tolerance {out['tolerance_pct']:g} %) -> {args.dir / 'report.md'}")
+    return 0 if out["passed"] else 1
 
 
 def _log(msg: str) -> None:
@@ -440,10 +574,13 @@ def _with_speed(params: dict, kmh: float | None) -> dict:
 
 
 def _design_params(args) -> dict:
-    """FMU parameters of the design of ``--result``, ``--params`` and ``--set``, in that order."""
+    """FMU parameters of the design of ``--setup``, ``--result``, ``--params`` and ``--set``,
+    in that order."""
+    from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
+
     from .param_files import parse_pairs, read_params
 
-    params = {}
+    params = dict({"table3": TABLE3_LINEAR, "table4": TABLE4_NONLINEAR}.get(args.setup, {}))
     if args.result is not None:
         from .results import OptimizationResult
 
@@ -488,7 +625,6 @@ def cmd_road_friendly(args) -> int:
 
 
 def cmd_speeds(args) -> int:
-    from .executors import make_executor
     from .files import atomic_write, check_output_dir, ensure_output_dir, save_figure, write_json
     from .road_spec import check_covers, parse_roads, parse_speeds
     from .speeds import DEFAULT_LENGTH, report, run_speed_study
@@ -508,14 +644,10 @@ def cmd_speeds(args) -> int:
     _check_workers(args.workers)
     _model_id(args.fmu)
     check_output_dir(args.out)
-    _interruptible()
-    executor = make_executor(args.fmu, args.workers)
-    try:
+    with _simulations(args) as executor:
         study = run_speed_study(executor, params, roads, speeds,
                                 length=args.length or DEFAULT_LENGTH, duration=args.duration,
                                 log=_log)
-    finally:
-        executor.close()
     ensure_output_dir(args.out)
     write_json(args.out / "speeds.json", study.to_dict())
     atomic_write(args.out / "speeds.csv", study.table_csv())
@@ -524,6 +656,65 @@ def cmd_speeds(args) -> int:
     failed = sum(p.indices is None for p in study.points)
     print(f"{len(study.points)} runs ({failed} failed) in {study.wall_time_s:.1f} s -> "
           f"{args.out / 'report.md'}")
+    return 0
+
+
+def cmd_sensitivity(args) -> int:
+    from .files import atomic_write, check_output_dir, ensure_output_dir, save_figure, write_json
+    from .objectives import OBJECTIVES
+    from .param_files import read_toml
+    from .road_spec import check_covers, parse_road
+    from .sensitivity import (METHODS, SensitivityError, check_ranges, default_ranges, report,
+                              run_sensitivity)
+    from halftruck_phys.parameters import defaults
+
+    params = _with_speed(_design_params(args), args.speed)
+    spec = parse_road(args.road)
+    params.update(spec.params)
+    full = {**defaults(), **params}
+    outputs = _split(args.outputs, tuple(OBJECTIVES), "--outputs")
+    methods = _split(args.method, METHODS, "--method")
+    if not 0 <= args.seed < 2**32:
+        raise UsageError(f"--seed {args.seed} must be in [0, 2^32)")
+    if args.n < 2 or args.n & (args.n - 1) or args.n > 65536:
+        raise UsageError(f"--n {args.n} must be a power of 2 in [2, 65536]")
+    if not 2 <= args.trajectories <= 10000:
+        raise UsageError(f"--trajectories {args.trajectories} must be in [2, 10000]")
+    try:
+        if args.ranges:
+            data = read_toml(args.ranges, "--ranges")
+            if set(data) != {"ranges"} or not isinstance(data["ranges"], dict):
+                raise UsageError(f"--ranges {args.ranges}: expected one [ranges] table of "
+                                 f"name = [low, high]")
+            ranges = check_ranges(data["ranges"], full, f"--ranges {args.ranges}")
+        else:
+            ranges = check_ranges(default_ranges(full), full, "default ranges")
+    except SensitivityError as exc:
+        raise UsageError(str(exc)) from None
+    duration = args.length / full["V"]
+    if duration > MAX_DURATION:
+        raise UsageError(f"--length {args.length:g} m at {full['V'] * 3.6:g} km/h is "
+                         f"{duration:g} s; at most {MAX_DURATION:g} s")
+    fastest = ranges.get("V", (full["V"], full["V"]))[1]
+    check_covers(spec, fastest * duration, f"{duration:g} s at up to {fastest * 3.6:g} km/h",
+                 full["road_dx"])
+    _check_workers(args.workers)
+    _model_id(args.fmu)
+    check_output_dir(args.out)
+    with _simulations(args) as executor:
+        try:
+            result = run_sensitivity(executor, params, ranges=ranges, outputs=outputs,
+                                     methods=methods, n=args.n, trajectories=args.trajectories,
+                                     duration=duration, seed=args.seed, log=_log)
+        except SensitivityError as exc:
+            raise UsageError(str(exc)) from None
+    ensure_output_dir(args.out)
+    write_json(args.out / "sensitivity.json", result.to_dict())
+    save_figure(result.figure(), args.out / "sensitivity.png")
+    atomic_write(args.out / "report.md", report(result))
+    for out in outputs:
+        print(f"{out}: {' > '.join(result.ranking[out])}")
+    print(f"-> {args.out / 'report.md'}")
     return 0
 
 
@@ -559,6 +750,10 @@ _INTERRUPTED = {
              "the same command again to resume",
     "verify": "verification keeps no checkpoint: run it again to start over",
     "speeds": "a speed study keeps no checkpoint: run it again to start over",
+    "pareto": "every finished simulation is checkpointed: run the same command again to "
+              "resume",
+    "verify-front": "verification keeps no checkpoint: run it again to start over",
+    "sensitivity": "a sensitivity study keeps no checkpoint: run it again to start over",
 }
 
 
@@ -571,6 +766,7 @@ def main(argv: list[str] | None = None) -> int:
     from .road_friendly import RoadFriendlyError
     from .road_spec import RoadSpecError
     from .run_folder import RunFolderError
+    from .front_verify import FrontFileError
     from .verify import SweepFileError
 
     command = None
@@ -580,9 +776,10 @@ def main(argv: list[str] | None = None) -> int:
         return {"validate": cmd_validate, "simulate": cmd_simulate, "optimize": cmd_optimize,
                 "sweep": cmd_sweep, "verify": cmd_verify, "export": cmd_export,
                 "check-host": cmd_check_host, "road-friendly": cmd_road_friendly,
-                "speeds": cmd_speeds}[command](args)
+                "speeds": cmd_speeds, "pareto": cmd_pareto,
+                "verify-front": cmd_verify_front, "sensitivity": cmd_sensitivity}[command](args)
     except (UsageError, InputFileError, ProblemError, RunFolderError, OutputError,
-            FmuFileError, ExecutorError, SweepFileError, RoadSpecError) as exc:
+            FmuFileError, ExecutorError, SweepFileError, RoadSpecError, FrontFileError) as exc:
         print(f"halftruck: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

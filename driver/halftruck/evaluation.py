@@ -99,13 +99,26 @@ class ScipyAdapter:
     Every method takes one point ``u`` of shape ``(n,)`` or, for vectorised callers such as
     ``differential_evolution(vectorized=True)``, a batch of shape ``(n, S)``; a batch costs
     one call to the executor.
+
+    Parameters
+    ----------
+    evaluator : Evaluator
+    objective : callable, optional
+        ``Design -> float`` to minimise, finite for every design (default: log of the road
+        damage, :data:`FAILED_OBJECTIVE` for a failed run).
+    extra : dict, optional
+        More constraints, name -> ``Design -> float`` (``<= 0`` when met), after the problem's
+        own (e.g. the epsilon-constraint bounds of ``verify-front``).
     """
 
-    def __init__(self, evaluator: Evaluator):
+    def __init__(self, evaluator: Evaluator, objective=None, extra: dict | None = None):
         self.evaluator = evaluator
         self.problem = evaluator.problem
         self.n = evaluator.problem.n_var
         self.bounds = [(0.0, 1.0)] * self.n
+        self._objective = objective or self._log_road_damage
+        self.extra = dict(extra or {})
+        self.constraint_names = tuple(self.problem.constraint_names) + tuple(self.extra)
 
     def designs(self, u) -> list[Design]:
         u = np.asarray(u, dtype=float)
@@ -114,27 +127,35 @@ class ScipyAdapter:
                                         for c in cols])
 
     @staticmethod
-    def _objective(d: Design) -> float:
+    def _log_road_damage(d: Design) -> float:
         ok = not d.error and d.road_damage > 0.0
         return math.log(d.road_damage) if ok else FAILED_OBJECTIVE
 
-    @staticmethod
-    def _constraint(d: Design, name: str) -> float:
-        value = d.constraints[name]
+    def _constraint(self, d: Design, name: str) -> float:
+        value = self.extra[name](d) if name in self.extra else d.constraints[name]
         return value if math.isfinite(value) else 1.0  # a failed run violates every limit
 
     def objective(self, u):
-        """log(road damage / 1 N^4) of ``u``: a float, or an array for a batch."""
+        """The objective of ``u``: a float, or an array for a batch."""
         values = np.array([self._objective(d) for d in self.designs(u)])
         return float(values[0]) if np.ndim(u) == 1 else values
 
     def constraints(self, u):
-        """The constraint values of :data:`~halftruck.problem.CONSTRAINTS`, ``<= 0`` when met:
-        shape ``(m,)`` for one point, ``(m, S)`` for a batch."""
-        values = np.array([[self._constraint(d, c) for c in self.problem.constraint_names]
+        """The values of :attr:`constraint_names`, ``<= 0`` when met: shape ``(m,)`` for one
+        point, ``(m, S)`` for a batch."""
+        values = np.array([[self._constraint(d, c) for c in self.constraint_names]
                            for d in self.designs(u)]).T
         return values[:, 0] if np.ndim(u) == 1 else values
 
     def constraint(self, name: str):
         """The single constraint ``name`` as a callable of ``u`` (for COBYLA's dicts)."""
         return lambda u: self._constraint(self.designs(u)[0], name)
+
+    def cobyla_constraints(self) -> list[dict]:
+        """Every constraint as COBYLA's ``{"type": "ineq"}`` dicts (``fun(u) >= 0``)."""
+        return [{"type": "ineq", "fun": (lambda u, f=self.constraint(c): -f(u))}
+                for c in self.constraint_names]
+
+    def met(self, d: Design) -> bool:
+        """Feasible for the problem and every extra constraint."""
+        return d.feasible and all(self._constraint(d, c) <= 0.0 for c in self.extra)

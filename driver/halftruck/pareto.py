@@ -72,7 +72,7 @@ class ParetoSettings:
     """
 
     population: int = _setting(64, "designs per generation")
-    generations: int = _setting(100, "max generations")
+    generations: int = _setting(200, "max generations")
     algorithm: str = _setting("auto", "nsga2, nsga3, or auto (NSGA-II for 2 objectives, "
                               "NSGA-III for 3)")
     stall_generations: int = _setting(25, "stop when the hypervolume grew <= tolerance over "
@@ -256,11 +256,12 @@ def _algorithm(settings: ParetoSettings, n_obj: int):
 
 
 def reference_partitions(population: int, n_obj: int) -> int:
-    """Most Das-Dennis partitions whose reference directions do not outnumber the population."""
+    """Most Das-Dennis partitions p whose C(p + m - 1, m - 1) reference directions do not
+    outnumber the population (at least 1)."""
     p = 1
     while math.comb(p + 1 + n_obj - 1, n_obj - 1) <= population:
         p += 1
-    return p - 1 if p > 1 else 1
+    return p
 
 
 def pareto_front(problem: ParetoProblem, executor, settings: ParetoSettings | None = None, *,

@@ -9,6 +9,10 @@ from .evaluation import Evaluator, ScipyAdapter
 from .results import Refinement
 
 
+#: COBYLA's settings on the unit cube, for every local polish.
+COBYLA_OPTIONS = {"rhobeg": 0.05, "tol": 1e-7}
+
+
 def refine(evaluator: Evaluator, start: Design, budget: int) -> Refinement:
     """COBYLA from ``start`` on the unit cube with the log of the road damage as objective.
 
@@ -31,12 +35,9 @@ def refine(evaluator: Evaluator, start: Design, budget: int) -> Refinement:
     problem = evaluator.problem
     used_before = evaluator.simulations
     scipy_view = ScipyAdapter(evaluator)
-    # COBYLA's "ineq" means fun(u) >= 0; ours are c(u) <= 0.
-    cons = [{"type": "ineq", "fun": (lambda u, f=scipy_view.constraint(c): -f(u))}
-            for c in problem.constraint_names]
     res = minimize(scipy_view.objective, problem.to_unit(start.x), method="COBYLA",
-                   constraints=cons, bounds=scipy_view.bounds,
-                   options={"maxiter": budget, "rhobeg": 0.05, "tol": 1e-7})
+                   constraints=scipy_view.cobyla_constraints(), bounds=scipy_view.bounds,
+                   options=COBYLA_OPTIONS | {"maxiter": budget})
     best = scipy_view.designs(np.asarray(res.x))[0]
     # COBYLA may end marginally infeasible: then the best feasible point it visited counts.
     if not best.feasible:

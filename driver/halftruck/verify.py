@@ -47,20 +47,27 @@ def load_sweep(sweep_dir: Path) -> tuple[list[OptimizationResult], dict]:
     return results, initial
 
 
-def de_optimum(problem: SuspensionProblem, executor, *, seed: int = 1, popsize: int = 15,
-               maxiter: int = 60, polish_evaluations: int = 150) -> dict:
-    """Differential evolution (+ COBYLA polish) on ``problem``; returns its best design."""
+def run_de(scipy_view: ScipyAdapter, *, seed: int, popsize: int, maxiter: int):
+    """scipy's differential evolution on ``scipy_view`` (its constraints as one
+    ``NonlinearConstraint``, handled feasibility first; whole populations per executor call);
+    returns the design of its answer."""
     from scipy.optimize import NonlinearConstraint, differential_evolution
 
-    ev = Evaluator(problem, executor)
-    scipy_view = ScipyAdapter(ev)
     res = differential_evolution(scipy_view.objective, scipy_view.bounds,
                                  constraints=NonlinearConstraint(scipy_view.constraints,
                                                                  -np.inf, 0.0),
                                  popsize=popsize, maxiter=maxiter, tol=1e-10, seed=seed,
                                  polish=False, vectorized=True, updating="deferred",
                                  init="sobol")
-    best = scipy_view.designs(np.asarray(res.x))[0]
+    return scipy_view.designs(np.asarray(res.x))[0]
+
+
+def de_optimum(problem: SuspensionProblem, executor, *, seed: int = 1, popsize: int = 15,
+               maxiter: int = 60, polish_evaluations: int = 150) -> dict:
+    """Differential evolution (+ COBYLA polish) on ``problem``; returns its best design."""
+    ev = Evaluator(problem, executor)
+    scipy_view = ScipyAdapter(ev)
+    best = run_de(scipy_view, seed=seed, popsize=popsize, maxiter=maxiter)
     record = {"de_road_damage": best.road_damage if best.feasible else None,
               "de_feasible": best.feasible, "de_simulations": ev.simulations,
               "de_params": best.params}

@@ -77,12 +77,26 @@ def test_simulate_writes_csv_indices_and_plot(fmu_path, tmp_path, cache_dir, mon
     (["simulate", "--road", "profile:SHORT"], "the profile covers 1 m; 10 s at 50 km/h"),
     (["simulate", "--params", "missing.toml"], "file not found"),
     (["validate", "--case", "nope"], "--case 'nope' unknown"),
+    (["pareto", "--suspension", "linear", "--road", "sine", "--s", "0.1", "--objectives",
+      "road_damage,comfort"], "objectives: 'comfort' unknown; allowed: road_damage"),
+    (["pareto", "--suspension", "linear", "--road", "sine", "--s", "0.1", "--objectives",
+      "dlc"], "a front takes 2 or 3 of"),
+    (["pareto", "--suspension", "linear", "--road", "sine", "--s", "0.1", "--population",
+      "2"], "front setting population = 2 must be in [4, 100000]"),
+    (["pareto", "--suspension", "linear", "--road", "sine", "--s", "0.001"],
+     "--s 0.001: the stiffest springs inside the bounds"),
+    (["sensitivity", "--n", "3"], "--n 3 must be a power of 2"),
+    (["sensitivity", "--method", "fast"], "--method 'fast' unknown; allowed: sobol, morris"),
+    (["sensitivity", "--ranges", "RANGES_BAD"], "'k9' is not a real FMU parameter"),
+    (["sensitivity", "--road", "sine", "--ranges", "RANGES_ISO"],
+     "iso_class varies only on an ISO 8608 road"),
 ])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, args, needle, fmu_path):
     files = {"OUTSIDE": "k2 = 0\n[params]\nk1 = 2e5\n",
              "ROAD_BOOL": "road = true\n", "K1_BOOL": "k1 = true\n",
              "SEED_FLOAT": "road_seed = 1.5\n", "BOUNDS_STR": "[linear]\nk_sf = \"12\"\n",
-             "SHORT": "0,0\n1,0\n"}
+             "SHORT": "0,0\n1,0\n", "RANGES_BAD": "[ranges]\nk9 = [1, 2]\n",
+             "RANGES_ISO": "[ranges]\niso_class = [2, 4]\n"}
     for name, text in files.items():
         (tmp_path / name).write_text(text)
     out = tmp_path / "never"

@@ -1,0 +1,380 @@
+"""Global sensitivity of road damage, DLC and weighted comfort (SALib: Sobol and Morris).
+
+What varies (a *factor*) and over which range:
+
+* any real FMU parameter by its name, in SI (``k1`` .. ``k4``, ``c_sf``, ``c_sr``, ``m_s``, ``V``,
+  ``k_tf``, ``k_tr``, ...), uniformly between two values;
+* ``iso_class``: the ISO 8608 road class as a real number c (2 = B, 3 = C, 4 = D), the road's
+  Gd(n0) = 16e-6 * 4^(c - 1) m^3 (the geometric interpolation of ISO 8608 Table 1 that its
+  classes sample): only on an ISO road, whose random phases (seed) stay fixed.
+
+Default ranges (:data:`DEFAULT_RANGES`) are factors of the design's own value: suspension
+springs and dampers x 0.5 .. 1.5, sprung mass (the load) x 0.75 .. 1.25, speed x 0.75 .. 1.25
+(60 .. 100 km/h at 80 km/h), tyre stiffness x 0.7 .. 1.3, and on an ISO road its class
++-1 (B .. D at class C). A factor whose design value is 0 (k2, k4 of a linear suspension) is
+left out. A TOML file replaces them: a ``[ranges]`` table of ``name = [low, high]`` in SI
+(only the names it lists vary).
+
+Every run lasts the same time (``length`` of road at the design's speed): all outputs are time
+means or ratios, so a run at another speed is judged over the same time, not the same road.
+
+Methods: **Sobol** (Saltelli's scheme on a scrambled Sobol' sequence, first- and total-order
+indices with bootstrap confidence intervals) with a convergence check: the base sample of 2N
+starts with the base sample of N, so the indices at N come from the first half of the same runs;
+**Morris** elementary effects (mu*, sigma, bootstrap interval of mu*) as a cheap screen.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_ISO, SUSPENSION_NAMES, defaults
+
+from .objectives import OBJECTIVES
+from .records import jsonable
+
+#: name -> (low factor, high factor) of the design's value; ``iso_class`` -> (-1, +1) classes.
+DEFAULT_RANGES = {**{n: (0.5, 1.5) for n in SUSPENSION_NAMES},
+                  "m_s": (0.75, 1.25), "V": (0.75, 1.25), "k_tf": (0.7, 1.3),
+                  "k_tr": (0.7, 1.3), "iso_class": (-1.0, 1.0)}
+DEFAULT_OUTPUTS = ("road_damage", "dlc", "ride_rms_w")
+METHODS = ("sobol", "morris")
+#: Runs per executor call: a progress line each, and a safe point for Ctrl-C between them.
+BATCH = 512
+MORRIS_LEVELS = 4
+BOOTSTRAP = 1000
+
+
+class SensitivityError(ValueError):
+    """A sensitivity study that cannot run as asked; the message names the field."""
+
+
+def gd_of_class(c: float) -> float:
+    """Gd(n0) [m^3] of a real-valued ISO 8608 class c (1 = A): 16e-6 * 4^(c - 1)."""
+    return 16e-6 * 4.0 ** (c - 1.0)
+
+
+def default_ranges(params: dict) -> dict:
+    """The :data:`DEFAULT_RANGES` of a design (every FMU parameter, SI) as name -> (lo, hi)."""
+    out = {}
+    for name, (a, b) in DEFAULT_RANGES.items():
+        if name == "iso_class":
+            if int(params["road"]) == ROAD_ISO:
+                c = float(params["iso_class"])
+                out[name] = (max(1.0, c + a), min(8.0, c + b))
+            continue
+        value = float(params[name])
+        if value != 0.0:
+            out[name] = (a * value, b * value)
+    return out
+
+
+def check_ranges(ranges: dict, params: dict, where: str = "ranges") -> dict:
+    """``ranges`` (name -> [low, high]) checked against the FMU's parameter table."""
+    out = {}
+    if not ranges:
+        raise SensitivityError(f"{where}: no factor to vary; give [ranges] name = [low, high]")
+    for name, pair in ranges.items():
+        if not (isinstance(pair, (list, tuple)) and len(pair) == 2 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in pair)):
+            raise SensitivityError(f"{where}: {name} = {pair!r} must be [low, high], two "
+                                   f"numbers in SI")
+        lo, hi = float(pair[0]), float(pair[1])
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise SensitivityError(f"{where}: {name} = [{lo:g}, {hi:g}] must have low < high "
+                                   f"(finite)")
+        if name == "iso_class":
+            if int(params["road"]) != ROAD_ISO:
+                raise SensitivityError(f"{where}: iso_class varies only on an ISO 8608 road "
+                                       f"(--road iso:C)")
+            if not (1.0 <= lo and hi <= 8.0):
+                raise SensitivityError(f"{where}: iso_class = [{lo:g}, {hi:g}] must lie in "
+                                       f"[1, 8] (A..H)")
+        else:
+            spec = PARAM_BY_NAME.get(name)
+            if spec is None or spec.kind != "real":
+                allowed = ", ".join(n for n, s in PARAM_BY_NAME.items() if s.kind == "real")
+                raise SensitivityError(f"{where}: {name!r} is not a real FMU parameter; "
+                                       f"allowed: iso_class, {allowed}")
+            for v in (lo, hi):
+                problem = spec.check(v)
+                if problem:
+                    raise SensitivityError(f"{where}: {problem}")
+        out[name] = (lo, hi)
+    return out
+
+
+def run_params(base: dict, names: list, row) -> dict:
+    """FMU parameters of one sample ``row`` (values of ``names``) over ``base``."""
+    p = dict(base)
+    for name, v in zip(names, row):
+        if name == "iso_class":
+            p["road_gd_n0"] = gd_of_class(float(v))
+        else:
+            p[name] = float(v)
+    return p
+
+
+@dataclass
+class SensitivityResult:
+    """A sensitivity study (``sensitivity.json``).
+
+    Attributes
+    ----------
+    params : dict
+        The design and fixed parameters (every FMU parameter, SI).
+    ranges : dict
+        Factor -> [low, high] (SI; ``iso_class`` as a real class number).
+    outputs : list[str]
+        Names from :data:`~halftruck.objectives.OBJECTIVES`.
+    duration_s : float
+        Simulated time of every run.
+    sobol : dict or None
+        ``n`` (the larger base sample, 2N), ``runs``, and per output at ``N`` and ``2N``:
+        factor -> ``S1``, ``S1_conf``, ``ST``, ``ST_conf`` (95 % bootstrap half-widths).
+    morris : dict or None
+        ``trajectories``, ``runs``, per output: factor -> ``mu_star``, ``mu_star_conf``,
+        ``sigma``.
+    ranking : dict
+        Output -> factors by decreasing total-order index at 2N (or Morris mu* without Sobol).
+    """
+
+    params: dict
+    ranges: dict
+    outputs: list
+    duration_s: float
+    seed: int
+    sobol: dict | None = None
+    morris: dict | None = None
+    ranking: dict = field(default_factory=dict)
+    output_ranges: dict = field(default_factory=dict)
+    model: str = ""
+    wall_time_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        return jsonable({k: getattr(self, k) for k in (
+            "params", "ranges", "outputs", "duration_s", "seed", "sobol", "morris", "ranking",
+            "output_ranges", "model", "wall_time_s")})
+
+    @property
+    def factors(self) -> list:
+        return list(self.ranges)
+
+    def figure(self) -> Figure:
+        """Bars of S1 and ST (2N, with their 95 % intervals) per output; Morris mu* when no
+        Sobol study was run."""
+        n_out = len(self.outputs)
+        fig = Figure(figsize=(max(6.4, 0.55 * len(self.factors) + 2), 2.6 * n_out + 0.6))
+        axes = fig.subplots(n_out, 1, squeeze=False)[:, 0]
+        x = np.arange(len(self.factors))
+        for ax, out in zip(axes, self.outputs):
+            if self.sobol:
+                s = self.sobol["2N"][out]
+                for k, (key, color, dx) in enumerate((("S1", "tab:blue", -0.2),
+                                                       ("ST", "tab:orange", 0.2))):
+                    ax.bar(x + dx, [s[f][key] for f in self.factors], 0.4,
+                           yerr=[s[f][key + "_conf"] for f in self.factors], color=color,
+                           capsize=2, label={"S1": "first order", "ST": "total order"}[key])
+                ax.set_ylabel("Sobol index")
+            else:
+                m = self.morris[out]
+                ax.bar(x, [m[f]["mu_star"] for f in self.factors],
+                       yerr=[m[f]["mu_star_conf"] for f in self.factors], color="tab:green",
+                       capsize=2, label="Morris mu*")
+                ax.set_ylabel(f"mu* [{OBJECTIVES[out].unit}]")
+            ax.set_title(OBJECTIVES[out].axis_label(), fontsize=10)
+            ax.set_xticks(x, self.factors, fontsize=8)
+            ax.grid(True, axis="y", alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.tight_layout()
+        return fig
+
+
+def _problem(ranges: dict) -> dict:
+    return {"num_vars": len(ranges), "names": list(ranges),
+            "bounds": [list(b) for b in ranges.values()]}
+
+
+def _simulate(executor, base: dict, names: list, rows: np.ndarray, duration: float, what: str,
+              log) -> dict:
+    """Output name -> values for every sample row (one executor call per :data:`BATCH`)."""
+    from . import interrupt
+
+    indices = []
+    t0 = time.monotonic()
+    for start in range(0, len(rows), BATCH):
+        interrupt.check()
+        chunk = rows[start:start + BATCH]
+        for row, (ind, error) in zip(chunk, executor.map_runs(
+                [run_params(base, names, r) for r in chunk], duration)):
+            if ind is None:
+                raise SensitivityError(f"{what}: a run failed ({error}) at "
+                                       + ", ".join(f"{n} = {v:.6g}" for n, v in zip(names, row))
+                                       + "; narrow the ranges")
+            indices.append(ind)
+        done = min(start + BATCH, len(rows))
+        elapsed = time.monotonic() - t0
+        log(f"{what}: {done}/{len(rows)} runs ({elapsed:.1f} s, ETA "
+            f"{elapsed / done * (len(rows) - done):.0f} s)")
+    return indices
+
+
+def _values(indices: list, out: str) -> np.ndarray:
+    v = np.array([OBJECTIVES[out].value(i) for i in indices])
+    if not np.all(np.isfinite(v)):
+        raise SensitivityError(f"{out}: {int(np.sum(~np.isfinite(v)))} runs gave no finite "
+                               f"value")
+    return v
+
+
+def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
+                    outputs=DEFAULT_OUTPUTS, methods=METHODS, n: int = 256,
+                    trajectories: int = 20, duration: float, seed: int = 1,
+                    log=None) -> SensitivityResult:
+    """Sobol (base samples N = ``n`` and 2N) and/or Morris of ``outputs`` over ``ranges``.
+
+    Parameters
+    ----------
+    executor : Executor
+    params : dict
+        The design and its fixed parameters (over the FMU's defaults).
+    ranges : dict, optional
+        Factor -> (low, high) in SI (default :func:`default_ranges`).
+    outputs : sequence of str
+    methods : sequence of {"sobol", "morris"}
+    n : int
+        Sobol base sample N, a power of 2; 2N (D + 2) runs are simulated.
+    trajectories : int
+        Morris trajectories; ``trajectories (D + 1)`` runs.
+    duration : float
+        Simulated time of every run [s].
+    seed : int
+    """
+    from SALib.analyze import morris as morris_analyze
+    from SALib.analyze import sobol as sobol_analyze
+    from SALib.sample import morris as morris_sample
+    from SALib.sample import sobol as sobol_sample
+
+    log = log or (lambda msg: None)
+    base = {**defaults(), **params}
+    ranges = check_ranges(ranges if ranges is not None else default_ranges(base), base)
+    for out in outputs:
+        if out not in OBJECTIVES:
+            raise SensitivityError(f"outputs: {out!r} unknown; allowed: {', '.join(OBJECTIVES)}")
+    if n < 2 or n & (n - 1):
+        raise SensitivityError(f"n = {n} must be a power of 2 (>= 2)")
+    t0 = time.monotonic()
+    problem = _problem(ranges)
+    names = problem["names"]
+    result = SensitivityResult(params=base, ranges={k: list(v) for k, v in ranges.items()},
+                               outputs=list(outputs), duration_s=duration, seed=seed,
+                               model=getattr(executor, "model_id", ""))
+    all_values = {out: [] for out in outputs}
+    if "sobol" in methods:
+        x = sobol_sample.sample(problem, 2 * n, calc_second_order=False, scramble=True,
+                                seed=seed)
+        half = sobol_sample.sample(problem, n, calc_second_order=False, scramble=True,
+                                   seed=seed)
+        if not np.array_equal(x[:len(half)], half):  # the convergence check relies on it
+            raise RuntimeError("SALib's Sobol sample of 2N does not start with that of N")
+        indices = _simulate(executor, base, names, x, duration, "Sobol", log)
+        result.sobol = {"n": 2 * n, "runs": len(x)}
+        for label, rows in (("N", len(half)), ("2N", len(x))):
+            result.sobol[label] = {}
+            for out in outputs:
+                y = _values(indices[:rows], out)
+                s = sobol_analyze.analyze(problem, y, calc_second_order=False,
+                                          num_resamples=BOOTSTRAP, conf_level=0.95, seed=seed)
+                result.sobol[label][out] = {f: {k: float(s[k][j]) for k in
+                                                ("S1", "S1_conf", "ST", "ST_conf")}
+                                            for j, f in enumerate(names)}
+        for out in outputs:
+            all_values[out].append(_values(indices, out))
+            st = result.sobol["2N"][out]
+            result.ranking[out] = sorted(names, key=lambda f: -st[f]["ST"])
+    if "morris" in methods:
+        x = morris_sample.sample(problem, trajectories, num_levels=MORRIS_LEVELS, seed=seed)
+        indices = _simulate(executor, base, names, x, duration, "Morris", log)
+        result.morris = {"trajectories": trajectories, "runs": len(x)}
+        for out in outputs:
+            y = _values(indices, out)
+            all_values[out].append(y)
+            m = morris_analyze.analyze(problem, x, y, num_resamples=BOOTSTRAP, conf_level=0.95,
+                                       num_levels=MORRIS_LEVELS, seed=seed)
+            result.morris[out] = {f: {"mu_star": float(m["mu_star"][j]),
+                                      "mu_star_conf": float(m["mu_star_conf"][j]),
+                                      "sigma": float(m["sigma"][j])}
+                                  for j, f in enumerate(names)}
+            if out not in result.ranking:
+                result.ranking[out] = sorted(names, key=lambda f: -result.morris[out][f]
+                                             ["mu_star"])
+    for out, parts in all_values.items():
+        v = np.concatenate(parts)
+        result.output_ranges[out] = {"min": float(v.min()), "median": float(np.median(v)),
+                                     "max": float(v.max())}
+    result.wall_time_s = time.monotonic() - t0
+    return result
+
+
+def report(result: SensitivityResult) -> str:
+    """``report.md`` of a sensitivity study; every number from the result."""
+    p = result.params
+    road = ("ISO 8608 class " + "ABCDEFGH"[int(p["iso_class"]) - 1] if int(p["road"]) == ROAD_ISO
+            else f"road {int(p['road'])}")
+    lines = ["# Global sensitivity", "",
+             f"Design: {', '.join(f'{k} = {p[k]:g}' for k in SUSPENSION_NAMES)} (SI); "
+             f"{road}, {p['V'] * 3.6:.4g} km/h, "
+             f"{'preloaded' if p['gravity'] else 'paper'} mode; every run {result.duration_s:g} "
+             f"s; {result.wall_time_s:.1f} s in all.", "",
+             "| factor | low | high |", "|---|---|---|"]
+    lines += [f"| {f} | {lo:.6g} | {hi:.6g} |" for f, (lo, hi) in result.ranges.items()]
+    lines.append("")
+    for out in result.outputs:
+        r = result.output_ranges[out]
+        lines += [f"## {OBJECTIVES[out].axis_label()}", "",
+                  f"Over the samples: min {r['min']:.4g}, median {r['median']:.4g}, max "
+                  f"{r['max']:.4g}. Ranking (total order): {', '.join(result.ranking[out])}.",
+                  ""]
+        if result.sobol:
+            big, small = result.sobol["2N"][out], result.sobol["N"][out]
+            lines += ["| factor | S1 (2N) | ST (2N) | ST (N) | ST from N to 2N moved less "
+                      "than the 2N interval |" + (" Morris mu* | sigma |" if result.morris else ""),
+                      "|---|---|---|---|---|" + ("---|---|" if result.morris else "")]
+            for f in result.ranking[out]:
+                b, s = big[f], small[f]
+                cells = [f"{b['S1']:.3f} +- {b['S1_conf']:.3f}",
+                         f"{b['ST']:.3f} +- {b['ST_conf']:.3f}",
+                         f"{s['ST']:.3f} +- {s['ST_conf']:.3f}",
+                         "yes" if abs(b["ST"] - s["ST"]) <= b["ST_conf"] else "no"]
+                if result.morris:
+                    m = result.morris[out][f]
+                    cells += [f"{m['mu_star']:.4g} +- {m['mu_star_conf']:.3g}",
+                              f"{m['sigma']:.4g}"]
+                lines.append(f"| {f} | " + " | ".join(cells) + " |")
+            sum_s1 = sum(big[f]["S1"] for f in result.factors)
+            lines += ["", f"Sum of first-order indices {sum_s1:.3f}: "
+                      + ("the output is nearly additive in the factors." if sum_s1 > 0.9 else
+                         f"{100 * (1 - sum_s1):.0f} % of the variance comes from interactions."),
+                      ""]
+        elif result.morris:
+            lines += ["| factor | Morris mu* | sigma |", "|---|---|---|"]
+            for f in result.ranking[out]:
+                m = result.morris[out][f]
+                lines.append(f"| {f} | {m['mu_star']:.4g} +- {m['mu_star_conf']:.3g} | "
+                             f"{m['sigma']:.4g} |")
+            lines.append("")
+    if result.sobol:
+        lines += [f"Sobol: Saltelli's scheme on a scrambled Sobol' sequence (seed "
+                  f"{result.seed}), base sample 2N = {result.sobol['n']} ({result.sobol['runs']} "
+                  f"runs); N = {result.sobol['n'] // 2} uses the first half of the same runs. "
+                  f"Intervals: 95 % bootstrap ({BOOTSTRAP} resamples)."]
+    if result.morris:
+        lines += [f"Morris: {result.morris['trajectories']} trajectories, {MORRIS_LEVELS} levels "
+                  f"({result.morris['runs']} runs)."]
+    lines += ["", "![indices](sensitivity.png)", ""]
+    return "\n".join(lines)
