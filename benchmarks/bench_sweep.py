@@ -5,6 +5,11 @@ Prints, measured in this one run:
 * the median time of one fitness evaluation through the driver (Evaluator -> serial executor
   -> FmuRunner -> FMU, 10-s sine) against the direct compiled kernel (HalfTruckModel in this
   process) on the same designs, and their ratio (target <= 2);
+* a Pareto front (linear, sine road, s = 0.15 m, road damage vs weighted r.m.s., NSGA-II with
+  population 64 over 100 generations: 6,400 simulations) and one ``optimize`` GA (20 x 100,
+  no refinement) on the same problem and executor, each as wall time per 1,000 designs, and
+  their ratio (target <= 10 s per 1,000 designs, and no more overhead per design than
+  ``optimize``): five alternating repeats, medians;
 * the wall time of the full default study (linear + nonlinear x 10 values of s x sine + bump,
   GA 20 x 100 with refinement, all cores), its simulations and evaluations per second
   (target <= 3 min on this 2-core machine).
@@ -33,6 +38,7 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--designs", type=int, default=300)
     parser.add_argument("--quick", action="store_true", help="skip the full study")
+    parser.add_argument("--repeats", type=int, default=5, help="front/optimize repeats (5)")
     args = parser.parse_args()
 
     from halftruck.executors import SerialExecutor, make_executor
@@ -80,6 +86,8 @@ def main() -> int:
     print(f"  direct compiled kernel (HalfTruckModel):            {t_direct * 1e3:7.3f} ms")
     print(f"  ratio: {t_eval / t_direct:.2f} (target <= 2)")
 
+    figures.update(front_vs_optimize(args.fmu, args.workers, args.repeats))
+
     if not args.quick:
         with tempfile.TemporaryDirectory() as out:
             ex = make_executor(args.fmu, args.workers)
@@ -101,6 +109,43 @@ def main() -> int:
               f"refinement simulations; {(ga_sims + ref_sims) / wall:.0f} evaluations/s")
     print(json.dumps(figures))
     return 0
+
+
+def front_vs_optimize(fmu: Path, workers: int, repeats: int) -> dict:
+    """Wall time per 1,000 designs of a 64 x 100 front and of a 20 x 100 GA, same executor."""
+    from halftruck.executors import make_executor
+    from halftruck.ga import GASettings
+    from halftruck.optimize import optimize
+    from halftruck.pareto import ParetoSettings, pareto_front
+    from halftruck.pareto_problem import ParetoProblem
+    from halftruck.problem import SuspensionProblem
+
+    base = SuspensionProblem("linear", "sine", 0.15)
+    problem = ParetoProblem(base, "road_damage,ride_rms_w")
+    ex = make_executor(fmu, workers)
+    front_ms, ga_ms = [], []
+    try:
+        for _ in range(repeats):  # alternate, so drifts of the machine hit both alike
+            t0 = time.perf_counter()
+            front = pareto_front(problem, ex, ParetoSettings(population=64, generations=100,
+                                                             stall_generations=1000),
+                                 single_settings=False)
+            front_ms.append((time.perf_counter() - t0) / front.evaluations * 1e6)
+            t0 = time.perf_counter()
+            ga = optimize(base, ex, GASettings(refine=False, stall_generations=1000))
+            ga_ms.append((time.perf_counter() - t0) / ga.evaluations * 1e6)
+    finally:
+        ex.close()
+    f, g = statistics.median(front_ms), statistics.median(ga_ms)
+    print(f"per 1,000 designs ({workers} workers, linear sine, {repeats} alternating repeats, "
+          f"medians):")
+    print(f"  Pareto front 64 x 100 ({front.evaluations} designs, {len(front.front)} on the "
+          f"front): {f / 1e3:6.2f} s (target <= 10 s)")
+    print(f"  optimize GA 20 x 100 ({ga.evaluations} designs):                  "
+          f"{g / 1e3:6.2f} s")
+    print(f"  ratio front / optimize: {f / g:.2f}")
+    return {"front_s_per_1000": f / 1e3, "optimize_s_per_1000": g / 1e3,
+            "front_over_optimize": f / g, "front_designs": front.evaluations}
 
 
 if __name__ == "__main__":

@@ -51,3 +51,20 @@ def test_an_interrupted_verify_does_not_claim_a_checkpoint(monkeypatch, tmp_path
     assert cli.main(["verify", str(tmp_path)]) == 130
     err = capsys.readouterr().err
     assert "keeps no checkpoint" in err and "resume" not in err
+
+
+def test_objectives_and_default_ranges_are_documented_as_the_code_has_them():
+    from halftruck.objectives import OBJECTIVES
+    from halftruck.pareto import ParetoSettings
+    from halftruck.sensitivity import DEFAULT_RANGES
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "optimization.md").read_text()
+    for name, o in OBJECTIVES.items():
+        row = f"| `{name}` |"
+        assert row in doc, name
+        line = next(line for line in doc.splitlines() if line.startswith(row))
+        assert f"| {o.unit} | {'log10' if o.log else 'as is'} |" in line, line
+    for name in DEFAULT_RANGES:
+        assert f"`{name}`" in doc, name
+    s = ParetoSettings()
+    assert f"population {s.population}, at most {s.generations} generations" in doc
