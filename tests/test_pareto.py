@@ -306,3 +306,14 @@ def test_bad_ranges_name_the_field(ranges, needle):
 def test_iso_class_varies_only_on_an_iso_road():
     with pytest.raises(SensitivityError, match="only on an ISO 8608 road"):
         check_ranges({"iso_class": (2.0, 4.0)}, {**defaults(), "road": 1})
+
+
+def test_road_friendly_front_of_the_study_vehicle_is_empty_and_says_so():
+    # the study's 101 kN/m tyres leave Annex II's damping out of reach (docs/model.md)
+    base = SuspensionProblem("linear", "sine", 0.15, road_friendly=True)
+    res = pareto_front(ParetoProblem(base, "road_damage,ride_rms_w"), AnalyticExecutor(trade_off),
+                       ParetoSettings(population=8, generations=3, seed=1),
+                       single_settings=False)
+    assert res.front == [] and res.knee is None and "no feasible design" in res.message
+    assert "there is no front" in report(res)
+    assert res.history[-1]["hypervolume"] is None

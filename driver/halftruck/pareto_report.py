@@ -174,6 +174,12 @@ def report(result, verify: dict | None = None) -> str:
                   f"{single['objectives']['road_damage']:.6g} N^4; the front's lowest is "
                   f"{minima['road_damage']:.6g} N^4, {gap:+.2f} % from it"
                   + (" (within 1 %)." if abs(gap) <= 1.0 else "."), ""]
+    elif single.get("objectives"):
+        lines += [f"The single-objective road-damage optimum of the same problem (pygad GA + "
+                  f"COBYLA, as `halftruck optimize`; road damage "
+                  f"{single['design']['road_damage']:.6g} N^4) is marked; road damage is not "
+                  f"an objective of this front, so the table shows where that design stands in "
+                  f"the front's objectives.", ""]
     elif single.get("message"):
         lines += [f"Single-objective optimum: {single['message']}.", ""]
     kp = result.front[result.knee].design.params if result.knee is not None else None
