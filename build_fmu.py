@@ -19,7 +19,7 @@ What this adds to a plain ``pythonfmu build``:
   folder on the build machine starts without the JIT compile (about 3 s here). On another CPU
   or numba version the kernels are simply compiled at first use.
 
-Usage: ``python build_fmu.py [--out models/HalfTruck.fmu]``.
+Usage: ``python build_fmu.py [--out models/HalfTruck.fmu] [--no-shim] [--if-changed]``.
 """
 
 from __future__ import annotations
@@ -48,12 +48,32 @@ INNER_LIBRARY = "pythonfmu-export.so"
 
 
 def source_hash() -> str:
-    """Hash of every file that goes into the FMU's Python code (12 hex digits)."""
+    """Hash of every file that goes into the FMU's Python code, and of this build script
+    (12 hex digits)."""
     h = hashlib.sha256()
     for path in sorted([SLAVE, SHIM, *PHYSICS.rglob("*.py")]):
         h.update(path.relative_to(SRC).as_posix().encode())
         h.update(path.read_bytes())
+    h.update(Path(__file__).read_bytes())
     return h.hexdigest()[:12]
+
+
+def up_to_date(out: Path, shim: bool) -> bool:
+    """Whether ``out`` is an FMU this script built from the current sources (its physics
+    package carries :func:`source_hash`) with the status shim as asked.
+
+    A build is not byte-for-byte reproducible (pythonfmu draws a new GUID, zip entries carry
+    the time), and every run's identity holds the FMU's SHA-256: rebuilding unchanged sources
+    would make every checkpoint and finished run folder look foreign.
+    """
+    try:
+        with zipfile.ZipFile(out) as z:
+            names = set(z.namelist())
+    except (OSError, zipfile.BadZipFile):
+        return False
+    package = f"resources/halftruck_phys_{source_hash()}/__init__.py"
+    has_shim = f"binaries/linux64/{INNER_LIBRARY}" in names
+    return package in names and has_shim == shim
 
 
 def _stage(stage: Path, tag: str) -> tuple[Path, Path]:
@@ -217,7 +237,13 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"destination .fmu (default: {DEFAULT_OUT.relative_to(HERE)})")
     parser.add_argument("--no-shim", action="store_true",
                         help="do not compile the fmi2Error status shim")
+    parser.add_argument("--if-changed", action="store_true",
+                        help="keep an existing FMU built from the same sources (its SHA-256, "
+                        "part of every run's identity, then stays the same)")
     args = parser.parse_args(argv)
+    if args.if_changed and up_to_date(args.out, shim=not args.no_shim):
+        print(f"{args.out} is up to date (code tag {source_hash()}); kept")
+        return 0
     build(args.out, shim=not args.no_shim)
     return 0
 

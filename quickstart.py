@@ -46,7 +46,8 @@ def main(argv: list[str]) -> int:
         return subprocess.run([str(PY), "-m", "pytest", *argv[1:]], cwd=ROOT).returncode
     if argv:
         raise SystemExit(f"unknown command {argv[0]!r}; use no argument or 'test'")
-    run(str(PY), "build_fmu.py")
+    # Unchanged sources keep the FMU (and its SHA-256): re-running resumes the sweep.
+    run(str(PY), "build_fmu.py", "--if-changed")
     run(str(PY), "-m", "halftruck", "validate", "--out", "results/validation")
     run(str(PY), "-m", "halftruck", "sweep", "--out", "results/sweep")
     print(f"\ndone: models/HalfTruck.fmu, {ROOT / 'results/validation/report.md'} and "

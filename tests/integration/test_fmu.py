@@ -219,3 +219,23 @@ def test_libcosim_runs_it_with_identical_outputs(fmu_path, runner):
     ref = runner.run(params, 3.0, output_interval=1e-3)
     for name, value in zip(names, got):
         assert value == pytest.approx(ref.series[name][-1], rel=1e-12, abs=1e-15), name
+
+
+def test_rebuild_if_changed_keeps_an_fmu_of_the_same_sources(fmu_path, has_shim, tmp_path):
+    import hashlib
+
+    import build_fmu
+
+    before = hashlib.sha256(fmu_path.read_bytes()).hexdigest()
+    assert build_fmu.up_to_date(fmu_path, shim=has_shim)
+    assert not build_fmu.up_to_date(fmu_path, shim=not has_shim)  # asked otherwise: rebuild
+    assert build_fmu.main(["--out", str(fmu_path), "--if-changed"]
+                          + ([] if has_shim else ["--no-shim"])) == 0
+    assert hashlib.sha256(fmu_path.read_bytes()).hexdigest() == before
+    other = tmp_path / "other.fmu"  # another source tree's package name
+    with zipfile.ZipFile(other, "w") as z:
+        z.writestr("resources/halftruck_phys_000000000000/__init__.py", "")
+    assert not build_fmu.up_to_date(other, shim=False)
+    (tmp_path / "junk.fmu").write_bytes(b"not a zip")
+    assert not build_fmu.up_to_date(tmp_path / "junk.fmu", shim=False)
+    assert not build_fmu.up_to_date(tmp_path / "missing.fmu", shim=False)
