@@ -1,7 +1,8 @@
 """``halftruck verify-front``: an independent check of a front by the epsilon-constraint method.
 
 At each of several *levels* -- front designs spread along the front -- scipy's differential
-evolution (then a COBYLA polish, as ``verify``) minimises the front's first objective subject to
+evolution (then a COBYLA polish from its answer, as ``verify``, also when that answer misses the
+bounds: a narrow front leaves a sliver DE's population rarely lands in) minimises the front's first objective subject to
 the problem's constraints and every other objective bounded by that front design's value
 (``f_j <= eps_j``). A sound front leaves nothing to find: the best point ``p`` found must be within
 ``tolerance`` of the front, measured by the multiplicative epsilon indicator (some front design is
@@ -112,7 +113,7 @@ def check_front(result: ParetoResult, executor, *, levels: int = 8, seed: int = 
                             extra=extra)
         used = evaluator.simulations
         start = run_de(view, seed=seed, popsize=popsize, maxiter=maxiter)
-        if view.met(start):
+        if not start.error:  # COBYLA also from an infeasible answer: bounds can cut a sliver
             minimize(view.objective, problem.base.to_unit(start.x), method="COBYLA",
                      constraints=view.cobyla_constraints(), bounds=view.bounds,
                      options=COBYLA_OPTIONS | {"maxiter": polish_evaluations})
