@@ -142,18 +142,23 @@ def build_parser() -> argparse.ArgumentParser:
                    "damping > 20 %%, dampers removed <= 50 %% of it) as constraints, from the "
                    "model linearised about its static equilibrium")
 
-    o = sub.add_parser("optimize", parents=[ga_flags, problem_flags], help="GA road-damage optimisation",
+    point_flags = _Parser(add_help=False)  # one problem: suspension, road, static limit
+    point_flags.add_argument("--suspension", required=True, choices=list(SUSPENSIONS))
+    point_flags.add_argument("--road", required=True, metavar="ROAD",
+                             help=f"road: {ROAD_SPEC_HELP}")
+    point_flags.add_argument("--s", required=True, type=_finite("--s"),
+                             help="allowed static deflection [m], > 0")
+
+    o = sub.add_parser("optimize", parents=[point_flags, ga_flags, problem_flags],
+                       help="GA road-damage optimisation",
                        description="Minimise the FMU's road damage over the suspension for one "
                        "road and static-deflection limit s. Writes DIR/result.json and "
                        "DIR/convergence.png; checkpoints every generation and resumes when the "
                        "same command is run again.")
-    o.add_argument("--suspension", required=True, choices=list(SUSPENSIONS))
-    o.add_argument("--road", required=True, metavar="ROAD", help=f"road: {ROAD_SPEC_HELP}")
-    o.add_argument("--s", required=True, type=_finite("--s"),
-                   help="allowed static deflection [m], > 0")
     o.add_argument("--out", type=Path, required=True, metavar="DIR")
 
-    w = sub.add_parser("sweep", parents=[ga_flags, problem_flags], help="optimise a grid of s (study tables)",
+    w = sub.add_parser("sweep", parents=[ga_flags, problem_flags],
+                       help="optimise a grid of s (study tables)",
                        description="Optimise every suspension x road x s point (default: the "
                        "study's grid) and write DIR/sweep.json, tables, Figs. 4/8 and "
                        "DIR/report.md. Finished points are never recomputed.")
@@ -171,7 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--seed", type=int, default=1, help="seed of the DE, in [0, 2^32) (1)")
     de.add_argument("--popsize", type=int, default=15, help="DE population per variable (15)")
     de.add_argument("--maxiter", type=int, default=60, help="DE generations (60)")
-    f = sub.add_parser("verify", parents=[de_flags], help="gap of a finished sweep to differential evolution",
+    f = sub.add_parser("verify", parents=[de_flags],
+                       help="gap of a finished sweep to differential evolution",
                        description="For each point of a finished sweep in DIR, run scipy's "
                        "differential_evolution on the same problem with a larger budget and "
                        "add the GA's gap to the tables and report.")
@@ -183,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     pareto_flags = _Parser(add_help=False)
     _add_settings_flags(pareto_flags.add_argument_group("front settings"), ParetoSettings,
                         {"algorithm": list(ALGORITHMS)})
-    pf = sub.add_parser("pareto", parents=[pareto_flags, problem_flags],
+    pf = sub.add_parser("pareto", parents=[point_flags, pareto_flags, problem_flags],
                         help="Pareto front of 2-3 objectives (NSGA-II/III)",
                         description="Constrained multi-objective optimisation of the "
                         "suspension (same constraints as optimize) with pymoo's NSGA-II (2 "
@@ -193,10 +199,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "from DIR/single_objective, trade-offs in numbers, Annex II verdicts); "
                         "checkpoints every generation and resumes when the same command is run "
                         "again.")
-    pf.add_argument("--suspension", required=True, choices=list(SUSPENSIONS))
-    pf.add_argument("--road", required=True, metavar="ROAD", help=f"road: {ROAD_SPEC_HELP}")
-    pf.add_argument("--s", required=True, type=_finite("--s"),
-                    help="allowed static deflection [m], > 0")
     pf.add_argument("--objectives", default="road_damage,ride_rms_w", metavar="LIST",
                     help="2 or 3 of: " + ", ".join(OBJECTIVES)
                     + " (default road_damage,ride_rms_w)")
@@ -301,16 +303,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _settings(args):
-    from .ga import GASettings
+def _settings(args, settings_class=None):
+    """The settings of ``settings_class`` (default GASettings) from their generated flags,
+    checked, and ``--workers`` checked."""
+    if settings_class is None:
+        from .ga import GASettings as settings_class
 
-    s = GASettings(**{f.name: getattr(args, f.name) for f in dataclasses.fields(GASettings)})
+    s = settings_class(**{f.name: getattr(args, f.name)
+                          for f in dataclasses.fields(settings_class)})
     try:
         s.check()
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     _check_workers(args.workers)
     return s
+
+
+def _point_problem(args):
+    """The SuspensionProblem of ``--suspension``, ``--road``, ``--s`` and the problem flags."""
+    from .param_files import read_bounds, read_params
+    from .problem import SuspensionProblem
+
+    params = _with_speed(read_params(args.params) if args.params else {}, args.speed)
+    bounds = read_bounds(args.bounds) if args.bounds else {}
+    return SuspensionProblem(args.suspension, args.road, args.s,
+                             bounds=bounds.get(args.suspension), base_params=params,
+                             road_friendly=args.road_friendly)
 
 
 def _check_workers(n: int) -> None:
@@ -376,15 +394,9 @@ def _model_id(fmu: Path) -> str:
 
 def cmd_optimize(args) -> int:
     from .optimize import optimize, run_folder
-    from .param_files import read_bounds, read_params
-    from .problem import SuspensionProblem
 
     settings = _settings(args)
-    params = _with_speed(read_params(args.params) if args.params else {}, args.speed)
-    bounds = read_bounds(args.bounds) if args.bounds else {}
-    problem = SuspensionProblem(args.suspension, args.road, args.s,
-                                bounds=bounds.get(args.suspension), base_params=params,
-                                road_friendly=args.road_friendly)
+    problem = _point_problem(args)
     model = _model_id(args.fmu)
     run_folder(args.out, problem, settings, model).check()
     with _simulations(args) as executor:
@@ -439,33 +451,22 @@ def cmd_verify(args) -> int:
 
 
 def cmd_pareto(args) -> int:
-    from .param_files import read_bounds, read_params
     from .pareto import ParetoSettings, front_folder, pareto_front
     from .pareto_problem import ParetoProblem
-    from .problem import SuspensionProblem
 
-    settings = ParetoSettings(**{f.name: getattr(args, f.name)
-                                 for f in dataclasses.fields(ParetoSettings)})
-    try:
-        settings.check()
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    _check_workers(args.workers)
-    params = _with_speed(read_params(args.params) if args.params else {}, args.speed)
-    bounds = read_bounds(args.bounds) if args.bounds else {}
-    base = SuspensionProblem(args.suspension, args.road, args.s,
-                             bounds=bounds.get(args.suspension), base_params=params,
-                             road_friendly=args.road_friendly)
+    settings = _settings(args, ParetoSettings)
+    base = _point_problem(args)
     problem = ParetoProblem(base, args.objectives)
-    if not base.statically_feasible_exists():
-        d_f, d_r = base.min_static_deflection()
-        raise UsageError(f"--s {args.s:g}: the stiffest springs inside the bounds give static "
-                         f"deflections front {d_f:.4f} m, rear {d_r:.4f} m; no design meets it")
+    why = base.static_infeasibility()
+    if why is not None:  # before the output folder is made: nothing is written
+        raise UsageError(f"--s {args.s:g}: {why}")
     front_folder(args.out, problem, settings, _model_id(args.fmu)).check()
     with _simulations(args) as executor:
         result = pareto_front(problem, executor, settings, out_dir=args.out, log=_log)
-    knee = (f"; knee {', '.join(f'{k} {v:.4g}' for k, v in result.front[result.knee].objectives.items())}"
-            if result.knee is not None else "")
+    knee = ""
+    if result.knee is not None:
+        values = result.front[result.knee].objectives
+        knee = "; knee " + ", ".join(f"{k} {v:.4g}" for k, v in values.items())
     print(f"{result.message}{knee} -> {args.out / 'report.md'}")
     return 0
 

@@ -12,16 +12,12 @@
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from .design import Design
-
-
-def _setting(default, help: str, flag: str | None = None):
-    return field(default=default, metadata={"help": help, "flag": flag})
+from .settings import check_settings, setting
 
 
 @dataclass
@@ -62,22 +58,22 @@ class GASettings:
         ``"uniform"``: scattered crossover and mutation by uniform replacement (MATLAB-like).
     """
 
-    population: int = _setting(20, "designs per generation")
-    generations: int = _setting(100, "max generations")
-    elitism: int = _setting(2, "elite count")
-    crossover: float | None = _setting(None, "crossover probability (default 0.8 linear, "
+    population: int = setting(20, "designs per generation")
+    generations: int = setting(100, "max generations")
+    elitism: int = setting(2, "elite count")
+    crossover: float | None = setting(None, "crossover probability (default 0.8 linear, "
                                        "0.9 nonlinear)")
-    mutation: float | None = _setting(None, "per-gene mutation probability (default 1 / "
+    mutation: float | None = setting(None, "per-gene mutation probability (default 1 / "
                                       "number of design variables)")
-    parents: int | None = _setting(None, "parents selected by rank per generation (default: "
+    parents: int | None = setting(None, "parents selected by rank per generation (default: "
                                    "half the population)")
-    stall_generations: int = _setting(50, "stop when the best improved <= tolerance over this "
+    stall_generations: int = setting(50, "stop when the best improved <= tolerance over this "
                                       "many generations")
-    tolerance: float = _setting(1e-6, "relative stall tolerance")
-    seed: int = _setting(1, "seed of the GA (same seed, same result)")
-    refine: bool = _setting(True, "skip the COBYLA refinement", flag="--no-refine")
-    refine_evaluations: int = _setting(150, "simulation budget of the refinement")
-    operators: str = _setting("sbx", "sbx: SBX crossover + polynomial mutation; uniform: "
+    tolerance: float = setting(1e-6, "relative stall tolerance")
+    seed: int = setting(1, "seed of the GA (same seed, same result)")
+    refine: bool = setting(True, "skip the COBYLA refinement", flag="--no-refine")
+    refine_evaluations: int = setting(150, "simulation budget of the refinement")
+    operators: str = setting("sbx", "sbx: SBX crossover + polynomial mutation; uniform: "
                               "scattered crossover + uniform replacement (MATLAB-like)")
 
     def resolved(self, suspension: str, n_var: int) -> "GASettings":
@@ -93,20 +89,7 @@ class GASettings:
 
     def check(self) -> None:
         """Raise ValueError naming the first setting of the wrong type or out of range."""
-        for f in fields(self):
-            value = getattr(self, f.name)
-            kind = f.type.split(" |")[0]
-            if value is None and "None" in f.type:
-                continue
-            ok = {"int": isinstance(value, int) and not isinstance(value, bool),
-                  "float": isinstance(value, (int, float)) and not isinstance(value, bool)
-                  and math.isfinite(value),
-                  "bool": isinstance(value, bool), "str": isinstance(value, str)}[kind]
-            if not ok:
-                expected = {"int": "an integer", "float": "a finite number",
-                            "bool": "true or false", "str": "text"}[kind]
-                raise ValueError(f"GA setting {f.name} = {value!r} must be {expected}")
-        rules = [
+        check_settings(self, "GA setting", lambda: [
             ("population", 2 <= self.population <= 100_000, "in [2, 100000]"),
             ("generations", 1 <= self.generations <= 1_000_000, "in [1, 1000000]"),
             ("elitism", 0 <= self.elitism < self.population, "in [0, population)"),
@@ -119,10 +102,7 @@ class GASettings:
             ("seed", 0 <= self.seed < 2**32, "in [0, 2^32)"),
             ("refine_evaluations", self.refine_evaluations >= 1, ">= 1"),
             ("operators", self.operators in OPERATORS, " or ".join(map(repr, OPERATORS))),
-        ]
-        for name, ok, allowed in rules:
-            if not ok:
-                raise ValueError(f"GA setting {name} = {getattr(self, name)!r} must be {allowed}")
+        ])
 
 
 OPERATORS = {

@@ -98,10 +98,10 @@ def _run(problem, executor, settings, folder, replay, log, progress,
          stop_after) -> OptimizationResult:
     t_start = time.monotonic()
     label = _label(problem)
-    if not problem.statically_feasible_exists():
+    why = problem.static_infeasibility()
+    if why is not None:
         d_f, d_r = problem.min_static_deflection()
-        msg = (f"infeasible: the stiffest springs inside the bounds give static deflections "
-               f"front {d_f:.4f} m, rear {d_r:.4f} m; s = {problem.s:g} m cannot be met")
+        msg = f"infeasible: {why}"
         log(f"{label}: {msg}")
         result = OptimizationResult(message=msg, design=None,
                                     min_static_deflection={"front": d_f, "rear": d_r},

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -38,14 +38,11 @@ from .pareto_problem import ParetoProblem
 from .progress import Progress
 from .records import jsonable
 from .road_friendly import linear_verdict
+from .settings import check_settings, setting
 from .run_folder import RunFolder, identity, resumable
 
 FRONT = "front.json"
 ALGORITHMS = ("auto", "nsga2", "nsga3")
-
-
-def _setting(default, help: str):
-    return field(default=default, metadata={"help": help})
 
 
 @dataclass
@@ -71,39 +68,29 @@ class ParetoSettings:
         (pymoo's defaults).
     """
 
-    population: int = _setting(64, "designs per generation")
-    generations: int = _setting(200, "max generations")
-    algorithm: str = _setting("auto", "nsga2, nsga3, or auto (NSGA-II for 2 objectives, "
+    population: int = setting(64, "designs per generation")
+    generations: int = setting(200, "max generations")
+    algorithm: str = setting("auto", "nsga2, nsga3, or auto (NSGA-II for 2 objectives, "
                               "NSGA-III for 3)")
-    stall_generations: int = _setting(25, "stop when the hypervolume grew <= tolerance over "
+    stall_generations: int = setting(25, "stop when the hypervolume grew <= tolerance over "
                                       "this many generations")
-    tolerance: float = _setting(1e-4, "relative hypervolume stall tolerance")
-    seed: int = _setting(1, "seed of the search (same seed, same front)")
-    crossover_eta: float = _setting(15.0, "SBX distribution index")
-    mutation_eta: float = _setting(20.0, "polynomial mutation distribution index")
+    tolerance: float = setting(1e-4, "relative hypervolume stall tolerance")
+    seed: int = setting(1, "seed of the search (same seed, same front)")
+    crossover_eta: float = setting(15.0, "SBX distribution index")
+    mutation_eta: float = setting(20.0, "polynomial mutation distribution index")
 
     def check(self) -> None:
         """Raise ValueError naming the first setting of the wrong type or out of range."""
-        for f in fields(self):
-            value = getattr(self, f.name)
-            ok = {"int": isinstance(value, int) and not isinstance(value, bool),
-                  "float": isinstance(value, (int, float)) and not isinstance(value, bool)
-                  and math.isfinite(value), "str": isinstance(value, str)}[f.type]
-            if not ok:
-                raise ValueError(f"front setting {f.name} = {value!r} must be "
-                                 f"{ {'int': 'an integer', 'float': 'a finite number', 'str': 'text'}[f.type]}")
-        rules = [("population", 4 <= self.population <= 100_000, "in [4, 100000]"),
-                 ("generations", 1 <= self.generations <= 100_000, "in [1, 100000]"),
-                 ("algorithm", self.algorithm in ALGORITHMS, " or ".join(ALGORITHMS)),
-                 ("stall_generations", self.stall_generations >= 1, ">= 1"),
-                 ("tolerance", self.tolerance >= 0.0, ">= 0"),
-                 ("seed", 0 <= self.seed < 2**32, "in [0, 2^32)"),
-                 ("crossover_eta", self.crossover_eta > 0, "> 0"),
-                 ("mutation_eta", self.mutation_eta > 0, "> 0")]
-        for name, ok, allowed in rules:
-            if not ok:
-                raise ValueError(f"front setting {name} = {getattr(self, name)!r} must be "
-                                 f"{allowed}")
+        check_settings(self, "front setting", lambda: [
+            ("population", 4 <= self.population <= 100_000, "in [4, 100000]"),
+            ("generations", 1 <= self.generations <= 100_000, "in [1, 100000]"),
+            ("algorithm", self.algorithm in ALGORITHMS, " or ".join(ALGORITHMS)),
+            ("stall_generations", self.stall_generations >= 1, ">= 1"),
+            ("tolerance", self.tolerance >= 0.0, ">= 0"),
+            ("seed", 0 <= self.seed < 2**32, "in [0, 2^32)"),
+            ("crossover_eta", self.crossover_eta > 0, "> 0"),
+            ("mutation_eta", self.mutation_eta > 0, "> 0"),
+        ])
 
     def resolved(self, n_obj: int) -> "ParetoSettings":
         out = ParetoSettings(**asdict(self))
@@ -312,14 +299,11 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
     t_start = time.monotonic()
     label = _label(problem)
     base = problem.base
-    if not base.statically_feasible_exists():
-        d_f, d_r = base.min_static_deflection()
-        raise_msg = (f"infeasible: the stiffest springs inside the bounds give static "
-                     f"deflections front {d_f:.4f} m, rear {d_r:.4f} m; s = {base.s:g} m "
-                     f"cannot be met")
+    why = base.static_infeasibility()
+    if why is not None:
         from .problem import ProblemError
 
-        raise ProblemError(raise_msg)
+        raise ProblemError(f"infeasible: {why}")
     evaluator = Evaluator(base, executor, log, replay=replay)
     if replay:
         log(f"{label}: resuming: replaying {len(replay)} logged evaluations")
@@ -331,6 +315,7 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
     bar = Progress(label, settings.generations, progress)
     history: list[dict] = []
     front_keys: list[bytes] = []  # the archive's non-dominated designs
+    front_f = np.empty((0, problem.n_obj))  # their scaled objectives, row by row
     scale: dict = {}
     saved: list = [None]
 
@@ -343,16 +328,23 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
             folder.append_checkpoint(evaluator.fresh[saved[0]:])
         saved[0] = len(evaluator.fresh)
 
-    def merge(designs):
-        nonlocal front_keys
-        new = [evaluator.key(d.x) for d in designs if problem.usable(d)]
-        keys = list(dict.fromkeys(front_keys + new))
-        if not keys:
+    def merge(designs, f, usable):
+        """Fold the batch's usable designs into the archive's non-dominated set."""
+        nonlocal front_keys, front_f
+        known = set(front_keys)
+        new = {}
+        for d, fi, ok in zip(designs, f, usable):
+            k = evaluator.key(d.x)
+            if ok and k not in known and k not in new:
+                new[k] = fi
+        if not new:
             return
-        f = np.array([problem.scaled(evaluator.cache[k]) for k in keys])
+        keys = front_keys + list(new)
+        cand = np.vstack([front_f, np.array(list(new.values()))])
         if not scale:
-            scale["ideal"], scale["nadir"] = frozen_scale(f)
-        front_keys = [keys[i] for i in non_dominated(f)]
+            scale["ideal"], scale["nadir"] = frozen_scale(cand)
+        keep = non_dominated(cand)
+        front_keys, front_f = [keys[i] for i in keep], cand[keep]
 
     generation = 0
     try:
@@ -361,18 +353,15 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
             units = np.clip(pop.get("X"), 0.0, 1.0)
             designs = evaluator.evaluate([base.from_unit(u) for u in units])
             f = np.array([problem.scaled(d) for d in designs])
-            g = np.array([problem.constraint_vector(d) for d in designs])
+            usable = [problem.usable(d, fi) for d, fi in zip(designs, f)]
+            g = np.array([problem.constraint_vector(d, fi) for d, fi in zip(designs, f)])
             PymooEvaluator().eval(StaticProblem(space, F=f, G=g), pop)
             algorithm.tell(infills=pop)
             generation += 1
-            merge(designs)
-            hv = None
-            if scale:
-                hv = hypervolume([problem.scaled(evaluator.cache[k]) for k in front_keys],
-                                 scale["ideal"], scale["nadir"])
+            merge(designs, f, usable)
+            hv = hypervolume(front_f, scale["ideal"], scale["nadir"]) if scale else None
             history.append({"generation": generation, "hypervolume": hv,
-                            "front_size": len(front_keys),
-                            "feasible": int(sum(problem.usable(d) for d in designs)),
+                            "front_size": len(front_keys), "feasible": int(sum(usable)),
                             "simulations": evaluator.simulations})
             bar.show(generation, f"hypervolume {hv:.4f}, front {len(front_keys)}"
                      if hv is not None else "no feasible design yet")
@@ -392,14 +381,12 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
         save()
         raise
     stalled = hv_stalled(history, settings)
-    front = [evaluator.cache[k] for k in front_keys]
-    order = np.argsort([problem.values(d)[problem.objective_names[0]] for d in front],
-                       kind="stable")
-    front = [front[i] for i in order]
+    order = np.argsort(front_f[:, 0], kind="stable")  # scaling is monotone: same order
+    front = [evaluator.cache[front_keys[i]] for i in order]
+    scaled = front_f[order]
     points = [FrontPoint(design=d, objectives=problem.values(d),
                          road_friendly=linear_verdict(base.to_params(d.x))) for d in front]
     if points:
-        scaled = np.array([problem.scaled(d) for d in front])
         knee = knee_index(scaled)
         extremes = {n: int(np.argmin(scaled[:, j])) for j, n in
                     enumerate(problem.objective_names)}
@@ -458,5 +445,10 @@ def _annex_verdicts(problem, executor, result) -> dict:
     single = (result.single_objective or {}).get("design")
     if single:
         picks["single-objective"] = Design.from_dict(single)
-    return {label: annex_verdict(executor, problem.base, d) for label, d in picks.items()}
+    verdicts: dict = {}  # a knee that is also an extreme is tested once
+    for d in picks.values():
+        key = tuple(d.x)
+        if key not in verdicts:
+            verdicts[key] = annex_verdict(executor, problem.base, d)
+    return {label: verdicts[tuple(d.x)] for label, d in picks.items()}
 

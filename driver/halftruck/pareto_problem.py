@@ -67,21 +67,24 @@ class ParetoProblem:
         out = np.array([o.scaled(vals[o.name]) for o in self.objectives])
         return np.where(np.isfinite(out), out, FAILED_SCALED)
 
-    def usable(self, design: Design) -> bool:
-        """Feasible, and every objective a finite number the optimiser can rank."""
-        return design.feasible and bool(np.all(self.scaled(design) < FAILED_SCALED))
+    def usable(self, design: Design, scaled=None) -> bool:
+        """Feasible, and every objective a finite number the optimiser can rank (``scaled``:
+        :meth:`scaled` of the design, when the caller has it)."""
+        scaled = self.scaled(design) if scaled is None else scaled
+        return design.feasible and bool(np.all(scaled < FAILED_SCALED))
 
-    def constraint_vector(self, design: Design) -> np.ndarray:
+    def constraint_vector(self, design: Design, scaled=None) -> np.ndarray:
         """The ``g <= 0`` values in :attr:`constraint_names` order; a failed run violates each
         one by the failed-run violation, and a run whose objectives cannot be ranked counts
-        as violating by 1."""
+        as violating by 1 (``scaled`` as for :meth:`usable`)."""
         from .problem import FAILED_VIOLATION
 
         g = np.array([design.constraints.get(c, math.nan) for c in self.constraint_names])
         if design.error:
             return np.full(len(g), FAILED_VIOLATION)
         g = np.where(np.isfinite(g), g, 1.0)
-        if not np.all(self.scaled(design) < FAILED_SCALED):
+        scaled = self.scaled(design) if scaled is None else scaled
+        if not np.all(scaled < FAILED_SCALED):
             g = np.maximum(g, 1.0)
         return g
 

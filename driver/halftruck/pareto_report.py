@@ -189,11 +189,12 @@ def report(result, verify: dict | None = None) -> str:
     lines += ["## What a little more of one buys in the others", "",
               "| if this may be | above its minimum by | then the best | is | "
               "instead of | better by |", "|---|---|---|---|---|---|"]
-    for t in tradeoffs(result):
+    priced = tradeoffs(result)
+    for t in priced:
         lines.append(f"| {t['budget']} | {100 * t['relaxation']:.0f} % | {t['target']} | "
                      f"{t['target_best']:.4g} | {t['target_at_budget_min']:.4g} | "
                      f"{t['improvement_pct']:.1f} % |")
-    first = [t for t in tradeoffs(result) if t["budget"] == objs[0] and t["relaxation"] == 0.10]
+    first = [t for t in priced if t["budget"] == objs[0] and t["relaxation"] == 0.10]
     if first:
         lines += ["", "In words: " + "; ".join(
             f"{100 * t['relaxation']:.0f} % more {OBJECTIVES[objs[0]].label} than the minimum "

@@ -194,6 +194,14 @@ class SuspensionProblem:
     def statically_feasible_exists(self) -> bool:
         return max(self.min_static_deflection()) <= self.s
 
+    def static_infeasibility(self) -> str | None:
+        """Why no design inside the bounds can meet ``s`` (None when one can)."""
+        if self.statically_feasible_exists():
+            return None
+        d_f, d_r = self.min_static_deflection()
+        return (f"the stiffest springs inside the bounds give static deflections front "
+                f"{d_f:.4f} m, rear {d_r:.4f} m; s = {self.s:g} m cannot be met")
+
     def evaluate_outcome(self, x, indices: dict | None, error: str = "") -> Design:
         """The :class:`~halftruck.design.Design` of ``x`` from a run's indices (or its error).
 
