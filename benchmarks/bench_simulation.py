@@ -1,11 +1,17 @@
 """Speed of one 10-s sine-road simulation: FMU path vs compiled kernel vs scipy reference.
 
-Prints medians over repeated runs (after a warm-up), their ratios measured in this one run, the
+The FMU path (indices only, as the studies' executors run it; and with every output sampled
+at both ends), the model called directly and the kernel integration alone are timed in turn
+within each round (blocks of 10 calls each), so that a slow spell of the machine hits all
+of them alike; a run on a new
+road each time (the step plan and road table built afresh, as for the first run of a study)
+is timed the same way. Prints medians over the rounds (after a warm-up), their ratios measured
+in this one run, the
 start-up of the FMU in fresh processes (fresh extraction with the shipped numba cache, again,
 and with the kernels compiled from scratch), and the
 time per reset-and-run cycle early and late in 2000 cycles (no slowdown expected).
 
-    python benchmarks/bench_simulation.py [--fmu models/HalfTruck.fmu] [--repeat 50]
+    python benchmarks/bench_simulation.py [--fmu models/HalfTruck.fmu] [--repeat 200]
 """
 
 from __future__ import annotations
@@ -23,6 +29,20 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def interleaved_medians(fns: dict, repeat: int, block: int = 10) -> dict:
+    """Median seconds of each callable over ``repeat`` calls, timed in turn in blocks of
+    ``block`` calls (the first of each block, which finds the caches cold, is not counted)."""
+    times = {name: [] for name in fns}
+    for _ in range(max(1, repeat // block)):
+        for name, fn in fns.items():
+            fn()
+            for _ in range(block):
+                t0 = time.perf_counter()
+                fn()
+                times[name].append(time.perf_counter() - t0)
+    return {name: statistics.median(ts) for name, ts in times.items()}
 
 
 def median_time(fn, repeat: int) -> float:
@@ -57,7 +77,7 @@ def startup(fmu: Path, cache: Path, numba_cache: Path | None = None) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fmu", type=Path, default=ROOT / "models" / "HalfTruck.fmu")
-    parser.add_argument("--repeat", type=int, default=50)
+    parser.add_argument("--repeat", type=int, default=200)
     parser.add_argument("--cycles", type=int, default=2000)
     args = parser.parse_args()
 
@@ -70,16 +90,13 @@ def main() -> int:
     params = {**TABLE4_NONLINEAR, "road": 1}
     with tempfile.TemporaryDirectory() as tmp:
         runner = FmuRunner(args.fmu, cache_dir=tmp)
-        t_fmu = median_time(lambda: runner.run(params, 10.0), args.repeat)
 
         def model_run():
             m = HalfTruckModel()
             m.update(params)
             m.initialize(0.0, 10.0)
             m.advance(10.0)
-            return m.outputs()
-
-        t_model = median_time(model_run, args.repeat)
+            return m.indices()
 
         m = HalfTruckModel()
         m.update(params)
@@ -91,9 +108,22 @@ def main() -> int:
         def kernel_only():
             K.integrate(np.zeros(K.N_STATE), pts, m._pvec, road, np.zeros(K.N_PEAKS), work)
 
-        t_kernel = median_time(kernel_only, args.repeat)
+        fresh = iter(range(1, 10**9))
+
+        def new_road():  # a road frequency never seen before: no cached step plan
+            runner.run({**params, "omega": 41.2 + 1e-6 * next(fresh)}, 10.0, outputs=())
+
+        timed = {
+            "fmu": lambda: runner.run(params, 10.0, outputs=()),
+            "fmu_all_outputs": lambda: runner.run(params, 10.0),
+            "fmu_new_road": new_road,
+            "model": model_run,
+            "kernel": kernel_only,
+        }
+        medians = interleaved_medians(timed, args.repeat)
+        t_fmu, t_model, t_kernel = medians["fmu"], medians["model"], medians["kernel"]
         ref = ReferenceModel(params)
-        t_ref = median_time(lambda: ref.simulate(10.0, np.array([10.0])), max(3, args.repeat // 10))
+        t_ref = median_time(lambda: ref.simulate(10.0, np.array([10.0])), max(3, min(5, args.repeat // 10)))
 
         def cycle():
             runner.run({"road": 2, "bump_start": 0.0}, 0.5)
@@ -112,6 +142,8 @@ def main() -> int:
     late = statistics.median(cyc[-200:])
     figures = {
         "fmu_runner_ms": t_fmu * 1e3,
+        "fmu_all_outputs_ms": medians["fmu_all_outputs"] * 1e3,
+        "fmu_new_road_ms": medians["fmu_new_road"] * 1e3,
         "model_direct_ms": t_model * 1e3,
         "kernel_integrate_ms": t_kernel * 1e3,
         "scipy_reference_ms": t_ref * 1e3,
@@ -125,16 +157,22 @@ def main() -> int:
         "reset_cycle_last200_ms": late * 1e3,
         "reset_cycle_slowdown": late / early,
     }
-    print(f"10-s sine road, Table 4 suspension, medians of {args.repeat} runs "
+    print(f"10-s sine road, Table 4 suspension, medians of {args.repeat} runs in interleaved blocks "
           f"(numba kernel, 1 ms RK4):")
-    print(f"  FMU via FmuRunner (reset + params + one doStep): {figures['fmu_runner_ms']:8.3f} ms")
-    print(f"  HalfTruckModel direct (road table + kernel):     {figures['model_direct_ms']:8.3f} ms")
-    print(f"  kernel integrate() alone:                        "
+    print(f"  FMU via FmuRunner (reset + params + one doStep + indices): "
+          f"{figures['fmu_runner_ms']:8.3f} ms")
+    print(f"    the same, every output read at both ends:              "
+          f"{figures['fmu_all_outputs_ms']:8.3f} ms")
+    print(f"    the same on a new road each run (plan and road table): "
+          f"{figures['fmu_new_road_ms']:8.3f} ms")
+    print(f"  HalfTruckModel direct (new model, initialize, advance):    "
+          f"{figures['model_direct_ms']:8.3f} ms")
+    print(f"  kernel integrate() alone:                                  "
           f"{figures['kernel_integrate_ms']:8.3f} ms")
-    print(f"  scipy reference (DOP853, rtol 1e-10):            "
+    print(f"  scipy reference (DOP853, rtol 1e-10):                      "
           f"{figures['scipy_reference_ms']:8.1f} ms")
     print(f"  ratio FMU / direct model: {figures['ratio_fmu_over_model']:.2f}   "
-          f"FMU / kernel alone: {figures['ratio_fmu_over_kernel']:.2f}   "
+          f"FMU / kernel alone: {figures['ratio_fmu_over_kernel']:.2f} (target <= 1.2)   "
           f"reference / FMU: {figures['ratio_reference_over_fmu']:.0f}")
     print(f"  start-up to the first result in a new process: {cold:.2f} s on a fresh extraction "
           f"(numba cache shipped in the FMU), {warm:.2f} s again, {compiled:.2f} s when numba "

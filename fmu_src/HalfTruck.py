@@ -11,6 +11,7 @@ FMU's status shim turns a non-zero ``error_code`` into fmi2Error for the call th
 import importlib
 import math
 import sys
+from collections import OrderedDict
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
@@ -38,6 +39,61 @@ def _drop_repeated_path(resources):
         sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != resources]
 
 
+_PARAMETER, _OUTPUT, _ERROR_CODE = range(3)
+_KINDS = {"real": Real, "integer": Integer, "boolean": Boolean, "string": String}
+_table = None  # value reference -> (role, name, kind), built once per process
+_declared = None
+
+
+def _unused(*_):
+    raise RuntimeError("HalfTruck reads its variables through its value-reference tables")
+
+
+def _build_variables():
+    """The FMU's variables in declaration order (value reference = position)."""
+    global _table, _declared
+    table, variables = [], []
+    for spec in _phys.PARAMETERS:
+        unit = f" [{spec.unit}]" if spec.unit else ""
+        variables.append(_KINDS[spec.kind](
+            spec.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+            description=f"{spec.description}{unit}; allowed {spec.allowed()}",
+            getter=_unused, setter=_unused))
+        table.append((_PARAMETER, spec.name, spec.kind))
+    for name, (unit, text) in _phys.OUTPUTS.items():
+        variables.append(Real(
+            name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+            description=f"{text} [{unit}]", getter=_unused))
+        table.append((_OUTPUT, name, "real"))
+    variables.append(Integer(
+        "error_code", causality=Fmi2Causality.local, variability=Fmi2Variability.discrete,
+        description="0 ok; 1 invalid parameter; 2 failed step; 3 internal error "
+                    "(the reason is logged)", getter=_unused, setter=None))
+    table.append((_ERROR_CODE, "error_code", "integer"))
+    declared = OrderedDict()
+    for vr, var in enumerate(variables):
+        var.value_reference = vr
+        declared[vr] = var
+    _table, _declared = table, declared
+
+
+def _variables():
+    if _declared is None:
+        _build_variables()
+    return _declared
+
+
+def _lookup(vr, kind):
+    """(role, name) of value reference ``vr``; TypeError when it is not a ``kind`` variable."""
+    try:
+        role, name, declared = _table[vr]
+    except (IndexError, TypeError):
+        raise KeyError(f"no variable with valueReference={vr}") from None
+    if declared != kind:
+        raise TypeError(f"Variable with valueReference={vr} is not of type {kind.capitalize()}!")
+    return role, name
+
+
 class HalfTruck(Fmi2Slave):
     author = "halftruck project"
     description = ("4-DOF half truck (bounce, pitch, two unsprung masses) with cubic nonlinear "
@@ -54,34 +110,59 @@ class HalfTruck(Fmi2Slave):
             _announced = True
             self.log(f"physics backend: {_phys.BACKEND} (Python {sys.version.split()[0]})",
                      Fmi2Status.ok, category="logAll")
+        # pythonfmu re-creates the slave at every fmi2Reset, so this constructor stays cheap:
+        # the variables are declared once per process (_variables) and every value is read and
+        # written through the value-reference tables below, not through per-instance closures.
         self.model = _phys.HalfTruckModel()
         self.error_code = ERROR_OK
-        # Zeros until initialization: computing real outputs here would JIT-compile the kernel
-        # at fmi2Instantiate and at every fmi2Reset.
-        self._values = dict.fromkeys(_phys.OUTPUTS, 0.0)
         self._start_time = 0.0
         self._stop_time = None
-        for spec in _phys.PARAMETERS:
-            self._declare_parameter(spec)
-        for name, (unit, text) in _phys.OUTPUTS.items():
-            self.register_variable(Real(
-                name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                description=f"{text} [{unit}]",
-                getter=(lambda n=name: self._values[n])))
-        self.register_variable(Integer(
-            "error_code", causality=Fmi2Causality.local, variability=Fmi2Variability.discrete,
-            description="0 ok; 1 invalid parameter; 2 failed step; 3 internal error "
-                        "(the reason is logged)",
-            getter=lambda: self.error_code, setter=None))
+        self.vars = _variables()
 
-    def _declare_parameter(self, spec):
-        kind = {"real": Real, "integer": Integer, "boolean": Boolean, "string": String}[spec.kind]
-        unit = f" [{spec.unit}]" if spec.unit else ""
-        self.register_variable(kind(
-            spec.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-            description=f"{spec.description}{unit}; allowed {spec.allowed()}",
-            getter=(lambda n=spec.name: self.model.params[n]),
-            setter=(lambda v, n=spec.name: self._set_parameter(n, v))))
+    # -- variables: one table per process --------------------------------------------------------
+    def _read(self, vr, kind):
+        role, name = _lookup(vr, kind)
+        if role == _OUTPUT:
+            # Zeros until initialization: real outputs here would JIT-compile the kernel at
+            # fmi2Instantiate and at every fmi2Reset.
+            return self.model.output(name) if self.model.initialized else 0.0
+        if role == _PARAMETER:
+            return self.model.params[name]
+        return self.error_code
+
+    def _write(self, vr, kind, value):
+        role, name = _lookup(vr, kind)
+        if role != _PARAMETER:
+            raise TypeError(f"variable with valueReference={vr} ({name}) cannot be set")
+        self._guard(ERROR_PARAMETER, self.model.set, name, value)
+
+    def get_real(self, vrs):
+        return [float(self._read(vr, "real")) for vr in vrs]
+
+    def get_integer(self, vrs):
+        return [int(self._read(vr, "integer")) for vr in vrs]
+
+    def get_boolean(self, vrs):
+        return [bool(self._read(vr, "boolean")) for vr in vrs]
+
+    def get_string(self, vrs):
+        return [str(self._read(vr, "string")) for vr in vrs]
+
+    def set_real(self, vrs, values):
+        for vr, value in zip(vrs, values):
+            self._write(vr, "real", value)
+
+    def set_integer(self, vrs, values):
+        for vr, value in zip(vrs, values):
+            self._write(vr, "integer", value)
+
+    def set_boolean(self, vrs, values):
+        for vr, value in zip(vrs, values):
+            self._write(vr, "boolean", value)
+
+    def set_string(self, vrs, values):
+        for vr, value in zip(vrs, values):
+            self._write(vr, "string", value)
 
     # -- failures -------------------------------------------------------------------------------
     def _fail(self, code, message):
@@ -102,9 +183,6 @@ class HalfTruck(Fmi2Slave):
             self._fail(ERROR_INTERNAL, f"interrupted: {type(exc).__name__}")
         return False
 
-    def _set_parameter(self, name, value):
-        self._guard(ERROR_PARAMETER, self.model.set, name, value)
-
     # -- FMI life cycle --------------------------------------------------------------------------
     def setup_experiment(self, start_time=0.0, stop_time=None, tolerance=None):
         self._start_time = float(start_time)
@@ -113,9 +191,7 @@ class HalfTruck(Fmi2Slave):
     def exit_initialization_mode(self):
         if self.error_code != ERROR_OK:
             return
-        if self._guard(ERROR_PARAMETER, self.model.initialize, self._start_time,
-                       self._stop_time):
-            self._values = self.model.outputs()
+        self._guard(ERROR_PARAMETER, self.model.initialize, self._start_time, self._stop_time)
 
     def do_step(self, current_time, step_size):
         if self.error_code != ERROR_OK:
@@ -133,10 +209,7 @@ class HalfTruck(Fmi2Slave):
                                    f"t = {self.model.time!r}")
             return False
         # The host's step end, not model.time + step, so the two clocks cannot drift apart.
-        if not self._guard(ERROR_STEP, self.model.advance, current_time + step_size):
-            return False
-        self._values = self.model.outputs()
-        return True
+        return self._guard(ERROR_STEP, self.model.advance, current_time + step_size)
 
     # -- FMU state: the whole run, not only the registered variables ---------------------------
     def _get_fmu_state(self):
@@ -149,5 +222,4 @@ class HalfTruck(Fmi2Slave):
             self.error_code = int(state["error_code"])
             self._start_time = state["start_time"]
             self._stop_time = state["stop_time"]
-            self._values = self.model.outputs()
         self._guard(ERROR_INTERNAL, restore)

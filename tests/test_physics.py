@@ -315,3 +315,60 @@ def test_a_random_road_too_long_to_hold_is_refused():
     m.update({"road": 3, "V": 70.0, "road_dx": 0.005})
     with pytest.raises(ModelError, match="road_dx"):
         m.initialize(0.0, 1e6)
+
+
+def _run(params, t_end=2.0):
+    m = HalfTruckModel()
+    m.update(params)
+    m.initialize(0.0, t_end)
+    m.advance(t_end)
+    return m.outputs()
+
+
+@pytest.mark.parametrize("road", [{"road": 1}, {"road": 2, "bump_start": 0.5},
+                                  {"road": 3, "road_seed": 4}, {"road": 4, "road_seed": 4}])
+def test_a_cached_step_plan_gives_the_numbers_of_a_fresh_one(road):
+    from halftruck_phys import model as model_module
+
+    params = {**TABLE4_NONLINEAR, **road}
+    model_module.clear_plan_cache()
+    fresh = _run(params)
+    assert len(model_module._plans) == 1  # a 2-s run's table is worth keeping
+    again = _run(params)
+    assert again == fresh  # bit for bit
+    # Another road (speed, frequency) is another plan: its numbers are not the cached ones.
+    other = _run({**params, "V": params["V"] * 1.01, "omega": 41.5})
+    model_module.clear_plan_cache()
+    assert other == _run({**params, "V": params["V"] * 1.01, "omega": 41.5})
+    assert other["road_damage"] != fresh["road_damage"]
+
+
+def test_the_step_plan_cache_is_bounded():
+    from halftruck_phys import model as model_module
+
+    model_module.clear_plan_cache()
+    for i in range(model_module.PLAN_CACHE_ENTRIES + 5):
+        _run({**TABLE3_LINEAR, "road": 1, "omega": 40.0 + i}, 1.0)
+    assert len(model_module._plans) == model_module.PLAN_CACHE_ENTRIES
+    assert model_module._plan_floats[0] == sum(e[2] for e in model_module._plans.values())
+    # A host stepping one solver step at a time makes small plans, which are not kept.
+    model_module.clear_plan_cache()
+    m = HalfTruckModel()
+    m.update(TABLE3_LINEAR)
+    m.initialize(0.0, 0.01)
+    for k in range(1, 11):
+        m.advance(k * 1e-3)
+    assert not model_module._plans
+
+
+def test_indices_alone_equal_those_among_all_outputs():
+    m = HalfTruckModel()
+    m.update({**TABLE4_NONLINEAR, "road": 1})
+    m.initialize(0.0, 3.0)
+    m.advance(3.0)
+    alone = dict(m.indices())
+    assert m.output("road_damage") == alone["road_damage"]
+    full = m.outputs()
+    assert {k: full[k] for k in alone} == alone
+    m.advance(3.5)  # the state moved: nothing is served from before
+    assert m.output("road_damage") != alone["road_damage"]

@@ -44,7 +44,7 @@ def _run_one(runner, params: dict, stop_time: float) -> Outcome:
     from .fmu_runner import FmuRunError
 
     try:
-        return runner.run(params, stop_time).indices, ""
+        return runner.run(params, stop_time, outputs=()).indices, ""
     except FmuRunError as exc:
         return None, str(exc)
 

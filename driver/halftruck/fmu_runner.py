@@ -256,6 +256,8 @@ class FmuRunner:
                      if v.causality == "output"]
         self.output_names = tuple(out_names)
         self._start_values = self.start_values()
+        self._parameters = {n: v for n, v in self.variables.items() if v.causality == "parameter"}
+        self._index_refs = [self.variables[n].valueReference for n in INDEX_NAMES]
 
     # -- logging ------------------------------------------------------------------------------
     def _reason(self) -> str:
@@ -264,11 +266,15 @@ class FmuRunner:
 
     # -- runs ---------------------------------------------------------------------------------
     def _set(self, params: dict) -> None:
+        # After fmi2Reset every parameter is at its start value, so only the others are sent.
         groups = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], []), "String": ([], [])}
+        start = self._start_values
         for name, value in params.items():
-            var = self.variables.get(name)
-            if var is None or var.causality != "parameter":
+            var = self._parameters.get(name)
+            if var is None:
                 raise KeyError(f"{name!r} is not a parameter of {self.fmu_path.name}")
+            if type(value) is type(start[name]) and value == start[name]:
+                continue
             refs, vals = groups[var.type]
             refs.append(var.valueReference)
             vals.append(value)
@@ -311,7 +317,7 @@ class FmuRunner:
             Communication step [s]; the run is sampled at its multiples. ``None``: one
             communication step over the whole run, which is the fastest way to the indices.
         outputs : iterable of str, optional
-            Outputs to record (default: all).
+            Outputs to record (default: all; empty: none, only the indices are read).
 
         Raises
         ------
@@ -322,7 +328,6 @@ class FmuRunner:
             raise FmuRunError("runner is closed")
         names = tuple(outputs) if outputs is not None else self.output_names
         refs = [self.variables[n].valueReference for n in names]
-        index_refs = [self.variables[n].valueReference for n in INDEX_NAMES]
         self.messages.clear()
         try:
             if self._needs_reset:
@@ -340,11 +345,13 @@ class FmuRunner:
                 n = max(1, int(round(stop_time / output_interval)))
                 times = np.arange(n + 1) * (stop_time / n)
             samples = np.empty((n + 1, len(refs)))
-            samples[0] = self.fmu.getReal(refs)
+            if refs:
+                samples[0] = self.fmu.getReal(refs)
             for i in range(n):
                 self.fmu.doStep(times[i], times[i + 1] - times[i])
-                samples[i + 1] = self.fmu.getReal(refs)
-            index_values = self.fmu.getReal(index_refs)
+                if refs:
+                    samples[i + 1] = self.fmu.getReal(refs)
+            index_values = self.fmu.getReal(self._index_refs)
         except FMICallException as exc:
             reason = self._reason()
             if "KeyboardInterrupt" in reason:  # the host's Ctrl-C, caught inside the slave

@@ -77,9 +77,12 @@ def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
     # Reciprocals: a multiply is several times cheaper than a divide in the inner loop.
     v += [d0f, d0r, 1.0 / p["m_s"], 1.0 / p["I_s"], 1.0 / p["m_uf"], 1.0 / p["m_ur"],
           1.0 / wheel_loads[0], 1.0 / wheel_loads[1], 1.0 / MTVV_TAU]
-    for section in wk_sections():
-        v += list(section)
+    v += _WK_COEFFICIENTS
     return _jit.array(v)
+
+
+#: The Wk sections' coefficients in the kernel vector's order (constants: computed once).
+_WK_COEFFICIENTS = [c for section in wk_sections() for c in section]
 
 
 def work_arrays() -> tuple:

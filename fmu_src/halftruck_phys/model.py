@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections import OrderedDict
 
 from . import _jit
 from . import kernel as K
@@ -54,12 +55,58 @@ INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "
                "ride_rms_w", "vdv_w", "mtvv", "crest_factor_w", "dlc_f", "dlc_r",
                "road_stress_f", "road_stress_r")
 
+_INDEX_SET = frozenset(INDEX_NAMES)
+
 #: Most random-road samples one run holds (80 MB as float64): 500 km of road on the default
 #: 5-cm grid, two hours at 70 m/s.
 MAX_ROAD_SAMPLES = 10_000_000
 
 #: Relative slack when deciding whether a communication step is a whole number of solver steps.
 _GRID_SLACK = 1e-9
+
+#: Road-table floats the per-process step-plan cache may hold (64 MB): a design study runs
+#: thousands of runs on one road, speed and step grid, and its table is the same for all.
+PLAN_CACHE_FLOATS = 8_000_000
+#: Plans kept; only plans of at least PLAN_CACHE_MIN floats are kept (a host stepping 1 ms at a
+#: time makes a new small plan per step, cheaper to build than to look after).
+PLAN_CACHE_ENTRIES = 16
+PLAN_CACHE_MIN = 4096
+#: The samples of a road that has none (sine, bump): one object, so that plans on it are found.
+_NO_SAMPLES = _jit.zeros(4)
+_plans: OrderedDict = OrderedDict()  # key -> (samples, [(seg, road)], floats)
+_plan_floats = [0]
+
+
+def clear_plan_cache() -> None:
+    """Forget every cached step plan (tests; memory)."""
+    _plans.clear()
+    _plan_floats[0] = 0
+
+
+def _cached_plan(key, samples, build):
+    """The step plan of ``key`` on the road ``samples``, built by ``build()`` when absent.
+
+    A plan is a pure function of the key (road kind and parameters, start, end, solver step)
+    and of the road's samples; an entry is used only with the very samples object it was built
+    on (each cache of sampled roads returns the same object for the same road), so a hit gives
+    the same arrays a fresh build would.
+    """
+    hit = _plans.get(key)
+    if hit is not None and hit[0] is samples:
+        _plans.move_to_end(key)
+        return hit[1]
+    plan = build()
+    floats = sum(len(seg) + len(road) for seg, road in plan)
+    if PLAN_CACHE_MIN <= floats <= PLAN_CACHE_FLOATS:
+        old = _plans.pop(key, None)
+        if old is not None:
+            _plan_floats[0] -= old[2]
+        while _plans and (_plan_floats[0] + floats > PLAN_CACHE_FLOATS
+                          or len(_plans) >= PLAN_CACHE_ENTRIES):
+            _plan_floats[0] -= _plans.popitem(last=False)[1][2]
+        _plans[key] = (samples, plan, floats)
+        _plan_floats[0] += floats
+    return plan
 
 
 def _load_measures(s, o: int, elapsed: float) -> tuple[float, float]:
@@ -91,6 +138,7 @@ class HalfTruckModel:
 
     def __init__(self):
         self.params: dict = defaults()
+        self._checked = True  # every value in params passed its range check (set, defaults)
         self.time = 0.0
         self.start_time = 0.0
         self.stop_time: float | None = None
@@ -99,9 +147,11 @@ class HalfTruckModel:
         self.static_deflection = (0.0, 0.0)
         self._pvec = _jit.zeros(K.N_PARAMS)
         self._rp = _jit.zeros(8)
-        self._samples = _jit.zeros(4)
+        self._samples = _NO_SAMPLES
         self._work = K.work_arrays()
         self._kind = 1
+        # outputs() and indices() at the current state, until the state changes
+        self._outputs = self._indices = None
         self.initialized = False
 
     # -- parameters ---------------------------------------------------------------------------
@@ -125,9 +175,10 @@ class HalfTruckModel:
     # -- run ----------------------------------------------------------------------------------
     def initialize(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
         """Check parameters, prepare kernel data and reset the state to zero at ``start_time``."""
-        problems = validate(self.params)
+        problems = validate(self.params, ranges=not self._checked)
         if problems:
             raise ModelError("; ".join(problems))
+        self._checked = True
         p = self.params
         self.wheel_loads = static_wheel_loads(p)
         if p["gravity"]:
@@ -142,7 +193,7 @@ class HalfTruckModel:
         self._kind = int(p["road"])
         self.start_time = float(start_time)
         self.stop_time = None if stop_time is None else float(stop_time)
-        self._samples = _jit.zeros(4)
+        self._samples = _NO_SAMPLES
         self._profile = None
         if self._kind == ROAD_PROFILE:
             try:
@@ -157,10 +208,11 @@ class HalfTruckModel:
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.state[i] = float(p[name])
         self.peaks = _jit.zeros(K.N_PEAKS)
-        out = self.outputs()
-        self.peaks[K.PK_AS] = abs(out["a_s"])
-        self.peaks[K.PK_DEFLF] = abs(out["defl_f"])
-        self.peaks[K.PK_DEFLR] = abs(out["defl_r"])
+        self._outputs = self._indices = None
+        road = self._road_at(self.time)
+        self.peaks[K.PK_AS] = abs(K.acceleration(self.state, self._pvec, road, self._work[0]))
+        self.peaks[K.PK_DEFLF] = abs(K.deflection_front(self.state, self._pvec))
+        self.peaks[K.PK_DEFLR] = abs(K.deflection_rear(self.state, self._pvec))
         self.initialized = True
 
     def _road_at(self, t):
@@ -221,19 +273,11 @@ class HalfTruckModel:
             return
         if self._kind in SAMPLED_ROADS:
             self._ensure_road(t_end)
-        pts = self.step_boundaries(t_end)
-        # Integrate segment by segment between input breakpoints, each segment seeing the
-        # input's left limit at its end and its right limit at its start.
-        cuts = [0]
-        for b in input_breakpoints(self._kind, self._rp):
-            i = bisect.bisect_left(pts, b)
-            if 0 < i < len(pts) - 1 and pts[i] == b:
-                cuts.append(i)
-        cuts.append(len(pts) - 1)
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            seg = pts[a:b + 1]
-            road = road_table(self._kind, self._rp, self._samples, K.stage_times(seg),
-                              left_limit_last=b < len(pts) - 1)
+        self._outputs = self._indices = None
+        key = (self._kind, tuple(_jit.tolist(self._rp)), self.time, float(t_end),
+               self.start_time, self.params["solver_step"])
+        plan = _cached_plan(key, self._samples, lambda: self._plan(t_end))
+        for seg, road in plan:
             done = K.integrate(self.state, seg, self._pvec, road, self.peaks, self._work)
             if done < len(seg) - 1:
                 self.time = float(seg[done])
@@ -242,14 +286,63 @@ class HalfTruckModel:
                     f"make the model diverge (try a smaller solver_step)")
         self.time = t_end
 
+    def _plan(self, t_end: float) -> list:
+        """The steps from now to ``t_end``: one ``(boundaries, road table)`` per segment.
+
+        Segments run between input breakpoints, each seeing the input's left limit at its end
+        and its right limit at its start.
+        """
+        pts = self.step_boundaries(t_end)
+        cuts = [0]
+        for b in input_breakpoints(self._kind, self._rp):
+            i = bisect.bisect_left(pts, b)
+            if 0 < i < len(pts) - 1 and pts[i] == b:
+                cuts.append(i)
+        cuts.append(len(pts) - 1)
+        plan = []
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            seg = pts[a:b + 1]
+            plan.append((seg, road_table(self._kind, self._rp, self._samples, K.stage_times(seg),
+                                         left_limit_last=b < len(pts) - 1)))
+        return plan
+
     # -- results ------------------------------------------------------------------------------
     def outputs(self) -> dict[str, float]:
-        """Every output of :data:`OUTPUTS` at the current time."""
+        """Every output of :data:`OUTPUTS` at the current time (computed once per state)."""
+        if self._outputs is None:
+            s = self.state
+            pv = self._pvec
+            road = self._road_at(self.time)
+            a_s = K.acceleration(s, pv, road, self._work[0])
+            signals = {
+                "y_s": s[0], "theta": s[1], "y_uf": s[2], "y_ur": s[3],
+                "y_rf": road[0], "y_rr": road[2], "a_s": a_s,
+                "F_tf": K.tyre_force_front(s, pv, road, 0),
+                "F_tr": K.tyre_force_rear(s, pv, road, 0),
+                "defl_f": K.deflection_front(s, pv), "defl_r": K.deflection_rear(s, pv),
+                "a_w": K.weighted_acceleration(s, pv, a_s),
+                "F_wf": K.wheel_load_front(s, pv, road, 0),
+                "F_wr": K.wheel_load_rear(s, pv, road, 0),
+            }
+            self._outputs = {name: (signals[name] if name in signals else self.indices()[name])
+                             for name in OUTPUTS}
+        return self._outputs
+
+    def output(self, name: str) -> float:
+        """Output ``name`` at the current time; an index costs no road or kernel call."""
+        if self._outputs is None and name in _INDEX_SET:
+            return self.indices()[name]
+        return self.outputs()[name]
+
+    def indices(self) -> dict[str, float]:
+        """The running indices (:data:`INDEX_NAMES`) at the current time."""
+        if self._indices is None:
+            self._indices = self._compute_indices()
+        return self._indices
+
+    def _compute_indices(self) -> dict[str, float]:
         s = self.state
         p = self.params
-        pv = self._pvec
-        road = self._road_at(self.time)
-        y_rf, y_rr = road[0], road[2]
         elapsed = self.time - self.start_time
         if elapsed > 0.0:
             rho = p["rho"]
@@ -266,21 +359,12 @@ class HalfTruckModel:
             road_damage = ride_rms = vdv = crest = ride_w = vdv_w = crest_w = 0.0
             dlc_f = dlc_r = 0.0
             stress_f = stress_r = 1.0  # the limit for a run that has not left the static load
-        a_s = K.acceleration(s, pv, road, self._work[0])
-        a_w = K.weighted_acceleration(s, pv, a_s)
-        mtvv = math.sqrt(max(self.peaks[K.PK_EW], 0.0))
         return {
-            "y_s": s[0], "theta": s[1], "y_uf": s[2], "y_ur": s[3],
-            "y_rf": y_rf, "y_rr": y_rr, "a_s": a_s,
-            "F_tf": K.tyre_force_front(s, pv, road, 0), "F_tr": K.tyre_force_rear(s, pv, road, 0),
-            "defl_f": K.deflection_front(s, pv), "defl_r": K.deflection_rear(s, pv),
             "road_damage": road_damage, "ride_rms": ride_rms, "vdv": vdv,
             "crest_factor": crest,
             "max_defl_f": self.peaks[K.PK_DEFLF], "max_defl_r": self.peaks[K.PK_DEFLR],
-            "a_w": a_w,
-            "F_wf": K.wheel_load_front(s, pv, road, 0), "F_wr": K.wheel_load_rear(s, pv, road, 0),
             "ride_rms_w": ride_w, "vdv_w": vdv_w,
-            "mtvv": mtvv, "crest_factor_w": crest_w,
+            "mtvv": math.sqrt(max(self.peaks[K.PK_EW], 0.0)), "crest_factor_w": crest_w,
             "dlc_f": dlc_f, "dlc_r": dlc_r, "road_stress_f": stress_f, "road_stress_r": stress_r,
         }
 
@@ -301,6 +385,7 @@ class HalfTruckModel:
     def set_snapshot(self, snap: dict) -> None:
         """Restore a snapshot from :meth:`get_snapshot` (possibly of another instance)."""
         self.params = dict(snap["params"])
+        self._checked = False  # a snapshot's values are checked by initialize()
         if snap["initialized"]:
             self.initialize(snap["start_time"], snap["stop_time"])
             if self._kind in SAMPLED_ROADS and len(self._samples) < snap["road_samples"]:
@@ -314,3 +399,4 @@ class HalfTruckModel:
         self.time = float(snap["time"])
         self.state = _jit.array(snap["state"])
         self.peaks = _jit.array(snap["peaks"])
+        self._outputs = self._indices = None

@@ -283,14 +283,15 @@ TABLE4_NONLINEAR = {
 }
 
 
-def validate(values: dict) -> list[str]:
+def validate(values: dict, ranges: bool = True) -> list[str]:
     """Check a full parameter dict; return one message per problem (empty when valid).
 
-    Checks every value against its range, then the cross-parameter condition that
-    preloaded mode needs a static equilibrium (some stiffness on each axle).
+    Checks every value against its range (unless ``ranges`` is False: every value was
+    checked on its way in), then the cross-parameter conditions, e.g. that preloaded mode
+    needs a static equilibrium (some stiffness on each axle).
     """
     problems = []
-    for name, value in values.items():
+    for name, value in (values.items() if ranges else ()):
         spec = PARAM_BY_NAME.get(name)
         if spec is None:
             problems.append(f"unknown parameter {name!r}")

@@ -60,6 +60,7 @@ _ISO_STREAM = 2**63
 #: Realisations kept per process (key: the road's parameters).
 _ISO_CACHE_SIZE = 8
 _iso_cache: dict = {}
+_random_cache: dict = {}
 #: Largest road_file read [bytes] (a 50-km profile at 1-cm spacing is about 100 MB).
 MAX_PROFILE_BYTES = 200_000_000
 
@@ -326,8 +327,17 @@ def sampled_road(p: dict, n: int, profile=None):
     """
     kind = int(p["road"])
     if kind == ROAD_RANDOM:
-        return random_road_samples(p["road_sigma"], p["road_alpha"], p["road_dx"],
-                                   p["road_seed"], n)
+        # Cached like the ISO road, so that a study's runs share one road (and step plan).
+        key = (float(p["road_sigma"]), float(p["road_alpha"]), float(p["road_dx"]),
+               int(p["road_seed"]), int(n))
+        hit = _random_cache.get(key)
+        if hit is None:
+            hit = random_road_samples(p["road_sigma"], p["road_alpha"], p["road_dx"],
+                                      p["road_seed"], n)
+            if len(_random_cache) >= _ISO_CACHE_SIZE:
+                _random_cache.pop(next(iter(_random_cache)))
+            _random_cache[key] = hit
+        return hit
     if kind == ROAD_ISO:
         return iso_road_samples(p, n)
     if kind == ROAD_PROFILE:
