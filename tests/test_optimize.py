@@ -455,3 +455,31 @@ def test_the_sweep_report_takes_its_numbers_from_the_run(tmp_path):
     assert f"W_f = m_s g a2/l = {w_f / 1e3:.1f} kN" in changed
     assert f"deflect {stiff_f:.4f} m (front)" in changed and "k1 <= 400 kN/m" in changed
     assert "population of 6" in changed and "Table 2 settings" not in changed
+
+
+def test_checkpoints_are_written_first_then_by_time_and_always_when_forced():
+    from types import SimpleNamespace
+
+    from halftruck.run_folder import Checkpointer
+
+    calls = []
+    folder = SimpleNamespace(write_checkpoint=lambda o: calls.append(("write", len(o))),
+                             append_checkpoint=lambda o: calls.append(("append", len(o))))
+    ev = SimpleNamespace(fresh=[], log_for_checkpoint=lambda: list(ev.fresh))
+    slow = Checkpointer(folder, ev, seconds=3600.0)
+    ev.fresh += [1, 2]
+    slow.save()  # the first save writes the whole log at once
+    ev.fresh += [3]
+    slow.save()  # within the interval: nothing
+    slow.save()
+    ev.fresh += [4]
+    slow.save(force=True)  # a stop: everything not yet written
+    slow.save(force=True)  # nothing new: no write
+    assert calls == [("write", 2), ("append", 2)]
+    calls.clear()
+    eager = Checkpointer(folder, SimpleNamespace(fresh=[0], log_for_checkpoint=lambda: [0]),
+                         seconds=0.0)
+    eager.save()
+    eager.evaluator.fresh.append(1)
+    eager.save()
+    assert calls == [("write", 1), ("append", 1)]

@@ -153,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="GA road-damage optimisation",
                        description="Minimise the FMU's road damage over the suspension for one "
                        "road and static-deflection limit s. Writes DIR/result.json and "
-                       "DIR/convergence.png; checkpoints every generation and resumes when the "
+                       "DIR/convergence.png; checkpoints at most every 2 s and at a stop, and resumes when the "
                        "same command is run again.")
     o.add_argument("--out", type=Path, required=True, metavar="DIR")
 
@@ -197,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "pairwise front plots, DIR/hypervolume.png and DIR/report.md (knee "
                         "design, the single-objective road-damage optimum of the same problem "
                         "from DIR/single_objective, trade-offs in numbers, Annex II verdicts); "
-                        "checkpoints every generation and resumes when the same command is run "
+                        "checkpoints at most every 2 s and at a stop, and resumes when the same command is run "
                         "again.")
     pf.add_argument("--objectives", default="road_damage,ride_rms_w", metavar="LIST",
                     help="2 or 3 of: " + ", ".join(OBJECTIVES)

@@ -5,9 +5,9 @@ This module only orchestrates; each concept has its own home:
 convention), :mod:`~halftruck.refinement` (COBYLA), :mod:`~halftruck.run_folder` (checkpoint,
 result, lock), :mod:`~halftruck.results` (the records returned).
 
-Checkpoints: after every generation, and on any interruption or failure, the evaluation log is
-written to ``DIR/checkpoint.json``; the same call again replays it and continues, ending with
-exactly the uninterrupted result. A finished folder is returned as it is.
+Checkpoints: at most every 2 s (``run_folder.CHECKPOINT_SECONDS``), and on any interruption or
+failure, the evaluation log is written to ``DIR/checkpoint.json``; the same call again replays
+it and continues, ending with exactly the uninterrupted result. A finished folder is returned as it is.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from .progress import Progress
 from .refinement import refine
 from .results import GARun, OptimizationResult
 from .road_friendly import RoadFriendlyError, road_friendly_test
-from .run_folder import RunFolder, identity, resumable
+from .run_folder import Checkpointer, RunFolder, identity, resumable
 
 
 class _Interrupted(BaseException):  # not Exception: pygad logs and swallows those
@@ -115,17 +115,9 @@ def _run(problem, executor, settings, folder, replay, log, progress,
         log(f"{label}: resuming: replaying {len(replay)} logged evaluations")
     history: list[dict] = []
     bar = Progress(label, settings.generations, progress)
-    saved: list = [None]  # fresh outcomes in the file; None: this run has not written it yet
     generations_this_call = [0]
 
-    def save():
-        if folder is None or len(evaluator.fresh) == (saved[0] or 0):
-            return
-        if saved[0] is None:  # once per run the whole log, so a torn tail never stays
-            folder.write_checkpoint(evaluator.log_for_checkpoint())
-        else:
-            folder.append_checkpoint(evaluator.fresh[saved[0]:])
-        saved[0] = len(evaluator.fresh)
+    save = Checkpointer(folder, evaluator).save
 
     def designs(units):
         return evaluator.evaluate([problem.from_unit(np.clip(u, 0.0, 1.0)) for u in units])
@@ -168,15 +160,15 @@ def _run(problem, executor, settings, folder, replay, log, progress,
                 f"{'' if refinement.accepted else ', not accepted'})")
     except _Interrupted:
         bar.close()
-        save()
+        save(force=True)
         raise KeyboardInterrupt from None
     except GAAborted as aborted:
         bar.close()
-        save()
+        save(force=True)
         raise aborted.error from None
     except BaseException:
         bar.close()
-        save()  # whatever ended the run, what was simulated is kept
+        save(force=True)  # whatever ended the run, what was simulated is kept
         raise
     accepted = refinement is not None and refinement.accepted
     final = refinement.design if accepted else ga_best

@@ -39,7 +39,7 @@ from .progress import Progress
 from .records import jsonable
 from .road_friendly import linear_verdict
 from .settings import check_settings, setting
-from .run_folder import RunFolder, identity, resumable
+from .run_folder import Checkpointer, RunFolder, identity, resumable
 
 FRONT = "front.json"
 ALGORITHMS = ("auto", "nsga2", "nsga3")
@@ -317,16 +317,8 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
     front_keys: list[bytes] = []  # the archive's non-dominated designs
     front_f = np.empty((0, problem.n_obj))  # their scaled objectives, row by row
     scale: dict = {}
-    saved: list = [None]
 
-    def save():
-        if folder is None or len(evaluator.fresh) == (saved[0] or 0):
-            return
-        if saved[0] is None:
-            folder.write_checkpoint(evaluator.log_for_checkpoint())
-        else:
-            folder.append_checkpoint(evaluator.fresh[saved[0]:])
-        saved[0] = len(evaluator.fresh)
+    save = Checkpointer(folder, evaluator).save
 
     def merge(designs, f, usable):
         """Fold the batch's usable designs into the archive's non-dominated set."""
@@ -374,11 +366,11 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
         bar.close()
     except _Interrupted:
         bar.close()
-        save()
+        save(force=True)
         raise KeyboardInterrupt from None
     except BaseException:
         bar.close()
-        save()
+        save(force=True)
         raise
     stalled = hv_stalled(history, settings)
     order = np.argsort(front_f[:, 0], kind="stable")  # scaling is monotone: same order

@@ -4,8 +4,9 @@
 * ``checkpoint.json``: data only, JSON Lines -- a header line with the run's identity, then one
   line per evaluation (design variables, indices or error). Nothing in it is executed;
   resuming replays the log (see :mod:`halftruck.ga`). A run writes the whole file atomically
-  once, then appends each generation's new lines and fsyncs, so a generation costs what it
-  adds, not the whole log; a line torn by a crash at the end is ignored on reading.
+  once, then appends the new lines and fsyncs at most every :data:`CHECKPOINT_SECONDS` and
+  whenever it stops (:class:`Checkpointer`); a line torn by a crash at the end is ignored on
+  reading.
 * ``.lock``: held while a run writes into the folder (:class:`~halftruck.files.FolderLock`).
 
 A run's identity is its problem, its resolved GA settings and the SHA-256 of the FMU, so a
@@ -17,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from pathlib import Path
 
 from .files import (FolderLock, atomic_write, check_output_dir, ensure_output_dir, save_figure,
@@ -175,6 +177,44 @@ def resumable(folder: RunFolder | None, label: str, log, run):
         return run(folder, folder.load_checkpoint())
     finally:
         folder.close()
+
+
+#: Longest time [s] between two checkpoint writes of a running optimisation. Writing after
+#: every generation cost a file append and an fsync per generation (~7 ms against ~20 ms of
+#: simulations for a 20-design generation); a stop, a failure or Ctrl-C always writes.
+CHECKPOINT_SECONDS = 2.0
+
+
+class Checkpointer:
+    """Writes an evaluator's new outcomes into a run folder's checkpoint: at the first save,
+    then at most every :data:`CHECKPOINT_SECONDS` unless forced. The first write of a run is
+    the whole log (so a torn tail from an earlier crash never stays); later ones append what is
+    new.
+
+    Losing the unwritten tail costs only its re-simulation on resume: replay answers the
+    logged designs and the optimiser, a deterministic function of its seed and the answers,
+    asks for the rest again, so the resumed run still ends with the uninterrupted result.
+    """
+
+    def __init__(self, folder: "RunFolder | None", evaluator, seconds: float | None = None):
+        self.folder = folder
+        self.evaluator = evaluator
+        self.seconds = CHECKPOINT_SECONDS if seconds is None else seconds
+        self._written: int | None = None  # fresh outcomes in the file; None: not written yet
+        self._last = -math.inf  # the first save writes at once: the folder shows its run early
+
+    def save(self, force: bool = False) -> None:
+        ev = self.evaluator
+        if self.folder is None or len(ev.fresh) == (self._written or 0):
+            return
+        if not force and time.monotonic() - self._last < self.seconds:
+            return
+        if self._written is None:
+            self.folder.write_checkpoint(ev.log_for_checkpoint())
+        else:
+            self.folder.append_checkpoint(ev.fresh[self._written:])
+        self._written = len(ev.fresh)
+        self._last = time.monotonic()
 
 
 def _line(record: dict) -> str:
