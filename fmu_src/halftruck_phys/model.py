@@ -150,8 +150,9 @@ class HalfTruckModel:
         self._samples = _NO_SAMPLES
         self._work = K.work_arrays()
         self._kind = 1
-        # outputs() and indices() at the current state, until the state changes
-        self._outputs = self._indices = None
+        # outputs(), signals(), indices() and the road input at the current state, until the
+        # state changes
+        self._forget()
         self.initialized = False
 
     # -- parameters ---------------------------------------------------------------------------
@@ -208,12 +209,16 @@ class HalfTruckModel:
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.state[i] = float(p[name])
         self.peaks = _jit.zeros(K.N_PEAKS)
-        self._outputs = self._indices = None
+        self._forget()
         road = self._road_at(self.time)
+        self._road_now = road
         self.peaks[K.PK_AS] = abs(K.acceleration(self.state, self._pvec, road, self._work[0]))
         self.peaks[K.PK_DEFLF] = abs(K.deflection_front(self.state, self._pvec))
         self.peaks[K.PK_DEFLR] = abs(K.deflection_rear(self.state, self._pvec))
         self.initialized = True
+
+    def _forget(self) -> None:
+        self._outputs = self._signals = self._indices = self._road_now = None
 
     def _road_at(self, t):
         return road_table(self._kind, self._rp, self._samples, t)
@@ -273,10 +278,13 @@ class HalfTruckModel:
             return
         if self._kind in SAMPLED_ROADS:
             self._ensure_road(t_end)
-        self._outputs = self._indices = None
-        key = (self._kind, tuple(_jit.tolist(self._rp)), self.time, float(t_end),
-               self.start_time, self.params["solver_step"])
-        plan = _cached_plan(key, self._samples, lambda: self._plan(t_end))
+        self._forget()
+        if 9.0 * dt / self.params["solver_step"] < PLAN_CACHE_MIN:
+            plan = self._plan(t_end)  # a short step: its plan is cheaper to build than to keep
+        else:
+            key = (self._kind, tuple(_jit.tolist(self._rp)), self.time, float(t_end),
+                   self.start_time, self.params["solver_step"])
+            plan = _cached_plan(key, self._samples, lambda: self._plan(t_end))
         for seg, road in plan:
             done = K.integrate(self.state, seg, self._pvec, road, self.peaks, self._work)
             if done < len(seg) - 1:
@@ -284,6 +292,9 @@ class HalfTruckModel:
                 raise ModelError(
                     f"non-finite state in the step from t = {self.time:.6g} s; the parameters "
                     f"make the model diverge (try a smaller solver_step)")
+        # The last row of the last segment's table is the road at t_end (a right limit, as
+        # road_table(t_end) gives it).
+        self._road_now = plan[-1][1][-4:]
         self.time = t_end
 
     def _plan(self, t_end: float) -> list:
@@ -303,18 +314,33 @@ class HalfTruckModel:
         for a, b in zip(cuts[:-1], cuts[1:]):
             seg = pts[a:b + 1]
             plan.append((seg, road_table(self._kind, self._rp, self._samples, K.stage_times(seg),
-                                         left_limit_last=b < len(pts) - 1)))
+                                         left_limit_last=b < len(pts) - 1, ascending=True)))
         return plan
 
     # -- results ------------------------------------------------------------------------------
     def outputs(self) -> dict[str, float]:
         """Every output of :data:`OUTPUTS` at the current time (computed once per state)."""
         if self._outputs is None:
+            signals, indices = self.signals(), self.indices()
+            self._outputs = {name: signals[name] if name in signals else indices[name]
+                             for name in OUTPUTS}
+        return self._outputs
+
+    def output(self, name: str) -> float:
+        """Output ``name`` at the current time; a signal costs no index, an index no road or
+        kernel call."""
+        if name in _INDEX_SET:
+            return self.indices()[name]
+        return self.signals()[name]
+
+    def signals(self) -> dict[str, float]:
+        """The outputs that are not running indices, at the current time."""
+        if self._signals is None:
             s = self.state
             pv = self._pvec
-            road = self._road_at(self.time)
+            road = self._road_now if self._road_now is not None else self._road_at(self.time)
             a_s = K.acceleration(s, pv, road, self._work[0])
-            signals = {
+            self._signals = {
                 "y_s": s[0], "theta": s[1], "y_uf": s[2], "y_ur": s[3],
                 "y_rf": road[0], "y_rr": road[2], "a_s": a_s,
                 "F_tf": K.tyre_force_front(s, pv, road, 0),
@@ -324,15 +350,7 @@ class HalfTruckModel:
                 "F_wf": K.wheel_load_front(s, pv, road, 0),
                 "F_wr": K.wheel_load_rear(s, pv, road, 0),
             }
-            self._outputs = {name: (signals[name] if name in signals else self.indices()[name])
-                             for name in OUTPUTS}
-        return self._outputs
-
-    def output(self, name: str) -> float:
-        """Output ``name`` at the current time; an index costs no road or kernel call."""
-        if self._outputs is None and name in _INDEX_SET:
-            return self.indices()[name]
-        return self.outputs()[name]
+        return self._signals
 
     def indices(self) -> dict[str, float]:
         """The running indices (:data:`INDEX_NAMES`) at the current time."""
@@ -399,4 +417,4 @@ class HalfTruckModel:
         self.time = float(snap["time"])
         self.state = _jit.array(snap["state"])
         self.peaks = _jit.array(snap["peaks"])
-        self._outputs = self._indices = None
+        self._forget()

@@ -453,11 +453,13 @@ def fill_road_table(kind, rp, samples, t, left_limit_last, out):
             out[4 * i + 3] = v * sl
 
 
-def road_table(kind: int, rp, samples, t, left_limit_last: bool = False):
+def road_table(kind: int, rp, samples, t, left_limit_last: bool = False,
+               ascending: bool = False):
     """Road displacement and velocity under both wheels at times ``t`` [s].
 
     ``t`` is a scalar, a sequence or a backend array (see ``_jit``); ``left_limit_last``:
-    evaluate the last time as a left limit (see :func:`fill_road_table`).
+    evaluate the last time as a left limit (see :func:`fill_road_table`); ``ascending``: the
+    caller guarantees sorted times, so the last is the largest.
 
     Returns
     -------
@@ -471,7 +473,7 @@ def road_table(kind: int, rp, samples, t, left_limit_last: bool = False):
         raise ValueError(f"road = {kind!r} is not one of 1 (sine), 2 (bump), 3 (random), "
                          f"4 (iso), 5 (profile)")
     if kind in SAMPLED_ROADS and len(t):
-        reach = rp[RP_V] * _jit.largest(t)
+        reach = rp[RP_V] * (t[len(t) - 1] if ascending else _jit.largest(t))
         if reach >= (len(samples) - 2) * rp[RP_DX]:
             raise ValueError(f"sampled road evaluated at x = {reach:.6g} m, beyond its generated "
                              f"length {(len(samples) - 2) * rp[RP_DX]:.6g} m")
