@@ -128,8 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_ga_flags(ga_flags.add_argument_group("GA settings (defaults: the study's Table 2)"))
     problem_flags = _Parser(add_help=False)
     g = problem_flags.add_argument_group("problem and simulations")
-    g.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                   help="simulation processes (1: serial; default: CPU count)")
+    _add_executor_flags(g)
     g.add_argument("--bounds", type=Path, metavar="TOML",
                    help="bounds overrides: [linear]/[nonlinear] tables of name = [low, high] (SI)")
     g.add_argument("--params", type=Path, metavar="TOML",
@@ -171,8 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
     de_flags = _Parser(add_help=False)
     de = de_flags.add_argument_group("differential evolution")
     de.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
-    de.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                    help="simulation processes (1: serial; default: CPU count)")
+    _add_executor_flags(de)
     de.add_argument("--seed", type=int, default=1, help="seed of the DE, in [0, 2^32) (1)")
     de.add_argument("--popsize", type=int, default=15, help="DE population per variable (15)")
     de.add_argument("--maxiter", type=int, default=60, help="DE generations (60)")
@@ -225,8 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--set", action="append", metavar="NAME=VALUE", dest="pairs",
                     help="set one parameter (repeatable; wins over --params)")
     dg.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
-    dg.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                    help="simulation processes (1: serial; default: CPU count)")
+    _add_executor_flags(dg)
 
     r = sub.add_parser("road-friendly", parents=[design],
                        help="EU road-friendly suspension test (Directive 96/53/EC Annex II)",
@@ -303,6 +300,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_executor_flags(group) -> None:
+    """--workers, --executor and --scheduler: where the simulations run (one home)."""
+    from .executors import EXECUTORS
+
+    group.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="simulation processes (1: serial; default: CPU count); with "
+                            "--executor dask the workers of the embedded LocalCluster")
+    group.add_argument("--executor", choices=EXECUTORS, default="local",
+                       help="local: this machine's processes (default); dask: a Dask cluster "
+                            "(an embedded LocalCluster of --workers processes, or --scheduler)")
+    group.add_argument("--scheduler", metavar="ADDRESS",
+                       help="join the Dask cluster of this scheduler (e.g. tcp://host:8786); "
+                            "implies --executor dask")
+
+
 def _settings(args, settings_class=None):
     """The settings of ``settings_class`` (default GASettings) from their generated flags,
     checked, and ``--workers`` checked."""
@@ -350,16 +362,25 @@ def _split(text: str, allowed: tuple, flag: str) -> list[str]:
 
 @contextlib.contextmanager
 def _simulations(args):
-    """The executor of ``--fmu`` and ``--workers`` for one command, Ctrl-C and SIGTERM handled
-    from here on; closed (no worker left behind) however the command ends."""
-    from .executors import make_executor
-
+    """The executor of ``--fmu``, ``--workers``, ``--executor`` and ``--scheduler`` for one
+    command, Ctrl-C and SIGTERM handled from here on; closed (no worker left behind) however
+    the command ends."""
     _interruptible()
-    executor = make_executor(args.fmu, args.workers)
+    executor = _executor(args)
     try:
         yield executor
     finally:
         executor.close()
+
+
+def _executor(args, most: int | None = None):
+    """The executor the flags of :func:`_add_executor_flags` ask for (at most ``most`` local
+    workers)."""
+    from .executors import make_executor
+
+    kind = "dask" if args.scheduler else args.executor
+    workers = args.workers if most is None else min(args.workers, most)
+    return make_executor(args.fmu, workers, kind=kind, scheduler=args.scheduler)
 
 
 def _check_de(args) -> None:
@@ -604,7 +625,6 @@ def _design_params(args) -> dict:
 
 
 def cmd_road_friendly(args) -> int:
-    from .executors import make_executor
     from .files import check_output_dir, ensure_output_dir, save_figure, write_json
     from .road_friendly import road_friendly_test
 
@@ -612,7 +632,7 @@ def cmd_road_friendly(args) -> int:
     _check_workers(args.workers)
     model = _model_id(args.fmu)
     check_output_dir(args.out)
-    executor = make_executor(args.fmu, min(args.workers, 6))
+    executor = _executor(args, most=6)
     try:
         result = road_friendly_test(executor, params)
     finally:

@@ -1,12 +1,16 @@
-"""Where simulations run: in this process, or in a pool of worker processes.
+"""Where simulations run: in this process, in a pool of worker processes, or on a Dask cluster.
 
 An executor takes a batch of FMU parameter dicts and returns, in order, one outcome per dict:
 ``(indices, "")`` on success or ``(None, reason)`` when the FMU reported an error
 (:meth:`Executor.map_runs`); :meth:`Executor.map_traces` does the same for runs whose time
-series are wanted (``({"time", "series", "indices"}, "")``). It names
-the model it runs (``model_id``: the FMU's SHA-256), which is part of every run's identity.
-Each worker holds one FMU instance for its whole life and resets it between candidates.
-Anything with the same two methods and attribute (a Dask client wrapper, say) can be plugged in.
+series are wanted (``({"time", "series", "indices"}, "")``). :meth:`Executor.map_tasks` runs
+whole independent jobs (one sweep point's optimisation, say) on the workers, each job simulating
+in its worker's own process through a :class:`LocalExecutor`: no batch crosses a process
+boundary and no worker waits for the coordinating process between generations.
+
+An executor names the model it runs (``model_id``: the FMU's SHA-256), which is part of every
+run's identity. Each worker holds one FMU instance for its whole life and resets it between
+candidates. The Dask executor lives in :mod:`halftruck.dask_executor`.
 """
 
 from __future__ import annotations
@@ -14,10 +18,13 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
-from concurrent.futures import ProcessPoolExecutor
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import Protocol
+from typing import Callable, Protocol
+
+from . import interrupt
 
 Outcome = tuple  # (dict | None, str)
 
@@ -28,6 +35,7 @@ class ExecutorError(RuntimeError):
 
 class Executor(Protocol):
     model_id: str  #: SHA-256 of the FMU the simulations run on
+    workers: int  #: simulations that run at the same time
 
     def map_runs(self, runs: list[dict], stop_time: float) -> list[Outcome]:
         """Simulate each parameter dict for ``stop_time`` seconds; return outcomes in order."""
@@ -36,11 +44,23 @@ class Executor(Protocol):
                    outputs: tuple) -> list[Outcome]:
         """Simulate each ``(params, stop_time)`` sampling ``outputs`` every ``interval`` [s]."""
 
+    def map_tasks(self, fn: Callable, items: list, on_done: Callable | None = None,
+                  log: Callable | None = None, folder: Path | None = None) -> list:
+        """``fn(local_executor, item, job_log)`` for each item on the workers; results in order.
+
+        ``fn`` must be a module-level function (it is pickled to the workers). A job's lines
+        go to ``log`` as they come when it runs in this process, else they are collected and
+        ``on_done(index, result, lines)`` receives them when the job ends. ``folder`` is where
+        the jobs write (a cluster whose workers do not see it runs them here). Jobs are
+        independent and deterministic, so where they run never changes their results.
+        """
+
     def close(self) -> None:
         """Release workers and FMU instances."""
 
 
-def _run_one(runner, params: dict, stop_time: float) -> Outcome:
+def run_one(runner, params: dict, stop_time: float) -> Outcome:
+    """One run's indices (no time series) or its failure."""
     from .fmu_runner import FmuRunError
 
     try:
@@ -49,7 +69,8 @@ def _run_one(runner, params: dict, stop_time: float) -> Outcome:
         return None, str(exc)
 
 
-def _trace_one(runner, params: dict, stop_time: float, interval: float, outputs) -> Outcome:
+def trace_one(runner, params: dict, stop_time: float, interval: float, outputs) -> Outcome:
+    """One run sampled every ``interval`` [s], or its failure."""
     from .fmu_runner import FmuRunError
 
     try:
@@ -59,41 +80,158 @@ def _trace_one(runner, params: dict, stop_time: float, interval: float, outputs)
     return {"time": run.time, "series": run.series, "indices": run.indices}, ""
 
 
-class SerialExecutor:
-    """Runs every simulation in this process on one FMU instance."""
+class LocalExecutor:
+    """Simulations in this process on a runner it does not own (a worker's, or its own)."""
 
     workers = 1
+    in_process = True  #: jobs run here, so they may draw progress bars and log as they go
+
+    def __init__(self, runner, model_id: str):
+        self.runner = runner
+        self.model_id = model_id
+        #: Seconds spent in simulations (FMU runs) so far: what a study would cost with no
+        #: coordination at all (benchmarks compare wall time with it).
+        self.sim_seconds = 0.0
+
+    def map_runs(self, runs, stop_time):
+        t0 = time.perf_counter()
+        out = [run_one(self.runner, p, stop_time) for p in runs]
+        self.sim_seconds += time.perf_counter() - t0
+        return out
+
+    def map_traces(self, jobs, interval, outputs):
+        t0 = time.perf_counter()
+        out = [trace_one(self.runner, p, t, interval, outputs) for p, t in jobs]
+        self.sim_seconds += time.perf_counter() - t0
+        return out
+
+    def map_tasks(self, fn, items, on_done=None, log=None, folder=None):
+        return serial_tasks(self, fn, items, on_done, log)
+
+    def close(self):
+        pass
+
+
+def serial_tasks(executor, fn, items, on_done=None, log=None) -> list:
+    """The jobs one after another in this process, on ``executor``; their lines go to ``log``
+    as they come (``on_done`` gets none)."""
+    out = []
+    for i, item in enumerate(items):
+        interrupt.check()
+        out.append(fn(executor, item, log or _discard))
+        if on_done is not None:
+            on_done(i, out[-1], [])
+    return out
+
+
+def map_tasks(executor, fn, items, on_done=None, log=None, folder=None) -> list:
+    """:meth:`Executor.map_tasks` of ``executor``, or the jobs run here on it when it only
+    maps runs (a stand-in)."""
+    if hasattr(executor, "map_tasks"):
+        return executor.map_tasks(fn, items, on_done, log, folder)
+    return serial_tasks(executor, fn, items, on_done, log)
+
+
+def _discard(msg: str) -> None:
+    pass
+
+
+class SerialExecutor(LocalExecutor):
+    """Runs every simulation in this process on one FMU instance."""
 
     def __init__(self, fmu_path: Path, cache_dir=None):
         from .fmu_runner import FmuRunner
 
-        self.runner = FmuRunner(fmu_path, instance_name="serial", cache_dir=cache_dir)
-        self.model_id = self.runner.sha256
-
-    def map_runs(self, runs, stop_time):
-        return [_run_one(self.runner, p, stop_time) for p in runs]
-
-    def map_traces(self, jobs, interval, outputs):
-        return [_trace_one(self.runner, p, t, interval, outputs) for p, t in jobs]
+        runner = FmuRunner(fmu_path, instance_name="serial", cache_dir=cache_dir)
+        super().__init__(runner, runner.sha256)
 
     def close(self):
         self.runner.close()
 
 
-_worker_runner = None
+def run_task(fn, local, item) -> tuple:
+    """``fn(local, item, log)`` in a worker: ``(status, value, lines, sim_seconds)`` with
+    status ``"ok"`` (value: the result), ``"stopped"`` (a stop was requested) or ``"error"``
+    (value: the exception), and the job's seconds of simulation."""
+    lines: list[str] = []
+    before = local.sim_seconds
+    try:
+        status, value = "ok", fn(local, item, lines.append)
+    except KeyboardInterrupt:
+        status, value = "stopped", None
+    except Exception as exc:  # noqa: BLE001 - carried to the coordinating process and raised
+        status, value = "error", exc
+    return status, value, lines, local.sim_seconds - before
+
+
+def _wait_some(pending: set, timeout: float):
+    return wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+
+
+def gather_tasks(futures: list, result_of: Callable, request_stop: Callable,
+                 on_done: Callable | None, account: Callable, poll: float = 0.2,
+                 wait_some: Callable = _wait_some) -> list:
+    """Wait for job futures; relay a local stop request to the workers; results in order.
+
+    ``result_of(future)`` gives :func:`run_task`'s tuple; ``account(seconds)`` receives each
+    job's simulation time; ``wait_some(pending, timeout)`` returns ``(done, pending)`` (the
+    futures' own library's wait). The first failing job stops the others (they checkpoint) and its
+    exception is raised once all ended; a stop request ends with KeyboardInterrupt the same
+    way.
+    """
+    index = {f: i for i, f in enumerate(futures)}
+    results: list = [None] * len(futures)
+    pending = set(futures)
+    error = None
+    stopped = False
+    def stop_all():
+        request_stop()
+        for f in pending:  # jobs not started yet never start
+            f.cancel()
+
+    while pending:
+        done, pending = wait_some(pending, poll)
+        if interrupt.STOP.is_set() and not stopped:
+            stopped = True
+            stop_all()
+        for f in sorted(done, key=index.get):
+            if f.cancelled():
+                continue
+            status, value, lines, seconds = result_of(f)
+            account(seconds)
+            if status == "ok":
+                results[index[f]] = value
+                if on_done is not None:
+                    on_done(index[f], value, lines)
+                continue
+            if status == "stopped":
+                stopped = True
+            elif error is None:
+                error = value
+            stop_all()
+    if error is not None:
+        raise error
+    if stopped:
+        raise KeyboardInterrupt
+    return results
+
+
+_worker_local: LocalExecutor | None = None
 _worker_failure = ""
 
 
-def _worker_init(fmu_path: str, cache_dir):
-    # The parent handles Ctrl-C and SIGTERM; a worker must not die half-way through a batch.
+def _worker_init(fmu_path: str, cache_dir, stop_event):
+    # The parent handles Ctrl-C and SIGTERM and relays a stop through ``stop_event``; a worker
+    # must not die half-way through a batch.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    global _worker_runner, _worker_failure
+    global _worker_local, _worker_failure
+    interrupt.STOP = stop_event
     from .fmu_runner import FmuRunner
 
     try:
-        _worker_runner = FmuRunner(fmu_path, instance_name=f"worker{os.getpid()}",
-                                   cache_dir=cache_dir)
+        runner = FmuRunner(fmu_path, instance_name=f"worker{os.getpid()}", cache_dir=cache_dir)
+        _worker_local = LocalExecutor(runner, runner.sha256)
     except BaseException as exc:  # reported with the first batch, not as a stderr traceback
         _worker_failure = f"{type(exc).__name__}: {exc}"
 
@@ -102,23 +240,31 @@ def _worker_ready(_=None) -> str:
     return _worker_failure
 
 
-def _worker():
-    """This worker's FMU runner; :class:`ExecutorError` when it could not start."""
-    if _worker_runner is None:
+def _worker() -> LocalExecutor:
+    """This worker's executor; :class:`ExecutorError` when it could not start."""
+    if _worker_local is None:
         raise ExecutorError(f"a simulation worker could not start: {_worker_failure}")
-    return _worker_runner
+    return _worker_local
+
+
+def _timed(method, *args):
+    local = _worker()
+    before = local.sim_seconds
+    out = method(local, *args)
+    return out, local.sim_seconds - before
 
 
 def _worker_batch(args):
-    runs, stop_time = args
-    runner = _worker()
-    return [_run_one(runner, p, stop_time) for p in runs]
+    return _timed(LocalExecutor.map_runs, *args)
 
 
 def _worker_traces(args):
-    jobs, interval, outputs = args
-    runner = _worker()
-    return [_trace_one(runner, p, t, interval, outputs) for p, t in jobs]
+    return _timed(LocalExecutor.map_traces, *args)
+
+
+def _worker_task(args):
+    fn, item = args
+    return run_task(fn, _worker(), item)
 
 
 class ProcessExecutor:
@@ -126,8 +272,9 @@ class ProcessExecutor:
 
     Workers are started with ``spawn``: the FMU embeds the host's Python, and forking a process
     that has loaded it is not safe. A batch is split into one contiguous chunk per worker, so a
-    generation costs one round trip per worker. A worker that dies (killed, crashed) breaks the
-    pool: the batch ends with :class:`ExecutorError` at once instead of waiting forever.
+    generation costs one round trip per worker; :meth:`map_tasks` sends whole jobs instead. A
+    worker that dies (killed, crashed) breaks the pool: the call ends with
+    :class:`ExecutorError` at once instead of waiting forever.
     """
 
     def __init__(self, fmu_path: Path, workers: int | None = None, cache_dir=None):
@@ -135,28 +282,34 @@ class ProcessExecutor:
 
         self.workers = max(1, workers or os.cpu_count() or 1)
         self.model_id = fmu_sha256(fmu_path)
+        self.sim_seconds = 0.0  # summed over the workers (see LocalExecutor.sim_seconds)
         try:
             extract_cached(fmu_path, cache_dir, self.model_id)  # once, not raced by workers
         except OSError as exc:
             raise ExecutorError(f"cannot extract {Path(fmu_path).name} into the cache "
                                 f"{cache_dir or 'folder'}: {exc.strerror or exc}") from None
-        self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+        context = mp.get_context("spawn")
+        self._stop = context.Event()
+        self.pool = ProcessPoolExecutor(self.workers, mp_context=context,
                                         initializer=_worker_init,
-                                        initargs=(str(fmu_path), cache_dir))
+                                        initargs=(str(fmu_path), cache_dir, self._stop))
         # Start every worker now, so that an FMU that cannot run fails here with its reason.
         failures = {f for f in self._gather([(_worker_ready, None)] * self.workers) if f}
         if failures:
             self.close()
             raise ExecutorError(f"simulation workers could not start: {'; '.join(failures)}")
 
+    def _broken(self):
+        self.close()
+        return ExecutorError("a simulation worker died (killed or crashed); the batch was not "
+                             "finished")
+
     def _gather(self, calls):
         try:
             futures = [self.pool.submit(fn, arg) for fn, arg in calls]
             return [f.result() for f in futures]
         except BrokenProcessPool:
-            self.close()
-            raise ExecutorError("a simulation worker died (killed or crashed); the batch was "
-                                "not finished") from None
+            raise self._broken() from None
 
     def _chunked(self, fn, items: list, *extra) -> list:
         """``fn`` over one contiguous chunk of ``items`` per worker; results in order."""
@@ -166,8 +319,9 @@ class ProcessExecutor:
         size = -(-len(items) // n)
         chunks = [(items[i:i + size], *extra) for i in range(0, len(items), size)]
         out = []
-        for part in self._gather([(fn, c) for c in chunks]):
+        for part, seconds in self._gather([(fn, c) for c in chunks]):
             out.extend(part)
+            self.sim_seconds += seconds
         return out
 
     def map_runs(self, runs, stop_time):
@@ -175,6 +329,27 @@ class ProcessExecutor:
 
     def map_traces(self, jobs, interval, outputs):
         return self._chunked(_worker_traces, jobs, interval, tuple(outputs))
+
+    def map_tasks(self, fn, items, on_done=None, log=None, folder=None):
+        self._stop.clear()
+
+        def result_of(future):
+            try:
+                return future.result()
+            except BrokenProcessPool:
+                raise self._broken() from None
+
+        try:
+            futures = [self.pool.submit(_worker_task, (fn, item)) for item in items]
+        except BrokenProcessPool:
+            raise self._broken() from None
+        try:
+            return gather_tasks(futures, result_of, self._stop.set, on_done, self._account)
+        finally:
+            self._stop.clear()
+
+    def _account(self, seconds: float) -> None:
+        self.sim_seconds += seconds
 
     def close(self):
         pool, self.pool = getattr(self, "pool", None), None
@@ -189,8 +364,21 @@ class ProcessExecutor:
             p.join(timeout=5)
 
 
-def make_executor(fmu_path: Path, workers: int, cache_dir=None) -> Executor:
-    """``workers <= 1``: serial; otherwise a process pool of that size."""
+#: Executors ``--executor`` offers.
+EXECUTORS = ("local", "dask")
+
+
+def make_executor(fmu_path: Path, workers: int, cache_dir=None, *, kind: str = "local",
+                  scheduler: str | None = None) -> Executor:
+    """``kind="local"``: serial for ``workers <= 1``, else a process pool of that size;
+    ``kind="dask"``: a :class:`~halftruck.dask_executor.DaskExecutor` on an embedded
+    ``LocalCluster`` of ``workers`` processes, or on the cluster at ``scheduler``."""
+    if kind == "dask":
+        from .dask_executor import DaskExecutor  # ExecutorError when dask is not installed
+
+        return DaskExecutor(fmu_path, workers=workers, scheduler=scheduler)
+    if kind != "local":
+        raise ValueError(f"executor {kind!r}: one of {', '.join(EXECUTORS)}")
     if workers <= 1:
         return SerialExecutor(fmu_path, cache_dir)
     return ProcessExecutor(fmu_path, workers, cache_dir)

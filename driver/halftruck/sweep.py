@@ -16,7 +16,7 @@ from pathlib import Path
 
 from halftruck_phys.parameters import defaults
 
-from . import interrupt
+from .executors import map_tasks
 from .files import FolderLock, check_output_dir, ensure_output_dir
 from .ga import GASettings
 from .optimize import optimize, run_folder
@@ -102,19 +102,32 @@ def check_sweep_folder(out: Path, problems, settings: GASettings, model: str) ->
 
 def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
               progress=None) -> list[OptimizationResult]:
-    """Optimise every problem (keeping finished points) and write the sweep's outputs."""
+    """Optimise every problem (keeping finished points) and write the sweep's outputs.
+
+    The points are independent jobs (:func:`~halftruck.executors.map_tasks`): on a pool each
+    worker runs whole optimisations, simulating in its own process, so no generation waits for
+    this process; a point's result does not depend on where it ran.
+    """
     from .sweep_report import write_outputs
 
     out = ensure_output_dir(Path(out))
     check_sweep_folder(out, problems, settings, executor.model_id)
+    in_process = getattr(executor, "in_process", False)
+    items = [(problem, settings, point_dir(out, problem.suspension, problem.road, problem.s),
+              progress if in_process else False, f"[{i}/{len(problems)}]")
+             for i, problem in enumerate(problems, 1)]
+    finished = [0]
+
+    def done(index, result, lines):
+        finished[0] += 1
+        for line in lines:
+            log(line)
+        if not in_process:
+            log(f"{finished[0]}/{len(problems)} points done")
+
     with FolderLock(out):
-        results = []
-        for i, problem in enumerate(problems, 1):
-            interrupt.check()
-            log(f"[{i}/{len(problems)}] {problem.suspension}/{problem.road}/s={problem.s:g}")
-            results.append(optimize(problem, executor, settings,
-                                    out_dir=point_dir(out, problem.suspension, problem.road,
-                                                      problem.s), log=log, progress=progress))
+        results = map_tasks(executor, optimize_point, items, on_done=done, log=log,
+                            folder=out)
         initial = initial_setups(executor, problems)
         standards = standards_check(executor, results, problems, log)
         # Finished points never change, so an earlier verification still applies to them.
@@ -122,6 +135,13 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
         verify = json.loads(verify_path.read_text()) if verify_path.is_file() else None
         write_outputs(out, results, initial, verify=verify, standards=standards)
     return results
+
+
+def optimize_point(executor, item, log) -> OptimizationResult:
+    """One sweep point's optimisation in its folder (a job of :func:`run_sweep`)."""
+    problem, settings, folder, progress, tag = item
+    log(f"{tag} {problem.suspension}/{problem.road}/s={problem.s:g}")
+    return optimize(problem, executor, settings, out_dir=folder, log=log, progress=progress)
 
 
 #: The road every sweep's optima are also judged on.

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .evaluation import Evaluator, ScipyAdapter
+from .executors import map_tasks
 from .files import FolderLock, write_json
 from .problem import ProblemError, SuspensionProblem
 from .refinement import refine
@@ -94,22 +95,37 @@ def verify_sweep(sweep_dir: Path, executor, *, log=print, **de_kw) -> dict:
 
 
 def _verify_points(results, executor, log, de_kw) -> dict:
+    """Every feasible point's DE check as one job (:func:`~halftruck.executors.map_tasks`:
+    on a pool each worker runs whole checks); the records do not depend on where they ran."""
     out = {}
+    todo = []
     for i, r in enumerate(results, 1):
         key = f"{r.suspension}/{r.road}/{r.s:.4f}"
-        if not r.feasible:
-            out[key] = {"skipped": "infeasible point"}
-            continue
-        rec = de_optimum(SuspensionProblem.from_description(r.problem), executor, **de_kw)
+        if r.feasible:
+            todo.append((i, key, r))
+        out[key] = {"skipped": "infeasible point"}
+
+    def done(index, rec, lines):
+        i, key, r = todo[index]
         de = rec["de_road_damage"]
         if de:
             rec["ga_gap_pct"] = 100.0 * (r.ga.design.road_damage - de) / de
             rec["refined_gap_pct"] = 100.0 * (r.design.road_damage - de) / de
-        out[key] = rec
-        if de:
-            log(f"[{i}/{len(results)}] {key}: DE {de:.5g} N^4, GA gap {rec['ga_gap_pct']:+.3f} %, "
-                f"GA+refine gap {rec['refined_gap_pct']:+.3f} % ({rec['de_simulations']} sims)")
+            log(f"[{i}/{len(results)}] {key}: DE {de:.5g} N^4, GA gap {rec['ga_gap_pct']:+.3f} "
+                f"%, GA+refine gap {rec['refined_gap_pct']:+.3f} % ({rec['de_simulations']} "
+                f"sims)")
         else:
             log(f"[{i}/{len(results)}] {key}: DE found no feasible design "
                 f"({rec['de_simulations']} sims)")
+
+    records = map_tasks(executor, de_point, [(r.problem, de_kw) for _, _, r in todo],
+                        on_done=done)
+    for (_, key, _), rec in zip(todo, records):
+        out[key] = rec
     return out
+
+
+def de_point(executor, item, log) -> dict:
+    """:func:`de_optimum` of one sweep point's problem description (a job of ``verify``)."""
+    description, de_kw = item
+    return de_optimum(SuspensionProblem.from_description(description), executor, **de_kw)

@@ -1,0 +1,164 @@
+"""The Dask executor on a 2-worker LocalCluster: serial results, lost workers, clear errors."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import distributed
+import numpy as np
+import pytest
+
+from halftruck.dask_executor import DaskExecutor
+from halftruck.executors import ExecutorError, SerialExecutor
+from halftruck.ga import GASettings
+from halftruck.optimize import optimize
+from halftruck.problem import SuspensionProblem
+from halftruck.sweep import run_sweep, sweep_problems
+
+SETTINGS = GASettings(population=10, generations=5, refine_evaluations=20, seed=3)
+
+
+def _strip(d):
+    d = dict(d)
+    d.pop("wall_time_s", None)
+    return d
+
+
+@pytest.fixture(scope="module")
+def dask_ex(fmu_path):
+    ex = DaskExecutor(fmu_path, workers=2)
+    yield ex
+    ex.close()
+
+
+@pytest.fixture(scope="module")
+def serial(fmu_path, cache_dir):
+    ex = SerialExecutor(fmu_path, cache_dir)
+    yield ex
+    ex.close()
+
+
+def _designs(n, seed=1):
+    prob = SuspensionProblem("nonlinear", "sine", 0.15)
+    rng = np.random.default_rng(seed)
+    return prob, [prob.to_params(prob.from_unit(rng.random(prob.n_var))) for _ in range(n)]
+
+
+def test_each_worker_holds_the_fmu_sent_from_the_client(dask_ex, serial):
+    assert dask_ex.workers == 2 and dask_ex.model_id == serial.model_id
+    # The workers run the FMU from their own local directory, not from the client's path.
+    paths = dask_ex.client.run(lambda dask_worker: [
+        str(e.runner.fmu_path) for e in dask_worker._halftruck_executors.values()])
+    assert len(paths) == 2
+    for addr, (path,) in paths.items():
+        assert path.endswith(".fmu") and "halftruck" in path
+    prob, runs = _designs(30)
+    assert dask_ex.map_runs(runs, prob.duration) == serial.map_runs(runs, prob.duration)
+    assert dask_ex.sim_seconds > 0
+
+
+def test_optimize_on_dask_equals_serial(dask_ex, serial):
+    prob = SuspensionProblem("linear", "sine", 0.12)
+    on_dask = optimize(prob, dask_ex, SETTINGS)
+    alone = optimize(prob, serial, SETTINGS)
+    assert _strip(on_dask.to_dict()) == _strip(alone.to_dict())
+
+
+def test_sweep_on_dask_equals_serial(dask_ex, serial, tmp_path):
+    problems = sweep_problems(["linear", "nonlinear"], ["sine"], [0.1, 0.15])
+    settings = GASettings(population=8, generations=4, refine_evaluations=15)
+    run_sweep(tmp_path / "dask", dask_ex, problems, settings, log=lambda m: None)
+    run_sweep(tmp_path / "serial", serial, problems, settings, log=lambda m: None)
+    a = json.loads((tmp_path / "dask" / "sweep.json").read_text())
+    b = json.loads((tmp_path / "serial" / "sweep.json").read_text())
+    for p in a["points"] + b["points"]:
+        p.pop("wall_time_s", None)
+    assert a == b
+
+
+def test_jobs_run_here_when_the_workers_do_not_see_the_folder(dask_ex, serial, tmp_path,
+                                                              monkeypatch):
+    problems = sweep_problems(["linear"], ["sine"], [0.1])
+    settings = GASettings(population=8, generations=3, refine=False)
+    lines = []
+    monkeypatch.setattr(DaskExecutor, "shares_folder", lambda self, folder: False)
+    run_sweep(tmp_path / "apart", dask_ex, problems, settings, log=lines.append)
+    run_sweep(tmp_path / "serial", serial, problems, settings, log=lambda m: None)
+    assert any("do not see" in line for line in lines)
+    a = json.loads((tmp_path / "apart" / "sweep.json").read_text())["points"]
+    b = json.loads((tmp_path / "serial" / "sweep.json").read_text())["points"]
+    assert [_strip(p) for p in a] == [_strip(p) for p in b]
+
+
+def test_a_worker_killed_mid_batch_is_replaced_and_changes_nothing(fmu_path, serial):
+    prob, runs = _designs(500, seed=2)
+    expected = serial.map_runs(runs, prob.duration)
+    ex = DaskExecutor(fmu_path, workers=2)
+    try:
+        pids = ex.client.run(os.getpid)
+        out = {}
+        batch = threading.Thread(target=lambda: out.update(r=ex.map_runs(runs, prob.duration)))
+        batch.start()
+        time.sleep(0.3)  # both chunks (250 runs, ~0.3-0.5 s each) are under way
+        victim = sorted(pids.values())[0]
+        os.kill(victim, signal.SIGKILL)
+        batch.join(timeout=120)
+        assert not batch.is_alive()
+        assert out["r"] == expected
+        assert victim not in ex.client.run(os.getpid).values()  # it really died
+    finally:
+        ex.close()
+
+
+def test_a_worker_missing_a_dependency_is_one_clear_error(fmu_path, tmp_path):
+    broken = tmp_path / "site"
+    broken.mkdir()
+    (broken / "fmpy.py").write_text("raise ImportError('fmpy is not installed on this node')\n")
+
+    def without_fmpy(path):  # as if the worker's environment lacked fmpy
+        import sys
+
+        sys.path.insert(0, path)
+        for name in [m for m in sys.modules if m == "fmpy" or m.startswith("fmpy.")]:
+            del sys.modules[name]
+
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+    try:
+        with distributed.Client(cluster) as client:
+            client.run(without_fmpy, str(broken))
+        with pytest.raises(ExecutorError) as err:
+            DaskExecutor(fmu_path, scheduler=cluster.scheduler_address)
+    finally:
+        cluster.close()
+    message = str(err.value)
+    assert "cannot import" in message and "fmpy is not installed" in message
+    assert "pip install" in message and len(message.splitlines()) == 1
+
+
+def test_without_dask_installed_the_cli_says_so_in_one_line(fmu_path, tmp_path, cache_dir):
+    fake = tmp_path / "no_dask"
+    (fake / "distributed").mkdir(parents=True)
+    (fake / "distributed" / "__init__.py").write_text("raise ImportError('No module named "
+                                                      "distributed')\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(fake), os.environ.get(
+        "PYTHONPATH", "")]), "HALFTRUCK_CACHE_DIR": str(cache_dir)}
+    out = subprocess.run([sys.executable, "-m", "halftruck", "optimize", "--suspension",
+                          "linear", "--road", "sine", "--s", "0.1", "--executor", "dask",
+                          "--fmu", str(fmu_path), "--out", str(tmp_path / "run")],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "needs dask.distributed" in lines[0]
+    assert "pip install 'halftruck[dask]'" in lines[0]
+
+
+def test_an_unreachable_scheduler_is_one_clear_error(fmu_path, monkeypatch):
+    monkeypatch.setattr("halftruck.dask_executor.CONNECT_TIMEOUT", 2.0)
+    with pytest.raises(ExecutorError, match="cannot reach the Dask scheduler at "
+                                            "tcp://127.0.0.1:1"):
+        DaskExecutor(fmu_path, scheduler="tcp://127.0.0.1:1")
