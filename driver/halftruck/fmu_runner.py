@@ -21,7 +21,8 @@ import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True,
+                       fmi2ValueReference)
 
 from halftruck_phys.model import INDEX_NAMES
 
@@ -347,10 +348,16 @@ class FmuRunner:
             samples = np.empty((n + 1, len(refs)))
             if refs:
                 samples[0] = self.fmu.getReal(refs)
+            # fmpy's wrappers (still status-checked) on arrays made once: a traced run makes
+            # two calls per sample, thousands per run.
+            fmu, component = self.fmu, self.fmu.component
+            vr = (fmi2ValueReference * len(refs))(*refs)
+            value = (fmi2Real * len(refs))()
             for i in range(n):
-                self.fmu.doStep(times[i], times[i + 1] - times[i])
+                fmu.fmi2DoStep(component, times[i], times[i + 1] - times[i], fmi2True)
                 if refs:
-                    samples[i + 1] = self.fmu.getReal(refs)
+                    fmu.fmi2GetReal(component, vr, len(refs), value)
+                    samples[i + 1] = value
             index_values = self.fmu.getReal(self._index_refs)
         except FMICallException as exc:
             reason = self._reason()

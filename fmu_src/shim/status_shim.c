@@ -7,9 +7,14 @@
  *
  * 1. fmi2Error. pythonfmu 0.7 can report a failure from Python only as fmi2Fatal (and it then
  *    destroys the slave object) or, from do_step, as fmi2Discard. The Python slave never raises;
- *    it logs the reason and sets its Integer variable `error_code` (value reference
- *    ERROR_CODE_VR, fixed at build time). After each call that can fail the shim reads it and
- *    returns fmi2Error when it is non-zero. After an fmi2Fatal the instance is marked dead.
+ *    it logs the reason with status fmi2Error and sets its Integer variable `error_code` (value
+ *    reference ERROR_CODE_VR, fixed at build time), which stays set until fmi2Reset. The shim
+ *    sees every message of the inner instance (pythonfmu delivers them before the call
+ *    returns), so it keeps the same sticky flag from the messages: a call that logged an error,
+ *    and every later one, returns fmi2Error, with no extra call into Python per FMI call (a
+ *    host stepping every millisecond makes thousands). fmi2SetFMUstate can bring back a failed
+ *    state without a message, so after it (and fmi2GetFMUstate) the shim reads error_code.
+ *    After an fmi2Fatal the instance is marked dead.
  *
  * 2. A Python in hosts that have none. pythonfmu's library has no NEEDED libpython: it expects
  *    the host process to provide the Py_* symbols. When the process has no Py_IsInitialized,
@@ -77,6 +82,7 @@ typedef struct {
     char* instance_name;
     int logging_on;                      /* the host's wish */
     int dead;
+    int failed;                          /* the slave logged an error since the last reset */
 } Shim;
 
 /* Inner entry points, resolved once per process. */
@@ -159,7 +165,9 @@ static void inner_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Stat
                          fmi2String category, fmi2String message, ...)
 {
     Shim* s = (Shim*)env;
-    if (s == NULL || message == NULL) return;
+    if (s == NULL) return;
+    if (status == fmi2Error) s->failed = 1; /* the slave's failures are logged as errors */
+    if (message == NULL) return;
     emit(s->host, s->logging_on, name, status, category, message);
 }
 
@@ -625,8 +633,20 @@ static int load_inner(char* err, size_t err_size)
     return 1;
 }
 
-/* Map an inner status, consulting the slave's error_code where the call can fail. */
+/* Map an inner status: fmi2Error once the slave has logged a failure (see 1. above). */
 static fmi2Status checked(Shim* s, fmi2Status st)
+{
+    if (st == fmi2Fatal) {
+        s->dead = 1;
+        return st;
+    }
+    if (st == fmi2Error) return st;
+    return s->failed ? fmi2Error : st;
+}
+
+/* checked(), reading the slave's error_code itself: after calls that can restore a failed
+   state without logging anything (fmi2SetFMUstate). */
+static fmi2Status checked_code(Shim* s, fmi2Status st)
 {
     fmi2ValueReference vr = ERROR_CODE_VR;
     fmi2Integer code = 0;
@@ -641,7 +661,8 @@ static fmi2Status checked(Shim* s, fmi2Status st)
                  "cannot read error_code from the slave");
         return fmi2Fatal;
     }
-    return code != 0 ? fmi2Error : st;
+    s->failed = code != 0;
+    return s->failed ? fmi2Error : st;
 }
 
 #define SHIM(c) ((Shim*)(c))
@@ -783,6 +804,7 @@ fmi2Status fmi2Reset(fmi2Component c)
     GUARD(c);
     st = p_Reset(SHIM(c)->inner);
     if (st == fmi2Fatal) SHIM(c)->dead = 1;
+    else if (st <= fmi2Warning) SHIM(c)->failed = 0; /* a new slave: error_code is 0 again */
     return st;
 }
 
@@ -817,13 +839,13 @@ FORWARD_SET(String, fmi2String)
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* state)
 {
     GUARD(c);
-    return checked(SHIM(c), p_GetFMUstate(SHIM(c)->inner, state));
+    return checked_code(SHIM(c), p_GetFMUstate(SHIM(c)->inner, state));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
     GUARD(c);
-    return checked(SHIM(c), p_SetFMUstate(SHIM(c)->inner, state));
+    return checked_code(SHIM(c), p_SetFMUstate(SHIM(c)->inner, state));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state)
