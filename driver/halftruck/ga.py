@@ -196,7 +196,9 @@ def make_ga(n_var: int, settings: GASettings, batch_fitness, on_generation):
                     sol_per_pop=settings.population, num_genes=n_var,
                     init_range_low=0.0, init_range_high=1.0,
                     gene_space=[{"low": 0.0, "high": 1.0}] * n_var,
-                    gene_type=float,
+                    # numpy.float64, not float: the same genes (tested), but pygad then skips a
+                    # per-gene type conversion (a quarter of its time per generation).
+                    gene_type=np.float64,
                     parent_selection_type="rank", keep_elitism=settings.elitism,
                     crossover_probability=settings.crossover,
                     mutation_probability=settings.mutation,

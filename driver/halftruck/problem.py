@@ -180,9 +180,11 @@ class SuspensionProblem:
         return (np.asarray(x, dtype=float) - self.xl) / span
 
     # -- constraints --------------------------------------------------------------------------
-    def static_deflections(self, x) -> tuple[float, float]:
-        """Static deflection of the front and rear suspension [m] (closed form)."""
-        sp = self.suspension_params(x)
+    def static_deflections(self, x, suspension_params: dict | None = None
+                           ) -> tuple[float, float]:
+        """Static deflection of the front and rear suspension [m] (closed form);
+        ``suspension_params``: those of ``x``, when the caller has them already."""
+        sp = suspension_params or self.suspension_params(x)
         w_f, w_r = self.loads
         return (cubic_spring_deflection(sp["k1"], sp["k2"], w_f),
                 cubic_spring_deflection(sp["k3"], sp["k4"], w_r))
@@ -209,7 +211,8 @@ class SuspensionProblem:
         can use it.
         """
         x = [float(v) for v in x]
-        d_f, d_r = self.static_deflections(x)
+        sp = self.suspension_params(x)
+        d_f, d_r = self.static_deflections(x, sp)
         g = {"static_front": (d_f - self.s) / self.s, "static_rear": (d_r - self.s) / self.s}
         static = {"front": d_f, "rear": d_r}
         if not error and indices is not None:
@@ -219,15 +222,15 @@ class SuspensionProblem:
                 error = f"non-finite {', '.join(bad)} ({', '.join(str(indices.get(n)) for n in bad)})"
         if error or indices is None:
             g.update({c: math.nan for c in self.constraint_names if c not in g})
-            return Design(x=x, params=self.suspension_params(x), road_damage=math.nan,
+            return Design(x=x, params=sp, road_damage=math.nan,
                           indices={}, static_deflection=static, constraints=g,
                           violation=FAILED_VIOLATION, error=error or "no result")
         g["travel_front"] = (indices["max_defl_f"] - self.travel_limit) / self.travel_limit
         g["travel_rear"] = (indices["max_defl_r"] - self.travel_limit) / self.travel_limit
         if self.road_friendly:
-            g.update(linear_checks(self.to_params(x)))
+            g.update(linear_checks({**self.base_params, **sp}))
         violation = float(sum(max(0.0, g[c]) for c in self.constraint_names))
-        return Design(x=x, params=self.suspension_params(x),
+        return Design(x=x, params=sp,
                       road_damage=float(indices["road_damage"]), indices=dict(indices),
                       static_deflection=static,
                       constraints={c: g[c] for c in self.constraint_names}, violation=violation)
