@@ -13,6 +13,7 @@ import dataclasses
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 from halftruck_phys.parameters import ROAD_DURATION
@@ -367,9 +368,15 @@ def _simulations(args):
     the command ends."""
     _interruptible()
     executor = _executor(args)
+    t0 = time.perf_counter()
     try:
         yield executor
     finally:
+        if os.environ.get("HALFTRUCK_TIMING") == "1":  # for benchmarks/bench_studies.py
+            wall = time.perf_counter() - t0
+            sims = getattr(executor, "sim_seconds", 0.0)
+            print(f"halftruck timing: wall {wall:.3f} s, simulations {sims:.3f} s over "
+                  f"{executor.workers} workers", file=sys.stderr)
         executor.close()
 
 

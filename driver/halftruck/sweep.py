@@ -116,6 +116,10 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
     items = [(problem, settings, point_dir(out, problem.suspension, problem.road, problem.s),
               progress if in_process else False, f"[{i}/{len(problems)}]")
              for i, problem in enumerate(problems, 1)]
+    # Longest runs first, so that the last jobs to finish are short ones and no worker idles
+    # long at the end; the results go back into the sweep's order.
+    order = list(range(len(items))) if in_process else sorted(
+        range(len(items)), key=lambda i: -problems[i].duration)
     finished = [0]
 
     def done(index, result, lines):
@@ -126,8 +130,11 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
             log(f"{finished[0]}/{len(problems)} points done")
 
     with FolderLock(out):
-        results = map_tasks(executor, optimize_point, items, on_done=done, log=log,
-                            folder=out)
+        ran = map_tasks(executor, optimize_point, [items[i] for i in order], on_done=done,
+                        log=log, folder=out)
+        results = [None] * len(items)
+        for i, result in zip(order, ran):
+            results[i] = result
         initial = initial_setups(executor, problems)
         standards = standards_check(executor, results, problems, log)
         # Finished points never change, so an earlier verification still applies to them.
@@ -183,9 +190,13 @@ def standards_check(executor, results: list[OptimizationResult], problems,
                      "design": f"initial set-up (Table {3 if susp == 'linear' else 4})"})
         jobs.append({**params, **iso.params})
     speed = jobs[0]["V"] if jobs else 50 / 3.6
+    by_speed: dict = {}  # one batch per run length (one speed in a sweep: one batch)
     for row, params in zip(rows, jobs):
-        (indices, error), = executor.map_runs([params], DEFAULT_LENGTH / params["V"])
-        row.update({"indices": indices, "error": error})
+        by_speed.setdefault(params["V"], []).append((row, params))
+    for v, group in by_speed.items():
+        outcomes = executor.map_runs([params for _, params in group], DEFAULT_LENGTH / v)
+        for (row, _), (indices, error) in zip(group, outcomes):
+            row.update({"indices": indices, "error": error})
     return {"iso": {"road": iso.text, "speed_kmh": speed * 3.6, "length_m": DEFAULT_LENGTH,
                     "rows": rows}}
 
@@ -197,13 +208,20 @@ def initial_setups(executor, problems) -> dict:
     optimisation (of the first problem of each suspension and road), so that the comparison
     isolates the suspension design.
     """
-    out = {}
+    firsts: dict = {}
     for p in problems:
-        key = f"{p.suspension}/{p.road}"
-        if key in out:
-            continue
-        params = {**defaults(), **p.base_params, **initial_setup(p.suspension)}
-        (indices, error), = executor.map_runs([params], p.duration)
+        firsts.setdefault(f"{p.suspension}/{p.road}", p)
+    by_duration: dict = {}  # one batch per run duration
+    for key, p in firsts.items():
+        by_duration.setdefault(p.duration, []).append(key)
+    outcomes = {}
+    for duration, keys in by_duration.items():
+        runs = [{**defaults(), **firsts[k].base_params, **initial_setup(firsts[k].suspension)}
+                for k in keys]
+        outcomes.update(zip(keys, executor.map_runs(runs, duration)))
+    out = {}
+    for key, p in firsts.items():
+        indices, error = outcomes[key]
         out[key] = {"road_damage": indices["road_damage"] if indices else None,
                     "ride_rms": indices["ride_rms"] if indices else None,
                     "static_deflection": dict(zip(("front", "rear"), p.static_deflections(
