@@ -68,3 +68,18 @@ def test_objectives_and_default_ranges_are_documented_as_the_code_has_them():
         assert f"`{name}`" in doc, name
     s = ParetoSettings()
     assert f"population {s.population}, at most {s.generations} generations" in doc
+
+
+def test_every_halftruck_command_in_the_scaling_doc_parses():
+    import shlex
+
+    from halftruck.cli import build_parser
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "scale.md").read_text()
+    commands = [line.split("#")[0].strip() for line in doc.splitlines()
+                if line.strip().startswith("halftruck ")]
+    assert len(commands) >= 3
+    for cmd in commands:
+        args = build_parser().parse_args(shlex.split(cmd.replace("$SCRATCH", "/scratch"))[1:])
+        assert args.command == "sweep"
+        assert args.scheduler or args.executor == "dask"

@@ -37,6 +37,7 @@ from .front import frozen_scale, hypervolume, knee_index, non_dominated
 from .pareto_problem import ParetoProblem
 from .progress import Progress
 from .records import jsonable
+from .executors import map_tasks
 from .road_friendly import linear_verdict
 from .settings import check_settings, setting
 from .run_folder import Checkpointer, RunFolder, identity, resumable
@@ -376,8 +377,8 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
     order = np.argsort(front_f[:, 0], kind="stable")  # scaling is monotone: same order
     front = [evaluator.cache[front_keys[i]] for i in order]
     scaled = front_f[order]
-    points = [FrontPoint(design=d, objectives=problem.values(d),
-                         road_friendly=linear_verdict(base.to_params(d.x))) for d in front]
+    points = [FrontPoint(design=d, objectives=problem.values(d), road_friendly={})
+              for d in front]
     if points:
         knee = knee_index(scaled)
         extremes = {n: int(np.argmin(scaled[:, j])) for j, n in
@@ -393,10 +394,7 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
                           evaluations=evaluator.simulations, stalled=stalled,
                           problem=problem.describe(), settings=asdict(settings),
                           model=executor.model_id)
-    if single_settings is not False:
-        result.single_objective = _single_objective(problem, executor, result, folder,
-                                                    single_settings, settings.seed, log)
-    result.annex = _annex_verdicts(problem, executor, result)
+    _finish(problem, executor, result, folder, single_settings, settings.seed, log)
     result.wall_time_s = time.monotonic() - t_start
     if folder is not None:
         from .pareto_report import write_outputs
@@ -406,13 +404,62 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
     return result
 
 
-def _single_objective(problem, executor, result, folder, settings, seed, log) -> dict:
+def _finish(problem, executor, result, folder, single_settings, seed, log) -> None:
+    """What follows the front, as two jobs of about equal length on the workers: the
+    single-objective optimum (a whole GA in one worker, in ``DIR/single_objective``), and the
+    linearised Annex II verdict of every front design with the simulated test of the knee and
+    the extremes. The single-objective optimum's own test comes with its result."""
     from .ga import GASettings
-    from .optimize import optimize
 
-    settings = settings or GASettings(seed=seed)
     out = folder.path / "single_objective" if folder is not None else None
-    single = optimize(problem.base, executor, settings, out_dir=out, log=log)
+    picks = {}
+    if result.knee is not None:
+        picks["knee"] = result.front[result.knee].design
+    for name, i in result.extremes.items():
+        picks[f"min {name}"] = result.front[i].design
+    items = [("front", (problem.base, [p.design for p in result.front], picks))]
+    if single_settings is not False:
+        items.append(("single", (problem.base, single_settings or GASettings(seed=seed), out)))
+
+    def done(index, value, lines):
+        for line in lines:
+            log(line)
+
+    outcomes = dict(zip((kind for kind, _ in items),
+                        map_tasks(executor, _finish_job, items, on_done=done, log=log,
+                                  folder=folder.path if folder is not None else None)))
+    verdicts, annex = outcomes["front"]
+    for point, verdict in zip(result.front, verdicts):
+        point.road_friendly = verdict
+    single = outcomes.get("single")
+    if single is not None:
+        result.single_objective = _single_record(problem, result, single, out)
+        if single.design is not None and single.design.feasible:
+            annex["single-objective"] = single.road_friendly
+    result.annex = annex
+
+
+def _finish_job(executor, item, log):
+    """One of :func:`_finish`'s jobs."""
+    kind, args = item
+    if kind == "single":
+        from .optimize import optimize
+
+        base, settings, out = args
+        return optimize(base, executor, settings, out_dir=out, log=log, progress=False)
+    from .optimize import annex_verdict
+
+    base, designs, picks = args
+    verdicts = [linear_verdict(base.to_params(d.x)) for d in designs]
+    tested: dict = {}  # a knee that is also an extreme is tested once
+    for d in picks.values():
+        if tuple(d.x) not in tested:
+            tested[tuple(d.x)] = annex_verdict(executor, base, d)
+    return verdicts, {label: tested[tuple(d.x)] for label, d in picks.items()}
+
+
+def _single_record(problem, result, single, out) -> dict:
+    """The single-objective optimum as the front's record holds it."""
     if single.design is None or not single.design.feasible:
         return {"message": single.message, "design": None, "objectives": None,
                 "front_gap_pct": None, "run_dir": str(out) if out else None}
@@ -423,24 +470,4 @@ def _single_objective(problem, executor, result, folder, settings, seed, log) ->
         gap = 100.0 * (lowest - single.design.road_damage) / single.design.road_damage
     return {"message": single.message, "design": single.design.to_dict(), "objectives": values,
             "front_gap_pct": gap, "run_dir": "single_objective" if out else None}
-
-
-def _annex_verdicts(problem, executor, result) -> dict:
-    """Simulated Annex II verdicts of the knee, the extremes and the single-objective optimum."""
-    from .optimize import annex_verdict
-
-    picks = {}
-    if result.knee is not None:
-        picks["knee"] = result.front[result.knee].design
-    for name, i in result.extremes.items():
-        picks[f"min {name}"] = result.front[i].design
-    single = (result.single_objective or {}).get("design")
-    if single:
-        picks["single-objective"] = Design.from_dict(single)
-    verdicts: dict = {}  # a knee that is also an extreme is tested once
-    for d in picks.values():
-        key = tuple(d.x)
-        if key not in verdicts:
-            verdicts[key] = annex_verdict(executor, problem.base, d)
-    return {label: verdicts[tuple(d.x)] for label, d in picks.items()}
 

@@ -55,8 +55,26 @@ def wk_sections_tf(par: dict = WK_PARAMETERS) -> list[tuple[np.ndarray, np.ndarr
     ]
 
 
+_standard_wk = []  # the standard Wk's matrices, built once (ReferenceModel needs them each time)
+
+
 def wk_state_space(par: dict = WK_PARAMETERS):
-    """(A, B, C, D) of Wk: each section by ``scipy.signal.tf2ss``, connected in series."""
+    """(A, B, C, D) of Wk: each section by ``scipy.signal.tf2ss``, connected in series.
+
+    The standard weighting's matrices are built once per process and shared (read-only)."""
+    if par is WK_PARAMETERS:
+        if not _standard_wk:
+            _standard_wk.append(tuple(_readonly(m) for m in _wk_state_space(par)))
+        return _standard_wk[0]
+    return _wk_state_space(par)
+
+
+def _readonly(m: np.ndarray) -> np.ndarray:
+    m.setflags(write=False)
+    return m
+
+
+def _wk_state_space(par: dict):
     a = np.zeros((0, 0))
     b = np.zeros((0, 1))
     c = np.zeros((1, 0))

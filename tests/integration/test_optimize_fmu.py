@@ -283,3 +283,48 @@ def test_a_second_run_into_the_same_folder_names_the_first(fmu_path, tmp_path, c
     assert second.returncode == 2, second.stderr
     line = second.stderr.strip().splitlines()
     assert len(line) == 1 and f"in use by another run (pid {first.pid}" in line[0]
+
+
+def test_a_sweep_of_jobs_stopped_mid_way_resumes_to_the_serial_result(fmu_path, cache_dir,
+                                                                      tmp_path):
+    import threading
+
+    from halftruck import interrupt
+    from halftruck.sweep import run_sweep, sweep_problems
+
+    problems = sweep_problems(["linear", "nonlinear"], ["sine"], [0.1, 0.15])
+    settings = GASettings(population=10, generations=30, refine_evaluations=20)
+    serial = SerialExecutor(fmu_path, cache_dir)
+    try:
+        run_sweep(tmp_path / "serial", serial, problems, settings, log=lambda m: None)
+    finally:
+        serial.close()
+    pool = ProcessExecutor(fmu_path, 2, cache_dir)
+    try:
+        points = tmp_path / "pool" / "points"
+        done = threading.Event()
+
+        def ctrl_c():  # in the coordinating process, once a job has checkpointed
+            while not done.is_set() and not list(points.glob("*/checkpoint.json")):
+                time.sleep(0.01)
+            interrupt.STOP.set()
+
+        stopper = threading.Thread(target=ctrl_c)
+        stopper.start()
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                run_sweep(tmp_path / "pool", pool, problems, settings, log=lambda m: None)
+        finally:
+            done.set()
+            stopper.join()
+            interrupt.STOP.clear()
+        assert list(points.glob("*/checkpoint.json")), "the stopped jobs checkpointed"
+        assert len(list(points.glob("*/result.json"))) < len(problems)
+        run_sweep(tmp_path / "pool", pool, problems, settings, log=lambda m: None)
+    finally:
+        pool.close()
+    a = json.loads((tmp_path / "pool" / "sweep.json").read_text())
+    b = json.loads((tmp_path / "serial" / "sweep.json").read_text())
+    for p in a["points"] + b["points"]:
+        p.pop("wall_time_s", None)
+    assert a == b
