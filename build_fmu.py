@@ -100,9 +100,10 @@ for road in (1, 2, 3):
     m = phys.HalfTruckModel()
     m.set("road", road)
     m.initialize(0.0, 0.5)
+    m.outputs()  # the signals before the first step (the road from road_table)
     for t in (0.25, 0.5):
         m.advance(t)
-    m.outputs()
+    m.outputs()  # and after a step (the road from the step's plan)
 """
 
 

@@ -245,6 +245,33 @@ def weighted_acceleration(s, p, a_s):
     return weighted(s, p, a_s)
 
 
+#: The signals :func:`fill_signals` writes, in its order.
+SIGNAL_NAMES = ("y_s", "theta", "y_uf", "y_ur", "y_rf", "y_rr", "a_s", "F_tf", "F_tr", "defl_f",
+                "defl_r", "a_w", "F_wf", "F_wr")
+
+
+@kernel
+def fill_signals(s, p, road, ds, out):
+    """Write the :data:`SIGNAL_NAMES` at state ``s`` with road inputs ``road[0:4]`` into
+    ``out`` in one call (a host reading outputs every step would otherwise pay one kernel
+    call per signal). ``ds`` is scratch of :data:`N_STATE` entries."""
+    a_s = derivatives(s, p, road, 0, ds)
+    out[0] = s[0]
+    out[1] = s[1]
+    out[2] = s[2]
+    out[3] = s[3]
+    out[4] = road[0]
+    out[5] = road[2]
+    out[6] = a_s
+    out[7] = tyre_force_front(s, p, road, 0)
+    out[8] = tyre_force_rear(s, p, road, 0)
+    out[9] = deflection_front(s, p)
+    out[10] = deflection_rear(s, p)
+    out[11] = weighted(s, p, a_s)
+    out[12] = wheel_load_front(s, p, road, 0)
+    out[13] = wheel_load_rear(s, p, road, 0)
+
+
 @kernel
 def fill_stage_times(boundaries, n, out):
     """Write the road-table times :func:`integrate` reads for ``boundaries[0:n]`` into ``out``.

@@ -149,6 +149,7 @@ class HalfTruckModel:
         self._rp = _jit.zeros(8)
         self._samples = _NO_SAMPLES
         self._work = K.work_arrays()
+        self._signal_values = _jit.zeros(len(K.SIGNAL_NAMES))
         self._kind = 1
         # outputs(), signals(), indices() and the road input at the current state, until the
         # state changes
@@ -336,20 +337,9 @@ class HalfTruckModel:
     def signals(self) -> dict[str, float]:
         """The outputs that are not running indices, at the current time."""
         if self._signals is None:
-            s = self.state
-            pv = self._pvec
             road = self._road_now if self._road_now is not None else self._road_at(self.time)
-            a_s = K.acceleration(s, pv, road, self._work[0])
-            self._signals = {
-                "y_s": s[0], "theta": s[1], "y_uf": s[2], "y_ur": s[3],
-                "y_rf": road[0], "y_rr": road[2], "a_s": a_s,
-                "F_tf": K.tyre_force_front(s, pv, road, 0),
-                "F_tr": K.tyre_force_rear(s, pv, road, 0),
-                "defl_f": K.deflection_front(s, pv), "defl_r": K.deflection_rear(s, pv),
-                "a_w": K.weighted_acceleration(s, pv, a_s),
-                "F_wf": K.wheel_load_front(s, pv, road, 0),
-                "F_wr": K.wheel_load_rear(s, pv, road, 0),
-            }
+            K.fill_signals(self.state, self._pvec, road, self._work[0], self._signal_values)
+            self._signals = dict(zip(K.SIGNAL_NAMES, _jit.tolist(self._signal_values)))
         return self._signals
 
     def indices(self) -> dict[str, float]:
