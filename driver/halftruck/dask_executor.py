@@ -190,7 +190,9 @@ class DaskExecutor:
                 self._quiet = _quiet_logs(True)
                 self.cluster = distributed.LocalCluster(
                     n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                    dashboard_address=None, silence_logs=logging.ERROR)
+                    # Any free port: the scheduler's HTTP server starts even without a
+                    # dashboard, and 8787 may belong to another cluster.
+                    dashboard_address=":0", silence_logs=logging.ERROR)
                 self.client = distributed.Client(self.cluster, timeout=CONNECT_TIMEOUT)
             self._check_workers()
             self.client.register_plugin(FmuWorkerPlugin(Path(fmu_path).read_bytes(),

@@ -127,7 +127,7 @@ def test_a_worker_missing_a_dependency_is_one_clear_error(fmu_path, tmp_path):
             del sys.modules[name]
 
     cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+                                       dashboard_address=":0")
     try:
         with distributed.Client(cluster) as client:
             client.run(without_fmpy, str(broken))
