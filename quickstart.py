@@ -40,6 +40,38 @@ def setup() -> None:
     STAMP.write_text(want)
 
 
+def keep_sweep_of_another_fmu(folder: Path, fmu: Path) -> None:
+    """A sweep folder made with another FMU build (the sources changed since) cannot be
+    resumed: move it aside, never delete it, and start the sweep afresh."""
+    import json
+
+    if not folder.is_dir() or not fmu.is_file():
+        return
+    current = hashlib.sha256(fmu.read_bytes()).hexdigest()
+    models = set()
+    for path in folder.glob("points/*/result.json"):
+        try:
+            models.add(json.loads(path.read_text())["model"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return  # not ours to judge: the sweep's own check will say what is wrong
+    for path in folder.glob("points/*/checkpoint.json"):
+        try:
+            models.add(json.loads(path.read_text().split("\n", 1)[0])["identity"]["model"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return
+    old = sorted(models - {current})
+    if not old:
+        return
+    target = folder.with_name(f"{folder.name}.{old[0][:12]}")
+    n = 1
+    while target.exists():
+        n += 1
+        target = folder.with_name(f"{folder.name}.{old[0][:12]}.{n}")
+    folder.rename(target)
+    print(f"+ {folder.relative_to(ROOT)} holds a sweep of an earlier FMU build: moved to "
+          f"{target.relative_to(ROOT)}; the sweep starts afresh", flush=True)
+
+
 def main(argv: list[str]) -> int:
     setup()
     if argv[:1] == ["test"]:
@@ -49,6 +81,7 @@ def main(argv: list[str]) -> int:
     # Unchanged sources keep the FMU (and its SHA-256): re-running resumes the sweep.
     run(str(PY), "build_fmu.py", "--if-changed")
     run(str(PY), "-m", "halftruck", "validate", "--out", "results/validation")
+    keep_sweep_of_another_fmu(ROOT / "results" / "sweep", ROOT / "models" / "HalfTruck.fmu")
     run(str(PY), "-m", "halftruck", "sweep", "--out", "results/sweep")
     print(f"\ndone: models/HalfTruck.fmu, {ROOT / 'results/validation/report.md'} and "
           f"{ROOT / 'results/sweep/report.md'}")
