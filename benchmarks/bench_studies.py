@@ -11,7 +11,8 @@ spent inside simulations (FMU runs, summed over the workers). For each command i
 
 Studies: the default sweep (with ``--compare``: its ``sweep.json`` against an earlier one,
 ignoring the FMU's hash and wall times), ``verify`` of that sweep, a default ``pareto`` front
-(linear, sine, s = 0.15 m), a ``speeds`` study and a ``sensitivity`` study (Table 4 set-up,
+(linear, sine, s = 0.15 m), a ``speeds`` study (Table 4 set-up, ISO classes A-E, 30-110 km/h
+in 5-km/h steps, 5 km of road per run: 85 runs) and a ``sensitivity`` study (Table 4 set-up,
 ISO class C, 80 km/h).
 
     python benchmarks/bench_studies.py [--fmu models/HalfTruck.fmu] [--workers 2]
@@ -43,8 +44,8 @@ def studies(out: Path) -> dict[str, list[str]]:
         "verify": ["verify", str(out / "sweep")],
         "pareto": ["pareto", "--suspension", "linear", "--road", "sine", "--s", "0.15",
                    "--out", str(out / "front")],
-        "speeds": ["speeds", "--setup", "table4", "--road", "iso:B,iso:C,iso:D",
-                   "--speed", "40:100:10", "--out", str(out / "speeds")],
+        "speeds": ["speeds", "--setup", "table4", "--road", "iso:A,iso:B,iso:C,iso:D,iso:E",
+                   "--speed", "30:110:5", "--length", "5000", "--out", str(out / "speeds")],
         "sensitivity": ["sensitivity", "--setup", "table4", "--road", "iso:C", "--speed", "80",
                         "--set", "gravity=true", "--out", str(out / "sensitivity")],
     }

@@ -136,6 +136,13 @@ def _discard(msg: str) -> None:
     pass
 
 
+def runs_job(executor, item, log) -> list:
+    """A job of one batch ``(runs, stop_time)``: :meth:`Executor.map_runs` where it runs. It
+    lives here, not with its caller, so that a worker unpickling it imports nothing new."""
+    runs, stop_time = item
+    return executor.map_runs(runs, stop_time)
+
+
 class SerialExecutor(LocalExecutor):
     """Runs every simulation in this process on one FMU instance."""
 

@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 from halftruck_phys.comfort import evaluation_method
 from halftruck_phys.parameters import SUSPENSION_NAMES, defaults
 
+from .executors import map_tasks, runs_job
 from .records import jsonable
 from .road_spec import RoadSpec
 
@@ -155,15 +156,23 @@ def run_speed_study(executor, params: dict, roads: list[RoadSpec], speeds_kmh: l
                        length_m=None if duration else float(length), duration_s=duration,
                        model=getattr(executor, "model_id", ""))
     t0 = time.monotonic()
-    by_road = {r.text: [] for r in roads}
-    for i, v in enumerate(speeds_kmh, 1):
-        runs = [{**base, **road.params, "V": v / 3.6} for road in roads]
-        for road, (indices, error) in zip(roads, executor.map_runs(runs, study.stop_time(v))):
-            by_road[road.text].append(SpeedPoint(road.text, float(v), indices, error))
+    # One job per speed (its roads, one run length), the longest runs first, so that the
+    # workers stay busy to the end whatever the number of roads.
+    order = sorted(range(len(speeds_kmh)), key=lambda i: -study.stop_time(speeds_kmh[i]))
+    items = [([{**base, **road.params, "V": speeds_kmh[i] / 3.6} for road in roads],
+              study.stop_time(speeds_kmh[i])) for i in order]
+    finished = [0]
+
+    def done(index, outcomes, lines):
+        finished[0] += 1
         elapsed = time.monotonic() - t0
-        log(f"[{i}/{len(speeds_kmh)}] {v:g} km/h: {len(roads)} roads "
-            f"({elapsed:.1f} s, ETA {elapsed / i * (len(speeds_kmh) - i):.0f} s)")
-    study.points = [p for road in roads for p in by_road[road.text]]
+        log(f"[{finished[0]}/{len(speeds_kmh)}] {speeds_kmh[order[index]]:g} km/h: "
+            f"{len(roads)} roads ({elapsed:.1f} s, ETA "
+            f"{elapsed / finished[0] * (len(speeds_kmh) - finished[0]):.0f} s)")
+
+    outcomes = dict(zip(order, map_tasks(executor, runs_job, items, on_done=done)))
+    study.points = [SpeedPoint(road.text, float(v), *outcomes[i][j])
+                    for j, road in enumerate(roads) for i, v in enumerate(speeds_kmh)]
     study.wall_time_s = time.monotonic() - t0
     return study
 
