@@ -22,8 +22,13 @@ existing cluster reached through its scheduler's address.
 
 from __future__ import annotations
 
+import asyncio
+import concurrent.futures
+import contextlib
 import logging
 import secrets
+import signal
+import threading
 import time
 from pathlib import Path
 
@@ -145,11 +150,23 @@ def _probe_worker():
 _probe_worker.__module__ = "__main__"  # make cloudpickle send the code, not a reference
 
 
+#: What a future of a cluster that went away raises.
+_CANCELLED = (distributed.client.FutureCancelledError, asyncio.CancelledError,
+              concurrent.futures.CancelledError)
+
+
+def _gone() -> ExecutorError:
+    return ExecutorError("the Dask cluster cancelled the work (its scheduler or workers went "
+                         "away)")
+
+
 def _wait_some(pending: set, timeout: float):
     try:
         distributed.wait(list(pending), timeout=timeout, return_when="FIRST_COMPLETED")
     except TimeoutError:
         pass
+    except _CANCELLED:
+        raise _gone() from None
     done = {f for f in pending if f.done()}
     return done, pending - done
 
@@ -188,11 +205,12 @@ class DaskExecutor:
                                         f"{exc}") from None
             else:
                 self._quiet = _quiet_logs(True)
-                self.cluster = distributed.LocalCluster(
-                    n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                    # Any free port: the scheduler's HTTP server starts even without a
-                    # dashboard, and 8787 may belong to another cluster.
-                    dashboard_address=":0", silence_logs=logging.ERROR)
+                with _workers_ignore_ctrl_c():
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                        # Any free port: the scheduler's HTTP server starts even without a
+                        # dashboard, and 8787 may belong to another cluster.
+                        dashboard_address=":0", silence_logs=logging.ERROR)
                 self.client = distributed.Client(self.cluster, timeout=CONNECT_TIMEOUT)
             self._check_workers()
             self.client.register_plugin(FmuWorkerPlugin(Path(fmu_path).read_bytes(),
@@ -236,8 +254,8 @@ class DaskExecutor:
                    for i in range(0, len(items), size)]
         try:
             parts = self.client.gather(futures)
-        except distributed.client.FutureCancelledError:
-            raise ExecutorError("the Dask batch was cancelled (the cluster shut down)") from None
+        except _CANCELLED:
+            raise _gone() from None
         except Exception as exc:
             if type(exc).__name__ == "KilledWorker":
                 raise ExecutorError(f"Dask workers died running this batch, more often than the "
@@ -284,6 +302,8 @@ class DaskExecutor:
         def result_of(future):
             try:
                 return future.result()
+            except _CANCELLED:
+                raise _gone() from None
             except Exception as exc:
                 if type(exc).__name__ == "KilledWorker":
                     raise ExecutorError(f"Dask workers died running a job, more often than the "
@@ -291,7 +311,7 @@ class DaskExecutor:
                 raise
 
         return gather_tasks(futures, result_of, stop.set, on_done, self._account,
-                            wait_some=_wait_some)
+                            wait_some=_wait_some, cancel_queued=False)
 
     def _account(self, seconds: float) -> None:
         self.sim_seconds += seconds
@@ -308,6 +328,21 @@ class DaskExecutor:
             cluster.close()
         if self._quiet:
             self._quiet = _quiet_logs(False)
+
+
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c():
+    """Start processes that ignore SIGINT (they inherit it, and so do the workers a nanny
+    restarts later): a terminal's Ctrl-C goes to the whole process group, and this process,
+    not the workers, decides what a stop means (the jobs checkpoint and end)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 _quiet_state = {"users": 0, "level": logging.NOTSET}

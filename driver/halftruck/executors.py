@@ -177,12 +177,13 @@ def _wait_some(pending: set, timeout: float):
 
 def gather_tasks(futures: list, result_of: Callable, request_stop: Callable,
                  on_done: Callable | None, account: Callable, poll: float = 0.2,
-                 wait_some: Callable = _wait_some) -> list:
+                 wait_some: Callable = _wait_some, cancel_queued: bool = True) -> list:
     """Wait for job futures; relay a local stop request to the workers; results in order.
 
     ``result_of(future)`` gives :func:`run_task`'s tuple; ``account(seconds)`` receives each
     job's simulation time; ``wait_some(pending, timeout)`` returns ``(done, pending)`` (the
-    futures' own library's wait). The first failing job stops the others (they checkpoint) and its
+    futures' own library's wait). ``cancel_queued``: on a stop, cancel the jobs not started
+    (else they start, see the stop and end at once: Dask's cancellation is asynchronous). The first failing job stops the others (they checkpoint) and its
     exception is raised once all ended; a stop request ends with KeyboardInterrupt the same
     way.
     """
@@ -193,8 +194,9 @@ def gather_tasks(futures: list, result_of: Callable, request_stop: Callable,
     stopped = False
     def stop_all():
         request_stop()
-        for f in pending:  # jobs not started yet never start
-            f.cancel()
+        if cancel_queued:
+            for f in pending:  # jobs not started yet never start
+                f.cancel()
 
     while pending:
         done, pending = wait_some(pending, poll)

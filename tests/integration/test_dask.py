@@ -162,3 +162,35 @@ def test_an_unreachable_scheduler_is_one_clear_error(fmu_path, monkeypatch):
     with pytest.raises(ExecutorError, match="cannot reach the Dask scheduler at "
                                             "tcp://127.0.0.1:1"):
         DaskExecutor(fmu_path, scheduler="tcp://127.0.0.1:1")
+
+
+def test_ctrl_c_on_the_embedded_cluster_stops_the_jobs_and_the_rerun_resumes(fmu_path, serial,
+                                                                             tmp_path,
+                                                                             cache_dir):
+    # A terminal's Ctrl-C reaches the whole process group: the workers must ignore it and the
+    # command decide (the jobs checkpoint and end; exit status 130; the rerun resumes).
+    args = [sys.executable, "-m", "halftruck", "sweep", "--suspension", "linear", "--road",
+            "sine", "--s", "0.1,0.15,0.2", "--generations", "20", "--executor", "dask",
+            "--workers", "2", "--fmu", str(fmu_path), "--out", str(tmp_path / "dask")]
+    env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(cache_dir)}
+    proc = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    points = tmp_path / "dask" / "points"
+    deadline = time.monotonic() + 120
+    while not list(points.glob("*/checkpoint.json")) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert list(points.glob("*/checkpoint.json"))
+    again = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True,
+                           timeout=300)
+    assert again.returncode == 0, again.stderr
+    run_sweep(tmp_path / "serial", serial, sweep_problems(["linear"], ["sine"], [0.1, 0.15, 0.2]),
+              GASettings(generations=20), log=lambda m: None)
+    a = json.loads((tmp_path / "dask" / "sweep.json").read_text())
+    b = json.loads((tmp_path / "serial" / "sweep.json").read_text())
+    for p in a["points"] + b["points"]:
+        p.pop("wall_time_s", None)
+    assert a == b
