@@ -33,7 +33,8 @@ import time
 from pathlib import Path
 
 from . import interrupt
-from .executors import (ExecutorError, LocalExecutor, gather_tasks, run_task, serial_tasks)
+from .executors import (ExecutorError, LocalExecutor, chunks, gather_tasks, run_task,
+                        serial_tasks, timed)
 
 try:
     import distributed
@@ -84,22 +85,27 @@ class FmuWorkerPlugin(WorkerPlugin):
             local.runner.close()
 
 
-def _local(sha256: str) -> LocalExecutor:
-    """This worker's executor of the FMU ``sha256`` (installed by :class:`FmuWorkerPlugin`)."""
-    worker = distributed.get_worker()
+def _installed(worker, sha256: str) -> tuple[LocalExecutor | None, str]:
+    """The worker's executor of the FMU ``sha256`` (installed by :class:`FmuWorkerPlugin`), or
+    None and why not."""
     local = worker.__dict__.get("_halftruck_executors", {}).get(sha256)
+    if local is not None:
+        return local, ""
+    return None, worker.__dict__.get("_halftruck_failures", {}).get(
+        sha256, "the FMU plugin did not run here")
+
+
+def _local(sha256: str) -> LocalExecutor:
+    """This worker's executor of the FMU ``sha256``; ExecutorError naming why not."""
+    worker = distributed.get_worker()
+    local, why = _installed(worker, sha256)
     if local is None:
-        reason = worker.__dict__.get("_halftruck_failures", {}).get(
-            sha256, "the FMU plugin did not run here")
-        raise ExecutorError(f"dask worker {worker.address} cannot run the FMU: {reason}")
+        raise ExecutorError(f"dask worker {worker.address} cannot run the FMU: {why}")
     return local
 
 
-def _timed(sha256: str, method: str, *args):
-    local = _local(sha256)
-    before = local.sim_seconds
-    out = getattr(local, method)(*args)
-    return out, local.sim_seconds - before
+def _batch(sha256: str, method: str, *args):
+    return timed(_local(sha256), method, *args)
 
 
 class _RemoteStop:
@@ -134,12 +140,12 @@ def _job(sha256: str, stop_name: str, fn, item):
         interrupt.STOP = saved
 
 
-def _probe_worker():
+def _probe_worker(modules):
     # Pickled by value (a nested function would be too), so it runs even where halftruck
     # itself cannot be imported: that is what it reports.
     import importlib
 
-    for name in ("halftruck", "halftruck.fmu_runner", "fmpy", "numpy"):
+    for name in modules:
         try:
             importlib.import_module(name)
         except Exception as exc:  # noqa: BLE001 - the reason is the report
@@ -160,13 +166,27 @@ def _gone() -> ExecutorError:
                          "away)")
 
 
-def _wait_some(pending: set, timeout: float):
+@contextlib.contextmanager
+def _cluster_errors(what: str):
+    """Turn a cluster that went away, or workers that died more often than the scheduler
+    retries, into one ExecutorError line about ``what`` (a batch, a job)."""
     try:
-        distributed.wait(list(pending), timeout=timeout, return_when="FIRST_COMPLETED")
-    except TimeoutError:
-        pass
+        yield
     except _CANCELLED:
         raise _gone() from None
+    except Exception as exc:
+        if type(exc).__name__ == "KilledWorker":
+            raise ExecutorError(f"Dask workers died running {what}, more often than the "
+                                f"scheduler retries ({exc})") from None
+        raise
+
+
+def _wait_some(pending: set, timeout: float):
+    try:
+        with _cluster_errors("the jobs"):
+            distributed.wait(list(pending), timeout=timeout, return_when="FIRST_COMPLETED")
+    except TimeoutError:
+        pass
     done = {f for f in pending if f.done()}
     return done, pending - done
 
@@ -231,7 +251,7 @@ class DaskExecutor:
         except TimeoutError:
             raise ExecutorError(f"the Dask cluster has no worker after {CONNECT_TIMEOUT:g} s "
                                 f"(start some: dask worker ADDRESS)") from None
-        reports = self.client.run(_probe_worker)
+        reports = self.client.run(_probe_worker, WORKER_MODULES)
         for addr, why in sorted(reports.items()):
             if why:
                 raise ExecutorError(f"dask worker {addr} {why}: install halftruck with its "
@@ -245,22 +265,10 @@ class DaskExecutor:
 
     # -- batches --------------------------------------------------------------------------------
     def _chunked(self, method: str, items: list, *extra) -> list:
-        if not items:
-            return []
-        n = min(self.workers, len(items))
-        size = -(-len(items) // n)
-        futures = [self.client.submit(_timed, self.model_id, method, items[i:i + size], *extra,
-                                      pure=False)
-                   for i in range(0, len(items), size)]
-        try:
+        futures = [self.client.submit(_batch, self.model_id, method, c, *extra, pure=False)
+                   for c in chunks(items, self.workers)]
+        with _cluster_errors("this batch"):
             parts = self.client.gather(futures)
-        except _CANCELLED:
-            raise _gone() from None
-        except Exception as exc:
-            if type(exc).__name__ == "KilledWorker":
-                raise ExecutorError(f"Dask workers died running this batch, more often than the "
-                                    f"scheduler retries ({exc})") from None
-            raise
         out = []
         for part, seconds in parts:
             out.extend(part)
@@ -300,15 +308,8 @@ class DaskExecutor:
                    for item in items]
 
         def result_of(future):
-            try:
+            with _cluster_errors("a job"):
                 return future.result()
-            except _CANCELLED:
-                raise _gone() from None
-            except Exception as exc:
-                if type(exc).__name__ == "KilledWorker":
-                    raise ExecutorError(f"Dask workers died running a job, more often than the "
-                                        f"scheduler retries ({exc})") from None
-                raise
 
         return gather_tasks(futures, result_of, stop.set, on_done, self._account,
                             wait_some=_wait_some, cancel_queued=False)
@@ -365,11 +366,7 @@ def _quiet_logs(on: bool) -> bool:
 
 
 def _plugin_failure(sha256: str, dask_worker=None) -> str:
-    worker = dask_worker or distributed.get_worker()
-    if sha256 in worker.__dict__.get("_halftruck_executors", {}):
-        return ""
-    return worker.__dict__.get("_halftruck_failures", {}).get(sha256,
-                                                              "the FMU plugin did not run")
+    return _installed(dask_worker or distributed.get_worker(), sha256)[1]
 
 
 def _reads_token(path: str, token: str) -> bool:

@@ -124,12 +124,35 @@ def serial_tasks(executor, fn, items, on_done=None, log=None) -> list:
     return out
 
 
-def map_tasks(executor, fn, items, on_done=None, log=None, folder=None) -> list:
+def map_tasks(executor, fn, items, on_done=None, log=None, folder=None, cost=None) -> list:
     """:meth:`Executor.map_tasks` of ``executor``, or the jobs run here on it when it only
-    maps runs (a stand-in)."""
+    maps runs (a stand-in): the one entry point of the studies.
+
+    Results, and the index ``on_done(index, result)`` gets when a job ends, are in the order
+    of ``items``. A job's lines reach ``log`` as they come (in this process) or when it ends
+    (on a worker). ``cost(item)``: on workers, the costliest jobs start first, so that the last
+    to finish are short and no worker idles long at the end (jobs in this process keep their
+    order, and so do their lines).
+    """
+    order = list(range(len(items)))
+    if cost is not None and not getattr(executor, "in_process", False):
+        order.sort(key=lambda i: -cost(items[i]))
+
+    def done(j, result, lines):
+        for line in lines if log is not None else ():
+            log(line)
+        if on_done is not None:
+            on_done(order[j], result)
+
+    run = [items[i] for i in order]
     if hasattr(executor, "map_tasks"):
-        return executor.map_tasks(fn, items, on_done, log, folder)
-    return serial_tasks(executor, fn, items, on_done, log)
+        ran = executor.map_tasks(fn, run, done, log, folder)
+    else:
+        ran = serial_tasks(executor, fn, run, done, log)
+    results = [None] * len(items)
+    for i, result in zip(order, ran):
+        results[i] = result
+    return results
 
 
 def _discard(msg: str) -> None:
@@ -154,6 +177,22 @@ class SerialExecutor(LocalExecutor):
 
     def close(self):
         self.runner.close()
+
+
+def timed(local: LocalExecutor, method: str, *args) -> tuple:
+    """``local.<method>(*args)`` in a worker and the seconds it simulated: ``(result, s)``."""
+    before = local.sim_seconds
+    out = getattr(local, method)(*args)
+    return out, local.sim_seconds - before
+
+
+def chunks(items: list, workers: int) -> list[list]:
+    """One contiguous chunk of ``items`` per worker (fewer when there are fewer items): a batch
+    costs one round trip per worker, and joining the chunks gives the batch's order back."""
+    if not items:
+        return []
+    size = -(-len(items) // min(workers, len(items)))
+    return [items[i:i + size] for i in range(0, len(items), size)]
 
 
 def run_task(fn, local, item) -> tuple:
@@ -183,15 +222,17 @@ def gather_tasks(futures: list, result_of: Callable, request_stop: Callable,
     ``result_of(future)`` gives :func:`run_task`'s tuple; ``account(seconds)`` receives each
     job's simulation time; ``wait_some(pending, timeout)`` returns ``(done, pending)`` (the
     futures' own library's wait). ``cancel_queued``: on a stop, cancel the jobs not started
-    (else they start, see the stop and end at once: Dask's cancellation is asynchronous). The first failing job stops the others (they checkpoint) and its
-    exception is raised once all ended; a stop request ends with KeyboardInterrupt the same
-    way.
+    (else they start, see the stop and end at once: Dask's cancellation is asynchronous).
+
+    The first failing job stops the others (they checkpoint) and its exception is raised once
+    all ended; a stop request ends with KeyboardInterrupt the same way.
     """
     index = {f: i for i, f in enumerate(futures)}
     results: list = [None] * len(futures)
     pending = set(futures)
     error = None
     stopped = False
+
     def stop_all():
         request_stop()
         if cancel_queued:
@@ -256,19 +297,12 @@ def _worker() -> LocalExecutor:
     return _worker_local
 
 
-def _timed(method, *args):
-    local = _worker()
-    before = local.sim_seconds
-    out = method(local, *args)
-    return out, local.sim_seconds - before
-
-
 def _worker_batch(args):
-    return _timed(LocalExecutor.map_runs, *args)
+    return timed(_worker(), "map_runs", *args)
 
 
 def _worker_traces(args):
-    return _timed(LocalExecutor.map_traces, *args)
+    return timed(_worker(), "map_traces", *args)
 
 
 def _worker_task(args):
@@ -322,13 +356,9 @@ class ProcessExecutor:
 
     def _chunked(self, fn, items: list, *extra) -> list:
         """``fn`` over one contiguous chunk of ``items`` per worker; results in order."""
-        if not items:
-            return []
-        n = min(self.workers, len(items))
-        size = -(-len(items) // n)
-        chunks = [(items[i:i + size], *extra) for i in range(0, len(items), size)]
         out = []
-        for part, seconds in self._gather([(fn, c) for c in chunks]):
+        for part, seconds in self._gather([(fn, (c, *extra))
+                                           for c in chunks(items, self.workers)]):
             out.extend(part)
             self.sim_seconds += seconds
         return out

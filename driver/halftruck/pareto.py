@@ -421,12 +421,8 @@ def _finish(problem, executor, result, folder, single_settings, seed, log) -> No
     if single_settings is not False:
         items.append(("single", (problem.base, single_settings or GASettings(seed=seed), out)))
 
-    def done(index, value, lines):
-        for line in lines:
-            log(line)
-
     outcomes = dict(zip((kind for kind, _ in items),
-                        map_tasks(executor, _finish_job, items, on_done=done, log=log,
+                        map_tasks(executor, _finish_job, items, log=log,
                                   folder=folder.path if folder is not None else None)))
     verdicts, annex = outcomes["front"]
     for point, verdict in zip(result.front, verdicts):

@@ -158,19 +158,18 @@ def run_speed_study(executor, params: dict, roads: list[RoadSpec], speeds_kmh: l
     t0 = time.monotonic()
     # One job per speed (its roads, one run length), the longest runs first, so that the
     # workers stay busy to the end whatever the number of roads.
-    order = sorted(range(len(speeds_kmh)), key=lambda i: -study.stop_time(speeds_kmh[i]))
-    items = [([{**base, **road.params, "V": speeds_kmh[i] / 3.6} for road in roads],
-              study.stop_time(speeds_kmh[i])) for i in order]
+    items = [([{**base, **road.params, "V": v / 3.6} for road in roads], study.stop_time(v))
+             for v in speeds_kmh]
     finished = [0]
 
-    def done(index, outcomes, lines):
+    def done(index, outcomes):
         finished[0] += 1
         elapsed = time.monotonic() - t0
-        log(f"[{finished[0]}/{len(speeds_kmh)}] {speeds_kmh[order[index]]:g} km/h: "
+        log(f"[{finished[0]}/{len(speeds_kmh)}] {speeds_kmh[index]:g} km/h: "
             f"{len(roads)} roads ({elapsed:.1f} s, ETA "
             f"{elapsed / finished[0] * (len(speeds_kmh) - finished[0]):.0f} s)")
 
-    outcomes = dict(zip(order, map_tasks(executor, runs_job, items, on_done=done)))
+    outcomes = map_tasks(executor, runs_job, items, on_done=done, cost=lambda item: item[1])
     study.points = [SpeedPoint(road.text, float(v), *outcomes[i][j])
                     for j, road in enumerate(roads) for i, v in enumerate(speeds_kmh)]
     study.wall_time_s = time.monotonic() - t0

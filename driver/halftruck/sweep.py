@@ -116,25 +116,17 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
     items = [(problem, settings, point_dir(out, problem.suspension, problem.road, problem.s),
               progress if in_process else False, f"[{i}/{len(problems)}]")
              for i, problem in enumerate(problems, 1)]
-    # Longest runs first, so that the last jobs to finish are short ones and no worker idles
-    # long at the end; the results go back into the sweep's order.
-    order = list(range(len(items))) if in_process else sorted(
-        range(len(items)), key=lambda i: -problems[i].duration)
     finished = [0]
 
-    def done(index, result, lines):
+    def done(index, result):
         finished[0] += 1
-        for line in lines:
-            log(line)
         if not in_process:
             log(f"{finished[0]}/{len(problems)} points done")
 
     with FolderLock(out):
-        ran = map_tasks(executor, optimize_point, [items[i] for i in order], on_done=done,
-                        log=log, folder=out)
-        results = [None] * len(items)
-        for i, result in zip(order, ran):
-            results[i] = result
+        # Longest runs first (the results come back in the sweep's order).
+        results = map_tasks(executor, optimize_point, items, on_done=done, log=log, folder=out,
+                            cost=lambda item: item[0].duration)
         initial = initial_setups(executor, problems)
         standards = standards_check(executor, results, problems, log)
         # Finished points never change, so an earlier verification still applies to them.

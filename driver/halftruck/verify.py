@@ -105,7 +105,7 @@ def _verify_points(results, executor, log, de_kw) -> dict:
             todo.append((i, key, r))
         out[key] = {"skipped": "infeasible point"}
 
-    def done(index, rec, lines):
+    def done(index, rec):
         i, key, r = todo[index]
         de = rec["de_road_damage"]
         if de:

@@ -230,21 +230,6 @@ def _update_peaks(s, p, a_s, peaks):
         peaks[PK_DEFLR] = dr
 
 
-@kernel
-def acceleration(s, p, road, ds):
-    """Sprung-mass CG acceleration [m/s^2] at state ``s`` with road inputs ``road[0:4]``.
-
-    ``ds`` is scratch of :data:`N_STATE` entries (it receives the state derivative).
-    """
-    return derivatives(s, p, road, 0, ds)
-
-
-@kernel
-def weighted_acceleration(s, p, a_s):
-    """Wk-weighted acceleration a_w [m/s^2] at state ``s`` given its a_s [m/s^2]."""
-    return weighted(s, p, a_s)
-
-
 #: The signals :func:`fill_signals` writes, in its order.
 SIGNAL_NAMES = ("y_s", "theta", "y_uf", "y_ur", "y_rf", "y_rr", "a_s", "F_tf", "F_tr", "defl_f",
                 "defl_r", "a_w", "F_wf", "F_wr")

@@ -211,11 +211,10 @@ class HalfTruckModel:
             self.state[i] = float(p[name])
         self.peaks = _jit.zeros(K.N_PEAKS)
         self._forget()
-        road = self._road_at(self.time)
-        self._road_now = road
-        self.peaks[K.PK_AS] = abs(K.acceleration(self.state, self._pvec, road, self._work[0]))
-        self.peaks[K.PK_DEFLF] = abs(K.deflection_front(self.state, self._pvec))
-        self.peaks[K.PK_DEFLR] = abs(K.deflection_rear(self.state, self._pvec))
+        start = self.signals()  # kept: a host reading the outputs at the start pays nothing
+        self.peaks[K.PK_AS] = abs(start["a_s"])
+        self.peaks[K.PK_DEFLF] = abs(start["defl_f"])
+        self.peaks[K.PK_DEFLR] = abs(start["defl_r"])
         self.initialized = True
 
     def _forget(self) -> None:

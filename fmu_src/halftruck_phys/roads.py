@@ -224,10 +224,16 @@ def iso_road_samples(p: dict, n: int):
     z = _jit.zeros(n)
     _sum_of_cosines(z, _jit.array(freqs), _jit.array(amps), _jit.array(phases),
                     float(p["road_dx"]))
-    if len(_iso_cache) >= _ISO_CACHE_SIZE and key not in _iso_cache:
-        _iso_cache.pop(next(iter(_iso_cache)))
-    _iso_cache[key] = z
-    return z
+    return _keep(_iso_cache, key, z)
+
+
+def _keep(cache: dict, key, value):
+    """``cache[key] = value``, dropping the oldest entry when :data:`_ISO_CACHE_SIZE` are
+    held; returns ``value``."""
+    if len(cache) >= _ISO_CACHE_SIZE and key not in cache:
+        cache.pop(next(iter(cache)))
+    cache[key] = value
+    return value
 
 
 def read_profile(path: str) -> tuple[list[float], list[float]]:
@@ -332,11 +338,8 @@ def sampled_road(p: dict, n: int, profile=None):
                int(p["road_seed"]), int(n))
         hit = _random_cache.get(key)
         if hit is None:
-            hit = random_road_samples(p["road_sigma"], p["road_alpha"], p["road_dx"],
-                                      p["road_seed"], n)
-            if len(_random_cache) >= _ISO_CACHE_SIZE:
-                _random_cache.pop(next(iter(_random_cache)))
-            _random_cache[key] = hit
+            hit = _keep(_random_cache, key, random_road_samples(
+                p["road_sigma"], p["road_alpha"], p["road_dx"], p["road_seed"], n))
         return hit
     if kind == ROAD_ISO:
         return iso_road_samples(p, n)
