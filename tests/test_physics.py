@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from model_runs import outputs_of, run_model
 from halftruck_phys import HalfTruckModel, ModelError
 from halftruck_phys.parameters import G, TABLE3_LINEAR, TABLE4_NONLINEAR, defaults, validate
 from halftruck_phys.statics import axle_loads, cubic_spring_deflection
@@ -41,18 +42,6 @@ def test_axle_loads_balance_weight_and_moment():
     w_f, w_r = axle_loads(9000.0, 2.34, 2.885)
     assert w_f + w_r == pytest.approx(9000.0 * G, rel=1e-15)
     assert w_f * 2.34 == pytest.approx(w_r * 2.885, rel=1e-14)
-
-
-def run_model(params, t_end, steps=None):
-    m = HalfTruckModel()
-    m.update(params)
-    m.initialize(0.0, t_end)
-    if steps is None:
-        m.advance(t_end)
-    else:
-        for t in np.linspace(0.0, t_end, steps + 1)[1:]:
-            m.advance(float(t))
-    return m
 
 
 def test_preloaded_model_rests_at_static_equilibrium_on_flat_road():
@@ -252,8 +241,10 @@ def test_compiled_and_plain_python_kernels_give_the_same_numbers():
             "from halftruck_phys import HalfTruckModel, _jit;"
             "from halftruck_phys.parameters import TABLE4_NONLINEAR as T;"
             "out = {};"
-            "exec('for r in (1, 2, 3, 4):\\n m = HalfTruckModel(); m.update({**T, \"road\": r});"
-            " m.initialize(0, 2.0); m.advance(2.0); out[r] = {k: float(v) for k, v in"
+            "cases = [{'road': r} for r in (1, 2, 3, 4)] + [{'road': 4, 'iso_class': 6,"
+            " 'road_seed': 7, 'V': 25.0, 'gravity': True}];"
+            "exec('for i, c in enumerate(cases):\\n m = HalfTruckModel(); m.update({**T, **c});"
+            " m.initialize(0, 2.0); m.advance(2.0); out[i] = {k: float(v) for k, v in"
             " m.outputs().items()}');"
             "print(json.dumps({'backend': _jit.BACKEND, 'numpy': 'numpy' in sys.modules,"
             " 'out': out}))")
@@ -266,6 +257,7 @@ def test_compiled_and_plain_python_kernels_give_the_same_numbers():
     assert jit["backend"] == "numba"
     assert plain["backend"] == "python" and plain["numpy"] is False
     assert jit["out"] == plain["out"]  # bit-identical
+    assert jit["out"]["4"]["liftoff_r"] > 0  # the unilateral tyre's branch ran too
 
 
 def test_allowed_ranges_print_as_they_are():
@@ -301,7 +293,7 @@ def test_text_and_typed_values_are_coerced_by_kind():
                                                                float)
 
 
-def test_fixed_parameters_cannot_change_during_a_run():
+def test_fixed_parameters_cannot_change_during_aoutputs_of():
     m = HalfTruckModel()
     m.set("k1", 2e5)
     m.initialize(0.0, 1.0)
@@ -317,14 +309,6 @@ def test_a_random_road_too_long_to_hold_is_refused():
         m.initialize(0.0, 1e6)
 
 
-def _run(params, t_end=2.0):
-    m = HalfTruckModel()
-    m.update(params)
-    m.initialize(0.0, t_end)
-    m.advance(t_end)
-    return m.outputs()
-
-
 @pytest.mark.parametrize("road", [{"road": 1}, {"road": 2, "bump_start": 0.5},
                                   {"road": 3, "road_seed": 4}, {"road": 4, "road_seed": 4}])
 def test_a_cached_step_plan_gives_the_numbers_of_a_fresh_one(road):
@@ -332,14 +316,14 @@ def test_a_cached_step_plan_gives_the_numbers_of_a_fresh_one(road):
 
     params = {**TABLE4_NONLINEAR, **road}
     model_module.clear_plan_cache()
-    fresh = _run(params)
+    fresh = outputs_of(params)
     assert len(model_module._plans) == 1  # a 2-s run's table is worth keeping
-    again = _run(params)
+    again = outputs_of(params)
     assert again == fresh  # bit for bit
     # Another road (speed, frequency) is another plan: its numbers are not the cached ones.
-    other = _run({**params, "V": params["V"] * 1.01, "omega": 41.5})
+    other = outputs_of({**params, "V": params["V"] * 1.01, "omega": 41.5})
     model_module.clear_plan_cache()
-    assert other == _run({**params, "V": params["V"] * 1.01, "omega": 41.5})
+    assert other == outputs_of({**params, "V": params["V"] * 1.01, "omega": 41.5})
     assert other["road_damage"] != fresh["road_damage"]
 
 
@@ -348,7 +332,7 @@ def test_the_step_plan_cache_is_bounded():
 
     model_module.clear_plan_cache()
     for i in range(model_module.PLAN_CACHE_ENTRIES + 5):
-        _run({**TABLE3_LINEAR, "road": 1, "omega": 40.0 + i}, 1.0)
+        outputs_of({**TABLE3_LINEAR, "road": 1, "omega": 40.0 + i}, 1.0)
     assert len(model_module._plans) == model_module.PLAN_CACHE_ENTRIES
     assert model_module._plan_floats[0] == sum(e[2] for e in model_module._plans.values())
     # A host stepping one solver step at a time makes small plans, which are not kept.

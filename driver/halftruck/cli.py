@@ -1,5 +1,5 @@
 """Command line: ``halftruck validate | simulate | optimize | sweep | verify | pareto |
-verify-front | sensitivity | road-friendly | speeds | export | check-host``.
+verify-front | sensitivity | road-friendly | speeds | spectral | export | check-host``.
 
 Bad input exits with status 2 and one line that names the field and what is allowed; nothing is
 written in that case.
@@ -98,9 +98,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("validate", help="FMU vs independent reference report",
                        description="Run the validation cases (linear/nonlinear x sine/bump, "
-                       "random road, preloaded, ISO 8608 class C, measured profile; every "
-                       "index incl. ISO 2631-1 weighted comfort, DLC and road stress) on the "
-                       "FMU and the scipy reference; write "
+                       "random road, preloaded, ISO 8608 class C, tyre lift-off on class E, "
+                       "measured profile; every index incl. ISO 2631-1 weighted comfort, DLC, "
+                       "road stress and lift-off) on the FMU and the scipy reference, and a "
+                       "linear design over 80 km of ISO road against its exact spectral "
+                       "figures; write "
                        "DIR/report.md, one PNG per case and DIR/metrics.json. Exit status 1 "
                        "when a case fails.")
     v.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
@@ -283,6 +285,20 @@ def build_parser() -> argparse.ArgumentParser:
                     "(default 500)")
     gs.add_argument("--seed", type=int, default=1, help="seed of the samples (1)")
     gs.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+
+    sp = sub.add_parser("spectral", parents=[design],
+                        help="exact stationary figures of a linear design on ISO 8608 roads",
+                        description="For a linear suspension (k2 = k4 = 0) on ISO 8608 roads: "
+                        "the exact stationary DLC, road-stress factor, road damage, r.m.s. and "
+                        "ISO 2631-1 weighted acceleration and suspension travel, from the "
+                        "model's transfer matrix and the road PSD (no simulation; "
+                        "milliseconds per point). Prints a table; with --out also writes "
+                        "DIR/spectral.json.")
+    sp.add_argument("--road", default="iso:C",
+                    help="comma list of ISO 8608 roads iso:A..iso:H (default iso:C)")
+    sp.add_argument("--speed", default="80",
+                    help="speeds [km/h]: START:STOP:STEP or a comma list (default 80)")
+    sp.add_argument("--out", type=Path, metavar="DIR", help="also write DIR/spectral.json")
 
     e = sub.add_parser("export", help="build the FMU for another machine, with HOSTING.md",
                        description="Build HalfTruck.fmu from this source tree into DIR, check "
@@ -524,17 +540,18 @@ def _log(msg: str) -> None:
 
 
 def cmd_validate(args) -> int:
-    from .validate import CASES, run_validation
+    from .validate import CASES, SPECTRAL_CASES, run_validation
 
-    cases = CASES
+    cases, spectral = CASES, SPECTRAL_CASES
     if args.case:
-        known = {c.name: c for c in CASES}
+        known = {c.name: c for c in CASES + SPECTRAL_CASES}
         unknown = [n for n in args.case if n not in known]
         if unknown:
             raise UsageError(f"--case {unknown[0]!r} unknown; allowed: {', '.join(known)}")
-        cases = tuple(known[n] for n in args.case)
+        cases = tuple(c for c in CASES if c.name in args.case)
+        spectral = tuple(c for c in SPECTRAL_CASES if c.name in args.case)
     _require_fmu(args.fmu)
-    report = run_validation(args.fmu, args.out, cases)
+    report = run_validation(args.fmu, args.out, cases, spectral_cases=spectral)
     print(f"{'PASS' if report['passed'] else 'FAIL'}: {args.out / 'report.md'}")
     return 0 if report["passed"] else 1
 
@@ -746,6 +763,44 @@ def cmd_sensitivity(args) -> int:
     return 0
 
 
+def cmd_spectral(args) -> int:
+    from .files import check_output_dir, ensure_output_dir, write_json
+    from .records import jsonable
+    from .road_spec import parse_roads, parse_speeds
+    from .spectral import FIGURES, spectral_figures
+
+    params = _design_params(args)
+    roads = parse_roads(args.road)
+    speeds = parse_speeds(args.speed)
+    for road in roads:
+        if road.kind != "iso":
+            raise UsageError(f"--road {road.text}: exact spectral figures need an ISO 8608 "
+                             f"road (iso:A .. iso:H)")
+    if args.out is not None:
+        check_output_dir(args.out)
+    rows = [spectral_figures({**params, **road.params, "V": v / 3.6})
+            for road in roads for v in speeds]
+    shown = ("dlc_f", "dlc_r", "road_stress_f", "road_stress_r", "ride_rms", "ride_rms_w",
+             "travel_rms_f", "travel_rms_r")
+    print("road    km/h " + " ".join(f"{n:>13s}" for n in shown))
+    i = 0
+    for road in roads:
+        for v in speeds:
+            print(f"{road.text:7s} {v:4g} " + " ".join(f"{rows[i].figures[n]:13.6g}"
+                                                       for n in shown))
+            for note in rows[i].notes:
+                print(f"        note: {note}")
+            i += 1
+    if args.out is not None:
+        ensure_output_dir(args.out)
+        write_json(args.out / "spectral.json", jsonable({
+            "units": {n: u for n, (u, _) in FIGURES.items()},
+            "points": [{"road": road.text, "speed_kmh": v, **rows[j * len(speeds) + k].to_dict()}
+                       for j, road in enumerate(roads) for k, v in enumerate(speeds)]}))
+        print(f"-> {args.out / 'spectral.json'}")
+    return 0
+
+
 def cmd_export(args) -> int:
     from . import host_check
     from .export import export
@@ -794,6 +849,7 @@ def main(argv: list[str] | None = None) -> int:
     from .road_friendly import RoadFriendlyError
     from .road_spec import RoadSpecError
     from .run_folder import RunFolderError
+    from .spectral import SpectralError
     from .front_verify import FrontFileError
     from .verify import SweepFileError
 
@@ -805,9 +861,11 @@ def main(argv: list[str] | None = None) -> int:
                 "sweep": cmd_sweep, "verify": cmd_verify, "export": cmd_export,
                 "check-host": cmd_check_host, "road-friendly": cmd_road_friendly,
                 "speeds": cmd_speeds, "pareto": cmd_pareto,
-                "verify-front": cmd_verify_front, "sensitivity": cmd_sensitivity}[command](args)
+                "verify-front": cmd_verify_front, "sensitivity": cmd_sensitivity,
+                "spectral": cmd_spectral}[command](args)
     except (UsageError, InputFileError, ProblemError, RunFolderError, OutputError,
-            FmuFileError, ExecutorError, SweepFileError, RoadSpecError, FrontFileError) as exc:
+            FmuFileError, ExecutorError, SweepFileError, RoadSpecError, FrontFileError,
+            SpectralError) as exc:
         print(f"halftruck: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -11,6 +11,16 @@ convention); gravity ``g e`` (``e = [1, 0, 1, 1]``) acts only in preloaded mode,
 equilibrium is found here by a root solve of the full 4-DOF system, and whose outputs are
 deviations from it.
 
+**The load on the road** is the force the tyre pushes the road down with, which by Newton's
+third law is the force ``T = k_t (y_r - y_u) + c_t (y_r' - y_u')`` it pushes the wheel up with
+in absolute coordinates. In preloaded mode ``T`` is the whole load; in paper mode the dynamics
+leave gravity out, and the road also carries the static wheel load ``W`` from this module's own
+equilibrium under gravity: ``P = W + T``. **A tyre cannot pull:** in preloaded mode the wheel
+leaves the road when ``T`` would become negative and flies (``T = 0``) until ``T`` would be
+positive again. :meth:`ReferenceModel.simulate` finds each lift-off and touch-down as a
+terminal ``solve_ivp`` event and switches the tyre's force law there, so every piece is
+integrated smoothly. Paper mode keeps the study's linear tyre.
+
 It imports none of the FMU's dynamics, filter or index code: only the parameter table and the
 ISO 8041 Wk parameters (data) and the road profiles (inputs), which are tested against their own
 definitions. The ISO 2631-1 weighting is its own: the standard's four transfer functions as
@@ -108,11 +118,14 @@ class ReferenceModel:
         self.M = np.diag([p["m_s"], p["I_s"], p["m_uf"], p["m_ur"]])
         ks = np.diag([p["k1"], p["k3"]])
         cs = np.diag([p["c_sf"], p["c_sr"]])
-        self.K = self.G.T @ ks @ self.G + np.diag([0.0, 0.0, p["k_tf"], p["k_tr"]])
-        self.C = self.G.T @ cs @ self.G + np.diag([0.0, 0.0, p["c_tf"], p["c_tr"]])
+        # The tyres' parts of K and C, kept apart: a tyre off the road exerts no force.
+        self.k_tyre = np.array([p["k_tf"], p["k_tr"]])
+        self.c_tyre = np.array([p["c_tf"], p["c_tr"]])
+        self.K_susp = self.G.T @ ks @ self.G
+        self.C_susp = self.G.T @ cs @ self.G
+        self.K = self.K_susp + np.diag([0.0, 0.0, p["k_tf"], p["k_tr"]])
+        self.C = self.C_susp + np.diag([0.0, 0.0, p["c_tf"], p["c_tr"]])
         self.k_cubic = np.array([p["k2"], p["k4"]])
-        self.Bk = np.array([[0.0, 0.0], [0.0, 0.0], [p["k_tf"], 0.0], [0.0, p["k_tr"]]])
-        self.Bc = np.array([[0.0, 0.0], [0.0, 0.0], [p["c_tf"], 0.0], [0.0, p["c_tr"]]])
         self.Minv = np.linalg.inv(self.M)
         self.gravity = bool(p["gravity"])
         self.gvec = GRAVITY * (self.M @ np.array([1.0, 0.0, 1.0, 1.0])) if self.gravity \
@@ -173,14 +186,23 @@ class ReferenceModel:
         """(n, 4) road inputs y_rf, y_rf', y_rr, y_rr' at times ``t``."""
         return np.reshape(road_table(self.kind, self._rp, self._samples, t), (-1, 4))
 
-    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
-        """Motion (8 states), the Wk filter states and the running mean square of a_w."""
+    def tyre_forces(self, q: np.ndarray, v: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Upward forces [N] of the front and rear tyre on their wheels while on the road,
+        ``k_t (y_r - y_u) + c_t (y_r' - y_u')`` (absolute coordinates); ``q``, ``v`` of shape
+        (..., 4), ``r`` the road rows of :meth:`road`."""
+        return (self.k_tyre * (r[..., [0, 2]] - q[..., 2:4])
+                + self.c_tyre * (r[..., [1, 3]] - v[..., 2:4]))
+
+    def rhs(self, t: float, x: np.ndarray, on_road=(True, True)) -> np.ndarray:
+        """Motion (8 states), the Wk filter states and the running mean square of a_w;
+        ``on_road``: which tyres touch the road (a tyre in the air exerts no force)."""
         q, v = x[:4], x[4:8]
         xf, e = x[8:8 + self.n_wk], x[8 + self.n_wk]
         r = self.road(t)[0]
-        u = np.array([r[0], r[2]])
-        du = np.array([r[1], r[3]])
-        force = self.Bk @ u + self.Bc @ du - self.C @ v - self.restoring(q) - self.gvec
+        tyre = self.tyre_forces(q, v, r) * np.asarray(on_road, dtype=float)
+        force = (-self.C_susp @ v - self.K_susp @ q - self.G.T @ (self.k_cubic * (self.G @ q) ** 3)
+                 - self.gvec)
+        force[2:4] += tyre
         acc = self.Minv @ force
         a, b, c, d = self.wk
         a_w = (c @ xf)[0] + d[0, 0] * acc[0]
@@ -226,46 +248,80 @@ class ReferenceModel:
         edges = [0.0, *self.breakpoints(t_end), t_end]
         x = np.concatenate([self.q0, np.zeros(4 + self.n_wk + 1)])
         states = np.empty((t_all.size, x.size))
+        on_road = np.ones((t_all.size, 2), dtype=bool)
+        self.contact_changes = []  # (time [s], wheel 0 front / 1 rear, on the road after)
+        contact = [True, True]
         for a, b in zip(edges[:-1], edges[1:]):
-            inside = (t_all >= a) & (t_all <= b)
-            sol = solve_ivp(self.rhs, (a, b), x, method=method, rtol=rtol, atol=atol,
-                            t_eval=t_all[inside], dense_output=True)
-            if not sol.success:
-                raise RuntimeError(f"reference integration failed: {sol.message}")
-            states[inside] = sol.y.T
-            x = sol.sol(b)
-        signals = self._signals(t_all, states)
+            t0 = a
+            while True:
+                events = self._contact_events(contact) if self.gravity else None
+                sol = solve_ivp(self.rhs, (t0, b), x, method=method, rtol=rtol, atol=atol,
+                                dense_output=True, events=events, args=(tuple(contact),))
+                if not sol.success and sol.status != 1:
+                    raise RuntimeError(f"reference integration failed: {sol.message}")
+                t1 = b if sol.status == 0 else float(sol.t[-1])
+                inside = (t_all >= t0) & (t_all <= t1)
+                states[inside] = sol.sol(t_all[inside]).T
+                on_road[inside] = contact
+                x = sol.sol(t1)
+                if sol.status == 0:
+                    break
+                wheel = next(i for i, te in enumerate(sol.t_events) if te.size)
+                contact[wheel] = not contact[wheel]
+                self.contact_changes.append((t1, wheel, contact[wheel]))
+                t0 = t1
+        signals = self._signals(t_all, states, on_road)
         dense = np.isin(t_all, t_dense)
         out = np.isin(t_all, t_out)
         indices = self._indices(t_dense, {k: v[dense] for k, v in signals.items()})
         return SimulationRun(params=dict(p), time=t_all[out],
-                             series={k: v[out] for k, v in signals.items() if k != "E_w"},
+                             series={k: v[out] for k, v in signals.items()
+                                     if k not in ("E_w", "P_raw_f", "P_raw_r")},
                              indices=indices, source="reference")
 
-    def _signals(self, t: np.ndarray, x: np.ndarray) -> dict:
+    def _contact_events(self, contact: list[bool]) -> list:
+        """One terminal event per tyre: lift-off (its force falls through 0) while on the
+        road, touch-down (the force it would exert rises through 0) while in the air."""
+        events = []
+        for wheel in (0, 1):
+            def force(t, x, on_road, wheel=wheel):
+                return self.tyre_forces(x[:4], x[4:8], self.road(t)[0])[wheel]
+            force.terminal = True
+            force.direction = -1.0 if contact[wheel] else 1.0
+            events.append(force)
+        return events
+
+    def _signals(self, t: np.ndarray, x: np.ndarray, on_road: np.ndarray) -> dict:
         q = x[:, :4]
         v = x[:, 4:8]
         xf = x[:, 8:8 + self.n_wk]
         r = self.road(t)
-        u = r[:, [0, 2]]
-        du = r[:, [1, 3]]
         d = q @ self.G.T
-        restoring = q @ self.K.T + (self.k_cubic * d**3) @ self.G
-        force = u @ self.Bk.T + du @ self.Bc.T - v @ self.C.T - restoring - self.gvec
+        tyre_raw = self.tyre_forces(q, v, r)  # the force each tyre would exert on the road
+        tyre = tyre_raw * on_road
+        force = (-v @ self.C_susp.T - q @ self.K_susp.T - (self.k_cubic * d**3) @ self.G
+                 - self.gvec)
+        force[:, 2:4] += tyre
         acc = force @ self.Minv.T
         dq = q - self.q_eq
         defl = dq @ self.G.T
         _, _, c, d = self.wk
-        p = self.p
+        # The load on the road: the tyre's force, plus in paper mode the static wheel load the
+        # dynamics leave out; the tyre spring's own share likewise (road damage's F_t).
+        static = 0.0 if self.gravity else self.wheel_loads
+        spring = self.k_tyre * (r[:, [0, 2]] - q[:, 2:4]) * on_road + static
+        load = tyre + static
+        load_raw = tyre_raw + static  # negative where a tyre would pull
         return {
             "a_w": xf @ c[0] + d[0, 0] * acc[:, 0],
             "E_w": x[:, 8 + self.n_wk],
-            "F_wf": p["k_tf"] * (dq[:, 2] - r[:, 0]) + p["c_tf"] * (v[:, 2] - r[:, 1]),
-            "F_wr": p["k_tr"] * (dq[:, 3] - r[:, 2]) + p["c_tr"] * (v[:, 3] - r[:, 3]),
+            "P_f": load[:, 0], "P_r": load[:, 1], "P_raw_f": load_raw[:, 0],
+            "P_raw_r": load_raw[:, 1],
+            "F_wf": self.wheel_loads[0] - load[:, 0], "F_wr": self.wheel_loads[1] - load[:, 1],
             "y_s": dq[:, 0], "theta": dq[:, 1], "y_uf": dq[:, 2], "y_ur": dq[:, 3],
             "y_rf": r[:, 0], "y_rr": r[:, 2], "a_s": acc[:, 0],
-            "F_tf": self.p["k_tf"] * (dq[:, 2] - r[:, 0]),
-            "F_tr": self.p["k_tr"] * (dq[:, 3] - r[:, 2]),
+            "F_tf": self.wheel_loads[0] - spring[:, 0],
+            "F_tr": self.wheel_loads[1] - spring[:, 1],
             "defl_f": defl[:, 0], "defl_r": defl[:, 1],
         }
 
@@ -278,10 +334,11 @@ class ReferenceModel:
         rms_w = np.sqrt(simpson(a_w**2, x=t) / duration)
         load = {}
         for axle, w in zip("fr", self.wheel_loads):
-            f = s[f"F_w{axle}"] / w
-            mean = simpson(f, x=t) / duration
-            load[f"dlc_{axle}"] = float(np.sqrt(simpson(f**2, x=t) / duration - mean**2))
-            load[f"road_stress_{axle}"] = float(simpson((1.0 + f) ** 4, x=t) / duration)
+            rel = s[f"P_{axle}"] / w  # the load on the road over its static value
+            mean = simpson(rel, x=t) / duration
+            load[f"dlc_{axle}"] = float(np.sqrt(simpson(rel**2, x=t) / duration - mean**2))
+            load[f"road_stress_{axle}"] = float(simpson(rel**4, x=t) / duration)
+            load[f"liftoff_{axle}"] = time_below_zero(t, s[f"P_raw_{axle}"]) / duration
         return {
             "road_damage": float(rd),
             "ride_rms": float(rms),
@@ -295,6 +352,17 @@ class ReferenceModel:
             "crest_factor_w": float(np.max(np.abs(a_w)) / rms_w) if rms_w > 0 else 0.0,
             **load,
         }
+
+
+def time_below_zero(t: np.ndarray, y: np.ndarray) -> float:
+    """Time [s] a sampled signal spends below zero, linear between samples."""
+    y0, y1, h = y[:-1], y[1:], np.diff(t)
+    both = (y0 < 0) & (y1 < 0)
+    cross = (y0 < 0) != (y1 < 0)
+    neg_end = np.where(y0 < 0, y0, y1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        part = np.where(cross, h * np.abs(neg_end) / np.abs(y1 - y0), 0.0)
+    return float(np.sum(h[both]) + np.sum(part))
 
 
 def simulate_reference(params: dict | None, t_end: float, t_out=None, **kw) -> SimulationRun:

@@ -1,7 +1,10 @@
 """FMU-vs-reference validation, as the study checks Simulink against MATLAB code (Figs. 2, 3, 6, 7).
 
 Each case runs the FMU through fmpy (stepped at 1 ms, as a co-simulation host would) and the
-independent scipy reference, and compares the sprung-mass displacement and every index.
+independent scipy reference, and compares the sprung-mass displacement and every index. The
+spectral cases run a linear design over a long ISO 8608 road and compare its statistics with the
+exact stationary figures of :mod:`halftruck.spectral`, within the statistical error of one
+realisation of that length.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from .plots import validation_figure
 from .profiles import example_profile_path
 from .records import CaseMetrics, SimulationRun
 from .reference import simulate_reference
+from .spectral import spectral_figures
 
 #: Displacement: max |FMU - reference| over the run, relative to the reference's peak |y_s|.
 DISPLACEMENT_TOL = 1e-3
@@ -30,7 +34,10 @@ DISPLACEMENT_TOL = 1e-3
 INDEX_TOL = {"road_damage": 1e-3, "ride_rms": 1e-3, "vdv": 1e-3,
              "crest_factor": 2e-3, "max_defl_f": 2e-3, "max_defl_r": 2e-3,
              "ride_rms_w": 1e-3, "vdv_w": 1e-3, "mtvv": 2e-3, "crest_factor_w": 2e-3,
-             "dlc_f": 1e-3, "dlc_r": 1e-3, "road_stress_f": 1e-3, "road_stress_r": 1e-3}
+             "dlc_f": 1e-3, "dlc_r": 1e-3, "road_stress_f": 1e-3, "road_stress_r": 1e-3,
+             # A lift-off's start and end fall inside the FMU's 1-ms steps: its airborne time
+             # converges as O(h^2) (1.6 % at 1 ms, 0.2 % at 0.5 ms on the class E case).
+             "liftoff_f": 3e-2, "liftoff_r": 3e-2}
 #: Indices compared by their excess over 1 (a factor of 1.004 agreeing to 1e-3 says nothing).
 EXCESS_INDICES = ("road_stress_f", "road_stress_r")
 COMMUNICATION_STEP = 1e-3
@@ -67,12 +74,56 @@ CASES: tuple[ValidationCase, ...] = (
                    "nonlinear suspension (Table 4), ISO 8608 class C road (seed 1), 80 km/h, "
                    "gravity on, 10 s", {**TABLE4_NONLINEAR, "road": 4, "iso_class": 3,
                                         "V": 80 / 3.6, "gravity": True}, 10.0),
+    ValidationCase("preloaded_liftoff_iso_e",
+                   "nonlinear suspension (Table 4), ISO 8608 class E road (seed 7), 90 km/h, "
+                   "gravity on, 20 s: both tyres leave the road (unilateral contact)",
+                   {**TABLE4_NONLINEAR, "road": 4, "iso_class": 5, "road_seed": 7, "V": 25.0,
+                    "gravity": True}, 20.0),
     ValidationCase("linear_measured_profile",
                    "linear suspension (Table 3, tyre damping 700 N s/m), the shipped example "
                    "profile (ISO class B with a 25-mm joint at 300 m), 72 km/h, 10 s",
                    {**TABLE3_LINEAR, "c_tf": 700.0, "c_tr": 700.0, "road": 5,
                     "road_file": str(example_profile_path()), "V": 20.0}, 10.0),
 )
+
+
+@dataclass
+class SpectralCase:
+    """A linear design over ``length_m`` of ISO 8608 road against its exact spectral figures."""
+
+    name: str
+    description: str
+    params: dict
+    length_m: float
+
+
+#: Figures compared in a spectral case (the standard deviations a simulation estimates).
+SPECTRAL_FIGURES = ("dlc_f", "dlc_r", "ride_rms", "ride_rms_w")
+#: A spectral case passes within this many standard errors of one Gaussian realisation.
+SPECTRAL_SIGMAS = 4.0
+
+SPECTRAL_CASES: tuple[SpectralCase, ...] = (
+    SpectralCase("linear_iso_c_spectral",
+                 "linear suspension (Table 3, no tyre damping), ISO 8608 class C road (seed 1), "
+                 "80 km/h, 80 km: simulation vs exact spectral figures",
+                 {**TABLE3_LINEAR, "road": 4, "iso_class": 3, "road_seed": 1, "V": 80 / 3.6},
+                 80_000.0),
+)
+
+
+def compare_spectral(case: SpectralCase, fmu: SimulationRun, spectral) -> CaseMetrics:
+    """Relative differences of a long simulation from the exact figures, each against
+    :data:`SPECTRAL_SIGMAS` standard errors of a realisation of the case's length."""
+    rel, tol, failures = {}, {}, []
+    for name in SPECTRAL_FIGURES:
+        exact = spectral.figures[name]
+        rel[name] = (fmu.indices[name] - exact) / exact
+        tol[name] = SPECTRAL_SIGMAS * spectral.relative_std_error(name, case.length_m)
+        if not abs(rel[name]) <= tol[name]:
+            failures.append(f"{name} relative difference {rel[name]:+.3g} > {tol[name]:.3g}")
+    return CaseMetrics(name=case.name, passed=not failures, max_abs_error=0.0, nrmse=0.0,
+                       peak=0.0, index_rel_diff=rel, tolerances=tol, failures=failures,
+                       description=case.description)
 
 
 def compare(case: ValidationCase, fmu: SimulationRun, ref: SimulationRun) -> CaseMetrics:
@@ -102,7 +153,7 @@ def compare(case: ValidationCase, fmu: SimulationRun, ref: SimulationRun) -> Cas
 
 
 def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRunner | None = None,
-                   log=print) -> dict:
+                   log=print, spectral_cases=SPECTRAL_CASES) -> dict:
     """Run every case, write ``report.md``, one PNG per case and ``metrics.json`` in ``out_dir``.
 
     Returns the metrics dict ``{"passed": bool, "cases": [...]}``.
@@ -111,7 +162,7 @@ def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRun
     out_dir.mkdir(parents=True, exist_ok=True)
     own_runner = runner is None
     runner = runner or FmuRunner(fmu_path)
-    results = []
+    results, spectral = [], []
     try:
         for case in cases:
             fmu = runner.run(case.params, case.duration, output_interval=COMMUNICATION_STEP)
@@ -125,13 +176,22 @@ def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRun
                 f"(y_s max err {metrics.max_abs_error:.2e} m, road damage rel diff "
                 f"{metrics.index_rel_diff['road_damage']:+.1e}, ride_rms_w "
                 f"{metrics.index_rel_diff['ride_rms_w']:+.1e})")
+        for case in spectral_cases:
+            duration = case.length_m / case.params["V"]
+            fmu = runner.run(case.params, duration, outputs=())
+            exact = spectral_figures(fmu.params)
+            metrics = compare_spectral(case, fmu, exact)
+            spectral.append((case, metrics, fmu, exact))
+            log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} ("
+                + ", ".join(f"{k} {v:+.2%}" for k, v in metrics.index_rel_diff.items()) + ")")
     finally:
         if own_runner:
             runner.close()
-    report = {"passed": all(m.passed for _, m, _, _ in results),
-              "cases": [m.to_dict() for _, m, _, _ in results]}
+    every = [m for _, m, _, _ in results] + [m for _, m, _, _ in spectral]
+    report = {"passed": all(m.passed for m in every), "cases": [m.to_dict() for m in every]}
     write_json(out_dir / "metrics.json", report)
-    atomic_write(out_dir / "report.md", _markdown(results, report["passed"], Path(fmu_path)))
+    atomic_write(out_dir / "report.md", _markdown(results, report["passed"], Path(fmu_path))
+                 + _spectral_markdown(spectral))
     return report
 
 
@@ -192,4 +252,30 @@ def _markdown(results, passed: bool, fmu_path: Path) -> str:
         if m.failures:
             lines += ["", "Failures:", *[f"- {f}" for f in m.failures]]
     lines.append("")
+    return "\n".join(lines)
+
+
+def _spectral_markdown(cases) -> str:
+    if not cases:
+        return ""
+    lines = ["## Long ISO 8608 roads against the exact spectral figures", "",
+             "A linear design is a linear system: on a stationary Gaussian road its exact "
+             "stationary statistics follow from its transfer matrix and the road PSD "
+             "(`halftruck spectral`, `driver/halftruck/spectral.py`, written apart from the "
+             "FMU's kernel). One simulated realisation of length L estimates a variance with "
+             "relative standard deviation 1/sqrt(B_e L) for a Gaussian signal of equivalent "
+             "bandwidth B_e (half that for a standard deviation); each figure must lie within "
+             f"{SPECTRAL_SIGMAS:g} such standard errors.", ""]
+    for case, m, fmu, exact in cases:
+        lines += [f"### {case.name}", "", case.description, "",
+                  "| figure | FMU | spectral | relative difference | standard error | "
+                  "tolerance |", "|---|---|---|---|---|---|"]
+        for name in SPECTRAL_FIGURES:
+            se = exact.relative_std_error(name, case.length_m)
+            lines.append(f"| {name} | {fmu.indices[name]:.6g} | {exact.figures[name]:.6g} | "
+                         f"{m.index_rel_diff[name]:+.2%} | {se:.2%} | {m.tolerances[name]:.2%} |")
+        lines += ["", f"Result: {'PASS' if m.passed else 'FAIL'}"]
+        if m.failures:
+            lines += ["", "Failures:", *[f"- {f}" for f in m.failures]]
+        lines.append("")
     return "\n".join(lines)

@@ -16,13 +16,22 @@ State ``s`` (29 entries):
  20     Q_w2       integral of a_w^2 dt [m^2/s^3]
  21     Q_w4       integral of a_w^4 dt [m^4/s^7]
  22     E_w        exponential running mean square of a_w, tau = 1 s [m^2/s^4]
- 23-25  front      integrals of f, f^2 and (1 + f)^4 dt, f = F_wf / W_f [s]
+ 23-25  front      integrals of f, f^2 and (1 - f)^4 dt, f = F_wf / W_f [s]
  26-28  rear       the same for f = F_wr / W_r
 ======  =========  ======================================================================
 
 ``F_w* = k_t (y_u - y_r) + c_t (y_u' - y_r')`` is the dynamic wheel load (tyre spring and
-damper) and ``W_*`` the static wheel load (sprung share plus unsprung weight), so ``W + F_w``
-is the total load the wheel puts on the road.
+damper), positive when the tyre extends, and ``W_*`` the static wheel load (sprung share plus
+unsprung weight), so the load the wheel puts on the road is ``P = W - F_w``.
+
+**Unilateral tyre (preloaded mode).** A tyre cannot pull on the road: where ``W - F_w`` would be
+negative the wheel is airborne, the contact load is ``P = 0`` and the tyre's dynamic force is
+``F_w = W`` (the wheel is in free flight under gravity and its suspension). The kernel does this
+by clamping the dynamic load at ``P_LOAD_MAX`` = W; paper mode keeps the study's linear tyre
+(``P_LOAD_MAX`` = inf), whose load may go negative. In both modes the time with ``W - F_w < 0``
+(airborne, or a paper-mode tyre pulling) is accumulated per step in the peak vector from the
+loads at the step's two ends (linear in between), so a lift-off that starts inside a step counts
+from where it starts.
 
 The quadratures ride along as extra states so that the running indices are integrated with the
 same fourth-order accuracy as the motion, independently of how often a host samples outputs.
@@ -37,8 +46,8 @@ preloaded mode, where gravity and the static forces cancel exactly). Then::
 
     m_s  y_s''  = -F_f - F_r
     I_s  th''   = -a1 F_f + a2 F_r
-    m_uf y_uf'' =  F_f - k_tf (y_uf - y_rf) - c_tf (y_uf' - y_rf')
-    m_ur y_ur'' =  F_r - k_tr (y_ur - y_rr) - c_tr (y_ur' - y_rr')
+    m_uf y_uf'' =  F_f - min(F_wf, P_LOAD_MAX_F)
+    m_ur y_ur'' =  F_r - min(F_wr, P_LOAD_MAX_R)
 """
 
 from __future__ import annotations
@@ -57,26 +66,30 @@ S_LOAD_F, S_LOAD_R = 23, 26  # first of the three wheel-load integrals per axle
 # Layout of the vehicle-parameter vector.
 (P_MS, P_IS, P_MUF, P_MUR, P_A1, P_A2, P_KTF, P_KTR, P_CTF, P_CTR,
  P_K1, P_K2, P_K3, P_K4, P_CSF, P_CSR, P_D0F, P_D0R,
- P_INV_MS, P_INV_IS, P_INV_MUF, P_INV_MUR, P_INV_WF, P_INV_WR, P_INV_TAU) = range(25)
-P_WK = 25  # the Wk sections' coefficients, SECTION_SIZE per section
+ P_INV_MS, P_INV_IS, P_INV_MUF, P_INV_MUR, P_INV_WF, P_INV_WR, P_INV_TAU,
+ P_LOAD_MAX_F, P_LOAD_MAX_R) = range(27)
+P_WK = 27  # the Wk sections' coefficients, SECTION_SIZE per section
 N_PARAMS = P_WK + N_SECTIONS * SECTION_SIZE
 VEHICLE_NAMES = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
                  "k1", "k2", "k3", "k4", "c_sf", "c_sr")
 
 # Layout of the running-peak vector; PK_A_LAST is not a peak but a_s at the final state.
-# PK_EW is the largest E_w (the square of MTVV).
-PK_AS, PK_DEFLF, PK_DEFLR, PK_A_LAST, PK_AW, PK_EW = range(6)
-N_PEAKS = 6
+# PK_EW is the largest E_w (the square of MTVV). PK_LIFT_F/R are not peaks either: the time
+# [s] each wheel has spent with W - F_w < 0 (airborne).
+PK_AS, PK_DEFLF, PK_DEFLR, PK_A_LAST, PK_AW, PK_EW, PK_LIFT_F, PK_LIFT_R = range(8)
+N_PEAKS = 8
 
 
 def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
-                 wheel_loads: tuple[float, float] = (1.0, 1.0)):
+                 wheel_loads: tuple[float, float] = (1.0, 1.0), unilateral: bool = False):
     """Pack the vehicle parameters, signed static deflections [m], static wheel loads [N] and
-    the Wk coefficients into the kernel vector."""
+    the Wk coefficients into the kernel vector; ``unilateral``: the tyres leave the road
+    instead of pulling on it (preloaded mode)."""
     v = [float(p[name]) for name in VEHICLE_NAMES]
     # Reciprocals: a multiply is several times cheaper than a divide in the inner loop.
     v += [d0f, d0r, 1.0 / p["m_s"], 1.0 / p["I_s"], 1.0 / p["m_uf"], 1.0 / p["m_ur"],
           1.0 / wheel_loads[0], 1.0 / wheel_loads[1], 1.0 / MTVV_TAU]
+    v += [float(wheel_loads[0]), float(wheel_loads[1])] if unilateral else [math.inf, math.inf]
     v += _WK_COEFFICIENTS
     return _jit.array(v)
 
@@ -116,14 +129,28 @@ def tyre_force_rear(s, p, road, r):
 
 @kernel(inline=True)
 def wheel_load_front(s, p, road, r):
-    """Front dynamic wheel load ``k_tf (y_uf - y_rf) + c_tf (y_uf' - y_rf')`` [N]."""
+    """Front dynamic wheel load ``k_tf (y_uf - y_rf) + c_tf (y_uf' - y_rf')`` [N] of a tyre on
+    the road (unclamped: above W_f the wheel is airborne, see :func:`contact`)."""
     return tyre_force_front(s, p, road, r) + p[P_CTF] * (s[6] - road[4 * r + 1])
 
 
 @kernel(inline=True)
 def wheel_load_rear(s, p, road, r):
-    """Rear dynamic wheel load ``k_tr (y_ur - y_rr) + c_tr (y_ur' - y_rr')`` [N]."""
+    """Rear dynamic wheel load ``k_tr (y_ur - y_rr) + c_tr (y_ur' - y_rr')`` [N] (unclamped)."""
     return tyre_force_rear(s, p, road, r) + p[P_CTR] * (s[7] - road[4 * r + 3])
+
+
+@kernel(inline=True)
+def contact(tyre, load, load_max):
+    """The tyre spring's and the whole tyre's dynamic force [N] as the road sees them.
+
+    ``tyre`` is the spring part k_t (y_u - y_r), ``load`` the spring and damper F_w, and
+    ``load_max`` the static wheel load W (unilateral tyre) or inf (the study's linear tyre).
+    Airborne (``load > load_max``: the contact load W - F_w would be negative) both are W,
+    the contact load is 0."""
+    if load > load_max:
+        return load_max, load_max
+    return tyre, load
 
 
 @kernel(inline=True)
@@ -177,10 +204,10 @@ def derivatives(s, p, road, r, ds):
            - (p[P_K1] * d0f + p[P_K2] * d0f * d0f * d0f))
     f_r = (p[P_CSR] * dd_r + p[P_K3] * er + p[P_K4] * er * er * er
            - (p[P_K3] * d0r + p[P_K4] * d0r * d0r * d0r))
-    tyre_f = tyre_force_front(s, p, road, r)
-    tyre_r = tyre_force_rear(s, p, road, r)
-    load_f = tyre_f + p[P_CTF] * (s[6] - road[4 * r + 1])
-    load_r = tyre_r + p[P_CTR] * (s[7] - road[4 * r + 3])
+    tyre_f, load_f = contact(tyre_force_front(s, p, road, r), wheel_load_front(s, p, road, r),
+                             p[P_LOAD_MAX_F])
+    tyre_r, load_r = contact(tyre_force_rear(s, p, road, r), wheel_load_rear(s, p, road, r),
+                             p[P_LOAD_MAX_R])
     a_s = -(f_f + f_r) * p[P_INV_MS]
     ds[0] = s[4]
     ds[1] = s[5]
@@ -205,11 +232,33 @@ def derivatives(s, p, road, r, ds):
 
 @kernel(inline=True)
 def _load_integrands(f, ds, o):
-    """f, f^2 and (1 + f)^4 of the relative wheel load f = F_w / W into ``ds[o:o+3]``."""
+    """f, f^2 and (1 - f)^4 of the relative dynamic wheel load f = F_w / W into ``ds[o:o+3]``:
+    ``W (1 - f)`` is the load on the road."""
     ds[o] = f
     ds[o + 1] = f * f
-    t = (1.0 + f) * (1.0 + f)
+    t = (1.0 - f) * (1.0 - f)
     ds[o + 2] = t * t
+
+
+@kernel(inline=True)
+def relative_contact_loads(s, p, road, r):
+    """``1 - F_w / W`` of both wheels (unclamped) at road row ``r``: the load on the road over
+    its static value, negative where the tyre would pull (airborne)."""
+    return (1.0 - wheel_load_front(s, p, road, r) * p[P_INV_WF],
+            1.0 - wheel_load_rear(s, p, road, r) * p[P_INV_WR])
+
+
+@kernel(inline=True)
+def _negative_time(h, q0, q1):
+    """Time [s] within a step of length ``h`` that a quantity linear from ``q0`` to ``q1`` is
+    below zero."""
+    if q0 >= 0.0 and q1 >= 0.0:
+        return 0.0
+    if q0 < 0.0 and q1 < 0.0:
+        return h
+    if q0 < 0.0:
+        return h * q0 / (q0 - q1)
+    return h * q1 / (q1 - q0)
 
 
 @kernel(inline=True)
@@ -232,7 +281,7 @@ def _update_peaks(s, p, a_s, peaks):
 
 #: The signals :func:`fill_signals` writes, in its order.
 SIGNAL_NAMES = ("y_s", "theta", "y_uf", "y_ur", "y_rf", "y_rr", "a_s", "F_tf", "F_tr", "defl_f",
-                "defl_r", "a_w", "F_wf", "F_wr")
+                "defl_r", "a_w", "F_wf", "F_wr", "P_f", "P_r")
 
 
 @kernel
@@ -253,8 +302,14 @@ def fill_signals(s, p, road, ds, out):
     out[9] = deflection_front(s, p)
     out[10] = deflection_rear(s, p)
     out[11] = weighted(s, p, a_s)
-    out[12] = wheel_load_front(s, p, road, 0)
-    out[13] = wheel_load_rear(s, p, road, 0)
+    tf, lf = contact(out[7], wheel_load_front(s, p, road, 0), p[P_LOAD_MAX_F])
+    tr, lr = contact(out[8], wheel_load_rear(s, p, road, 0), p[P_LOAD_MAX_R])
+    out[7] = tf
+    out[8] = tr
+    out[12] = lf
+    out[13] = lr
+    out[14] = 1.0 / p[P_INV_WF] - lf
+    out[15] = 1.0 / p[P_INV_WR] - lr
 
 
 @kernel
@@ -330,6 +385,7 @@ def integrate(s, boundaries, p, road, peaks, work):
     # The slope at the end of one step is the first stage of the next (FSAL), and it also
     # gives the end-of-step acceleration for the peaks: four evaluations per step, not five.
     peaks[PK_A_LAST] = derivatives(s, p, road, 0, k1)
+    qf, qr = relative_contact_loads(s, p, road, 0)
     for i in range(n_steps):
         h = boundaries[i + 1] - boundaries[i]
         half = 0.5 * h
@@ -356,6 +412,11 @@ def integrate(s, boundaries, p, road, peaks, work):
         a_end = derivatives(s, p, road, r + 2, k1)
         _update_peaks(s, p, a_end, peaks)
         peaks[PK_A_LAST] = a_end
+        qf1, qr1 = relative_contact_loads(s, p, road, r + 2)
+        peaks[PK_LIFT_F] += _negative_time(h, qf, qf1)
+        peaks[PK_LIFT_R] += _negative_time(h, qr, qr1)
+        qf = qf1
+        qr = qr1
     return n_steps
 
 

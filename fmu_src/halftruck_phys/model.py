@@ -27,8 +27,10 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "y_rf": ("m", "road displacement under the front tyre"),
     "y_rr": ("m", "road displacement under the rear tyre"),
     "a_s": ("m/s2", "sprung-mass CG vertical acceleration"),
-    "F_tf": ("N", "front dynamic tyre force k_tf*(y_uf - y_rf)"),
-    "F_tr": ("N", "rear dynamic tyre force k_tr*(y_ur - y_rr)"),
+    "F_tf": ("N", "front dynamic tyre force k_tf*(y_uf - y_rf), positive when the tyre extends "
+                  "(preloaded mode: W_f while the wheel is off the road)"),
+    "F_tr": ("N", "rear dynamic tyre force k_tr*(y_ur - y_rr) (preloaded mode: W_r while off "
+                  "the road)"),
     "defl_f": ("m", "front suspension deflection y_sf - y_uf (dynamic part), extension positive"),
     "defl_r": ("m", "rear suspension deflection y_sr - y_ur (dynamic part), extension positive"),
     "road_damage": ("N4", "time mean over [0, t] of F_tf^4 + rho*F_tr^4 (study eq. 13)"),
@@ -38,8 +40,13 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "max_defl_f": ("m", "max |defl_f| over [0, t] (sampled at the internal steps)"),
     "max_defl_r": ("m", "max |defl_r| over [0, t] (sampled at the internal steps)"),
     "a_w": ("m/s2", "a_s weighted by ISO 2631-1 Wk (band-limited, filter states from t = 0)"),
-    "F_wf": ("N", "front dynamic wheel load: tyre spring and damper force (static load excluded)"),
-    "F_wr": ("N", "rear dynamic wheel load: tyre spring and damper force (static load excluded)"),
+    "F_wf": ("N", "front dynamic wheel load: tyre spring and damper force (static load excluded),"
+                  " positive when the tyre extends (preloaded mode: at most W_f)"),
+    "F_wr": ("N", "rear dynamic wheel load: tyre spring and damper force (static load excluded),"
+                  " positive when the tyre extends (preloaded mode: at most W_r)"),
+    "P_f": ("N", "load of the front wheel on the road W_f - F_wf (preloaded mode: >= 0, 0 while "
+                 "airborne; paper mode: negative where the linear tyre pulls)"),
+    "P_r": ("N", "load of the rear wheel on the road W_r - F_wr (as P_f)"),
     "ride_rms_w": ("m/s2", "ISO 2631-1 weighted r.m.s. of a_w over [0, t]"),
     "vdv_w": ("m/s1.75", "ISO 2631-1 vibration dose value (integral of a_w^4 dt)^(1/4)"),
     "mtvv": ("m/s2", "ISO 2631-1 maximum transient vibration value: max running r.m.s. of a_w, "
@@ -47,13 +54,16 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "crest_factor_w": ("1", "max |a_w| / ride_rms_w over [0, t] (0 before the first step)"),
     "dlc_f": ("1", "front dynamic load coefficient: std of F_wf over [0, t] / static wheel load"),
     "dlc_r": ("1", "rear dynamic load coefficient: std of F_wr over [0, t] / static wheel load"),
-    "road_stress_f": ("1", "fourth-power law: mean((W_f + F_wf)^4) / W_f^4 over [0, t]"),
-    "road_stress_r": ("1", "fourth-power law: mean((W_r + F_wr)^4) / W_r^4 over [0, t]"),
+    "road_stress_f": ("1", "fourth-power law: mean(P_f^4) / W_f^4 over [0, t], P_f = W_f - F_wf"),
+    "road_stress_r": ("1", "fourth-power law: mean(P_r^4) / W_r^4 over [0, t], P_r = W_r - F_wr"),
+    "liftoff_f": ("1", "fraction of [0, t] the front tyre is off the road (preloaded mode; paper "
+                       "mode: the fraction its linear tyre pulls on the road, P_f < 0)"),
+    "liftoff_r": ("1", "fraction of [0, t] the rear tyre is off the road (as liftoff_f)"),
 }
 
 INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r",
                "ride_rms_w", "vdv_w", "mtvv", "crest_factor_w", "dlc_f", "dlc_r",
-               "road_stress_f", "road_stress_r")
+               "road_stress_f", "road_stress_r", "liftoff_f", "liftoff_r")
 
 _INDEX_SET = frozenset(INDEX_NAMES)
 
@@ -187,7 +197,7 @@ class HalfTruckModel:
             c_f, c_r = static_suspension_deflections(p)
             # Compression shortens y_s* - y_u*: the signed static deflection is negative.
             self.static_deflection = (c_f, c_r)
-            self._pvec = K.param_vector(p, -c_f, -c_r, self.wheel_loads)
+            self._pvec = K.param_vector(p, -c_f, -c_r, self.wheel_loads, unilateral=True)
         else:
             self.static_deflection = (0.0, 0.0)
             self._pvec = K.param_vector(p, wheel_loads=self.wheel_loads)
@@ -362,9 +372,11 @@ class HalfTruckModel:
             crest_w = self.peaks[K.PK_AW] / ride_w if ride_w > 0.0 else 0.0
             dlc_f, stress_f = _load_measures(s, K.S_LOAD_F, elapsed)
             dlc_r, stress_r = _load_measures(s, K.S_LOAD_R, elapsed)
+            lift_f = self.peaks[K.PK_LIFT_F] / elapsed
+            lift_r = self.peaks[K.PK_LIFT_R] / elapsed
         else:
             road_damage = ride_rms = vdv = crest = ride_w = vdv_w = crest_w = 0.0
-            dlc_f = dlc_r = 0.0
+            dlc_f = dlc_r = lift_f = lift_r = 0.0
             stress_f = stress_r = 1.0  # the limit for a run that has not left the static load
         return {
             "road_damage": road_damage, "ride_rms": ride_rms, "vdv": vdv,
@@ -373,6 +385,7 @@ class HalfTruckModel:
             "ride_rms_w": ride_w, "vdv_w": vdv_w,
             "mtvv": math.sqrt(max(self.peaks[K.PK_EW], 0.0)), "crest_factor_w": crest_w,
             "dlc_f": dlc_f, "dlc_r": dlc_r, "road_stress_f": stress_f, "road_stress_r": stress_r,
+            "liftoff_f": lift_f, "liftoff_r": lift_r,
         }
 
     # -- state snapshot -----------------------------------------------------------------------

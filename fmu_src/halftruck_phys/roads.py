@@ -15,14 +15,18 @@ Three profiles (the ``road`` parameter):
    gives the same road in every host, with or without numpy.
 
 4. **iso** -- an ISO 8608 random road: displacement PSD ``Gd(n) = Gd(n0) (n / n0)^-w`` on the
-   band ``[road_n_min, road_n_max]`` (cycle/m), zero outside, realised as a sum of
-   :data:`ISO_COMPONENTS` cosines (:func:`iso_components`): the band cut into equal intervals,
-   one cosine per interval at a random frequency inside it, with the amplitude that carries the
-   exact PSD integral of its interval and a random phase. The realisation's variance is
-   therefore exactly the band integral of Gd, its PSD follows Gd interval by interval, and a
-   longer realisation extends a shorter one. It is sampled on the ``road_dx`` grid
-   (:func:`iso_road_samples`, cached per process: an optimisation uses one road throughout)
-   and interpolated as the random road is.
+   band ``[road_n_min, road_n_max]`` (cycle/m), zero outside. It is synthesised on the
+   ``road_dx`` grid by overlap-added tiles (:func:`iso_road_samples`): tile ``m`` is an inverse
+   FFT of :func:`iso_tile_length` samples (at least :data:`ISO_TILE_MIN_LENGTH` metres and
+   :data:`ISO_TILE_MIN_WAVES` of the longest band wave), one cosine per FFT bin ``k / L`` of the
+   band with the amplitude ``sqrt(2 int Gd dn)`` of its bin's interval (clipped to the band) and
+   a random phase; consecutive tiles overlap by half and are weighted by ``sin(pi i / N)``,
+   whose squares add up to exactly 1, so the variance is the band integral of Gd everywhere.
+   Tiles are independent, so the number of lines grows with the road: one realisation's
+   statistics converge to the PSD's as the road gets longer (ergodic), which a fixed set of
+   cosines does not do. Tile ``m`` depends only on the seed and ``m``, so a longer realisation
+   extends a shorter one. Cached per process (an optimisation uses one road throughout) and
+   interpolated as the random road is.
 5. **profile** -- a measured longitudinal profile read from ``road_file`` (CSV of distance
    [m], elevation [m]; :func:`read_profile`), resampled linearly onto the ``road_dx`` grid from
    its first distance and interpolated as above. Elevations are taken relative to the first
@@ -52,9 +56,14 @@ N_ROAD_PARAMS = 8
 
 #: Samples drawn per independently seeded block of the random road.
 RANDOM_BLOCK = 4096
-#: Cosines of an ISO 8608 realisation. 1024 over the default band puts one every
-#: 0.0028 cycle/m: several per bin of any PSD estimate over a few hundred metres.
-ISO_COMPONENTS = 1024
+#: Shortest ISO 8608 synthesis tile [m]: its frequency resolution 1/L (0.0003 cycle/m at the
+#: default grid's 3.3-km tiles) is far below any PSD feature a vehicle resolves.
+ISO_TILE_MIN_LENGTH = 1000.0
+#: A tile holds at least this many of the band's longest waves, so that the sine window's
+#: spectral smearing (+-1.5/L) stays a few per cent of the lowest frequency.
+ISO_TILE_MIN_WAVES = 20.0
+#: Most samples of one tile (2^20: 8 MB per FFT buffer).
+ISO_TILE_MAX = 2**20
 #: Seed offset of the ISO road's random stream, apart from the random road's blocks.
 _ISO_STREAM = 2**63
 #: Realisations kept per process (key: the road's parameters).
@@ -158,72 +167,153 @@ def iso_band_integral(gd_n0: float, waviness: float, lo: float, hi: float) -> fl
     return gd_n0 * ISO_N0 ** waviness * (hi**e - lo**e) / e
 
 
-def iso_components(gd_n0: float, waviness: float, n_min: float, n_max: float, seed: int):
-    """Frequencies [cycle/m], amplitudes [m] and phases [rad] of the ISO road's cosines.
+def iso_tile_length(dx: float, n_min: float) -> int:
+    """Samples of one ISO synthesis tile on grid ``dx`` [m]: the power of two that covers
+    :data:`ISO_TILE_MIN_LENGTH` metres and :data:`ISO_TILE_MIN_WAVES` waves of ``n_min``
+    [cycle/m], at most :data:`ISO_TILE_MAX`."""
+    need = max(ISO_TILE_MIN_LENGTH, ISO_TILE_MIN_WAVES / n_min) / dx
+    n = 16
+    while n < need and n < ISO_TILE_MAX:
+        n *= 2
+    return n
 
-    Interval ``i`` of :data:`ISO_COMPONENTS` equal ones over ``[n_min, n_max]`` holds one
-    cosine at ``n_i = lo + u_i (hi - lo)`` with amplitude ``sqrt(2 int_lo^hi Gd dn)`` and phase
-    ``2 pi v_i``; ``u_i, v_i`` are uniforms of ``random.Random(2**63 + seed)`` (the Mersenne
-    Twister stream the standard library keeps stable for integer seeds).
+
+def iso_lines(gd_n0: float, waviness: float, n_min: float, n_max: float, length: float):
+    """FFT bins and amplitudes [m] of one tile of ``length`` metres.
+
+    Bin ``k`` stands for the interval ``[(k - 1/2)/L, (k + 1/2)/L]`` clipped to the band; its
+    cosine carries that interval's exact PSD integral, amplitude ``sqrt(2 int Gd dn)``, so the
+    lines' variances add up to the band integral exactly.
     """
-    uniform = random.Random(_ISO_STREAM + int(seed)).random
-    width = (n_max - n_min) / ISO_COMPONENTS
-    freqs, amps, phases = [], [], []
-    for i in range(ISO_COMPONENTS):
-        lo = n_min + i * width
-        hi = n_max if i == ISO_COMPONENTS - 1 else lo + width
-        freqs.append(lo + uniform() * (hi - lo))
-        amps.append(math.sqrt(2.0 * iso_band_integral(gd_n0, waviness, lo, hi)))
-        phases.append(2.0 * math.pi * uniform())
-    return freqs, amps, phases
+    bins, amps = [], []
+    k = max(1, int(math.floor(n_min * length - 0.5)))
+    while (k - 0.5) / length < n_max:
+        lo = max((k - 0.5) / length, n_min)
+        hi = min((k + 0.5) / length, n_max)
+        if hi > lo:
+            bins.append(k)
+            amps.append(math.sqrt(2.0 * iso_band_integral(gd_n0, waviness, lo, hi)))
+        k += 1
+    return bins, amps
+
+
+def iso_tile_phases(seed: int, tile: int, count: int) -> list[float]:
+    """The ``count`` phases [rad] of tile ``tile``: ``2 pi u`` with ``u`` the uniforms of
+    ``random.Random(2**63 + seed * 2**21 + tile)`` (the Mersenne Twister stream the standard
+    library keeps stable for integer seeds; a road has fewer than 2^21 tiles, see
+    ``model.MAX_ROAD_SAMPLES``)."""
+    uniform = random.Random(_ISO_STREAM + int(seed) * 2**21 + int(tile)).random
+    two_pi = 2.0 * math.pi
+    return [two_pi * uniform() for _ in range(count)]
 
 
 @kernel
-def _sum_of_cosines(z, freqs, amps, phases, dx):
-    """z[k] = sum_i amps[i] cos(2 pi freqs[i] k dx + phases[i]) - (the same at k = 0)."""
-    n = len(z)
-    for k in range(n):
-        z[k] = 0.0
-    two_pi = 2.0 * math.pi
-    for i in range(len(freqs)):
-        step = two_pi * freqs[i] * dx
-        cs = math.cos(step)
-        sn = math.sin(step)
-        a = amps[i]
-        c = math.cos(phases[i])
-        s = math.sin(phases[i])
-        for k in range(n):
-            z[k] += a * c
-            if (k + 1) % 1024 == 0:
-                # Re-anchor the rotation so that rounding cannot accumulate along the road.
-                angle = phases[i] + step * (k + 1)
-                c = math.cos(angle)
-                s = math.sin(angle)
-            else:
-                c, s = c * cs - s * sn, s * cs + c * sn
-    z0 = z[0]
-    for k in range(n):
-        z[k] -= z0
+def fft_twiddles(n, out_re, out_im):
+    """``exp(2 pi i j / n)`` for ``j < n / 2`` into the two arrays (each evaluated directly,
+    so no rounding accumulates)."""
+    for j in range(n // 2):
+        angle = 2.0 * math.pi * j / n
+        out_re[j] = math.cos(angle)
+        out_im[j] = math.sin(angle)
+
+
+@kernel
+def inverse_fft(re, im, tw_re, tw_im):
+    """In place, unnormalised inverse DFT ``x_j = sum_k X_k exp(+2 pi i j k / n)`` of the
+    complex array ``re + i im`` (``n`` a power of two; iterative radix-2, twiddles from
+    :func:`fft_twiddles`)."""
+    n = len(re)
+    j = 0
+    for i in range(1, n):  # bit-reversal permutation
+        bit = n >> 1
+        while j & bit:
+            j ^= bit
+            bit >>= 1
+        j |= bit
+        if i < j:
+            t = re[i]
+            re[i] = re[j]
+            re[j] = t
+            t = im[i]
+            im[i] = im[j]
+            im[j] = t
+    size = 2
+    while size <= n:
+        half = size // 2
+        stride = n // size
+        for start in range(0, n, size):
+            for k in range(half):
+                wr = tw_re[k * stride]
+                wi = tw_im[k * stride]
+                a = start + k
+                b = a + half
+                xr = re[b] * wr - im[b] * wi
+                xi = re[b] * wi + im[b] * wr
+                re[b] = re[a] - xr
+                im[b] = im[a] - xi
+                re[a] = re[a] + xr
+                im[a] = im[a] + xi
+        size *= 2
+
+
+@kernel
+def _fill_tile(re, im, bins, amps, phases):
+    """Zero the tile's spectrum, then line ``i`` at bin ``bins[i]``: ``amps[i] e^(i phases[i])``."""
+    for k in range(len(re)):
+        re[k] = 0.0
+        im[k] = 0.0
+    for i in range(len(bins)):
+        b = int(bins[i])
+        re[b] = amps[i] * math.cos(phases[i])
+        im[b] = amps[i] * math.sin(phases[i])
+
+
+@kernel
+def _add_windowed(z, tile, first):
+    """``z[first + i] += sin(pi i / N) tile[i]`` where ``0 <= first + i < len(z)``."""
+    n = len(tile)
+    lo = 0 if first >= 0 else -first
+    hi = min(n, len(z) - first)
+    for i in range(lo, hi):
+        z[first + i] += math.sin(math.pi * i / n) * tile[i]
+
+
+@kernel
+def _shift(z, offset):
+    for k in range(len(z)):
+        z[k] -= offset
 
 
 def iso_road_samples(p: dict, n: int):
     """The first ``n`` grid samples [m] (spacing ``road_dx``) of the ISO road of ``p``.
 
-    ``z[0] = 0`` (the run starts level); cached per process, so that a longer request extends
-    the cached realisation and a shorter one reuses it.
+    Tile ``m`` (``N`` samples, :func:`iso_tile_length`) starts at sample ``(m - 1) N / 2``, so
+    every sample from 0 on lies in exactly two tiles, whose window squares add up to 1.
+    ``z[0] = 0`` (the run starts level). Cached per process: a shorter request reuses a
+    longer realisation, a longer one extends it (twice as long, so growth is cheap).
     """
     gd = iso_gd_n0(p)
+    dx = float(p["road_dx"])
     key = (gd, float(p["road_waviness"]), float(p["road_n_min"]), float(p["road_n_max"]),
-           int(p["road_seed"]), float(p["road_dx"]))
+           int(p["road_seed"]), dx)
     hit = _iso_cache.get(key)
     if hit is not None and len(hit) >= n:
         return hit
     n = max(int(n), 2 * len(hit) if hit is not None else 0)
-    freqs, amps, phases = iso_components(gd, p["road_waviness"], p["road_n_min"],
-                                         p["road_n_max"], p["road_seed"])
+    size = iso_tile_length(dx, p["road_n_min"])
+    hop = size // 2
+    bins, amps = iso_lines(gd, p["road_waviness"], p["road_n_min"], p["road_n_max"], size * dx)
+    bins_a, amps_a = _jit.array(bins), _jit.array(amps)
+    re, im = _jit.zeros(size), _jit.zeros(size)
+    tw_re, tw_im = _jit.zeros(size // 2), _jit.zeros(size // 2)
+    fft_twiddles(size, tw_re, tw_im)
     z = _jit.zeros(n)
-    _sum_of_cosines(z, _jit.array(freqs), _jit.array(amps), _jit.array(phases),
-                    float(p["road_dx"]))
+    for tile in range((n - 1) // hop + 2):
+        phases = _jit.array(iso_tile_phases(p["road_seed"], tile, len(bins)))
+        _fill_tile(re, im, bins_a, amps_a, phases)
+        inverse_fft(re, im, tw_re, tw_im)
+        _add_windowed(z, re, (tile - 1) * hop)
+    _shift(z, z[0])
     return _keep(_iso_cache, key, z)
 
 

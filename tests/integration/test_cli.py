@@ -223,3 +223,24 @@ def test_a_run_exports_as_fmpy_results_do(runner, tmp_path):
     assert float(rows[-1][1]) == pytest.approx(run.series["y_s"][-1], rel=1e-6)
     fig = run.plot()
     assert type(fig).__name__ == "Figure" and len(fig.axes) == 4
+
+
+def test_validate_checks_lift_off_and_the_spectral_figures(fmu_path, tmp_path, cache_dir,
+                                                           monkeypatch):
+    # Through fmpy: the unilateral tyre against the reference's events, and 80 km of ISO road
+    # against the exact spectral figures within the realisation's statistical error.
+    monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
+    out = tmp_path / "val"
+    code = main(["validate", "--fmu", str(fmu_path), "--out", str(out),
+                 "--case", "preloaded_liftoff_iso_e", "--case", "linear_iso_c_spectral"])
+    assert code == 0
+    metrics = {c["name"]: c for c in json.loads((out / "metrics.json").read_text())["cases"]}
+    lift = metrics["preloaded_liftoff_iso_e"]
+    assert lift["passed"] and 0 < abs(lift["index_rel_diff"]["liftoff_f"]) <= 3e-2
+    spectral = metrics["linear_iso_c_spectral"]
+    assert spectral["passed"]
+    for name, tol in spectral["tolerances"].items():
+        assert 0.01 < tol < 0.3 and abs(spectral["index_rel_diff"][name]) <= tol, name
+    report = (out / "report.md").read_text()
+    assert "Long ISO 8608 roads against the exact spectral figures" in report
+    assert "| liftoff_f |" in report
