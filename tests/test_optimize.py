@@ -483,3 +483,45 @@ def test_checkpoints_are_written_first_then_by_time_and_always_when_forced():
     eager.evaluator.fresh.append(1)
     eager.save()
     assert calls == [("write", 1), ("append", 1)]
+
+
+def test_a_sweep_in_both_modes_says_which_conclusions_survive_the_load(tmp_path):
+    """The cubic term 'helps' only about the unloaded point: the report must say so in numbers
+    taken from this run, not from the study."""
+    from halftruck.modes import mode_of
+    from halftruck.sweep import run_sweep, sweep_problems
+
+    def cost(p):
+        # Paper mode: the cubic term lowers road damage; preloaded: no design is better than
+        # another (the stand-in for "the same optimum for both suspensions").
+        indices, err = stiffness_cost(p)
+        if p["gravity"]:
+            return {**indices, "road_damage": 1e13}, err
+        return {**indices, "road_damage": indices["road_damage"]
+                * (1.0 - 0.25 * (p["k2"] + p["k4"]) / 1e8)}, err
+
+    problems = [q for mode in ("paper", "preloaded") for q in sweep_problems(
+        ["linear", "nonlinear"], ["bump"], [0.2], {}, {"gravity": mode == "preloaded"})]
+    assert [mode_of(q.base_params) for q in problems] == ["paper"] * 2 + ["preloaded"] * 2
+    out = tmp_path / "both"
+    results = run_sweep(out, AnalyticExecutor(cost), problems, GASettings(refine=False,
+                        generations=20), log=lambda m: None)
+    data = json.loads((out / "sweep.json").read_text())
+    assert data["modes"] == ["paper", "preloaded"]
+    assert {p["mode"] for p in data["points"]} == {"paper", "preloaded"}
+    best = {(r.mode, r.suspension): r.design.road_damage for r in results}
+    row = next(c for c in data["conclusions"] if c["comparison"].startswith("nonlinear vs"))
+    for mode in ("paper", "preloaded"):
+        lin, nl = best[(mode, "linear")], best[(mode, "nonlinear")]
+        assert row[f"{mode}_less_pct"] == pytest.approx(100 * (lin - nl) / lin, rel=1e-12)
+    assert row["paper_less_pct"] > 1.0 and row["preloaded_less_pct"] <= 1.0
+    assert row["holds_preloaded"].startswith("no")
+    report = (out / "report.md").read_text()
+    assert "Which of the study's conclusions hold for the loaded truck" in report
+    assert f"| {row['paper_less_pct']:.4g} |" in report
+    assert (out / "table_paper_nonlinear_bump.csv").is_file()
+    assert (out / "table_preloaded_nonlinear_bump.csv").is_file()
+    # One mode only: no conclusions section to draw.
+    single = run_sweep(tmp_path / "one", AnalyticExecutor(cost), problems[:2],
+                       GASettings(refine=False, generations=3), log=lambda m: None)
+    assert single and "conclusions hold" not in (tmp_path / "one" / "report.md").read_text()

@@ -317,3 +317,32 @@ def test_road_friendly_front_of_the_study_vehicle_is_empty_and_says_so():
     assert res.front == [] and res.knee is None and "no feasible design" in res.message
     assert "there is no front" in report(res)
     assert res.history[-1]["hypervolume"] is None
+
+
+def test_sensitivity_on_a_random_road_averages_common_realisations_and_reports_the_noise():
+    # Output = the factor's effect + a road term that depends on the seed only: with K common
+    # realisations every sample carries the same noise mean, so the indices are the factor's
+    # and the reported noise share is var(noise) / K over the variance of the sample means.
+    import random
+
+    noise = {s: random.Random(s).gauss(0.0, 1.0) for s in range(1, 200)}
+
+    def noisy(p):
+        return {"road_damage": 1e13 * (10.0 + 4.0 * (p["m_s"] / 9000.0) + 0.5 * noise[
+            p["road_seed"]]), "max_defl_f": 0.0, "max_defl_r": 0.0}, ""
+
+    base = {**TABLE4_NONLINEAR, "road": 4, "iso_class": 3}
+    res = run_sensitivity(AnalyticExecutor(noisy), base, ranges={"m_s": (9000.0, 13500.0),
+                          "c_sf": (500.0, 1500.0)}, outputs=("road_damage",), n=64,
+                          methods=("sobol",), duration=1.0, seed=2, realizations_per_sample=4)
+    assert res.realizations == 4 and res.sobol["runs"] == 4 * 2 * 64 * 4
+    s = res.sobol["2N"]["road_damage"]
+    assert s["m_s"]["S1"] == pytest.approx(1.0, abs=0.05) and abs(s["c_sf"]["ST"]) < 0.02
+    # Within-sample scatter of 0.5 x noise of seeds 1-4, over K = 4; samples vary by 4 x U(1, 1.5).
+    within = np.var([0.5e13 * noise[i] for i in range(1, 5)], ddof=1) / 4
+    between = (1e13 * 4.0 * 0.5) ** 2 / 12  # 4e13 x U(1, 1.5)
+    assert res.noise_share["road_damage"] == pytest.approx(within / between, rel=0.2)
+    d = res.design["road_damage"]
+    assert d["realizations"] == 128 and d["ci95"][0] < d["mean"] < d["ci95"][1]
+    expected = np.mean([1e13 * (14.0 + 0.5 * noise[s]) for s in range(1, 129)])
+    assert d["mean"] == pytest.approx(expected, rel=1e-12)

@@ -127,6 +127,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="TOML file of parameters (top level or a [params] table)")
     s.add_argument("--set", action="append", metavar="NAME=VALUE", dest="pairs",
                    help="set one parameter (repeatable; wins over --params)")
+    _add_mode_flag(s)
+    _add_realizations_flag(s, what=" (the series and plot are of the first)")
     ga_flags = _Parser(add_help=False)
     _add_ga_flags(ga_flags.add_argument_group("GA settings (defaults: the study's Table 2)"))
     problem_flags = _Parser(add_help=False)
@@ -139,6 +141,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
     g.add_argument("--speed", type=_finite("--speed"), metavar="KMH",
                    help="forward speed [km/h] (default: the parameter V, 50 km/h)")
+    from .realizations import OPTIMIZE_REALIZATIONS
+
+    _add_realizations_flag(g, OPTIMIZE_REALIZATIONS, " every design is simulated on (the same "
+                           "seeds for all: common random numbers; the optimum is then judged "
+                           "on fresh ones)")
     g.add_argument("--road-friendly", action="store_true",
                    help="add Directive 96/53/EC Annex II's conditions (body frequency <= 2 Hz, "
                    "damping > 20 %%, dampers removed <= 50 %% of it) as constraints, from the "
@@ -150,6 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
                              help=f"road: {ROAD_SPEC_HELP}")
     point_flags.add_argument("--s", required=True, type=_finite("--s"),
                              help="allowed static deflection [m], > 0")
+    _add_mode_flag(point_flags)
 
     o = sub.add_parser("optimize", parents=[point_flags, ga_flags, problem_flags],
                        help="GA road-damage optimisation",
@@ -168,6 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--road", default="sine,bump",
                    help=f"comma list of roads: {ROAD_SPEC_HELP} (default sine,bump)")
     w.add_argument("--s", default="0.05:0.23:0.02", help="START:STOP:STEP or comma list [m]")
+    _add_mode_flag(w, both=True)
     w.add_argument("--out", type=Path, required=True, metavar="DIR")
 
     de_flags = _Parser(add_help=False)
@@ -226,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--set", action="append", metavar="NAME=VALUE", dest="pairs",
                     help="set one parameter (repeatable; wins over --params)")
     dg.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
+    _add_mode_flag(dg)
     _add_executor_flags(dg)
 
     r = sub.add_parser("road-friendly", parents=[design],
@@ -252,6 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="road length of every run [m] (default 500: the time is length / V)")
     q.add_argument("--duration", type=_positive("--duration"), default=None,
                    help="simulated time of every run [s], instead of a common --length")
+    _add_realizations_flag(q)
     q.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
 
     from .sensitivity import DEFAULT_OUTPUTS, METHODS
@@ -284,6 +295,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="every run lasts the time of this much road at the design speed [m] "
                     "(default 500)")
     gs.add_argument("--seed", type=int, default=1, help="seed of the samples (1)")
+    from .sensitivity import SENSITIVITY_REALIZATIONS
+
+    _add_realizations_flag(gs, SENSITIVITY_REALIZATIONS, " every sample is simulated on (the "
+                           "same seeds for all; the design itself on the default of speeds)")
     gs.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
 
     sp = sub.add_parser("spectral", parents=[design],
@@ -315,6 +330,40 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("fmu", type=Path, nargs="?", default=DEFAULT_FMU, metavar="FMU",
                    help=f"the .fmu file (default {DEFAULT_FMU})")
     return parser
+
+
+def _add_mode_flag(group, both: bool = False) -> None:
+    """--mode: the model's mode (one home; ``both``: the sweep's side-by-side choice)."""
+    from .modes import DEFAULT_MODE, MODE_TEXT, MODES
+
+    choices = [*MODES, "both"] if both else list(MODES)
+    default = "both" if both else DEFAULT_MODE
+    text = "; ".join(f"{m}: {t}" for m, t in MODE_TEXT.items())
+    given = "--params" if both else "--params/--set/--result"
+    group.add_argument("--mode", choices=choices, default=None,
+                       help=f"{text}{'; both: each, side by side' if both else ''} (default "
+                            f"{default}, or the mode of a gravity in {given})")
+
+
+def _in_mode(mode: str | None, params: dict, explicit: dict) -> dict:
+    """``params`` in ``mode`` (``--mode``; see :func:`halftruck.modes.with_mode`)."""
+    from .modes import ModeError, with_mode
+
+    try:
+        return with_mode(params, mode, explicit)
+    except ModeError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _add_realizations_flag(group, default: int | None = None, what: str = "") -> None:
+    """--realizations K: independent realisations of a random road (one home)."""
+    from .realizations import DEFAULT_REALIZATIONS
+
+    default = DEFAULT_REALIZATIONS if default is None else default
+    group.add_argument("--realizations", type=int, default=default, metavar="K",
+                       help=f"independent realisations of a random road (iso, random; seeds "
+                            f"road_seed .. road_seed + K - 1){what}: every index as mean and "
+                            f"95 %% confidence interval (default {default})")
 
 
 def _add_executor_flags(group) -> None:
@@ -353,11 +402,23 @@ def _point_problem(args):
     from .param_files import read_bounds, read_params
     from .problem import SuspensionProblem
 
-    params = _with_speed(read_params(args.params) if args.params else {}, args.speed)
+    explicit = read_params(args.params) if args.params else {}
+    params = _in_mode(args.mode, _with_speed(explicit, args.speed), explicit)
     bounds = read_bounds(args.bounds) if args.bounds else {}
     return SuspensionProblem(args.suspension, args.road, args.s,
                              bounds=bounds.get(args.suspension), base_params=params,
-                             road_friendly=args.road_friendly)
+                             road_friendly=args.road_friendly,
+                             realizations=_realizations(args.realizations))
+
+
+def _realizations(k: int) -> int:
+    """``--realizations`` checked (one line on a bad count)."""
+    from .realizations import RealizationError, check_count
+
+    try:
+        return check_count(k)
+    except RealizationError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _check_workers(n: int) -> None:
@@ -449,8 +510,15 @@ def cmd_optimize(args) -> int:
     if result.design is not None:
         rf = result.road_friendly or {}
         verdict = {True: "passes", False: "fails"}.get(rf.get("passed"), "has no verdict in")
+        fresh = result.fresh_realizations or {}
+        on_fresh = ""
+        if fresh.get("road_damage", {}).get("ci95"):
+            x = fresh["road_damage"]
+            on_fresh = (f"; on {x['realizations']} fresh realisations {x['mean']:.6g} N^4 "
+                        f"(95 % interval {x['ci95'][0]:.6g} to {x['ci95'][1]:.6g})")
         print(f"{result.message}; road damage {result.design.road_damage:.6g} N^4 "
-              f"({result.chosen}); {verdict} the Annex II road-friendly test -> {where}")
+              f"({result.chosen}){on_fresh}; {verdict} the Annex II road-friendly test -> "
+              f"{where}")
     else:
         print(f"{result.message} -> {where}")
     return 0
@@ -469,9 +537,18 @@ def cmd_sweep(args) -> int:
         s_values = parse_s_grid(args.s)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    params = _with_speed(read_params(args.params) if args.params else {}, args.speed)
+    from .modes import MODES, mode_of
+
+    explicit = read_params(args.params) if args.params else {}
+    params = _with_speed(explicit, args.speed)
     bounds = read_bounds(args.bounds) if args.bounds else {}
-    problems = sweep_problems(suspensions, roads, s_values, bounds, params, args.road_friendly)
+    if args.mode is None:  # both, unless --params fixes gravity
+        modes = (mode_of(explicit),) if "gravity" in explicit else MODES
+    else:
+        modes = MODES if args.mode == "both" else (args.mode,)
+    problems = [p for mode in modes for p in sweep_problems(
+        suspensions, roads, s_values, bounds, _in_mode(mode, params, explicit),
+        args.road_friendly, _realizations(args.realizations))]
     check_sweep_folder(args.out, problems, settings, _model_id(args.fmu))
     with _simulations(args) as executor:
         run_sweep(args.out, executor, problems, settings, log=_log)
@@ -558,15 +635,15 @@ def cmd_validate(args) -> int:
 
 def cmd_simulate(args) -> int:
     from .files import atomic_write, check_output_dir, ensure_output_dir, save_figure, write_json
-    from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_NAMES
+    from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_NAMES, defaults
 
     from .fmu_runner import FmuRunner
     from .param_files import parse_pairs, read_params
     from .road_spec import check_covers, parse_road
 
-    params = read_params(args.params) if args.params else {}
-    params.update(parse_pairs(args.pairs))
-    params = _with_speed(params, args.speed)
+    explicit = read_params(args.params) if args.params else {}
+    explicit.update(parse_pairs(args.pairs))
+    params = _in_mode(args.mode, _with_speed(explicit, args.speed), explicit)
     if args.road:
         spec = parse_road(args.road)
         params.update(spec.params)
@@ -588,8 +665,18 @@ def cmd_simulate(args) -> int:
                      params.get("road_dx", PARAM_BY_NAME["road_dx"].default))
     _require_fmu(args.fmu)
     check_output_dir(args.out)
+    from .realizations import interval, is_random, realizations
+
+    k = _realizations(args.realizations) if is_random({**defaults(), **params}) else 1
     with FmuRunner(args.fmu) as runner:
         run = runner.run(params, duration, output_interval=args.interval)
+        # The series and plot are of the first realisation; the indices of all of them.
+        others = [runner.run(p, duration, outputs=()).indices
+                  for p in realizations({**defaults(), **params}, k)[1:]]
+    summary = None
+    if k > 1:
+        every = [run.indices, *others]
+        summary = {name: interval([ind[name] for ind in every]) for name in run.indices}
     ensure_output_dir(args.out)
     table = run.to_structured()
     names = table.dtype.names
@@ -599,14 +686,29 @@ def cmd_simulate(args) -> int:
     atomic_write(args.out / "outputs.csv", "\n".join(lines) + "\n")
     from .validate import comfort_sentence
 
+    from .modes import mode_of
+
     comfort = comfort_sentence(run.indices, duration)
-    write_json(args.out / "indices.json", {"duration": duration, **run.to_dict(),
-                                           "iso_2631_1": comfort})
-    save_figure(run.plot(title=f"{road} road, {duration:g} s"), args.out / "simulation.png")
-    print(f"road_damage = {run.indices['road_damage']:.6g} N^4, ride_rms = "
-          f"{run.indices['ride_rms']:.6g} m/s^2, ride_rms_w = "
-          f"{run.indices['ride_rms_w']:.6g} m/s^2, DLC f/r = {run.indices['dlc_f']:.4f}/"
-          f"{run.indices['dlc_r']:.4f} -> {args.out}\n{comfort}")
+    record = {"duration": duration, "mode": mode_of(run.params), **run.to_dict(),
+              "iso_2631_1": comfort}
+    if summary is not None:
+        record.update({"indices": summary, "first_realization": run.indices})
+    write_json(args.out / "indices.json", record)
+    save_figure(run.plot(title=f"{road} road, {duration:g} s"
+                         + (f" (realisation 1 of {k})" if k > 1 else "")),
+                args.out / "simulation.png")
+
+    def shown(name, fmt):
+        if summary is None:
+            return format(run.indices[name], fmt)
+        x = summary[name]
+        return f"{format(x['mean'], fmt)} (95 % {format(x['ci95'][0], fmt)}..{format(x['ci95'][1], fmt)})"
+
+    print(f"{mode_of(run.params)} mode" + (f", mean of {k} realisations" if k > 1 else "")
+          + f": road_damage = {shown('road_damage', '.6g')} N^4, ride_rms_w = "
+          f"{shown('ride_rms_w', '.6g')} m/s^2, DLC f/r = {shown('dlc_f', '.4f')}/"
+          f"{shown('dlc_r', '.4f')} -> {args.out}\n{comfort}"
+          + (" (realisation 1)" if k > 1 else ""))
     return 0
 
 
@@ -620,8 +722,8 @@ def _with_speed(params: dict, kmh: float | None) -> dict:
 
 
 def _design_params(args) -> dict:
-    """FMU parameters of the design of ``--setup``, ``--result``, ``--params`` and ``--set``,
-    in that order."""
+    """FMU parameters of the design of ``--setup``, ``--result``, ``--mode``, ``--params`` and
+    ``--set``, in that order (``--mode`` must not contradict a ``gravity`` of the last two)."""
     from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 
     from .param_files import parse_pairs, read_params
@@ -642,16 +744,18 @@ def _design_params(args) -> dict:
             raise UsageError(f"--result {args.result}: the run has no design ({result.message})")
         params.update(result.problem.get("base_params", {}))
         params.update(result.design.params)
-    if args.params:
-        params.update(read_params(args.params))
-    params.update(parse_pairs(args.pairs))
-    return params
+    explicit = read_params(args.params) if args.params else {}
+    explicit.update(parse_pairs(args.pairs))
+    return _in_mode(args.mode, {**params, **explicit}, explicit)
 
 
 def cmd_road_friendly(args) -> int:
     from .files import check_output_dir, ensure_output_dir, save_figure, write_json
     from .road_friendly import road_friendly_test
 
+    if args.mode == "paper":
+        raise UsageError("--mode paper: the Annex II test is defined at maximum load under "
+                         "gravity, so it always runs in preloaded mode")
     params = _design_params(args)
     _check_workers(args.workers)
     model = _model_id(args.fmu)
@@ -677,6 +781,7 @@ def cmd_speeds(args) -> int:
     params = _design_params(args)
     roads = parse_roads(args.road)
     speeds = parse_speeds(args.speed)
+    k = _realizations(args.realizations)
     if args.duration is not None and args.length is not None:
         raise UsageError("--length and --duration exclude each other: give one")
     longest = args.duration or (args.length or DEFAULT_LENGTH) / (min(speeds) / 3.6)
@@ -692,14 +797,14 @@ def cmd_speeds(args) -> int:
     with _simulations(args) as executor:
         study = run_speed_study(executor, params, roads, speeds,
                                 length=args.length or DEFAULT_LENGTH, duration=args.duration,
-                                log=_log)
+                                realizations_per_point=k, log=_log)
     ensure_output_dir(args.out)
     write_json(args.out / "speeds.json", study.to_dict())
     atomic_write(args.out / "speeds.csv", study.table_csv())
     save_figure(study.figure(), args.out / "speeds.png")
     atomic_write(args.out / "report.md", report(study))
     failed = sum(p.indices is None for p in study.points)
-    print(f"{len(study.points)} runs ({failed} failed) in {study.wall_time_s:.1f} s -> "
+    print(f"{len(study.points)} points ({failed} failed) in {study.wall_time_s:.1f} s -> "
           f"{args.out / 'report.md'}")
     return 0
 
@@ -750,7 +855,9 @@ def cmd_sensitivity(args) -> int:
         try:
             result = run_sensitivity(executor, params, ranges=ranges, outputs=outputs,
                                      methods=methods, n=args.n, trajectories=args.trajectories,
-                                     duration=duration, seed=args.seed, log=_log)
+                                     duration=duration, seed=args.seed,
+                                     realizations_per_sample=_realizations(args.realizations),
+                                     log=_log)
         except SensitivityError as exc:
             raise UsageError(str(exc)) from None
     ensure_output_dir(args.out)

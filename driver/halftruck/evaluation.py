@@ -19,6 +19,7 @@ import numpy as np
 from . import interrupt
 from .design import Design
 from .problem import SuspensionProblem
+from .realizations import means, summarize
 
 #: Objective given to scipy for a failed or non-positive road damage (log scale): worse than
 #: any real design (log(1e30 N^4) is 69).
@@ -68,11 +69,17 @@ class Evaluator:
             fresh = [k for k in todo if k not in self._replay]
             if fresh:
                 interrupt.check()  # before a batch is a safe point (no FMU call under way)
-                runs = [self.problem.to_params(todo[k]) for k in fresh]
-                for k, (indices, error) in zip(fresh, self.executor.map_runs(
-                        runs, self.problem.duration)):
-                    self._replay[k] = {"x": [float(v) for v in todo[k]], "indices": indices,
-                                       "error": error}
+                # One batch of every design's realisations; a design's indices are their
+                # means (one realisation on a deterministic road: its own indices).
+                runs = [self.problem.runs(todo[k]) for k in fresh]
+                outcomes = self.executor.map_runs([r for rs in runs for r in rs],
+                                                  self.problem.duration)
+                start = 0
+                for k, rs in zip(fresh, runs):
+                    summary, error = summarize(outcomes[start:start + len(rs)])
+                    start += len(rs)
+                    self._replay[k] = {"x": [float(v) for v in todo[k]], "error": error,
+                                       "indices": means(summary) if summary else None}
                     self.fresh.append(self._replay[k])
             for k, x in todo.items():
                 outcome = self._replay.pop(k)

@@ -23,6 +23,7 @@ from .evaluation import Evaluator
 from .ga import GAAborted, GASettings, make_ga, stalled
 from .problem import SuspensionProblem
 from .progress import Progress
+from .realizations import DEFAULT_REALIZATIONS, is_random, run_realizations
 from .refinement import refine
 from .results import GARun, OptimizationResult
 from .road_friendly import RoadFriendlyError, road_friendly_test
@@ -83,6 +84,18 @@ def annex_verdict(executor, problem: SuspensionProblem, design) -> dict:
         return road_friendly_test(executor, problem.to_params(design.x)).verdict()
     except (RoadFriendlyError, RuntimeError, ArithmeticError) as exc:  # an analysis, not the run
         return {"passed": None, "error": f"{type(exc).__name__}: {exc}"}
+
+
+def fresh_statistics(executor, problem: SuspensionProblem, design) -> dict | None:
+    """On a random road: ``design`` on :data:`~halftruck.realizations.DEFAULT_REALIZATIONS`
+    realisations it was not optimised on (an optimum chosen on a few roads flatters itself on
+    them), each index as mean and 95 % interval; None on a deterministic road."""
+    if design.error or not is_random(problem.base_params):
+        return None
+    [(summary, error)] = run_realizations(executor, [problem.to_params(design.x)],
+                                          problem.duration, DEFAULT_REALIZATIONS,
+                                          skip=problem.realizations)
+    return summary if summary is not None else {"error": error}
 
 
 def _label(problem: SuspensionProblem) -> str:
@@ -175,7 +188,8 @@ def _run(problem, executor, settings, folder, replay, log, progress,
     result = OptimizationResult(message=message, design=final,
                                 chosen="refinement" if accepted else "ga", ga=ga_run,
                                 refinement=refinement, **_base(problem, settings, executor),
-                                road_friendly=annex_verdict(executor, problem, final))
+                                road_friendly=annex_verdict(executor, problem, final),
+                                fresh_realizations=fresh_statistics(executor, problem, final))
     result.wall_time_s = time.monotonic() - t_start
     if folder is not None:
         from .plots import convergence_figure

@@ -85,7 +85,7 @@ def convergence_figure(history: list, *, title: str) -> Figure:
     return fig
 
 
-def sweep_figure(results: list, *, road: str) -> Figure:
+def sweep_figure(results: list, *, road: str, mode: str | None = None) -> Figure:
     """Road damage of the optimum vs allowed static deflection, linear vs nonlinear (Figs. 4, 8).
 
     ``results`` are :class:`~halftruck.results.OptimizationResult` records (the final design of
@@ -101,7 +101,8 @@ def sweep_figure(results: list, *, road: str) -> Figure:
             ax.plot(s, np.asarray(rd) / 1e13, marker=marker, label=f"{susp} suspension")
     ax.set_xlabel("allowed static deflection s [m]")
     ax.set_ylabel("optimal road damage [10^13 N^4]")
-    ax.set_title(f"{road} road: optimal road damage vs static-deflection limit")
+    ax.set_title(f"{road} road{f', {mode} mode' if mode else ''}: optimal road damage vs "
+                 f"static-deflection limit")
     ax.grid(alpha=0.3)
     ax.legend()
     return fig

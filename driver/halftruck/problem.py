@@ -24,6 +24,9 @@ from halftruck_phys.parameters import (ROAD_PROFILE, SUSPENSION_NAMES, Parameter
 from halftruck_phys.statics import axle_loads, cubic_spring_deflection
 
 from .design import Design
+from .modes import mode_of
+from .realizations import (OPTIMIZE_REALIZATIONS, RealizationError, check_count, is_random,
+                           realizations)
 from .road_friendly import LINEAR_CONSTRAINTS, linear_checks
 from .road_spec import RoadSpecError, check_covers, parse_road
 
@@ -91,18 +94,26 @@ class SuspensionProblem:
     bounds : dict, optional
         Overrides of :data:`DEFAULT_BOUNDS` for this suspension: name -> (low, high) in SI.
     base_params : dict, optional
-        Fixed FMU parameters (vehicle, road, mode); defaults are the FMU's (paper mode).
+        Fixed FMU parameters (vehicle, road, mode); defaults are the FMU's (``gravity`` false:
+        paper mode; the command line defaults to preloaded, :mod:`halftruck.modes`). In
+        preloaded mode a design without a static equilibrium (no stiffness on an axle) is
+        infeasible with that reason.
     travel_limit : float
         Maximum dynamic suspension travel [m].
     duration : float, optional
         Simulated time [s].
     road_friendly : bool
         Add Annex II's frequency, damping and removed-damper conditions (linearised).
+    realizations : int, optional
+        On a random road (iso, random): realisations every design is simulated on, the same
+        seeds for all (common random numbers), its indices their means; default
+        :data:`~halftruck.realizations.OPTIMIZE_REALIZATIONS`. 1 on any other road.
     """
 
     def __init__(self, suspension: str, road: str, s: float, *, bounds: dict | None = None,
                  base_params: dict | None = None, travel_limit: float = TRAVEL_LIMIT,
-                 duration: float | None = None, road_friendly: bool = False):
+                 duration: float | None = None, road_friendly: bool = False,
+                 realizations: int | None = None):
         if suspension not in SUSPENSIONS:
             raise ProblemError(f"suspension {suspension!r} unknown; allowed: linear, nonlinear")
         try:
@@ -137,6 +148,13 @@ class SuspensionProblem:
                 raise ProblemError(f"base_params: {exc}") from None
         params.update(spec.params)
         self.base_params = params
+        if not is_random(params):
+            realizations = 1
+        try:
+            self.realizations = check_count(OPTIMIZE_REALIZATIONS if realizations is None
+                                            else realizations, "realizations")
+        except RealizationError as exc:
+            raise ProblemError(str(exc)) from None
         if params["road"] == ROAD_PROFILE:
             self._check_profile_length()
         self.loads = axle_loads(params["m_s"], params["a1"], params["a2"])
@@ -152,6 +170,11 @@ class SuspensionProblem:
     @property
     def n_var(self) -> int:
         return len(self.names)
+
+    @property
+    def mode(self) -> str:
+        """``paper`` or ``preloaded`` (:mod:`halftruck.modes`), from the fixed parameters."""
+        return mode_of(self.base_params)
 
     # -- design <-> FMU parameters --------------------------------------------------------------
     def suspension_params(self, x) -> dict:
@@ -170,6 +193,10 @@ class SuspensionProblem:
     def to_params(self, x) -> dict:
         """Every FMU parameter for design ``x``."""
         return {**self.base_params, **self.suspension_params(x)}
+
+    def runs(self, x) -> list[dict]:
+        """The runs design ``x`` is judged by: one per realisation of the road."""
+        return realizations(self.to_params(x), self.realizations)
 
     def from_unit(self, u) -> np.ndarray:
         """Map the unit cube [0, 1]^n to the bounds."""
@@ -215,6 +242,11 @@ class SuspensionProblem:
         d_f, d_r = self.static_deflections(x, sp)
         g = {"static_front": (d_f - self.s) / self.s, "static_rear": (d_r - self.s) / self.s}
         static = {"front": d_f, "rear": d_r}
+        if self.mode == "preloaded":
+            for axle, (k_lin, k_cub) in (("front", ("k1", "k2")), ("rear", ("k3", "k4"))):
+                if sp[k_lin] == 0.0 and sp[k_cub] == 0.0:
+                    error = (f"no static equilibrium: {k_lin} = {k_cub} = 0, the {axle} "
+                             f"suspension cannot carry the loaded truck")
         if not error and indices is not None:
             bad = [n for n in ("road_damage", "max_defl_f", "max_defl_r")
                    if not math.isfinite(indices.get(n, math.nan))]
@@ -237,9 +269,9 @@ class SuspensionProblem:
 
     def describe(self) -> dict:
         """Everything that defines the problem, as JSON data (see :meth:`from_description`)."""
-        return {"suspension": self.suspension, "road": self.road, "s": self.s,
+        return {"mode": self.mode, "suspension": self.suspension, "road": self.road, "s": self.s,
                 "travel_limit": self.travel_limit, "duration": self.duration,
-                "road_friendly": self.road_friendly,
+                "road_friendly": self.road_friendly, "realizations": self.realizations,
                 "bounds": {n: [float(lo), float(hi)] for n, lo, hi in
                            zip(self.names, self.xl, self.xu)},
                 "base_params": self.base_params}
@@ -252,6 +284,7 @@ class SuspensionProblem:
             return cls(desc["suspension"], desc["road"], desc["s"], bounds=bounds,
                        base_params=desc["base_params"], travel_limit=desc["travel_limit"],
                        duration=desc["duration"],
-                       road_friendly=bool(desc.get("road_friendly", False)))
+                       road_friendly=bool(desc.get("road_friendly", False)),
+                       realizations=desc.get("realizations"))
         except (KeyError, TypeError, AttributeError) as exc:
             raise ProblemError(f"problem record is incomplete or malformed ({exc!r})") from None

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .design import Design
+from .modes import mode_of
 from .records import jsonable
 
 #: Top-level keys of result.json that are the final design's (see :meth:`Design.to_dict`).
@@ -115,6 +116,9 @@ class OptimizationResult:
     road_friendly : dict or None
         Directive 96/53/EC Annex II verdict of :attr:`design` (simulated test; see
         :meth:`halftruck.road_friendly.RoadFriendlyResult.verdict`).
+    fresh_realizations : dict or None
+        On a random road: :attr:`design` on realisations it was not optimised on (seeds after
+        the problem's), each index as ``{"mean", "ci95", "realizations"}``.
     """
 
     suspension: str
@@ -131,10 +135,21 @@ class OptimizationResult:
     model: str = ""
     wall_time_s: float = 0.0
     road_friendly: dict | None = None
+    fresh_realizations: dict | None = None
 
     @property
     def feasible(self) -> bool:
         return self.design is not None and self.design.feasible
+
+    @property
+    def mode(self) -> str:
+        """The model's mode the designs were simulated in (:mod:`halftruck.modes`)."""
+        return mode_of(self.problem.get("base_params", {}))
+
+    @property
+    def point_key(self) -> str:
+        """``mode/suspension/road/s``: the point's name in a sweep (e.g. ``verify.json``)."""
+        return f"{self.mode}/{self.suspension}/{self.road}/{self.s:.4f}"
 
     @property
     def evaluations(self) -> int:
@@ -143,7 +158,7 @@ class OptimizationResult:
                 + (self.refinement.evaluations if self.refinement else 0))
 
     def to_dict(self) -> dict:
-        d = {"suspension": self.suspension, "road": self.road, "s": self.s,
+        d = {"mode": self.mode, "suspension": self.suspension, "road": self.road, "s": self.s,
              "message": self.message, "chosen": self.chosen}
         if self.design is not None:
             d.update(self.design.to_dict())
@@ -154,7 +169,8 @@ class OptimizationResult:
                   "ga": self.ga.to_dict() if self.ga else None,
                   "refinement": self.refinement.to_dict() if self.refinement else None,
                   "problem": self.problem, "settings": self.settings, "model": self.model,
-                  "wall_time_s": self.wall_time_s, "road_friendly": self.road_friendly})
+                  "wall_time_s": self.wall_time_s, "road_friendly": self.road_friendly,
+                  "fresh_realizations": self.fresh_realizations})
         return jsonable(d)
 
     @classmethod
@@ -171,4 +187,5 @@ class OptimizationResult:
                    min_static_deflection=d.get("min_static_deflection"),
                    problem=dict(d["problem"]), settings=dict(d["settings"]),
                    model=str(d.get("model", "")), wall_time_s=float(d.get("wall_time_s", 0.0)),
-                   road_friendly=d.get("road_friendly"))
+                   road_friendly=d.get("road_friendly"),
+                   fresh_realizations=d.get("fresh_realizations"))

@@ -18,6 +18,14 @@ left out. A TOML file replaces them: a ``[ranges]`` table of ``name = [low, high
 Every run lasts the same time (``length`` of road at the design's speed): all outputs are time
 means or ratios, so a run at another speed is judged over the same time, not the same road.
 
+On a random road every sample is simulated on the same ``K`` realisations (common random
+numbers: seeds ``road_seed`` .. ``road_seed + K - 1``) and its output is their mean, so the
+indices describe the mean response. What is left of the realisations' scatter in those means is
+reported as the **noise share**: the mean within-sample variance over ``K`` against the variance
+of the sample means (a share near 0 means the indices are the factors', not the road's). The
+design itself is judged on :data:`~halftruck.realizations.DEFAULT_REALIZATIONS` realisations,
+each output as a mean with its 95 % interval.
+
 Methods: **Sobol** (Saltelli's scheme on a scrambled Sobol' sequence, first- and total-order
 indices with bootstrap confidence intervals) with a convergence check: the base sample of 2N
 starts with the base sample of N, so the indices at N come from the first half of the same runs;
@@ -35,8 +43,13 @@ from matplotlib.figure import Figure
 
 from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_ISO, SUSPENSION_NAMES, defaults
 
+from .modes import mode_of
 from .objectives import OBJECTIVES
+from .realizations import DEFAULT_REALIZATIONS, interval, is_random, realizations
 from .records import jsonable
+
+#: Realisations per sample on a random road (the same seeds for every sample).
+SENSITIVITY_REALIZATIONS = 4
 
 #: name -> (low factor, high factor) of the design's value; ``iso_class`` -> (-1, +1) classes.
 DEFAULT_RANGES = {**{n: (0.5, 1.5) for n in SUSPENSION_NAMES},
@@ -142,6 +155,13 @@ class SensitivityResult:
         ``sigma``.
     ranking : dict
         Output -> factors by decreasing total-order index at 2N (or Morris mu* without Sobol).
+    realizations : int
+        Realisations per sample (1 on a deterministic road).
+    noise_share : dict
+        Output -> share of the sample outputs' variance that is realisation noise (None on a
+        deterministic road).
+    design : dict
+        Output -> the design's ``{"mean", "ci95", "realizations"}``.
     """
 
     params: dict
@@ -155,11 +175,15 @@ class SensitivityResult:
     output_ranges: dict = field(default_factory=dict)
     model: str = ""
     wall_time_s: float = 0.0
+    realizations: int = 1
+    noise_share: dict = field(default_factory=dict)
+    design: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return jsonable({k: getattr(self, k) for k in (
+        return jsonable({"mode": mode_of(self.params), **{k: getattr(self, k) for k in (
             "params", "ranges", "outputs", "duration_s", "seed", "sobol", "morris", "ranking",
-            "output_ranges", "model", "wall_time_s")})
+            "output_ranges", "realizations", "noise_share", "design", "model",
+            "wall_time_s")}})
 
     @property
     def factors(self) -> list:
@@ -201,31 +225,44 @@ def _problem(ranges: dict) -> dict:
 
 
 def _simulate(executor, base: dict, names: list, rows: np.ndarray, duration: float, what: str,
-              log) -> dict:
-    """Output name -> values for every sample row (one executor call per :data:`BATCH`)."""
+              log, outputs, k: int = 1) -> tuple[dict, dict]:
+    """Output name -> the mean over ``k`` realisations for every sample row, and output name
+    -> the mean within-sample variance of those realisations (one executor call per
+    :data:`BATCH` runs)."""
     from . import interrupt
 
-    indices = []
+    means = {out: [] for out in outputs}
+    within = {out: [] for out in outputs}
     t0 = time.monotonic()
-    for start in range(0, len(rows), BATCH):
+    per = max(1, BATCH // k)
+    for start in range(0, len(rows), per):
         interrupt.check()
-        chunk = rows[start:start + BATCH]
-        for row, (ind, error) in zip(chunk, executor.map_runs(
-                [run_params(base, names, r) for r in chunk], duration)):
-            if ind is None:
-                raise SensitivityError(f"{what}: a run failed ({error}) at "
-                                       + ", ".join(f"{n} = {v:.6g}" for n, v in zip(names, row))
-                                       + "; narrow the ranges")
-            indices.append(ind)
-        done = min(start + BATCH, len(rows))
+        chunk = rows[start:start + per]
+        runs = [realizations(run_params(base, names, r), k) for r in chunk]
+        outcomes = executor.map_runs([run for reps in runs for run in reps], duration)
+        i = 0
+        for row, reps in zip(chunk, runs):
+            got = outcomes[i:i + len(reps)]
+            i += len(reps)
+            for ind, error in got:
+                if ind is None:
+                    raise SensitivityError(f"{what}: a run failed ({error}) at "
+                                           + ", ".join(f"{n} = {v:.6g}" for n, v in
+                                                       zip(names, row)) + "; narrow the ranges")
+            for out in outputs:
+                v = np.array([OBJECTIVES[out].value(ind) for ind, _ in got])
+                means[out].append(float(v.mean()))
+                within[out].append(float(v.var(ddof=1)) if len(v) > 1 else 0.0)
+        done = min(start + per, len(rows))
         elapsed = time.monotonic() - t0
-        log(f"{what}: {done}/{len(rows)} runs ({elapsed:.1f} s, ETA "
+        log(f"{what}: {done}/{len(rows)} samples x {k} realisations ({elapsed:.1f} s, ETA "
             f"{elapsed / done * (len(rows) - done):.0f} s)")
-    return indices
+    return ({out: _finite(out, v) for out, v in means.items()},
+            {out: np.array(v) for out, v in within.items()})
 
 
-def _values(indices: list, out: str) -> np.ndarray:
-    v = np.array([OBJECTIVES[out].value(i) for i in indices])
+def _finite(out: str, values: list) -> np.ndarray:
+    v = np.array(values)
     if not np.all(np.isfinite(v)):
         raise SensitivityError(f"{out}: {int(np.sum(~np.isfinite(v)))} runs gave no finite "
                                f"value")
@@ -235,6 +272,7 @@ def _values(indices: list, out: str) -> np.ndarray:
 def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
                     outputs=DEFAULT_OUTPUTS, methods=METHODS, n: int = 256,
                     trajectories: int = 20, duration: float, seed: int = 1,
+                    realizations_per_sample: int = SENSITIVITY_REALIZATIONS,
                     log=None) -> SensitivityResult:
     """Sobol (base samples N = ``n`` and 2N) and/or Morris of ``outputs`` over ``ranges``.
 
@@ -254,6 +292,8 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
     duration : float
         Simulated time of every run [s].
     seed : int
+    realizations_per_sample : int
+        On a random road: realisations every sample is simulated on (common seeds).
     """
     from SALib.analyze import morris as morris_analyze
     from SALib.analyze import sobol as sobol_analyze
@@ -271,10 +311,12 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
     t0 = time.monotonic()
     problem = _problem(ranges)
     names = problem["names"]
+    k = realizations_per_sample if is_random(base) else 1
     result = SensitivityResult(params=base, ranges={k: list(v) for k, v in ranges.items()},
                                outputs=list(outputs), duration_s=duration, seed=seed,
-                               model=getattr(executor, "model_id", ""))
+                               model=getattr(executor, "model_id", ""), realizations=k)
     all_values = {out: [] for out in outputs}
+    all_within = {out: [] for out in outputs}
     if "sobol" in methods:
         x = sobol_sample.sample(problem, 2 * n, calc_second_order=False, scramble=True,
                                 seed=seed)
@@ -282,28 +324,32 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
                                    seed=seed)
         if not np.array_equal(x[:len(half)], half):  # the convergence check relies on it
             raise RuntimeError("SALib's Sobol sample of 2N does not start with that of N")
-        indices = _simulate(executor, base, names, x, duration, "Sobol", log)
-        result.sobol = {"n": 2 * n, "runs": len(x)}
+        values, within = _simulate(executor, base, names, x, duration, "Sobol", log, outputs,
+                                   k)
+        result.sobol = {"n": 2 * n, "runs": len(x) * k}
         for label, rows in (("N", len(half)), ("2N", len(x))):
             result.sobol[label] = {}
             for out in outputs:
-                y = _values(indices[:rows], out)
+                y = values[out][:rows]
                 s = sobol_analyze.analyze(problem, y, calc_second_order=False,
                                           num_resamples=BOOTSTRAP, conf_level=0.95, seed=seed)
                 result.sobol[label][out] = {f: {k: float(s[k][j]) for k in
                                                 ("S1", "S1_conf", "ST", "ST_conf")}
                                             for j, f in enumerate(names)}
         for out in outputs:
-            all_values[out].append(_values(indices, out))
+            all_values[out].append(values[out])
+            all_within[out].append(within[out])
             st = result.sobol["2N"][out]
             result.ranking[out] = sorted(names, key=lambda f: -st[f]["ST"])
     if "morris" in methods:
         x = morris_sample.sample(problem, trajectories, num_levels=MORRIS_LEVELS, seed=seed)
-        indices = _simulate(executor, base, names, x, duration, "Morris", log)
-        result.morris = {"trajectories": trajectories, "runs": len(x)}
+        values, within = _simulate(executor, base, names, x, duration, "Morris", log,
+                                   outputs, k)
+        result.morris = {"trajectories": trajectories, "runs": len(x) * k}
         for out in outputs:
-            y = _values(indices, out)
+            y = values[out]
             all_values[out].append(y)
+            all_within[out].append(within[out])
             m = morris_analyze.analyze(problem, x, y, num_resamples=BOOTSTRAP, conf_level=0.95,
                                        num_levels=MORRIS_LEVELS, seed=seed)
             result.morris[out] = {f: {"mu_star": float(m["mu_star"][j]),
@@ -317,6 +363,17 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
         v = np.concatenate(parts)
         result.output_ranges[out] = {"min": float(v.min()), "median": float(np.median(v)),
                                      "max": float(v.max())}
+        noise = float(np.mean(np.concatenate(all_within[out]))) / k
+        result.noise_share[out] = (min(1.0, noise / float(v.var(ddof=1))) if k > 1
+                                   and v.var() > 0 else None)
+    # The design itself, on the realisations an evaluation on this road takes.
+    reps = realizations(base, DEFAULT_REALIZATIONS if k > 1 else 1)
+    got = executor.map_runs(reps, duration)
+    for ind, error in got:
+        if ind is None:
+            raise SensitivityError(f"the design's own run failed ({error})")
+    result.design = {out: interval([OBJECTIVES[out].value(ind) for ind, _ in got])
+                     for out in outputs}
     result.wall_time_s = time.monotonic() - t0
     return result
 
@@ -329,17 +386,30 @@ def report(result: SensitivityResult) -> str:
     lines = ["# Global sensitivity", "",
              f"Design: {', '.join(f'{k} = {p[k]:g}' for k in SUSPENSION_NAMES)} (SI); "
              f"{road}, {p['V'] * 3.6:.4g} km/h, "
-             f"{'preloaded' if p['gravity'] else 'paper'} mode; every run {result.duration_s:g} "
-             f"s; {result.wall_time_s:.1f} s in all.", "",
+             f"{mode_of(p)} mode; every run {result.duration_s:g} s"
+             + (f"; every sample on the same {result.realizations} realisations of the road "
+                f"(seeds {int(p['road_seed'])}-{int(p['road_seed']) + result.realizations - 1}), "
+                f"its output their mean" if result.realizations > 1 else "")
+             + f"; {result.wall_time_s:.1f} s in all.", "",
              "| factor | low | high |", "|---|---|---|"]
     lines += [f"| {f} | {lo:.6g} | {hi:.6g} |" for f, (lo, hi) in result.ranges.items()]
     lines.append("")
     for out in result.outputs:
         r = result.output_ranges[out]
+        d = result.design[out]
+        at_design = f"At the design: {d['mean']:.4g}"
+        if d["ci95"]:
+            at_design += (f" (mean of {d['realizations']} realisations, 95 % interval "
+                          f"{d['ci95'][0]:.4g} to {d['ci95'][1]:.4g})")
+        noise = result.noise_share.get(out)
         lines += [f"## {OBJECTIVES[out].axis_label()}", "",
-                  f"Over the samples: min {r['min']:.4g}, median {r['median']:.4g}, max "
-                  f"{r['max']:.4g}. Ranking (total order): {', '.join(result.ranking[out])}.",
-                  ""]
+                  f"{at_design}. Over the samples: min {r['min']:.4g}, median "
+                  f"{r['median']:.4g}, max {r['max']:.4g}. Ranking (total order): "
+                  f"{', '.join(result.ranking[out])}."
+                  + (f" Realisation noise makes up {100 * noise:.2g} % of the variance of the "
+                     f"sample outputs the indices divide"
+                     + (" (more than 10 %: raise --realizations)." if noise > 0.1 else ".")
+                     if noise is not None else ""), ""]
         if result.sobol:
             big, small = result.sobol["2N"][out], result.sobol["N"][out]
             lines += ["| factor | S1 (2N) | ST (2N) | ST (N) | ST from N to 2N moved less "

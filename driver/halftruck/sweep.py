@@ -21,6 +21,7 @@ from .files import FolderLock, check_output_dir, ensure_output_dir
 from .ga import GASettings
 from .optimize import optimize, run_folder
 from .problem import SuspensionProblem
+from .realizations import DEFAULT_REALIZATIONS, run_realizations
 from .results import OptimizationResult
 from .road_spec import parse_road, road_slug
 from .study import initial_setup
@@ -79,16 +80,18 @@ def _s_tag(s: float) -> str:
     return f"{s:.4f}"
 
 
-def point_dir(root: Path, suspension: str, road: str, s: float) -> Path:
-    """Run folder of one point; ``road`` is a road specification (its file-safe slug names it)."""
-    return Path(root) / "points" / f"{suspension}_{road_slug(road)}_s{_s_tag(s)}"
+def point_dir(root: Path, problem: SuspensionProblem) -> Path:
+    """Run folder of one point: its mode, suspension, road (the specification's file-safe
+    slug) and s."""
+    return (Path(root) / "points" / f"{problem.mode}_{problem.suspension}_"
+            f"{road_slug(problem.road)}_s{_s_tag(problem.s)}")
 
 
 def sweep_problems(suspensions, roads, s_values, bounds=None, base_params=None,
-                   road_friendly: bool = False):
+                   road_friendly: bool = False, realizations: int | None = None):
     """The sweep's problems, in its order (suspension, then road, then s)."""
     return [SuspensionProblem(su, ro, s, bounds=(bounds or {}).get(su), base_params=base_params,
-                              road_friendly=road_friendly)
+                              road_friendly=road_friendly, realizations=realizations)
             for su in suspensions for ro in roads for s in s_values]
 
 
@@ -97,7 +100,7 @@ def check_sweep_folder(out: Path, problems, settings: GASettings, model: str) ->
     other runs' points."""
     check_output_dir(out)
     for p in problems:
-        run_folder(point_dir(out, p.suspension, p.road, p.s), p, settings, model).check()
+        run_folder(point_dir(out, p), p, settings, model).check()
 
 
 def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
@@ -113,7 +116,7 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
     out = ensure_output_dir(Path(out))
     check_sweep_folder(out, problems, settings, executor.model_id)
     in_process = getattr(executor, "in_process", False)
-    items = [(problem, settings, point_dir(out, problem.suspension, problem.road, problem.s),
+    items = [(problem, settings, point_dir(out, problem),
               progress if in_process else False, f"[{i}/{len(problems)}]")
              for i, problem in enumerate(problems, 1)]
     finished = [0]
@@ -139,7 +142,7 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
 def optimize_point(executor, item, log) -> OptimizationResult:
     """One sweep point's optimisation in its folder (a job of :func:`run_sweep`)."""
     problem, settings, folder, progress, tag = item
-    log(f"{tag} {problem.suspension}/{problem.road}/s={problem.s:g}")
+    log(f"{tag} {problem.mode}/{problem.suspension}/{problem.road}/s={problem.s:g}")
     return optimize(problem, executor, settings, out_dir=folder, log=log, progress=progress)
 
 
@@ -149,10 +152,12 @@ JUDGING_ROAD = "iso:C"
 
 def standards_check(executor, results: list[OptimizationResult], problems,
                     log=print) -> dict | None:
-    """Each (suspension, road)'s best design and the study's initial set-up of that suspension
-    on an ISO 8608 class C road (the optimisation's vehicle, speed and mode, over
-    :data:`~halftruck.speeds.DEFAULT_LENGTH` of road), with the Annex II verdict of each;
-    None from an executor that runs no time series (an analytic stand-in has no FMU)."""
+    """Each (mode, suspension, road)'s best design and the study's initial set-up of that
+    suspension in that mode on an ISO 8608 class C road (the optimisation's vehicle, speed and
+    mode, over :data:`~halftruck.speeds.DEFAULT_LENGTH` of road, each index as mean and 95 %
+    interval over :data:`~halftruck.realizations.DEFAULT_REALIZATIONS` realisations), with the
+    Annex II verdict of each; None from an executor that runs no time series (an analytic
+    stand-in has no FMU)."""
     if not hasattr(executor, "map_traces"):
         return None
     from .road_friendly import RoadFriendlyError, road_friendly_tests
@@ -164,21 +169,25 @@ def standards_check(executor, results: list[OptimizationResult], problems,
     rows, jobs = [], []
     first = {}
     for p in problems:
-        first.setdefault(p.suspension, p)
-    for (susp, road), r in sorted(best_points(results).items()):
+        first.setdefault((p.mode, p.suspension), p)
+    for (mode, susp, road), r in sorted(best_points(results).items()):
         prob = SuspensionProblem.from_description(r.problem)
-        rows.append({"suspension": susp, "road": road, "design": f"optimum at s = {r.s:g} m",
-                     "road_friendly": r.road_friendly})
+        rows.append({"mode": mode, "suspension": susp, "road": road,
+                     "design": f"optimum at s = {r.s:g} m", "road_friendly": r.road_friendly})
         jobs.append({**prob.to_params(r.design.x), **iso.params})
-    initial_params = {susp: {**p.base_params, **initial_setup(susp)}
-                      for susp, p in sorted(first.items())}
+    initial_params = {key: {**p.base_params, **initial_setup(key[1])}
+                      for key, p in sorted(first.items())}
+    # The Annex II test runs at full load under gravity whatever the mode: one per suspension.
+    per_suspension = {susp: params for (_, susp), params in initial_params.items()}
+    suspensions = sorted(per_suspension)
     try:
-        tested = road_friendly_tests(executor, list(initial_params.values()))
-        verdicts = {susp: v.verdict() for susp, v in zip(initial_params, tested)}
+        tested = road_friendly_tests(executor, [per_suspension[s] for s in suspensions])
+        verdicts = {susp: v.verdict() for susp, v in zip(suspensions, tested)}
     except RoadFriendlyError as exc:
-        verdicts = dict.fromkeys(initial_params, {"passed": None, "error": str(exc)})
-    for susp, params in initial_params.items():
-        rows.append({"suspension": susp, "road": "-", "road_friendly": verdicts[susp],
+        verdicts = dict.fromkeys(suspensions, {"passed": None, "error": str(exc)})
+    for (mode, susp), params in initial_params.items():
+        rows.append({"mode": mode, "suspension": susp, "road": "-",
+                     "road_friendly": verdicts[susp],
                      "design": f"initial set-up (Table {3 if susp == 'linear' else 4})"})
         jobs.append({**params, **iso.params})
     speed = jobs[0]["V"] if jobs else 50 / 3.6
@@ -186,23 +195,25 @@ def standards_check(executor, results: list[OptimizationResult], problems,
     for row, params in zip(rows, jobs):
         by_speed.setdefault(params["V"], []).append((row, params))
     for v, group in by_speed.items():
-        outcomes = executor.map_runs([params for _, params in group], DEFAULT_LENGTH / v)
-        for (row, _), (indices, error) in zip(group, outcomes):
-            row.update({"indices": indices, "error": error})
+        outcomes = run_realizations(executor, [params for _, params in group],
+                                    DEFAULT_LENGTH / v, DEFAULT_REALIZATIONS)
+        for (row, _), (summary, error) in zip(group, outcomes):
+            row.update({"indices": summary, "error": error})
     return {"iso": {"road": iso.text, "speed_kmh": speed * 3.6, "length_m": DEFAULT_LENGTH,
-                    "rows": rows}}
+                    "realizations": DEFAULT_REALIZATIONS, "rows": rows}}
 
 
 def initial_setups(executor, problems) -> dict:
-    """Road damage and ride of the study's initial set-ups (Tables 3, 4) on each road.
+    """Road damage and ride of the study's initial set-ups (Tables 3, 4) on each road, in each
+    mode (keys ``mode/suspension/road``).
 
-    Only the suspension comes from Table 3/4: vehicle, tyres and road stay those of the
-    optimisation (of the first problem of each suspension and road), so that the comparison
-    isolates the suspension design.
+    Only the suspension comes from Table 3/4: vehicle, tyres, road and mode stay those of the
+    optimisation (of the first problem of each mode, suspension and road), so that the
+    comparison isolates the suspension design.
     """
     firsts: dict = {}
     for p in problems:
-        firsts.setdefault(f"{p.suspension}/{p.road}", p)
+        firsts.setdefault(f"{p.mode}/{p.suspension}/{p.road}", p)
     by_duration: dict = {}  # one batch per run duration
     for key, p in firsts.items():
         by_duration.setdefault(p.duration, []).append(key)

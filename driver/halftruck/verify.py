@@ -100,7 +100,7 @@ def _verify_points(results, executor, log, de_kw) -> dict:
     out = {}
     todo = []
     for i, r in enumerate(results, 1):
-        key = f"{r.suspension}/{r.road}/{r.s:.4f}"
+        key = r.point_key
         if r.feasible:
             todo.append((i, key, r))
         out[key] = {"skipped": "infeasible point"}

@@ -197,6 +197,20 @@ def iso_lines(gd_n0: float, waviness: float, n_min: float, n_max: float, length:
     return bins, amps
 
 
+_line_cache: dict = {}
+
+
+def _iso_line_arrays(gd_n0, waviness, n_min, n_max, length):
+    """:func:`iso_lines` as backend arrays, cached per process: they depend on the road's PSD
+    and tile only, not on its seed, and a study draws many seeds of one road."""
+    key = (gd_n0, waviness, n_min, n_max, length)
+    hit = _line_cache.get(key)
+    if hit is None:
+        bins, amps = iso_lines(gd_n0, waviness, n_min, n_max, length)
+        hit = _keep(_line_cache, key, (_jit.array(bins), _jit.array(amps)))
+    return hit
+
+
 def iso_tile_phases(seed: int, tile: int, count: int) -> list[float]:
     """The ``count`` phases [rad] of tile ``tile``: ``2 pi u`` with ``u`` the uniforms of
     ``random.Random(2**63 + seed * 2**21 + tile)`` (the Mersenne Twister stream the standard
@@ -302,14 +316,14 @@ def iso_road_samples(p: dict, n: int):
     n = max(int(n), 2 * len(hit) if hit is not None else 0)
     size = iso_tile_length(dx, p["road_n_min"])
     hop = size // 2
-    bins, amps = iso_lines(gd, p["road_waviness"], p["road_n_min"], p["road_n_max"], size * dx)
-    bins_a, amps_a = _jit.array(bins), _jit.array(amps)
+    bins_a, amps_a = _iso_line_arrays(gd, float(p["road_waviness"]), float(p["road_n_min"]),
+                                      float(p["road_n_max"]), size * dx)
     re, im = _jit.zeros(size), _jit.zeros(size)
     tw_re, tw_im = _jit.zeros(size // 2), _jit.zeros(size // 2)
     fft_twiddles(size, tw_re, tw_im)
     z = _jit.zeros(n)
     for tile in range((n - 1) // hop + 2):
-        phases = _jit.array(iso_tile_phases(p["road_seed"], tile, len(bins)))
+        phases = _jit.array(iso_tile_phases(p["road_seed"], tile, len(bins_a)))
         _fill_tile(re, im, bins_a, amps_a, phases)
         inverse_fft(re, im, tw_re, tw_im)
         _add_windowed(z, re, (tile - 1) * hop)

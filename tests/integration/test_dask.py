@@ -170,7 +170,8 @@ def test_ctrl_c_on_the_embedded_cluster_stops_the_jobs_and_the_rerun_resumes(fmu
     # A terminal's Ctrl-C reaches the whole process group: the workers must ignore it and the
     # command decide (the jobs checkpoint and end; exit status 130; the rerun resumes).
     args = [sys.executable, "-m", "halftruck", "sweep", "--suspension", "linear", "--road",
-            "sine", "--s", "0.1,0.15,0.2", "--generations", "20", "--executor", "dask",
+            "sine", "--s", "0.1,0.15,0.2", "--mode", "paper", "--generations", "20",
+            "--executor", "dask",
             "--workers", "2", "--fmu", str(fmu_path), "--out", str(tmp_path / "dask")]
     env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(cache_dir)}
     proc = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE,

@@ -114,17 +114,18 @@ def test_sweep_tables_resume_and_verify(fmu_path, tmp_path, cache_dir):
     env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(cache_dir)}
     out = tmp_path / "sw"
     args = ["sweep", "--suspension", "linear,nonlinear", "--road", "bump", "--s", "0.05,0.15",
-            *SMALL, "--workers", "2", "--fmu", str(fmu_path), "--out", str(out)]
+            "--mode", "paper", *SMALL, "--workers", "2", "--fmu", str(fmu_path), "--out",
+            str(out)]
     first = _cli(*args, cwd=tmp_path, env=env)
     assert first.returncode == 0, first.stderr
     data = json.loads((out / "sweep.json").read_text())
     pts = {(p["suspension"], p["s"]): p for p in data["points"]}
     assert pts[("nonlinear", 0.05)]["feasible"] is False  # stiffest springs deflect > 0.05 m
     assert pts[("linear", 0.15)]["feasible"] is True
-    for name in ("tables.md", "table_linear_bump.csv", "table_nonlinear_bump.csv",
-                 "road_damage_vs_s_bump.png", "report.md"):
+    for name in ("tables.md", "table_paper_linear_bump.csv", "table_paper_nonlinear_bump.csv",
+                 "road_damage_vs_s_paper_bump.png", "report.md"):
         assert (out / name).exists(), name
-    result = out / "points" / "linear_bump_s0.1500" / "result.json"
+    result = out / "points" / "paper_linear_bump_s0.1500" / "result.json"
     stamp = result.stat().st_mtime_ns
     second = _cli(*args, cwd=tmp_path, env=env)
     assert second.returncode == 0 and second.stderr.count("finished earlier, kept") == 4
@@ -133,11 +134,11 @@ def test_sweep_tables_resume_and_verify(fmu_path, tmp_path, cache_dir):
                "--fmu", str(fmu_path), cwd=tmp_path, env=env)
     assert ver.returncode == 0, ver.stderr
     verify = json.loads((out / "verify.json").read_text())
-    assert "refined_gap_pct" in verify["linear/bump/0.1500"]
+    assert "refined_gap_pct" in verify["paper/linear/bump/0.1500"]
     point = json.loads(result.read_text())
-    assert verify["linear/bump/0.1500"]["ga_gap_pct"] == pytest.approx(
-        100 * (point["ga"]["design"]["road_damage"] - verify["linear/bump/0.1500"][
-            "de_road_damage"]) / verify["linear/bump/0.1500"]["de_road_damage"])
+    assert verify["paper/linear/bump/0.1500"]["ga_gap_pct"] == pytest.approx(
+        100 * (point["ga"]["design"]["road_damage"] - verify["paper/linear/bump/0.1500"][
+            "de_road_damage"]) / verify["paper/linear/bump/0.1500"]["de_road_damage"])
     assert "GA gap to DE" in (out / "tables.md").read_text()
 
 

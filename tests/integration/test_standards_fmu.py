@@ -100,13 +100,18 @@ def test_road_friendly_and_speeds_commands(fmu_path, tmp_path, cache_dir, monkey
     assert (out / "road_friendly.png").stat().st_size > 10_000
     sp = tmp_path / "sp"
     assert main(["speeds", "--fmu", str(fmu_path), "--workers", "1", "--road", "iso:B,iso:D",
-                 "--speed", "40:80:20", "--length", "200", "--out", str(sp)]) == 0
+                 "--speed", "40:80:20", "--length", "200", "--realizations", "16",
+                 "--out", str(sp)]) == 0
     study = json.loads((sp / "speeds.json").read_text())
+    assert study["mode"] == "preloaded" and study["realizations"] == 16
     assert [p["road"] for p in study["points"]] == ["iso:B"] * 3 + ["iso:D"] * 3
-    b, d = study["points"][1]["indices"], study["points"][4]["indices"]
-    # Class D has 4^2 = 16 times class B's PSD: 4x the elevation, the response of a mildly
-    # nonlinear vehicle close to 4x too.
-    assert 2.5 < d["dlc_r"] / b["dlc_r"] < 5.0
+    b, d = study["points"][1], study["points"][4]
+    for row in (b, d):
+        x = row["dlc_r"]
+        assert x["realizations"] == 16 and x["ci95"][0] < x["mean"] < x["ci95"][1]
+    # Class D has 4^2 = 16 times class B's PSD on the same seeds: exactly 4x the elevation, the
+    # response of a mildly nonlinear vehicle close to 4x too.
+    assert 3.0 < d["dlc_r"]["mean"] / b["dlc_r"]["mean"] < 4.5
     assert "rear wheel loads the road most" in (sp / "report.md").read_text()
     assert (sp / "speeds.png").stat().st_size > 10_000
 
