@@ -198,9 +198,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     # Indices
     _nonneg("rho", 1.0, "1", "weight of the rear tyre in the road-damage index", upper=100.0),
     # Mode
-    ParamSpec("gravity", False, "", "false: paper mode (no gravity, all states start at zero); "
-              "true: preloaded mode (gravity, start at the static equilibrium, outputs are "
-              "deviations from it)", kind="boolean"),
+    ParamSpec("gravity", False, "", "false: paper mode, the study's model (no gravity, all "
+              "states start at zero, a linear tyre that may pull on the road); true: preloaded "
+              "mode, the loaded truck (gravity, start at the static equilibrium, outputs are "
+              "deviations from it, tyres leave the road instead of pulling)", kind="boolean"),
     # Road
     ParamSpec("road", ROAD_SINE, "", "road profile: 1 sine, 2 bump, 3 random (eq. 8-9), "
               "4 ISO 8608 random, 5 measured profile (road_file)", kind="integer",

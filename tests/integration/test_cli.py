@@ -250,3 +250,27 @@ def test_validate_checks_lift_off_and_the_spectral_figures(fmu_path, tmp_path, c
     report = (out / "report.md").read_text()
     assert "Long ISO 8608 roads against the exact spectral figures" in report
     assert "| liftoff_f |" in report
+
+
+def test_simulate_on_an_iso_road_reports_the_mean_and_interval_of_its_realisations(
+        fmu_path, tmp_path, cache_dir, monkeypatch):
+    import numpy as np
+
+    from halftruck.fmu_runner import FmuRunner
+
+    monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
+    out = tmp_path / "iso"
+    assert main(["simulate", "--fmu", str(fmu_path), "--road", "iso:D:5", "--speed", "60",
+                 "--duration", "3", "--realizations", "6", "--out", str(out)]) == 0
+    rec = json.loads((out / "indices.json").read_text())
+    assert rec["mode"] == "preloaded"
+    dlc = rec["indices"]["dlc_r"]
+    # Independently: the same six seeds, one run each.
+    with FmuRunner(fmu_path) as runner:
+        values = [runner.run({"road": 4, "iso_class": 4, "road_seed": s, "V": 60 / 3.6,
+                              "gravity": True}, 3.0).indices["dlc_r"] for s in range(5, 11)]
+    assert dlc["realizations"] == 6 and dlc["mean"] == pytest.approx(np.mean(values), rel=1e-12)
+    half = 2.570581835636314 * np.std(values, ddof=1) / np.sqrt(6)  # t(5), 97.5 %
+    assert dlc["ci95"] == pytest.approx([np.mean(values) - half, np.mean(values) + half],
+                                        rel=1e-9)
+    assert rec["first_realization"]["dlc_r"] == pytest.approx(values[0], rel=1e-12)

@@ -109,7 +109,13 @@ def test_sensitivity_runs_sobol_and_morris_and_writes_its_files(fmu_path, tmp_pa
                  "--length", "60", "--workers", "2", "--out", str(out)])
     assert code == 0
     rec = json.loads((out / "sensitivity.json").read_text())
-    assert rec["sobol"]["runs"] == 2 * 8 * (3 + 2) and rec["morris"]["runs"] == 4 * (3 + 1)
+    k = rec["realizations"]  # every sample on the same K realisations of the ISO road
+    assert k == 4 and rec["mode"] == "preloaded"
+    assert rec["sobol"]["runs"] == 2 * 8 * (3 + 2) * k and rec["morris"]["runs"] == 4 * (3 + 1) * k
+    for output in ("road_damage", "dlc", "ride_rms_w"):
+        assert 0.0 <= rec["noise_share"][output] <= 1.0
+        d = rec["design"][output]
+        assert d["realizations"] == 128 and d["ci95"][0] < d["mean"] < d["ci95"][1]
     assert rec["params"]["k2"] == 3098210.0 and rec["params"]["V"] == pytest.approx(80 / 3.6)
     assert rec["duration_s"] == pytest.approx(60 / (80 / 3.6))
     for output in ("road_damage", "dlc", "ride_rms_w"):
