@@ -665,18 +665,15 @@ def cmd_simulate(args) -> int:
                      params.get("road_dx", PARAM_BY_NAME["road_dx"].default))
     _require_fmu(args.fmu)
     check_output_dir(args.out)
-    from .realizations import interval, is_random, realizations
+    from .realizations import is_random, realizations, summarize
 
     k = _realizations(args.realizations) if is_random({**defaults(), **params}) else 1
     with FmuRunner(args.fmu) as runner:
         run = runner.run(params, duration, output_interval=args.interval)
         # The series and plot are of the first realisation; the indices of all of them.
-        others = [runner.run(p, duration, outputs=()).indices
+        others = [(runner.run(p, duration, outputs=()).indices, "")
                   for p in realizations({**defaults(), **params}, k)[1:]]
-    summary = None
-    if k > 1:
-        every = [run.indices, *others]
-        summary = {name: interval([ind[name] for ind in every]) for name in run.indices}
+    summary = summarize([(run.indices, ""), *others])[0] if k > 1 else None
     ensure_output_dir(args.out)
     table = run.to_structured()
     names = table.dtype.names

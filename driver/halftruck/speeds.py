@@ -32,7 +32,7 @@ from .spectral import SpectralError, check_linear, spectral_figures
 
 #: Quantities drawn against speed: index name -> (axis label, scale).
 PLOTTED = {"road_damage": ("road damage [10^13 N^4]", 1e-13),
-           "road_stress_r": ("rear road-stress factor mean((W+F)^4)/W^4 [-]", 1.0),
+           "road_stress_r": ("rear road-stress factor mean(P^4)/W^4, P = W - F_w [-]", 1.0),
            "dlc_r": ("rear DLC [-]", 1.0),
            "ride_rms_w": ("ISO 2631-1 weighted r.m.s. a_w [m/s^2]", 1.0)}
 #: Road length each run covers by default [m]: several of the longest ISO 8608 waves (90 m).
