@@ -665,7 +665,7 @@ def cmd_simulate(args) -> int:
                      params.get("road_dx", PARAM_BY_NAME["road_dx"].default))
     _require_fmu(args.fmu)
     check_output_dir(args.out)
-    from .realizations import is_random, realizations, summarize
+    from .realizations import is_random, plus_minus, realizations, summarize
 
     k = _realizations(args.realizations) if is_random({**defaults(), **params}) else 1
     with FmuRunner(args.fmu) as runner:
@@ -696,12 +696,11 @@ def cmd_simulate(args) -> int:
                 args.out / "simulation.png")
 
     def shown(name, fmt):
-        if summary is None:
-            return format(run.indices[name], fmt)
-        x = summary[name]
-        return f"{format(x['mean'], fmt)} (95 % {format(x['ci95'][0], fmt)}..{format(x['ci95'][1], fmt)})"
+        return (format(run.indices[name], fmt) if summary is None
+                else plus_minus(summary[name], fmt))
 
-    print(f"{mode_of(run.params)} mode" + (f", mean of {k} realisations" if k > 1 else "")
+    print(f"{mode_of(run.params)} mode" + (f", mean ± 95 % half-width of {k} realisations"
+                                           if k > 1 else "")
           + f": road_damage = {shown('road_damage', '.6g')} N^4, ride_rms_w = "
           f"{shown('ride_rms_w', '.6g')} m/s^2, DLC f/r = {shown('dlc_f', '.4f')}/"
           f"{shown('dlc_r', '.4f')} -> {args.out}\n{comfort}"

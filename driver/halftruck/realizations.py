@@ -112,6 +112,15 @@ def half_width_pct(s: dict) -> float | None:
     return 50.0 * (s["ci95"][1] - s["ci95"][0]) / abs(s["mean"])
 
 
+def plus_minus(x: dict, fmt: str = ".4g", scale: float = 1.0, half_fmt: str = ".2g") -> str:
+    """``mean ± half-width`` of an :func:`interval` (divided by ``scale``); the mean alone
+    without an interval."""
+    mean = format(x["mean"] / scale, fmt)
+    if x.get("ci95") is None:
+        return mean
+    return f"{mean} ± {format(0.5 * (x['ci95'][1] - x['ci95'][0]) / scale, half_fmt)}"
+
+
 def separated(a: dict, b: dict) -> bool:
     """Whether two intervals do not overlap (a difference that is significant at 95 %)."""
     if not a.get("ci95") or not b.get("ci95"):

@@ -25,7 +25,8 @@ from halftruck_phys.parameters import SUSPENSION_NAMES, defaults
 
 from .executors import map_tasks, runs_job
 from .modes import mode_of
-from .realizations import DEFAULT_REALIZATIONS, realizations, separated, summarize
+from .realizations import (DEFAULT_REALIZATIONS, plus_minus, realizations, separated,
+                           summarize)
 from .records import jsonable
 from .road_spec import RoadSpec
 from .spectral import SpectralError, check_linear, spectral_figures
@@ -141,12 +142,6 @@ class SpeedStudy:
         return buf.getvalue()
 
     def table_markdown(self) -> str:
-        def pm(x, fmt, scale=1.0):
-            if x["ci95"] is None:
-                return format(x["mean"] / scale, fmt)
-            half = 0.5 * (x["ci95"][1] - x["ci95"][0]) / scale
-            return f"{format(x['mean'] / scale, fmt)} ± {format(half, fmt)}"
-
         lines = ["| road | speed [km/h] | road damage [10^13 N^4] | road stress r | DLC f | "
                  "DLC r | lift-off f / r [%] | a_w [m/s^2] | VDV [m/s^1.75] | MTVV [m/s^2] | "
                  "ISO 2631-1 method |",
@@ -159,6 +154,7 @@ class SpeedStudy:
             method = evaluation_method(p.mean("crest_factor_w"), p.mean("ride_rms_w"),
                                        p.mean("mtvv"), p.mean("vdv_w"),
                                        self.stop_time(p.speed_kmh))["method"]
+            pm = plus_minus
             lines.append(f"| {p.road} | {p.speed_kmh:g} | {pm(x['road_damage'], '.4g', 1e13)} | "
                          f"{pm(x['road_stress_r'], '.4f')} | {pm(x['dlc_f'], '.4f')} | "
                          f"{pm(x['dlc_r'], '.4f')} | {100 * p.mean('liftoff_f'):.3g} / "

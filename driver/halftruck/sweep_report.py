@@ -20,6 +20,7 @@ from halftruck_phys.statics import cubic_spring_deflection
 from .files import atomic_write, save_figure, write_json
 from .ga import GASettings
 from .modes import MODE_TEXT, MODES
+from .realizations import plus_minus
 from .problem import SuspensionProblem
 from .results import OptimizationResult
 from .road_spec import road_slug
@@ -136,11 +137,8 @@ def conclusions(comp: dict) -> list[dict]:
 
 
 def _pm(x: dict, scale=1.0, digits=4) -> str:
-    """A mean with its 95 % half-width (:func:`halftruck.realizations.interval`), scaled."""
-    if x.get("ci95") is None:
-        return _fmt(x["mean"], scale, digits)
-    half = 0.5 * (x["ci95"][1] - x["ci95"][0])
-    return f"{_fmt(x['mean'], scale, digits)} ± {_fmt(half, scale, 2)}"
+    """A mean with its 95 % half-width, scaled (:func:`halftruck.realizations.plus_minus`)."""
+    return plus_minus(x, f".{digits}g", scale)
 
 
 def _fmt(v, scale=1.0, digits=4):
