@@ -188,6 +188,7 @@ class ParetoResult:
                                             "generations_run", "evaluations", "stalled",
                                             "single_objective", "annex", "problem",
                                             "settings", "model", "wall_time_s")}
+        d["mode"] = self.problem.get("mode")  # the problem's own record (SuspensionProblem)
         d["objectives"] = self.objectives
         d["front"] = [p.to_dict() for p in self.front]
         return jsonable(d)

@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 
 from .files import atomic_write, save_figure
 from .front import best_within
+from .modes import mode_of
 from .objectives import OBJECTIVES
 
 #: Relaxations of one objective above its minimum that the trade-off table prices.
@@ -140,7 +141,10 @@ def report(result, verify: dict | None = None) -> str:
              f"deflection s <= {p['s']:g} m, travel <= {p['travel_limit']:g} m"
              + (", Annex II conditions (linearised)" if p.get("road_friendly") else "")
              + f", {p['duration']:g} s at {p['base_params']['V'] * 3.6:.4g} km/h, "
-             f"{'preloaded' if p['base_params'].get('gravity') else 'paper'} mode.", "",
+             f"{mode_of(p['base_params'])} mode"
+             + (f", every design on the same {p['realizations']} realisations of the road "
+                f"(its objectives their means)" if p.get("realizations", 1) > 1 else "")
+             + ".", "",
              f"{s['algorithm'].upper()} (pymoo, constraint domination), population "
              f"{s['population']}, seed {s['seed']}: {result.message}; "
              f"{result.evaluations} simulations in {result.wall_time_s:.1f} s.", ""]

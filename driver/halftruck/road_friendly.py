@@ -292,7 +292,8 @@ class RoadFriendlyResult:
     def to_dict(self) -> dict:
         return jsonable({
             "standard": "Council Directive 96/53/EC, Annex II (sections 2-4)",
-            "passed": self.passed, "frequency_hz": self.frequency_hz,
+            # The test is defined at maximum load under gravity: always the loaded truck.
+            "mode": "preloaded", "passed": self.passed, "frequency_hz": self.frequency_hz,
             "damping_mean": self.damping_mean, "damping_removed": self.damping_removed,
             "checks": self.checks, "suspension": {k: self.params[k] for k in SUSPENSION_NAMES},
             "tests": [t.to_dict() for t in self.tests], "linearised": self.modal,
