@@ -105,13 +105,6 @@ def means(summary: dict) -> dict:
     return {name: s["mean"] for name, s in summary.items()}
 
 
-def half_width_pct(s: dict) -> float | None:
-    """The interval's half-width over the mean [%] (None without an interval or a mean)."""
-    if not s.get("ci95") or s["mean"] == 0:
-        return None
-    return 50.0 * (s["ci95"][1] - s["ci95"][0]) / abs(s["mean"])
-
-
 def plus_minus(x: dict, fmt: str = ".4g", scale: float = 1.0, half_fmt: str = ".2g") -> str:
     """``mean ± half-width`` of an :func:`interval` (divided by ``scale``); the mean alone
     without an interval."""
