@@ -193,16 +193,21 @@ class ReferenceModel:
         return (self.k_tyre * (r[..., [0, 2]] - q[..., 2:4])
                 + self.c_tyre * (r[..., [1, 3]] - v[..., 2:4]))
 
+    def _forces(self, q: np.ndarray, v: np.ndarray, tyre: np.ndarray) -> np.ndarray:
+        """Generalised forces [N, N m] of the suspension, gravity and the tyre forces ``tyre``
+        on the wheels, for states of shape (4,) or (n, 4)."""
+        d = q @ self.G.T
+        force = -(v @ self.C_susp.T) - q @ self.K_susp.T - (self.k_cubic * d**3) @ self.G - self.gvec
+        force[..., 2:4] += tyre
+        return force
+
     def rhs(self, t: float, x: np.ndarray, on_road=(True, True)) -> np.ndarray:
         """Motion (8 states), the Wk filter states and the running mean square of a_w;
         ``on_road``: which tyres touch the road (a tyre in the air exerts no force)."""
         q, v = x[:4], x[4:8]
         xf, e = x[8:8 + self.n_wk], x[8 + self.n_wk]
         r = self.road(t)[0]
-        tyre = self.tyre_forces(q, v, r) * np.asarray(on_road, dtype=float)
-        force = (-self.C_susp @ v - self.K_susp @ q - self.G.T @ (self.k_cubic * (self.G @ q) ** 3)
-                 - self.gvec)
-        force[2:4] += tyre
+        force = self._forces(q, v, self.tyre_forces(q, v, r) * np.asarray(on_road, dtype=float))
         acc = self.Minv @ force
         a, b, c, d = self.wk
         a_w = (c @ xf)[0] + d[0, 0] * acc[0]
@@ -296,12 +301,9 @@ class ReferenceModel:
         v = x[:, 4:8]
         xf = x[:, 8:8 + self.n_wk]
         r = self.road(t)
-        d = q @ self.G.T
         tyre_raw = self.tyre_forces(q, v, r)  # the force each tyre would exert on the road
         tyre = tyre_raw * on_road
-        force = (-v @ self.C_susp.T - q @ self.K_susp.T - (self.k_cubic * d**3) @ self.G
-                 - self.gvec)
-        force[:, 2:4] += tyre
+        force = self._forces(q, v, tyre)
         acc = force @ self.Minv.T
         dq = q - self.q_eq
         defl = dq @ self.G.T

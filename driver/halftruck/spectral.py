@@ -15,7 +15,8 @@ transfer ``H_x`` has the variance
     sigma_x^2 = int_{n_min}^{n_max} |H_x(2 pi n V)|^2 Gd(n) dn
 
 evaluated by composite Simpson on a geometric grid fine enough to resolve every resonance
-(:data:`POINTS_PER_DECADE`; a grid twice as fine changes no figure by more than 1e-6, tested).
+(:data:`POINTS_PER_DECADE`; a grid four times as fine changes no figure by more than 1e-9,
+tested).
 The outputs: the dynamic wheel loads ``F_w = k_t (y_u - y_r) + c_t (y_u' - y_r')`` (DLC =
 sigma / W), the tyre spring forces (``road_damage = 3 (sigma_tf^4 + rho sigma_tr^4)``, the mean
 fourth power of a Gaussian), the road-stress factor ``1 + 6 DLC^2 + 3 DLC^4`` (the mean fourth
@@ -140,7 +141,8 @@ def wk_response(f_hz: np.ndarray) -> np.ndarray:
     return h
 
 
-def frequency_response(params: dict, omega: np.ndarray) -> dict:
+def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | None = None
+                       ) -> dict:
     """Complex responses per unit road height under the front wheel at angular frequencies
     ``omega`` [rad/s], the rear wheel seeing the road ``(a1 + a2) / V`` later.
 
@@ -150,10 +152,11 @@ def frequency_response(params: dict, omega: np.ndarray) -> dict:
         ``F_wf``, ``F_wr``, ``F_tf``, ``F_tr`` [N/m], ``a_s``, ``a_w`` [1/s^2], ``defl_f``,
         ``defl_r`` and ``y_s``, ``theta``, ``y_uf``, ``y_ur`` [m/m, rad/m]: arrays like
         ``omega``; the signal is ``Im(H y_r e^(i w t))`` for a road ``y_r sin(w t)``.
+        ``model``: the :class:`ReferenceModel` of ``params`` when the caller has it.
     """
     p = {**defaults(), **params}
     omega = np.asarray(omega, dtype=float)
-    rm = ReferenceModel({**p, "gravity": False})
+    rm = model or ReferenceModel({**p, "gravity": False})
     tau = (p["a1"] + p["a2"]) / p["V"]
     road = np.stack([np.ones_like(omega), np.exp(-1j * omega * tau)], axis=-1)  # (N, 2)
     tyre = rm.k_tyre + 1j * omega[:, None] * rm.c_tyre  # (N, 2)
@@ -204,14 +207,15 @@ def spectral_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE
     count += count % 2  # Simpson: an even number of intervals
     n = np.geomspace(n_min, n_max, count + 1)
     gd = iso_gd_n0(p) * (n / ISO_N0) ** (-p["road_waviness"])
-    transfer = frequency_response(p, 2.0 * np.pi * n * v)
+    rm = ReferenceModel({**p, "gravity": False})  # the matrices; its own static wheel loads
+    transfer = frequency_response(p, 2.0 * np.pi * n * v, rm)
     sigma, bandwidth = {}, {}  # of the signals, and the equivalent bandwidths [cycle/m]
     for name in SIGNALS:
         psd = np.abs(transfer[name]) ** 2 * gd  # [unit^2 / (cycle/m)]
         var = float(simpson(psd, x=n))
         sigma[name] = math.sqrt(var)
         bandwidth[name] = var**2 / float(simpson(psd**2, x=n)) if var > 0 else math.inf
-    w_f, w_r = ReferenceModel({**p, "gravity": False}).wheel_loads
+    w_f, w_r = rm.wheel_loads
     dlc_f, dlc_r = sigma["F_wf"] / w_f, sigma["F_wr"] / w_r
     figures = {
         "dlc_f": dlc_f, "dlc_r": dlc_r,

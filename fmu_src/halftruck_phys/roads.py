@@ -198,6 +198,7 @@ def iso_lines(gd_n0: float, waviness: float, n_min: float, n_max: float, length:
 
 
 _line_cache: dict = {}
+_table_cache: dict = {}
 
 
 def _iso_line_arrays(gd_n0, waviness, n_min, n_max, length):
@@ -208,6 +209,18 @@ def _iso_line_arrays(gd_n0, waviness, n_min, n_max, length):
     if hit is None:
         bins, amps = iso_lines(gd_n0, waviness, n_min, n_max, length)
         hit = _keep(_line_cache, key, (_jit.array(bins), _jit.array(amps)))
+    return hit
+
+
+def _tile_tables(size: int):
+    """The FFT twiddles and the window of a tile of ``size`` samples, cached per process
+    (every realisation of a road uses the same ones)."""
+    hit = _table_cache.get(size)
+    if hit is None:
+        tw_re, tw_im, window = _jit.zeros(size // 2), _jit.zeros(size // 2), _jit.zeros(size)
+        fft_twiddles(size, tw_re, tw_im)
+        _fill_window(window)
+        hit = _keep(_table_cache, size, (tw_re, tw_im, window))
     return hit
 
 
@@ -283,13 +296,21 @@ def _fill_tile(re, im, bins, amps, phases):
 
 
 @kernel
-def _add_windowed(z, tile, first):
-    """``z[first + i] += sin(pi i / N) tile[i]`` where ``0 <= first + i < len(z)``."""
+def _fill_window(out):
+    """The tiles' window ``sin(pi i / N)``, ``N = len(out)``."""
+    n = len(out)
+    for i in range(n):
+        out[i] = math.sin(math.pi * i / n)
+
+
+@kernel
+def _add_windowed(z, tile, window, first):
+    """``z[first + i] += window[i] tile[i]`` where ``0 <= first + i < len(z)``."""
     n = len(tile)
     lo = 0 if first >= 0 else -first
     hi = min(n, len(z) - first)
     for i in range(lo, hi):
-        z[first + i] += math.sin(math.pi * i / n) * tile[i]
+        z[first + i] += window[i] * tile[i]
 
 
 @kernel
@@ -318,15 +339,14 @@ def iso_road_samples(p: dict, n: int):
     hop = size // 2
     bins_a, amps_a = _iso_line_arrays(gd, float(p["road_waviness"]), float(p["road_n_min"]),
                                       float(p["road_n_max"]), size * dx)
+    tw_re, tw_im, window = _tile_tables(size)
     re, im = _jit.zeros(size), _jit.zeros(size)
-    tw_re, tw_im = _jit.zeros(size // 2), _jit.zeros(size // 2)
-    fft_twiddles(size, tw_re, tw_im)
     z = _jit.zeros(n)
     for tile in range((n - 1) // hop + 2):
         phases = _jit.array(iso_tile_phases(p["road_seed"], tile, len(bins_a)))
         _fill_tile(re, im, bins_a, amps_a, phases)
         inverse_fft(re, im, tw_re, tw_im)
-        _add_windowed(z, re, (tile - 1) * hop)
+        _add_windowed(z, re, window, (tile - 1) * hop)
     _shift(z, z[0])
     return _keep(_iso_cache, key, z)
 
