@@ -129,3 +129,21 @@ def test_a_preloaded_tyre_leaves_the_road_and_never_pulls():
     paper_ref = simulate_reference({**params, "gravity": False}, t_end, t)
     assert min(paper_ref.series["P_f"]) < 0.0
     assert paper["liftoff_f"] == pytest.approx(paper_ref.indices["liftoff_f"], rel=0.03)
+
+
+def test_the_cubic_spring_bump_optimum_is_28_times_worse_on_the_loaded_truck():
+    # The nonlinear bump optimum at s = 0.11 m: no linear stiffness, only cubic terms.
+    # About the unloaded point (paper mode) a cubic spring has no stiffness; under load it is
+    # stiff. The shipped model and the independent reference must agree in both modes.
+    design = {"k1": 0.0, "k2": 6.479e7, "k3": 0.0, "k4": 4.164e7, "c_sf": 5000.0,
+              "c_sr": 5000.0, "road": 2}
+    damage = {}
+    for gravity in (False, True):
+        params = {**design, "gravity": gravity}
+        out = outputs_of(params, 5.0)
+        ref = simulate_reference(params, 5.0, [5.0])
+        assert out["road_damage"] == pytest.approx(ref.indices["road_damage"], rel=1e-5)
+        damage[gravity] = out["road_damage"]
+    assert damage[False] == pytest.approx(3.11e13, rel=5e-3)
+    assert damage[True] == pytest.approx(8.82e14, rel=5e-3)
+    assert 25 < damage[True] / damage[False] < 31
