@@ -28,7 +28,7 @@ def main() -> int:
     parser.add_argument("--fmu", type=Path, default=ROOT / "models" / "HalfTruck.fmu")
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
-    from halftruck import host_check as hc
+    from halftruck.fmu import host_check as hc
 
     figures = {"fmu_size_kib": args.fmu.stat().st_size / 1024}
     with tempfile.TemporaryDirectory() as tmp:

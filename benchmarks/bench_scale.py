@@ -46,8 +46,8 @@ def timed(fn) -> float:
 
 def job(local, item, log):
     """One short optimisation (a job of the job-throughput figure)."""
-    from halftruck.ga import GASettings
-    from halftruck.optimize import optimize
+    from halftruck.optim.ga import GASettings
+    from halftruck.studies.optimize import optimize
 
     problem, seed = item
     return optimize(problem, local, GASettings(generations=15, refine=False, seed=seed,
@@ -101,9 +101,9 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
 
-    from halftruck.dask_executor import DaskExecutor
-    from halftruck.executors import ProcessExecutor, SerialExecutor, map_tasks
-    from halftruck.problem import SuspensionProblem
+    from halftruck.execution.dask_executor import DaskExecutor
+    from halftruck.execution.executors import ProcessExecutor, SerialExecutor, map_tasks
+    from halftruck.optim.problem import SuspensionProblem
 
     problem = SuspensionProblem("nonlinear", "sine", 0.15)
     rng = np.random.default_rng(0)

@@ -65,7 +65,7 @@ def startup(fmu: Path, cache: Path, numba_cache: Path | None = None) -> float:
     if numba_cache is not None:
         env["NUMBA_CACHE_DIR"] = str(numba_cache)
     code = (
-        "import time, sys; from halftruck.fmu_runner import FmuRunner;"
+        "import time, sys; from halftruck.fmu.runner import FmuRunner;"
         f"t0 = time.perf_counter(); r = FmuRunner({str(fmu)!r}, cache_dir={str(cache)!r});"
         "r.run({}, 10.0); print(time.perf_counter() - t0)"
     )
@@ -81,8 +81,8 @@ def main() -> int:
     parser.add_argument("--cycles", type=int, default=2000)
     args = parser.parse_args()
 
-    from halftruck.fmu_runner import FmuRunner
-    from halftruck.reference import ReferenceModel
+    from halftruck.fmu.runner import FmuRunner
+    from halftruck.model.reference import ReferenceModel
     from halftruck_phys import HalfTruckModel
     from halftruck_phys import kernel as K
     from halftruck_phys.parameters import TABLE4_NONLINEAR

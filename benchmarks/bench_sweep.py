@@ -41,12 +41,13 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=5, help="front/optimize repeats (5)")
     args = parser.parse_args()
 
-    from halftruck.executors import SerialExecutor, make_executor
-    from halftruck.evaluation import Evaluator
-    from halftruck.ga import GASettings
-    from halftruck.problem import SuspensionProblem
-    from halftruck.study import STUDY_S
-    from halftruck.sweep import run_sweep, sweep_problems
+    from halftruck.execution.executors import SerialExecutor
+    from halftruck.execution.factory import make_executor
+    from halftruck.optim.evaluation import Evaluator
+    from halftruck.optim.ga import GASettings
+    from halftruck.optim.problem import SuspensionProblem
+    from halftruck.model.study import STUDY_S
+    from halftruck.studies.sweep import run_sweep, sweep_problems
     from halftruck_phys import HalfTruckModel
 
     problem = SuspensionProblem("nonlinear", "sine", 0.15)
@@ -113,12 +114,13 @@ def main() -> int:
 
 def front_vs_optimize(fmu: Path, workers: int, repeats: int) -> dict:
     """Wall time per 1,000 designs of a 64 x 100 front and of a 20 x 100 GA, same executor."""
-    from halftruck.executors import make_executor
-    from halftruck.ga import GASettings
-    from halftruck.optimize import optimize
-    from halftruck.pareto import ParetoSettings, pareto_front
-    from halftruck.pareto_problem import ParetoProblem
-    from halftruck.problem import SuspensionProblem
+    from halftruck.execution.factory import make_executor
+    from halftruck.optim.ga import GASettings
+    from halftruck.studies.optimize import optimize
+    from halftruck.optim.nsga import ParetoSettings
+    from halftruck.studies.pareto import pareto_front
+    from halftruck.optim.pareto_problem import ParetoProblem
+    from halftruck.optim.problem import SuspensionProblem
 
     base = SuspensionProblem("linear", "sine", 0.15)
     problem = ParetoProblem(base, "road_damage,ride_rms_w")

@@ -33,8 +33,8 @@ def test_importing_the_driver_leaves_the_matplotlib_backend_alone():
     import subprocess
     import sys
 
-    code = ("import matplotlib, halftruck.validate, halftruck.plots, halftruck.sweep_report, "
-            "halftruck.records; print(matplotlib.get_backend())")
+    code = ("import matplotlib, halftruck.studies.validate, halftruck.reports.plots, halftruck.reports.sweep_report, "
+            "halftruck.records.simulation; print(matplotlib.get_backend())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={**os.environ, "MPLBACKEND": "svg"})
     assert out.returncode == 0, out.stderr
@@ -43,20 +43,21 @@ def test_importing_the_driver_leaves_the_matplotlib_backend_alone():
 
 def test_an_interrupted_verify_does_not_claim_a_checkpoint(monkeypatch, tmp_path, capsys):
     import halftruck.cli as cli
+    import halftruck.cli.optimization as commands
 
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "cmd_verify", interrupted)
+    monkeypatch.setattr(commands, "cmd_verify", interrupted)
     assert cli.main(["verify", str(tmp_path)]) == 130
     err = capsys.readouterr().err
     assert "keeps no checkpoint" in err and "resume" not in err
 
 
 def test_objectives_and_default_ranges_are_documented_as_the_code_has_them():
-    from halftruck.objectives import OBJECTIVES
-    from halftruck.pareto import ParetoSettings
-    from halftruck.sensitivity import DEFAULT_RANGES
+    from halftruck.optim.objectives import OBJECTIVES
+    from halftruck.optim.nsga import ParetoSettings
+    from halftruck.studies.sensitivity import DEFAULT_RANGES
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "optimization.md").read_text()
     for name, o in OBJECTIVES.items():

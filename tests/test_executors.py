@@ -6,8 +6,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from halftruck import interrupt
-from halftruck.executors import gather_tasks, map_tasks, run_task
+from halftruck.core import interrupt
+from halftruck.execution.executors import gather_tasks, map_tasks, run_task
 
 from analytic import AnalyticExecutor
 

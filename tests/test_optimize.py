@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from analytic import AnalyticExecutor
-from halftruck import interrupt
-from halftruck.design import Design
-from halftruck.files import FolderLock, OutputError
-from halftruck.ga import GASettings, fitness
-from halftruck.optimize import optimize
-from halftruck.problem import CONSTRAINTS, ProblemError, SuspensionProblem
-from halftruck.run_folder import CHECKPOINT, RESULT, RunFolderError
+from halftruck.core import interrupt
+from halftruck.records.design import Design
+from halftruck.storage.files import FolderLock, OutputError
+from halftruck.optim.ga import GASettings, fitness
+from halftruck.studies.optimize import optimize
+from halftruck.optim.problem import CONSTRAINTS, ProblemError, SuspensionProblem
+from halftruck.storage.run_folder import CHECKPOINT, RESULT, RunFolderError
 from halftruck_phys.parameters import G
 from halftruck_phys.statics import cubic_spring_deflection
 
@@ -412,7 +412,7 @@ def test_stall_stops_early():
 
 
 def test_s_grid_parsing():
-    from halftruck.sweep import parse_s_grid
+    from halftruck.studies.sweep import parse_s_grid
 
     assert parse_s_grid("0.05:0.23:0.02") == pytest.approx(np.arange(0.05, 0.2301, 0.02))
     assert len(parse_s_grid("0.05:0.23:0.02")) == 10
@@ -427,7 +427,7 @@ def test_s_grid_parsing():
                                          ("0.01:1e7:1e-3", "at most 2000"),
                                          ("20", "(0, 10] m")])
 def test_s_grids_that_collide_or_explode_are_refused_at_once(text, needle):
-    from halftruck.sweep import parse_s_grid
+    from halftruck.studies.sweep import parse_s_grid
 
     with pytest.raises(ValueError, match=needle.replace("(", r"\(").replace("]", r"\]")):
         parse_s_grid(text)
@@ -435,7 +435,7 @@ def test_s_grids_that_collide_or_explode_are_refused_at_once(text, needle):
 
 def test_the_sweep_report_takes_its_numbers_from_the_run(tmp_path):
     """Changed bounds, vehicle and GA settings must change the report's explanations."""
-    from halftruck.sweep import run_sweep, sweep_problems
+    from halftruck.studies.sweep import run_sweep, sweep_problems
 
     def report(bounds, params, settings, out):
         problems = sweep_problems(["linear", "nonlinear"], ["sine"], [0.2], bounds, params)
@@ -460,7 +460,7 @@ def test_the_sweep_report_takes_its_numbers_from_the_run(tmp_path):
 def test_checkpoints_are_written_first_then_by_time_and_always_when_forced():
     from types import SimpleNamespace
 
-    from halftruck.run_folder import Checkpointer
+    from halftruck.storage.run_folder import Checkpointer
 
     calls = []
     folder = SimpleNamespace(write_checkpoint=lambda o: calls.append(("write", len(o))),
@@ -488,8 +488,8 @@ def test_checkpoints_are_written_first_then_by_time_and_always_when_forced():
 def test_a_sweep_in_both_modes_says_which_conclusions_survive_the_load(tmp_path):
     """The cubic term 'helps' only about the unloaded point: the report must say so in numbers
     taken from this run, not from the study."""
-    from halftruck.modes import mode_of
-    from halftruck.sweep import run_sweep, sweep_problems
+    from halftruck.core.modes import mode_of
+    from halftruck.studies.sweep import run_sweep, sweep_problems
 
     def cost(p):
         # Paper mode: the cubic term lowers road damage; preloaded: no design is better than

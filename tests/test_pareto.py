@@ -12,17 +12,19 @@ import numpy as np
 import pytest
 
 from analytic import AnalyticExecutor
-from halftruck.front import (dominates, epsilon_gap, frozen_scale, hypervolume, knee_index,
+from halftruck.optim.front import (dominates, epsilon_gap, frozen_scale, hypervolume, knee_index,
                              non_dominated)
-from halftruck.front_verify import check_front, verification_levels
-from halftruck.ga import GASettings
-from halftruck.objectives import OBJECTIVES, parse_objectives
-from halftruck.pareto import ParetoResult, ParetoSettings, pareto_front, reference_partitions
-from halftruck.pareto_problem import ParetoProblem
-from halftruck.pareto_report import front_csv, report, tradeoffs
-from halftruck.problem import ProblemError, SuspensionProblem
-from halftruck.run_folder import CHECKPOINT
-from halftruck.sensitivity import (SensitivityError, check_ranges, default_ranges, gd_of_class,
+from halftruck.studies.front_verify import check_front, verification_levels
+from halftruck.optim.ga import GASettings
+from halftruck.optim.objectives import OBJECTIVES, parse_objectives
+from halftruck.optim.nsga import ParetoSettings, reference_partitions
+from halftruck.records.front import ParetoResult
+from halftruck.studies.pareto import pareto_front
+from halftruck.optim.pareto_problem import ParetoProblem
+from halftruck.reports.pareto_report import front_csv, report, tradeoffs
+from halftruck.optim.problem import ProblemError, SuspensionProblem
+from halftruck.storage.run_folder import CHECKPOINT
+from halftruck.studies.sensitivity import (SensitivityError, check_ranges, default_ranges, gd_of_class,
                                    run_sensitivity)
 from halftruck_phys.parameters import TABLE4_NONLINEAR, defaults
 

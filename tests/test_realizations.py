@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from analytic import AnalyticExecutor
-from halftruck.modes import ModeError, mode_of, with_mode
-from halftruck.realizations import (DEFAULT_REALIZATIONS, interval, realizations,
+from halftruck.core.modes import ModeError, mode_of, with_mode
+from halftruck.model.realizations import (DEFAULT_REALIZATIONS, interval, realizations,
                                     run_realizations, seeds, separated, summarize)
-from halftruck.road_spec import parse_roads
-from halftruck.speeds import report, run_speed_study
+from halftruck.model.road_spec import parse_roads
+from halftruck.reports.speeds import report
+from halftruck.studies.speeds import run_speed_study
 
 
 def test_interval_is_the_student_t_interval_of_the_mean():
@@ -93,9 +94,9 @@ def test_the_speed_report_names_a_worst_speed_only_where_the_intervals_separate(
 
 
 def test_an_optimum_on_a_random_road_is_judged_on_fresh_realisations():
-    from halftruck.ga import GASettings
-    from halftruck.optimize import optimize
-    from halftruck.problem import SuspensionProblem
+    from halftruck.optim.ga import GASettings
+    from halftruck.studies.optimize import optimize
+    from halftruck.optim.problem import SuspensionProblem
 
     seen = set()
 

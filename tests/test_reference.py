@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from halftruck.reference import ReferenceModel, simulate_reference
+from halftruck.model.reference import ReferenceModel, simulate_reference
 from model_runs import outputs_of
 from halftruck_phys import HalfTruckModel
 from halftruck_phys.parameters import G, TABLE3_LINEAR, TABLE4_NONLINEAR, defaults

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from halftruck.spectral import SpectralError, frequency_response, spectral_figures
+from halftruck.model.spectral import SpectralError, frequency_response, spectral_figures
 from model_runs import outputs_of, sampled
 from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 

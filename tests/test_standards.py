@@ -260,7 +260,7 @@ def test_a_smooth_ride_has_unit_road_stress_and_zero_dlc():
 
 
 def test_fmu_model_and_reference_ride_the_same_iso_road():
-    from halftruck.reference import simulate_reference
+    from halftruck.model.reference import simulate_reference
 
     params = {"road": 4, "iso_class": 5, "road_seed": 21, "V": 25.0}
     t = np.linspace(0.0, 1.0, 11)

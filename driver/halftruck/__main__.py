@@ -1,3 +1,3 @@
-from .cli import main
+from halftruck.cli import main
 
 raise SystemExit(main())

@@ -9,7 +9,7 @@ import zipfile
 
 import pytest
 
-import build_fmu
+from halftruck.fmu import build as build_fmu
 
 NO_SHIM = os.environ.get("HALFTRUCK_TEST_NO_SHIM") == "1"
 
@@ -44,7 +44,7 @@ def shim(has_shim):
 
 @pytest.fixture(scope="session")
 def runner(fmu_path, cache_dir):
-    from halftruck.fmu_runner import FmuRunner
+    from halftruck.fmu.runner import FmuRunner
 
     r = FmuRunner(fmu_path, cache_dir=cache_dir)
     yield r

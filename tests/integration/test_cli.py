@@ -227,7 +227,9 @@ def test_a_run_exports_as_fmpy_results_do(runner, tmp_path):
     assert [h.strip('"') for h in rows[0][:2]] == ["time", "y_s"] and len(rows) == 102
     assert float(rows[-1][0]) == pytest.approx(1.0)
     assert float(rows[-1][1]) == pytest.approx(run.series["y_s"][-1], rel=1e-6)
-    fig = run.plot()
+    from halftruck.reports.plots import run_figure
+
+    fig = run_figure(run)
     assert type(fig).__name__ == "Figure" and len(fig.axes) == 4
 
 
@@ -256,7 +258,7 @@ def test_simulate_on_an_iso_road_reports_the_mean_and_interval_of_its_realisatio
         fmu_path, tmp_path, cache_dir, monkeypatch):
     import numpy as np
 
-    from halftruck.fmu_runner import FmuRunner
+    from halftruck.fmu.runner import FmuRunner
 
     monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
     out = tmp_path / "iso"

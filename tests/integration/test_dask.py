@@ -12,12 +12,12 @@ import distributed
 import numpy as np
 import pytest
 
-from halftruck.dask_executor import DaskExecutor
-from halftruck.executors import ExecutorError, SerialExecutor
-from halftruck.ga import GASettings
-from halftruck.optimize import optimize
-from halftruck.problem import SuspensionProblem
-from halftruck.sweep import run_sweep, sweep_problems
+from halftruck.execution.dask_executor import DaskExecutor
+from halftruck.execution.executors import ExecutorError, SerialExecutor
+from halftruck.optim.ga import GASettings
+from halftruck.studies.optimize import optimize
+from halftruck.optim.problem import SuspensionProblem
+from halftruck.studies.sweep import run_sweep, sweep_problems
 
 SETTINGS = GASettings(population=10, generations=5, refine_evaluations=20, seed=3)
 
@@ -158,7 +158,7 @@ def test_without_dask_installed_the_cli_says_so_in_one_line(fmu_path, tmp_path, 
 
 
 def test_an_unreachable_scheduler_is_one_clear_error(fmu_path, monkeypatch):
-    monkeypatch.setattr("halftruck.dask_executor.CONNECT_TIMEOUT", 2.0)
+    monkeypatch.setattr("halftruck.execution.dask_executor.CONNECT_TIMEOUT", 2.0)
     with pytest.raises(ExecutorError, match="cannot reach the Dask scheduler at "
                                             "tcp://127.0.0.1:1"):
         DaskExecutor(fmu_path, scheduler="tcp://127.0.0.1:1")

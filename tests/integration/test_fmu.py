@@ -9,7 +9,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from halftruck.fmu_runner import INDEX_NAMES, FmuRunError, FmuRunner
+from halftruck.fmu.runner import INDEX_NAMES, FmuRunError, FmuRunner
 from halftruck_phys import OUTPUTS
 from halftruck_phys.parameters import PARAMETERS, TABLE4_NONLINEAR
 
@@ -224,7 +224,7 @@ def test_libcosim_runs_it_with_identical_outputs(fmu_path, runner):
 def test_rebuild_if_changed_keeps_an_fmu_of_the_same_sources(fmu_path, has_shim, tmp_path):
     import hashlib
 
-    import build_fmu
+    from halftruck.fmu import build as build_fmu
 
     before = hashlib.sha256(fmu_path.read_bytes()).hexdigest()
     assert build_fmu.up_to_date(fmu_path, shim=has_shim)

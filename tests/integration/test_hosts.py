@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from halftruck import host_check as hc
+from halftruck.fmu import host_check as hc
 
 CLEAN = {"PATH": hc.CLEAN_PATH}
 OUTPUTS = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r",
@@ -221,7 +221,7 @@ def test_fmpy_free_and_instantiate_again_in_one_process(fmu_path, shim):
 
 
 def test_runner_close_frees_and_a_new_runner_instantiates(fmu_path, cache_dir):
-    from halftruck.fmu_runner import FmuRunner
+    from halftruck.fmu.runner import FmuRunner
 
     results = []
     for _ in range(3):
@@ -256,7 +256,7 @@ def _fake_python(tmp_path, version, library):
 
 def test_every_failure_in_hosting_md_is_what_the_fmu_says(master, unzip, md, tmp_path):
     """Provoke each failure HOSTING.md lists and find its quoted fragment in the real message."""
-    from halftruck.export import FAILURES
+    from halftruck.fmu.export import FAILURES
 
     real_lib = subprocess.run(
         ["/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable, "-c",

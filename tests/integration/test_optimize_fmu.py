@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from halftruck.executors import ProcessExecutor, SerialExecutor
-from halftruck.ga import GASettings
-from halftruck.optimize import optimize
-from halftruck.problem import SuspensionProblem
+from halftruck.execution.executors import ProcessExecutor, SerialExecutor
+from halftruck.optim.ga import GASettings
+from halftruck.studies.optimize import optimize
+from halftruck.optim.problem import SuspensionProblem
 
 SMALL = ["--population", "8", "--generations", "4", "--no-refine"]
 
@@ -219,8 +219,8 @@ def test_a_killed_worker_ends_the_run_with_one_line(fmu_path, tmp_path, cache_di
 
 def test_workers_that_cannot_start_fail_at_once_with_the_reason(fmu_path, cache_dir,
                                                                    monkeypatch, tmp_path):
-    import halftruck.fmu_runner as fr
-    from halftruck.executors import ExecutorError
+    import halftruck.fmu.runner as fr
+    from halftruck.execution.executors import ExecutorError
 
     gone = tmp_path / "gone.fmu"  # the parent is made to skip extraction; workers find nothing
     monkeypatch.setattr(fr, "extract_cached", lambda *a, **k: None)
@@ -245,7 +245,7 @@ def test_an_unusable_cache_folder_is_one_line(fmu_path, tmp_path):
 
 
 def test_a_tampered_extraction_is_replaced_not_trusted(fmu_path, tmp_path):
-    from halftruck.fmu_runner import FmuRunner
+    from halftruck.fmu.runner import FmuRunner
 
     cache = tmp_path / "cache"
     with FmuRunner(fmu_path, cache_dir=cache) as r:
@@ -254,7 +254,7 @@ def test_a_tampered_extraction_is_replaced_not_trusted(fmu_path, tmp_path):
     kernel = next(folder.rglob("kernel.py"))
     kernel.write_text(kernel.read_text().replace("ds[8] = tf2 * tf2", "ds[8] = 0.0 * tf2"))
     # a fresh process: this one has the physics imported already
-    code = ("import sys; from halftruck.fmu_runner import FmuRunner; "
+    code = ("import sys; from halftruck.fmu.runner import FmuRunner; "
             "r = FmuRunner(sys.argv[1], cache_dir=sys.argv[2]); "
             "print(repr(r.run({'road': 2}, 5.0).indices['road_damage'])); r.close()")
     proc = subprocess.run([sys.executable, "-c", code, str(fmu_path), str(cache)],
@@ -290,8 +290,8 @@ def test_a_sweep_of_jobs_stopped_mid_way_resumes_to_the_serial_result(fmu_path, 
                                                                       tmp_path):
     import threading
 
-    from halftruck import interrupt
-    from halftruck.sweep import run_sweep, sweep_problems
+    from halftruck.core import interrupt
+    from halftruck.studies.sweep import run_sweep, sweep_problems
 
     problems = sweep_problems(["linear", "nonlinear"], ["sine"], [0.1, 0.15])
     settings = GASettings(population=10, generations=30, refine_evaluations=20)

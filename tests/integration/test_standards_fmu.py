@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from halftruck.cli import main
-from halftruck.fmu_runner import FmuRunError
-from halftruck.road_friendly import road_friendly_test
+from halftruck.fmu.runner import FmuRunError
+from halftruck.standards.road_friendly import road_friendly_test
 from halftruck_phys import HalfTruckModel
 from halftruck_phys.parameters import TABLE3_LINEAR
 
@@ -78,7 +78,7 @@ def test_annex2_test_agrees_with_the_modal_analysis_where_one_mode_dominates(run
 
 
 def test_linearised_constraints_agree_with_the_simulated_verdict(runner):
-    from halftruck.road_friendly import annex_damping, linear_checks
+    from halftruck.standards.road_friendly import annex_damping, linear_checks
 
     result = road_friendly_test(_Serial(runner), DECOUPLED)
     g = linear_checks(DECOUPLED)

@@ -1,0 +1,50 @@
+"""Command line: ``halftruck validate | simulate | spectral | optimize | sweep | verify | pareto
+| verify-front | road-friendly | speeds | sensitivity | build-fmu | export | check-host``.
+
+One module per command group (:mod:`~halftruck.cli.model`, :mod:`~halftruck.cli.optimization`,
+:mod:`~halftruck.cli.studies`, :mod:`~halftruck.cli.fmu`); a command is its flags, one library
+call and one printed line. Shared flags are declared once (:mod:`~halftruck.cli.flags`).
+
+Every :class:`~halftruck.core.errors.HalftruckError` (bad input or state the user can fix) exits
+with status 2 and one line that names the field and what is allowed; nothing is written in that
+case. A failed simulation exits with status 1, an interruption with 130.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from halftruck.cli import fmu, model, optimization, studies
+from halftruck.cli.flags import Parser, design_flags
+from halftruck.core.errors import HalftruckError, SimulationFailure
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="halftruck", description="Half-truck suspension FMU: simulate and "
+                    "validate against an independent scipy reference.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    design = design_flags()
+    model.register(sub, design)
+    optimization.register(sub)
+    studies.register(sub, design)
+    fmu.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    interrupted = "nothing is kept"
+    try:
+        args = build_parser().parse_args(argv)
+        interrupted = getattr(args, "interrupted", interrupted)
+        return args.run(args)
+    except HalftruckError as exc:
+        print(f"halftruck: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"halftruck: interrupted; {interrupted}", file=sys.stderr)
+        return 130
+    except SimulationFailure as exc:  # an FMU failure: one line, no traceback
+        print(f"halftruck: error: {exc}", file=sys.stderr)
+        return 1

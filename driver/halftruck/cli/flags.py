@@ -1,0 +1,180 @@
+"""The command line's shared flags, each declared once, and the parser that turns a bad flag
+into one line.
+
+Nothing here imports matplotlib, scipy, pymoo, SALib, dask or numba: ``halftruck --help`` and
+an argument error cost only the parser (``benchmarks/bench_cli.py``). Defaults come from their
+one home (settings dataclasses, :mod:`halftruck.core.modes`, :mod:`halftruck.model.realizations`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+from pathlib import Path
+
+from halftruck.core.errors import UsageError
+
+DEFAULT_FMU = Path("models/HalfTruck.fmu")
+MAX_WORKERS = 256
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, not the usage block
+        raise UsageError(message)
+
+
+def parent() -> Parser:
+    """A parser that only holds flags for others to inherit (``parents=[...]``)."""
+    return Parser(add_help=False)
+
+
+def positive(flag: str):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be a number > 0, got {text!r}") from None
+        if not v > 0 or v == float("inf"):
+            raise argparse.ArgumentTypeError(f"{flag} must be a finite number > 0, got {text!r}")
+        return v
+    return conv
+
+
+def finite(flag: str):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = float("nan")
+        if v != v or v in (float("inf"), float("-inf")):
+            raise argparse.ArgumentTypeError(f"{flag} must be a finite number, got {text!r}")
+        return v
+    return conv
+
+
+def add_settings_flags(group, settings_class, choices: dict) -> None:
+    """One flag per field of the settings dataclass, its default and help from the field (the
+    defaults live there only); ``choices`` gives the allowed values of text fields."""
+    defaults = settings_class()
+    for f in dataclasses.fields(settings_class):
+        flag = f.metadata.get("flag") or "--" + f.name.replace("_", "-")
+        default = getattr(defaults, f.name)
+        help_text = f.metadata["help"]
+        if f.type == "bool":
+            group.add_argument(flag, dest=f.name, action="store_false" if default else
+                               "store_true", help=help_text)
+            continue
+        if f.name in choices:
+            group.add_argument(flag, dest=f.name, choices=choices[f.name], default=default,
+                               help=f"{help_text} (default {default})")
+            continue
+        kind = int if f.type.startswith("int") else finite(flag)
+        shown = "" if default is None else f" (default {default:g})"
+        group.add_argument(flag, dest=f.name, type=kind, default=default,
+                           help=help_text + shown)
+
+
+def settings_from(args, settings_class):
+    """The settings of ``settings_class`` from their generated flags, checked."""
+    s = settings_class(**{f.name: getattr(args, f.name)
+                          for f in dataclasses.fields(settings_class)})
+    try:
+        s.check()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return s
+
+
+def add_out(parser, required: bool = True, help: str = "output folder") -> None:
+    parser.add_argument("--out", type=Path, required=required, metavar="DIR", help=help)
+
+
+def add_fmu(group) -> None:
+    group.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
+
+
+def add_speed(group, help: str = "forward speed [km/h] (default: the parameter V, 50 km/h)"):
+    group.add_argument("--speed", type=finite("--speed"), metavar="KMH", help=help)
+
+
+def add_params(group, help: str = "TOML file of parameters (top level or a [params] table)",
+               pairs: bool = True) -> None:
+    """--params TOML (and --set NAME=VALUE): parameters over the FMU's defaults."""
+    group.add_argument("--params", type=Path, metavar="TOML", help=help)
+    if pairs:
+        group.add_argument("--set", action="append", metavar="NAME=VALUE", dest="pairs",
+                           help="set one parameter (repeatable; wins over --params)")
+
+
+def add_mode(group, both: bool = False) -> None:
+    """--mode: the model's mode (``both``: the sweep's side-by-side choice)."""
+    from halftruck.core.modes import DEFAULT_MODE, MODE_TEXT, MODES
+
+    choices = [*MODES, "both"] if both else list(MODES)
+    default = "both" if both else DEFAULT_MODE
+    text = "; ".join(f"{m}: {t}" for m, t in MODE_TEXT.items())
+    given = "--params" if both else "--params/--set/--result"
+    group.add_argument("--mode", choices=choices, default=None,
+                       help=f"{text}{'; both: each, side by side' if both else ''} (default "
+                            f"{default}, or the mode of a gravity in {given})")
+
+
+def add_realizations(group, default: int | None = None, what: str = "") -> None:
+    """--realizations K: independent realisations of a random road."""
+    from halftruck.model.realizations import DEFAULT_REALIZATIONS
+
+    default = DEFAULT_REALIZATIONS if default is None else default
+    group.add_argument("--realizations", type=int, default=default, metavar="K",
+                       help=f"independent realisations of a random road (iso, random; seeds "
+                            f"road_seed .. road_seed + K - 1){what}: every index as mean and "
+                            f"95 %% confidence interval (default {default})")
+
+
+def add_executor(group) -> None:
+    """--fmu, --workers, --executor and --scheduler: what runs and where."""
+    from halftruck.execution.factory import EXECUTORS
+
+    add_fmu(group)
+    group.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="simulation processes (1: serial; default: CPU count); with "
+                            "--executor dask the workers of the embedded LocalCluster")
+    group.add_argument("--executor", choices=EXECUTORS, default="local",
+                       help="local: this machine's processes (default); dask: a Dask cluster "
+                            "(an embedded LocalCluster of --workers processes, or --scheduler)")
+    group.add_argument("--scheduler", metavar="ADDRESS",
+                       help="join the Dask cluster of this scheduler (e.g. tcp://host:8786); "
+                            "implies --executor dask")
+
+
+def check_workers(n: int) -> None:
+    if not 1 <= n <= MAX_WORKERS:
+        raise UsageError(f"--workers {n} must be in [1, {MAX_WORKERS}]")
+
+
+def split(text: str, allowed: tuple, flag: str) -> list[str]:
+    """A comma list of ``allowed`` values, each once."""
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    for t in items:
+        if t not in allowed:
+            raise UsageError(f"{flag} {t!r} unknown; allowed: {', '.join(allowed)}")
+    if not items:
+        raise UsageError(f"{flag} is empty; allowed: {', '.join(allowed)}")
+    if len(set(items)) != len(items):
+        raise UsageError(f"{flag} {text!r} names a value twice")
+    return items
+
+
+def design_flags() -> Parser:
+    """The design of ``road-friendly``, ``speeds``, ``sensitivity`` and ``spectral``."""
+    design = parent()
+    dg = design.add_argument_group("the design (parameters over the FMU's defaults)")
+    dg.add_argument("--setup", choices=("table3", "table4"),
+                    help="start from the study's Table 3 (linear) or Table 4 (nonlinear) "
+                    "validation set: vehicle, tyres, suspension, road amplitude, 50 km/h")
+    dg.add_argument("--result", type=Path, metavar="JSON",
+                    help="an optimize result.json: its final design and fixed parameters")
+    add_params(dg, help="TOML file of parameters (over --result)")
+    add_mode(dg)
+    add_executor(dg)
+    return design

@@ -1,0 +1,127 @@
+"""Commands on the model itself: ``validate``, ``simulate``, ``spectral``."""
+
+from __future__ import annotations
+
+from halftruck_phys.parameters import ROAD_DURATION
+
+from halftruck.cli import flags
+from halftruck.cli.inputs import (design_params, explicit_params, in_mode, realizations,
+                                  require_fmu, with_speed)
+from halftruck.core.errors import UsageError
+from halftruck.model.road_spec import ROAD_SPEC_HELP
+
+
+def register(sub, design) -> None:
+    v = sub.add_parser("validate", help="FMU vs independent reference report",
+                       description="Run the validation cases (linear/nonlinear x sine/bump, "
+                       "random road, preloaded, ISO 8608 class C, tyre lift-off on class E, "
+                       "measured profile; every index incl. ISO 2631-1 weighted comfort, DLC, "
+                       "road stress and lift-off) on the FMU and the scipy reference, and a "
+                       "linear design over 80 km of ISO road against its exact spectral "
+                       "figures; write "
+                       "DIR/report.md, one PNG per case and DIR/metrics.json. Exit status 1 "
+                       "when a case fails.")
+    flags.add_out(v)
+    flags.add_fmu(v)
+    v.add_argument("--case", action="append", metavar="NAME",
+                   help="run only this case (repeatable)")
+    v.set_defaults(run=cmd_validate)
+
+    s = sub.add_parser("simulate", help="one run: CSV of outputs, indices JSON, plot",
+                       description="Simulate the FMU once and write DIR/outputs.csv, "
+                       "DIR/indices.json and DIR/simulation.png.")
+    flags.add_out(s)
+    flags.add_fmu(s)
+    s.add_argument("--road", metavar="ROAD", help=f"road: {ROAD_SPEC_HELP} (default: sine)")
+    flags.add_speed(s)
+    s.add_argument("--duration", type=flags.positive("--duration"), default=None,
+                   help="simulated time [s], at most 86400 (default: "
+                   + ", ".join(f"{d:g} for {r}" for r, d in ROAD_DURATION.items()) + ")")
+    s.add_argument("--interval", type=flags.positive("--interval"), default=1e-3,
+                   help="output (communication) interval [s] (default 0.001)")
+    flags.add_params(s)
+    flags.add_mode(s)
+    flags.add_realizations(s, what=" (the series and plot are of the first)")
+    s.set_defaults(run=cmd_simulate)
+
+    sp = sub.add_parser("spectral", parents=[design],
+                        help="exact stationary figures of a linear design on ISO 8608 roads",
+                        description="For a linear suspension (k2 = k4 = 0) on ISO 8608 roads: "
+                        "the exact stationary DLC, road-stress factor, road damage, r.m.s. and "
+                        "ISO 2631-1 weighted acceleration and suspension travel, from the "
+                        "model's transfer matrix and the road PSD (no simulation; "
+                        "milliseconds per point). Prints a table; with --out also writes "
+                        "DIR/spectral.json.")
+    sp.add_argument("--road", default="iso:C",
+                    help="comma list of ISO 8608 roads iso:A..iso:H (default iso:C)")
+    sp.add_argument("--speed", default="80",
+                    help="speeds [km/h]: START:STOP:STEP or a comma list (default 80)")
+    flags.add_out(sp, required=False, help="also write DIR/spectral.json")
+    sp.set_defaults(run=cmd_spectral)
+
+
+def cmd_validate(args) -> int:
+    from halftruck.studies.validate import run_validation, select_cases
+
+    cases, spectral = select_cases(args.case)
+    require_fmu(args.fmu)
+    report = run_validation(args.fmu, args.out, cases, spectral_cases=spectral)
+    print(f"{'PASS' if report['passed'] else 'FAIL'}: {args.out / 'report.md'}")
+    return 0 if report["passed"] else 1
+
+
+def cmd_simulate(args) -> int:
+    from halftruck.model.realizations import plus_minus
+    from halftruck.model.road_spec import parse_road
+    from halftruck.reports.simulation import write_simulation
+    from halftruck.storage.files import check_output_dir
+    from halftruck.studies.simulate import plan_simulation, simulate
+
+    explicit = explicit_params(args)
+    params = in_mode(args.mode, with_speed(explicit, args.speed), explicit)
+    spec = parse_road(args.road) if args.road else None
+    params, road, duration = plan_simulation(params, spec, args.duration, args.interval)
+    require_fmu(args.fmu)
+    check_output_dir(args.out)
+    result = simulate(args.fmu, params, road, duration, args.interval,
+                      realizations(args.realizations))
+    write_simulation(args.out, result)
+    run, summary, k = result.run, result.summary, result.realizations
+
+    def shown(name, fmt):
+        return (format(run.indices[name], fmt) if summary is None
+                else plus_minus(summary[name], fmt))
+
+    print(f"{result.to_dict()['mode']} mode" + (f", mean ± 95 % half-width of {k} realisations"
+                                                 if k > 1 else "")
+          + f": road_damage = {shown('road_damage', '.6g')} N^4, ride_rms_w = "
+          f"{shown('ride_rms_w', '.6g')} m/s^2, DLC f/r = {shown('dlc_f', '.4f')}/"
+          f"{shown('dlc_r', '.4f')} -> {args.out}\n{result.comfort}"
+          + (" (realisation 1)" if k > 1 else ""))
+    return 0
+
+
+def cmd_spectral(args) -> int:
+    from halftruck.model.road_spec import parse_roads, parse_speeds
+    from halftruck.model.spectral import spectral_study
+    from halftruck.reports.spectral import SHOWN, write_spectral
+    from halftruck.storage.files import check_output_dir
+
+    params = design_params(args)
+    roads, speeds = parse_roads(args.road), parse_speeds(args.speed)
+    for road in roads:
+        if road.kind != "iso":
+            raise UsageError(f"--road {road.text}: exact spectral figures need an ISO 8608 "
+                             f"road (iso:A .. iso:H)")
+    if args.out is not None:
+        check_output_dir(args.out)
+    points = spectral_study(params, roads, speeds)
+    print("road    km/h " + " ".join(f"{n:>13s}" for n in SHOWN))
+    for road, v, figures in points:
+        print(f"{road.text:7s} {v:4g} " + " ".join(f"{figures.figures[n]:13.6g}" for n in SHOWN))
+        for note in figures.notes:
+            print(f"        note: {note}")
+    if args.out is not None:
+        write_spectral(args.out, points)
+        print(f"-> {args.out / 'spectral.json'}")
+    return 0

@@ -1,0 +1,151 @@
+"""Studies of one design: ``road-friendly``, ``speeds``, ``sensitivity``."""
+
+from __future__ import annotations
+
+from halftruck.cli import flags
+from halftruck.cli.inputs import design_params, log, model_id, realizations, simulations, with_speed
+from halftruck.core.errors import UsageError
+from halftruck.model.road_spec import ROAD_SPEC_HELP
+
+
+def register(sub, design) -> None:
+    from halftruck.optim.objectives import OBJECTIVES
+    from halftruck.records.sensitivity import (DEFAULT_OUTPUTS, METHODS,
+                                              SENSITIVITY_REALIZATIONS)
+
+    r = sub.add_parser("road-friendly", parents=[design],
+                       help="EU road-friendly suspension test (Directive 96/53/EC Annex II)",
+                       description="Run the Annex II test in simulation at full load "
+                       "(preloaded mode): free oscillation of the body above the rear (driving) "
+                       "axle after driving off an 80 mm step at 5 km/h, a pull-down to 1.5x the "
+                       "axle load and release, and an 80 mm lift and drop, each with the "
+                       "dampers fitted and removed. Writes DIR/road_friendly.json and "
+                       "DIR/road_friendly.png and prints the verdict (exit status 0 either way).")
+    flags.add_out(r)
+    r.set_defaults(run=cmd_road_friendly)
+
+    q = sub.add_parser("speeds", parents=[design],
+                       help="a design on roads x speeds: damage, road stress, DLC, comfort",
+                       description="Simulate the design on each road at each speed and write "
+                       "DIR/speeds.json, DIR/speeds.csv, DIR/speeds.png and DIR/report.md "
+                       "(road damage, fourth-power road-stress factor, DLC, ISO 2631-1 "
+                       "weighted comfort against speed).")
+    q.add_argument("--road", default="iso:B,iso:C,iso:D",
+                   help=f"comma list of roads: {ROAD_SPEC_HELP} (default iso:B,iso:C,iso:D)")
+    q.add_argument("--speed", default="20:100:10",
+                   help="speeds [km/h]: START:STOP:STEP or a comma list (default 20:100:10)")
+    q.add_argument("--length", type=flags.positive("--length"), default=None,
+                   help="road length of every run [m] (default 500: the time is length / V)")
+    q.add_argument("--duration", type=flags.positive("--duration"), default=None,
+                   help="simulated time of every run [s], instead of a common --length")
+    flags.add_realizations(q)
+    flags.add_out(q)
+    q.set_defaults(run=cmd_speeds,
+                   interrupted="a speed study keeps no checkpoint: run it again to start over")
+
+    gs = sub.add_parser("sensitivity", parents=[design],
+                        help="global sensitivity (Sobol, Morris) of road damage, DLC, comfort",
+                        description="Sobol indices (first and total order, bootstrap 95 %% "
+                        "intervals, checked at N and 2N) and Morris elementary effects of the "
+                        "outputs to the suspension, vehicle and road factors, over ranges from "
+                        "--ranges or the documented defaults (springs and dampers x0.5..1.5, "
+                        "sprung mass and speed x0.75..1.25, tyre stiffness x0.7..1.3, ISO class "
+                        "+-1). Writes DIR/sensitivity.json, DIR/sensitivity.png and "
+                        "DIR/report.md.")
+    gs.add_argument("--road", default="iso:C", metavar="ROAD",
+                    help=f"road: {ROAD_SPEC_HELP} (default iso:C)")
+    flags.add_speed(gs, help="design speed [km/h] (default: the parameter V, 50 km/h)")
+    gs.add_argument("--ranges", type=flags.Path, metavar="TOML",
+                    help="[ranges] table of name = [low, high] (SI; iso_class as a real class "
+                    "number 1-8): exactly these factors vary")
+    gs.add_argument("--outputs", default=",".join(DEFAULT_OUTPUTS), metavar="LIST",
+                    help="comma list of: " + ", ".join(OBJECTIVES)
+                    + f" (default {','.join(DEFAULT_OUTPUTS)})")
+    gs.add_argument("--method", default=",".join(METHODS), metavar="LIST",
+                    help="sobol, morris or both (default sobol,morris)")
+    gs.add_argument("--n", type=int, default=256,
+                    help="Sobol base sample N, a power of 2: 2N(D+2) runs (default 256)")
+    gs.add_argument("--trajectories", type=int, default=20, help="Morris trajectories (20)")
+    gs.add_argument("--length", type=flags.positive("--length"), default=500.0,
+                    help="every run lasts the time of this much road at the design speed [m] "
+                    "(default 500)")
+    gs.add_argument("--seed", type=int, default=1, help="seed of the samples (1)")
+    flags.add_realizations(gs, SENSITIVITY_REALIZATIONS, " every sample is simulated on (the "
+                           "same seeds for all; the design itself on the default of speeds)")
+    flags.add_out(gs)
+    gs.set_defaults(run=cmd_sensitivity, interrupted="a sensitivity study keeps no "
+                    "checkpoint: run it again to start over")
+
+
+def cmd_road_friendly(args) -> int:
+    from halftruck.reports.road_friendly import write_road_friendly
+    from halftruck.standards.road_friendly import road_friendly_test
+    from halftruck.storage.files import check_output_dir
+
+    if args.mode == "paper":
+        raise UsageError("--mode paper: the Annex II test is defined at maximum load under "
+                         "gravity, so it always runs in preloaded mode")
+    params = design_params(args)
+    flags.check_workers(args.workers)
+    model = model_id(args.fmu)
+    check_output_dir(args.out)
+    with simulations(args, most=6) as executor:
+        result = road_friendly_test(executor, params)
+    result.model = model
+    write_road_friendly(args.out, result)
+    print(f"Directive 96/53/EC Annex II: {result.summary()} -> {args.out}")
+    return 0
+
+
+def cmd_speeds(args) -> int:
+    from halftruck.model.road_spec import parse_roads, parse_speeds
+    from halftruck.reports.speeds import write_speeds
+    from halftruck.storage.files import check_output_dir
+    from halftruck.studies.speeds import check_speed_plan, run_speed_study
+
+    params = design_params(args)
+    roads, speeds = parse_roads(args.road), parse_speeds(args.speed)
+    k = realizations(args.realizations)
+    length = check_speed_plan(params, roads, speeds, args.length, args.duration)
+    flags.check_workers(args.workers)
+    model_id(args.fmu)
+    check_output_dir(args.out)
+    with simulations(args) as executor:
+        study = run_speed_study(executor, params, roads, speeds, length=length,
+                                duration=args.duration, realizations_per_point=k, log=log)
+    write_speeds(args.out, study)
+    failed = sum(p.indices is None for p in study.points)
+    print(f"{len(study.points)} points ({failed} failed) in {study.wall_time_s:.1f} s -> "
+          f"{args.out / 'report.md'}")
+    return 0
+
+
+def cmd_sensitivity(args) -> int:
+    from halftruck.model.road_spec import parse_road
+    from halftruck.optim.objectives import OBJECTIVES
+    from halftruck.reports.sensitivity import write_sensitivity
+    from halftruck.storage.files import check_output_dir
+    from halftruck.studies.sensitivity import METHODS, plan_sensitivity, run_sensitivity
+
+    params = with_speed(design_params(args), args.speed)
+    spec = parse_road(args.road)
+    params.update(spec.params)
+    outputs = flags.split(args.outputs, tuple(OBJECTIVES), "--outputs")
+    methods = flags.split(args.method, METHODS, "--method")
+    ranges, duration = plan_sensitivity(params, spec, ranges_file=args.ranges,
+                                        length=args.length, n=args.n,
+                                        trajectories=args.trajectories, seed=args.seed)
+    flags.check_workers(args.workers)
+    model_id(args.fmu)
+    check_output_dir(args.out)
+    with simulations(args) as executor:
+        result = run_sensitivity(executor, params, ranges=ranges, outputs=outputs,
+                                 methods=methods, n=args.n, trajectories=args.trajectories,
+                                 duration=duration, seed=args.seed,
+                                 realizations_per_sample=realizations(args.realizations),
+                                 log=log)
+    write_sensitivity(args.out, result)
+    for out in outputs:
+        print(f"{out}: {' > '.join(result.ranking[out])}")
+    print(f"-> {args.out / 'report.md'}")
+    return 0

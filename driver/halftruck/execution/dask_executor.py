@@ -1,0 +1,377 @@
+"""Simulations on a Dask cluster (``--executor dask``): an embedded ``LocalCluster`` or an
+existing cluster reached through its scheduler's address.
+
+* **One FMU per worker.** :class:`FmuWorkerPlugin` carries the FMU's bytes from the client to
+  every worker (also to workers that join later, or that a nanny restarts), writes them into
+  the worker's local directory and holds one :class:`~halftruck.fmu.runner.FmuRunner` for the
+  worker's life. Workers need the installed ``halftruck`` package (and its dependencies), not
+  the repository, the FMU file or a shared file system.
+* **Same results as serial.** A batch is cut into one contiguous chunk per worker thread and
+  gathered in order; every chunk is a pure function of its parameters, so where (and how
+  often) it runs never changes the outcome.
+* **Lost workers.** When a worker dies mid-batch the scheduler runs its chunk again on another
+  worker (up to ``distributed.scheduler.allowed-failures`` times, 3 by default); only when
+  that is exhausted does the batch end with :class:`~halftruck.execution.executors.ExecutorError`.
+* **Jobs** (:meth:`DaskExecutor.map_tasks`, one sweep point's optimisation, say) run on a
+  worker against its FMU, writing their run folders there: they need the output folder on a
+  file system the workers share (always so for the embedded cluster). On a cluster that does
+  not see it, the jobs run in this process and only their simulations go to the cluster
+  (:meth:`DaskExecutor.shares_folder` decides, by a token file). A stop (Ctrl-C) reaches the
+  running jobs through a ``distributed.Event``; they checkpoint and end.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import contextlib
+import logging
+import secrets
+import signal
+import threading
+import time
+from pathlib import Path
+
+from halftruck.core import interrupt
+from halftruck.execution.executors import (ExecutorError, LocalExecutor, chunks, gather_tasks, run_task,
+                        serial_tasks, timed)
+
+try:
+    import distributed
+    from distributed.diagnostics.plugin import WorkerPlugin
+except ImportError as exc:  # the one clear error of a missing optional dependency
+    raise ExecutorError(f"--executor dask needs dask.distributed, which is not installed "
+                        f"({exc}): pip install 'halftruck[dask]'") from None
+
+#: Seconds to wait for a scheduler, and for the first worker of an embedded cluster.
+CONNECT_TIMEOUT = 30.0
+#: How often a running job asks whether a stop was requested [s].
+STOP_POLL = 0.5
+#: Modules a worker must import to run the FMU.
+WORKER_MODULES = ("halftruck", "halftruck.fmu.runner", "fmpy", "numpy")
+
+
+class FmuWorkerPlugin(WorkerPlugin):
+    """Installs one FMU on each worker: its bytes in the worker's local directory and one
+    runner (one FMU instance) held for the worker's life, keyed by the FMU's SHA-256."""
+
+    def __init__(self, fmu_bytes: bytes, sha256: str):
+        self.fmu_bytes = fmu_bytes
+        self.sha256 = sha256
+        self.name = f"halftruck-fmu-{sha256[:16]}"
+
+    def setup(self, worker):
+        from halftruck.fmu.runner import FmuRunner
+
+        folder = Path(worker.local_directory) / "halftruck"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"HalfTruck-{self.sha256[:16]}.fmu"
+        if not path.is_file() or path.stat().st_size != len(self.fmu_bytes):
+            tmp = path.with_suffix(f".{secrets.token_hex(4)}.tmp")
+            tmp.write_bytes(self.fmu_bytes)
+            tmp.replace(path)
+        executors = worker.__dict__.setdefault("_halftruck_executors", {})
+        failures = worker.__dict__.setdefault("_halftruck_failures", {})
+        try:
+            runner = FmuRunner(path, instance_name=f"dask-{worker.name}",
+                               cache_dir=folder / "cache")
+            executors[self.sha256] = LocalExecutor(runner, self.sha256)
+        except BaseException as exc:  # reported by the batch that needs it, with the reason
+            failures[self.sha256] = f"{type(exc).__name__}: {exc}"
+
+    def teardown(self, worker):
+        local = worker.__dict__.get("_halftruck_executors", {}).pop(self.sha256, None)
+        if local is not None:
+            local.runner.close()
+
+
+def _installed(worker, sha256: str) -> tuple[LocalExecutor | None, str]:
+    """The worker's executor of the FMU ``sha256`` (installed by :class:`FmuWorkerPlugin`), or
+    None and why not."""
+    local = worker.__dict__.get("_halftruck_executors", {}).get(sha256)
+    if local is not None:
+        return local, ""
+    return None, worker.__dict__.get("_halftruck_failures", {}).get(
+        sha256, "the FMU plugin did not run here")
+
+
+def _local(sha256: str) -> LocalExecutor:
+    """This worker's executor of the FMU ``sha256``; ExecutorError naming why not."""
+    worker = distributed.get_worker()
+    local, why = _installed(worker, sha256)
+    if local is None:
+        raise ExecutorError(f"dask worker {worker.address} cannot run the FMU: {why}")
+    return local
+
+
+def _batch(sha256: str, method: str, *args):
+    return timed(_local(sha256), method, *args)
+
+
+class _RemoteStop:
+    """``interrupt.STOP`` inside a job: asks the client's ``distributed.Event`` at most every
+    :data:`STOP_POLL` seconds."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self._set = False
+        self._next = 0.0
+
+    def is_set(self) -> bool:
+        now = time.monotonic()
+        if not self._set and now >= self._next:
+            self._next = now + STOP_POLL
+            self._set = distributed.Event(self.name).is_set()
+        return self._set
+
+    def set(self):
+        self._set = True
+
+    def clear(self):
+        self._set = False
+
+
+def _job(sha256: str, stop_name: str, fn, item):
+    local = _local(sha256)
+    saved, interrupt.STOP = interrupt.STOP, _RemoteStop(stop_name)
+    try:
+        return run_task(fn, local, item)
+    finally:
+        interrupt.STOP = saved
+
+
+def _probe_worker(modules):
+    # Pickled by value (a nested function would be too), so it runs even where halftruck
+    # itself cannot be imported: that is what it reports.
+    import importlib
+
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except Exception as exc:  # noqa: BLE001 - the reason is the report
+            return f"cannot import {name} ({type(exc).__name__}: {exc})"
+    return ""
+
+
+_probe_worker.__module__ = "__main__"  # make cloudpickle send the code, not a reference
+
+
+#: What a future of a cluster that went away raises.
+_CANCELLED = (distributed.client.FutureCancelledError, asyncio.CancelledError,
+              concurrent.futures.CancelledError)
+
+
+def _gone() -> ExecutorError:
+    return ExecutorError("the Dask cluster cancelled the work (its scheduler or workers went "
+                         "away)")
+
+
+@contextlib.contextmanager
+def _cluster_errors(what: str):
+    """Turn a cluster that went away, or workers that died more often than the scheduler
+    retries, into one ExecutorError line about ``what`` (a batch, a job)."""
+    try:
+        yield
+    except _CANCELLED:
+        raise _gone() from None
+    except Exception as exc:
+        if type(exc).__name__ == "KilledWorker":
+            raise ExecutorError(f"Dask workers died running {what}, more often than the "
+                                f"scheduler retries ({exc})") from None
+        raise
+
+
+def _wait_some(pending: set, timeout: float):
+    try:
+        with _cluster_errors("the jobs"):
+            distributed.wait(list(pending), timeout=timeout, return_when="FIRST_COMPLETED")
+    except TimeoutError:
+        pass
+    done = {f for f in pending if f.done()}
+    return done, pending - done
+
+
+class DaskExecutor:
+    """Simulations on Dask workers, one FMU instance each (see the module docstring).
+
+    Parameters
+    ----------
+    fmu_path : Path
+        The FMU; its bytes go to the workers.
+    workers : int
+        Worker processes of the embedded ``LocalCluster`` (one thread each); ignored with
+        ``scheduler``.
+    scheduler : str, optional
+        Address of an existing cluster's scheduler (``tcp://host:8786``).
+    """
+
+    in_process = False
+    runs_traces = True
+
+    def __init__(self, fmu_path: Path, workers: int = 2, scheduler: str | None = None):
+        from halftruck.fmu.runner import check_fmu, fmu_sha256
+
+        check_fmu(fmu_path)
+        self.model_id = fmu_sha256(fmu_path)
+        self.sim_seconds = 0.0
+        self.cluster = None
+        self.client = None
+        self._quiet = False
+        try:
+            if scheduler:
+                try:
+                    self.client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT)
+                except (OSError, TimeoutError) as exc:
+                    raise ExecutorError(f"cannot reach the Dask scheduler at {scheduler}: "
+                                        f"{exc}") from None
+            else:
+                self._quiet = _quiet_logs(True)
+                with _workers_ignore_ctrl_c():
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                        # Any free port: the scheduler's HTTP server starts even without a
+                        # dashboard, and 8787 may belong to another cluster.
+                        dashboard_address=":0", silence_logs=logging.ERROR)
+                self.client = distributed.Client(self.cluster, timeout=CONNECT_TIMEOUT)
+            self._check_workers()
+            self.client.register_plugin(FmuWorkerPlugin(Path(fmu_path).read_bytes(),
+                                                        self.model_id))
+            failures = self.client.run(_plugin_failure, self.model_id)
+            bad = {addr: why for addr, why in failures.items() if why}
+            if bad:
+                addr, why = next(iter(sorted(bad.items())))
+                raise ExecutorError(f"dask worker {addr} cannot run the FMU: {why}")
+        except BaseException:
+            self.close()
+            raise
+
+    def _check_workers(self) -> None:
+        """One clear error for a cluster without workers or a worker missing a dependency."""
+        try:
+            self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+        except TimeoutError:
+            raise ExecutorError(f"the Dask cluster has no worker after {CONNECT_TIMEOUT:g} s "
+                                f"(start some: dask worker ADDRESS)") from None
+        reports = self.client.run(_probe_worker, WORKER_MODULES)
+        for addr, why in sorted(reports.items()):
+            if why:
+                raise ExecutorError(f"dask worker {addr} {why}: install halftruck with its "
+                                    f"dependencies in every worker's environment (pip install "
+                                    f"'halftruck[dask]')")
+
+    @property
+    def workers(self) -> int:
+        """Worker threads of the cluster now (simulations that run at the same time)."""
+        return max(1, sum(self.client.nthreads().values()))
+
+    # -- batches --------------------------------------------------------------------------------
+    def _chunked(self, method: str, items: list, *extra) -> list:
+        futures = [self.client.submit(_batch, self.model_id, method, c, *extra, pure=False)
+                   for c in chunks(items, self.workers)]
+        with _cluster_errors("this batch"):
+            parts = self.client.gather(futures)
+        out = []
+        for part, seconds in parts:
+            out.extend(part)
+            self.sim_seconds += seconds
+        return out
+
+    def map_runs(self, runs, stop_time):
+        return self._chunked("map_runs", list(runs), stop_time)
+
+    def map_traces(self, jobs, interval, outputs):
+        return self._chunked("map_traces", list(jobs), interval, tuple(outputs))
+
+    # -- jobs -----------------------------------------------------------------------------------
+    def shares_folder(self, folder: Path) -> bool:
+        """Whether every worker sees ``folder`` (a token file written here, read there)."""
+        folder = Path(folder).resolve()
+        token = secrets.token_hex(8)
+        probe = folder / f".halftruck-dask-{token}"
+        probe.write_text(token)
+        try:
+            seen = self.client.run(_reads_token, str(probe), token)
+        finally:
+            probe.unlink(missing_ok=True)
+        return all(seen.values())
+
+    def map_tasks(self, fn, items, on_done=None, log=None, folder: Path | None = None):
+        """Jobs on the workers (see :meth:`~halftruck.execution.executors.Executor.map_tasks`); when the
+        workers do not see ``folder`` (the jobs' output), the jobs run here instead, with only
+        their simulations on the cluster."""
+        if folder is not None and not self.shares_folder(folder):
+            if log is not None:
+                log(f"the Dask workers do not see {folder}: running the jobs here, their "
+                    f"simulations on the cluster")
+            return serial_tasks(self, fn, items, on_done, log)
+        stop = distributed.Event(f"halftruck-stop-{secrets.token_hex(8)}", client=self.client)
+        futures = [self.client.submit(_job, self.model_id, stop.name, fn, item, pure=False)
+                   for item in items]
+
+        def result_of(future):
+            with _cluster_errors("a job"):
+                return future.result()
+
+        return gather_tasks(futures, result_of, stop.set, on_done, self._account,
+                            wait_some=_wait_some, cancel_queued=False)
+
+    def _account(self, seconds: float) -> None:
+        self.sim_seconds += seconds
+
+    def close(self) -> None:
+        client, self.client = self.client, None
+        cluster, self.cluster = self.cluster, None
+        if client is not None:
+            try:
+                client.close()
+            except Exception:  # noqa: BLE001 - closing a broken connection
+                pass
+        if cluster is not None:
+            cluster.close()
+        if self._quiet:
+            self._quiet = _quiet_logs(False)
+
+
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c():
+    """Start processes that ignore SIGINT (they inherit it, and so do the workers a nanny
+    restarts later): a terminal's Ctrl-C goes to the whole process group, and this process,
+    not the workers, decides what a stop means (the jobs checkpoint and end)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+_quiet_state = {"users": 0, "level": logging.NOTSET}
+
+
+def _quiet_logs(on: bool) -> bool:
+    """Keep the in-process scheduler's INFO lines (workers joining and leaving) out of the
+    command's output while any embedded cluster is alive; returns ``on``."""
+    logger = logging.getLogger("distributed")
+    if on:
+        if _quiet_state["users"] == 0:
+            _quiet_state["level"] = logger.level
+            logger.setLevel(logging.ERROR)
+        _quiet_state["users"] += 1
+    else:
+        _quiet_state["users"] -= 1
+        if _quiet_state["users"] == 0:
+            logger.setLevel(_quiet_state["level"])
+    return on
+
+
+def _plugin_failure(sha256: str, dask_worker=None) -> str:
+    return _installed(dask_worker or distributed.get_worker(), sha256)[1]
+
+
+def _reads_token(path: str, token: str) -> bool:
+    try:
+        return Path(path).read_text() == token
+    except OSError:
+        return False

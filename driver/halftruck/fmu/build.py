@@ -1,0 +1,277 @@
+"""Build ``HalfTruck.fmu`` (FMI 2.0 co-simulation) with pythonfmu, from the installed package.
+
+Everything the build needs ships in the wheel: the physics package ``halftruck_phys``, the slave
+``halftruck/fmu/sources/HalfTruck.py`` and the shim ``halftruck/fmu/sources/shim/status_shim.c``;
+so ``halftruck build-fmu`` works in a fresh venv without a checkout (with pythonfmu, installed as
+a dependency, and a C compiler for the shim). ``build_fmu.py`` at the top of a clone is a thin
+entry point to :func:`main`.
+
+What this adds to a plain ``pythonfmu build``:
+
+* The physics package and the slave module get content-hashed import names
+  (``halftruck_phys_<hash>``, ``halftruck_slave_<hash>``). pythonfmu imports them by name and
+  Python caches modules for the whole process, so two different builds loaded in one process (or
+  this source tree imported by the host) would otherwise silently share the first one's code.
+* ``ModelStructure/InitialUnknowns`` is written (pythonfmu omits it), so that
+  ``fmpy.validation.validate_fmu`` reports no problem.
+* On Linux, the status shim (``sources/shim/status_shim.c``) is compiled and becomes
+  ``binaries/linux64/HalfTruck.so``; pythonfmu's own library sits beside it. It turns the
+  slave's logged failures into fmi2Error. Without a C compiler the FMU is still built, with a
+  warning, and reports such failures as fmi2Discard.
+* ``canGetAndSetFMUstate`` is declared: the slave snapshots its whole integrator state.
+* numba's on-disk cache of the kernels is compiled at build time and shipped in the FMU.
+  numba (>= 0.59) keys a cache entry by the source file's content, the numba version and the
+  CPU, and finds it in ``__pycache__`` beside the source: so an FMU extracted to a fresh temp
+  folder on the build machine starts without the JIT compile (about 3 s here). On another CPU
+  or numba version the kernels are simply compiled at first use.
+
+Usage: ``halftruck build-fmu [--out models/HalfTruck.fmu] [--no-shim] [--if-changed]`` (or
+``python build_fmu.py ...`` in a clone).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+SOURCES = Path(__file__).resolve().parent / "sources"
+#: The physics package as installed (a folder: a clone's ``fmu_src/halftruck_phys`` when the
+#: project is installed editable, site-packages from a wheel).
+PHYSICS = Path(importlib.util.find_spec("halftruck_phys").submodule_search_locations[0])
+SLAVE = SOURCES / "HalfTruck.py"
+SHIM = SOURCES / "shim" / "status_shim.c"
+#: Where the FMU goes unless told otherwise: ``models/HalfTruck.fmu`` below the working folder
+#: (the default of every command's ``--fmu``).
+DEFAULT_OUT = Path("models") / "HalfTruck.fmu"
+MODEL_IDENTIFIER = "HalfTruck"
+INNER_LIBRARY = "pythonfmu-export.so"
+
+
+def source_hash() -> str:
+    """Hash of every file that goes into the FMU's Python code, and of this build module
+    (12 hex digits); named as in a clone's ``fmu_src/`` before the move, so the tag is a
+    function of the sources' content and names only."""
+    h = hashlib.sha256()
+    for path, name in sorted([(SLAVE, "HalfTruck.py"), (SHIM, "shim/status_shim.c"),
+                              *((p, "halftruck_phys/" + p.relative_to(PHYSICS).as_posix())
+                                for p in PHYSICS.rglob("*.py") if "__pycache__" not in p.parts)],
+                             key=lambda item: item[1]):
+        h.update(name.encode())
+        h.update(path.read_bytes())
+    h.update(Path(__file__).read_bytes())
+    return h.hexdigest()[:12]
+
+
+def up_to_date(out: Path, shim: bool) -> bool:
+    """Whether ``out`` is an FMU this script built from the current sources (its physics
+    package carries :func:`source_hash`) with the status shim as asked.
+
+    A build is not byte-for-byte reproducible (pythonfmu draws a new GUID, zip entries carry
+    the time), and every run's identity holds the FMU's SHA-256: rebuilding unchanged sources
+    would make every checkpoint and finished run folder look foreign.
+    """
+    try:
+        with zipfile.ZipFile(out) as z:
+            names = set(z.namelist())
+    except (OSError, zipfile.BadZipFile):
+        return False
+    package = f"resources/halftruck_phys_{source_hash()}/__init__.py"
+    has_shim = f"binaries/linux64/{INNER_LIBRARY}" in names
+    return package in names and has_shim == shim
+
+
+def _stage(stage: Path, tag: str) -> tuple[Path, Path]:
+    package = f"halftruck_phys_{tag}"
+    pkg_dir = stage / package
+    shutil.copytree(PHYSICS, pkg_dir, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    text = SLAVE.read_text()
+    text, n = re.subn(r'^PHYSICS_PACKAGE = "halftruck_phys"$', f'PHYSICS_PACKAGE = "{package}"',
+                      text, flags=re.M)
+    if n != 1:
+        raise RuntimeError("PHYSICS_PACKAGE line not found in HalfTruck.py")
+    slave = stage / f"halftruck_slave_{tag}.py"
+    slave.write_text(text)
+    return slave, pkg_dir
+
+
+WARM_UP = """
+import importlib, sys
+sys.path.insert(0, sys.argv[1])
+phys = importlib.import_module(sys.argv[2])
+if not phys._jit.JIT_ENABLED:
+    raise SystemExit(0)
+for road in (1, 2, 3):
+    m = phys.HalfTruckModel()
+    m.set("road", road)
+    m.initialize(0.0, 0.5)
+    m.outputs()  # the signals before the first step (the road from road_table)
+    for t in (0.25, 0.5):
+        m.advance(t)
+    m.outputs()  # and after a step (the road from the step's plan)
+"""
+
+
+def _warm_jit_cache(stage: Path, package: str) -> list[Path]:
+    """Compile the kernels in a clean process; return the numba cache files it wrote."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT", "HALFTRUCK_DISABLE_JIT")}
+    result = subprocess.run([sys.executable, "-c", WARM_UP, str(stage), package], env=env,
+                            capture_output=True, text=True)
+    if result.returncode != 0:
+        print(f"warning: JIT warm-up failed, the FMU will compile at first use:\n"
+              f"{result.stderr.strip()}", file=sys.stderr)
+        return []
+    cache = stage / package / "__pycache__"
+    return sorted(p for p in cache.glob("*") if p.suffix in (".nbi", ".nbc"))
+
+
+def _fix_model_description(xml: bytes) -> tuple[bytes, int, str]:
+    """Add InitialUnknowns for every output; return the XML, error_code's value reference and
+    the GUID."""
+    root = ET.fromstring(xml)
+    variables = root.find("ModelVariables")
+    outputs_idx = []
+    error_vr = None
+    for i, sv in enumerate(variables.findall("ScalarVariable"), start=1):
+        if sv.get("causality") == "output":
+            outputs_idx.append(i)
+        if sv.get("name") == "error_code":
+            error_vr = int(sv.get("valueReference"))
+    if error_vr is None:
+        raise RuntimeError("error_code variable missing from the model description")
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        if child.tag == "InitialUnknowns":
+            structure.remove(child)
+    initial = ET.SubElement(structure, "InitialUnknowns")
+    for i in outputs_idx:
+        ET.SubElement(initial, "Unknown", index=str(i))
+    cosim = root.find("CoSimulation")
+    cosim.set("canGetAndSetFMUstate", "true")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True), error_vr, root.get("guid")
+
+
+def _compile_shim(error_vr: int, guid: str, out_so: Path) -> str | None:
+    """Compile the status shim; return None on success or the reason it was skipped."""
+    if not sys.platform.startswith("linux"):
+        return f"status shim is built for linux only (this is {sys.platform})"
+    cc = os.environ.get("CC") or (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(cc) is None:
+        cc = "cc" if shutil.which("cc") else None
+    if cc is None:
+        return "no C compiler found (set CC)"
+    import fmpy
+
+    include = Path(fmpy.__file__).parent / "c-code"
+    if not re.fullmatch(r"[0-9A-Za-z{}-]+", guid or ""):
+        return f"unexpected GUID {guid!r} in the model description"
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-pthread",
+           f"-I{include}", f"-DERROR_CODE_VR={error_vr}", f'-DINNER_LIBRARY="{INNER_LIBRARY}"',
+           f'-DMODEL_GUID="{guid}"', str(SHIM), "-o", str(out_so), "-ldl"]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    if result.returncode != 0:
+        return f"compiling the status shim failed: {result.stderr.strip()}"
+    if result.stderr.strip():
+        print(f"warning: the status shim compiled with warnings:\n{result.stderr.strip()}",
+              file=sys.stderr)
+    return None
+
+
+def build(out: Path = DEFAULT_OUT, *, shim: bool = True, quiet: bool = False) -> Path:
+    """Build the FMU at ``out`` and return its path.
+
+    Parameters
+    ----------
+    out : Path
+        Destination ``.fmu`` file; its folder is created.
+    shim : bool
+        Compile and install the status shim (Linux; needs a C compiler).
+    quiet : bool
+        Print nothing but warnings.
+    """
+    from pythonfmu import FmuBuilder
+
+    out = Path(out).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tag = source_hash()
+    with tempfile.TemporaryDirectory(prefix="halftruck_build_") as tmp:
+        tmp = Path(tmp)
+        stage = tmp / "stage"
+        stage.mkdir()
+        slave, pkg_dir = _stage(stage, tag)
+        raw = tmp / "raw.fmu"
+        sys.path.insert(0, str(stage))
+        try:
+            FmuBuilder.build_FMU(slave, dest=raw, project_files=[pkg_dir])
+        finally:
+            sys.path.remove(str(stage))
+            for name in [m for m in sys.modules if m.endswith(tag)
+                         or m.startswith(f"halftruck_phys_{tag}.")]:
+                del sys.modules[name]
+        jit_files = _warm_jit_cache(stage, pkg_dir.name)
+        with zipfile.ZipFile(raw) as zin:
+            md, error_vr, guid = _fix_model_description(zin.read("modelDescription.xml"))
+            shim_so = tmp / "shim.so"
+            reason = _compile_shim(error_vr, guid, shim_so) if shim else "disabled by --no-shim"
+            tmp_out = out.with_suffix(".fmu.part")
+            with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as zout:
+                for item in zin.infolist():
+                    name = item.filename
+                    if name == "modelDescription.xml":
+                        zout.writestr(name, md)
+                    elif name == f"binaries/linux64/{MODEL_IDENTIFIER}.so" and reason is None:
+                        zout.writestr(f"binaries/linux64/{INNER_LIBRARY}", zin.read(name))
+                        zout.write(shim_so, name)
+                    else:
+                        zout.writestr(item, zin.read(name))
+                for f in jit_files:
+                    zout.write(f, f"resources/{pkg_dir.name}/__pycache__/{f.name}")
+        os.replace(tmp_out, out)
+    if reason is not None:
+        print(f"warning: {reason}; failures will be reported as fmi2Discard, not fmi2Error",
+              file=sys.stderr)
+    if not quiet:
+        print(f"wrote {out} (code tag {tag}{', status shim' if reason is None else ''})")
+    return out
+
+
+def build_if_changed(out: Path = DEFAULT_OUT, *, shim: bool = True,
+                     if_changed: bool = False) -> str:
+    """Build the FMU at ``out`` unless ``if_changed`` and it is :func:`up_to_date`; return the
+    line to print."""
+    if if_changed and up_to_date(out, shim=shim):
+        return f"{out} is up to date (code tag {source_hash()}); kept"
+    built = build(out, shim=shim, quiet=True)
+    with zipfile.ZipFile(built) as z:
+        has_shim = f"binaries/linux64/{INNER_LIBRARY}" in z.namelist()
+    return f"wrote {built} (code tag {source_hash()}{', status shim' if has_shim else ''})"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Build the HalfTruck FMI 2.0 co-simulation FMU.")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"destination .fmu (default: {DEFAULT_OUT})")
+    parser.add_argument("--no-shim", action="store_true",
+                        help="do not compile the fmi2Error status shim")
+    parser.add_argument("--if-changed", action="store_true",
+                        help="keep an existing FMU built from the same sources (its SHA-256, "
+                        "part of every run's identity, then stays the same)")
+    args = parser.parse_args(argv)
+    print(build_if_changed(args.out, shim=not args.no_shim, if_changed=args.if_changed))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,75 @@
+"""Reading the user's TOML files of FMU parameters (``--params``, ``--set``); design bounds
+(``--bounds``) are :mod:`halftruck.optim.bounds`.
+
+Types are strict: a value of the wrong type is refused naming the field and the expected type
+(a boolean is not a number, ``1.5`` is not an integer, ``"12"`` is not a pair of bounds).
+"""
+
+from __future__ import annotations
+
+from halftruck.core.errors import HalftruckError
+
+import tomllib
+from pathlib import Path
+
+from halftruck_phys.parameters import ParameterError, coerce_parameter
+
+
+
+class InputFileError(HalftruckError, ValueError):
+    """A file that cannot be used as given; the message names the file, the field and why."""
+
+
+def read_toml(path: Path, flag: str) -> dict:
+    """The TOML document at ``path``; one readable error for missing or malformed files."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputFileError(f"{flag}: file not found: {path}") from None
+    except IsADirectoryError:
+        raise InputFileError(f"{flag}: {path} is a folder, not a TOML file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as exc:
+        raise InputFileError(f"{flag}: cannot read {path} as TOML: {exc}") from None
+
+
+def coerce_param(name: str, value) -> object:
+    """``value`` for FMU parameter ``name`` (text is parsed, typed values must fit the kind)."""
+    try:
+        return coerce_parameter(name, value)
+    except ParameterError as exc:
+        raise InputFileError(str(exc)) from None
+
+
+def read_params(path: Path, flag: str = "--params") -> dict:
+    """FMU parameters from a TOML file: ``NAME = value`` at the top level or under ``[params]``
+    (not both)."""
+    data = read_toml(path, flag)
+    if "params" in data:
+        extra = [k for k in data if k != "params"]
+        if extra:
+            raise InputFileError(f"{flag} {path}: {extra[0]!r} is outside [params]; put every "
+                                 f"parameter in the [params] table (or none there)")
+        data = data["params"]
+        if not isinstance(data, dict):
+            raise InputFileError(f"{flag} {path}: [params] must be a table of NAME = value")
+    out = {}
+    for name, value in data.items():
+        if isinstance(value, dict):
+            raise InputFileError(f"{flag} {path}: [{name}] is not a parameter table; use "
+                                 f"[params]")
+        try:
+            out[name] = coerce_param(name, value)
+        except InputFileError as exc:
+            raise InputFileError(f"{flag} {path}: {exc}") from None
+    return out
+
+
+def parse_pairs(pairs) -> dict:
+    """``NAME=VALUE`` texts (``--set``) as parameters."""
+    out = {}
+    for pair in pairs or []:
+        name, sep, raw = pair.partition("=")
+        if not sep:
+            raise InputFileError(f"--set {pair!r}: expected NAME=VALUE")
+        out[name.strip()] = coerce_param(name.strip(), raw.strip())
+    return out

@@ -1,0 +1,141 @@
+"""Independent realisations of a random road: each index as a mean with a 95 % confidence interval.
+
+One realisation of a random road is one sample of a random variable: over the 500 m of a speed
+study a Table 4 truck's DLC scatters by 20-27 % from seed to seed (class C, 30-110 km/h), its
+road damage by 90 %. So every evaluation on a random road (``road = 3`` or ``4``) runs ``K``
+realisations, seeds ``road_seed, road_seed + 1, ..., road_seed + K - 1``, and reports each
+index as
+
+    {"mean": m, "ci95": [m - t s / sqrt(K), m + t s / sqrt(K)], "realizations": K}
+
+with ``s`` the sample standard deviation and ``t`` Student's 97.5 % quantile with ``K - 1``
+degrees of freedom (the realisations are independent: a new seed draws new phases for every
+line of the road). Two designs (or speeds) compared on the same seeds see the same roads (common
+random numbers), so their difference is far less noisy than either figure; a ranking is still
+stated only where the intervals separate (:func:`separated`).
+
+:data:`DEFAULT_REALIZATIONS` (128) gives a half-width of at most 5 % of the mean DLC over the
+default 500 m at any speed measured (the worst spread, 27 %, gives 4.7 %).
+"""
+
+from __future__ import annotations
+
+from halftruck.core.errors import HalftruckError
+
+import math
+
+from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_ISO, ROAD_RANDOM
+
+#: Realisations of an evaluation on a random road (see the module docstring).
+DEFAULT_REALIZATIONS = 128
+#: Realisations each design of an optimisation is simulated on (common random numbers: the
+#: same seeds for every design, so that rankings see the same roads); the optimum is then
+#: re-evaluated on :data:`DEFAULT_REALIZATIONS` fresh ones.
+OPTIMIZE_REALIZATIONS = 8
+#: Most realisations one evaluation takes.
+MAX_REALIZATIONS = 4096
+#: Roads that are random processes (realisations differ by seed).
+RANDOM_ROADS = (ROAD_RANDOM, ROAD_ISO)
+
+
+class RealizationError(HalftruckError, ValueError):
+    """A realisation count out of range; the message names the flag."""
+
+
+def is_random(params: dict) -> bool:
+    """Whether the road of ``params`` is a random process."""
+    return int(params.get("road", PARAM_BY_NAME["road"].default)) in RANDOM_ROADS
+
+
+def check_count(k: int, flag: str = "--realizations") -> int:
+    """``k`` when it is a realisation count in [1, :data:`MAX_REALIZATIONS`]."""
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= MAX_REALIZATIONS:
+        raise RealizationError(f"{flag} {k!r} must be an integer in [1, {MAX_REALIZATIONS}]")
+    return k
+
+
+def seeds(params: dict, k: int, skip: int = 0) -> list[int]:
+    """Road seeds of ``k`` realisations from ``road_seed + skip`` on (``skip = k``: fresh ones
+    after the first ``k``); one seed, unchanged, for a deterministic road."""
+    first = int(params.get("road_seed", PARAM_BY_NAME["road_seed"].default)) + skip
+    if not is_random(params):
+        return [int(params.get("road_seed", PARAM_BY_NAME["road_seed"].default))]
+    top = PARAM_BY_NAME["road_seed"].upper
+    if first + k - 1 > top:
+        raise RealizationError(f"road_seed {first} + {k} realisations passes the largest seed "
+                               f"{top:g}; lower road_seed")
+    return list(range(first, first + k))
+
+
+def realizations(params: dict, k: int, skip: int = 0) -> list[dict]:
+    """``params`` once per realisation (:func:`seeds`)."""
+    return [{**params, "road_seed": seed} for seed in seeds(params, k, skip)]
+
+
+def t_quantile(dof: int) -> float:
+    """Student's t 97.5 % quantile with ``dof`` degrees of freedom."""
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, dof))
+
+
+def interval(values: list[float]) -> dict:
+    """Mean, 95 % confidence interval and count of independent ``values``; one value gives no
+    interval (``ci95`` None)."""
+    k = len(values)
+    mean = math.fsum(values) / k
+    if k < 2:
+        return {"mean": mean, "ci95": None, "realizations": k}
+    var = math.fsum((v - mean) ** 2 for v in values) / (k - 1)
+    half = t_quantile(k - 1) * math.sqrt(var / k)
+    return {"mean": mean, "ci95": [mean - half, mean + half], "realizations": k}
+
+
+def summarize(outcomes: list) -> tuple[dict | None, str]:
+    """Per index, :func:`interval` over the realisations' ``(indices, error)`` outcomes; the
+    first error instead when one failed (a mean over the runs that happened to succeed would
+    be biased)."""
+    for indices, error in outcomes:
+        if error or indices is None:
+            return None, error or "no result"
+    names = outcomes[0][0].keys()
+    return {name: interval([ind[name] for ind, _ in outcomes]) for name in names}, ""
+
+
+def means(summary: dict) -> dict:
+    """The means of a :func:`summarize` result, as a plain indices dict."""
+    return {name: s["mean"] for name, s in summary.items()}
+
+
+def plus_minus(x: dict, fmt: str = ".4g", scale: float = 1.0, half_fmt: str = ".2g") -> str:
+    """``mean ± half-width`` of an :func:`interval` (divided by ``scale``); the mean alone
+    without an interval."""
+    mean = format(x["mean"] / scale, fmt)
+    if x.get("ci95") is None:
+        return mean
+    return f"{mean} ± {format(0.5 * (x['ci95'][1] - x['ci95'][0]) / scale, half_fmt)}"
+
+
+def separated(a: dict, b: dict) -> bool:
+    """Whether two intervals do not overlap (a difference that is significant at 95 %)."""
+    if not a.get("ci95") or not b.get("ci95"):
+        return a["mean"] != b["mean"]
+    return a["ci95"][1] < b["ci95"][0] or b["ci95"][1] < a["ci95"][0]
+
+
+def run_realizations(executor, runs: list[dict], stop_time: float, k: int,
+                     skip: int = 0) -> list:
+    """Each of ``runs`` over ``k`` realisations (seeds from ``road_seed + skip``) in one batch:
+    a list of :func:`summarize` results ``(summary or None, error)``, one per run (a
+    deterministic road: one realisation, its interval None)."""
+    expanded, counts = [], []
+    for params in runs:
+        reps = realizations(params, k, skip)
+        expanded += reps
+        counts.append(len(reps))
+    outcomes = executor.map_runs(expanded, stop_time)
+    out, i = [], 0
+    for n in counts:
+        out.append(summarize(outcomes[i:i + n]))
+        i += n
+    return out

@@ -1,0 +1,245 @@
+"""Exact stationary figures of a linear design on an ISO 8608 road, by its transfer matrix.
+
+For a linear suspension (``k2 = k4 = 0``) the half truck is a linear time-invariant system, so
+its response to a stationary Gaussian road is stationary and Gaussian, and every second-order
+figure follows from the frequency response and the road's PSD without simulating:
+
+    (-w^2 M + i w C + K) Q(w) = (K_t + i w C_t) [1, exp(-i w tau)]' Y(w),   tau = (a1 + a2) / V
+
+with ``M, K, C`` the matrices of the independent reference (:mod:`halftruck.model.reference`: the
+study's eqs. 1-7 in matrix form, not the FMU's kernel), ``K_t, C_t`` the tyres' parts of them,
+``Y`` the road under the front wheel and the rear wheel seeing it ``tau`` later. The road's
+temporal PSD at ``f = n V`` is ``Gd(n) / V`` (ISO 8608, one-sided), so each output ``x`` with
+transfer ``H_x`` has the variance
+
+    sigma_x^2 = int_{n_min}^{n_max} |H_x(2 pi n V)|^2 Gd(n) dn
+
+evaluated by composite Simpson on a geometric grid fine enough to resolve every resonance
+(:data:`POINTS_PER_DECADE`; a grid four times as fine changes no figure by more than 1e-9,
+tested).
+The outputs: the dynamic wheel loads ``F_w = k_t (y_u - y_r) + c_t (y_u' - y_r')`` (DLC =
+sigma / W), the tyre spring forces (``road_damage = 3 (sigma_tf^4 + rho sigma_tr^4)``, the mean
+fourth power of a Gaussian), the road-stress factor ``1 + 6 DLC^2 + 3 DLC^4`` (the mean fourth
+power of ``P / W = 1 - F_w / W``), the CG acceleration (``ride_rms``), its ISO 2631-1
+Wk-weighted form (Wk from the standard's transfer functions, :func:`reference.wk_sections_tf`,
+applied in the frequency domain) and the suspension travel. The time a linear tyre would pull
+on the road, ``P(F_w > W) = Q(1 / DLC)``, says how far the linear answer is from a tyre that
+lifts off.
+
+A run of length ``L`` [m] estimates a variance with the relative standard deviation
+``1 / sqrt(B_e L)`` for a Gaussian process, ``B_e = (int S dn)^2 / int S^2 dn`` the output's
+equivalent bandwidth in cycle/m (:attr:`SpectralResult.relative_std_error`): how far one
+simulated realisation may be from these exact figures.
+"""
+
+from __future__ import annotations
+
+from halftruck.core.errors import HalftruckError
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import simpson
+from scipy.special import ndtr
+
+from halftruck_phys.parameters import ISO_N0, ROAD_ISO, defaults
+from halftruck_phys.roads import iso_gd_n0
+
+from halftruck.records.serial import jsonable
+from halftruck.model.reference import ReferenceModel, wk_sections_tf
+
+#: Frequency points per decade of the band: a resonance of 1 % damping spans 17 of them, and
+#: Simpson's rule is then converged to 1e-12 (a grid 4 times finer agrees to that, tested).
+POINTS_PER_DECADE = 2000
+#: The figures, in order: name -> (unit, what).
+FIGURES = {
+    "dlc_f": ("1", "front dynamic load coefficient std(F_wf) / W_f"),
+    "dlc_r": ("1", "rear dynamic load coefficient std(F_wr) / W_r"),
+    "road_stress_f": ("1", "front fourth-power road-stress factor 1 + 6 DLC^2 + 3 DLC^4"),
+    "road_stress_r": ("1", "rear fourth-power road-stress factor"),
+    "road_damage": ("N4", "mean F_tf^4 + rho F_tr^4 of the Gaussian tyre spring forces"),
+    "ride_rms": ("m/s2", "r.m.s. CG acceleration a_s"),
+    "ride_rms_w": ("m/s2", "ISO 2631-1 Wk-weighted r.m.s. a_w"),
+    "travel_rms_f": ("m", "r.m.s. front suspension travel"),
+    "travel_rms_r": ("m", "r.m.s. rear suspension travel"),
+    "pull_fraction_f": ("1", "fraction of time a linear front tyre would pull on the road, "
+                             "Q(1 / DLC)"),
+    "pull_fraction_r": ("1", "the same, rear"),
+}
+#: Figures that are a standard deviation (their statistical error is half a variance's).
+_STD_FIGURES = ("dlc_f", "dlc_r", "ride_rms", "ride_rms_w", "travel_rms_f", "travel_rms_r")
+
+
+class SpectralError(HalftruckError, ValueError):
+    """A design or road the spectral method cannot take; the message names the field."""
+
+
+@dataclass
+class SpectralResult:
+    """Exact stationary figures of one linear design on one ISO 8608 road at one speed.
+
+    Attributes
+    ----------
+    params : dict
+        Every parameter [SI].
+    figures : dict
+        :data:`FIGURES` name -> value (units there).
+    sigma : dict
+        Standard deviations of the underlying Gaussian signals: F_wf, F_wr, F_tf, F_tr [N],
+        a_s, a_w [m/s^2], defl_f, defl_r [m].
+    bandwidth : dict
+        Equivalent bandwidth ``B_e`` [cycle/m] of each signal of ``sigma``.
+    band : tuple of float
+        The road band [cycle/m].
+    """
+
+    params: dict
+    figures: dict
+    sigma: dict
+    bandwidth: dict
+    band: tuple
+    points: int = 0
+    notes: list = field(default_factory=list)
+
+    def relative_std_error(self, name: str, length_m: float) -> float:
+        """Relative standard deviation of figure ``name`` estimated from one Gaussian
+        realisation of ``length_m`` metres (a variance: ``1 / sqrt(B_e L)``; a standard
+        deviation half that)."""
+        signal = {"dlc_f": "F_wf", "dlc_r": "F_wr", "ride_rms": "a_s", "ride_rms_w": "a_w",
+                  "travel_rms_f": "defl_f", "travel_rms_r": "defl_r"}[name]
+        var_error = 1.0 / math.sqrt(self.bandwidth[signal] * length_m)
+        return 0.5 * var_error if name in _STD_FIGURES else var_error
+
+    def to_dict(self) -> dict:
+        return jsonable({"params": self.params, "figures": self.figures, "sigma": self.sigma,
+                         "equivalent_bandwidth_per_m": self.bandwidth, "band": self.band,
+                         "points": self.points, "notes": self.notes})
+
+
+def check_linear(params: dict) -> dict:
+    """Every parameter of ``params`` over the defaults, refused unless the spectral method
+    applies: a linear suspension on an ISO 8608 road."""
+    p = {**defaults(), **params}
+    for name in ("k2", "k4"):
+        if p[name] != 0.0:
+            raise SpectralError(f"{name} = {p[name]:g} N/m^3: exact spectral figures need a "
+                                f"linear suspension (k2 = k4 = 0)")
+    if p["road"] != ROAD_ISO:
+        raise SpectralError(f"road = {p['road']}: exact spectral figures need an ISO 8608 road "
+                            f"(road = {ROAD_ISO}, e.g. --road iso:C)")
+    if not p["road_n_min"] < p["road_n_max"]:
+        raise SpectralError(f"road_n_min = {p['road_n_min']:g} must be below road_n_max = "
+                            f"{p['road_n_max']:g} cycle/m")
+    return p
+
+
+def wk_response(f_hz: np.ndarray) -> np.ndarray:
+    """Complex ISO 2631-1 Wk at frequencies ``f_hz`` from the standard's four sections."""
+    s = 2j * np.pi * np.asarray(f_hz, dtype=float)
+    h = np.ones_like(s)
+    for num, den in wk_sections_tf():
+        h = h * np.polyval(num, s) / np.polyval(den, s)
+    return h
+
+
+def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | None = None
+                       ) -> dict:
+    """Complex responses per unit road height under the front wheel at angular frequencies
+    ``omega`` [rad/s], the rear wheel seeing the road ``(a1 + a2) / V`` later.
+
+    Returns
+    -------
+    dict
+        ``F_wf``, ``F_wr``, ``F_tf``, ``F_tr`` [N/m], ``a_s``, ``a_w`` [1/s^2], ``defl_f``,
+        ``defl_r`` and ``y_s``, ``theta``, ``y_uf``, ``y_ur`` [m/m, rad/m]: arrays like
+        ``omega``; the signal is ``Im(H y_r e^(i w t))`` for a road ``y_r sin(w t)``.
+        ``model``: the :class:`ReferenceModel` of ``params`` when the caller has it.
+    """
+    p = {**defaults(), **params}
+    omega = np.asarray(omega, dtype=float)
+    rm = model or ReferenceModel({**p, "gravity": False})
+    tau = (p["a1"] + p["a2"]) / p["V"]
+    road = np.stack([np.ones_like(omega), np.exp(-1j * omega * tau)], axis=-1)  # (N, 2)
+    tyre = rm.k_tyre + 1j * omega[:, None] * rm.c_tyre  # (N, 2)
+    system = (-(omega**2)[:, None, None] * rm.M + 1j * omega[:, None, None] * rm.C + rm.K)
+    force = np.zeros((omega.size, 4), dtype=complex)
+    force[:, 2:4] = tyre * road
+    q = np.linalg.solve(system, force[..., None])[..., 0]  # (N, 4)
+    a_s = -(omega**2) * q[:, 0]
+    return {
+        "F_wf": tyre[:, 0] * (q[:, 2] - road[:, 0]),
+        "F_wr": tyre[:, 1] * (q[:, 3] - road[:, 1]),
+        "F_tf": rm.k_tyre[0] * (q[:, 2] - road[:, 0]),
+        "F_tr": rm.k_tyre[1] * (q[:, 3] - road[:, 1]),
+        "a_s": a_s,
+        "a_w": wk_response(omega / (2.0 * np.pi)) * a_s,
+        "defl_f": q @ rm.G[0],
+        "defl_r": q @ rm.G[1],
+        "y_s": q[:, 0], "theta": q[:, 1], "y_uf": q[:, 2], "y_ur": q[:, 3],
+    }
+
+
+#: The signals whose standard deviations :func:`spectral_figures` reports.
+SIGNALS = ("F_wf", "F_wr", "F_tf", "F_tr", "a_s", "a_w", "defl_f", "defl_r")
+
+
+def spectral_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE
+                     ) -> SpectralResult:
+    """The exact stationary figures of a linear design on its ISO 8608 road (see the module).
+
+    Parameters
+    ----------
+    params : dict
+        Parameters over the defaults; ``k2 = k4 = 0`` and ``road = 4`` (ISO 8608: class or
+        ``road_gd_n0``, ``road_waviness``, band ``road_n_min`` .. ``road_n_max``, speed ``V``).
+        The mode does not matter: a linear suspension's motion about its equilibrium is the
+        same with gravity and without.
+    points_per_decade : int
+        Frequency grid density.
+
+    Raises
+    ------
+    SpectralError
+        For a nonlinear suspension or another road.
+    """
+    p = check_linear(params)
+    n_min, n_max, v = float(p["road_n_min"]), float(p["road_n_max"]), float(p["V"])
+    count = max(int(points_per_decade * math.log10(n_max / n_min)), 64)
+    count += count % 2  # Simpson: an even number of intervals
+    n = np.geomspace(n_min, n_max, count + 1)
+    gd = iso_gd_n0(p) * (n / ISO_N0) ** (-p["road_waviness"])
+    rm = ReferenceModel({**p, "gravity": False})  # the matrices; its own static wheel loads
+    transfer = frequency_response(p, 2.0 * np.pi * n * v, rm)
+    sigma, bandwidth = {}, {}  # of the signals, and the equivalent bandwidths [cycle/m]
+    for name in SIGNALS:
+        psd = np.abs(transfer[name]) ** 2 * gd  # [unit^2 / (cycle/m)]
+        var = float(simpson(psd, x=n))
+        sigma[name] = math.sqrt(var)
+        bandwidth[name] = var**2 / float(simpson(psd**2, x=n)) if var > 0 else math.inf
+    w_f, w_r = rm.wheel_loads
+    dlc_f, dlc_r = sigma["F_wf"] / w_f, sigma["F_wr"] / w_r
+    figures = {
+        "dlc_f": dlc_f, "dlc_r": dlc_r,
+        "road_stress_f": 1.0 + 6.0 * dlc_f**2 + 3.0 * dlc_f**4,
+        "road_stress_r": 1.0 + 6.0 * dlc_r**2 + 3.0 * dlc_r**4,
+        "road_damage": 3.0 * (sigma["F_tf"] ** 4 + p["rho"] * sigma["F_tr"] ** 4),
+        "ride_rms": sigma["a_s"], "ride_rms_w": sigma["a_w"],
+        "travel_rms_f": sigma["defl_f"], "travel_rms_r": sigma["defl_r"],
+        "pull_fraction_f": float(ndtr(-1.0 / dlc_f)) if dlc_f > 0 else 0.0,
+        "pull_fraction_r": float(ndtr(-1.0 / dlc_r)) if dlc_r > 0 else 0.0,
+    }
+    notes = []
+    worst = max(figures["pull_fraction_f"], figures["pull_fraction_r"])
+    if worst > 1e-4:
+        notes.append(f"a linear tyre would pull on the road {100 * worst:.3g} % of the time: "
+                     f"a real tyre lifts off then, and the simulated (preloaded) figures differ")
+    return SpectralResult(params=p, figures=figures, sigma=sigma, bandwidth=bandwidth,
+                          band=(n_min, n_max), points=count + 1, notes=notes)
+
+
+def spectral_study(params: dict, roads: list, speeds_kmh: list) -> list[tuple]:
+    """``(road, speed [km/h], SpectralFigures)`` of ``params`` on every ISO road at every
+    speed, road-major."""
+    return [(road, v, spectral_figures({**params, **road.params, "V": v / 3.6}))
+            for road in roads for v in speeds_kmh]

@@ -1,0 +1,292 @@
+"""The study's optimisation problem, independent of any optimiser (like pymoo's ``Problem``).
+
+Minimise the road-damage index of the FMU over the suspension design variables, subject to
+
+* static deflection of each suspension <= ``s`` (from its static axle load, solving
+  ``k d + k' d^3 = W`` in closed form: no simulation needed), and
+* maximum dynamic suspension travel ``|defl| <= travel_limit`` (0.2 m) on each axle over the run,
+* optionally (``road_friendly``) Directive 96/53/EC Annex II's three conditions, from the model
+  linearised about its static equilibrium (:func:`halftruck.standards.road_friendly.linear_checks`).
+
+Constraints are returned as ``g <= 0`` values normalised by their limits. Ranking uses
+feasibility first (Deb's rules): any feasible design beats any infeasible one, feasible designs
+compare by objective, infeasible ones by total violation. No penalty weight is involved.
+"""
+
+from __future__ import annotations
+
+from halftruck.core.errors import HalftruckError
+
+import math
+
+import numpy as np
+
+from halftruck_phys.parameters import (ROAD_PROFILE, SUSPENSION_NAMES, ParameterError,
+                                       coerce_parameter, defaults)
+from halftruck_phys.statics import axle_loads, cubic_spring_deflection
+
+from halftruck.records.design import Design
+from halftruck.core.modes import mode_of
+from halftruck.model.realizations import (OPTIMIZE_REALIZATIONS, RealizationError, check_count, is_random,
+                           realizations)
+from halftruck.standards.road_friendly import LINEAR_CONSTRAINTS, linear_checks
+from halftruck.model.road_spec import RoadSpecError, check_covers, parse_road
+
+SUSPENSIONS = ("linear", "nonlinear")
+TRAVEL_LIMIT = 0.2
+#: Constraint names, each a normalised ``g <= 0`` (the order of every constraint vector);
+#: a road-friendly problem adds :data:`~halftruck.standards.road_friendly.LINEAR_CONSTRAINTS`.
+CONSTRAINTS = ("static_front", "static_rear", "travel_front", "travel_rear")
+
+#: The study's eq. 14 bounds in SI: N/m, N/m^3, N s/m.
+DEFAULT_BOUNDS = {
+    "linear": {"k_sf": (100e3, 1500e3), "k_sr": (100e3, 1500e3),
+               "c_sf": (5e3, 60e3), "c_sr": (5e3, 60e3)},
+    "nonlinear": {"k1": (0.0, 500e3), "k2": (0.0, 1e8), "k3": (0.0, 500e3), "k4": (0.0, 1e8),
+                  "c_sf": (5e3, 60e3), "c_sr": (5e3, 60e3)},
+}
+
+#: Violation given to a design whose simulation failed: worse than any computed violation.
+FAILED_VIOLATION = 1e9
+
+
+class ProblemError(HalftruckError, ValueError):
+    """Invalid problem definition; the message names the field and what is allowed."""
+
+
+def design_box(suspension: str, overrides: dict | None = None) -> dict:
+    """:data:`DEFAULT_BOUNDS` of ``suspension`` with ``overrides`` (name -> [low, high], SI)
+    checked and applied; the one place bounds are validated.
+
+    Raises
+    ------
+    ProblemError
+        For an unknown variable, a value that is not a pair of numbers, or a pair outside
+        ``0 <= low <= high`` (finite).
+    """
+    box = dict(DEFAULT_BOUNDS[suspension])
+    for name, pair in (overrides or {}).items():
+        if name not in box:
+            raise ProblemError(f"bounds: {name!r} is not a {suspension} design variable; "
+                               f"allowed: {', '.join(box)}")
+        if not (isinstance(pair, (list, tuple)) and len(pair) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in pair)):
+            raise ProblemError(f"bounds: {name} = {pair!r} must be [low, high], two numbers "
+                               f"in SI")
+        lo, hi = float(pair[0]), float(pair[1])
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
+            raise ProblemError(f"bounds: {name} = [{lo:g}, {hi:g}] must satisfy "
+                               f"0 <= low <= high (finite, SI)")
+        box[name] = (lo, hi)
+    return box
+
+
+class SuspensionProblem:
+    """Road-damage minimisation for one suspension type, road and static-deflection limit.
+
+    Parameters
+    ----------
+    suspension : {"linear", "nonlinear"}
+        Linear: variables k_sf, k_sr, c_sf, c_sr (k2 = k4 = 0). Nonlinear: k1..k4, c_sf, c_sr.
+    road : str
+        Road specification (``halftruck.model.road_spec``: sine, bump, random, iso:C, profile:PATH);
+        the simulated time follows ``ROAD_DURATION`` unless ``duration`` is given.
+    s : float
+        Allowed static deflection [m], > 0.
+    bounds : dict, optional
+        Overrides of :data:`DEFAULT_BOUNDS` for this suspension: name -> (low, high) in SI.
+    base_params : dict, optional
+        Fixed FMU parameters (vehicle, road, mode); defaults are the FMU's (``gravity`` false:
+        paper mode; the command line defaults to preloaded, :mod:`halftruck.core.modes`). In
+        preloaded mode a design without a static equilibrium (no stiffness on an axle) is
+        infeasible with that reason.
+    travel_limit : float
+        Maximum dynamic suspension travel [m].
+    duration : float, optional
+        Simulated time [s].
+    road_friendly : bool
+        Add Annex II's frequency, damping and removed-damper conditions (linearised).
+    realizations : int, optional
+        On a random road (iso, random): realisations every design is simulated on, the same
+        seeds for all (common random numbers), its indices their means; default
+        :data:`~halftruck.model.realizations.OPTIMIZE_REALIZATIONS`. 1 on any other road.
+    """
+
+    def __init__(self, suspension: str, road: str, s: float, *, bounds: dict | None = None,
+                 base_params: dict | None = None, travel_limit: float = TRAVEL_LIMIT,
+                 duration: float | None = None, road_friendly: bool = False,
+                 realizations: int | None = None):
+        if suspension not in SUSPENSIONS:
+            raise ProblemError(f"suspension {suspension!r} unknown; allowed: linear, nonlinear")
+        try:
+            spec = parse_road(road)
+        except RoadSpecError as exc:
+            raise ProblemError(str(exc)) from None
+        if isinstance(s, bool) or not (isinstance(s, (int, float)) and math.isfinite(s)
+                                       and s > 0):
+            raise ProblemError(f"s = {s!r} must be a finite static deflection > 0 m")
+        if not (isinstance(travel_limit, (int, float)) and math.isfinite(travel_limit)
+                and travel_limit > 0):
+            raise ProblemError(f"travel_limit = {travel_limit!r} must be > 0 m")
+        self.suspension = suspension
+        self.road_spec = spec
+        self.road = spec.text
+        self.road_friendly = bool(road_friendly)
+        self.constraint_names = CONSTRAINTS + (LINEAR_CONSTRAINTS if self.road_friendly else ())
+        self.s = float(s)
+        self.travel_limit = float(travel_limit)
+        self.duration = float(duration) if duration is not None else spec.duration
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ProblemError(f"duration = {duration!r} must be a finite time > 0 s")
+        box = design_box(suspension, bounds)
+        self.names = tuple(box)
+        self.xl = np.array([box[n][0] for n in self.names])
+        self.xu = np.array([box[n][1] for n in self.names])
+        params = defaults()
+        for name, value in (base_params or {}).items():
+            try:
+                params[name] = coerce_parameter(name, value)
+            except ParameterError as exc:
+                raise ProblemError(f"base_params: {exc}") from None
+        params.update(spec.params)
+        self.base_params = params
+        if not is_random(params):
+            realizations = 1
+        try:
+            self.realizations = check_count(OPTIMIZE_REALIZATIONS if realizations is None
+                                            else realizations, "realizations")
+        except RealizationError as exc:
+            raise ProblemError(str(exc)) from None
+        if params["road"] == ROAD_PROFILE:
+            self._check_profile_length()
+        self.loads = axle_loads(params["m_s"], params["a1"], params["a2"])
+
+    def _check_profile_length(self) -> None:
+        p = self.base_params
+        try:
+            check_covers(self.road_spec, p["V"] * self.duration,
+                         f"{self.duration:g} s at {p['V'] * 3.6:g} km/h", p["road_dx"])
+        except RoadSpecError as exc:
+            raise ProblemError(str(exc)) from None
+
+    @property
+    def n_var(self) -> int:
+        return len(self.names)
+
+    @property
+    def mode(self) -> str:
+        """``paper`` or ``preloaded`` (:mod:`halftruck.core.modes`), from the fixed parameters."""
+        return mode_of(self.base_params)
+
+    # -- design <-> FMU parameters --------------------------------------------------------------
+    def suspension_params(self, x) -> dict:
+        """The six FMU suspension parameters [SI] of design ``x``."""
+        v = dict(zip(self.names, map(float, x)))
+        if self.suspension == "linear":
+            v = {"k1": v["k_sf"], "k2": 0.0, "k3": v["k_sr"], "k4": 0.0, **v}
+        return {k: v[k] for k in SUSPENSION_NAMES}
+
+    def to_x(self, suspension_params: dict) -> list[float]:
+        """Design variables of a set of the six suspension parameters (the inverse of
+        :meth:`suspension_params` for a design of this suspension type)."""
+        alias = {"k_sf": "k1", "k_sr": "k3"}
+        return [float(suspension_params[alias.get(n, n)]) for n in self.names]
+
+    def to_params(self, x) -> dict:
+        """Every FMU parameter for design ``x``."""
+        return {**self.base_params, **self.suspension_params(x)}
+
+    def runs(self, x) -> list[dict]:
+        """The runs design ``x`` is judged by: one per realisation of the road."""
+        return realizations(self.to_params(x), self.realizations)
+
+    def from_unit(self, u) -> np.ndarray:
+        """Map the unit cube [0, 1]^n to the bounds."""
+        return self.xl + np.asarray(u, dtype=float) * (self.xu - self.xl)
+
+    def to_unit(self, x) -> np.ndarray:
+        span = np.where(self.xu > self.xl, self.xu - self.xl, 1.0)
+        return (np.asarray(x, dtype=float) - self.xl) / span
+
+    # -- constraints --------------------------------------------------------------------------
+    def static_deflections(self, x, suspension_params: dict | None = None
+                           ) -> tuple[float, float]:
+        """Static deflection of the front and rear suspension [m] (closed form);
+        ``suspension_params``: those of ``x``, when the caller has them already."""
+        sp = suspension_params or self.suspension_params(x)
+        w_f, w_r = self.loads
+        return (cubic_spring_deflection(sp["k1"], sp["k2"], w_f),
+                cubic_spring_deflection(sp["k3"], sp["k4"], w_r))
+
+    def min_static_deflection(self) -> tuple[float, float]:
+        """Smallest static deflection attainable inside the bounds (stiffest springs) [m]."""
+        return self.static_deflections(self.xu)
+
+    def statically_feasible_exists(self) -> bool:
+        return max(self.min_static_deflection()) <= self.s
+
+    def static_infeasibility(self) -> str | None:
+        """Why no design inside the bounds can meet ``s`` (None when one can)."""
+        if self.statically_feasible_exists():
+            return None
+        d_f, d_r = self.min_static_deflection()
+        return (f"the stiffest springs inside the bounds give static deflections front "
+                f"{d_f:.4f} m, rear {d_r:.4f} m; s = {self.s:g} m cannot be met")
+
+    def evaluate_outcome(self, x, indices: dict | None, error: str = "") -> Design:
+        """The :class:`~halftruck.records.design.Design` of ``x`` from a run's indices (or its error).
+
+        A run whose road damage or travel is not a finite number counts as failed: no ranking
+        can use it.
+        """
+        x = [float(v) for v in x]
+        sp = self.suspension_params(x)
+        d_f, d_r = self.static_deflections(x, sp)
+        g = {"static_front": (d_f - self.s) / self.s, "static_rear": (d_r - self.s) / self.s}
+        static = {"front": d_f, "rear": d_r}
+        if self.mode == "preloaded":
+            for axle, (k_lin, k_cub) in (("front", ("k1", "k2")), ("rear", ("k3", "k4"))):
+                if sp[k_lin] == 0.0 and sp[k_cub] == 0.0:
+                    error = (f"no static equilibrium: {k_lin} = {k_cub} = 0, the {axle} "
+                             f"suspension cannot carry the loaded truck")
+        if not error and indices is not None:
+            bad = [n for n in ("road_damage", "max_defl_f", "max_defl_r")
+                   if not math.isfinite(indices.get(n, math.nan))]
+            if bad:
+                error = f"non-finite {', '.join(bad)} ({', '.join(str(indices.get(n)) for n in bad)})"
+        if error or indices is None:
+            g.update({c: math.nan for c in self.constraint_names if c not in g})
+            return Design(x=x, params=sp, road_damage=math.nan,
+                          indices={}, static_deflection=static, constraints=g,
+                          violation=FAILED_VIOLATION, error=error or "no result")
+        g["travel_front"] = (indices["max_defl_f"] - self.travel_limit) / self.travel_limit
+        g["travel_rear"] = (indices["max_defl_r"] - self.travel_limit) / self.travel_limit
+        if self.road_friendly:
+            g.update(linear_checks({**self.base_params, **sp}))
+        violation = float(sum(max(0.0, g[c]) for c in self.constraint_names))
+        return Design(x=x, params=sp,
+                      road_damage=float(indices["road_damage"]), indices=dict(indices),
+                      static_deflection=static,
+                      constraints={c: g[c] for c in self.constraint_names}, violation=violation)
+
+    def describe(self) -> dict:
+        """Everything that defines the problem, as JSON data (see :meth:`from_description`)."""
+        return {"mode": self.mode, "suspension": self.suspension, "road": self.road, "s": self.s,
+                "travel_limit": self.travel_limit, "duration": self.duration,
+                "road_friendly": self.road_friendly, "realizations": self.realizations,
+                "bounds": {n: [float(lo), float(hi)] for n, lo, hi in
+                           zip(self.names, self.xl, self.xu)},
+                "base_params": self.base_params}
+
+    @classmethod
+    def from_description(cls, desc: dict) -> "SuspensionProblem":
+        """The problem of a :meth:`describe` record (e.g. from a sweep's ``sweep.json``)."""
+        try:
+            bounds = {n: tuple(v) for n, v in desc["bounds"].items()}
+            return cls(desc["suspension"], desc["road"], desc["s"], bounds=bounds,
+                       base_params=desc["base_params"], travel_limit=desc["travel_limit"],
+                       duration=desc["duration"],
+                       road_friendly=bool(desc.get("road_friendly", False)),
+                       realizations=desc.get("realizations"))
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise ProblemError(f"problem record is incomplete or malformed ({exc!r})") from None

@@ -1,0 +1,49 @@
+"""Local refinement of a design: COBYLA from the GA's best (like MATLAB ga's HybridFcn)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from halftruck.records.design import Design
+from halftruck.optim.evaluation import Evaluator, ScipyAdapter
+from halftruck.records.results import Refinement
+
+
+#: COBYLA's settings on the unit cube, for every local polish.
+COBYLA_OPTIONS = {"rhobeg": 0.05, "tol": 1e-7}
+
+
+def refine(evaluator: Evaluator, start: Design, budget: int) -> Refinement:
+    """COBYLA from ``start`` on the unit cube with the log of the road damage as objective.
+
+    Parameters
+    ----------
+    evaluator : Evaluator
+        Of the problem; its cache answers designs seen before without simulating.
+    start : Design
+        A feasible design.
+    budget : int
+        Most COBYLA iterations (each one simulation at most).
+
+    Returns
+    -------
+    Refinement
+        ``accepted`` when the result is feasible and strictly better than ``start``.
+    """
+    from scipy.optimize import minimize
+
+    problem = evaluator.problem
+    used_before = evaluator.simulations
+    scipy_view = ScipyAdapter(evaluator)
+    res = minimize(scipy_view.objective, problem.to_unit(start.x), method="COBYLA",
+                   constraints=scipy_view.cobyla_constraints(), bounds=scipy_view.bounds,
+                   options=COBYLA_OPTIONS | {"maxiter": budget})
+    best = scipy_view.designs(np.asarray(res.x))[0]
+    # COBYLA may end marginally infeasible: then the best feasible point it visited counts.
+    if not best.feasible:
+        best = evaluator.best()
+    accepted = best.feasible and best.road_damage < start.road_damage
+    return Refinement(design=best, accepted=bool(accepted), method="COBYLA",
+                      evaluations=evaluator.simulations - used_before,
+                      improvement_pct=100.0 * (start.road_damage - best.road_damage)
+                      / start.road_damage)

@@ -1,0 +1,120 @@
+"""The record of a Pareto front (``front.json``): its non-dominated designs, knee, extremes,
+history and verdicts."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from halftruck.records.design import Design
+from halftruck.records.serial import jsonable
+
+#: The file a front's run folder holds its record in.
+FRONT = "front.json"
+
+
+@dataclass
+class FrontPoint:
+    """One non-dominated design.
+
+    Attributes
+    ----------
+    design : Design
+    objectives : dict
+        Objective name -> value in its unit.
+    road_friendly : dict
+        Annex II verdict of the linearised model (:func:`~halftruck.standards.road_friendly.linear_verdict`).
+    """
+
+    design: Design
+    objectives: dict
+    road_friendly: dict
+
+    def to_dict(self) -> dict:
+        return jsonable({"objectives": self.objectives, "road_friendly": self.road_friendly,
+                         "design": self.design.to_dict()})
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "FrontPoint":
+        return cls(design=Design.from_dict(d["design"]),
+                   objectives={k: float(v) for k, v in d["objectives"].items()},
+                   road_friendly=dict(d["road_friendly"]))
+
+
+@dataclass
+class ParetoResult:
+    """Outcome of one front (``front.json``).
+
+    Attributes
+    ----------
+    message : str
+    front : list[FrontPoint]
+        Sorted by the first objective.
+    knee : int or None
+        Index into :attr:`front` of the knee design (:func:`halftruck.optim.front.knee_index`).
+    extremes : dict
+        Objective name -> index into :attr:`front` of the design minimising it.
+    history : list[dict]
+        Per generation: ``generation``, ``hypervolume`` (None before a feasible design),
+        ``front_size``, ``feasible`` (in the population), ``simulations`` (cumulative).
+    scale : dict
+        ``ideal`` and ``nadir`` (scaled objectives) that normalise the hypervolume.
+    generations_run, evaluations : int
+    stalled : bool
+    single_objective : dict or None
+        The same problem's road-damage optimum (``design``, ``objectives``, ``message``,
+        ``run_dir``) and how the front's low-damage end compares (``front_gap_pct``).
+    annex : dict
+        Label (``knee``, ``min <objective>``, ``single-objective``) -> simulated Annex II
+        verdict of that design.
+    problem, settings : dict
+    model : str
+    wall_time_s : float
+    """
+
+    message: str
+    front: list
+    knee: int | None
+    extremes: dict
+    history: list
+    scale: dict
+    generations_run: int
+    evaluations: int
+    stalled: bool
+    problem: dict
+    settings: dict
+    model: str
+    single_objective: dict | None = None
+    annex: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+    @property
+    def objectives(self) -> list:
+        return list(self.problem["objectives"])
+
+    def values(self) -> np.ndarray:
+        """The front's objective values (n, m) in their units."""
+        return np.array([[p.objectives[o] for o in self.objectives] for p in self.front])
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in ("message", "knee", "extremes", "history", "scale",
+                                            "generations_run", "evaluations", "stalled",
+                                            "single_objective", "annex", "problem",
+                                            "settings", "model", "wall_time_s")}
+        d["mode"] = self.problem.get("mode")  # the problem's own record (SuspensionProblem)
+        d["objectives"] = self.objectives
+        d["front"] = [p.to_dict() for p in self.front]
+        return jsonable(d)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ParetoResult":
+        if not isinstance(d, dict):
+            raise TypeError("a front record must be a JSON object")
+        return cls(message=str(d["message"]), front=[FrontPoint.from_dict(p) for p in d["front"]],
+                   knee=d["knee"], extremes=dict(d["extremes"]), history=list(d["history"]),
+                   scale=dict(d["scale"]), generations_run=int(d["generations_run"]),
+                   evaluations=int(d["evaluations"]), stalled=bool(d["stalled"]),
+                   problem=dict(d["problem"]), settings=dict(d["settings"]),
+                   model=str(d["model"]), single_objective=d.get("single_objective"),
+                   annex=dict(d.get("annex") or {}), wall_time_s=float(d.get("wall_time_s", 0)))

@@ -1,0 +1,191 @@
+"""Result records of an optimisation: the GA's outcome, the refinement's, and the final answer.
+
+``result.json`` is :meth:`OptimizationResult.to_dict`: its top level is the **final answer**
+(the refined design when the refinement was accepted, else the GA's), with the pure GA result
+under ``ga`` and the refinement under ``refinement``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from halftruck.records.design import Design
+from halftruck.core.modes import mode_of
+from halftruck.records.serial import jsonable
+
+#: Top-level keys of result.json that are the final design's (see :meth:`Design.to_dict`).
+_DESIGN_KEYS = ("feasible", "x", "params", "road_damage", "indices", "static_deflection",
+                "constraints", "violation", "error")
+
+
+@dataclass
+class GARun:
+    """The genetic algorithm's own outcome.
+
+    Attributes
+    ----------
+    design : Design
+        Best design of every one the GA evaluated (Deb's rules).
+    generations_run : int
+    evaluations : int
+        Distinct designs simulated.
+    stalled : bool
+        Whether the run ended by the stall criterion rather than the generation limit.
+    history : list[dict]
+        Per generation: ``generation``, ``best_road_damage`` [N^4] (None before the first
+        feasible design), ``best_violation``, ``simulations`` (cumulative).
+    """
+
+    design: Design
+    generations_run: int
+    evaluations: int
+    stalled: bool = False
+    history: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return jsonable({"design": self.design.to_dict(), "generations_run": self.generations_run,
+                         "evaluations": self.evaluations, "stalled": self.stalled,
+                         "history": self.history})
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "GARun":
+        return cls(design=Design.from_dict(d["design"]), generations_run=int(d["generations_run"]),
+                   evaluations=int(d["evaluations"]), stalled=bool(d.get("stalled", False)),
+                   history=list(d.get("history") or []))
+
+
+@dataclass
+class Refinement:
+    """A local refinement from the GA's best design.
+
+    Attributes
+    ----------
+    design : Design
+        Best feasible design the refinement reached.
+    accepted : bool
+        Feasible and strictly better than the starting design.
+    method : str
+    evaluations : int
+        Distinct designs it simulated.
+    improvement_pct : float
+        Road damage less than the starting design [%].
+    """
+
+    design: Design
+    accepted: bool
+    method: str
+    evaluations: int
+    improvement_pct: float
+
+    def to_dict(self) -> dict:
+        return jsonable({"design": self.design.to_dict(), "accepted": self.accepted,
+                         "method": self.method, "evaluations": self.evaluations,
+                         "improvement_pct": self.improvement_pct})
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Refinement":
+        return cls(design=Design.from_dict(d["design"]), accepted=bool(d["accepted"]),
+                   method=str(d["method"]), evaluations=int(d["evaluations"]),
+                   improvement_pct=float(d["improvement_pct"] or 0.0))
+
+
+@dataclass
+class OptimizationResult:
+    """Outcome of one optimisation (``result.json``).
+
+    Attributes
+    ----------
+    suspension, road : str
+    s : float
+        Allowed static deflection [m].
+    message : str
+        One sentence on how the run ended.
+    design : Design or None
+        The final answer; None when the static limit cannot be met inside the bounds.
+    chosen : str or None
+        ``"refinement"`` or ``"ga"``: where :attr:`design` comes from.
+    ga : GARun or None
+    refinement : Refinement or None
+    min_static_deflection : dict or None
+        ``front``/``rear`` [m] of the stiffest springs, when no design can meet ``s``.
+    problem, settings : dict
+        The problem's description and the resolved GA settings.
+    model : str
+        SHA-256 of the FMU (or the executor's model label) the designs were simulated with.
+    wall_time_s : float
+    road_friendly : dict or None
+        Directive 96/53/EC Annex II verdict of :attr:`design` (simulated test; see
+        :meth:`halftruck.standards.road_friendly.RoadFriendlyResult.verdict`).
+    fresh_realizations : dict or None
+        On a random road: :attr:`design` on realisations it was not optimised on (seeds after
+        the problem's), each index as ``{"mean", "ci95", "realizations"}``.
+    """
+
+    suspension: str
+    road: str
+    s: float
+    message: str
+    design: Design | None
+    chosen: str | None = None
+    ga: GARun | None = None
+    refinement: Refinement | None = None
+    min_static_deflection: dict | None = None
+    problem: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+    model: str = ""
+    wall_time_s: float = 0.0
+    road_friendly: dict | None = None
+    fresh_realizations: dict | None = None
+
+    @property
+    def feasible(self) -> bool:
+        return self.design is not None and self.design.feasible
+
+    @property
+    def mode(self) -> str:
+        """The model's mode the designs were simulated in (:mod:`halftruck.core.modes`)."""
+        return mode_of(self.problem.get("base_params", {}))
+
+    @property
+    def point_key(self) -> str:
+        """``mode/suspension/road/s``: the point's name in a sweep (e.g. ``verify.json``)."""
+        return f"{self.mode}/{self.suspension}/{self.road}/{self.s:.4f}"
+
+    @property
+    def evaluations(self) -> int:
+        """Simulations of the GA and the refinement together."""
+        return ((self.ga.evaluations if self.ga else 0)
+                + (self.refinement.evaluations if self.refinement else 0))
+
+    def to_dict(self) -> dict:
+        d = {"mode": self.mode, "suspension": self.suspension, "road": self.road, "s": self.s,
+             "message": self.message, "chosen": self.chosen}
+        if self.design is not None:
+            d.update(self.design.to_dict())
+        else:
+            d.update({k: None for k in _DESIGN_KEYS})
+            d["feasible"] = False
+        d.update({"min_static_deflection": self.min_static_deflection,
+                  "ga": self.ga.to_dict() if self.ga else None,
+                  "refinement": self.refinement.to_dict() if self.refinement else None,
+                  "problem": self.problem, "settings": self.settings, "model": self.model,
+                  "wall_time_s": self.wall_time_s, "road_friendly": self.road_friendly,
+                  "fresh_realizations": self.fresh_realizations})
+        return jsonable(d)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "OptimizationResult":
+        """The record of a ``result.json`` (raises KeyError/TypeError/ValueError if malformed)."""
+        if not isinstance(d, dict):
+            raise TypeError("a result record must be a JSON object")
+        design = Design.from_dict(d) if d.get("x") is not None else None
+        return cls(suspension=str(d["suspension"]), road=str(d["road"]), s=float(d["s"]),
+                   message=str(d["message"]), design=design, chosen=d.get("chosen"),
+                   ga=GARun.from_dict(d["ga"]) if d.get("ga") else None,
+                   refinement=Refinement.from_dict(d["refinement"]) if d.get("refinement")
+                   else None,
+                   min_static_deflection=d.get("min_static_deflection"),
+                   problem=dict(d["problem"]), settings=dict(d["settings"]),
+                   model=str(d.get("model", "")), wall_time_s=float(d.get("wall_time_s", 0.0)),
+                   road_friendly=d.get("road_friendly"),
+                   fresh_realizations=d.get("fresh_realizations"))

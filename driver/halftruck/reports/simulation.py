@@ -1,0 +1,27 @@
+"""What a simulation's folder shows: ``outputs.csv``, ``indices.json`` and ``simulation.png``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from halftruck.reports.plots import run_figure
+from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
+from halftruck.storage.tables import csv_text
+
+
+def outputs_csv(run) -> str:
+    """Time (9 significant digits) and every output (12) per sample."""
+    table = run.to_structured()
+    rows = ([f"{row[0]:.9g}", *(f"{v:.12g}" for v in list(row)[1:])] for row in table)
+    return csv_text(table.dtype.names, rows)
+
+
+def write_simulation(out_dir: Path, result) -> None:
+    """The run's files into ``out_dir`` (made if missing)."""
+    ensure_output_dir(out_dir)
+    atomic_write(out_dir / "outputs.csv", outputs_csv(result.run))
+    write_json(out_dir / "indices.json", result.to_dict())
+    k = result.realizations
+    title = (f"{result.road} road, {result.duration:g} s"
+             + (f" (realisation 1 of {k})" if k > 1 else ""))
+    save_figure(run_figure(result.run, title), out_dir / "simulation.png")

@@ -1,0 +1,97 @@
+"""What a validation folder shows: ``report.md``, one PNG per case and ``metrics.json``; every
+number from the record (:class:`~halftruck.records.validation.ValidationResult`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from halftruck_phys.model import INDEX_NAMES
+
+from halftruck.records.validation import (COMMUNICATION_STEP, DISPLACEMENT_TOL, EXCESS_INDICES,
+                                          INDEX_TOL, SPECTRAL_FIGURES, SPECTRAL_SIGMAS)
+from halftruck.reports.comfort import comfort_sentence
+from halftruck.reports.plots import validation_figure
+from halftruck.storage.files import atomic_write, save_figure, write_json
+
+
+def write_validation(out_dir: Path, result) -> None:
+    """The validation's files into ``out_dir`` (made if missing)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for case, _, fmu, ref in result.cases:
+        fig = validation_figure(fmu.time, fmu.series["y_s"], ref.series["y_s"],
+                                title=f"{case.name}: sprung-mass displacement")
+        save_figure(fig, out_dir / f"{case.name}.png")
+    write_json(out_dir / "metrics.json", result.metrics())
+    atomic_write(out_dir / "report.md", _markdown(result.cases, result.passed, result.fmu_name)
+                 + _spectral_markdown(result.spectral))
+
+
+def _markdown(results, passed: bool, fmu_name: str) -> str:
+    lines = [
+        "# HalfTruck FMU validation against an independent scipy reference",
+        "",
+        f"FMU: `{fmu_name}`, run through fmpy with a {COMMUNICATION_STEP * 1e3:g} ms "
+        "communication step (internal fixed-step RK4, 1 ms). Reference: direct `solve_ivp` "
+        "integration of the matrix form M q'' + C q' + K q + f_nl(q) = B u (DOP853, rtol 1e-10; "
+        "RK45, rtol 1e-8 on the C1 sampled roads), split at every kink of the road input, indices "
+        "by composite Simpson on a 0.1 ms grid. Its ISO 2631-1 Wk weighting is its own (the "
+        "standard's transfer functions realised by scipy.signal.tf2ss), integrated with the "
+        "motion, and its static wheel loads come from its own equilibrium. It shares no "
+        "dynamics, filter or index code with the FMU.",
+        "",
+        f"**Overall: {'PASS' if passed else 'FAIL'}**",
+        "",
+        "## Tolerances",
+        "",
+        f"- sprung-mass displacement: max |FMU - reference| <= {DISPLACEMENT_TOL:g} x peak |y_s|",
+        *[f"- {k}: relative difference{' of the excess over 1' if k in EXCESS_INDICES else ''}"
+          f" <= {v:g}" for k, v in INDEX_TOL.items()],
+        "",
+        "## Summary",
+        "",
+        "| case | result | peak y_s [m] | max abs error [m] | NRMSE | road damage rel. diff |",
+        "|---|---|---|---|---|---|",
+    ]
+    for case, m, _, _ in results:
+        lines.append(f"| {case.name} | {'PASS' if m.passed else 'FAIL'} | {m.peak:.4g} | "
+                     f"{m.max_abs_error:.3e} | {m.nrmse:.3e} | "
+                     f"{m.index_rel_diff['road_damage']:+.2e} |")
+    for case, m, fmu, ref in results:
+        lines += ["", f"## {case.name}", "", case.description, "",
+                  f"![{case.name}]({case.name}.png)", "",
+                  "| index | FMU | reference | relative difference | tolerance |",
+                  "|---|---|---|---|---|"]
+        for name in INDEX_NAMES:
+            lines.append(f"| {name} | {fmu.indices[name]:.8g} | {ref.indices[name]:.8g} | "
+                         f"{m.index_rel_diff[name]:+.2e} | {INDEX_TOL[name]:g} |")
+        lines += ["", comfort_sentence(fmu.indices, case.duration)]
+        if m.failures:
+            lines += ["", "Failures:", *[f"- {f}" for f in m.failures]]
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _spectral_markdown(cases) -> str:
+    if not cases:
+        return ""
+    lines = ["## Long ISO 8608 roads against the exact spectral figures", "",
+             "A linear design is a linear system: on a stationary Gaussian road its exact "
+             "stationary statistics follow from its transfer matrix and the road PSD "
+             "(`halftruck spectral`, `driver/halftruck/model/spectral.py`, written apart from the "
+             "FMU's kernel). One simulated realisation of length L estimates a variance with "
+             "relative standard deviation 1/sqrt(B_e L) for a Gaussian signal of equivalent "
+             "bandwidth B_e (half that for a standard deviation); each figure must lie within "
+             f"{SPECTRAL_SIGMAS:g} such standard errors.", ""]
+    for case, m, fmu, exact in cases:
+        lines += [f"### {case.name}", "", case.description, "",
+                  "| figure | FMU | spectral | relative difference | standard error | "
+                  "tolerance |", "|---|---|---|---|---|---|"]
+        for name in SPECTRAL_FIGURES:
+            se = exact.relative_std_error(name, case.length_m)
+            lines.append(f"| {name} | {fmu.indices[name]:.6g} | {exact.figures[name]:.6g} | "
+                         f"{m.index_rel_diff[name]:+.2%} | {se:.2%} | {m.tolerances[name]:.2%} |")
+        lines += ["", f"Result: {'PASS' if m.passed else 'FAIL'}"]
+        if m.failures:
+            lines += ["", "Failures:", *[f"- {f}" for f in m.failures]]
+        lines.append("")
+    return "\n".join(lines)

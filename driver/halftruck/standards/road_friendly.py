@@ -1,0 +1,385 @@
+"""The EU road-friendly suspension test (Council Directive 96/53/EC, Annex II), in simulation.
+
+Annex II ("Conditions for the equivalence between non-air suspension and air suspension for the
+vehicle's driving axle(s)") recognises a suspension as road-friendly when, during free transient
+low-frequency vertical oscillation of the sprung mass above the driving axle with the suspension
+at its maximum load (2.1):
+
+* the mean damping ratio D is more than 20 % of critical (2.3),
+* the damping ratio with all hydraulic dampers removed is not more than 50 % of D (2.4),
+* the frequency of the sprung mass above the driving axle is not higher than 2.0 Hz (2.5).
+
+Its section 3 defines the damping ratio from the heights of successive peaks of the trace in
+the same direction, ``D = ln(A1 / A2) / (2 pi)``, estimated from as many cycles as can be
+observed (here: the least-squares decrement of ln A over all compression peaks above 1 % of the
+first, so that a beat between two body modes is averaged out instead of deciding D from one
+pair), and the frequency from the time of as many cycles as can be observed; its section 4 the
+test: the loaded
+vehicle is (a) driven at 5 km/h off an 80 mm step, the oscillation after the driving axle's
+wheels have left the step being analysed, or (b) pulled down by its chassis until the driving
+axle load is 1.5 times its maximum static value and suddenly released, or (c) lifted by its
+chassis 80 mm above the driving axle and suddenly dropped; a vertical displacement transducer
+between driving axle and chassis, directly above the axle, gives the trace, and the time between
+the first and second compression peaks gives the frequency.
+
+Here the FMU runs each of the three excitations in preloaded mode (gravity on, the parameter set's
+sprung mass taken as the maximum load), with the dampers fitted and with them removed
+(``c_sf = c_sr = 0``; tyre damping stays). The trace is the vertical displacement of the sprung
+mass directly above the rear (driving) axle, ``y_s - a2 theta``, about its final static level:
+the oscillation 2.1 speaks of. (A real test reads it from the axle-to-chassis transducer, where
+the axle barely moves at the body frequency; in this model the tyre is soft, 101 kN/m, and the
+wheel-hop mode at ~3 Hz would overlay that transducer's trace.) How each excitation is
+realised:
+
+* **step**: ``road = 5`` on a written profile, level, then the 80 mm edge as the path of a
+  0.5 m tyre rolling off it (a point contact cannot follow a sheer edge), at 5 km/h;
+* **pull-down**: the run starts from the static deviation under the extra 0.5 x axle load on
+  the chassis above the rear axle (``y_s0 .. y_ur0``) and is released at t = 0;
+* **drop**: likewise from the deviation with the rear suspension extended by 80 mm.
+
+The verdict takes the highest frequency of the three, the mean D of the three (the Annex's
+"mean damping ratio") and the mean D with the dampers removed. :func:`rear_body_mode` gives the
+same quantities from the model linearised about the static equilibrium (tangent stiffness
+``k + 3 k' d^2``): the cheap form used as optimisation constraints.
+"""
+
+from __future__ import annotations
+
+from halftruck.core.errors import SimulationFailure
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from halftruck_phys.parameters import SUSPENSION_NAMES, defaults
+from halftruck_phys.statics import rear_held_deviation, rear_lift_force, static_wheel_loads
+
+from halftruck.model.profiles import STEP_HEIGHT, profile_text, step_off_profile
+from halftruck.records.profile import RoadProfile
+from halftruck.records.serial import jsonable
+
+#: Annex II limits.
+FREQUENCY_LIMIT = 2.0  # Hz, 2.5
+DAMPING_LIMIT = 0.20  # fraction of critical, 2.3 (strictly more than)
+REMOVED_RATIO_LIMIT = 0.5  # 2.4
+#: Annex II section 4 excitations.
+METHODS = ("step", "pull-down", "drop")
+CREEP_SPEED = 5.0 / 3.6  # m/s
+PULL_DOWN_FACTOR = 1.5
+DROP_LIFT = 0.080  # m
+#: Trace sampling and length after the excitation [s].
+SAMPLE_INTERVAL = 2e-3
+RECORD_TIME = 12.0
+#: Level road before the step's edge [m].
+STEP_RUN_UP = 1.0
+#: Peaks smaller than this fraction of the first are left out: the oscillation has died there.
+PEAK_FLOOR = 0.01
+#: Zero-phase low-pass of the trace [Hz] (2nd-order Butterworth, forward and backward): the
+#: Annex concerns the low-frequency oscillation of the sprung mass, so the wheel-hop ripple
+#: (~10 Hz) must not make compression peaks of its own. Its gain at 2 Hz is 0.975 and the same
+#: for every peak, so peak ratios (the damping) and peak times (the frequency) keep.
+TRACE_LOWPASS_HZ = 5.0
+
+
+def _step_profile(wheelbase: float, made: dict) -> tuple[RoadProfile, float]:
+    """The step profile for ``wheelbase`` [m], by value (it travels with the runs to any
+    worker), and the distance [m] where its edge ends; each wheelbase's is made once per batch
+    (``made`` remembers them)."""
+    if wheelbase not in made:
+        # The front wheel must still be on the profile when the rear one's record ends.
+        x, z = step_off_profile(STEP_RUN_UP, run_out=wheelbase + CREEP_SPEED * RECORD_TIME + 1.0)
+        profile = RoadProfile(profile_text(x, z, "Directive 96/53/EC Annex II 80 mm step "
+                                           "(rolled-off edge)"),
+                              name=f"annex2_step_{wheelbase:g}m")
+        made[wheelbase] = (profile, float(x[np.argmax(z <= -STEP_HEIGHT + 1e-12)]))
+    return made[wheelbase]
+
+
+def _test_setup(params: dict, method: str, made: dict) -> tuple[dict, float, float, float]:
+    """FMU parameters, analysis start [s] and end [s] and final static level of the body above
+    the rear axle [m] of one excitation."""
+    p = {**params, "gravity": True}
+    if method == "step":
+        wheelbase = p["a1"] + p["a2"]
+        profile, edge_end = _step_profile(wheelbase, made)
+        t_start = (edge_end + wheelbase) / CREEP_SPEED  # the driving axle has left the step
+        p.update({"road": 5, "road_file": profile, "V": CREEP_SPEED, "road_dx": 0.005})
+        return p, t_start, t_start + RECORD_TIME, -STEP_HEIGHT
+    flat = {"road": 1, "y_r": 0.0}
+    if method == "pull-down":
+        extra = (PULL_DOWN_FACTOR - 1.0) * static_wheel_loads(p)[1]
+        dev = rear_held_deviation(p, -extra)
+    elif method == "drop":
+        dev = rear_held_deviation(p, rear_lift_force(p, DROP_LIFT))
+    else:
+        raise ValueError(f"method {method!r} unknown; allowed: {', '.join(METHODS)}")
+    p.update(flat)
+    p.update({k: dev[k] for k in ("y_s0", "theta0", "y_uf0", "y_ur0")})
+    return p, 0.0, RECORD_TIME, 0.0
+
+
+def compression_peaks(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Times [s] and depths [m] of the compression peaks (minima below 0) of ``x``.
+
+    Each interior minimum is refined by the parabola through it and its neighbours; a trace
+    that starts at rest at a compression (a release test) counts its start as the first peak.
+    Peaks below :data:`PEAK_FLOOR` of the first are dropped.
+    """
+    times, heights = [], []
+    if len(x) > 1 and x[0] < 0 and x[1] >= x[0]:
+        times.append(t[0])
+        heights.append(-x[0])
+    for i in range(1, len(x) - 1):
+        if x[i] < 0 and x[i] < x[i - 1] and x[i] <= x[i + 1]:
+            a, b, c = x[i - 1], x[i], x[i + 1]
+            den = a - 2 * b + c
+            shift = 0.5 * (a - c) / den if den != 0 else 0.0
+            times.append(t[i] + shift * (t[i + 1] - t[i]))
+            heights.append(-(b - 0.25 * (a - c) * shift))
+    times, heights = np.array(times), np.array(heights)
+    if len(heights):
+        keep = heights >= PEAK_FLOOR * heights[0]
+        times, heights = times[keep], heights[keep]
+    return times, heights
+
+
+@dataclass
+class DecayTest:
+    """One simulated Annex II excitation and what its trace shows."""
+
+    method: str
+    dampers: str  # "fitted" or "removed"
+    time: np.ndarray = field(repr=False)
+    trace: np.ndarray = field(repr=False)  # body above the rear axle about its final level [m]
+    peak_times: np.ndarray
+    peak_heights: np.ndarray
+    frequency_hz: float  # (n - 1) / (t_n - t_1); 0 with fewer than two compression peaks
+    damping_annex: float  # decrement / (2 pi), the Annex's D
+    damping_ratio: float  # the exact viscous ratio of the same decrement
+
+    def to_dict(self) -> dict:
+        return jsonable({"method": self.method, "dampers": self.dampers,
+                         "frequency_hz": self.frequency_hz,
+                         "damping_annex": self.damping_annex,
+                         "damping_ratio": self.damping_ratio,
+                         "peak_times_s": self.peak_times,
+                         "peak_depths_m": self.peak_heights})
+
+
+def low_frequency_part(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``x`` through the zero-phase :data:`TRACE_LOWPASS_HZ` low-pass (even padding: a
+    release trace starts at rest)."""
+    fs = 1.0 / (t[1] - t[0])
+    from scipy import signal  # scipy only where a trace is filtered: optimisers import this module
+
+    b, a = signal.butter(2, TRACE_LOWPASS_HZ, fs=fs)
+    return signal.filtfilt(b, a, x, padtype="even")
+
+
+def analyse_trace(method: str, dampers: str, t: np.ndarray, x: np.ndarray) -> DecayTest:
+    """Frequency and damping of a (low-passed) decay trace from its compression peaks: the
+    mean period over all of them, and the logarithmic decrement per cycle fitted by least
+    squares to ln A over the peak number (with two peaks: ln(A1/A2) exactly).
+
+    A trace with fewer than two compression peaks does not oscillate: its frequency is taken
+    as 0 Hz and its damping as at least critical (D = inf, ratio 1). The Annex describes an
+    oscillating trace only; this reading is the limit of its definitions.
+    """
+    pt, ph = compression_peaks(t, x)
+    if len(ph) < 2:
+        return DecayTest(method, dampers, t, x, pt, ph, 0.0, math.inf, 1.0)
+    f = (len(pt) - 1) / (pt[-1] - pt[0])
+    delta = -float(np.polyfit(np.arange(len(ph)), np.log(ph), 1)[0])
+    d_annex = delta / (2 * math.pi)
+    zeta = delta / math.sqrt(4 * math.pi**2 + delta**2)
+    return DecayTest(method, dampers, t, x, pt, ph, f, d_annex, zeta)
+
+
+def rear_body_mode(params: dict, dampers: bool = True) -> dict:
+    """The linearised mode that dominates the oscillation of the body above the rear axle after
+    the drop test.
+
+    The model is linearised about its static equilibrium under gravity (tangent stiffness
+    ``k + 3 k' d^2`` at the static deflections); the drop test's initial deviation is split into
+    the eigenvectors of the 8-state system and, among the oscillating modes below
+    :data:`TRACE_LOWPASS_HZ` (those whose peaks the measured trace shows), the one with the
+    largest share of the motion above the rear axle is returned with its damped frequency,
+    natural frequency, damping ratio and that share (``dominance``: its amplitude, with its
+    conjugate's, over the sum of all modes'). No such mode: 0 Hz and critical damping.
+    """
+    p = {**defaults(), **params, "gravity": True}
+    if not dampers:
+        p.update({"c_sf": 0.0, "c_sr": 0.0})
+    from halftruck.model.reference import ReferenceModel  # scipy: only for the linearised test
+
+    rm = ReferenceModel(p)
+    k = rm.tangent_stiffness(rm.q_eq)
+    minv = rm.Minv
+    a = np.block([[np.zeros((4, 4)), np.eye(4)], [-minv @ k, -minv @ rm.C]])
+    lam, vec = np.linalg.eig(a)
+    dev = rear_held_deviation(p, rear_lift_force(p, DROP_LIFT))
+    x0 = np.array([dev["y_s0"], dev["theta0"], dev["y_uf0"], dev["y_ur0"], 0, 0, 0, 0])
+    coef = np.linalg.solve(vec, x0)
+    above_rear_axle = np.array([1.0, -p["a2"], 0.0, 0.0])  # y_s - a2 theta
+    share = np.abs(above_rear_axle @ vec[:4, :] * coef)
+    # The trace's peaks show the oscillating modes the low-pass keeps: an overdamped mode only
+    # shifts the trace, wheel hop is filtered out.
+    seen = (np.abs(lam.imag) > 1e-9 * np.abs(lam)) & (np.abs(lam.imag) / (2 * math.pi)
+                                                      < TRACE_LOWPASS_HZ)
+    if not seen.any():
+        return {"frequency_hz": 0.0, "natural_frequency_hz": 0.0, "damping_ratio": 1.0,
+                "oscillatory": False, "dominance": 0.0}
+    best = int(np.flatnonzero(seen)[np.argmax(share[seen])])
+    lb = lam[best]
+    wn = abs(lb)
+    return {"frequency_hz": abs(lb.imag) / (2 * math.pi), "natural_frequency_hz": wn / (2 * math.pi),
+            "damping_ratio": -lb.real / wn, "oscillatory": True,
+            # with its conjugate, over all modes' shares
+            "dominance": float(2.0 * share[best] / share.sum())}
+
+
+def linear_verdict(params: dict) -> dict:
+    """Annex II's verdict from the linearised model (:func:`rear_body_mode` with the dampers
+    fitted and removed): frequency [Hz], D and D without dampers, the three conditions as
+    ``g <= 0`` values (``checks``, the optimiser's ``--road-friendly`` constraints) and
+    ``passed`` when all three hold. Costs two eigen-analyses, no simulation."""
+    fitted = rear_body_mode(params, dampers=True)
+    removed = rear_body_mode(params, dampers=False)
+    d_fitted = annex_damping(fitted["damping_ratio"])
+    d_removed = annex_damping(removed["damping_ratio"])
+    checks = {
+        "rf_frequency": (fitted["frequency_hz"] - FREQUENCY_LIMIT) / FREQUENCY_LIMIT,
+        "rf_damping": (DAMPING_LIMIT - d_fitted) / DAMPING_LIMIT,
+        # Normalised by the limit's value at the smallest allowed D, so it stays finite.
+        "rf_removed": ((d_removed - REMOVED_RATIO_LIMIT * d_fitted)
+                       / (REMOVED_RATIO_LIMIT * DAMPING_LIMIT)),
+    }
+    return {"method": "linearised", "passed": all(v <= 0.0 for v in checks.values()),
+            "frequency_hz": fitted["frequency_hz"], "damping": d_fitted,
+            "damping_removed": d_removed, "checks": checks}
+
+
+def linear_checks(params: dict) -> dict:
+    """Annex II's three conditions from :func:`linear_verdict`, as ``g <= 0`` values:
+    frequency, damping and removed-damper ratio (the optimiser's ``--road-friendly``)."""
+    return linear_verdict(params)["checks"]
+
+
+def annex_damping(zeta: float) -> float:
+    """The Annex's ``D = ln(A1/A2) / (2 pi)`` of a viscous mode of damping ratio ``zeta``:
+    ``zeta / sqrt(1 - zeta^2)`` (its decrement is ``2 pi zeta / sqrt(1 - zeta^2)``); a mode at
+    or above critical damping has no second peak, taken as D = inf."""
+    return zeta / math.sqrt(1.0 - zeta * zeta) if zeta < 1.0 else math.inf
+
+
+#: Constraint names of :func:`linear_checks`.
+LINEAR_CONSTRAINTS = ("rf_frequency", "rf_damping", "rf_removed")
+
+
+@dataclass
+class RoadFriendlyResult:
+    """The Annex II verdict for one suspension, with the simulated tests behind it."""
+
+    params: dict
+    tests: list
+    frequency_hz: float
+    damping_mean: float
+    damping_removed: float
+    checks: dict
+    passed: bool
+    modal: dict
+    model: str = ""
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        return jsonable({
+            "standard": "Council Directive 96/53/EC, Annex II (sections 2-4)",
+            # The test is defined at maximum load under gravity: always the loaded truck.
+            "mode": "preloaded", "passed": self.passed, "frequency_hz": self.frequency_hz,
+            "damping_mean": self.damping_mean, "damping_removed": self.damping_removed,
+            "checks": self.checks, "suspension": {k: self.params[k] for k in SUSPENSION_NAMES},
+            "tests": [t.to_dict() for t in self.tests], "linearised": self.modal,
+            "params": self.params, "model": self.model, "note": self.note})
+
+    def verdict(self) -> dict:
+        """The verdict and its figures without the traces (for ``result.json`` and reports)."""
+        d = self.to_dict()
+        return {k: d[k] for k in ("standard", "passed", "frequency_hz", "damping_mean",
+                                  "damping_removed", "checks", "linearised", "note")}
+
+    def summary(self) -> str:
+        """One line: verdict and the three figures."""
+        return (f"{'PASS' if self.passed else 'FAIL'}: frequency {self.frequency_hz:.3f} Hz "
+                f"(<= {FREQUENCY_LIMIT:g}), mean damping {100 * self.damping_mean:.1f} % "
+                f"(> {100 * DAMPING_LIMIT:g} %), dampers removed "
+                f"{100 * self.damping_removed:.1f} % (<= {100 * REMOVED_RATIO_LIMIT:g} % of D)")
+
+def road_friendly_tests(executor, designs: list[dict]) -> list[RoadFriendlyResult]:
+    """Run the Annex II test of each parameter dict (every FMU parameter, SI) as one batch.
+
+    Six runs per design (three excitations, dampers fitted and removed), each traced every
+    :data:`SAMPLE_INTERVAL`, through ``executor`` (:mod:`halftruck.execution.executors`).
+
+    Raises
+    ------
+    RoadFriendlyError
+        When a run fails, with the FMU's reason.
+    """
+    fulls = [{**defaults(), **d} for d in designs]
+    setups = []
+    jobs = []
+    made: dict = {}
+    for i, full in enumerate(fulls):
+        for dampers in ("fitted", "removed"):
+            base = dict(full)
+            if dampers == "removed":
+                base.update({"c_sf": 0.0, "c_sr": 0.0})
+            for method in METHODS:
+                p, t0, t1, level = _test_setup(base, method, made)
+                jobs.append((p, t1))
+                setups.append((i, method, dampers, t0, level, p["a2"]))
+    outcomes = executor.map_traces(jobs, SAMPLE_INTERVAL, ("y_s", "theta"))
+    tests: list[list[DecayTest]] = [[] for _ in fulls]
+    for (i, method, dampers, t0, level, a2), (trace, error) in zip(setups, outcomes):
+        if trace is None:
+            raise RoadFriendlyError(f"Annex II {method} test (dampers {dampers}) failed: {error}")
+        t = trace["time"]
+        above = trace["series"]["y_s"] - a2 * trace["series"]["theta"] - level
+        low = low_frequency_part(t, above)
+        window = t >= t0 - 1e-12
+        tests[i].append(analyse_trace(method, dampers, t[window], low[window]))
+    return [_verdict(full, ts) for full, ts in zip(fulls, tests)]
+
+
+def road_friendly_test(executor, params: dict) -> RoadFriendlyResult:
+    """:func:`road_friendly_tests` of one design."""
+    return road_friendly_tests(executor, [params])[0]
+
+
+class RoadFriendlyError(SimulationFailure, RuntimeError):
+    """A simulation of the Annex II test failed; the message has the FMU's reason."""
+
+
+def _verdict(full: dict, tests: list) -> RoadFriendlyResult:
+    fitted = [t for t in tests if t.dampers == "fitted"]
+    removed = [t for t in tests if t.dampers == "removed"]
+    freq = max(t.frequency_hz for t in fitted)
+    d_mean = float(np.mean([t.damping_annex for t in fitted]))
+    d_removed = float(np.mean([t.damping_annex for t in removed]))
+    checks = {
+        "frequency": {"value_hz": freq, "limit_hz": FREQUENCY_LIMIT,
+                      "passed": bool(freq <= FREQUENCY_LIMIT)},
+        "damping": {"value": d_mean, "limit": DAMPING_LIMIT, "passed": bool(d_mean > DAMPING_LIMIT)},
+        "dampers_removed": {"value": d_removed, "limit": REMOVED_RATIO_LIMIT * d_mean,
+                            "passed": bool(d_removed <= REMOVED_RATIO_LIMIT * d_mean)},
+    }
+    still = [f"{t.method} (dampers {t.dampers})" for t in tests if len(t.peak_heights) < 2]
+    note = (f"no oscillation (fewer than two compression peaks) in: {', '.join(still)}; taken "
+            f"as 0 Hz and at least critical damping" if still else "")
+    modal = {"dampers_fitted": rear_body_mode(full, True),
+             "dampers_removed": rear_body_mode(full, False)}
+    return RoadFriendlyResult(params=full, tests=tests, frequency_hz=freq, damping_mean=d_mean,
+                              damping_removed=d_removed, checks=checks,
+                              passed=all(c["passed"] for c in checks.values()), modal=modal,
+                              note=note)

@@ -1,0 +1,178 @@
+"""Writing output files safely: atomically, durably, never through a planted link; folder locks.
+
+Every file the driver writes goes through :func:`atomic_write`: the bytes go to a fresh
+temporary file (created exclusively under a random name, so a symbolic link planted in the
+folder is never followed), are fsync'ed, and the temporary file is renamed over the target (a
+rename replaces a link at the target instead of writing through it). A reader sees the old file
+or the new one, never half of one, even after a power cut.
+"""
+
+from __future__ import annotations
+
+from halftruck.core.errors import HalftruckError
+
+import fcntl
+import io
+import json
+import os
+import socket
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from halftruck.records.serial import jsonable
+
+
+class OutputError(HalftruckError, OSError):
+    """An output folder or file that cannot be used; the message names it and why."""
+
+
+def atomic_write(path: Path, data: bytes | str) -> None:
+    """Replace ``path`` with ``data`` atomically and durably (see the module docstring)."""
+    path = Path(path)
+    if path.is_dir() and not path.is_symlink():
+        raise OutputError(f"{path} is a folder; it must be a file (move it away)")
+    blob = data.encode() if isinstance(data, str) else data
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(blob)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    try:  # the rename itself is durable only once the folder is synced
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    except OSError:
+        pass
+
+
+def write_json(path: Path, data) -> None:
+    """Write ``data`` as indented JSON (non-finite numbers as null) with :func:`atomic_write`."""
+    atomic_write(path, json.dumps(jsonable(data), indent=2) + "\n")
+
+
+def save_figure(fig, path: Path, dpi: int = 110) -> None:
+    """Render a ``matplotlib.figure.Figure`` to ``path`` (format from its suffix) atomically."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi)
+    atomic_write(path, buf.getvalue())
+
+
+def check_output_dir(path: Path, flag: str = "--out") -> None:
+    """Prove, without creating anything, that ``path`` is or can become a writable folder.
+
+    ``flag`` (the option that named it, or "") starts the error message.
+
+    Raises
+    ------
+    OutputError
+        When ``path`` is a file, or it (or the nearest existing folder above it, which would
+        hold it) does not accept a new entry.
+    """
+    path = Path(path)
+    name = f"{flag} {path}" if flag else str(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{name}: exists and is not a folder")
+    existing = path
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputError(f"{name}: {existing} is not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputError(f"{name}: {existing} is not writable")
+
+
+def ensure_output_dir(path: Path, flag: str = "--out") -> Path:
+    """Create ``path`` if needed and prove it writable, before any work is done.
+
+    Raises
+    ------
+    OutputError
+        When ``path`` is a file, cannot be created, or does not accept a new file.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{flag} {path}: exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise OutputError(f"{flag} {path}: not writable ({exc.strerror or exc})") from None
+    return path
+
+
+class FolderLock:
+    """An exclusive lock on an output folder, held while a run writes into it.
+
+    The lock is ``flock`` on ``DIR/.lock`` (released by the kernel if the process dies, so a
+    crash never leaves a stale lock); the file records who holds it, for the message the next
+    run shows.
+    """
+
+    NAME = ".lock"
+
+    def __init__(self, folder: Path):
+        self.path = Path(folder) / self.NAME
+        self._fd: int | None = None
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def _take(self, fd: int) -> None:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 4096).decode("utf-8", "replace").strip() or "another process"
+            os.close(fd)
+            raise OutputError(f"{self.path.parent} is in use by another run ({holder}); wait "
+                              f"for it to finish or use another output folder") from None
+
+    def check_free(self) -> None:
+        """Raise :class:`OutputError` naming the holder when another run holds the folder
+        (creates nothing)."""
+        try:
+            fd = os.open(self.path, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
+        except FileNotFoundError:
+            return
+        except OSError as exc:
+            raise OutputError(f"{self.path.parent}: cannot read its lock ({exc.strerror})") from None
+        self._take(fd)
+        os.close(fd)
+
+    def acquire(self) -> "FolderLock":
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise OutputError(f"{self.path.parent}: cannot take its lock ({exc.strerror})") from None
+        self._take(fd)
+        os.ftruncate(fd, 0)
+        os.write(fd, (f"pid {os.getpid()} on {socket.gethostname()} since "
+                      f"{time.strftime('%Y-%m-%d %H:%M:%S')}: "
+                      f"{' '.join(os.path.basename(a) if i == 0 else a for i, a in enumerate(sys.argv))}"
+                      ).encode())
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing drops the flock
+            self._fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()

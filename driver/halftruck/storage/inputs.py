@@ -1,0 +1,47 @@
+"""Local copies of inputs that arrive by value: a :class:`~halftruck.records.profile.RoadProfile`
+becomes a file where the process that runs the FMU (a worker on any machine) can read it.
+
+Copies are content-addressed (``<sha256>.csv``) in a private folder of this user's temp
+directory, written once per machine and atomically, so concurrent workers never read a half
+written file and the same profile is never written twice.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+from halftruck.records.profile import RoadProfile
+from halftruck.storage.files import atomic_write
+
+
+def _cache_dir() -> Path:
+    folder = Path(tempfile.gettempdir()) / f"halftruck-roads-{os.getuid()}"
+    folder.mkdir(mode=0o700, exist_ok=True)
+    if folder.is_symlink() or folder.stat().st_uid != os.getuid():
+        raise OSError(f"{folder} is not this user's own folder; refusing to use it")
+    return folder
+
+
+def local_road_file(value) -> str:
+    """A path to read ``value`` from: itself for a path, a local copy of a RoadProfile."""
+    if not isinstance(value, RoadProfile):
+        return value
+    path = _cache_dir() / f"{value.sha256}.csv"
+    try:
+        if hashlib.sha256(path.read_bytes()).hexdigest() == value.sha256:
+            return str(path)
+    except OSError:
+        pass
+    atomic_write(path, value.text.encode())
+    return str(path)
+
+
+def with_local_files(params: dict) -> dict:
+    """``params`` with a by-value ``road_file`` replaced by its local copy's path."""
+    value = params.get("road_file")
+    if isinstance(value, RoadProfile):
+        return {**params, "road_file": local_road_file(value)}
+    return params

@@ -1,0 +1,101 @@
+"""One simulation of the FMU (``halftruck simulate``): the run's limits, its realisations on a
+random road, and its record. Writing its files is :mod:`halftruck.reports.simulation`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_DURATION, ROAD_NAMES, defaults
+
+from halftruck.core.errors import UsageError
+from halftruck.core.modes import mode_of
+from halftruck.fmu.runner import FmuRunner
+from halftruck.model.realizations import is_random, realizations, summarize
+from halftruck.model.road_spec import check_covers
+from halftruck.records.simulation import SimulationRun
+from halftruck.reports.comfort import comfort_sentence
+
+#: Longest simulated time one run accepts [s] (a day), and most output samples of one run.
+MAX_DURATION = 86400.0
+MAX_SAMPLES = 10_000_000
+
+
+def check_duration(duration: float, what: str) -> None:
+    """Refuse a run longer than :data:`MAX_DURATION` (``what`` names it in the message)."""
+    if duration > MAX_DURATION:
+        raise UsageError(f"{what} {duration:g} s must be at most {MAX_DURATION:g} s")
+
+
+@dataclass
+class SimulationResult:
+    """One simulation: the first realisation's series, every realisation's indices.
+
+    Attributes
+    ----------
+    run : SimulationRun
+        The first (or only) realisation, with its series.
+    road : str
+        The road's name or specification.
+    duration : float
+        Simulated time [s].
+    realizations : int
+        Realisations simulated (1 on a deterministic road).
+    summary : dict or None
+        Index -> ``{"mean", "ci95", "realizations"}`` over the realisations (None for one).
+    comfort : str
+        The ISO 2631-1 sentence of the first realisation.
+    """
+
+    run: SimulationRun
+    road: str
+    duration: float
+    realizations: int = 1
+    summary: dict | None = None
+    comfort: str = ""
+
+    def to_dict(self) -> dict:
+        """``indices.json``."""
+        record = {"duration": self.duration, "mode": mode_of(self.run.params),
+                  **self.run.to_dict(), "iso_2631_1": self.comfort}
+        if self.summary is not None:
+            record.update({"indices": self.summary, "first_realization": self.run.indices})
+        return record
+
+
+def plan_simulation(params: dict, spec, duration: float | None, interval: float) -> tuple:
+    """``(params, road name, duration)`` of a run on road ``spec`` (a RoadSpec, or None for the
+    parameters' own road), checked against the run limits before anything runs."""
+    params = dict(params)
+    if spec is not None:
+        params.update(spec.params)
+        road, default_duration = spec.text, spec.duration
+    else:
+        road = ROAD_NAMES[params.get("road", PARAM_BY_NAME["road"].default)]
+        default_duration = ROAD_DURATION[road]
+    duration = duration or default_duration
+    check_duration(duration, "--duration")
+    if interval > duration:
+        raise UsageError(f"--interval {interval:g} s exceeds --duration {duration:g} s")
+    if duration / interval > MAX_SAMPLES:
+        raise UsageError(f"--interval {interval:g} s gives {duration / interval:.3g} "
+                         f"samples over {duration:g} s; at most {MAX_SAMPLES:.0e}")
+    if spec is not None:
+        speed = params.get("V", PARAM_BY_NAME["V"].default)
+        check_covers(spec, speed * duration, f"{duration:g} s at {speed * 3.6:g} km/h",
+                     params.get("road_dx", PARAM_BY_NAME["road_dx"].default))
+    return params, road, duration
+
+
+def simulate(fmu: Path, params: dict, road: str, duration: float, interval: float,
+             k: int) -> SimulationResult:
+    """Run ``params`` for ``duration`` [s], sampled every ``interval`` [s]; on a random road
+    ``k`` realisations (the series of the first, the indices of all)."""
+    k = k if is_random({**defaults(), **params}) else 1
+    with FmuRunner(fmu) as runner:
+        run = runner.run(params, duration, output_interval=interval)
+        others = [(runner.run(p, duration, outputs=()).indices, "")
+                  for p in realizations({**defaults(), **params}, k)[1:]]
+    summary = summarize([(run.indices, ""), *others])[0] if k > 1 else None
+    return SimulationResult(run=run, road=road, duration=duration, realizations=k,
+                            summary=summary, comfort=comfort_sentence(run.indices, duration))

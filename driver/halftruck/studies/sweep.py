@@ -1,0 +1,235 @@
+"""The study's s-sweep: optimise every (suspension, road, s) point and write the sweep's outputs.
+
+Outputs in the sweep folder:
+
+* ``points/<suspension>_<road>_s<s>/`` -- each point's run folder (``result.json``,
+  convergence plot; a finished point is never recomputed, an interrupted one resumes);
+* ``sweep.json``, ``tables.md``, ``table_*.csv``, ``road_damage_vs_s_*.png``, ``report.md``
+  -- written by :mod:`halftruck.reports.sweep_report`.
+"""
+
+from __future__ import annotations
+
+from halftruck.core.errors import UsageError
+
+import json
+import math
+from pathlib import Path
+
+from halftruck_phys.parameters import defaults
+
+from halftruck.execution.executors import map_tasks
+from halftruck.storage.files import FolderLock, check_output_dir, ensure_output_dir
+from halftruck.optim.ga import GASettings
+from halftruck.studies.optimize import optimize, run_folder
+from halftruck.optim.problem import SuspensionProblem
+from halftruck.model.realizations import DEFAULT_REALIZATIONS, run_realizations
+from halftruck.records.results import OptimizationResult
+from halftruck.model.road_spec import parse_road, road_slug
+from halftruck.model.study import initial_setup
+
+#: Most points one sweep may hold (the study's grid has 40).
+MAX_POINTS = 2000
+#: Largest allowed static deflection s [m]: far beyond any suspension's travel.
+MAX_S = 10.0
+
+
+def parse_s_grid(text: str) -> list[float]:
+    """``"0.05:0.23:0.02"`` (inclusive start:stop:step) or ``"0.05,0.1"`` -> list of s [m].
+
+    Raises
+    ------
+    ValueError
+        For malformed text, a value outside (0, MAX_S] m, more than :data:`MAX_POINTS` values,
+        or two values that share a point folder (s is kept to 0.1 mm there).
+    """
+    text = text.strip()
+    try:
+        if ":" in text:
+            start, stop, step = (float(v) for v in text.split(":"))
+            if not (step > 0 and math.isfinite(step) and math.isfinite(start)
+                    and math.isfinite(stop)):
+                raise ValueError
+            n = int(math.floor((stop - start) / step + 1e-9)) + 1
+            if n > MAX_POINTS:
+                raise OverflowError(n)
+            values = [round(start + i * step, 10) for i in range(max(n, 0))]
+        else:
+            values = [float(v) for v in text.split(",") if v.strip()]
+    except OverflowError as exc:
+        raise UsageError(f"--s {text!r} gives {exc.args[0]} values; at most {MAX_POINTS} "
+                         f"per sweep") from None
+    except ValueError:
+        raise UsageError(f"--s {text!r}: expected START:STOP:STEP (finite, step > 0) or a "
+                         f"comma list of values in m") from None
+    if not values:
+        raise UsageError(f"--s {text!r} gives no value")
+    if len(values) > MAX_POINTS:
+        raise UsageError(f"--s gives {len(values)} values; at most {MAX_POINTS} per sweep")
+    seen = {}
+    for v in values:
+        if not (math.isfinite(v) and 0 < v <= MAX_S):
+            raise UsageError(f"--s value {v!r} must be a static deflection in (0, {MAX_S:g}] m")
+        tag = _s_tag(v)
+        if tag in seen:
+            raise UsageError(f"--s values {seen[tag]!r} and {v!r} are the same point to 0.1 mm "
+                             f"(folder s{tag}); give distinct values")
+        seen[tag] = v
+    return values
+
+
+def _s_tag(s: float) -> str:
+    return f"{s:.4f}"
+
+
+def point_dir(root: Path, problem: SuspensionProblem) -> Path:
+    """Run folder of one point: its mode, suspension, road (the specification's file-safe
+    slug) and s."""
+    return (Path(root) / "points" / f"{problem.mode}_{problem.suspension}_"
+            f"{road_slug(problem.road)}_s{_s_tag(problem.s)}")
+
+
+def sweep_problems(suspensions, roads, s_values, bounds=None, base_params=None,
+                   road_friendly: bool = False, realizations: int | None = None):
+    """The sweep's problems, in its order (suspension, then road, then s)."""
+    return [SuspensionProblem(su, ro, s, bounds=(bounds or {}).get(su), base_params=base_params,
+                              road_friendly=road_friendly, realizations=realizations)
+            for su in suspensions for ro in roads for s in s_values]
+
+
+def check_sweep_folder(out: Path, problems, settings: GASettings, model: str) -> None:
+    """Refuse, before anything is written, a sweep folder that cannot be written or holds
+    other runs' points."""
+    check_output_dir(out)
+    for p in problems:
+        run_folder(point_dir(out, p), p, settings, model).check()
+
+
+def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
+              progress=None) -> list[OptimizationResult]:
+    """Optimise every problem (keeping finished points) and write the sweep's outputs.
+
+    The points are independent jobs (:func:`~halftruck.execution.executors.map_tasks`): on a pool each
+    worker runs whole optimisations, simulating in its own process, so no generation waits for
+    this process; a point's result does not depend on where it ran.
+    """
+    from halftruck.reports.sweep_report import write_outputs
+
+    out = ensure_output_dir(Path(out))
+    check_sweep_folder(out, problems, settings, executor.model_id)
+    in_process = executor.in_process
+    items = [(problem, settings, point_dir(out, problem),
+              progress if in_process else False, f"[{i}/{len(problems)}]")
+             for i, problem in enumerate(problems, 1)]
+    finished = [0]
+
+    def done(index, result):
+        finished[0] += 1
+        if not in_process:
+            log(f"{finished[0]}/{len(problems)} points done")
+
+    with FolderLock(out):
+        # Longest runs first (the results come back in the sweep's order).
+        results = map_tasks(executor, optimize_point, items, on_done=done, log=log, folder=out,
+                            cost=lambda item: item[0].duration)
+        initial = initial_setups(executor, problems)
+        standards = standards_check(executor, results, problems, log)
+        # Finished points never change, so an earlier verification still applies to them.
+        verify_path = out / "verify.json"
+        verify = json.loads(verify_path.read_text()) if verify_path.is_file() else None
+        write_outputs(out, results, initial, verify=verify, standards=standards)
+    return results
+
+
+def optimize_point(executor, item, log) -> OptimizationResult:
+    """One sweep point's optimisation in its folder (a job of :func:`run_sweep`)."""
+    problem, settings, folder, progress, tag = item
+    log(f"{tag} {problem.mode}/{problem.suspension}/{problem.road}/s={problem.s:g}")
+    return optimize(problem, executor, settings, out_dir=folder, log=log, progress=progress)
+
+
+#: The road every sweep's optima are also judged on.
+JUDGING_ROAD = "iso:C"
+
+
+def standards_check(executor, results: list[OptimizationResult], problems,
+                    log=print) -> dict | None:
+    """Each (mode, suspension, road)'s best design and the study's initial set-up of that
+    suspension in that mode on an ISO 8608 class C road (the optimisation's vehicle, speed and
+    mode, over :data:`~halftruck.studies.speeds.DEFAULT_LENGTH` of road, each index as mean and 95 %
+    interval over :data:`~halftruck.model.realizations.DEFAULT_REALIZATIONS` realisations), with the
+    Annex II verdict of each; None from an executor that runs no time series (an analytic
+    stand-in has no FMU)."""
+    if not executor.runs_traces:
+        return None
+    from halftruck.standards.road_friendly import RoadFriendlyError, road_friendly_tests
+    from halftruck.studies.speeds import DEFAULT_LENGTH
+    from halftruck.reports.sweep_report import best_points
+
+    iso = parse_road(JUDGING_ROAD)
+    log(f"judging the optima on {iso.text} and by Directive 96/53/EC Annex II")
+    rows, jobs = [], []
+    first = {}
+    for p in problems:
+        first.setdefault((p.mode, p.suspension), p)
+    for (mode, susp, road), r in sorted(best_points(results).items()):
+        prob = SuspensionProblem.from_description(r.problem)
+        rows.append({"mode": mode, "suspension": susp, "road": road,
+                     "design": f"optimum at s = {r.s:g} m", "road_friendly": r.road_friendly})
+        jobs.append({**prob.to_params(r.design.x), **iso.params})
+    initial_params = {key: {**p.base_params, **initial_setup(key[1])}
+                      for key, p in sorted(first.items())}
+    # The Annex II test runs at full load under gravity whatever the mode: one per suspension.
+    per_suspension = {susp: params for (_, susp), params in initial_params.items()}
+    suspensions = sorted(per_suspension)
+    try:
+        tested = road_friendly_tests(executor, [per_suspension[s] for s in suspensions])
+        verdicts = {susp: v.verdict() for susp, v in zip(suspensions, tested)}
+    except RoadFriendlyError as exc:
+        verdicts = dict.fromkeys(suspensions, {"passed": None, "error": str(exc)})
+    for (mode, susp), params in initial_params.items():
+        rows.append({"mode": mode, "suspension": susp, "road": "-",
+                     "road_friendly": verdicts[susp],
+                     "design": f"initial set-up (Table {3 if susp == 'linear' else 4})"})
+        jobs.append({**params, **iso.params})
+    speed = jobs[0]["V"] if jobs else 50 / 3.6
+    by_speed: dict = {}  # one batch per run length (one speed in a sweep: one batch)
+    for row, params in zip(rows, jobs):
+        by_speed.setdefault(params["V"], []).append((row, params))
+    for v, group in by_speed.items():
+        outcomes = run_realizations(executor, [params for _, params in group],
+                                    DEFAULT_LENGTH / v, DEFAULT_REALIZATIONS)
+        for (row, _), (summary, error) in zip(group, outcomes):
+            row.update({"indices": summary, "error": error})
+    return {"iso": {"road": iso.text, "speed_kmh": speed * 3.6, "length_m": DEFAULT_LENGTH,
+                    "realizations": DEFAULT_REALIZATIONS, "rows": rows}}
+
+
+def initial_setups(executor, problems) -> dict:
+    """Road damage and ride of the study's initial set-ups (Tables 3, 4) on each road, in each
+    mode (keys ``mode/suspension/road``).
+
+    Only the suspension comes from Table 3/4: vehicle, tyres, road and mode stay those of the
+    optimisation (of the first problem of each mode, suspension and road), so that the
+    comparison isolates the suspension design.
+    """
+    firsts: dict = {}
+    for p in problems:
+        firsts.setdefault(f"{p.mode}/{p.suspension}/{p.road}", p)
+    by_duration: dict = {}  # one batch per run duration
+    for key, p in firsts.items():
+        by_duration.setdefault(p.duration, []).append(key)
+    outcomes = {}
+    for duration, keys in by_duration.items():
+        runs = [{**defaults(), **firsts[k].base_params, **initial_setup(firsts[k].suspension)}
+                for k in keys]
+        outcomes.update(zip(keys, executor.map_runs(runs, duration)))
+    out = {}
+    for key, p in firsts.items():
+        indices, error = outcomes[key]
+        out[key] = {"road_damage": indices["road_damage"] if indices else None,
+                    "ride_rms": indices["ride_rms"] if indices else None,
+                    "static_deflection": dict(zip(("front", "rear"), p.static_deflections(
+                        p.to_x(initial_setup(p.suspension))))),
+                    "error": error}
+    return out
