@@ -120,9 +120,12 @@ def cmd_optimize(args) -> int:
 
     settings = flags.settings_from(args, GASettings)
     problem = point_problem(args)
-    run_folder(args.out, problem, settings, model_id(args.fmu)).check()
-    with simulations(args) as executor:
-        result = optimize(problem, executor, settings, out_dir=args.out, log=log)
+    result = run_folder(args.out, problem, settings, model_id(args.fmu)).check()
+    if result is not None:  # finished earlier: no workers are started to be told so
+        log(f"finished earlier, kept ({args.out})")
+    else:
+        with simulations(args) as executor:
+            result = optimize(problem, executor, settings, out_dir=args.out, log=log)
     print(summary_line(result, args.out / "result.json"))
     return 0
 
@@ -183,9 +186,12 @@ def cmd_pareto(args) -> int:
     why = base.static_infeasibility()
     if why is not None:  # before the output folder is made: nothing is written
         raise UsageError(f"--s {args.s:g}: {why}")
-    front_folder(args.out, problem, settings, model_id(args.fmu)).check()
-    with simulations(args) as executor:
-        result = pareto_front(problem, executor, settings, out_dir=args.out, log=log)
+    result = front_folder(args.out, problem, settings, model_id(args.fmu)).check()
+    if result is not None:  # finished earlier: no workers are started to be told so
+        log(f"finished earlier, kept ({args.out})")
+    else:
+        with simulations(args) as executor:
+            result = pareto_front(problem, executor, settings, out_dir=args.out, log=log)
     knee = ""
     if result.knee is not None:
         values = result.front[result.knee].objectives
