@@ -12,14 +12,14 @@ every result records the mode it was computed in.
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError
-
 MODES = ("paper", "preloaded")
 #: What each mode is, for --help and reports.
 MODE_TEXT = {"paper": "the study's reading: no gravity, all states start at zero",
              "preloaded": "the loaded truck: gravity, static equilibrium, tyres that lift off"}
 #: The mode of every command that does not say otherwise.
 DEFAULT_MODE = "preloaded"
+
+from halftruck.core.errors import HalftruckError
 
 
 class ModeError(HalftruckError, ValueError):

@@ -15,8 +15,6 @@ candidates. The Dask executor lives in :mod:`halftruck.execution.dask_executor`.
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError
-
 import multiprocessing as mp
 import os
 import signal
@@ -26,6 +24,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Callable, Protocol
 
+from halftruck.core.errors import HalftruckError
 from halftruck.core import interrupt
 
 Outcome = tuple  # (dict | None, str)

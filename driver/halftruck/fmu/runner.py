@@ -8,8 +8,6 @@ unloads the binary, and a later runner instantiates afresh.
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError, SimulationFailure
-
 import hashlib
 import itertools
 import os
@@ -28,6 +26,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 
 from halftruck_phys.model import INDEX_NAMES
 
+from halftruck.core.errors import HalftruckError, SimulationFailure
 from halftruck.records.simulation import SimulationRun
 from halftruck.storage.inputs import with_local_files
 

@@ -7,12 +7,12 @@ Types are strict: a value of the wrong type is refused naming the field and the 
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError
-
 import tomllib
 from pathlib import Path
 
 from halftruck_phys.parameters import ParameterError, coerce_parameter
+
+from halftruck.core.errors import HalftruckError
 
 
 

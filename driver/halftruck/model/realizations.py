@@ -20,8 +20,6 @@ default 500 m at any speed measured (the worst spread, 27 %, gives 4.7 %).
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError
-
 import math
 
 from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_ISO, ROAD_RANDOM
@@ -36,6 +34,8 @@ OPTIMIZE_REALIZATIONS = 8
 MAX_REALIZATIONS = 4096
 #: Roads that are random processes (realisations differ by seed).
 RANDOM_ROADS = (ROAD_RANDOM, ROAD_ISO)
+
+from halftruck.core.errors import HalftruckError
 
 
 class RealizationError(HalftruckError, ValueError):

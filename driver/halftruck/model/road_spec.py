@@ -6,8 +6,6 @@
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError
-
 import math
 import re
 from dataclasses import dataclass
@@ -16,6 +14,7 @@ from pathlib import Path
 from halftruck_phys.parameters import (ISO_CLASSES, PARAM_BY_NAME, ROAD_CODE, ROAD_DURATION,
                                        ROAD_ISO, ROAD_PROFILE)
 
+from halftruck.core.errors import HalftruckError
 from halftruck.records.profile import RoadProfile
 from halftruck.storage.inputs import local_road_file
 

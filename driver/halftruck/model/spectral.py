@@ -34,8 +34,6 @@ simulated realisation may be from these exact figures.
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError
-
 import math
 from dataclasses import dataclass, field
 
@@ -46,6 +44,7 @@ from scipy.special import ndtr
 from halftruck_phys.parameters import ISO_N0, ROAD_ISO, defaults
 from halftruck_phys.roads import iso_gd_n0
 
+from halftruck.core.errors import HalftruckError
 from halftruck.records.serial import jsonable
 from halftruck.model.reference import ReferenceModel, wk_sections_tf
 

@@ -15,8 +15,6 @@ compare by objective, infeasible ones by total violation. No penalty weight is i
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError
-
 import math
 
 import numpy as np
@@ -25,6 +23,7 @@ from halftruck_phys.parameters import (ROAD_PROFILE, SUSPENSION_NAMES, Parameter
                                        coerce_parameter, defaults)
 from halftruck_phys.statics import axle_loads, cubic_spring_deflection
 
+from halftruck.core.errors import HalftruckError
 from halftruck.records.design import Design
 from halftruck.core.modes import mode_of
 from halftruck.model.realizations import (OPTIMIZE_REALIZATIONS, RealizationError, check_count, is_random,

@@ -9,11 +9,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from halftruck.records.serial import jsonable
+from halftruck.records.serial import Record
 
 
 @dataclass
-class Design:
+class Design(Record):
     """One evaluated design.
 
     Attributes
@@ -39,14 +39,17 @@ class Design:
         Why the simulation failed ("" when it did not).
     """
 
-    x: list
-    params: dict
+    x: list[float]
+    params: dict[str, float]
     road_damage: float
-    indices: dict = field(default_factory=dict)
-    static_deflection: dict = field(default_factory=dict)
-    constraints: dict = field(default_factory=dict)
+    indices: dict[str, float] = field(default_factory=dict)
+    static_deflection: dict[str, float] = field(default_factory=dict)
+    constraints: dict[str, float] = field(default_factory=dict)
     violation: float = 0.0
     error: str = ""
+
+    def json_extra(self) -> dict:
+        return {"feasible": self.feasible}
 
     @property
     def feasible(self) -> bool:
@@ -63,23 +66,3 @@ class Design:
             return (0, 0.0, self.road_damage)
         return (1, self.violation, math.inf)
 
-    def to_dict(self) -> dict:
-        return jsonable({"feasible": self.feasible, "x": self.x, "params": self.params,
-                         "road_damage": self.road_damage, "indices": self.indices,
-                         "static_deflection": self.static_deflection,
-                         "constraints": self.constraints, "violation": self.violation,
-                         "error": self.error})
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Design":
-        def num(v):
-            return math.nan if v is None else float(v)
-
-        return cls(x=[float(v) for v in d["x"]], params={k: float(v) for k, v in
-                                                         d["params"].items()},
-                   road_damage=num(d["road_damage"]),
-                   indices={k: num(v) for k, v in (d.get("indices") or {}).items()},
-                   static_deflection={k: num(v) for k, v in
-                                      (d.get("static_deflection") or {}).items()},
-                   constraints={k: num(v) for k, v in (d.get("constraints") or {}).items()},
-                   violation=float(d.get("violation", 0.0)), error=str(d.get("error", "")))

@@ -8,14 +8,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from halftruck.records.design import Design
-from halftruck.records.serial import jsonable
+from halftruck.records.serial import Record
 
 #: The file a front's run folder holds its record in.
 FRONT = "front.json"
 
 
 @dataclass
-class FrontPoint:
+class FrontPoint(Record):
     """One non-dominated design.
 
     Attributes
@@ -28,22 +28,12 @@ class FrontPoint:
     """
 
     design: Design
-    objectives: dict
+    objectives: dict[str, float]
     road_friendly: dict
-
-    def to_dict(self) -> dict:
-        return jsonable({"objectives": self.objectives, "road_friendly": self.road_friendly,
-                         "design": self.design.to_dict()})
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "FrontPoint":
-        return cls(design=Design.from_dict(d["design"]),
-                   objectives={k: float(v) for k, v in d["objectives"].items()},
-                   road_friendly=dict(d["road_friendly"]))
 
 
 @dataclass
-class ParetoResult:
+class ParetoResult(Record):
     """Outcome of one front (``front.json``).
 
     Attributes
@@ -74,7 +64,7 @@ class ParetoResult:
     """
 
     message: str
-    front: list
+    front: list[FrontPoint]
     knee: int | None
     extremes: dict
     history: list
@@ -89,6 +79,10 @@ class ParetoResult:
     annex: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
 
+    def json_extra(self) -> dict:
+        # The problem's own record (SuspensionProblem) names the mode; readers want it here.
+        return {"mode": self.problem.get("mode"), "objectives": self.objectives}
+
     @property
     def objectives(self) -> list:
         return list(self.problem["objectives"])
@@ -96,25 +90,3 @@ class ParetoResult:
     def values(self) -> np.ndarray:
         """The front's objective values (n, m) in their units."""
         return np.array([[p.objectives[o] for o in self.objectives] for p in self.front])
-
-    def to_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in ("message", "knee", "extremes", "history", "scale",
-                                            "generations_run", "evaluations", "stalled",
-                                            "single_objective", "annex", "problem",
-                                            "settings", "model", "wall_time_s")}
-        d["mode"] = self.problem.get("mode")  # the problem's own record (SuspensionProblem)
-        d["objectives"] = self.objectives
-        d["front"] = [p.to_dict() for p in self.front]
-        return jsonable(d)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "ParetoResult":
-        if not isinstance(d, dict):
-            raise TypeError("a front record must be a JSON object")
-        return cls(message=str(d["message"]), front=[FrontPoint.from_dict(p) for p in d["front"]],
-                   knee=d["knee"], extremes=dict(d["extremes"]), history=list(d["history"]),
-                   scale=dict(d["scale"]), generations_run=int(d["generations_run"]),
-                   evaluations=int(d["evaluations"]), stalled=bool(d["stalled"]),
-                   problem=dict(d["problem"]), settings=dict(d["settings"]),
-                   model=str(d["model"]), single_objective=d.get("single_objective"),
-                   annex=dict(d.get("annex") or {}), wall_time_s=float(d.get("wall_time_s", 0)))

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from halftruck.records.design import Design
 from halftruck.core.modes import mode_of
-from halftruck.records.serial import jsonable
+from halftruck.records.serial import Record, jsonable
 
 #: Top-level keys of result.json that are the final design's (see :meth:`Design.to_dict`).
 _DESIGN_KEYS = ("feasible", "x", "params", "road_damage", "indices", "static_deflection",
@@ -19,7 +19,7 @@ _DESIGN_KEYS = ("feasible", "x", "params", "road_damage", "indices", "static_def
 
 
 @dataclass
-class GARun:
+class GARun(Record):
     """The genetic algorithm's own outcome.
 
     Attributes
@@ -42,20 +42,9 @@ class GARun:
     stalled: bool = False
     history: list = field(default_factory=list)
 
-    def to_dict(self) -> dict:
-        return jsonable({"design": self.design.to_dict(), "generations_run": self.generations_run,
-                         "evaluations": self.evaluations, "stalled": self.stalled,
-                         "history": self.history})
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "GARun":
-        return cls(design=Design.from_dict(d["design"]), generations_run=int(d["generations_run"]),
-                   evaluations=int(d["evaluations"]), stalled=bool(d.get("stalled", False)),
-                   history=list(d.get("history") or []))
-
 
 @dataclass
-class Refinement:
+class Refinement(Record):
     """A local refinement from the GA's best design.
 
     Attributes
@@ -75,18 +64,7 @@ class Refinement:
     accepted: bool
     method: str
     evaluations: int
-    improvement_pct: float
-
-    def to_dict(self) -> dict:
-        return jsonable({"design": self.design.to_dict(), "accepted": self.accepted,
-                         "method": self.method, "evaluations": self.evaluations,
-                         "improvement_pct": self.improvement_pct})
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Refinement":
-        return cls(design=Design.from_dict(d["design"]), accepted=bool(d["accepted"]),
-                   method=str(d["method"]), evaluations=int(d["evaluations"]),
-                   improvement_pct=float(d["improvement_pct"] or 0.0))
+    improvement_pct: float = field(metadata={"null": 0.0})  # null: no improvement
 
 
 @dataclass

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from halftruck.core.modes import mode_of
-from halftruck.records.serial import jsonable
+from halftruck.records.serial import Record
 
 #: Realisations per sample on a random road (the same seeds for every sample).
 SENSITIVITY_REALIZATIONS = 4
@@ -20,7 +20,7 @@ BOOTSTRAP = 1000
 
 
 @dataclass
-class SensitivityResult:
+class SensitivityResult(Record):
     """A sensitivity study (``sensitivity.json``).
 
     Attributes
@@ -65,11 +65,8 @@ class SensitivityResult:
     noise_share: dict = field(default_factory=dict)
     design: dict = field(default_factory=dict)
 
-    def to_dict(self) -> dict:
-        return jsonable({"mode": mode_of(self.params), **{k: getattr(self, k) for k in (
-            "params", "ranges", "outputs", "duration_s", "seed", "sobol", "morris", "ranking",
-            "output_ranges", "realizations", "noise_share", "design", "model",
-            "wall_time_s")}})
+    def json_extra(self) -> dict:
+        return {"mode": mode_of(self.params)}
 
     @property
     def factors(self) -> list:

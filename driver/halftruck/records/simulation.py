@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from halftruck.records.serial import jsonable
+from halftruck.records.serial import Record, jsonable
 
 
 @dataclass
@@ -55,7 +55,7 @@ class SimulationRun:
 
 
 @dataclass
-class CaseMetrics:
+class CaseMetrics(Record):
     """FMU-vs-reference agreement of one validation case."""
 
     name: str
@@ -68,5 +68,3 @@ class CaseMetrics:
     failures: list = field(default_factory=list)
     description: str = ""
 
-    def to_dict(self) -> dict:
-        return jsonable(asdict(self))

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from halftruck_phys.parameters import SUSPENSION_NAMES
 
 from halftruck.core.modes import mode_of
-from halftruck.records.serial import jsonable
+from halftruck.records.serial import Record
 
 
 @dataclass
@@ -43,7 +43,7 @@ class SpeedPoint:
 
 
 @dataclass
-class SpeedStudy:
+class SpeedStudy(Record):
     """A design on several roads and speeds.
 
     Attributes
@@ -76,14 +76,9 @@ class SpeedStudy:
     wall_time_s: float = 0.0
     model: str = ""
 
-    def to_dict(self) -> dict:
-        return jsonable({"mode": mode_of(self.params),
-                         "suspension": {k: self.params[k] for k in SUSPENSION_NAMES},
-                         "roads": self.roads, "speeds_kmh": self.speeds_kmh,
-                         "length_m": self.length_m, "duration_s": self.duration_s,
-                         "realizations": self.realizations, "params": self.params,
-                         "points": [p.to_dict() for p in self.points], "model": self.model,
-                         "wall_time_s": self.wall_time_s})
+    def json_extra(self) -> dict:
+        return {"mode": mode_of(self.params),
+                "suspension": {k: self.params[k] for k in SUSPENSION_NAMES}}
 
     def stop_time(self, speed_kmh: float) -> float:
         """Simulated time of the runs at ``speed_kmh`` [s]."""

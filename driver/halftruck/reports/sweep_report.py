@@ -22,17 +22,10 @@ from halftruck.core.modes import MODE_TEXT, MODES
 from halftruck.model.realizations import plus_minus
 from halftruck.optim.problem import SuspensionProblem
 from halftruck.records.results import OptimizationResult
+from halftruck.records.sweep import SweepRecord
 from halftruck.model.road_spec import road_slug
 from halftruck.model.study import (STUDY_NL_VS_LIN, STUDY_PI, STUDY_S, STUDY_TABLE, STUDY_TABLE5_S005,
                     STUDY_TABLE6_K_SF, STUDY_VS_INITIAL)
-
-
-def point_record(result: OptimizationResult) -> dict:
-    """A point of ``sweep.json``: the result without its per-generation history."""
-    d = result.to_dict()
-    if d.get("ga"):
-        d["ga"].pop("history", None)
-    return d
 
 
 def _pct_less(ref, new):
@@ -198,12 +191,11 @@ def write_outputs(out: Path, results: list[OptimizationResult], initial: dict,
     comp = comparisons(results, initial)
     if standards is None:  # a re-write (verify) keeps the standards check of the run
         old = out / "sweep.json"
-        standards = json.loads(old.read_text()).get("standards") if old.is_file() else None
-    write_json(out / "sweep.json", {"modes": list(by_mode(results)),
-                                    "points": [point_record(r) for r in results],
-                                    "initial_setup": initial, "comparisons": comp,
-                                    "conclusions": conclusions(comp), "verify": verify,
-                                    "standards": standards})
+        standards = (SweepRecord.from_dict(json.loads(old.read_text())).standards
+                     if old.is_file() else None)
+    write_json(out / "sweep.json", SweepRecord(
+        modes=list(by_mode(results)), points=results, initial_setup=initial, comparisons=comp,
+        conclusions=conclusions(comp), verify=verify, standards=standards).to_dict())
     md = ["# Optimised suspensions, laid out like the study's tables", ""]
     combos = sorted({(r.mode, r.suspension, r.road) for r in results},
                     key=lambda k: (MODES.index(k[0]), k[2], k[1] != "nonlinear"))

@@ -45,8 +45,6 @@ same quantities from the model linearised about the static equilibrium (tangent 
 
 from __future__ import annotations
 
-from halftruck.core.errors import SimulationFailure
-
 import math
 from dataclasses import dataclass, field
 
@@ -55,6 +53,7 @@ import numpy as np
 from halftruck_phys.parameters import SUSPENSION_NAMES, defaults
 from halftruck_phys.statics import rear_held_deviation, rear_lift_force, static_wheel_loads
 
+from halftruck.core.errors import SimulationFailure
 from halftruck.model.profiles import STEP_HEIGHT, profile_text, step_off_profile
 from halftruck.records.profile import RoadProfile
 from halftruck.records.serial import jsonable

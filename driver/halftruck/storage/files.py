@@ -9,8 +9,6 @@ or the new one, never half of one, even after a power cut.
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError
-
 import fcntl
 import io
 import json
@@ -21,6 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from halftruck.core.errors import HalftruckError
 from halftruck.records.serial import jsonable
 
 

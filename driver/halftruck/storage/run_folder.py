@@ -15,14 +15,13 @@ folder never mixes two models or two set-ups.
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError
-
 import json
 import math
 import os
 import time
 from pathlib import Path
 
+from halftruck.core.errors import HalftruckError
 from halftruck.storage.files import (FolderLock, atomic_write, check_output_dir, ensure_output_dir, save_figure,
                     write_json)
 from halftruck.records.serial import jsonable

@@ -18,13 +18,12 @@ DE and NSGA share nothing but the problem: different algorithms, seeds and code.
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError, UsageError
-
 import json
 from pathlib import Path
 
 import numpy as np
 
+from halftruck.core.errors import HalftruckError, UsageError
 from halftruck.optim.evaluation import Evaluator, ScipyAdapter
 from halftruck.storage.files import FolderLock, write_json
 from halftruck.optim.front import epsilon_gap

@@ -13,12 +13,11 @@ speed only where the intervals separate.
 
 from __future__ import annotations
 
-from halftruck.core.errors import UsageError
-
 import time
 
 from halftruck_phys.parameters import defaults
 
+from halftruck.core.errors import UsageError
 from halftruck.execution.executors import map_tasks, runs_job
 from halftruck.model.realizations import DEFAULT_REALIZATIONS, realizations, summarize
 from halftruck.records.speeds import SpeedPoint, SpeedStudy

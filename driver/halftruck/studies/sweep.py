@@ -10,14 +10,13 @@ Outputs in the sweep folder:
 
 from __future__ import annotations
 
-from halftruck.core.errors import UsageError
-
 import json
 import math
 from pathlib import Path
 
 from halftruck_phys.parameters import defaults
 
+from halftruck.core.errors import UsageError
 from halftruck.execution.executors import map_tasks
 from halftruck.storage.files import FolderLock, check_output_dir, ensure_output_dir
 from halftruck.optim.ga import GASettings

@@ -9,8 +9,6 @@ realisation of that length.
 
 from __future__ import annotations
 
-from halftruck.core.errors import UsageError
-
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +18,7 @@ import numpy as np
 from halftruck_phys.model import INDEX_NAMES
 from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 
+from halftruck.core.errors import UsageError
 from halftruck.fmu.runner import FmuRunner
 from halftruck.reports.validation import write_validation
 from halftruck.model.profiles import example_profile_path

@@ -10,20 +10,20 @@ one starts over.
 
 from __future__ import annotations
 
-from halftruck.core.errors import HalftruckError, UsageError
-from halftruck.core.settings import check_seed
-
 import json
 from pathlib import Path
 
 import numpy as np
 
+from halftruck.core.errors import HalftruckError, UsageError
+from halftruck.core.settings import check_seed
 from halftruck.optim.evaluation import Evaluator, ScipyAdapter
 from halftruck.execution.executors import map_tasks
 from halftruck.storage.files import FolderLock, write_json
 from halftruck.optim.problem import ProblemError, SuspensionProblem
 from halftruck.optim.refinement import refine
 from halftruck.records.results import OptimizationResult
+from halftruck.records.sweep import SweepRecord
 
 
 class SweepFileError(HalftruckError, ValueError):
@@ -37,11 +37,11 @@ def load_sweep(sweep_dir: Path) -> tuple[list[OptimizationResult], dict]:
         raise SweepFileError(f"{sweep_dir}: no sweep.json (run halftruck sweep --out "
                              f"{sweep_dir})")
     try:
-        data = json.loads(path.read_text())
-        results = [OptimizationResult.from_dict(d) for d in data["points"]]
+        record = SweepRecord.from_dict(json.loads(path.read_text()))
+        results = record.points
         for r in results:
             SuspensionProblem.from_description(r.problem)
-        initial = dict(data["initial_setup"])
+        initial = record.initial_setup
     except (ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError,
             ProblemError) as exc:
         raise SweepFileError(f"{path} is not a halftruck sweep result ({type(exc).__name__}: "
