@@ -51,10 +51,12 @@ def cmd_build_fmu(args) -> int:
 def cmd_export(args) -> int:
     from halftruck.fmu import host_check
     from halftruck.fmu.export import export
+    from halftruck.reports.hosting import write_hosting
 
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out}: exists and is not a folder")
     facts = export(args.out)
+    write_hosting(args.out, facts)
     print(host_check.format_report(facts["checks"]))
     print(f"wrote {args.out / 'HalfTruck.fmu'} ({facts['size_bytes'] / 1024:.0f} KiB), "
           f"{args.out / 'HOSTING.md'}, check_host.py, fmi2_master.c")

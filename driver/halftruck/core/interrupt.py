@@ -16,6 +16,11 @@ import threading
 STOP = threading.Event()
 
 
+class Interrupted(BaseException):
+    """A checkpointed loop's own stop (``stop_after`` in tests of resume). Not an Exception:
+    pygad logs and swallows those."""
+
+
 def _handler(signum, frame):
     if STOP.is_set():
         raise KeyboardInterrupt

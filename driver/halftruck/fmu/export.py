@@ -17,7 +17,6 @@ from xml.etree import ElementTree as ET
 
 from halftruck.fmu import build as builder
 from halftruck.fmu import host_check
-from halftruck.storage.files import atomic_write
 
 @dataclass(frozen=True)
 class Failure:
@@ -164,7 +163,9 @@ def hosting_text(facts: dict, checks: list[dict] | None = None) -> str:
 
 
 def export(out_dir: Path) -> dict:
-    """Build the FMU into ``out_dir`` with HOSTING.md and the host check; return its facts."""
+    """Build the FMU into ``out_dir`` and check it in this machine's hosts; return its facts
+    and the checks' results (``checks``). HOSTING.md and the host check's files are
+    :func:`halftruck.reports.hosting.write_hosting`'s to write."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     fmu = builder.build(out_dir / "HalfTruck.fmu", quiet=True)
@@ -173,7 +174,4 @@ def export(out_dir: Path) -> dict:
         raise RuntimeError("the FMU was built without its linux64 shim (no C compiler?): it "
                            "would not run in non-Python hosts; install cc and export again")
     checks = host_check.check_host(fmu)
-    atomic_write(out_dir / "HOSTING.md", hosting_text(facts, checks))
-    atomic_write(out_dir / "check_host.py", Path(host_check.__file__).read_bytes())
-    atomic_write(out_dir / "fmi2_master.c", Path(host_check.MASTER_SOURCE).read_bytes())
     return {**facts, "checks": checks}

@@ -15,7 +15,6 @@ import numpy as np
 
 from halftruck_phys.parameters import defaults
 
-from halftruck.storage.files import atomic_write
 
 #: The profile shipped with the package.
 EXAMPLE_PROFILE = "example_profile.csv"
@@ -27,12 +26,6 @@ def profile_text(x, z, comment: str = "") -> str:
     lines.append("distance_m,elevation_m")
     lines += [f"{float(a):.6f},{float(b):.9f}" for a, b in zip(x, z)]
     return "\n".join(lines) + "\n"
-
-
-def write_profile(path: Path, x, z, comment: str = "") -> Path:
-    """Write a profile file atomically; returns its path."""
-    atomic_write(Path(path), profile_text(x, z, comment))
-    return Path(path)
 
 
 def example_profile() -> tuple[np.ndarray, np.ndarray, str]:

@@ -24,6 +24,7 @@ from pathlib import Path
 from halftruck.core.errors import HalftruckError
 from halftruck.storage.files import (FolderLock, atomic_write, check_output_dir, ensure_output_dir, save_figure,
                     write_json)
+from halftruck.core import interrupt
 from halftruck.records.serial import jsonable
 from halftruck.records.results import OptimizationResult
 
@@ -178,6 +179,19 @@ def resumable(folder: RunFolder | None, label: str, log, run):
         return run(folder, folder.load_checkpoint())
     finally:
         folder.close()
+
+
+def ended(exc: BaseException, bar, save, cause: BaseException | None = None) -> BaseException:
+    """What a checkpointed loop raises once ``exc`` ended it: the one ending of ``optimize``'s
+    and ``pareto``'s loops. The progress line is closed and everything simulated is saved first
+    (``save(force=True)``), whatever the reason; a loop's own stop
+    (:class:`~halftruck.core.interrupt.Interrupted`) becomes KeyboardInterrupt, ``cause`` (the
+    error a wrapper carried out of a library, e.g. pygad) is raised instead of ``exc``."""
+    bar.close()
+    save(force=True)
+    if isinstance(exc, interrupt.Interrupted):
+        return KeyboardInterrupt()
+    return cause if cause is not None else exc
 
 
 #: Longest time [s] between two checkpoint writes of a running optimisation. Writing after

@@ -27,11 +27,7 @@ from halftruck.model.realizations import DEFAULT_REALIZATIONS, is_random, run_re
 from halftruck.optim.refinement import refine
 from halftruck.records.results import GARun, OptimizationResult
 from halftruck.standards.road_friendly import RoadFriendlyError, road_friendly_test
-from halftruck.storage.run_folder import Checkpointer, RunFolder, identity, resumable
-
-
-class _Interrupted(BaseException):  # not Exception: pygad logs and swallows those
-    pass
+from halftruck.storage.run_folder import Checkpointer, RunFolder, ended, identity, resumable
 
 
 def run_folder(out_dir: Path, problem: SuspensionProblem, settings: GASettings,
@@ -146,7 +142,7 @@ def _run(problem, executor, settings, folder, replay, log, progress,
         generations_this_call[0] += 1
         if interrupt.STOP.is_set() or (stop_after is not None
                                        and generations_this_call[0] >= stop_after):
-            raise _Interrupted()
+            raise interrupt.Interrupted()
         return "stop" if stalled(history, settings) else None
 
     try:
@@ -171,18 +167,10 @@ def _run(problem, executor, settings, folder, replay, log, progress,
             log(f"{label}: refined road damage {refinement.design.road_damage:.5g} N^4 "
                 f"({refinement.improvement_pct:+.2f} %, {refinement.evaluations} simulations"
                 f"{'' if refinement.accepted else ', not accepted'})")
-    except _Interrupted:
-        bar.close()
-        save(force=True)
-        raise KeyboardInterrupt from None
     except GAAborted as aborted:
-        bar.close()
-        save(force=True)
-        raise aborted.error from None
-    except BaseException:
-        bar.close()
-        save(force=True)  # whatever ended the run, what was simulated is kept
-        raise
+        raise ended(aborted, bar, save, aborted.error) from None
+    except BaseException as exc:  # whatever ended the run, what was simulated is kept
+        raise ended(exc, bar, save) from None
     accepted = refinement is not None and refinement.accepted
     final = refinement.design if accepted else ga_best
     result = OptimizationResult(message=message, design=final,

@@ -37,11 +37,7 @@ from halftruck.optim.nsga import ParetoSettings, algorithm, hv_stalled
 from halftruck.records.front import FRONT, FrontPoint, ParetoResult
 from halftruck.execution.executors import map_tasks
 from halftruck.standards.road_friendly import linear_verdict
-from halftruck.storage.run_folder import Checkpointer, RunFolder, identity, resumable
-
-
-class _Interrupted(BaseException):
-    pass
+from halftruck.storage.run_folder import Checkpointer, RunFolder, ended, identity, resumable
 
 
 def front_folder(out_dir: Path, problem: ParetoProblem, settings: ParetoSettings,
@@ -160,18 +156,12 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
             save()
             if interrupt.STOP.is_set() or (stop_after is not None
                                            and generation >= stop_after):
-                raise _Interrupted()
+                raise interrupt.Interrupted()
             if hv_stalled(history, settings):
                 break
         bar.close()
-    except _Interrupted:
-        bar.close()
-        save(force=True)
-        raise KeyboardInterrupt from None
-    except BaseException:
-        bar.close()
-        save(force=True)
-        raise
+    except BaseException as exc:  # whatever ended the run, what was simulated is kept
+        raise ended(exc, bar, save) from None
     stalled = hv_stalled(history, settings)
     order = np.argsort(front_f[:, 0], kind="stable")  # scaling is monotone: same order
     front = [evaluator.cache[front_keys[i]] for i in order]
