@@ -41,8 +41,8 @@ def jsonable(value):
 # -- records <-> JSON data, one rule for every record --------------------------------------------
 
 def record_dict(record) -> dict:
-    """Every field of the dataclass ``record`` as JSON data; nested records by their own
-    ``to_dict`` (so a record that writes a special form keeps it), ``record.json_extra()``
+    """Every field of the dataclass ``record`` as JSON data; nested records by their
+    ``to_dict`` (a :class:`Record`'s, or a record's own special form), ``record.json_extra()``
     (derived values a reader wants beside the fields) merged in."""
     out = {f.name: _plain(getattr(record, f.name)) for f in dataclasses.fields(record)
            if f.metadata.get("json", True)}
@@ -54,7 +54,7 @@ def record_dict(record) -> dict:
 
 def _plain(value):
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return value.to_dict() if hasattr(value, "to_dict") else record_dict(value)
+        return value.to_dict()  # every record has one: Record's, or its own special form
     if isinstance(value, dict):
         return {k: _plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -122,8 +122,7 @@ def _convert(kind, value, name):
             return [_convert(args[0], v, f"{name}[{i}]") for i, v in enumerate(value)]
         return list(value)
     if dataclasses.is_dataclass(kind):
-        return (kind.from_dict(value) if hasattr(kind, "from_dict")
-                else record_from_dict(kind, value))
+        return kind.from_dict(value)
     return value
 
 
