@@ -26,39 +26,73 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _unshare_works() -> str | None:
-    """None if this machine can run a process in its own mount namespace with a private /tmp,
-    else why not."""
+ROOT = Path(__file__).resolve().parents[2]
+
+#: Run "$@" in its own mount namespace whose /tmp is an empty tmpfs, except for the folders in
+#: $HALFTRUCK_KEEP (the clone and its venv, which a fresh CI clone may have under /tmp): they
+#: are bound back at their paths through a scratch tmpfs on /mnt.
+PRIVATE_TMP = r"""
+set -e
+mount -t tmpfs tmpfs /mnt
+i=0
+for p in $HALFTRUCK_KEEP; do mkdir -p /mnt/k$i; mount --rbind "$p" /mnt/k$i; i=$((i+1)); done
+mount -t tmpfs tmpfs /tmp
+i=0
+for p in $HALFTRUCK_KEEP; do mkdir -p "$p"; mount --rbind /mnt/k$i "$p"; i=$((i+1)); done
+exec "$@"
+"""
+
+
+def _private_tmp_env() -> dict:
+    keep = {str(p) for p in (ROOT, Path(sys.prefix).resolve(), Path(sys.executable).resolve().parent)
+            if str(p).startswith("/tmp/")}
+    if any(" " in k for k in keep):
+        pytest.skip("a folder to keep visible has a space in its path")
+    return {**os.environ, "HALFTRUCK_KEEP": " ".join(sorted(keep))}
+
+
+def _private(cmd: list[str]) -> list[str]:
+    return ["unshare", "-m", "sh", "-c", PRIVATE_TMP, "sh", *cmd]
+
+
+def _unshare_works(probe_file: Path) -> str | None:
+    """None if this machine can run a process in its own mount namespace with a private /tmp
+    that hides ``probe_file`` but keeps this Python, else why not."""
     if shutil.which("unshare") is None:
         return "unshare (util-linux) is not installed"
-    probe = subprocess.run(["unshare", "-m", "sh", "-c", "mount -t tmpfs tmpfs /tmp && "
-                            "test ! -e /tmp/.halftruck-probe-absent"], capture_output=True,
-                           text=True)
+    if not Path("/mnt").is_dir():
+        return "no /mnt to stage the folders kept visible"
+    probe = subprocess.run(_private([sys.executable, "-c", "import os, sys; "
+                                     "sys.exit(os.path.exists(sys.argv[1]))", str(probe_file)]),
+                           capture_output=True, text=True, env=_private_tmp_env())
     if probe.returncode != 0:
-        return f"unshare -m with a tmpfs /tmp is not permitted here ({probe.stderr.strip()})"
+        return (f"unshare -m with a private tmpfs /tmp is not permitted here "
+                f"({probe.stderr.strip() or probe.returncode})")
     return None
 
 
 @pytest.fixture(scope="module")
 def remote_scheduler(tmp_path_factory):
-    why = _unshare_works()
+    folder = tmp_path_factory.mktemp("remote")
+    probe = folder / "probe"
+    probe.write_text("the worker must not see this")
+    why = _unshare_works(probe)
     if why is not None:
         pytest.skip(why)
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
-    log = tmp_path_factory.mktemp("remote") / "dask.log"
-    out = open(log, "w")
+    out = open(folder / "dask.log", "w")
     scheduler = subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1",
                                   "--port", str(port), "--no-dashboard"], stdout=out, stderr=out)
-    # The worker's /tmp is an empty tmpfs of its own: nothing the client writes under /tmp
-    # (its temp folders, pytest's tmp_path) exists for it.
-    worker = subprocess.Popen(
-        ["unshare", "-m", "sh", "-c", 'mount -t tmpfs tmpfs /tmp && exec "$0" worker "$1" '
-         "--nworkers 1 --nthreads 1 --no-dashboard", str(BIN / "dask"), address],
-        stdout=out, stderr=out, start_new_session=True)
+    # Nothing the client writes under /tmp (its temp folders, pytest's tmp_path, the FMU) exists
+    # for the worker.
+    worker = subprocess.Popen(_private([str(BIN / "dask"), "worker", address, "--nworkers", "1",
+                                        "--nthreads", "1", "--no-dashboard"]),
+                              stdout=out, stderr=out, start_new_session=True,
+                              env=_private_tmp_env())
     try:
         with distributed.Client(address, timeout=30) as client:
-            client.wait_for_workers(1, timeout=60)
+            client.wait_for_workers(1, timeout=120)
         yield address
     finally:
         for proc in (worker, scheduler):
