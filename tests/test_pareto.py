@@ -13,7 +13,7 @@ import pytest
 
 from analytic import AnalyticExecutor
 from halftruck.optim.front import (dominates, epsilon_gap, frozen_scale, hypervolume, knee_index,
-                             non_dominated)
+                                   non_dominated)
 from halftruck.studies.front_verify import check_front, verification_levels
 from halftruck.optim.ga import GASettings
 from halftruck.optim.objectives import OBJECTIVES, parse_objectives
@@ -24,8 +24,8 @@ from halftruck.optim.pareto_problem import ParetoProblem
 from halftruck.reports.pareto_report import front_csv, report, tradeoffs
 from halftruck.optim.problem import ProblemError, SuspensionProblem
 from halftruck.storage.run_folder import CHECKPOINT
-from halftruck.studies.sensitivity import (SensitivityError, check_ranges, default_ranges, gd_of_class,
-                                   run_sensitivity)
+from halftruck.studies.sensitivity import (SensitivityError, check_ranges, default_ranges,
+                                           gd_of_class, run_sensitivity)
 from halftruck_phys.parameters import TABLE4_NONLINEAR, defaults
 
 SMALL_SINGLE = GASettings(population=8, generations=4, refine=False)

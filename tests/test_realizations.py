@@ -9,7 +9,7 @@ import pytest
 from analytic import AnalyticExecutor
 from halftruck.core.modes import ModeError, mode_of, with_mode
 from halftruck.model.realizations import (DEFAULT_REALIZATIONS, interval, realizations,
-                                    run_realizations, seeds, separated, summarize)
+                                          run_realizations, seeds, separated, summarize)
 from halftruck.model.road_spec import parse_roads
 from halftruck.reports.speeds import report
 from halftruck.studies.speeds import run_speed_study

@@ -9,7 +9,6 @@ import shutil
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import distributed
@@ -44,7 +43,8 @@ exec "$@"
 
 
 def _private_tmp_env() -> dict:
-    keep = {str(p) for p in (ROOT, Path(sys.prefix).resolve(), Path(sys.executable).resolve().parent)
+    keep = {str(p) for p in (ROOT, Path(sys.prefix).resolve(),
+                             Path(sys.executable).resolve().parent)
             if str(p).startswith("/tmp/")}
     if any(" " in k for k in keep):
         pytest.skip("a folder to keep visible has a space in its path")

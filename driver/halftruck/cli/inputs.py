@@ -10,8 +10,8 @@ import sys
 import time
 from pathlib import Path
 
-from halftruck.core.errors import UsageError
 from halftruck.cli.flags import check_workers
+from halftruck.core.errors import UsageError
 
 
 def log(msg: str) -> None:

@@ -71,9 +71,8 @@ def cmd_validate(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from halftruck.model.realizations import plus_minus
     from halftruck.model.road_spec import parse_road
-    from halftruck.reports.simulation import write_simulation
+    from halftruck.reports.simulation import summary_text, write_simulation
     from halftruck.storage.files import check_output_dir
     from halftruck.studies.simulate import plan_simulation, simulate
 
@@ -86,18 +85,7 @@ def cmd_simulate(args) -> int:
     result = simulate(args.fmu, params, road, duration, args.interval,
                       realizations(args.realizations))
     write_simulation(args.out, result)
-    run, summary, k = result.run, result.summary, result.realizations
-
-    def shown(name, fmt):
-        return (format(run.indices[name], fmt) if summary is None
-                else plus_minus(summary[name], fmt))
-
-    print(f"{result.to_dict()['mode']} mode" + (f", mean ± 95 % half-width of {k} realisations"
-                                                 if k > 1 else "")
-          + f": road_damage = {shown('road_damage', '.6g')} N^4, ride_rms_w = "
-          f"{shown('ride_rms_w', '.6g')} m/s^2, DLC f/r = {shown('dlc_f', '.4f')}/"
-          f"{shown('dlc_r', '.4f')} -> {args.out}\n{result.comfort}"
-          + (" (realisation 1)" if k > 1 else ""))
+    print(summary_text(result, args.out))
     return 0
 
 

@@ -116,7 +116,8 @@ def register(sub) -> None:
 
 def cmd_optimize(args) -> int:
     from halftruck.optim.ga import GASettings
-    from halftruck.studies.optimize import optimize, run_folder, summary_line
+    from halftruck.reports.optimization import summary_line
+    from halftruck.studies.optimize import optimize, run_folder
 
     settings = flags.settings_from(args, GASettings)
     problem = point_problem(args)

@@ -11,7 +11,7 @@ from halftruck.model.road_spec import ROAD_SPEC_HELP
 def register(sub, design) -> None:
     from halftruck.optim.objectives import OBJECTIVES
     from halftruck.records.sensitivity import (DEFAULT_OUTPUTS, METHODS,
-                                              SENSITIVITY_REALIZATIONS)
+                                               SENSITIVITY_REALIZATIONS)
 
     r = sub.add_parser("road-friendly", parents=[design],
                        help="EU road-friendly suspension test (Directive 96/53/EC Annex II)",

@@ -33,8 +33,8 @@ import time
 from pathlib import Path
 
 from halftruck.core import interrupt
-from halftruck.execution.executors import (ExecutorError, LocalExecutor, chunks, gather_tasks, run_task,
-                        serial_tasks, timed)
+from halftruck.execution.executors import (ExecutorError, LocalExecutor, chunks, gather_tasks,
+                                           run_task, serial_tasks, timed)
 
 try:
     import distributed

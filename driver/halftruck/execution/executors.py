@@ -24,8 +24,8 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Callable, Protocol
 
-from halftruck.core.errors import HalftruckError
 from halftruck.core import interrupt
+from halftruck.core.errors import HalftruckError
 
 Outcome = tuple  # (dict | None, str)
 

@@ -21,7 +21,7 @@ def make_executor(fmu_path: Path, workers: int, cache_dir=None, *, kind: str = "
     ``kind="dask"``: a :class:`~halftruck.execution.dask_executor.DaskExecutor` on an embedded
     ``LocalCluster`` of ``workers`` processes, or on the cluster at ``scheduler``."""
     if kind == "dask":
-        from halftruck.execution.dask_executor import DaskExecutor  # optional: ExecutorError if absent
+        from halftruck.execution.dask_executor import (DaskExecutor)
 
         return DaskExecutor(fmu_path, workers=workers, scheduler=scheduler)
     if kind != "local":

@@ -45,8 +45,8 @@ from halftruck_phys.parameters import ISO_N0, ROAD_ISO, defaults
 from halftruck_phys.roads import iso_gd_n0
 
 from halftruck.core.errors import HalftruckError
-from halftruck.records.serial import jsonable
 from halftruck.model.reference import ReferenceModel, wk_sections_tf
+from halftruck.records.serial import jsonable
 
 #: Frequency points per decade of the band: a resonance of 1 % damping spans 17 of them, and
 #: Simpson's rule is then converged to 1e-12 (a grid 4 times finer agrees to that, tested).

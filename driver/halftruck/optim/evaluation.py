@@ -17,9 +17,9 @@ import math
 import numpy as np
 
 from halftruck.core import interrupt
-from halftruck.records.design import Design
-from halftruck.optim.problem import SuspensionProblem
 from halftruck.model.realizations import means, summarize
+from halftruck.optim.problem import SuspensionProblem
+from halftruck.records.design import Design
 
 #: Objective given to scipy for a failed or non-positive road damage (log scale): worse than
 #: any real design (log(1e30 N^4) is 69).

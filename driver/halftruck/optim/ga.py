@@ -16,8 +16,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from halftruck.records.design import Design
 from halftruck.core.settings import SEED_RANGE_TEXT, check_settings, seed_ok, setting
+from halftruck.records.design import Design
 
 
 @dataclass

@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from halftruck.records.design import Design
 from halftruck.optim.objectives import OBJECTIVES, parse_objectives
 from halftruck.optim.problem import ProblemError, SuspensionProblem
+from halftruck.records.design import Design
 
 #: Scaled objective given to the optimiser for a failed run; never ranked (a failed run
 #: carries the failed-run violation, and the constrained ranking never compares the

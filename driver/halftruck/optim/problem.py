@@ -24,12 +24,12 @@ from halftruck_phys.parameters import (ROAD_PROFILE, SUSPENSION_NAMES, Parameter
 from halftruck_phys.statics import axle_loads, cubic_spring_deflection
 
 from halftruck.core.errors import HalftruckError
-from halftruck.records.design import Design
 from halftruck.core.modes import mode_of
-from halftruck.model.realizations import (OPTIMIZE_REALIZATIONS, RealizationError, check_count, is_random,
-                           realizations)
-from halftruck.standards.road_friendly import LINEAR_CONSTRAINTS, linear_checks
+from halftruck.model.realizations import (OPTIMIZE_REALIZATIONS, RealizationError, check_count,
+                                          is_random, realizations)
 from halftruck.model.road_spec import RoadSpecError, check_covers, parse_road
+from halftruck.records.design import Design
+from halftruck.standards.road_friendly import LINEAR_CONSTRAINTS, linear_checks
 
 SUSPENSIONS = ("linear", "nonlinear")
 TRAVEL_LIMIT = 0.2

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from halftruck.records.design import Design
 from halftruck.optim.evaluation import Evaluator, ScipyAdapter
+from halftruck.records.design import Design
 from halftruck.records.results import Refinement
 
 

@@ -24,7 +24,8 @@ class FrontPoint(Record):
     objectives : dict
         Objective name -> value in its unit.
     road_friendly : dict
-        Annex II verdict of the linearised model (:func:`~halftruck.standards.road_friendly.linear_verdict`).
+        Annex II verdict of the linearised model
+        (:func:`~halftruck.standards.road_friendly.linear_verdict`).
     """
 
     design: Design

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from halftruck.records.design import Design
 from halftruck.core.modes import mode_of
+from halftruck.records.design import Design
 from halftruck.records.serial import Record, jsonable
 
 #: Top-level keys of result.json that are the final design's (see :meth:`Design.to_dict`).

@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from halftruck.core.modes import mode_of
+from halftruck.optim.front import best_within
+from halftruck.optim.objectives import OBJECTIVES
 from halftruck.storage.files import atomic_write, save_figure
 from halftruck.storage.tables import csv_text
-from halftruck.optim.front import best_within
-from halftruck.core.modes import mode_of
-from halftruck.optim.objectives import OBJECTIVES
 
 #: Relaxations of one objective above its minimum that the trade-off table prices.
 RELAXATIONS = (0.05, 0.10, 0.50, 1.00)

@@ -1,5 +1,6 @@
 """What a sensitivity study's folder shows: ``sensitivity.json``, ``sensitivity.png`` and
-``report.md``; every number from the record (:class:`~halftruck.records.sensitivity.SensitivityResult`)."""
+``report.md``; every number from the record
+(:class:`~halftruck.records.sensitivity.SensitivityResult`)."""
 
 from __future__ import annotations
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from halftruck.model.realizations import plus_minus
 from halftruck.reports.plots import run_figure
 from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
 from halftruck.storage.tables import csv_text
@@ -25,3 +26,21 @@ def write_simulation(out_dir: Path, result) -> None:
     title = (f"{result.road} road, {result.duration:g} s"
              + (f" (realisation 1 of {k})" if k > 1 else ""))
     save_figure(run_figure(result.run, title), out_dir / "simulation.png")
+
+
+def summary_text(result, out_dir: Path) -> str:
+    """What ``halftruck simulate`` prints: the mode, road damage, weighted comfort and DLC (as
+    mean and 95 % half-width over the realisations on a random road), and the ISO 2631-1
+    sentence."""
+    run, summary, k = result.run, result.summary, result.realizations
+
+    def shown(name, fmt):
+        return (format(run.indices[name], fmt) if summary is None
+                else plus_minus(summary[name], fmt))
+
+    return (f"{result.to_dict()['mode']} mode"
+            + (f", mean ± 95 % half-width of {k} realisations" if k > 1 else "")
+            + f": road_damage = {shown('road_damage', '.6g')} N^4, ride_rms_w = "
+            f"{shown('ride_rms_w', '.6g')} m/s^2, DLC f/r = {shown('dlc_f', '.4f')}/"
+            f"{shown('dlc_r', '.4f')} -> {out_dir}\n{result.comfort}"
+            + (" (realisation 1)" if k > 1 else ""))

@@ -1,5 +1,6 @@
 """What a speed study's folder shows: ``speeds.json``, ``speeds.csv``, ``speeds.png`` and
-``report.md``; every number from the study's record (:class:`~halftruck.records.speeds.SpeedStudy`)."""
+``report.md``; every number from the study's record
+(:class:`~halftruck.records.speeds.SpeedStudy`)."""
 
 from __future__ import annotations
 

@@ -15,17 +15,17 @@ import numpy as np
 
 from halftruck_phys.statics import cubic_spring_deflection
 
-from halftruck.storage.tables import csv_text
-from halftruck.storage.files import atomic_write, save_figure, write_json
-from halftruck.optim.ga import GASettings
 from halftruck.core.modes import MODE_TEXT, MODES
 from halftruck.model.realizations import plus_minus
+from halftruck.model.road_spec import road_slug
+from halftruck.model.study import (STUDY_NL_VS_LIN, STUDY_PI, STUDY_S, STUDY_TABLE,
+                                   STUDY_TABLE5_S005, STUDY_TABLE6_K_SF, STUDY_VS_INITIAL)
+from halftruck.optim.ga import GASettings
 from halftruck.optim.problem import SuspensionProblem
 from halftruck.records.results import OptimizationResult
 from halftruck.records.sweep import SweepRecord
-from halftruck.model.road_spec import road_slug
-from halftruck.model.study import (STUDY_NL_VS_LIN, STUDY_PI, STUDY_S, STUDY_TABLE, STUDY_TABLE5_S005,
-                    STUDY_TABLE6_K_SF, STUDY_VS_INITIAL)
+from halftruck.storage.files import atomic_write, save_figure, write_json
+from halftruck.storage.tables import csv_text
 
 
 def _pct_less(ref, new):

@@ -21,12 +21,12 @@ import os
 import time
 from pathlib import Path
 
-from halftruck.core.errors import HalftruckError
-from halftruck.storage.files import (FolderLock, atomic_write, check_output_dir, ensure_output_dir, save_figure,
-                    write_json)
 from halftruck.core import interrupt
-from halftruck.records.serial import jsonable
+from halftruck.core.errors import HalftruckError
 from halftruck.records.results import OptimizationResult
+from halftruck.records.serial import jsonable
+from halftruck.storage.files import (FolderLock, atomic_write, check_output_dir, ensure_output_dir,
+                                     save_figure, write_json)
 
 CHECKPOINT = "checkpoint.json"
 RESULT = "result.json"

@@ -25,13 +25,13 @@ import numpy as np
 
 from halftruck.core.errors import HalftruckError, UsageError
 from halftruck.optim.evaluation import Evaluator, ScipyAdapter
-from halftruck.storage.files import FolderLock, write_json
 from halftruck.optim.front import epsilon_gap
-from halftruck.records.front import FRONT, ParetoResult
-from halftruck.reports.pareto_report import eps_text, write_outputs
 from halftruck.optim.pareto_problem import ParetoProblem
 from halftruck.optim.problem import ProblemError
 from halftruck.optim.refinement import COBYLA_OPTIONS
+from halftruck.records.front import FRONT, ParetoResult
+from halftruck.reports.pareto_report import eps_text, write_outputs
+from halftruck.storage.files import FolderLock, write_json
 from halftruck.studies.verify import run_de
 
 #: Largest allowed epsilon indicator of a DE point against the front.

@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from halftruck.core import interrupt
+from halftruck.model.realizations import DEFAULT_REALIZATIONS, is_random, run_realizations
 from halftruck.optim.evaluation import Evaluator
 from halftruck.optim.ga import GAAborted, GASettings, make_ga, stalled
 from halftruck.optim.problem import SuspensionProblem
 from halftruck.optim.progress import Progress
-from halftruck.model.realizations import DEFAULT_REALIZATIONS, is_random, run_realizations
 from halftruck.optim.refinement import refine
 from halftruck.records.results import GARun, OptimizationResult
 from halftruck.standards.road_friendly import RoadFriendlyError, road_friendly_test
@@ -186,21 +186,3 @@ def _run(problem, executor, settings, folder, replay, log, progress,
             history, title=f"{problem.suspension} suspension, {problem.road} road, "
             f"s = {problem.s:g} m"))
     return result
-
-
-def summary_line(result: OptimizationResult, where: Path) -> str:
-    """The one line ``halftruck optimize`` prints: the design's road damage (and on fresh
-    realisations), its Annex II verdict, where the record is."""
-    if result.design is None:
-        return f"{result.message} -> {where}"
-    rf = result.road_friendly or {}
-    verdict = {True: "passes", False: "fails"}.get(rf.get("passed"), "has no verdict in")
-    fresh = result.fresh_realizations or {}
-    on_fresh = ""
-    if fresh.get("road_damage", {}).get("ci95"):
-        x = fresh["road_damage"]
-        on_fresh = (f"; on {x['realizations']} fresh realisations {x['mean']:.6g} N^4 "
-                    f"(95 % interval {x['ci95'][0]:.6g} to {x['ci95'][1]:.6g})")
-    return (f"{result.message}; road damage {result.design.road_damage:.6g} N^4 "
-            f"({result.chosen}){on_fresh}; {verdict} the Annex II road-friendly test -> "
-            f"{where}")

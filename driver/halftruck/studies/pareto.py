@@ -29,13 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from halftruck.core import interrupt
+from halftruck.execution.executors import map_tasks
 from halftruck.optim.evaluation import Evaluator
 from halftruck.optim.front import frozen_scale, hypervolume, knee_index, non_dominated
+from halftruck.optim.nsga import ParetoSettings, algorithm, hv_stalled
 from halftruck.optim.pareto_problem import ParetoProblem
 from halftruck.optim.progress import Progress
-from halftruck.optim.nsga import ParetoSettings, algorithm, hv_stalled
 from halftruck.records.front import FRONT, FrontPoint, ParetoResult
-from halftruck.execution.executors import map_tasks
 from halftruck.standards.road_friendly import linear_verdict
 from halftruck.storage.run_folder import Checkpointer, RunFolder, ended, identity, resumable
 

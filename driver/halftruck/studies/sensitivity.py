@@ -50,8 +50,8 @@ import time
 import numpy as np
 from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_ISO, SUSPENSION_NAMES, defaults
 
-from halftruck.optim.objectives import OBJECTIVES
 from halftruck.model.realizations import DEFAULT_REALIZATIONS, interval, is_random, realizations
+from halftruck.optim.objectives import OBJECTIVES
 from halftruck.records.sensitivity import (BOOTSTRAP, DEFAULT_OUTPUTS, METHODS, MORRIS_LEVELS,
                                            SENSITIVITY_REALIZATIONS, SensitivityResult)
 

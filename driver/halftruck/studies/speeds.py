@@ -20,10 +20,10 @@ from halftruck_phys.parameters import defaults
 from halftruck.core.errors import UsageError
 from halftruck.execution.executors import map_tasks, runs_job
 from halftruck.model.realizations import DEFAULT_REALIZATIONS, realizations, summarize
-from halftruck.records.speeds import SpeedPoint, SpeedStudy
 from halftruck.model.road_spec import RoadSpec, check_covers
-from halftruck.studies.simulate import MAX_DURATION
 from halftruck.model.spectral import SpectralError, check_linear, spectral_figures
+from halftruck.records.speeds import SpeedPoint, SpeedStudy
+from halftruck.studies.simulate import MAX_DURATION
 
 #: Road length each run covers by default [m]: several of the longest ISO 8608 waves (90 m).
 DEFAULT_LENGTH = 500.0

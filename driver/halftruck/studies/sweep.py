@@ -18,14 +18,14 @@ from halftruck_phys.parameters import defaults
 
 from halftruck.core.errors import UsageError
 from halftruck.execution.executors import map_tasks
-from halftruck.storage.files import FolderLock, check_output_dir, ensure_output_dir
-from halftruck.optim.ga import GASettings
-from halftruck.studies.optimize import optimize, run_folder
-from halftruck.optim.problem import SuspensionProblem
 from halftruck.model.realizations import DEFAULT_REALIZATIONS, run_realizations
-from halftruck.records.results import OptimizationResult
 from halftruck.model.road_spec import parse_road, road_slug
 from halftruck.model.study import initial_setup
+from halftruck.optim.ga import GASettings
+from halftruck.optim.problem import SuspensionProblem
+from halftruck.records.results import OptimizationResult
+from halftruck.storage.files import FolderLock, check_output_dir, ensure_output_dir
+from halftruck.studies.optimize import optimize, run_folder
 
 #: Most points one sweep may hold (the study's grid has 40).
 MAX_POINTS = 2000

@@ -20,14 +20,14 @@ from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 
 from halftruck.core.errors import UsageError
 from halftruck.fmu.runner import FmuRunner
-from halftruck.reports.validation import write_validation
 from halftruck.model.profiles import example_profile_path
+from halftruck.model.reference import simulate_reference
+from halftruck.model.spectral import spectral_figures
 from halftruck.records.simulation import CaseMetrics, SimulationRun
 from halftruck.records.validation import (COMMUNICATION_STEP, DISPLACEMENT_TOL, EXCESS_INDICES,
                                           INDEX_TOL, SPECTRAL_FIGURES, SPECTRAL_SIGMAS,
                                           ValidationResult)
-from halftruck.model.reference import simulate_reference
-from halftruck.model.spectral import spectral_figures
+from halftruck.reports.validation import write_validation
 
 @dataclass
 class ValidationCase:

@@ -17,13 +17,13 @@ import numpy as np
 
 from halftruck.core.errors import HalftruckError, UsageError
 from halftruck.core.settings import check_seed
-from halftruck.optim.evaluation import Evaluator, ScipyAdapter
 from halftruck.execution.executors import map_tasks
-from halftruck.storage.files import FolderLock, write_json
+from halftruck.optim.evaluation import Evaluator, ScipyAdapter
 from halftruck.optim.problem import ProblemError, SuspensionProblem
 from halftruck.optim.refinement import refine
 from halftruck.records.results import OptimizationResult
 from halftruck.records.sweep import SweepRecord
+from halftruck.storage.files import FolderLock, write_json
 
 
 class SweepFileError(HalftruckError, ValueError):

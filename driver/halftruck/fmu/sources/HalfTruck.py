@@ -1,7 +1,8 @@
 """FMI 2.0 co-simulation slave of the half-truck model (pythonfmu).
 
 Thin by design: it declares the variables and forwards to the pure physics package, whose
-import name the build (``halftruck.fmu.build``) replaces with a content-hashed one (see ``PHYSICS_PACKAGE``).
+import name the build (``halftruck.fmu.build``) replaces with a content-hashed one (see
+``PHYSICS_PACKAGE``).
 
 The slave never lets an exception escape into pythonfmu (which would turn it into fmi2Fatal and
 free this object). A failure is logged with its reason and recorded in ``error_code``; the

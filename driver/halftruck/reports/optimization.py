@@ -1,0 +1,23 @@
+"""What ``halftruck optimize`` says when it ends: one line from the run's record."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def summary_line(result, where: Path) -> str:
+    """The one line ``halftruck optimize`` prints: the design's road damage (and on fresh
+    realisations), its Annex II verdict, where the record is."""
+    if result.design is None:
+        return f"{result.message} -> {where}"
+    rf = result.road_friendly or {}
+    verdict = {True: "passes", False: "fails"}.get(rf.get("passed"), "has no verdict in")
+    fresh = result.fresh_realizations or {}
+    on_fresh = ""
+    if fresh.get("road_damage", {}).get("ci95"):
+        x = fresh["road_damage"]
+        on_fresh = (f"; on {x['realizations']} fresh realisations {x['mean']:.6g} N^4 "
+                    f"(95 % interval {x['ci95'][0]:.6g} to {x['ci95'][1]:.6g})")
+    return (f"{result.message}; road damage {result.design.road_damage:.6g} N^4 "
+            f"({result.chosen}){on_fresh}; {verdict} the Annex II road-friendly test -> "
+            f"{where}")
