@@ -14,8 +14,8 @@ import os
 from pathlib import Path
 
 from halftruck.core.errors import UsageError
+from halftruck.fmu import DEFAULT_FMU
 
-DEFAULT_FMU = Path("models/HalfTruck.fmu")
 MAX_WORKERS = 256
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from halftruck.cli import flags
+from halftruck.fmu import DEFAULT_FMU
+from halftruck.fmu.build import add_build_flags
 from halftruck.cli.inputs import require_fmu
 from halftruck.core.errors import UsageError
 
@@ -14,13 +16,7 @@ def register(sub) -> None:
                        description="Build the FMI 2.0 co-simulation FMU from the sources the "
                        "package ships (physics, slave, status shim; pythonfmu and a C compiler "
                        "for the shim), so an installed wheel needs no checkout.")
-    b.add_argument("--out", type=Path, default=flags.DEFAULT_FMU,
-                   help=f"destination .fmu (default {flags.DEFAULT_FMU})")
-    b.add_argument("--no-shim", action="store_true",
-                   help="do not compile the fmi2Error status shim")
-    b.add_argument("--if-changed", action="store_true",
-                   help="keep an existing FMU built from the same sources (its SHA-256, part "
-                   "of every run's identity, then stays the same)")
+    add_build_flags(b)
     b.set_defaults(run=cmd_build_fmu)
 
     e = sub.add_parser("export", help="build the FMU for another machine, with HOSTING.md",
@@ -36,8 +32,8 @@ def register(sub) -> None:
                        description="Run a 10-s simulation of FMU in a C FMI master (compiled "
                        "with cc; in this environment and in a clean one) and in a Python host "
                        "without packages; print each result. Exit status 1 when one fails.")
-    c.add_argument("fmu", type=Path, nargs="?", default=flags.DEFAULT_FMU, metavar="FMU",
-                   help=f"the .fmu file (default {flags.DEFAULT_FMU})")
+    c.add_argument("fmu", type=Path, nargs="?", default=DEFAULT_FMU, metavar="FMU",
+                   help=f"the .fmu file (default {DEFAULT_FMU})")
     c.set_defaults(run=cmd_check_host)
 
 

@@ -133,3 +133,14 @@ def simulations(args, most: int | None = None):
             print(f"halftruck timing: wall {wall:.3f} s, simulations {ex.sim_seconds:.3f} s "
                   f"over {ex.workers} workers", file=sys.stderr)
         ex.close()
+
+
+def finished_or_run(folder, args, run):
+    """The record a run folder finished earlier (no workers are started to be told so), else
+    ``run(executor)`` on the executor of the flags (``optimize``, ``pareto``)."""
+    result = folder.check()
+    if result is not None:
+        log(f"finished earlier, kept ({folder.path})")
+        return result
+    with simulations(args) as executor:
+        return run(executor)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from halftruck.cli import flags
-from halftruck.cli.inputs import (explicit_params, in_mode, log, model_id, point_problem,
-                                  realizations, require_fmu, simulations, with_speed)
+from halftruck.cli.inputs import (explicit_params, finished_or_run, in_mode, log, model_id,
+                                  point_problem, realizations, require_fmu, simulations,
+                                  with_speed)
 from halftruck.core.errors import UsageError
 from halftruck.model.road_spec import ROAD_SPEC_HELP
 
@@ -26,7 +29,7 @@ def register(sub) -> None:
     problem_flags = flags.parent()
     g = problem_flags.add_argument_group("problem and simulations")
     flags.add_executor(g)
-    g.add_argument("--bounds", type=flags.Path, metavar="TOML",
+    g.add_argument("--bounds", type=Path, metavar="TOML",
                    help="bounds overrides: [linear]/[nonlinear] tables of name = [low, high] (SI)")
     flags.add_params(g, help="fixed FMU parameters (vehicle, mode) as for simulate", pairs=False)
     flags.add_speed(g)
@@ -80,7 +83,7 @@ def register(sub) -> None:
                        description="For each point of a finished sweep in DIR, run scipy's "
                        "differential_evolution on the same problem with a larger budget and "
                        "add the GA's gap to the tables and report.")
-    f.add_argument("dir", type=flags.Path, metavar="DIR")
+    f.add_argument("dir", type=Path, metavar="DIR")
     f.set_defaults(run=cmd_verify, interrupted=RESTART)
 
     pareto_flags = flags.parent()
@@ -109,7 +112,7 @@ def register(sub) -> None:
                         "objectives bounded by a front design's values; every point found must "
                         "lie within 1 %% of the front. Writes DIR/verify_front.json and a "
                         "section of DIR/report.md. Exit status 1 when the front fails.")
-    vf.add_argument("dir", type=flags.Path, metavar="DIR")
+    vf.add_argument("dir", type=Path, metavar="DIR")
     vf.add_argument("--levels", type=int, default=8, help="levels along the front, 5-10 (8)")
     vf.set_defaults(run=cmd_verify_front, interrupted=RESTART)
 
@@ -121,12 +124,8 @@ def cmd_optimize(args) -> int:
 
     settings = flags.settings_from(args, GASettings)
     problem = point_problem(args)
-    result = run_folder(args.out, problem, settings, model_id(args.fmu)).check()
-    if result is not None:  # finished earlier: no workers are started to be told so
-        log(f"finished earlier, kept ({args.out})")
-    else:
-        with simulations(args) as executor:
-            result = optimize(problem, executor, settings, out_dir=args.out, log=log)
+    result = finished_or_run(run_folder(args.out, problem, settings, model_id(args.fmu)), args,
+                             lambda ex: optimize(problem, ex, settings, out_dir=args.out, log=log))
     print(summary_line(result, args.out / "result.json"))
     return 0
 
@@ -187,12 +186,9 @@ def cmd_pareto(args) -> int:
     why = base.static_infeasibility()
     if why is not None:  # before the output folder is made: nothing is written
         raise UsageError(f"--s {args.s:g}: {why}")
-    result = front_folder(args.out, problem, settings, model_id(args.fmu)).check()
-    if result is not None:  # finished earlier: no workers are started to be told so
-        log(f"finished earlier, kept ({args.out})")
-    else:
-        with simulations(args) as executor:
-            result = pareto_front(problem, executor, settings, out_dir=args.out, log=log)
+    result = finished_or_run(front_folder(args.out, problem, settings, model_id(args.fmu)), args,
+                             lambda ex: pareto_front(problem, ex, settings, out_dir=args.out,
+                                                     log=log))
     knee = ""
     if result.knee is not None:
         values = result.front[result.knee].objectives

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from halftruck.cli import flags
 from halftruck.cli.inputs import design_params, log, model_id, realizations, simulations, with_speed
 from halftruck.core.errors import UsageError
@@ -55,7 +57,7 @@ def register(sub, design) -> None:
     gs.add_argument("--road", default="iso:C", metavar="ROAD",
                     help=f"road: {ROAD_SPEC_HELP} (default iso:C)")
     flags.add_speed(gs, help="design speed [km/h] (default: the parameter V, 50 km/h)")
-    gs.add_argument("--ranges", type=flags.Path, metavar="TOML",
+    gs.add_argument("--ranges", type=Path, metavar="TOML",
                     help="[ranges] table of name = [low, high] (SI; iso_class as a real class "
                     "number 1-8): exactly these factors vary")
     gs.add_argument("--outputs", default=",".join(DEFAULT_OUTPUTS), metavar="LIST",

@@ -45,15 +45,14 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from halftruck.fmu import DEFAULT_FMU
+
 SOURCES = Path(__file__).resolve().parent / "sources"
 #: The physics package as installed (a folder: a clone's ``fmu_src/halftruck_phys`` when the
 #: project is installed editable, site-packages from a wheel).
 PHYSICS = Path(importlib.util.find_spec("halftruck_phys").submodule_search_locations[0])
 SLAVE = SOURCES / "HalfTruck.py"
 SHIM = SOURCES / "shim" / "status_shim.c"
-#: Where the FMU goes unless told otherwise: ``models/HalfTruck.fmu`` below the working folder
-#: (the default of every command's ``--fmu``).
-DEFAULT_OUT = Path("models") / "HalfTruck.fmu"
 MODEL_IDENTIFIER = "HalfTruck"
 INNER_LIBRARY = "pythonfmu-export.so"
 
@@ -189,7 +188,7 @@ def _compile_shim(error_vr: int, guid: str, out_so: Path) -> str | None:
     return None
 
 
-def build(out: Path = DEFAULT_OUT, *, shim: bool = True, quiet: bool = False) -> Path:
+def build(out: Path = DEFAULT_FMU, *, shim: bool = True, quiet: bool = False) -> Path:
     """Build the FMU at ``out`` and return its path.
 
     Parameters
@@ -247,7 +246,7 @@ def build(out: Path = DEFAULT_OUT, *, shim: bool = True, quiet: bool = False) ->
     return out
 
 
-def build_if_changed(out: Path = DEFAULT_OUT, *, shim: bool = True,
+def build_if_changed(out: Path = DEFAULT_FMU, *, shim: bool = True,
                      if_changed: bool = False) -> str:
     """Build the FMU at ``out`` unless ``if_changed`` and it is :func:`up_to_date`; return the
     line to print."""
@@ -259,15 +258,21 @@ def build_if_changed(out: Path = DEFAULT_OUT, *, shim: bool = True,
     return f"wrote {built} (code tag {source_hash()}{', status shim' if has_shim else ''})"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="Build the HalfTruck FMI 2.0 co-simulation FMU.")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                        help=f"destination .fmu (default: {DEFAULT_OUT})")
+def add_build_flags(parser) -> None:
+    """``--out``, ``--no-shim``, ``--if-changed``: the build's flags, for :func:`main` and
+    ``halftruck build-fmu``."""
+    parser.add_argument("--out", type=Path, default=DEFAULT_FMU,
+                        help=f"destination .fmu (default: {DEFAULT_FMU})")
     parser.add_argument("--no-shim", action="store_true",
                         help="do not compile the fmi2Error status shim")
     parser.add_argument("--if-changed", action="store_true",
                         help="keep an existing FMU built from the same sources (its SHA-256, "
                         "part of every run's identity, then stays the same)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Build the HalfTruck FMI 2.0 co-simulation FMU.")
+    add_build_flags(parser)
     args = parser.parse_args(argv)
     print(build_if_changed(args.out, shim=not args.no_shim, if_changed=args.if_changed))
     return 0

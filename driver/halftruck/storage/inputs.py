@@ -25,17 +25,35 @@ def _cache_dir() -> Path:
     return folder
 
 
+#: Copies this process has written or checked: sha256 -> (path, its stat signature). Every run
+#: of a study reads its profile from here: a stat per run tells an unchanged copy, so it is not
+#: read and hashed again per run; a copy changed since (another size, inode or time) is.
+_CHECKED: dict[str, tuple[str, tuple]] = {}
+
+
+def _signature(path: Path) -> tuple | None:
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return (st.st_ino, st.st_size, st.st_mtime_ns)
+
+
 def local_road_file(value) -> str:
     """A path to read ``value`` from: itself for a path, a local copy of a RoadProfile."""
     if not isinstance(value, RoadProfile):
         return value
+    known = _CHECKED.get(value.sha256)
+    if known is not None and _signature(Path(known[0])) == known[1]:
+        return known[0]
     path = _cache_dir() / f"{value.sha256}.csv"
     try:
-        if hashlib.sha256(path.read_bytes()).hexdigest() == value.sha256:
-            return str(path)
+        intact = hashlib.sha256(path.read_bytes()).hexdigest() == value.sha256
     except OSError:
-        pass
-    atomic_write(path, value.text.encode())
+        intact = False
+    if not intact:
+        atomic_write(path, value.text.encode())
+    _CHECKED[value.sha256] = (str(path), _signature(path))
     return str(path)
 
 
