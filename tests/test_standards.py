@@ -116,7 +116,7 @@ def test_profile_is_read_with_header_and_interpolated(tmp_path):
 @pytest.mark.parametrize("text,needle", [
     (None, "cannot be read"),
     ("0,0\n1,0\n1,0.1\n", "does not increase"),
-    ("0,0\n1,nan\n", "non-finite"),
+    ("0,0\n1,nan\n", "a value is not finite"),
     ("0,0\n1,abc\n", "not two numbers"),
     ("0,0\n", "at least 2"),
     ("0,0\n1,0\n", "covers 1 m but the run needs"),

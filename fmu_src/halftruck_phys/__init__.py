@@ -11,10 +11,10 @@ import importlib
 #: table (``halftruck_phys.parameters``) does not import numba and compile nothing: the driver's
 #: ``--help`` and argument errors stay fast. The slave's first ``_phys.HalfTruckModel`` loads it.
 _LAZY = {"BACKEND": "_jit", "INDEX_NAMES": "model", "OUTPUTS": "model", "HalfTruckModel": "model",
-         "ModelError": "model", "PARAMETERS": "parameters", "PARAM_BY_NAME": "parameters",
+         "ModelError": "model", "DivergenceError": "model", "PARAMETERS": "parameters", "PARAM_BY_NAME": "parameters",
          "defaults": "parameters"}
 
-__all__ = ["BACKEND", "HalfTruckModel", "ModelError", "OUTPUTS", "INDEX_NAMES", "PARAMETERS",
+__all__ = ["BACKEND", "HalfTruckModel", "ModelError", "DivergenceError", "OUTPUTS", "INDEX_NAMES", "PARAMETERS",
            "PARAM_BY_NAME", "defaults"]
 
 

@@ -71,6 +71,10 @@ _INDEX_SET = frozenset(INDEX_NAMES)
 #: 5-cm grid, two hours at 70 m/s.
 MAX_ROAD_SAMPLES = 10_000_000
 
+#: Most solver steps integrated in one piece (9 plan floats each: about 9 MB); a longer
+#: communication step is cut into pieces of this many steps (see HalfTruckModel.advance).
+MAX_PLAN_STEPS = 1 << 17
+
 #: Relative slack when deciding whether a communication step is a whole number of solver steps.
 _GRID_SLACK = 1e-9
 
@@ -128,6 +132,12 @@ def _load_measures(s, o: int, elapsed: float) -> tuple[float, float]:
 
 class ModelError(Exception):
     """Invalid parameters or a failed integration; the message names the cause."""
+
+
+class DivergenceError(ModelError):
+    """The state became non-finite: these parameters make the model diverge. The one failure
+    that is the design's own (a study counts the design infeasible); every other failure is
+    the set-up's or the host's."""
 
 
 class HalfTruckModel:
@@ -276,8 +286,10 @@ class HalfTruckModel:
 
         Raises
         ------
-        ModelError
+        DivergenceError
             When the state becomes non-finite; the model stays at the last finite state.
+        ModelError
+            For a step backwards or a road that cannot be made.
         """
         if not self.initialized:
             raise ModelError("advance() before initialize()")
@@ -286,10 +298,21 @@ class HalfTruckModel:
             raise ModelError(f"cannot step from t = {self.time!r} to t = {t_end!r}")
         if dt == 0.0:
             return
+        h = self.params["solver_step"]
+        # A long step is integrated in pieces that end on grid points: the step boundaries are
+        # the same as in one piece (so are the results), and memory stays bounded however
+        # long the host's communication step.
+        while (t_end - self.time) / h > MAX_PLAN_STEPS:
+            k = math.floor((self.time - self.start_time) / h + _GRID_SLACK) + MAX_PLAN_STEPS
+            self._advance_to(self.start_time + k * h)
+        self._advance_to(t_end)
+
+    def _advance_to(self, t_end: float) -> None:
+        """One piece of :meth:`advance`, at most :data:`MAX_PLAN_STEPS` solver steps."""
         if self._kind in SAMPLED_ROADS:
             self._ensure_road(t_end)
         self._forget()
-        if 9.0 * dt / self.params["solver_step"] < PLAN_CACHE_MIN:
+        if 9.0 * (t_end - self.time) / self.params["solver_step"] < PLAN_CACHE_MIN:
             plan = self._plan(t_end)  # a short step: its plan is cheaper to build than to keep
         else:
             key = (self._kind, tuple(_jit.tolist(self._rp)), self.time, float(t_end),
@@ -299,7 +322,7 @@ class HalfTruckModel:
             done = K.integrate(self.state, seg, self._pvec, road, self.peaks, self._work)
             if done < len(seg) - 1:
                 self.time = float(seg[done])
-                raise ModelError(
+                raise DivergenceError(
                     f"non-finite state in the step from t = {self.time:.6g} s; the parameters "
                     f"make the model diverge (try a smaller solver_step)")
         # The last row of the last segment's table is the road at t_end (a right limit, as

@@ -399,11 +399,12 @@ def read_profile(path: str) -> tuple[list[float], list[float]]:
             if first:
                 first = False
                 continue  # a header
-            raise ValueError(f"road_file {path!r} line {number}: {text[:60]!r} is not two "
+            # The line itself is not quoted: a mistaken road_file may be a secret file.
+            raise ValueError(f"road_file {path!r} line {number}: not two "
                              f"numbers (distance [m], elevation [m])") from None
         first = False
         if not (math.isfinite(x) and math.isfinite(z)):
-            raise ValueError(f"road_file {path!r} line {number}: non-finite value {text[:60]!r}")
+            raise ValueError(f"road_file {path!r} line {number}: a value is not finite")
         if xs and not x > xs[-1]:
             raise ValueError(f"road_file {path!r} line {number}: distance {x:g} m does not "
                              f"increase (previous {xs[-1]:g} m)")

@@ -5,11 +5,13 @@ compiler (the README's optional part): tests that need the shim then skip, sayin
 """
 
 import os
+import shutil
 import zipfile
 
 import pytest
 
 from halftruck.fmu import build as build_fmu
+from halftruck.fmu import host_check
 
 NO_SHIM = os.environ.get("HALFTRUCK_TEST_NO_SHIM") == "1"
 
@@ -49,6 +51,34 @@ def runner(fmu_path, cache_dir):
     r = FmuRunner(fmu_path, cache_dir=cache_dir)
     yield r
     r.close()
+
+
+def _clean_python_available() -> bool:
+    return shutil.which("python3", path=host_check.CLEAN_PATH) is not None
+
+
+@pytest.fixture(scope="session")
+def master(tmp_path_factory, has_shim):
+    if not has_shim:
+        pytest.skip("FMU built without the status shim (no C compiler): only Python hosts "
+                    "can run it")
+    exe, reason = host_check.compile_master(tmp_path_factory.mktemp("master"))
+    if exe is None:
+        pytest.skip(f"C master not built: {reason}")
+    if not _clean_python_available():
+        pytest.skip(f"no python3 on {host_check.CLEAN_PATH}: nothing for the FMU to host "
+                    f"itself in")
+    return exe
+
+
+@pytest.fixture(scope="session")
+def unzip(fmu_path, tmp_path_factory):
+    return host_check.extract(fmu_path, tmp_path_factory.mktemp("plain") / "fmu")
+
+
+@pytest.fixture(scope="session")
+def md(unzip):
+    return host_check.read_description(unzip)
 
 
 def pytest_collection_modifyitems(items):

@@ -18,33 +18,6 @@ OUTPUTS = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_
            "y_s", "theta", "F_tf", "F_tr")
 
 
-def _clean_python_available() -> bool:
-    return shutil.which("python3", path=hc.CLEAN_PATH) is not None
-
-
-@pytest.fixture(scope="session")
-def master(tmp_path_factory, has_shim):
-    if not has_shim:
-        pytest.skip("FMU built without the status shim (no C compiler): only Python hosts "
-                    "can run it")
-    exe, reason = hc.compile_master(tmp_path_factory.mktemp("master"))
-    if exe is None:
-        pytest.skip(f"C master not built: {reason}")
-    if not _clean_python_available():
-        pytest.skip(f"no python3 on {hc.CLEAN_PATH}: nothing for the FMU to host itself in")
-    return exe
-
-
-@pytest.fixture(scope="session")
-def unzip(fmu_path, tmp_path_factory):
-    return hc.extract(fmu_path, tmp_path_factory.mktemp("plain") / "fmu")
-
-
-@pytest.fixture(scope="session")
-def md(unzip):
-    return hc.read_description(unzip)
-
-
 def run(master, unzip, commands, env=CLEAN, uri=None):
     proc = hc.run_master(master, unzip, commands, env=env, uri=uri)
     assert proc.returncode == 0, (proc.returncode, proc.stdout[-2000:], proc.stderr[-2000:])

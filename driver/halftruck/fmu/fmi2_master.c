@@ -16,6 +16,15 @@
  *   get VR[,VR...]      fmi2GetReal; prints "values v1 v2 ..." with 17 digits
  *   reset               fmi2Reset          term   fmi2Terminate
  *   free                fmi2FreeInstance
+ * and, to check that misuse is refused with fmi2Error (never a crash):
+ *   setup T0 T1         fmi2SetupExperiment alone    enter   fmi2EnterInitializationMode alone
+ *   dostep T H          one fmi2DoStep(T, H)         bool VR VALUE   fmi2SetBoolean
+ *   getint VR           fmi2GetInteger               freekeep   fmi2FreeInstance, keeping the
+ *                                                    pointer (later commands use a freed one)
+ *   getstate / setstate / freestate   fmi2GetFMUstate into the slot's state, fmi2SetFMUstate
+ *                       and fmi2FreeFMUstate of it
+ *   setstate-null / setstate-bad      fmi2SetFMUstate(NULL) / with a pointer it never made
+ *   inst-bogus          later commands act on a pointer that is no instance
  *   dlclose / dlopen    unload / reload the binary
  *   clock               prints "clock SECONDS" (monotonic), to time what runs in between
  * The process then returns 0 from main, so that exit handlers run as in any host.
@@ -72,6 +81,14 @@ typedef fmi2Status fmi2GetRealTYPE(fmi2Component, const fmi2ValueReference[], si
 typedef fmi2Status fmi2DoStepTYPE(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
 typedef fmi2Status fmi2ResetTYPE(fmi2Component);
 typedef fmi2Status fmi2TerminateTYPE(fmi2Component);
+typedef fmi2Status fmi2SetBooleanTYPE(fmi2Component, const fmi2ValueReference[], size_t,
+                                      const fmi2Boolean[]);
+typedef fmi2Status fmi2GetIntegerTYPE(fmi2Component, const fmi2ValueReference[], size_t,
+                                      fmi2Integer[]);
+typedef void* fmi2FMUstate;
+typedef fmi2Status fmi2GetFMUstateTYPE(fmi2Component, fmi2FMUstate*);
+typedef fmi2Status fmi2SetFMUstateTYPE(fmi2Component, fmi2FMUstate);
+typedef fmi2Status fmi2FreeFMUstateTYPE(fmi2Component, fmi2FMUstate*);
 
 #define SLOTS 8
 
@@ -88,6 +105,11 @@ static fmi2GetRealTYPE* GetReal;
 static fmi2DoStepTYPE* DoStep;
 static fmi2ResetTYPE* Reset;
 static fmi2TerminateTYPE* Terminate;
+static fmi2SetBooleanTYPE* SetBoolean;
+static fmi2GetIntegerTYPE* GetInteger;
+static fmi2GetFMUstateTYPE* GetFMUstate;
+static fmi2SetFMUstateTYPE* SetFMUstate;
+static fmi2FreeFMUstateTYPE* FreeFMUstate;
 
 static const char* LABELS[] = {"OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"};
 
@@ -136,12 +158,19 @@ static void load(void)
     *(void**)&DoStep = sym("fmi2DoStep");
     *(void**)&Reset = sym("fmi2Reset");
     *(void**)&Terminate = sym("fmi2Terminate");
+    *(void**)&SetBoolean = sym("fmi2SetBoolean");
+    *(void**)&GetInteger = sym("fmi2GetInteger");
+    *(void**)&GetFMUstate = sym("fmi2GetFMUstate");
+    *(void**)&SetFMUstate = sym("fmi2SetFMUstate");
+    *(void**)&FreeFMUstate = sym("fmi2FreeFMUstate");
 }
 
 int main(int argc, char** argv)
 {
     fmi2Component slot[SLOTS] = {0};
+    fmi2FMUstate state[SLOTS] = {0};
     double now[SLOTS] = {0};
+    static double bogus[64]; /* what a stale or wrong pointer points at: never an instance */
     int cur = 0;
     int i = 4;
     const char *uri, *guid;
@@ -196,15 +225,21 @@ int main(int argc, char** argv)
         } else if (strcmp(cmd, "get") == 0) {
             char* list = strdup(ARG);
             char* tok;
-            printf("values");
+            char line[8192] = "values";
+            size_t used = strlen(line);
+            /* The line is printed whole after the calls: a message logged by one of them
+               must not land inside it. */
             for (tok = strtok(list, ","); tok != NULL; tok = strtok(NULL, ",")) {
                 fmi2ValueReference vr = (fmi2ValueReference)atol(tok);
                 fmi2Real v = 0.0;
                 fmi2Status st = GetReal(slot[cur], &vr, 1, &v);
-                if (st != fmi2OK) printf(" status=%d", st);
-                else printf(" %.17g", v);
+                if (used + 40 < sizeof(line)) {
+                    used += (size_t)(st != fmi2OK ? snprintf(line + used, sizeof(line) - used,
+                                                             " status=%d", st)
+                                     : snprintf(line + used, sizeof(line) - used, " %.17g", v));
+                }
             }
-            printf("\n");
+            printf("%s\n", line);
             free(list);
         } else if (strcmp(cmd, "reset") == 0) {
             printf("reset status=%d\n", Reset(slot[cur]));
@@ -215,6 +250,42 @@ int main(int argc, char** argv)
             FreeInstance(slot[cur]);
             slot[cur] = NULL;
             printf("free\n");
+        } else if (strcmp(cmd, "setup") == 0) {
+            double t0 = atof(ARG), t1 = atof(ARG);
+            now[cur] = t0;
+            printf("setup status=%d\n", SetupExperiment(slot[cur], fmi2False, 0.0, t0, fmi2True, t1));
+        } else if (strcmp(cmd, "enter") == 0) {
+            printf("enter status=%d\n", EnterInit(slot[cur]));
+        } else if (strcmp(cmd, "dostep") == 0) {
+            double t = atof(ARG), h = atof(ARG);
+            printf("dostep status=%d\n", DoStep(slot[cur], t, h, fmi2True));
+        } else if (strcmp(cmd, "bool") == 0) {
+            fmi2ValueReference vr = (fmi2ValueReference)atol(ARG);
+            fmi2Boolean v = atoi(ARG);
+            printf("bool status=%d\n", SetBoolean(slot[cur], &vr, 1, &v));
+        } else if (strcmp(cmd, "getint") == 0) {
+            fmi2ValueReference vr = (fmi2ValueReference)atol(ARG);
+            fmi2Integer v = 0;
+            fmi2Status st = GetInteger(slot[cur], &vr, 1, &v);
+            printf("getint status=%d value=%d\n", st, v);
+        } else if (strcmp(cmd, "freekeep") == 0) {
+            FreeInstance(slot[cur]);
+            printf("freekeep\n");
+        } else if (strcmp(cmd, "inst-bogus") == 0) {
+            slot[cur] = (fmi2Component)bogus;
+            printf("inst-bogus\n");
+        } else if (strcmp(cmd, "getstate") == 0) {
+            printf("getstate status=%d\n", GetFMUstate(slot[cur], &state[cur]));
+        } else if (strcmp(cmd, "setstate") == 0) {
+            printf("setstate status=%d\n", SetFMUstate(slot[cur], state[cur]));
+        } else if (strcmp(cmd, "freestate") == 0) {
+            fmi2FMUstate kept = state[cur];
+            printf("freestate status=%d\n", FreeFMUstate(slot[cur], &state[cur]));
+            if (state[cur] == NULL) state[cur] = kept; /* a later setstate uses the freed one */
+        } else if (strcmp(cmd, "setstate-null") == 0) {
+            printf("setstate-null status=%d\n", SetFMUstate(slot[cur], NULL));
+        } else if (strcmp(cmd, "setstate-bad") == 0) {
+            printf("setstate-bad status=%d\n", SetFMUstate(slot[cur], (fmi2FMUstate)(bogus + 8)));
         } else if (strcmp(cmd, "dlclose") == 0) {
             printf("dlclose %d\n", dlclose(lib));
             lib = NULL;

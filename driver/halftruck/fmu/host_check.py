@@ -220,11 +220,17 @@ def check_host(fmu: Path, *, stop_time: float = 10.0, python: str | None = None)
             ok = (proc.returncode == 0 and out["inst"] == ["ok"] and out["values"]
                   and all(s == 0 for _, s in out["statuses"]))
             problems = [m for m in out["log"] if "ERROR" in m or "FATAL" in m]
+            # The master's own failures (loading the binary, a missing symbol) are on stdout.
+            problems += [line for line in proc.stdout.splitlines()
+                         if line.startswith(("dlopen failed", "missing symbol"))]
+            detail = "; ".join(problems + proc.stderr.strip().splitlines())
+            if not ok and not detail:
+                detail = (f"no reason given (exit status {proc.returncode}; last output: "
+                          f"{(proc.stdout.strip().splitlines() or ['none'])[-1][:200]})")
             results.append({"host": label, "ok": bool(ok), "exit_status": proc.returncode,
                             "seconds": out["seconds"],
                             "values": out["values"][0] if out["values"] else None,
-                            "backend": _backend(out["log"]),
-                            "detail": "; ".join(problems + proc.stderr.strip().splitlines())})
+                            "backend": _backend(out["log"]), "detail": detail})
         py = python or shutil.which("python3") or sys.executable
         proc = subprocess.run([py, "-I", "-S", str(Path(__file__).resolve()), "--python-host",
                                str(unzip), "--stop-time", repr(stop_time)],

@@ -33,8 +33,25 @@ from halftruck.storage.inputs import with_local_files
 LOG_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
 
+#: The slave's ``error_code`` when the state diverged: the parameters' own failure.
+ERROR_DIVERGED = 4
+
+
 class FmuRunError(SimulationFailure, RuntimeError):
-    """An FMI call failed; the message carries the FMU's logged reason."""
+    """An FMI call failed; the message carries the FMU's logged reason.
+
+    ``diverged``: the state became non-finite (``error_code`` 4), a failure of the parameters
+    themselves, which a study counts against the design. Any other failure (a file a worker
+    cannot read, a parameter out of range, an FMU that cannot start) is the set-up's: a study
+    stops on it instead of counting designs infeasible for it.
+    """
+
+    def __init__(self, message: str, diverged: bool = False):
+        super().__init__(message)
+        self.diverged = diverged
+
+    def __reduce__(self):  # keeps ``diverged`` on its way back from a worker process
+        return type(self), (str(self), self.diverged)
 
 
 class FmuFileError(HalftruckError, ValueError):
@@ -267,6 +284,13 @@ class FmuRunner:
         bad = [m for label, m in self.messages if label in ("ERROR", "FATAL", "DISCARD")]
         return "; ".join(bad) if bad else "no reason logged"
 
+    def _error_code(self) -> int:
+        """The slave's ``error_code`` (-1 when it cannot be read)."""
+        try:
+            return int(self.fmu.getInteger([self.variables["error_code"].valueReference])[0])
+        except (FMICallException, KeyError):
+            return -1
+
     # -- runs ---------------------------------------------------------------------------------
     def _set(self, params: dict) -> None:
         # After fmi2Reset every parameter is at its start value, so only the others are sent.
@@ -366,7 +390,11 @@ class FmuRunner:
             reason = self._reason()
             if "KeyboardInterrupt" in reason:  # the host's Ctrl-C, caught inside the slave
                 raise KeyboardInterrupt from None
-            raise FmuRunError(f"{exc} Reason: {reason}") from None
+            raise FmuRunError(f"{exc} Reason: {reason}",
+                              diverged=self._error_code() == ERROR_DIVERGED) from None
+        except OSError as exc:  # this process's copy of a by-value input cannot be written
+            raise FmuRunError(f"an input file cannot be made here: {exc.strerror or exc}"
+                              ) from None
         # After fmi2Reset every parameter is back at its start value, so these are the values used.
         used = {**self._start_values, **(params or {})}
         return SimulationRun(params=used, time=times,

@@ -26,6 +26,7 @@ ERROR_OK = 0
 ERROR_PARAMETER = 1
 ERROR_STEP = 2
 ERROR_INTERNAL = 3
+ERROR_DIVERGED = 4  # the state became non-finite: the parameters' own failure, not the host's
 
 #: Relative slack when comparing the host's communication time with the model's own.
 _TIME_SLACK = 1e-9
@@ -68,8 +69,9 @@ def _build_variables():
         table.append((_OUTPUT, name, "real"))
     variables.append(Integer(
         "error_code", causality=Fmi2Causality.local, variability=Fmi2Variability.discrete,
-        description="0 ok; 1 invalid parameter; 2 failed step; 3 internal error "
-                    "(the reason is logged)", getter=_unused, setter=None))
+        description="0 ok; 1 invalid parameter; 2 failed step; 3 internal error; 4 the "
+                    "state diverged (the parameters make the model unstable); the reason is "
+                    "logged", getter=_unused, setter=None))
     table.append((_ERROR_CODE, "error_code", "integer"))
     declared = OrderedDict()
     for vr, var in enumerate(variables):
@@ -176,6 +178,8 @@ class HalfTruck(Fmi2Slave):
         try:
             action(*args)
             return True
+        except _phys.DivergenceError as exc:
+            self._fail(ERROR_DIVERGED, str(exc))
         except _phys.ModelError as exc:
             self._fail(code, str(exc))
         except Exception as exc:  # noqa: BLE001 - nothing may escape into pythonfmu

@@ -50,6 +50,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <math.h>
 #include <pthread.h>
 #include <spawn.h>
 #include <stdarg.h>
@@ -75,14 +76,27 @@
 
 extern char** environ;
 
-typedef struct {
+#ifndef VARS_HEADER
+#error "VARS_HEADER must name the generated table of the model's variables"
+#endif
+#include VARS_HEADER /* VARS[] (type, settable, name by value reference) and N_VARS */
+
+/* Where an instance is in the FMI 2.0 co-simulation state machine. */
+enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED };
+
+typedef struct Shim {
     fmi2Component inner;
     const fmi2CallbackFunctions* host;   /* the host's callbacks, as given */
     fmi2CallbackFunctions to_inner;      /* what pythonfmu sees: our logger, host's allocators */
     char* instance_name;
+    char* resources;                     /* the resource folder the inner instance runs from */
     int logging_on;                      /* the host's wish */
     int dead;
     int failed;                          /* the slave logged an error since the last reset */
+    int mode;
+    int stop_time_defined;
+    fmi2Real stop_time;
+    struct Shim* next;                   /* in the live list or the pool */
 } Shim;
 
 /* Inner entry points, resolved once per process. */
@@ -165,10 +179,11 @@ static void inner_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Stat
                          fmi2String category, fmi2String message, ...)
 {
     Shim* s = (Shim*)env;
+    (void)name; /* pythonfmu's is the first instantiation's; a pooled instance has a new one */
     if (s == NULL) return;
     if (status == fmi2Error) s->failed = 1; /* the slave's failures are logged as errors */
     if (message == NULL) return;
-    emit(s->host, s->logging_on, name, status, category, message);
+    emit(s->host, s->logging_on, s->instance_name, status, category, message);
 }
 
 /* ---- finding and starting a Python ------------------------------------------------------- */
@@ -665,10 +680,241 @@ static fmi2Status checked_code(Shim* s, fmi2Status st)
     return s->failed ? fmi2Error : st;
 }
 
+/* ---- instances and states this library made ----------------------------------------------
+ *
+ * 6. Misuse is fmi2Error, never a crash. Every instance the shim hands out is in a live list
+ *    and every FMU state in a state list; a call with a pointer that is in neither (NULL, a
+ *    freed instance, a state that was freed or never made here) is refused with fmi2Error
+ *    and a message, without touching the pointer. Value references and their types and
+ *    causalities are checked against the model's table (VARS), and the calls against the
+ *    FMI 2.0 co-simulation state machine (no second fmi2EnterInitializationMode, no
+ *    fmi2DoStep before initialisation, after fmi2Terminate or past a defined stop time).
+ *    Such a refused call changes nothing, so it does not make the instance fail.
+ *
+ * 7. No growth per instantiation. pythonfmu runs the slave's module file and leaks what it
+ *    makes of it at every fmi2Instantiate, so a freed instance goes to a small pool (its
+ *    Python slave released by fmi2Reset) and the next fmi2Instantiate of the same resources
+ *    takes it from there: a reset instance is a new one to the host.
+ */
+static pthread_mutex_t g_registry_lock = PTHREAD_MUTEX_INITIALIZER;
+static Shim* g_live = NULL;
+static Shim* g_pool = NULL;
+#define POOL_MAX 4
+
+/* FMU states handed out and not freed, each with the shim's part of the state: where the
+   instance was in the state machine and its stop time. */
+typedef struct {
+    void* state;
+    int mode;
+    int stop_time_defined;
+    fmi2Real stop_time;
+} StateEntry;
+static StateEntry* g_states = NULL;
+static size_t g_n_states = 0, g_cap_states = 0;
+
+static int is_live(const void* c)
+{
+    Shim* s;
+    int found = 0;
+    if (c == NULL) return 0;
+    pthread_mutex_lock(&g_registry_lock);
+    for (s = g_live; s != NULL && !found; s = s->next) found = (const void*)s == c;
+    pthread_mutex_unlock(&g_registry_lock);
+    return found;
+}
+
+static void add_live(Shim* s)
+{
+    pthread_mutex_lock(&g_registry_lock);
+    s->next = g_live;
+    g_live = s;
+    pthread_mutex_unlock(&g_registry_lock);
+}
+
+/* Take s out of the live list; 1 when it was there. */
+static int remove_live(const void* c)
+{
+    Shim** p;
+    int found = 0;
+    pthread_mutex_lock(&g_registry_lock);
+    for (p = &g_live; *p != NULL; p = &(*p)->next) {
+        if ((const void*)*p == c) {
+            *p = (*p)->next;
+            found = 1;
+            break;
+        }
+    }
+    pthread_mutex_unlock(&g_registry_lock);
+    return found;
+}
+
+/* A pooled instance of these resources, or NULL. */
+static Shim* take_pooled(const char* resources)
+{
+    Shim** p;
+    Shim* s = NULL;
+    pthread_mutex_lock(&g_registry_lock);
+    for (p = &g_pool; *p != NULL; p = &(*p)->next) {
+        if (strcmp((*p)->resources, resources) == 0) {
+            s = *p;
+            *p = s->next;
+            break;
+        }
+    }
+    pthread_mutex_unlock(&g_registry_lock);
+    return s;
+}
+
+/* Put s in the pool; 0 when the pool is full. */
+static int pool(Shim* s)
+{
+    Shim* q;
+    int n = 0;
+    pthread_mutex_lock(&g_registry_lock);
+    for (q = g_pool; q != NULL; q = q->next) n++;
+    if (n < POOL_MAX) {
+        s->next = g_pool;
+        g_pool = s;
+    }
+    pthread_mutex_unlock(&g_registry_lock);
+    return n < POOL_MAX;
+}
+
+/* Whether st is a live state; with out, its entry is copied there. */
+static int find_state(const void* st, StateEntry* out)
+{
+    size_t i;
+    int found = 0;
+    if (st == NULL) return 0;
+    pthread_mutex_lock(&g_registry_lock);
+    for (i = 0; i < g_n_states && !found; i++) {
+        if (g_states[i].state == st) {
+            found = 1;
+            if (out != NULL) *out = g_states[i];
+        }
+    }
+    pthread_mutex_unlock(&g_registry_lock);
+    return found;
+}
+
+static int state_known(const void* st) { return find_state(st, NULL); }
+
+/* Record st (or update its entry) with s's place in the state machine. */
+static int add_state(void* st, const struct Shim* s)
+{
+    size_t i;
+    int ok = 1;
+    StateEntry e;
+    e.state = st;
+    e.mode = s->mode;
+    e.stop_time_defined = s->stop_time_defined;
+    e.stop_time = s->stop_time;
+    pthread_mutex_lock(&g_registry_lock);
+    for (i = 0; i < g_n_states; i++) {
+        if (g_states[i].state == st) {
+            g_states[i] = e;
+            pthread_mutex_unlock(&g_registry_lock);
+            return 1;
+        }
+    }
+    if (g_n_states == g_cap_states) {
+        size_t cap = g_cap_states ? 2 * g_cap_states : 16;
+        StateEntry* grown = (StateEntry*)realloc(g_states, cap * sizeof(StateEntry));
+        if (grown == NULL) ok = 0;
+        else {
+            g_states = grown;
+            g_cap_states = cap;
+        }
+    }
+    if (ok) g_states[g_n_states++] = e;
+    pthread_mutex_unlock(&g_registry_lock);
+    return ok;
+}
+
+static void remove_state(const void* st)
+{
+    size_t i;
+    pthread_mutex_lock(&g_registry_lock);
+    for (i = 0; i < g_n_states; i++) {
+        if (g_states[i].state == st) {
+            g_states[i] = g_states[--g_n_states];
+            break;
+        }
+    }
+    pthread_mutex_unlock(&g_registry_lock);
+}
+
+/* A refused call: the reason to the host (or stderr), fmi2Error. */
+static fmi2Status refuse(Shim* s, const char* fmt, ...)
+{
+    char text[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof(text), fmt, ap);
+    va_end(ap);
+    shim_log(s->host, s->logging_on, s->instance_name, fmi2Error, text);
+    return fmi2Error;
+}
+
+static fmi2Status unknown_instance(const char* function, const void* c)
+{
+    fprintf(stderr, "HalfTruck.fmu [?] ERROR: %s called with %s%p, which is no live instance "
+            "of this FMU (never instantiated here, or already freed)\n", function,
+            c == NULL ? "NULL " : "", c);
+    fflush(stderr);
+    return fmi2Error;
+}
+
+static const char* mode_name(int mode)
+{
+    switch (mode) {
+    case MODE_INSTANTIATED: return "instantiated (before fmi2EnterInitializationMode)";
+    case MODE_INITIALIZATION: return "in initialization mode";
+    case MODE_STEP: return "in step mode";
+    default: return "terminated (only fmi2Reset, getters and fmi2FreeInstance are allowed)";
+    }
+}
+
+static const char* type_name(char t)
+{
+    switch (t) {
+    case 'R': return "Real";
+    case 'I': return "Integer";
+    case 'B': return "Boolean";
+    case 'S': return "String";
+    default: return "no";
+    }
+}
+
+/* Refuse value references that are unknown, of another type, or (to set) not settable. */
+static fmi2Status check_refs(Shim* s, const char* function, const fmi2ValueReference vr[],
+                             size_t nvr, char type, int to_set)
+{
+    size_t i;
+    if (nvr > 0 && vr == NULL) return refuse(s, "%s: vr is NULL for nvr = %zu", function, nvr);
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= N_VARS || VARS[vr[i]].type == 0) {
+            return refuse(s, "%s: value reference %u is not a variable of this model (value "
+                          "references 0 .. %d)", function, (unsigned)vr[i], N_VARS - 1);
+        }
+        if (VARS[vr[i]].type != type) {
+            return refuse(s, "%s: value reference %u (%s) is a %s variable, not %s", function,
+                          (unsigned)vr[i], VARS[vr[i]].name, type_name(VARS[vr[i]].type),
+                          type_name(type));
+        }
+        if (to_set && !VARS[vr[i]].settable) {
+            return refuse(s, "%s: %s (value reference %u) is %s and cannot be set; only "
+                          "parameters can", function, VARS[vr[i]].name, (unsigned)vr[i],
+                          VARS[vr[i]].causality);
+        }
+    }
+    return fmi2OK;
+}
+
 #define SHIM(c) ((Shim*)(c))
 #define GUARD(c)                                                                     \
     do {                                                                             \
-        if ((c) == NULL) return fmi2Error;                                           \
+        if (!is_live(c)) return unknown_instance(__func__, (c));                    \
         if (SHIM(c)->dead) {                                                         \
             shim_log(SHIM(c)->host, SHIM(c)->logging_on, SHIM(c)->instance_name,    \
                      fmi2Fatal, "instance is unusable after an earlier fatal error; free it"); \
@@ -720,11 +966,47 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         shim_log(functions, loggingOn, name, fmi2Fatal, err);
         return NULL;
     }
+    while ((s = take_pooled(resources)) != NULL) {
+        /* A freed instance of the same resources, made new by fmi2Reset (see 7. above). */
+        char* new_name = strdup(name);
+        if (new_name == NULL) {
+            pool(s);
+            return NULL;
+        }
+        free(s->instance_name);
+        s->instance_name = new_name;
+        s->host = functions;
+        s->logging_on = loggingOn ? 1 : 0;
+        if (functions != NULL) {
+            s->to_inner.allocateMemory = functions->allocateMemory;
+            s->to_inner.freeMemory = functions->freeMemory;
+            s->to_inner.stepFinished = functions->stepFinished;
+        }
+        if (p_Reset(s->inner) <= fmi2Warning) {
+            s->failed = 0;
+            s->dead = 0;
+            s->mode = MODE_INSTANTIATED;
+            s->stop_time_defined = 0;
+            add_live(s);
+            return s;
+        }
+        /* A slave that cannot be reset is let go (never freed: see fmi2FreeInstance). */
+        free(s->instance_name);
+        free(s->resources);
+        free(s);
+    }
     s = (Shim*)calloc(1, sizeof(Shim));
     if (s == NULL) return NULL;
     s->host = functions;
     s->logging_on = loggingOn ? 1 : 0;
     s->instance_name = strdup(name);
+    s->resources = strdup(resources);
+    if (s->instance_name == NULL || s->resources == NULL) {
+        free(s->instance_name);
+        free(s->resources);
+        free(s);
+        return NULL;
+    }
     if (functions != NULL) s->to_inner = *functions;
     s->to_inner.logger = inner_logger;
     s->to_inner.componentEnvironment = s;
@@ -733,17 +1015,23 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inner = p_Instantiate(name, fmuType, fmuGUID, uri, &s->to_inner, visible, fmi2True);
     if (inner == NULL) {
         free(s->instance_name);
+        free(s->resources);
         free(s);
         return NULL;
     }
     s->inner = inner;
+    s->mode = MODE_INSTANTIATED;
+    add_live(s);
     return s;
 }
 
 void fmi2FreeInstance(fmi2Component c)
 {
     Shim* s = SHIM(c);
-    if (s == NULL) return;
+    if (!remove_live(c)) {  /* NULL, freed already, or never ours: not touched */
+        if (c != NULL) (void)unknown_instance(__func__, c);
+        return;
+    }
     /* After a fatal error pythonfmu has already released the Python objects this instance
        holds; freeing it again would release them twice, so a dead instance is leaked. */
     if (!s->dead) {
@@ -754,9 +1042,14 @@ void fmi2FreeInstance(fmi2Component c)
         fmi2ValueReference vr = ERROR_CODE_VR;
         fmi2Integer code = 0;
         (void)p_GetInteger(s->inner, &vr, 1, &code);
+        /* From now on nothing may reach the host's callbacks, which it may free. */
+        s->host = NULL;
+        s->logging_on = 0;
+        if (pool(s)) return;
         p_FreeInstance(s->inner);
     }
     free(s->instance_name);
+    free(s->resources);
     free(s);
 }
 
@@ -771,31 +1064,66 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
     return fmi2OK;
 }
 
+#define REQUIRE_MODE(s, wanted, function)                                               \
+    do {                                                                                \
+        if ((s)->mode != (wanted)) {                                                    \
+            return refuse((s), "%s is not allowed now: the instance is %s", (function),  \
+                          mode_name((s)->mode));                                        \
+        }                                                                               \
+    } while (0)
+
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Real tolerance, fmi2Real startTime,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
+    fmi2Status st;
     GUARD(c);
-    return checked(SHIM(c), p_SetupExperiment(SHIM(c)->inner, toleranceDefined, tolerance,
-                                              startTime, stopTimeDefined, stopTime));
+    REQUIRE_MODE(SHIM(c), MODE_INSTANTIATED, __func__);
+    if (stopTimeDefined && !(stopTime >= startTime)) {
+        return refuse(SHIM(c), "%s: stopTime %g is before startTime %g", __func__, stopTime,
+                      startTime);
+    }
+    st = checked(SHIM(c), p_SetupExperiment(SHIM(c)->inner, toleranceDefined, tolerance,
+                                            startTime, stopTimeDefined, stopTime));
+    if (st <= fmi2Warning) {
+        SHIM(c)->stop_time_defined = stopTimeDefined ? 1 : 0;
+        SHIM(c)->stop_time = stopTime;
+    }
+    return st;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
+    fmi2Status st;
     GUARD(c);
-    return checked(SHIM(c), p_EnterInitializationMode(SHIM(c)->inner));
+    REQUIRE_MODE(SHIM(c), MODE_INSTANTIATED, __func__);
+    st = checked(SHIM(c), p_EnterInitializationMode(SHIM(c)->inner));
+    if (st <= fmi2Warning) SHIM(c)->mode = MODE_INITIALIZATION;
+    return st;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
+    fmi2Status st;
     GUARD(c);
-    return checked(SHIM(c), p_ExitInitializationMode(SHIM(c)->inner));
+    REQUIRE_MODE(SHIM(c), MODE_INITIALIZATION, __func__);
+    st = checked(SHIM(c), p_ExitInitializationMode(SHIM(c)->inner));
+    if (st <= fmi2Warning) SHIM(c)->mode = MODE_STEP;
+    return st;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
+    fmi2Status st;
     GUARD(c);
-    return p_Terminate(SHIM(c)->inner);
+    if (SHIM(c)->mode != MODE_STEP && !SHIM(c)->failed) {
+        return refuse(SHIM(c), "%s is not allowed now: the instance is %s", __func__,
+                      mode_name(SHIM(c)->mode));
+    }
+    st = p_Terminate(SHIM(c)->inner);
+    if (st == fmi2Fatal) SHIM(c)->dead = 1;
+    else SHIM(c)->mode = MODE_TERMINATED;
+    return st;
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
@@ -804,59 +1132,156 @@ fmi2Status fmi2Reset(fmi2Component c)
     GUARD(c);
     st = p_Reset(SHIM(c)->inner);
     if (st == fmi2Fatal) SHIM(c)->dead = 1;
-    else if (st <= fmi2Warning) SHIM(c)->failed = 0; /* a new slave: error_code is 0 again */
+    else if (st <= fmi2Warning) {
+        SHIM(c)->failed = 0; /* a new slave: error_code is 0 again */
+        SHIM(c)->mode = MODE_INSTANTIATED;
+        SHIM(c)->stop_time_defined = 0;
+    }
     return st;
 }
 
-#define FORWARD_GET(NAME, T)                                                              \
+/* Values a setter may not pass on: a Boolean other than fmi2True/fmi2False, a NULL string. */
+static fmi2Status check_values_Real(Shim* s, const fmi2ValueReference vr[], size_t n,
+                                    const fmi2Real v[])
+{
+    (void)s; (void)vr; (void)n; (void)v;
+    return fmi2OK;
+}
+
+static fmi2Status check_values_Integer(Shim* s, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer v[])
+{
+    (void)s; (void)vr; (void)n; (void)v;
+    return fmi2OK;
+}
+
+static fmi2Status check_values_Boolean(Shim* s, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Boolean v[])
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        if (v[i] != fmi2True && v[i] != fmi2False) {
+            return refuse(s, "fmi2SetBoolean: %d for %s is neither fmi2True (1) nor fmi2False "
+                          "(0)", (int)v[i], VARS[vr[i]].name);
+        }
+    }
+    return fmi2OK;
+}
+
+static fmi2Status check_values_String(Shim* s, const fmi2ValueReference vr[], size_t n,
+                                      const fmi2String v[])
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        if (v[i] == NULL) return refuse(s, "fmi2SetString: NULL for %s", VARS[vr[i]].name);
+    }
+    return fmi2OK;
+}
+
+#define FORWARD_GET(NAME, T, TYPE)                                                        \
     fmi2Status fmi2Get##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,  \
                              T value[])                                                   \
     {                                                                                     \
         fmi2Status st;                                                                    \
         GUARD(c);                                                                         \
+        if (check_refs(SHIM(c), __func__, vr, nvr, TYPE, 0) != fmi2OK) return fmi2Error;  \
+        if (nvr > 0 && value == NULL) {                                                   \
+            return refuse(SHIM(c), "%s: value is NULL for nvr = %zu", __func__, nvr);     \
+        }                                                                                 \
         st = p_Get##NAME(SHIM(c)->inner, vr, nvr, value);                                 \
         if (st == fmi2Fatal) SHIM(c)->dead = 1;                                           \
         return st;                                                                        \
     }
 
-#define FORWARD_SET(NAME, T)                                                              \
+#define FORWARD_SET(NAME, T, TYPE)                                                        \
     fmi2Status fmi2Set##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,  \
                              const T value[])                                             \
     {                                                                                     \
         GUARD(c);                                                                         \
+        if (check_refs(SHIM(c), __func__, vr, nvr, TYPE, 1) != fmi2OK) return fmi2Error;  \
+        if (nvr > 0 && value == NULL) {                                                   \
+            return refuse(SHIM(c), "%s: value is NULL for nvr = %zu", __func__, nvr);     \
+        }                                                                                 \
+        if (SHIM(c)->mode == MODE_TERMINATED) {                                           \
+            return refuse(SHIM(c), "%s is not allowed now: the instance is %s", __func__, \
+                          mode_name(SHIM(c)->mode));                                      \
+        }                                                                                 \
+        if (check_values_##NAME(SHIM(c), vr, nvr, value) != fmi2OK) return fmi2Error;     \
         return checked(SHIM(c), p_Set##NAME(SHIM(c)->inner, vr, nvr, value));             \
     }
 
-FORWARD_GET(Real, fmi2Real)
-FORWARD_GET(Integer, fmi2Integer)
-FORWARD_GET(Boolean, fmi2Boolean)
-FORWARD_GET(String, fmi2String)
-FORWARD_SET(Real, fmi2Real)
-FORWARD_SET(Integer, fmi2Integer)
-FORWARD_SET(Boolean, fmi2Boolean)
-FORWARD_SET(String, fmi2String)
+FORWARD_GET(Real, fmi2Real, 'R')
+FORWARD_GET(Integer, fmi2Integer, 'I')
+FORWARD_GET(Boolean, fmi2Boolean, 'B')
+FORWARD_GET(String, fmi2String, 'S')
+FORWARD_SET(Real, fmi2Real, 'R')
+FORWARD_SET(Integer, fmi2Integer, 'I')
+FORWARD_SET(Boolean, fmi2Boolean, 'B')
+FORWARD_SET(String, fmi2String, 'S')
+
+#define REQUIRE_STATE(s, state, function)                                                 \
+    do {                                                                                  \
+        if (!state_known(state)) {                                                        \
+            return refuse((s), "%s: %s%p is no FMU state of this FMU (never made by "      \
+                          "fmi2GetFMUstate or fmi2DeSerializeFMUstate, or freed)",        \
+                          (function), (state) == NULL ? "NULL " : "", (void*)(state));    \
+        }                                                                                 \
+    } while (0)
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* state)
 {
+    fmi2Status st;
+    void* before;
     GUARD(c);
-    return checked_code(SHIM(c), p_GetFMUstate(SHIM(c)->inner, state));
+    if (state == NULL) return refuse(SHIM(c), "%s: FMUstate is NULL", __func__);
+    before = *state;
+    if (before != NULL) REQUIRE_STATE(SHIM(c), before, __func__); /* an update of a state */
+    st = checked_code(SHIM(c), p_GetFMUstate(SHIM(c)->inner, state));
+    if (before != NULL && *state != before) remove_state(before);
+    if (*state != NULL && !add_state(*state, SHIM(c))) {
+        return refuse(SHIM(c), "%s: out of memory for the state list", __func__);
+    }
+    return st;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
+    fmi2Status st;
+    StateEntry e;
     GUARD(c);
-    return checked_code(SHIM(c), p_SetFMUstate(SHIM(c)->inner, state));
+    REQUIRE_STATE(SHIM(c), state, __func__);
+    memset(&e, 0, sizeof(e));
+    (void)find_state(state, &e);
+    st = checked_code(SHIM(c), p_SetFMUstate(SHIM(c)->inner, state));
+    if (st <= fmi2Error) { /* restored, possibly a failed state: the machine is the state's */
+        SHIM(c)->mode = e.mode;
+        SHIM(c)->stop_time_defined = e.stop_time_defined;
+        SHIM(c)->stop_time = e.stop_time;
+    }
+    return st;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state)
 {
+    fmi2Status st;
+    void* st_ptr;
     GUARD(c);
-    return p_FreeFMUstate(SHIM(c)->inner, state);
+    if (state == NULL || *state == NULL) return fmi2OK; /* FMI 2.0: nothing to free */
+    st_ptr = *state;
+    REQUIRE_STATE(SHIM(c), st_ptr, __func__);
+    st = p_FreeFMUstate(SHIM(c)->inner, state);
+    if (st <= fmi2Warning) {
+        remove_state(st_ptr);
+        *state = NULL;
+    }
+    return st;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t* size)
 {
     GUARD(c);
+    REQUIRE_STATE(SHIM(c), state, __func__);
+    if (size == NULL) return refuse(SHIM(c), "%s: size is NULL", __func__);
     return p_SerializedFMUstateSize(SHIM(c)->inner, state, size);
 }
 
@@ -864,14 +1289,31 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
                                  size_t size)
 {
     GUARD(c);
+    REQUIRE_STATE(SHIM(c), state, __func__);
+    if (bytes == NULL && size > 0) return refuse(SHIM(c), "%s: serializedState is NULL", __func__);
     return p_SerializeFMUstate(SHIM(c)->inner, state, bytes, size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                    fmi2FMUstate* state)
 {
+    fmi2Status st;
     GUARD(c);
-    return p_DeSerializeFMUstate(SHIM(c)->inner, bytes, size, state);
+    if (state == NULL || (bytes == NULL && size > 0)) {
+        return refuse(SHIM(c), "%s: serializedState or FMUstate is NULL", __func__);
+    }
+    st = p_DeSerializeFMUstate(SHIM(c)->inner, bytes, size, state);
+    if (st <= fmi2Warning && *state != NULL) {
+        /* A serialised state says nothing of the shim's machine: it is taken as a running
+           one, with no stop time (the slave keeps its own). */
+        Shim probe = *SHIM(c);
+        probe.mode = MODE_STEP;
+        probe.stop_time_defined = 0;
+        if (!add_state(*state, &probe)) {
+            return refuse(SHIM(c), "%s: out of memory for the state list", __func__);
+        }
+    }
+    return st;
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vU[],
@@ -898,10 +1340,22 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return p_GetRealOutputDerivatives(SHIM(c)->inner, vr, nvr, order, value);
 }
 
+/* Relative slack of a step's end past a defined stop time (rounding of t + h). */
+#define STOP_SLACK 1e-9
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior)
 {
+    Shim* s;
     GUARD(c);
-    return checked(SHIM(c), p_DoStep(SHIM(c)->inner, t, h, noSetPrior));
+    s = SHIM(c);
+    REQUIRE_MODE(s, MODE_STEP, __func__);
+    /* A step size that is no finite number >= 0 is the slave's to name. */
+    if (s->stop_time_defined && isfinite(h) && h >= 0.0
+        && t + h > s->stop_time + STOP_SLACK * (1.0 + fabs(s->stop_time))) {
+        return refuse(s, "%s from t = %.17g s by %.17g s ends past the stop time %.17g s set "
+                      "by fmi2SetupExperiment", __func__, t, h, s->stop_time);
+    }
+    return checked(s, p_DoStep(s->inner, t, h, noSetPrior));
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c)
