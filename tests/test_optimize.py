@@ -342,7 +342,7 @@ def test_a_checkpoint_with_wrong_entries_is_refused(tmp_path):
     first = json.loads(log[0])
     first["x"] = "rm -rf /"
     (tmp_path / CHECKPOINT).write_text("\n".join([header, json.dumps(first), *log[1:]]) + "\n")
-    with pytest.raises(RunFolderError, match="not a halftruck checkpoint"):
+    with pytest.raises(RunFolderError, match="line 2: x is not 4 finite numbers"):
         optimize(prob, AnalyticExecutor(stiffness_cost), settings, out_dir=tmp_path)
 
 

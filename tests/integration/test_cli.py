@@ -51,7 +51,7 @@ def test_simulate_writes_csv_indices_and_plot(fmu_path, tmp_path, cache_dir, mon
     (["simulate", "--set", "road=9"], "road = 9 is outside the allowed range 1 (sine)"),
     (["simulate", "--set", "mass=3"], "unknown parameter 'mass'"),
     (["simulate", "--set", "gravity=maybe"], "gravity = 'maybe' is not true or false"),
-    (["simulate", "--interval", "1e-9"], "at most 1e+07"),
+    (["simulate", "--interval", "1e-9"], "at most 2e+07 values are held"),
     (["simulate", "--mode", "paper", "--set", "gravity=true"],
      "--mode paper contradicts gravity = true given as a parameter"),
     (["simulate", "--mode", "loaded"], "invalid choice: 'loaded'"),
@@ -76,7 +76,7 @@ def test_simulate_writes_csv_indices_and_plot(fmu_path, tmp_path, cache_dir, mon
     (["simulate", "--speed", "500"], "--speed 500 km/h is outside the allowed range [1.8, 252]"),
     (["speeds", "--speed", "100:20:10"], "need START <= STOP and STEP > 0"),
     (["speeds", "--length", "1e9"], "at most 86400 s"),
-    (["road-friendly", "--result", "missing.json"], "--result missing.json: cannot be read"),
+    (["road-friendly", "--result", "missing.json"], "--result missing.json: file not found"),
     (["optimize", "--suspension", "linear", "--road", "profile:SHORT", "--s", "0.1"],
      "the profile covers 1 m"),
     (["speeds", "--road", "profile:SHORT"], "the profile covers 1 m; the longest run needs"),
@@ -96,13 +96,31 @@ def test_simulate_writes_csv_indices_and_plot(fmu_path, tmp_path, cache_dir, mon
     (["sensitivity", "--ranges", "RANGES_BAD"], "'k9' is not a real FMU parameter"),
     (["sensitivity", "--road", "sine", "--ranges", "RANGES_ISO"],
      "iso_class varies only on an ISO 8608 road"),
+    # issue 19: inputs once ignored, limits once inconsistent, files once read without bound
+    (["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1", "--params", "K1"],
+     "an optimisation sets k1 itself; use --bounds"),
+    (["sweep", "--params", "ROAD_FILE"], "sets road_file itself; use --road profile:PATH"),
+    (["optimize", "--suspension", "linear", "--road", "sine", "--s", "1e308"],
+     "s = 1e+308 must be a static deflection in (0, 10] m"),
+    (["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1",
+      "--refine-evaluations", "3"], "refine_evaluations = 3 must be >= 6 for 4 design"),
+    (["speeds", "--speed", "50,50.0000001"], "differ by less than the reports show: two are "
+                                             "50 km/h"),
+    (["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.1", "--scheduler",
+      "http://host:8786"], "is not a Dask scheduler address"),
+    (["simulate", "--params", "/dev/zero"], "not a regular file"),
+    (["simulate", "--params", "GRAVITY_TEXT"], "gravity = 'true' is text"),
+    (["simulate", "--params", "DEEP"], "nested too deeply"),
 ])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, args, needle, fmu_path):
     files = {"OUTSIDE": "k2 = 0\n[params]\nk1 = 2e5\n",
              "ROAD_BOOL": "road = true\n", "K1_BOOL": "k1 = true\n",
              "SEED_FLOAT": "road_seed = 1.5\n", "BOUNDS_STR": "[linear]\nk_sf = \"12\"\n",
              "SHORT": "0,0\n1,0\n", "RANGES_BAD": "[ranges]\nk9 = [1, 2]\n",
-             "RANGES_ISO": "[ranges]\niso_class = [2, 4]\n"}
+             "RANGES_ISO": "[ranges]\niso_class = [2, 4]\n",
+             "ROAD_FILE": 'road_file = "elsewhere.csv"\n', "K1": "k1 = 1e5\n",
+             "GRAVITY_TEXT": '\ufeffgravity = "true"\n',
+             "DEEP": "a = " + "[" * 50_000 + "]" * 50_000 + "\n"}
     for name, text in files.items():
         (tmp_path / name).write_text(text)
     out = tmp_path / "never"
@@ -114,6 +132,29 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, args, need
     assert len(lines) == 1 and lines[0].startswith("halftruck: error: "), proc.stderr
     assert needle in lines[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["simulate", "--out", ""], "--out is empty; name a folder"),
+    (["validate", "--out", "/etc/passwd"], "--out /etc/passwd: exists and is not a folder"),
+    (["verify-front", "nofront", "--popsize", "100000000"],
+     "--popsize 100000000 must be in [1, 1000]"),
+    (["verify", "nosweep", "--popsize", "1000000000"], "--popsize 1000000000 must be in"),
+])
+def test_bad_folders_and_sizes_are_one_line(tmp_path, fmu_path, args, needle):
+    proc = subprocess.run([sys.executable, "-m", "halftruck", *args, "--fmu", str(fmu_path)],
+                          capture_output=True, text=True, cwd=tmp_path)
+    _one_line_exit_2(proc, needle)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_non_ascii_folder_prints_under_an_ascii_terminal(tmp_path, fmu_path):
+    out = tmp_path / "résultats"
+    proc = subprocess.run([sys.executable, "-m", "halftruck", "spectral", "--setup", "table3",
+                           "--out", str(out)], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONIOENCODING": "ascii"})
+    assert proc.returncode == 0, proc.stderr
+    assert "UnicodeEncodeError" not in proc.stderr and "r\\xe9sultats" in proc.stdout
 
 
 def test_unreadable_toml_is_one_line(tmp_path, fmu_path):

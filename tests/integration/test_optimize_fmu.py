@@ -143,7 +143,7 @@ def test_sweep_tables_resume_and_verify(fmu_path, tmp_path, cache_dir):
 
 
 @pytest.mark.parametrize("extra,needle", [
-    (["--s", "-0.1"], "s = -0.1 must be a finite static deflection > 0 m"),
+    (["--s", "-0.1"], "s = -0.1 must be a static deflection in (0, 10] m"),
     (["--road", "gravel"], "road 'gravel' unknown"),
     (["--suspension", "soft"], "invalid choice: 'soft'"),
     (["--bounds", "BOUNDS_REVERSED"], "bounds: k_sf = [2e+06, 1e+06] must satisfy"),

@@ -123,7 +123,7 @@ def test_a_worker_without_the_clients_files_runs_optimize_and_road_friendly(
 
     out = tmp_path / "opt"
     res = _cli("optimize", "--suspension", "linear", "--road", f"profile:{road}", "--s", "0.15",
-               "--population", "6", "--generations", "2", "--refine-evaluations", "4",
+               "--population", "6", "--generations", "2", "--refine-evaluations", "6",
                "--fmu", str(fmu_path), "--scheduler", remote_scheduler, "--out", str(out),
                cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]

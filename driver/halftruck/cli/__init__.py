@@ -35,6 +35,11 @@ def build_parser() -> Parser:
 
 def main(argv: list[str] | None = None) -> int:
     interrupted = "nothing is kept"
+    for stream in (sys.stdout, sys.stderr):
+        # A path or message the terminal's encoding cannot show (PYTHONIOENCODING=ascii and a
+        # non-ASCII --out) is printed escaped, not turned into a UnicodeEncodeError.
+        if hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="backslashreplace")
     try:
         args = build_parser().parse_args(argv)
         interrupted = getattr(args, "interrupted", interrupted)
@@ -47,4 +52,8 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except SimulationFailure as exc:  # an FMU failure: one line, no traceback
         print(f"halftruck: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # the system's (a disk, a device): one line naming what and why
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"halftruck: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1

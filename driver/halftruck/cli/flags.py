@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import re
 from pathlib import Path
 
 from halftruck.core.errors import UsageError
@@ -86,8 +87,31 @@ def settings_from(args, settings_class):
     return s
 
 
+def folder_path(flag: str):
+    """A folder's path; an empty text is refused (``Path("")`` is the current folder)."""
+    def conv(text: str) -> Path:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{flag} is empty; name a folder")
+        return Path(text)
+    return conv
+
+
+#: Address forms of a Dask scheduler: ``tcp://host:port`` (or tls, ucx, ws, wss, inproc) or
+#: ``host:port``.
+_SCHEDULER = re.compile(r"^(?:(?:tcp|tls|ucx|ws|wss|inproc)://[^\s/]+|[^\s/:]+:\d+)/?$")
+
+
+def scheduler_address(text: str) -> str:
+    if not _SCHEDULER.match(text.strip()):
+        raise argparse.ArgumentTypeError(
+            f"--scheduler {text!r} is not a Dask scheduler address; use tcp://HOST:PORT "
+            f"(or tls://, ucx://, HOST:PORT)")
+    return text.strip()
+
+
 def add_out(parser, required: bool = True, help: str = "output folder") -> None:
-    parser.add_argument("--out", type=Path, required=required, metavar="DIR", help=help)
+    parser.add_argument("--out", type=folder_path("--out"), required=required, metavar="DIR",
+                        help=help)
 
 
 def add_fmu(group) -> None:
@@ -142,7 +166,7 @@ def add_executor(group) -> None:
     group.add_argument("--executor", choices=EXECUTORS, default="local",
                        help="local: this machine's processes (default); dask: a Dask cluster "
                             "(an embedded LocalCluster of --workers processes, or --scheduler)")
-    group.add_argument("--scheduler", metavar="ADDRESS",
+    group.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_address,
                        help="join the Dask cluster of this scheduler (e.g. tcp://host:8786); "
                             "implies --executor dask")
 

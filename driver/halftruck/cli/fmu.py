@@ -8,7 +8,6 @@ from halftruck.cli import flags
 from halftruck.fmu import DEFAULT_FMU
 from halftruck.fmu.build import add_build_flags
 from halftruck.cli.inputs import require_fmu
-from halftruck.core.errors import UsageError
 
 
 def register(sub) -> None:
@@ -48,11 +47,11 @@ def cmd_export(args) -> int:
     from halftruck.fmu import host_check
     from halftruck.fmu.export import export
     from halftruck.reports.hosting import write_hosting
+    from halftruck.storage.output_folder import OutputFolder
 
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out {args.out}: exists and is not a folder")
-    facts = export(args.out)
-    write_hosting(args.out, facts)
+    with OutputFolder(args.out, "export"):
+        facts = export(args.out)
+        write_hosting(args.out, facts)
     print(host_check.format_report(facts["checks"]))
     print(f"wrote {args.out / 'HalfTruck.fmu'} ({facts['size_bytes'] / 1024:.0f} KiB), "
           f"{args.out / 'HOSTING.md'}, check_host.py, fmi2_master.c")

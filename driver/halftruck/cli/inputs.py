@@ -4,7 +4,6 @@ command modules; heavy modules are imported when a command runs, never at ``--he
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import sys
 import time
@@ -44,6 +43,24 @@ def explicit_params(args) -> dict:
     return explicit
 
 
+#: Parameters a design study sets itself, and the flag that sets each: a --params entry for
+#: them would be silently overwritten.
+_STUDY_SETS = {"road": "--road", "road_file": "--road profile:PATH", "iso_class": "--road iso:X",
+               **{n: "--bounds (a design variable)" for n in
+                  ("k1", "k2", "k3", "k4", "c_sf", "c_sr")}}
+
+
+def study_params(args) -> dict:
+    """:func:`explicit_params` of an optimisation (``optimize``, ``sweep``, ``pareto``),
+    refusing the parameters the study itself sets (a design variable, the road)."""
+    explicit = explicit_params(args)
+    for name, flag in _STUDY_SETS.items():
+        if name in explicit:
+            raise UsageError(f"--params/--set {name}: an optimisation sets {name} itself; use "
+                             f"{flag} instead")
+    return explicit
+
+
 def realizations(k: int) -> int:
     """``--realizations`` checked."""
     from halftruck.model.realizations import check_count
@@ -59,13 +76,13 @@ def design_params(args) -> dict:
     params = dict({"table3": TABLE3_LINEAR, "table4": TABLE4_NONLINEAR}.get(args.setup, {}))
     if args.result is not None:
         from halftruck.records.results import OptimizationResult
+        from halftruck.storage.files import InputReadError, read_json_file
 
         try:
-            result = OptimizationResult.from_dict(json.loads(args.result.read_text()))
-        except OSError as exc:
-            raise UsageError(f"--result {args.result}: cannot be read "
-                             f"({exc.strerror or exc})") from None
-        except (ValueError, TypeError, KeyError, AttributeError) as exc:
+            result = OptimizationResult.from_dict(read_json_file(args.result, "--result"))
+        except InputReadError as exc:
+            raise UsageError(str(exc)) from None
+        except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as exc:
             raise UsageError(f"--result {args.result}: not a halftruck result.json "
                              f"({type(exc).__name__})") from None
         if result.design is None:
@@ -81,7 +98,7 @@ def point_problem(args):
     from halftruck.optim.bounds import read_bounds
     from halftruck.optim.problem import SuspensionProblem
 
-    explicit = explicit_params(args)
+    explicit = study_params(args)
     params = in_mode(args.mode, with_speed(explicit, args.speed), explicit)
     bounds = read_bounds(args.bounds) if args.bounds else {}
     return SuspensionProblem(args.suspension, args.road, args.s,

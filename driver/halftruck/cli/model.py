@@ -61,11 +61,15 @@ def register(sub, design) -> None:
 
 
 def cmd_validate(args) -> int:
+    from halftruck.storage.output_folder import OutputFolder
     from halftruck.studies.validate import run_validation, select_cases
 
     cases, spectral = select_cases(args.case)
     require_fmu(args.fmu)
-    report = run_validation(args.fmu, args.out, cases, spectral_cases=spectral)
+    folder = OutputFolder(args.out, "validate")
+    folder.check()
+    with folder:
+        report = run_validation(args.fmu, args.out, cases, spectral_cases=spectral)
     print(f"{'PASS' if report['passed'] else 'FAIL'}: {args.out / 'report.md'}")
     return 0 if report["passed"] else 1
 
@@ -73,7 +77,7 @@ def cmd_validate(args) -> int:
 def cmd_simulate(args) -> int:
     from halftruck.model.road_spec import parse_road
     from halftruck.reports.simulation import summary_text, write_simulation
-    from halftruck.storage.files import check_output_dir
+    from halftruck.storage.output_folder import OutputFolder
     from halftruck.studies.simulate import plan_simulation, simulate
 
     explicit = explicit_params(args)
@@ -81,10 +85,12 @@ def cmd_simulate(args) -> int:
     spec = parse_road(args.road) if args.road else None
     params, road, duration = plan_simulation(params, spec, args.duration, args.interval)
     require_fmu(args.fmu)
-    check_output_dir(args.out)
+    folder = OutputFolder(args.out, "simulate")
+    folder.check()
     result = simulate(args.fmu, params, road, duration, args.interval,
                       realizations(args.realizations))
-    write_simulation(args.out, result)
+    with folder:
+        write_simulation(args.out, result)
     print(summary_text(result, args.out))
     return 0
 
@@ -93,7 +99,7 @@ def cmd_spectral(args) -> int:
     from halftruck.model.road_spec import parse_roads, parse_speeds
     from halftruck.model.spectral import spectral_study
     from halftruck.reports.spectral import SHOWN, write_spectral
-    from halftruck.storage.files import check_output_dir
+    from halftruck.storage.output_folder import OutputFolder
 
     params = design_params(args)
     roads, speeds = parse_roads(args.road), parse_speeds(args.speed)
@@ -101,15 +107,17 @@ def cmd_spectral(args) -> int:
         if road.kind != "iso":
             raise UsageError(f"--road {road.text}: exact spectral figures need an ISO 8608 "
                              f"road (iso:A .. iso:H)")
-    if args.out is not None:
-        check_output_dir(args.out)
+    folder = OutputFolder(args.out, "spectral") if args.out is not None else None
+    if folder is not None:
+        folder.check()
     points = spectral_study(params, roads, speeds)
     print("road    km/h " + " ".join(f"{n:>13s}" for n in SHOWN))
     for road, v, figures in points:
         print(f"{road.text:7s} {v:4g} " + " ".join(f"{figures.figures[n]:13.6g}" for n in SHOWN))
         for note in figures.notes:
             print(f"        note: {note}")
-    if args.out is not None:
-        write_spectral(args.out, points)
+    if folder is not None:
+        with folder:
+            write_spectral(args.out, points)
         print(f"-> {args.out / 'spectral.json'}")
     return 0

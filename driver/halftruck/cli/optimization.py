@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from halftruck.cli import flags
-from halftruck.cli.inputs import (explicit_params, finished_or_run, in_mode, log, model_id,
-                                  point_problem, realizations, require_fmu, simulations,
+from halftruck.cli.inputs import (finished_or_run, in_mode, log, model_id, point_problem,
+                                  realizations, require_fmu, simulations, study_params,
                                   with_speed)
 from halftruck.core.errors import UsageError
 from halftruck.model.road_spec import ROAD_SPEC_HELP
@@ -83,7 +83,7 @@ def register(sub) -> None:
                        description="For each point of a finished sweep in DIR, run scipy's "
                        "differential_evolution on the same problem with a larger budget and "
                        "add the GA's gap to the tables and report.")
-    f.add_argument("dir", type=Path, metavar="DIR")
+    f.add_argument("dir", type=flags.folder_path("DIR"), metavar="DIR")
     f.set_defaults(run=cmd_verify, interrupted=RESTART)
 
     pareto_flags = flags.parent()
@@ -112,7 +112,7 @@ def register(sub) -> None:
                         "objectives bounded by a front design's values; every point found must "
                         "lie within 1 %% of the front. Writes DIR/verify_front.json and a "
                         "section of DIR/report.md. Exit status 1 when the front fails.")
-    vf.add_argument("dir", type=Path, metavar="DIR")
+    vf.add_argument("dir", type=flags.folder_path("DIR"), metavar="DIR")
     vf.add_argument("--levels", type=int, default=8, help="levels along the front, 5-10 (8)")
     vf.set_defaults(run=cmd_verify_front, interrupted=RESTART)
 
@@ -142,7 +142,7 @@ def cmd_sweep(args) -> int:
     suspensions = flags.split(args.suspension, SUSPENSIONS, "--suspension")
     roads = [r.text for r in parse_roads(args.road)]
     s_values = parse_s_grid(args.s)
-    explicit = explicit_params(args)
+    explicit = study_params(args)
     params = with_speed(explicit, args.speed)
     bounds = read_bounds(args.bounds) if args.bounds else {}
     if args.mode is None:  # both, unless --params fixes gravity

@@ -82,7 +82,7 @@ def register(sub, design) -> None:
 def cmd_road_friendly(args) -> int:
     from halftruck.reports.road_friendly import write_road_friendly
     from halftruck.standards.road_friendly import road_friendly_test
-    from halftruck.storage.files import check_output_dir
+    from halftruck.storage.output_folder import OutputFolder
 
     if args.mode == "paper":
         raise UsageError("--mode paper: the Annex II test is defined at maximum load under "
@@ -90,11 +90,13 @@ def cmd_road_friendly(args) -> int:
     params = design_params(args)
     flags.check_workers(args.workers)
     model = model_id(args.fmu)
-    check_output_dir(args.out)
+    folder = OutputFolder(args.out, "road-friendly")
+    folder.check()
     with simulations(args, most=6) as executor:
         result = road_friendly_test(executor, params)
     result.model = model
-    write_road_friendly(args.out, result)
+    with folder:
+        write_road_friendly(args.out, result)
     print(f"Directive 96/53/EC Annex II: {result.summary()} -> {args.out}")
     return 0
 
@@ -102,7 +104,7 @@ def cmd_road_friendly(args) -> int:
 def cmd_speeds(args) -> int:
     from halftruck.model.road_spec import parse_roads, parse_speeds
     from halftruck.reports.speeds import write_speeds
-    from halftruck.storage.files import check_output_dir
+    from halftruck.storage.output_folder import OutputFolder
     from halftruck.studies.speeds import check_speed_plan, run_speed_study
 
     params = design_params(args)
@@ -111,11 +113,13 @@ def cmd_speeds(args) -> int:
     length = check_speed_plan(params, roads, speeds, args.length, args.duration)
     flags.check_workers(args.workers)
     model_id(args.fmu)
-    check_output_dir(args.out)
+    folder = OutputFolder(args.out, "speeds")
+    folder.check()
     with simulations(args) as executor:
         study = run_speed_study(executor, params, roads, speeds, length=length,
                                 duration=args.duration, realizations_per_point=k, log=log)
-    write_speeds(args.out, study)
+    with folder:
+        write_speeds(args.out, study)
     failed = sum(p.indices is None for p in study.points)
     print(f"{len(study.points)} points ({failed} failed) in {study.wall_time_s:.1f} s -> "
           f"{args.out / 'report.md'}")
@@ -126,7 +130,7 @@ def cmd_sensitivity(args) -> int:
     from halftruck.model.road_spec import parse_road
     from halftruck.optim.objectives import OBJECTIVES
     from halftruck.reports.sensitivity import write_sensitivity
-    from halftruck.storage.files import check_output_dir
+    from halftruck.storage.output_folder import OutputFolder
     from halftruck.studies.sensitivity import METHODS, plan_sensitivity, run_sensitivity
 
     params = with_speed(design_params(args), args.speed)
@@ -139,14 +143,16 @@ def cmd_sensitivity(args) -> int:
                                         trajectories=args.trajectories, seed=args.seed)
     flags.check_workers(args.workers)
     model_id(args.fmu)
-    check_output_dir(args.out)
+    folder = OutputFolder(args.out, "sensitivity")
+    folder.check()
     with simulations(args) as executor:
         result = run_sensitivity(executor, params, ranges=ranges, outputs=outputs,
                                  methods=methods, n=args.n, trajectories=args.trajectories,
                                  duration=duration, seed=args.seed,
                                  realizations_per_sample=realizations(args.realizations),
                                  log=log)
-    write_sensitivity(args.out, result)
+    with folder:
+        write_sensitivity(args.out, result)
     for out in outputs:
         print(f"{out}: {' > '.join(result.ranking[out])}")
     print(f"-> {args.out / 'report.md'}")

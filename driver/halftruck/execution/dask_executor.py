@@ -33,8 +33,9 @@ import time
 from pathlib import Path
 
 from halftruck.core import interrupt
-from halftruck.execution.executors import (ExecutorError, LocalExecutor, chunks, gather_tasks,
-                                           run_task, serial_tasks, timed)
+from halftruck.execution.executors import (STOP_GRACE, ExecutorError, LocalExecutor, chunks,
+                                           env_seconds, gather_tasks, run_task, serial_tasks,
+                                           timed)
 
 try:
     import distributed
@@ -181,6 +182,58 @@ def _cluster_errors(what: str):
         raise
 
 
+#: Seconds a cluster may have no worker at all while work is pending before the work is
+#: abandoned with an ExecutorError (a nanny restarts a lost worker within seconds);
+#: ``HALFTRUCK_NO_WORKER_SECONDS`` sets it.
+NO_WORKER_SECONDS = 30.0
+
+
+class _WorkerWatch:
+    """Raises ExecutorError when the cluster has had no worker for :data:`NO_WORKER_SECONDS`
+    (asked at most once a second)."""
+
+    def __init__(self, client, seconds: float | None = None):
+        self.client = client
+        self.seconds = (env_seconds("HALFTRUCK_NO_WORKER_SECONDS", NO_WORKER_SECONDS)
+                        if seconds is None else seconds)
+        self._last_seen = time.monotonic()
+        self._next = 0.0
+
+    def __call__(self) -> None:
+        now = time.monotonic()
+        if now < self._next:
+            return
+        self._next = now + 1.0
+        try:
+            workers = len(self.client.nthreads())
+        except (OSError, TimeoutError) as exc:
+            raise ExecutorError(f"the Dask scheduler cannot be reached any more ({exc})") from None
+        if workers:
+            self._last_seen = now
+        elif now - self._last_seen > self.seconds:
+            raise ExecutorError(f"the Dask cluster has had no worker for {self.seconds:g} s; "
+                                f"the work under way was abandoned (what finished is kept: "
+                                f"run the command again to resume)")
+
+
+def _wait_batch(futures: list, watch, poll: float = 0.2) -> None:
+    """Wait for a batch's futures, boundedly (the Dask side of
+    :func:`~halftruck.execution.executors.wait_batch`)."""
+    stop_since = None
+    while True:
+        try:
+            with _cluster_errors("this batch"):
+                distributed.wait(futures, timeout=poll)
+            return
+        except TimeoutError:
+            pass
+        watch()
+        if interrupt.STOP.is_set():
+            stop_since = stop_since or time.monotonic()
+            if time.monotonic() - stop_since > STOP_GRACE:
+                raise KeyboardInterrupt
+
+
 def _wait_some(pending: set, timeout: float):
     try:
         with _cluster_errors("the jobs"):
@@ -247,11 +300,17 @@ class DaskExecutor:
 
     def _check_workers(self) -> None:
         """One clear error for a cluster without workers or a worker missing a dependency."""
-        try:
-            self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
-        except TimeoutError:
-            raise ExecutorError(f"the Dask cluster has no worker after {CONNECT_TIMEOUT:g} s "
-                                f"(start some: dask worker ADDRESS)") from None
+        deadline = time.monotonic() + CONNECT_TIMEOUT
+        while True:  # in short waits, so that Ctrl-C and SIGTERM end it at once
+            interrupt.check()
+            try:
+                self.client.wait_for_workers(1, timeout=min(1.0, CONNECT_TIMEOUT))
+                break
+            except TimeoutError:
+                if time.monotonic() >= deadline:
+                    raise ExecutorError(f"the Dask cluster has no worker after "
+                                        f"{CONNECT_TIMEOUT:g} s (start some: dask worker "
+                                        f"ADDRESS)") from None
         reports = self.client.run(_probe_worker, WORKER_MODULES)
         for addr, why in sorted(reports.items()):
             if why:
@@ -268,6 +327,11 @@ class DaskExecutor:
     def _chunked(self, method: str, items: list, *extra) -> list:
         futures = [self.client.submit(_batch, self.model_id, method, c, *extra, pure=False)
                    for c in chunks(items, self.workers)]
+        try:
+            _wait_batch(futures, _WorkerWatch(self.client))
+        except BaseException:
+            self.client.cancel(futures)
+            raise
         with _cluster_errors("this batch"):
             parts = self.client.gather(futures)
         out = []
@@ -313,7 +377,8 @@ class DaskExecutor:
                 return future.result()
 
         return gather_tasks(futures, result_of, stop.set, on_done, self._account,
-                            wait_some=_wait_some, cancel_queued=False)
+                            wait_some=_wait_some, cancel_queued=False,
+                            watch=_WorkerWatch(self.client))
 
     def _account(self, seconds: float) -> None:
         self.sim_seconds += seconds

@@ -1,8 +1,8 @@
 """Where simulations run: in this process, in a pool of worker processes, or on a Dask cluster.
 
 An executor takes a batch of FMU parameter dicts and returns, in order, one outcome per dict:
-``(indices, "")`` on success or ``(None, reason)`` when the FMU reported an error
-(:meth:`Executor.map_runs`); :meth:`Executor.map_traces` does the same for runs whose time
+``(indices, "")`` on success or ``(None, reason)`` when the parameters made the model diverge
+(:meth:`Executor.map_runs`); any other failure is raised; :meth:`Executor.map_traces` does the same for runs whose time
 series are wanted (``({"time", "series", "indices"}, "")``). :meth:`Executor.map_tasks` runs
 whole independent jobs (one sweep point's optimisation, say) on the workers, each job simulating
 in its worker's own process through a :class:`LocalExecutor`: no batch crosses a process
@@ -18,6 +18,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -72,22 +73,28 @@ class Executor(Protocol):
 
 
 def run_one(runner, params: dict, stop_time: float) -> Outcome:
-    """One run's indices (no time series) or its failure."""
+    """One run's indices (no time series), or its failure when the parameters made the model
+    diverge; any other failure is raised (:class:`~halftruck.fmu.runner.FmuRunError`): it is
+    no property of the parameters, and a study must stop on it, not rank designs by it."""
     from halftruck.fmu.runner import FmuRunError
 
     try:
         return runner.run(params, stop_time, outputs=()).indices, ""
     except FmuRunError as exc:
+        if not exc.diverged:
+            raise
         return None, str(exc)
 
 
 def trace_one(runner, params: dict, stop_time: float, interval: float, outputs) -> Outcome:
-    """One run sampled every ``interval`` [s], or its failure."""
+    """One run sampled every ``interval`` [s], or its divergence (as :func:`run_one`)."""
     from halftruck.fmu.runner import FmuRunError
 
     try:
         run = runner.run(params, stop_time, output_interval=interval, outputs=outputs)
     except FmuRunError as exc:
+        if not exc.diverged:
+            raise
         return None, str(exc)
     return {"time": run.time, "series": run.series, "indices": run.indices}, ""
 
@@ -226,13 +233,16 @@ def _wait_some(pending: set, timeout: float):
 
 def gather_tasks(futures: list, result_of: Callable, request_stop: Callable,
                  on_done: Callable | None, account: Callable, poll: float = 0.2,
-                 wait_some: Callable = _wait_some, cancel_queued: bool = True) -> list:
+                 wait_some: Callable = _wait_some, cancel_queued: bool = True,
+                 watch: Callable | None = None) -> list:
     """Wait for job futures; relay a local stop request to the workers; results in order.
 
     ``result_of(future)`` gives :func:`run_task`'s tuple; ``account(seconds)`` receives each
     job's simulation time; ``wait_some(pending, timeout)`` returns ``(done, pending)`` (the
     futures' own library's wait). ``cancel_queued``: on a stop, cancel the jobs not started
     (else they start, see the stop and end at once: Dask's cancellation is asynchronous).
+    ``watch()``, called at every poll, raises when the workers can no longer finish (a stopped
+    worker, a cluster without workers): the wait is bounded.
 
     The first failing job stops the others (they checkpoint) and its exception is raised once
     all ended; a stop request ends with KeyboardInterrupt the same way.
@@ -251,6 +261,8 @@ def gather_tasks(futures: list, result_of: Callable, request_stop: Callable,
 
     while pending:
         done, pending = wait_some(pending, poll)
+        if pending and watch is not None:
+            watch()
         if interrupt.STOP.is_set() and not stopped:
             stopped = True
             stop_all()
@@ -276,15 +288,49 @@ def gather_tasks(futures: list, result_of: Callable, request_stop: Callable,
     return results
 
 
+#: How often a worker looks whether its parent is still there [s] (besides PR_SET_PDEATHSIG).
+PARENT_POLL = 1.0
+
+
+def die_with_parent(parent_pid: int, pdeathsig: bool = True) -> None:
+    """End this process as soon as ``parent_pid`` is no longer its parent.
+
+    A worker whose parent was killed (kill -9) would otherwise live on, holding its memory
+    and, through the jobs it runs, a run folder's lock. Linux's ``PR_SET_PDEATHSIG`` kills it
+    with its parent at once (``pdeathsig``: only when the parent's spawning thread lives as
+    long as the parent, as the main thread does); a watchdog thread that polls ``getppid``
+    covers the parent dying before the call, and other systems.
+    """
+    if pdeathsig:
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # 1: PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(PARENT_POLL)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="halftruck-parent-watch", daemon=True).start()
+
+
 _worker_local: LocalExecutor | None = None
 _worker_failure = ""
 
 
-def _worker_init(fmu_path: str, cache_dir, stop_event):
+def _worker_init(fmu_path: str, cache_dir, stop_event, parent_pid: int, pdeathsig: bool):
     # The parent handles Ctrl-C and SIGTERM and relays a stop through ``stop_event``; a worker
     # must not die half-way through a batch.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    die_with_parent(parent_pid, pdeathsig)
     global _worker_local, _worker_failure
     interrupt.STOP = stop_event
     from halftruck.fmu.runner import FmuRunner
@@ -320,6 +366,91 @@ def _worker_task(args):
     return run_task(fn, _worker(), item)
 
 
+def env_seconds(name: str, default: float) -> float:
+    """Seconds from the environment variable ``name`` (a finite number > 0), else ``default``."""
+    text = os.environ.get(name)
+    if text is None:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0 and value != float("inf")):
+        raise ExecutorError(f"{name}={text!r} must be a number of seconds > 0")
+    return value
+
+
+#: Seconds the workers of a batch may use no CPU at all (a worker stopped by SIGSTOP or a
+#: debugger, a deadlock) before the batch is abandoned with an ExecutorError; a simulation
+#: always computes, so a minute of nothing is no slow run. ``HALFTRUCK_STALL_SECONDS`` sets it.
+STALL_SECONDS = 60.0
+#: Seconds a batch under way may take to finish after a stop request (Ctrl-C, SIGTERM) before
+#: it is abandoned: the workers are stopped with the pool, and what was finished is kept.
+STOP_GRACE = 10.0
+
+
+def _proc_stat(pid: int) -> tuple[str, int] | None:
+    """(state letter, utime + stime in ticks) of process ``pid`` from /proc; None elsewhere."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            text = fh.read().decode("ascii", "replace")
+    except OSError:
+        return None
+    fields = text[text.rfind(")") + 2:].split()  # after "pid (comm) "
+    return fields[0], int(fields[11]) + int(fields[12])
+
+
+class StallWatch:
+    """Raises :class:`ExecutorError` when worker processes stop making progress.
+
+    ``pids()`` gives the workers' process ids. Progress is their summed CPU time; when it has
+    not moved for :data:`STALL_SECONDS`, the message names a stopped worker if there is one.
+    """
+
+    def __init__(self, pids: Callable[[], list], seconds: float | None = None):
+        self.pids = pids
+        self.seconds = (env_seconds("HALFTRUCK_STALL_SECONDS", STALL_SECONDS) if seconds is None
+                        else seconds)
+        self._cpu = None
+        self._since = time.monotonic()
+
+    def __call__(self) -> None:
+        stats = {pid: _proc_stat(pid) for pid in self.pids()}
+        stats = {pid: st for pid, st in stats.items() if st is not None}
+        if not stats:
+            return
+        cpu = sum(st[1] for st in stats.values())
+        now = time.monotonic()
+        if cpu != self._cpu:
+            self._cpu, self._since = cpu, now
+            return
+        if now - self._since < self.seconds:
+            return
+        stopped = sorted(pid for pid, st in stats.items() if st[0] in "Tt")
+        why = (f"simulation worker {stopped[0]} is stopped (SIGSTOP or a debugger)" if stopped
+               else "the simulation workers used no CPU")
+        raise ExecutorError(f"{why} for {self.seconds:g} s; the work under way was abandoned "
+                            f"(what finished is kept: run the command again to resume)")
+
+
+def wait_batch(futures: list, watch: Callable | None, poll: float = 0.2) -> None:
+    """Wait for every future of a batch, boundedly: ``watch()`` raises for stalled workers,
+    and a stop request (Ctrl-C, SIGTERM) ends the wait after :data:`STOP_GRACE` with
+    KeyboardInterrupt (a second signal at once: the handler raises)."""
+    pending = set(futures)
+    stop_since = None
+    while pending:
+        _, pending = wait(pending, timeout=poll, return_when=FIRST_COMPLETED)
+        if not pending:
+            return
+        if watch is not None:
+            watch()
+        if interrupt.STOP.is_set():
+            stop_since = stop_since or time.monotonic()
+            if time.monotonic() - stop_since > STOP_GRACE:
+                raise KeyboardInterrupt
+
+
 class ProcessExecutor:
     """A pool of worker processes, one FMU instance each.
 
@@ -346,9 +477,13 @@ class ProcessExecutor:
                                 f"{cache_dir or 'folder'}: {exc.strerror or exc}") from None
         context = mp.get_context("spawn")
         self._stop = context.Event()
+        # The workers are spawned by the thread that first submits, this one (see
+        # die_with_parent: PR_SET_PDEATHSIG fires when that thread ends).
+        main = threading.current_thread() is threading.main_thread()
         self.pool = ProcessPoolExecutor(self.workers, mp_context=context,
                                         initializer=_worker_init,
-                                        initargs=(str(fmu_path), cache_dir, self._stop))
+                                        initargs=(str(fmu_path), cache_dir, self._stop,
+                                                  os.getpid(), main))
         # Start every worker now, so that an FMU that cannot run fails here with its reason.
         failures = {f for f in self._gather([(_worker_ready, None)] * self.workers) if f}
         if failures:
@@ -360,12 +495,20 @@ class ProcessExecutor:
         return ExecutorError("a simulation worker died (killed or crashed); the batch was not "
                              "finished")
 
+    def _pids(self) -> list[int]:
+        pool = self.pool
+        return list((pool._processes or {}).keys()) if pool is not None else []
+
     def _gather(self, calls):
         try:
             futures = [self.pool.submit(fn, arg) for fn, arg in calls]
+            wait_batch(futures, StallWatch(self._pids))
             return [f.result() for f in futures]
         except BrokenProcessPool:
             raise self._broken() from None
+        except (ExecutorError, KeyboardInterrupt):
+            self.close()  # a stalled or abandoned batch: its workers go with it
+            raise
 
     def _chunked(self, fn, items: list, *extra) -> list:
         """``fn`` over one contiguous chunk of ``items`` per worker; results in order."""
@@ -396,7 +539,11 @@ class ProcessExecutor:
         except BrokenProcessPool:
             raise self._broken() from None
         try:
-            return gather_tasks(futures, result_of, self._stop.set, on_done, self._account)
+            return gather_tasks(futures, result_of, self._stop.set, on_done, self._account,
+                                watch=StallWatch(self._pids))
+        except ExecutorError:
+            self.close()
+            raise
         finally:
             self._stop.clear()
 
@@ -413,4 +560,8 @@ class ProcessExecutor:
             if p.is_alive():
                 p.terminate()
         for p in procs:
-            p.join(timeout=5)
+            p.join(timeout=2)
+        for p in procs:  # SIGTERM waits while a process is stopped (SIGSTOP); SIGKILL does not
+            if p.is_alive():
+                p.kill()
+                p.join(timeout=5)

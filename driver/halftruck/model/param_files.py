@@ -10,9 +10,10 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from halftruck_phys.parameters import ParameterError, coerce_parameter
+from halftruck_phys.parameters import PARAM_BY_NAME, ParameterError, coerce_parameter
 
 from halftruck.core.errors import HalftruckError
+from halftruck.storage.files import InputReadError, read_input_text
 
 
 
@@ -23,13 +24,16 @@ class InputFileError(HalftruckError, ValueError):
 def read_toml(path: Path, flag: str) -> dict:
     """The TOML document at ``path``; one readable error for missing or malformed files."""
     try:
-        return tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise InputFileError(f"{flag}: file not found: {path}") from None
-    except IsADirectoryError:
-        raise InputFileError(f"{flag}: {path} is a folder, not a TOML file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as exc:
+        text = read_input_text(path, flag)
+    except InputReadError as exc:
+        raise InputFileError(str(exc)) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise InputFileError(f"{flag}: cannot read {path} as TOML: {exc}") from None
+    except RecursionError:
+        raise InputFileError(f"{flag} {path}: nested too deeply to be a parameter file"
+                             ) from None
 
 
 def coerce_param(name: str, value) -> object:
@@ -57,6 +61,12 @@ def read_params(path: Path, flag: str = "--params") -> dict:
         if isinstance(value, dict):
             raise InputFileError(f"{flag} {path}: [{name}] is not a parameter table; use "
                                  f"[params]")
+        spec = PARAM_BY_NAME.get(name)
+        if isinstance(value, str) and spec is not None and spec.kind != "string":
+            # TOML has typed values: text where a number or boolean belongs is a mistake
+            # (``gravity = "true"``), not something to parse.
+            raise InputFileError(f"{flag} {path}: {name} = {value!r} is text; write it as a "
+                                 f"TOML {spec.kind} without quotes (allowed {spec.allowed()})")
         try:
             out[name] = coerce_param(name, value)
         except InputFileError as exc:

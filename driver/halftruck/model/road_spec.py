@@ -176,4 +176,9 @@ def parse_speeds(text: str, flag: str = "--speed") -> list[float]:
         check_speed(v, flag)
     if len(set(values)) != len(values):
         raise RoadSpecError(f"{flag} {text!r} names a speed twice")
+    labels = [f"{v:g}" for v in values]  # how tables and reports name a speed
+    if len(set(labels)) != len(labels):
+        twin = next(lab for lab in labels if labels.count(lab) > 1)
+        raise RoadSpecError(f"{flag} {text!r} names speeds that differ by less than the "
+                            f"reports show: two are {twin} km/h")
     return values

@@ -20,6 +20,7 @@ from halftruck.core import interrupt
 from halftruck.model.realizations import means, summarize
 from halftruck.optim.problem import SuspensionProblem
 from halftruck.records.design import Design
+from halftruck.storage.run_folder import RunFolderError
 
 #: Objective given to scipy for a failed or non-positive road damage (log scale): worse than
 #: any real design (log(1e30 N^4) is 69).
@@ -52,6 +53,8 @@ class Evaluator:
         self.simulations = 0
         self.log = log or (lambda msg: None)
         self._replay = {self.key(o["x"]): o for o in (replay or [])}
+        #: Designs answered from the replayed log, not simulated here (see :meth:`recheck`).
+        self._replayed: set[bytes] = set()
 
     @staticmethod
     def key(x) -> bytes:
@@ -86,10 +89,43 @@ class Evaluator:
                 design = self.problem.evaluate_outcome(x, outcome["indices"], outcome["error"])
                 if design.error and k in fresh:
                     self.log(f"simulation failed, design counted infeasible: {design.error}")
+                if k not in fresh:
+                    self._replayed.add(k)
                 self.cache[k] = design
                 self.outcomes.append(outcome)
             self.simulations += len(todo)
         return [self.cache[self.key(x)] for x in xs]
+
+    def recheck(self, designs) -> int:
+        """Simulate again those of ``designs`` answered from a replayed log, and compare.
+
+        A checkpoint is data on disk: the answer of a resumed run must not rest on it
+        unchecked. Runs are deterministic (same FMU, same parameters, same numbers on every
+        host), so a logged outcome that its re-simulation does not reproduce was altered.
+        Returns the number of designs simulated again.
+
+        Raises
+        ------
+        RunFolderError
+            Naming the design and the index that differ.
+        """
+        todo = {self.key(d.x): d for d in designs if d is not None}
+        todo = {k: d for k, d in todo.items() if k in self._replayed}
+        if not todo:
+            return 0
+        runs = [self.problem.runs(d.x) for d in todo.values()]
+        outcomes = self.executor.map_runs([r for rs in runs for r in rs], self.problem.duration)
+        start = 0
+        for d, rs in zip(todo.values(), runs):
+            summary, error = summarize(outcomes[start:start + len(rs)])
+            start += len(rs)
+            why = _mismatch(self.cache[self.key(d.x)], means(summary) if summary else None,
+                            error)
+            if why is not None:
+                raise RunFolderError(f"the checkpoint's outcome of design {list(d.x)} is not "
+                                     f"what simulating it gives ({why}): the checkpoint was "
+                                     f"altered; remove it to start afresh")
+        return len(todo)
 
     def log_for_checkpoint(self) -> list[dict]:
         """Every outcome known, in evaluation order (replayed ones not yet asked for last)."""
@@ -98,6 +134,24 @@ class Evaluator:
     def best(self) -> Design:
         """Best design evaluated so far (Deb's rules)."""
         return min(self.cache.values(), key=lambda d: d.rank_key())
+
+
+#: Relative difference allowed between a logged index and its re-simulation (runs are
+#: bit-identical; this only absorbs a JSON round trip, which is exact for floats anyway).
+RECHECK_RTOL = 1e-9
+
+
+def _mismatch(logged: Design, indices: dict | None, error: str) -> str | None:
+    if indices is None or logged.error:
+        if bool(logged.error) != (indices is None):
+            return (f"logged {'failed' if logged.error else 'successful'}, simulated "
+                    f"{'failed: ' + error if indices is None else 'successful'}")
+        return None
+    for name, value in indices.items():
+        was = logged.indices.get(name, math.nan)
+        if not abs(was - value) <= RECHECK_RTOL * max(abs(value), 1e-300):
+            return f"{name}: logged {was!r}, simulated {value!r}"
+    return None
 
 
 class ScipyAdapter:

@@ -29,10 +29,14 @@ from halftruck.model.realizations import (OPTIMIZE_REALIZATIONS, RealizationErro
                                           is_random, realizations)
 from halftruck.model.road_spec import RoadSpecError, check_covers, parse_road
 from halftruck.records.design import Design
+from halftruck.records.profile import RoadProfile
 from halftruck.standards.road_friendly import LINEAR_CONSTRAINTS, linear_checks
 
 SUSPENSIONS = ("linear", "nonlinear")
 TRAVEL_LIMIT = 0.2
+#: Largest allowed static deflection s [m]: a suspension that sinks more than this under its
+#: static load is no vehicle suspension (the study's grid ends at 0.3 m).
+MAX_S = 10.0
 #: Constraint names, each a normalised ``g <= 0`` (the order of every constraint vector);
 #: a road-friendly problem adds :data:`~halftruck.standards.road_friendly.LINEAR_CONSTRAINTS`.
 CONSTRAINTS = ("static_front", "static_rear", "travel_front", "travel_rear")
@@ -122,8 +126,8 @@ class SuspensionProblem:
         except RoadSpecError as exc:
             raise ProblemError(str(exc)) from None
         if isinstance(s, bool) or not (isinstance(s, (int, float)) and math.isfinite(s)
-                                       and s > 0):
-            raise ProblemError(f"s = {s!r} must be a finite static deflection > 0 m")
+                                       and 0 < s <= MAX_S):
+            raise ProblemError(f"s = {s!r} must be a static deflection in (0, {MAX_S:g}] m")
         if not (isinstance(travel_limit, (int, float)) and math.isfinite(travel_limit)
                 and travel_limit > 0):
             raise ProblemError(f"travel_limit = {travel_limit!r} must be > 0 m")
@@ -167,6 +171,10 @@ class SuspensionProblem:
                          f"{self.duration:g} s at {p['V'] * 3.6:g} km/h", p["road_dx"])
         except RoadSpecError as exc:
             raise ProblemError(str(exc)) from None
+
+    def bound_pairs(self) -> list[list[float]]:
+        """``[low, high]`` of each design variable, in the order of ``x`` [SI]."""
+        return [[float(lo), float(hi)] for lo, hi in zip(self.xl, self.xu)]
 
     @property
     def n_var(self) -> int:
@@ -230,7 +238,7 @@ class SuspensionProblem:
             return None
         d_f, d_r = self.min_static_deflection()
         return (f"the stiffest springs inside the bounds give static deflections front "
-                f"{d_f:.4f} m, rear {d_r:.4f} m; s = {self.s:g} m cannot be met")
+                f"{d_f:.4g} m, rear {d_r:.4g} m; s = {self.s:g} m cannot be met")
 
     def evaluate_outcome(self, x, indices: dict | None, error: str = "") -> Design:
         """The :class:`~halftruck.records.design.Design` of ``x`` from a run's indices (or its error).
@@ -275,17 +283,30 @@ class SuspensionProblem:
                 "road_friendly": self.road_friendly, "realizations": self.realizations,
                 "bounds": {n: [float(lo), float(hi)] for n, lo, hi in
                            zip(self.names, self.xl, self.xu)},
-                "base_params": self.base_params}
+                "base_params": self.base_params, **self._input_digests()}
+
+    def _input_digests(self) -> dict:
+        # A file is named by its path in records, but what shapes the result is its content:
+        # its SHA-256 makes it part of every run identity built from this description.
+        profile = self.base_params.get("road_file")
+        return {"road_file_sha256": profile.sha256} if isinstance(profile, RoadProfile) else {}
 
     @classmethod
     def from_description(cls, desc: dict) -> "SuspensionProblem":
         """The problem of a :meth:`describe` record (e.g. from a sweep's ``sweep.json``)."""
         try:
             bounds = {n: tuple(v) for n, v in desc["bounds"].items()}
-            return cls(desc["suspension"], desc["road"], desc["s"], bounds=bounds,
-                       base_params=desc["base_params"], travel_limit=desc["travel_limit"],
-                       duration=desc["duration"],
-                       road_friendly=bool(desc.get("road_friendly", False)),
-                       realizations=desc.get("realizations"))
+            problem = cls(desc["suspension"], desc["road"], desc["s"], bounds=bounds,
+                          base_params=desc["base_params"], travel_limit=desc["travel_limit"],
+                          duration=desc["duration"],
+                          road_friendly=bool(desc.get("road_friendly", False)),
+                          realizations=desc.get("realizations"))
         except (KeyError, TypeError, AttributeError) as exc:
             raise ProblemError(f"problem record is incomplete or malformed ({exc!r})") from None
+        recorded = desc.get("road_file_sha256")
+        now = problem._input_digests().get("road_file_sha256")
+        if recorded is not None and recorded != now:
+            raise ProblemError(f"road {problem.road}: the file's content changed since the run "
+                               f"was recorded (SHA-256 {now} now, {recorded} then); restore it "
+                               f"or run again")
+        return problem

@@ -5,12 +5,21 @@ from __future__ import annotations
 import numpy as np
 
 from halftruck.optim.evaluation import Evaluator, ScipyAdapter
+from halftruck.optim.problem import ProblemError
 from halftruck.records.design import Design
 from halftruck.records.results import Refinement
 
 
 #: COBYLA's settings on the unit cube, for every local polish.
 COBYLA_OPTIONS = {"rhobeg": 0.05, "tol": 1e-7}
+
+
+def check_budget(budget: int, n_var: int) -> None:
+    """Refuse a refinement budget below COBYLA's least, ``n_var + 2`` simulations (scipy would
+    raise it silently, with a warning, and the run would not keep its budget)."""
+    if budget < n_var + 2:
+        raise ProblemError(f"refine_evaluations = {budget} must be >= {n_var + 2} for "
+                           f"{n_var} design variables (COBYLA's least: n + 2)")
 
 
 def refine(evaluator: Evaluator, start: Design, budget: int) -> Refinement:

@@ -34,5 +34,5 @@ def road_friendly_figure(result) -> Figure:
 def write_road_friendly(out_dir: Path, result) -> None:
     """The test's record and figure into ``out_dir`` (made if missing)."""
     ensure_output_dir(out_dir)
-    write_json(out_dir / "road_friendly.json", result.to_dict())
     save_figure(road_friendly_figure(result), out_dir / "road_friendly.png")
+    write_json(out_dir / "road_friendly.json", result.to_dict())

@@ -122,6 +122,6 @@ def report(result) -> str:
 def write_sensitivity(out_dir: Path, result) -> None:
     """The study's files into ``out_dir`` (made if missing)."""
     ensure_output_dir(out_dir)
-    write_json(out_dir / "sensitivity.json", result.to_dict())
     save_figure(sensitivity_figure(result), out_dir / "sensitivity.png")
     atomic_write(out_dir / "report.md", report(result))
+    write_json(out_dir / "sensitivity.json", result.to_dict())

@@ -21,11 +21,11 @@ def write_simulation(out_dir: Path, result) -> None:
     """The run's files into ``out_dir`` (made if missing)."""
     ensure_output_dir(out_dir)
     atomic_write(out_dir / "outputs.csv", outputs_csv(result.run))
-    write_json(out_dir / "indices.json", result.to_dict())
     k = result.realizations
     title = (f"{result.road} road, {result.duration:g} s"
              + (f" (realisation 1 of {k})" if k > 1 else ""))
     save_figure(run_figure(result.run, title), out_dir / "simulation.png")
+    write_json(out_dir / "indices.json", result.to_dict())
 
 
 def summary_text(result, out_dir: Path) -> str:

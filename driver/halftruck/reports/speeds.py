@@ -158,7 +158,7 @@ def report(study) -> str:
 def write_speeds(out_dir: Path, study) -> None:
     """The study's files into ``out_dir`` (made if missing)."""
     ensure_output_dir(out_dir)
-    write_json(out_dir / "speeds.json", study.to_dict())
     atomic_write(out_dir / "speeds.csv", speeds_csv(study))
     save_figure(speeds_figure(study), out_dir / "speeds.png")
     atomic_write(out_dir / "report.md", report(study))
+    write_json(out_dir / "speeds.json", study.to_dict())

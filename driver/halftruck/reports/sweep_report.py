@@ -7,7 +7,6 @@ premise does not hold for this run is left out.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from halftruck.optim.ga import GASettings
 from halftruck.optim.problem import SuspensionProblem
 from halftruck.records.results import OptimizationResult
 from halftruck.records.sweep import SweepRecord
-from halftruck.storage.files import atomic_write, save_figure, write_json
+from halftruck.storage.files import atomic_write, read_json_file, save_figure, write_json
 from halftruck.storage.tables import csv_text
 
 
@@ -184,18 +183,16 @@ def _table(results: list[OptimizationResult], mode: str, susp: str, road: str,
 
 def write_outputs(out: Path, results: list[OptimizationResult], initial: dict,
                   verify: dict | None = None, standards: dict | None = None) -> None:
-    """sweep.json, tables (Markdown + CSV), Figs. 4/8 and report.md, per mode."""
+    """Tables (Markdown + CSV), Figs. 4/8, report.md per mode, and last sweep.json (the
+    record comes after everything it describes, so a folder that has it is whole)."""
     from halftruck.reports.plots import sweep_figure
 
     out = Path(out)
     comp = comparisons(results, initial)
     if standards is None:  # a re-write (verify) keeps the standards check of the run
         old = out / "sweep.json"
-        standards = (SweepRecord.from_dict(json.loads(old.read_text())).standards
+        standards = (SweepRecord.from_dict(read_json_file(old)).standards
                      if old.is_file() else None)
-    write_json(out / "sweep.json", SweepRecord(
-        modes=list(by_mode(results)), points=results, initial_setup=initial, comparisons=comp,
-        conclusions=conclusions(comp), verify=verify, standards=standards).to_dict())
     md = ["# Optimised suspensions, laid out like the study's tables", ""]
     combos = sorted({(r.mode, r.suspension, r.road) for r in results},
                     key=lambda k: (MODES.index(k[0]), k[2], k[1] != "nonlinear"))
@@ -217,6 +214,9 @@ def write_outputs(out: Path, results: list[OptimizationResult], initial: dict,
                     out / f"road_damage_vs_s_{mode}_{road_slug(road)}.png")
     atomic_write(out / "report.md", report_text(results, comp, verify, "\n".join(md))
                  + standards_md(results, standards))
+    write_json(out / "sweep.json", SweepRecord(
+        modes=list(by_mode(results)), points=results, initial_setup=initial, comparisons=comp,
+        conclusions=conclusions(comp), verify=verify, standards=standards).to_dict())
 
 
 def standards_md(results: list[OptimizationResult], standards: dict | None) -> str:

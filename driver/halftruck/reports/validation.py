@@ -21,9 +21,9 @@ def write_validation(out_dir: Path, result) -> None:
         fig = validation_figure(fmu.time, fmu.series["y_s"], ref.series["y_s"],
                                 title=f"{case.name}: sprung-mass displacement")
         save_figure(fig, out_dir / f"{case.name}.png")
-    write_json(out_dir / "metrics.json", result.metrics())
     atomic_write(out_dir / "report.md", _markdown(result.cases, result.passed, result.fmu_name)
                  + _spectral_markdown(result.spectral))
+    write_json(out_dir / "metrics.json", result.metrics())
 
 
 def _markdown(results, passed: bool, fmu_name: str) -> str:

@@ -27,24 +27,101 @@ class OutputError(HalftruckError, OSError):
     """An output folder or file that cannot be used; the message names it and why."""
 
 
+class InputReadError(HalftruckError, ValueError):
+    """An input file that cannot be read as given; the message names it and why."""
+
+
+#: Most bytes read from any input file (TOML, JSON records): the largest record a study
+#: writes (a sweep's ``sweep.json``) is well under a megabyte; a larger file is not ours.
+MAX_INPUT_BYTES = 64 << 20
+
+
+def read_input_text(path: Path, what: str, max_bytes: int = MAX_INPUT_BYTES) -> str:
+    """The UTF-8 text of the regular file ``path`` (a leading BOM dropped).
+
+    ``what`` (the flag or the role of the file) starts the error message. Only regular files
+    are read, and at most ``max_bytes`` of them: a FIFO, a device (``/dev/zero``) or a huge
+    file is refused at once instead of blocking or filling the memory.
+
+    Raises
+    ------
+    InputReadError
+        For a missing, non-regular, unreadable, too large or non-UTF-8 file.
+    """
+    import stat
+
+    name = f"{what} {path}" if what else str(path)
+    try:
+        # O_NONBLOCK: opening a FIFO must not wait for a writer; fstat then refuses it.
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except FileNotFoundError:
+        raise InputReadError(f"{name}: file not found") from None
+    except OSError as exc:
+        raise InputReadError(f"{name}: cannot be read ({exc.strerror or exc})") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise InputReadError(f"{name}: is a folder, not a file")
+        if not stat.S_ISREG(info.st_mode):
+            raise InputReadError(f"{name}: not a regular file (a FIFO, socket or device is "
+                                 f"not read)")
+        if info.st_size > max_bytes:
+            raise InputReadError(f"{name}: {info.st_size} bytes; at most {max_bytes} are read")
+        with os.fdopen(os.dup(fd), "rb") as fh:
+            blob = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise InputReadError(f"{name}: cannot be read ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+    if len(blob) > max_bytes:  # it grew while we read
+        raise InputReadError(f"{name}: more than {max_bytes} bytes; at most that is read")
+    try:
+        return blob.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputReadError(f"{name}: not UTF-8 text (byte {exc.start})") from None
+
+
+def parse_json_text(text: str, what: str):
+    """JSON data of ``text``; InputReadError naming ``what`` for invalid or absurdly nested
+    JSON (the parser's recursion limit is an error of the file, not a traceback)."""
+    try:
+        return json.loads(text)
+    except ValueError as exc:
+        raise InputReadError(f"{what}: not valid JSON (line {getattr(exc, 'lineno', '?')})"
+                             ) from None
+    except RecursionError:
+        raise InputReadError(f"{what}: nested too deeply to be a halftruck record") from None
+
+
+def read_json_file(path: Path, what: str = "", max_bytes: int = MAX_INPUT_BYTES):
+    """The JSON data of the regular file ``path`` (see :func:`read_input_text`)."""
+    return parse_json_text(read_input_text(path, what, max_bytes),
+                           f"{what} {path}" if what else str(path))
+
+
 def atomic_write(path: Path, data: bytes | str) -> None:
     """Replace ``path`` with ``data`` atomically and durably (see the module docstring)."""
     path = Path(path)
     if path.is_dir() and not path.is_symlink():
         raise OutputError(f"{path} is a folder; it must be a file (move it away)")
     blob = data.encode() if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise write_error(path, exc) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(blob)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(exc, OSError):  # ENOSPC, EDQUOT, EIO, EROFS: one line, the old file kept
+            raise write_error(path, exc) from None
         raise
     try:  # the rename itself is durable only once the folder is synced
         dir_fd = os.open(path.parent, os.O_RDONLY)
@@ -54,6 +131,12 @@ def atomic_write(path: Path, data: bytes | str) -> None:
             os.close(dir_fd)
     except OSError:
         pass
+
+
+def write_error(path: Path, exc: OSError) -> OutputError:
+    """The one-line error of a write to ``path`` that failed with ``exc`` (disk full, ...)."""
+    return OutputError(f"{path}: cannot be written ({exc.strerror or exc}); nothing there was "
+                       f"replaced")
 
 
 def write_json(path: Path, data) -> None:

@@ -25,8 +25,9 @@ from halftruck.core import interrupt
 from halftruck.core.errors import HalftruckError
 from halftruck.records.results import OptimizationResult
 from halftruck.records.serial import jsonable
-from halftruck.storage.files import (FolderLock, atomic_write, check_output_dir, ensure_output_dir,
-                                     save_figure, write_json)
+from halftruck.storage.files import (InputReadError, atomic_write, read_input_text,
+                                     read_json_file, save_figure, write_error, write_json)
+from halftruck.storage.output_folder import OutputFolder
 
 CHECKPOINT = "checkpoint.json"
 RESULT = "result.json"
@@ -40,6 +41,15 @@ class RunFolderError(HalftruckError, ValueError):
     """A folder that holds something else than this run's files; the message says what."""
 
 
+def check_model(recorded: str, model: str, path: Path) -> None:
+    """Refuse to check the record at ``path`` (made with the FMU of SHA-256 ``recorded``) with
+    another FMU (``model``): it would verify a different model without saying so."""
+    if recorded != model:
+        raise RunFolderError(f"{path} was made with the FMU of SHA-256 {recorded[:16]}..., "
+                             f"this --fmu is {model[:16]}...: pass the FMU it was made with "
+                             f"(or run it again with this one)")
+
+
 def identity(problem_desc: dict, settings: dict, model: str) -> dict:
     """What defines a run: problem, resolved GA settings, model hash (canonical JSON data)."""
     return json.loads(json.dumps(jsonable({"problem": problem_desc, "settings": settings,
@@ -49,6 +59,8 @@ def identity(problem_desc: dict, settings: dict, model: str) -> dict:
 class RunFolder:
     """The folder of one run with identity ``ident`` (see :func:`identity`).
 
+    ``bounds``: ``[low, high]`` of each design variable in the order of the problem's
+    variables (the identity's canonical JSON sorts them by name).
     ``result_name`` and ``result_type`` (a record with ``from_dict``, ``to_dict`` and the
     ``problem``, ``settings`` and ``model`` of its identity) are those of the run's final record:
     ``result.json`` / :class:`OptimizationResult` for ``optimize``, ``front.json`` /
@@ -56,12 +68,17 @@ class RunFolder:
     """
 
     def __init__(self, path: Path, ident: dict, result_name: str = RESULT,
-                 result_type=OptimizationResult):
+                 result_type=OptimizationResult, bounds: list | None = None,
+                 command: str = "optimize", root: Path | None = None, flag: str = ""):
         self.path = Path(path)
         self.ident = ident
+        #: ``[low, high]`` of each design variable in the order of a logged ``x``.
+        self.bounds = bounds
         self.result_name = result_name
         self.result_type = result_type
-        self.lock = FolderLock(self.path)
+        #: Owner record and lock (``root``: the run folder this one was made inside).
+        self.folder = OutputFolder(self.path, command, flag=flag, root=root)
+        self.lock = self.folder.lock
 
     # -- checks before any work ----------------------------------------------------------------
     def check(self) -> OptimizationResult | None:
@@ -74,9 +91,7 @@ class RunFolder:
         OutputError
             When the path is a file or not writable, or another run holds the folder's lock.
         """
-        check_output_dir(self.path, flag="")
-        if not self.lock.held:  # another run at work here is the first thing to say
-            self.lock.check_free()
+        self.folder.check()  # another command's folder, a planted link, another run at work
         legacy = self.path / LEGACY_CHECKPOINT
         if legacy.exists() or legacy.is_symlink():
             raise RunFolderError(f"{legacy} is a pickled checkpoint of an older halftruck; it is "
@@ -93,8 +108,10 @@ class RunFolder:
         if not path.is_file() or path.is_symlink():
             raise RunFolderError(f"{path} is not a regular file; move it away")
         try:
-            result = self.result_type.from_dict(json.loads(path.read_text()))
-        except (ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError) as exc:
+            result = self.result_type.from_dict(read_json_file(path))
+        except InputReadError as exc:
+            raise RunFolderError(f"{exc}; use another output folder") from None
+        except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as exc:
             raise RunFolderError(f"{path} is not a halftruck result ({type(exc).__name__}); "
                                  f"use another output folder") from None
         if identity(result.problem, result.settings, result.model) != self.ident:
@@ -111,12 +128,12 @@ class RunFolder:
         if not path.is_file() or path.is_symlink():
             raise bad
         try:
-            lines = path.read_text().split("\n")
+            lines = read_input_text(path, "").split("\n")
             if len(lines) > 1 and lines[-1]:
                 lines = lines[:-1]  # torn by a crash during an append: never acknowledged
             header = json.loads(lines[0])
             log = [json.loads(line) for line in lines[1:] if line]
-        except (ValueError, UnicodeDecodeError):
+        except (ValueError, RecursionError):  # InputReadError is a ValueError
             raise bad from None
         if not (isinstance(header, dict) and header.get("format") == CHECKPOINT_FORMAT
                 and header.get("version") == CHECKPOINT_VERSION):
@@ -124,19 +141,21 @@ class RunFolder:
         if header.get("identity") != self.ident:
             raise RunFolderError(f"{path} belongs to a different run (problem, GA settings or "
                                  f"FMU differ); use another output folder")
-        n_var = len(self.ident["problem"]["bounds"])
-        if not all(_valid_outcome(o, n_var) for o in log):
-            raise bad
+        bounds = self.bounds or [[-math.inf, math.inf]] * len(self.ident["problem"]["bounds"])
+        why = invalid_log(log, bounds)
+        if why is not None:
+            raise RunFolderError(f"{path}: {why}; the log is not this run's (was it edited?): "
+                                 f"remove it to start afresh")
         return log
 
     # -- writing --------------------------------------------------------------------------------
     def prepare(self) -> None:
-        """Create the folder, prove it writable and take its lock (released by :meth:`close`)."""
-        ensure_output_dir(self.path)
-        self.lock.acquire()
+        """Create the folder, prove it writable, take its lock and record the command
+        (released by :meth:`close`)."""
+        self.folder.claim()
 
     def close(self) -> None:
-        self.lock.release()
+        self.folder.release()
 
     def write_checkpoint(self, outcomes: list[dict]) -> None:
         """Replace the checkpoint with ``outcomes`` (atomically)."""
@@ -146,17 +165,24 @@ class RunFolder:
 
     def append_checkpoint(self, outcomes: list[dict]) -> None:
         """Add ``outcomes`` to the checkpoint this run wrote (durably, never via a link)."""
-        fd = os.open(self.path / CHECKPOINT, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW)
-        with os.fdopen(fd, "w") as fh:
-            fh.write("".join(_line(o) for o in outcomes))
-            fh.flush()
-            os.fsync(fh.fileno())
+        path = self.path / CHECKPOINT
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW)
+            with os.fdopen(fd, "w") as fh:
+                fh.write("".join(_line(o) for o in outcomes))
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            # A torn last line is ignored on reading, so a partial append loses nothing logged.
+            raise write_error(path, exc) from None
 
     def write_result(self, result, figure=None) -> None:
-        """The final record (and the convergence figure), then drop the checkpoint."""
-        write_json(self.path / self.result_name, result.to_dict())
+        """The convergence figure, then the final record, then drop the checkpoint: the
+        record comes last, so a folder that has it has everything it promises (a rerun finds
+        a finished run only when it is whole)."""
         if figure is not None:
             save_figure(figure, self.path / "convergence.png")
+        write_json(self.path / self.result_name, result.to_dict())
         ckpt = self.path / CHECKPOINT
         if ckpt.exists() or ckpt.is_symlink():
             ckpt.unlink()
@@ -238,19 +264,55 @@ def _line(record: dict) -> str:
     return json.dumps(record) + "\n"
 
 
-def _valid_outcome(o, n_var: int) -> bool:
-    if not (isinstance(o, dict) and set(o) == {"x", "indices", "error"}):
-        return False
-    x, indices, error = o["x"], o["indices"], o["error"]
-    if not (isinstance(x, list) and len(x) == n_var
-            and all(_number(v) and math.isfinite(v) for v in x)):
-        return False
-    if not isinstance(error, str):
-        return False
-    if indices is None:
-        return bool(error)
-    return isinstance(indices, dict) and all(
-        isinstance(k, str) and _number(v) for k, v in indices.items())
+#: Longest error text a logged outcome may carry (the FMU's reasons are a few lines).
+MAX_ERROR_CHARS = 4000
+#: Relative slack of a logged design variable outside its bounds (the unit-cube mapping rounds).
+_BOUND_SLACK = 1e-9
+
+
+def invalid_log(log: list, bounds: list) -> str | None:
+    """Why the evaluation ``log`` of a checkpoint cannot be this run's (None when it can).
+
+    Every line is ``{"x", "indices", "error"}``: ``x`` the design, finite and inside
+    ``bounds`` (``[low, high]`` per variable); a success has no error and the same index
+    names as every other success, each a finite number >= 0 (every index of a run is a mean
+    of squares, fourth powers, peaks or fractions of time); a failure has ``indices`` null and
+    a non-empty error. No design appears twice (the evaluator simulates each once).
+    """
+    names = None
+    seen = set()
+    for i, o in enumerate(log, start=2):  # line 1 is the header
+        where = f"line {i}"
+        if not (isinstance(o, dict) and set(o) == {"x", "indices", "error"}):
+            return f"{where} is not an evaluation"
+        x, indices, error = o["x"], o["indices"], o["error"]
+        if not (isinstance(x, list) and len(x) == len(bounds)
+                and all(_number(v) and math.isfinite(v) for v in x)):
+            return f"{where}: x is not {len(bounds)} finite numbers"
+        for v, (lo, hi) in zip(x, bounds):
+            slack = _BOUND_SLACK * max(abs(lo), abs(hi), 1.0)
+            if not lo - slack <= v <= hi + slack:  # inf slack: no bounds given
+                return f"{where}: x = {v:.6g} lies outside its bounds [{lo:g}, {hi:g}]"
+        key = tuple(float(v).hex() for v in x)  # -0.0 and 0.0 are two designs to the evaluator
+        if key in seen:
+            return f"{where}: the design is logged twice"
+        seen.add(key)
+        if not isinstance(error, str) or len(error) > MAX_ERROR_CHARS:
+            return f"{where}: error is not a text of at most {MAX_ERROR_CHARS} characters"
+        if indices is None:
+            if not error:
+                return f"{where}: a failed run without its reason"
+            continue
+        if error or not isinstance(indices, dict) or not indices:
+            return f"{where}: indices are not a table of a successful run"
+        for k, v in indices.items():
+            if not (isinstance(k, str) and _number(v) and math.isfinite(v) and v >= 0.0):
+                return f"{where}: index {k!r} = {v!r} is not a finite number >= 0"
+        if names is None:
+            names = set(indices)
+        elif set(indices) != names:
+            return f"{where}: its index names differ from the other lines'"
+    return None
 
 
 def _number(v) -> bool:

@@ -18,7 +18,6 @@ DE and NSGA share nothing but the problem: different algorithms, seeds and code.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +30,8 @@ from halftruck.optim.problem import ProblemError
 from halftruck.optim.refinement import COBYLA_OPTIONS
 from halftruck.records.front import FRONT, ParetoResult
 from halftruck.reports.pareto_report import eps_text, write_outputs
-from halftruck.storage.files import FolderLock, write_json
+from halftruck.storage.files import FolderLock, read_json_file, write_json
+from halftruck.storage.run_folder import check_model
 from halftruck.studies.verify import run_de
 
 #: Largest allowed epsilon indicator of a DE point against the front.
@@ -47,9 +47,9 @@ def load_front(front_dir: Path) -> ParetoResult:
     if not path.is_file():
         raise FrontFileError(f"{front_dir}: no {FRONT} (run halftruck pareto --out {front_dir})")
     try:
-        result = ParetoResult.from_dict(json.loads(path.read_text()))
+        result = ParetoResult.from_dict(read_json_file(path))
         ParetoProblem.from_description(result.problem)
-    except (ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError,
+    except (ValueError, TypeError, KeyError, AttributeError, RecursionError,
             ProblemError) as exc:
         raise FrontFileError(f"{path} is not a halftruck front ({type(exc).__name__}: {exc}); "
                              f"run halftruck pareto again") from None
@@ -89,6 +89,7 @@ def verify_front(front_dir: Path, executor, *, levels: int = 8, seed: int = 1,
     front_dir = Path(front_dir)
     with FolderLock(front_dir):
         result = load_front(front_dir)
+        check_model(result.model, executor.model_id, front_dir / FRONT)
         out = check_front(result, executor, levels=levels, seed=seed, popsize=popsize,
                           maxiter=maxiter, polish_evaluations=polish_evaluations,
                           tolerance=tolerance, log=log)

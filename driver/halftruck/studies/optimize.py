@@ -24,22 +24,24 @@ from halftruck.optim.evaluation import Evaluator
 from halftruck.optim.ga import GAAborted, GASettings, make_ga, stalled
 from halftruck.optim.problem import SuspensionProblem
 from halftruck.optim.progress import Progress
-from halftruck.optim.refinement import refine
+from halftruck.optim.refinement import check_budget, refine
 from halftruck.records.results import GARun, OptimizationResult
-from halftruck.standards.road_friendly import RoadFriendlyError, road_friendly_test
+from halftruck.standards.road_friendly import road_friendly_test
 from halftruck.storage.run_folder import Checkpointer, RunFolder, ended, identity, resumable
 
 
 def run_folder(out_dir: Path, problem: SuspensionProblem, settings: GASettings,
-               model: str) -> RunFolder:
-    """The :class:`RunFolder` of this run (settings are resolved here)."""
+               model: str, within: Path | None = None) -> RunFolder:
+    """The :class:`RunFolder` of this run (settings are resolved here); ``within``: the run
+    folder it is made inside (a sweep's, a front's), below which no link is followed."""
     resolved = settings.resolved(problem.suspension, problem.n_var)
-    return RunFolder(out_dir, identity(problem.describe(), asdict(resolved), model))
+    return RunFolder(out_dir, identity(problem.describe(), asdict(resolved), model),
+                     bounds=problem.bound_pairs(), root=within)
 
 
 def optimize(problem: SuspensionProblem, executor, settings: GASettings | None = None, *,
              out_dir: Path | None = None, log=None, progress: bool | None = None,
-             stop_after: int | None = None) -> OptimizationResult:
+             stop_after: int | None = None, within: Path | None = None) -> OptimizationResult:
     """Run the GA (and the refinement) on ``problem``; checkpoint into ``out_dir`` if given.
 
     Parameters
@@ -58,28 +60,35 @@ def optimize(problem: SuspensionProblem, executor, settings: GASettings | None =
         Show the terminal progress line (default: when stderr is a TTY).
     stop_after : int, optional
         Raise KeyboardInterrupt after this many generations of this call (for tests of resume).
+    within : Path, optional
+        The run folder ``out_dir`` lies in (a sweep's, a front's): no symbolic link between
+        the two is followed.
     """
     log = log or (lambda msg: None)
     settings = settings or GASettings()
     settings.check()
     resolved = settings.resolved(problem.suspension, problem.n_var)
-    folder = (run_folder(out_dir, problem, settings, executor.model_id)
+    if resolved.refine:
+        check_budget(resolved.refine_evaluations, problem.n_var)
+    folder = (run_folder(out_dir, problem, settings, executor.model_id, within)
               if out_dir is not None else None)
     return resumable(folder, _label(problem), log, lambda folder, replay: _run(
         problem, executor, resolved, folder, replay, log, progress, stop_after))
 
 
 def annex_verdict(executor, problem: SuspensionProblem, design) -> dict:
-    """Directive 96/53/EC Annex II verdict of ``design`` (six simulations), or its failure;
-    None from an executor that runs no time series (an analytic stand-in)."""
+    """Directive 96/53/EC Annex II verdict of ``design`` (six simulations); None from an
+    executor that runs no time series (an analytic stand-in).
+
+    A test that cannot be run is an error
+    (:class:`~halftruck.standards.road_friendly.RoadFriendlyError`, raised), not a missing
+    verdict: a result without the verdict it promises is not finished.
+    """
     if not executor.runs_traces:
         return None
     if design.error:
         return {"passed": None, "error": f"the design's run failed: {design.error}"}
-    try:
-        return road_friendly_test(executor, problem.to_params(design.x)).verdict()
-    except (RoadFriendlyError, RuntimeError, ArithmeticError) as exc:  # an analysis, not the run
-        return {"passed": None, "error": f"{type(exc).__name__}: {exc}"}
+    return road_friendly_test(executor, problem.to_params(design.x)).verdict()
 
 
 def fresh_statistics(executor, problem: SuspensionProblem, design) -> dict | None:
@@ -167,17 +176,21 @@ def _run(problem, executor, settings, folder, replay, log, progress,
             log(f"{label}: refined road damage {refinement.design.road_damage:.5g} N^4 "
                 f"({refinement.improvement_pct:+.2f} %, {refinement.evaluations} simulations"
                 f"{'' if refinement.accepted else ', not accepted'})")
+        accepted = refinement is not None and refinement.accepted
+        final = refinement.design if accepted else ga_best
+        # The answer and the refinement's start, when they came from a replayed checkpoint,
+        # are simulated again: an altered log line fails here instead of becoming the result.
+        evaluator.recheck([final, ga_best])
+        result = OptimizationResult(message=message, design=final,
+                                    chosen="refinement" if accepted else "ga", ga=ga_run,
+                                    refinement=refinement, **_base(problem, settings, executor),
+                                    road_friendly=annex_verdict(executor, problem, final),
+                                    fresh_realizations=fresh_statistics(executor, problem,
+                                                                        final))
     except GAAborted as aborted:
         raise ended(aborted, bar, save, aborted.error) from None
     except BaseException as exc:  # whatever ended the run, what was simulated is kept
         raise ended(exc, bar, save) from None
-    accepted = refinement is not None and refinement.accepted
-    final = refinement.design if accepted else ga_best
-    result = OptimizationResult(message=message, design=final,
-                                chosen="refinement" if accepted else "ga", ga=ga_run,
-                                refinement=refinement, **_base(problem, settings, executor),
-                                road_friendly=annex_verdict(executor, problem, final),
-                                fresh_realizations=fresh_statistics(executor, problem, final))
     result.wall_time_s = time.monotonic() - t_start
     if folder is not None:
         from halftruck.reports.plots import convergence_figure

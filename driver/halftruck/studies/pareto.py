@@ -44,7 +44,8 @@ def front_folder(out_dir: Path, problem: ParetoProblem, settings: ParetoSettings
                  model: str) -> RunFolder:
     resolved = settings.resolved(problem.n_obj)
     return RunFolder(out_dir, identity(problem.describe(), asdict(resolved), model),
-                     result_name=FRONT, result_type=ParetoResult)
+                     result_name=FRONT, result_type=ParetoResult,
+                     bounds=problem.base.bound_pairs(), command="pareto")
 
 
 def pareto_front(problem: ParetoProblem, executor, settings: ParetoSettings | None = None, *,
@@ -165,6 +166,7 @@ def _run(problem, executor, settings, folder, replay, log, progress, stop_after,
     stalled = hv_stalled(history, settings)
     order = np.argsort(front_f[:, 0], kind="stable")  # scaling is monotone: same order
     front = [evaluator.cache[front_keys[i]] for i in order]
+    evaluator.recheck(front)  # a front resting on a replayed checkpoint is simulated again
     scaled = front_f[order]
     points = [FrontPoint(design=d, objectives=problem.values(d), road_friendly={})
               for d in front]
@@ -231,7 +233,8 @@ def _finish_job(executor, item, log):
         from halftruck.studies.optimize import optimize
 
         base, settings, out = args
-        return optimize(base, executor, settings, out_dir=out, log=log, progress=False)
+        return optimize(base, executor, settings, out_dir=out, log=log, progress=False,
+                        within=out.parent if out is not None else None)
     from halftruck.studies.optimize import annex_verdict
 
     base, designs, picks = args

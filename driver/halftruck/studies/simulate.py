@@ -16,9 +16,10 @@ from halftruck.model.road_spec import check_covers
 from halftruck.records.simulation import SimulationRun
 from halftruck.reports.comfort import comfort_sentence
 
-#: Longest simulated time one run accepts [s] (a day), and most output samples of one run.
+#: Longest simulated time one run accepts [s] (a day), and most values (samples times the
+#: time and every output) one recorded run holds: 160 MB as float64, about 0.4 GB as CSV.
 MAX_DURATION = 86400.0
-MAX_SAMPLES = 10_000_000
+MAX_VALUES = 20_000_000
 
 
 def check_duration(duration: float, what: str) -> None:
@@ -77,9 +78,14 @@ def plan_simulation(params: dict, spec, duration: float | None, interval: float)
     check_duration(duration, "--duration")
     if interval > duration:
         raise UsageError(f"--interval {interval:g} s exceeds --duration {duration:g} s")
-    if duration / interval > MAX_SAMPLES:
-        raise UsageError(f"--interval {interval:g} s gives {duration / interval:.3g} "
-                         f"samples over {duration:g} s; at most {MAX_SAMPLES:.0e}")
+    from halftruck_phys.model import OUTPUTS
+
+    columns = len(OUTPUTS) + 1
+    if duration / interval * columns > MAX_VALUES:
+        raise UsageError(f"--interval {interval:g} s over --duration {duration:g} s records "
+                         f"{duration / interval:.3g} samples of {columns} values; at most "
+                         f"{MAX_VALUES:.0e} values are held: raise --interval to at least "
+                         f"{duration * columns / MAX_VALUES:.3g} s")
     if spec is not None:
         speed = params.get("V", PARAM_BY_NAME["V"].default)
         check_covers(spec, speed * duration, f"{duration:g} s at {speed * 3.6:g} km/h",

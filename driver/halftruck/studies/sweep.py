@@ -10,7 +10,6 @@ Outputs in the sweep folder:
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -22,15 +21,15 @@ from halftruck.model.realizations import DEFAULT_REALIZATIONS, run_realizations
 from halftruck.model.road_spec import parse_road, road_slug
 from halftruck.model.study import initial_setup
 from halftruck.optim.ga import GASettings
-from halftruck.optim.problem import SuspensionProblem
+from halftruck.optim.problem import MAX_S, SuspensionProblem
+from halftruck.optim.refinement import check_budget
 from halftruck.records.results import OptimizationResult
-from halftruck.storage.files import FolderLock, check_output_dir, ensure_output_dir
+from halftruck.storage.files import read_json_file
+from halftruck.storage.output_folder import OutputFolder
 from halftruck.studies.optimize import optimize, run_folder
 
 #: Most points one sweep may hold (the study's grid has 40).
 MAX_POINTS = 2000
-#: Largest allowed static deflection s [m]: far beyond any suspension's travel.
-MAX_S = 10.0
 
 
 def parse_s_grid(text: str) -> list[float]:
@@ -98,10 +97,12 @@ def sweep_problems(suspensions, roads, s_values, bounds=None, base_params=None,
 
 def check_sweep_folder(out: Path, problems, settings: GASettings, model: str) -> None:
     """Refuse, before anything is written, a sweep folder that cannot be written or holds
-    other runs' points."""
-    check_output_dir(out)
+    other runs' points (or another command's results)."""
+    OutputFolder(out, "sweep").check()
     for p in problems:
-        run_folder(point_dir(out, p), p, settings, model).check()
+        if settings.refine:
+            check_budget(settings.refine_evaluations, p.n_var)
+        run_folder(point_dir(out, p), p, settings, model, within=out).check()
 
 
 def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
@@ -114,7 +115,7 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
     """
     from halftruck.reports.sweep_report import write_outputs
 
-    out = ensure_output_dir(Path(out))
+    out = Path(out)
     check_sweep_folder(out, problems, settings, executor.model_id)
     in_process = executor.in_process
     items = [(problem, settings, point_dir(out, problem),
@@ -127,7 +128,7 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
         if not in_process:
             log(f"{finished[0]}/{len(problems)} points done")
 
-    with FolderLock(out):
+    with OutputFolder(out, "sweep"):
         # Longest runs first (the results come back in the sweep's order).
         results = map_tasks(executor, optimize_point, items, on_done=done, log=log, folder=out,
                             cost=lambda item: item[0].duration)
@@ -135,7 +136,7 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
         standards = standards_check(executor, results, problems, log)
         # Finished points never change, so an earlier verification still applies to them.
         verify_path = out / "verify.json"
-        verify = json.loads(verify_path.read_text()) if verify_path.is_file() else None
+        verify = read_json_file(verify_path) if verify_path.is_file() else None
         write_outputs(out, results, initial, verify=verify, standards=standards)
     return results
 
@@ -144,7 +145,8 @@ def optimize_point(executor, item, log) -> OptimizationResult:
     """One sweep point's optimisation in its folder (a job of :func:`run_sweep`)."""
     problem, settings, folder, progress, tag = item
     log(f"{tag} {problem.mode}/{problem.suspension}/{problem.road}/s={problem.s:g}")
-    return optimize(problem, executor, settings, out_dir=folder, log=log, progress=progress)
+    return optimize(problem, executor, settings, out_dir=folder, log=log, progress=progress,
+                    within=folder.parent.parent)
 
 
 #: The road every sweep's optima are also judged on.
@@ -161,7 +163,7 @@ def standards_check(executor, results: list[OptimizationResult], problems,
     stand-in has no FMU)."""
     if not executor.runs_traces:
         return None
-    from halftruck.standards.road_friendly import RoadFriendlyError, road_friendly_tests
+    from halftruck.standards.road_friendly import road_friendly_tests
     from halftruck.studies.speeds import DEFAULT_LENGTH
     from halftruck.reports.sweep_report import best_points
 
@@ -181,11 +183,9 @@ def standards_check(executor, results: list[OptimizationResult], problems,
     # The Annex II test runs at full load under gravity whatever the mode: one per suspension.
     per_suspension = {susp: params for (_, susp), params in initial_params.items()}
     suspensions = sorted(per_suspension)
-    try:
-        tested = road_friendly_tests(executor, [per_suspension[s] for s in suspensions])
-        verdicts = {susp: v.verdict() for susp, v in zip(suspensions, tested)}
-    except RoadFriendlyError as exc:
-        verdicts = dict.fromkeys(suspensions, {"passed": None, "error": str(exc)})
+    # A test that cannot be run stops the sweep (RoadFriendlyError): not "no verdict".
+    tested = road_friendly_tests(executor, [per_suspension[s] for s in suspensions])
+    verdicts = {susp: v.verdict() for susp, v in zip(suspensions, tested)}
     for (mode, susp), params in initial_params.items():
         rows.append({"mode": mode, "suspension": susp, "road": "-",
                      "road_friendly": verdicts[susp],

@@ -10,7 +10,6 @@ one starts over.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +22,8 @@ from halftruck.optim.problem import ProblemError, SuspensionProblem
 from halftruck.optim.refinement import refine
 from halftruck.records.results import OptimizationResult
 from halftruck.records.sweep import SweepRecord
-from halftruck.storage.files import FolderLock, write_json
+from halftruck.storage.files import FolderLock, read_json_file, write_json
+from halftruck.storage.run_folder import check_model
 
 
 class SweepFileError(HalftruckError, ValueError):
@@ -37,12 +37,12 @@ def load_sweep(sweep_dir: Path) -> tuple[list[OptimizationResult], dict]:
         raise SweepFileError(f"{sweep_dir}: no sweep.json (run halftruck sweep --out "
                              f"{sweep_dir})")
     try:
-        record = SweepRecord.from_dict(json.loads(path.read_text()))
+        record = SweepRecord.from_dict(read_json_file(path))
         results = record.points
         for r in results:
             SuspensionProblem.from_description(r.problem)
         initial = record.initial_setup
-    except (ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError,
+    except (ValueError, TypeError, KeyError, AttributeError, RecursionError,
             ProblemError) as exc:
         raise SweepFileError(f"{path} is not a halftruck sweep result ({type(exc).__name__}: "
                              f"{exc}); run the sweep again") from None
@@ -51,10 +51,18 @@ def load_sweep(sweep_dir: Path) -> tuple[list[OptimizationResult], dict]:
     return results, initial
 
 
+#: Largest differential-evolution population per design variable (scipy's default is 15; a
+#: generation of 6 variables at the largest is 6000 simulations) and most generations.
+MAX_POPSIZE = 1000
+MAX_DE_ITERATIONS = 100_000
+
+
 def check_de(seed: int, popsize: int, maxiter: int) -> None:
     """The differential-evolution settings of ``verify`` and ``verify-front``, checked."""
-    if popsize < 1 or maxiter < 1:
-        raise UsageError("--popsize and --maxiter must be >= 1")
+    if not 1 <= popsize <= MAX_POPSIZE:
+        raise UsageError(f"--popsize {popsize} must be in [1, {MAX_POPSIZE}]")
+    if not 1 <= maxiter <= MAX_DE_ITERATIONS:
+        raise UsageError(f"--maxiter {maxiter} must be in [1, {MAX_DE_ITERATIONS}]")
     check_seed(seed, "--seed")
 
 
@@ -98,6 +106,8 @@ def verify_sweep(sweep_dir: Path, executor, *, log=print, **de_kw) -> dict:
     sweep_dir = Path(sweep_dir)
     with FolderLock(sweep_dir):  # a sweep writing the same folder must not race with us
         results, initial = load_sweep(sweep_dir)
+        for r in results:
+            check_model(r.model, executor.model_id, sweep_dir / "sweep.json")
         out = _verify_points(results, executor, log, de_kw)
         write_json(sweep_dir / "verify.json", out)
         write_outputs(sweep_dir, results, initial, verify=out)

@@ -1,0 +1,155 @@
+"""Who owns an output folder: every command that writes a folder records itself there, refuses
+a folder of another command, and holds the folder's lock while it writes.
+
+The record is ``DIR/.halftruck-folder.json`` (``{"format", "command"}``). A folder made before
+folders recorded their command is recognised by the files each command writes
+(:data:`RECORD_FILES`): ``sensitivity --out <a pareto folder>`` is refused instead of replacing
+that folder's ``report.md``. Folders a run makes inside its own (a sweep's ``points``, a
+front's ``single_objective``) are never followed through a symbolic link: a planted link would
+send results, locks and plots elsewhere.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from halftruck.storage.files import (FolderLock, InputReadError, OutputError, atomic_write,
+                                     check_output_dir, ensure_output_dir, read_json_file)
+
+OWNER_FILE = ".halftruck-folder.json"
+OWNER_FORMAT = "halftruck-folder"
+
+#: The file that marks a folder as each command's (the first one it writes).
+RECORD_FILES = {
+    "optimize": ("result.json", "checkpoint.json"),
+    "pareto": ("front.json",),
+    "sweep": ("sweep.json",),
+    "validate": ("metrics.json",),
+    "simulate": ("indices.json",),
+    "speeds": ("speeds.json",),
+    "sensitivity": ("sensitivity.json",),
+    "road-friendly": ("road_friendly.json",),
+    "spectral": ("spectral.json",),
+    "export": ("HOSTING.md",),
+}
+
+
+def folder_owner(path: Path) -> str | None:
+    """The command that owns folder ``path`` (None: a new or unclaimed folder).
+
+    Raises
+    ------
+    OutputError
+        When the owner record is not one (a link, a folder, malformed).
+    """
+    path = Path(path)
+    record = path / OWNER_FILE
+    if os.path.lexists(record):
+        if record.is_symlink() or not record.is_file():
+            raise OutputError(f"{record} is not a regular file; move it away")
+        try:
+            data = read_json_file(record, "", max_bytes=4096)
+        except InputReadError as exc:
+            raise OutputError(f"{exc}; move it away") from None
+        if not (isinstance(data, dict) and data.get("format") == OWNER_FORMAT
+                and data.get("command") in RECORD_FILES):
+            raise OutputError(f"{record} is not a halftruck folder record; move it away")
+        return data["command"]
+    for command, names in RECORD_FILES.items():
+        if any(os.path.lexists(path / n) for n in names):
+            return command
+    return None
+
+
+def check_owner(path: Path, command: str, flag: str = "--out") -> None:
+    """Refuse ``path`` when another command's results are in it (creates nothing)."""
+    path = Path(path)
+    if not path.is_dir():
+        return
+    owner = folder_owner(path)
+    if owner is not None and owner != command:
+        name = f"{flag} {path}" if flag else str(path)
+        raise OutputError(f"{name} holds the results of `halftruck {owner}`; `halftruck "
+                          f"{command}` writes a folder of its own: use another output folder")
+
+
+def check_no_links(root: Path, path: Path) -> None:
+    """Refuse ``path`` when it, or a folder between ``root`` and it, is a symbolic link.
+
+    ``root`` itself may be a link (the user chose it); what a run makes inside it may not.
+    """
+    root, path = Path(root), Path(path)
+    rel = path.relative_to(root)
+    here = root
+    for part in rel.parts:
+        here = here / part
+        if here.is_symlink():
+            raise OutputError(f"{here} is a symbolic link; a run writes only into folders it "
+                              f"made itself (remove the link)")
+
+
+class OutputFolder:
+    """The output folder of one command: checked, claimed and locked.
+
+    Use :meth:`check` before any work (it writes nothing), then ``with folder:`` around the
+    writing: it creates the folder, takes its lock (another run at work there is refused,
+    naming it), checks the owner again under the lock and records the command.
+
+    Parameters
+    ----------
+    path : Path
+    command : str
+        A key of :data:`RECORD_FILES`.
+    flag : str
+        The option that named the folder, for messages.
+    root : Path, optional
+        The run folder this one was made inside (no link is followed below it).
+    """
+
+    def __init__(self, path: Path, command: str, flag: str = "--out", root: Path | None = None):
+        if command not in RECORD_FILES:
+            raise ValueError(f"unknown command {command!r}")
+        if not str(path):
+            raise OutputError(f"{flag}: an empty path; name the output folder")
+        self.path = Path(path)
+        self.command = command
+        self.flag = flag
+        self.root = root
+        self.lock = FolderLock(self.path)
+
+    def check(self) -> None:
+        """Refuse a folder that cannot be written, holds another command's results, is
+        reached through a planted link, or is locked by another run."""
+        if self.root is not None:
+            check_no_links(self.root, self.path)
+        check_output_dir(self.path, self.flag)
+        check_owner(self.path, self.command, self.flag)
+        if not self.lock.held:
+            self.lock.check_free()
+
+    def claim(self) -> None:
+        """Create the folder, take its lock, check it again and record the command."""
+        self.check()
+        ensure_output_dir(self.path, self.flag)
+        if self.root is not None:
+            check_no_links(self.root, self.path)
+        self.lock.acquire()
+        try:
+            check_owner(self.path, self.command, self.flag)
+            if not os.path.lexists(self.path / OWNER_FILE):
+                atomic_write(self.path / OWNER_FILE,
+                             f'{{"format": "{OWNER_FORMAT}", "command": "{self.command}"}}\n')
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def release(self) -> None:
+        self.lock.release()
+
+    def __enter__(self) -> Path:
+        self.claim()
+        return self.path
+
+    def __exit__(self, *exc) -> None:
+        self.release()
