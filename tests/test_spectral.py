@@ -1,7 +1,5 @@
 """Exact spectral figures of linear designs, and ISO 8608 roads that converge to them."""
 
-import math
-
 import numpy as np
 import pytest
 
