@@ -20,10 +20,12 @@ from halftruck.storage.files import (FolderLock, InputReadError, OutputError, at
 OWNER_FILE = ".halftruck-folder.json"
 OWNER_FORMAT = "halftruck-folder"
 
-#: The file that marks a folder as each command's (the first one it writes).
+#: The record file that marks an older folder (one without the owner record) as each
+#: command's. A lone ``checkpoint.json`` names no command (optimize and pareto both write
+#: one): its identity decides.
 RECORD_FILES = {
-    "optimize": ("result.json", "checkpoint.json"),
     "pareto": ("front.json",),
+    "optimize": ("result.json",),
     "sweep": ("sweep.json",),
     "validate": ("metrics.json",),
     "simulate": ("indices.json",),
