@@ -109,21 +109,49 @@ def test_workers_die_with_their_parent_and_free_the_point_locks(fmu_path, tmp_pa
         FolderLock(point).check_free()  # an immediate rerun is not "in use by another run"
 
 
+def _state(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            text = fh.read()
+    except OSError:
+        return "?"
+    return text[text.rfind(")") + 2:].split()[0]
+
+
+def _stop_while_running(pid: int) -> None:
+    """SIGSTOP ``pid`` at a moment it is running, so in the middle of a chunk of runs: an idle
+    worker that is stopped holds nothing (the healthy one takes the work) and hangs nothing."""
+    deadline = time.monotonic() + 30
+    while _state(pid) != "R" and time.monotonic() < deadline:
+        time.sleep(0.0005)
+    os.kill(pid, signal.SIGSTOP)
+
+
 def _stop_a_worker(fmu_path, tmp_path, env=None, signals=()):
-    """An optimisation on 2 workers, one of them stopped (SIGSTOP) once the run checkpointed,
-    then ``signals`` to the command a second apart: ``(exit code, seconds it took to end,
-    output, workers, run folder)``."""
+    """An optimisation on 2 workers, one of them stopped (SIGSTOP) in the middle of its work
+    once the run checkpointed, then ``signals`` to the command a second apart: ``(exit code,
+    seconds it took to end, output, workers, run folder)``."""
     out = tmp_path / "opt"
     proc = _start([*OPTIMIZE, "--fmu", fmu_path, "--out", out], tmp_path, env=env)
     try:
         workers = _workers(proc, 2)
         _wait_for(lambda: (out / "checkpoint.json").exists(), 120, "the first checkpoint")
-        os.kill(workers[0], signal.SIGSTOP)
-        for sig in signals:
-            time.sleep(1.0)
-            proc.send_signal(sig)
-        t0 = time.monotonic()
-        code = proc.wait(timeout=60)
+        for attempt in range(3):
+            _stop_while_running(workers[0])
+            for sig in signals:
+                time.sleep(1.0)
+                proc.send_signal(sig)
+            t0 = time.monotonic()
+            try:
+                code = proc.wait(timeout=40)
+                break
+            except subprocess.TimeoutExpired:
+                # Stopped between two chunks it held nothing, and the run went on on the
+                # other worker (no hang): let it go and stop it again.
+                os.kill(workers[0], signal.SIGCONT)
+        else:
+            raise AssertionError("the run never ended with a stopped worker:\n"
+                                 + _output(proc)[-2000:])
         elapsed = time.monotonic() - t0
     finally:
         if proc.poll() is None:
