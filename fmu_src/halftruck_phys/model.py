@@ -139,6 +139,9 @@ class DivergenceError(ModelError):
     that is the design's own (a study counts the design infeasible); every other failure is
     the set-up's or the host's."""
 
+    #: The FMU's ``error_code`` for it: the slave sets it, a host reads it (one home for both).
+    error_code = 4
+
 
 class HalfTruckModel:
     """One half-truck run.

@@ -33,9 +33,9 @@ import time
 from pathlib import Path
 
 from halftruck.core import interrupt
-from halftruck.execution.executors import (STOP_GRACE, ExecutorError, LocalExecutor, chunks,
-                                           env_seconds, gather_tasks, run_task, serial_tasks,
-                                           timed)
+from halftruck.execution.executors import (ExecutorError, LocalExecutor, chunks, env_seconds,
+                                           gather_tasks, run_task, serial_tasks, timed,
+                                           wait_batch)
 
 try:
     import distributed
@@ -216,22 +216,14 @@ class _WorkerWatch:
                                 f"run the command again to resume)")
 
 
-def _wait_batch(futures: list, watch, poll: float = 0.2) -> None:
-    """Wait for a batch's futures, boundedly (the Dask side of
-    :func:`~halftruck.execution.executors.wait_batch`)."""
-    stop_since = None
-    while True:
-        try:
-            with _cluster_errors("this batch"):
-                distributed.wait(futures, timeout=poll)
-            return
-        except TimeoutError:
-            pass
-        watch()
-        if interrupt.STOP.is_set():
-            stop_since = stop_since or time.monotonic()
-            if time.monotonic() - stop_since > STOP_GRACE:
-                raise KeyboardInterrupt
+def _all_done(futures: list, timeout: float) -> bool:
+    """distributed's wait for :func:`~halftruck.execution.executors.wait_batch`."""
+    try:
+        with _cluster_errors("this batch"):
+            distributed.wait(futures, timeout=timeout)
+        return True
+    except TimeoutError:
+        return False
 
 
 def _wait_some(pending: set, timeout: float):
@@ -328,7 +320,7 @@ class DaskExecutor:
         futures = [self.client.submit(_batch, self.model_id, method, c, *extra, pure=False)
                    for c in chunks(items, self.workers)]
         try:
-            _wait_batch(futures, _WorkerWatch(self.client))
+            wait_batch(futures, _WorkerWatch(self.client), all_done=_all_done)
         except BaseException:
             self.client.cancel(futures)
             raise

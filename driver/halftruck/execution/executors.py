@@ -433,16 +433,18 @@ class StallWatch:
                             f"(what finished is kept: run the command again to resume)")
 
 
-def wait_batch(futures: list, watch: Callable | None, poll: float = 0.2) -> None:
+def _all_done(futures: list, timeout: float) -> bool:
+    return not wait(futures, timeout=timeout)[1]
+
+
+def wait_batch(futures: list, watch: Callable | None, poll: float = 0.2,
+               all_done: Callable = _all_done) -> None:
     """Wait for every future of a batch, boundedly: ``watch()`` raises for stalled workers,
     and a stop request (Ctrl-C, SIGTERM) ends the wait after :data:`STOP_GRACE` with
-    KeyboardInterrupt (a second signal at once: the handler raises)."""
-    pending = set(futures)
+    KeyboardInterrupt (a second signal at once: the handler raises). ``all_done(futures,
+    timeout)`` is the futures' own library's wait (True once every one is done)."""
     stop_since = None
-    while pending:
-        _, pending = wait(pending, timeout=poll, return_when=FIRST_COMPLETED)
-        if not pending:
-            return
+    while not all_done(futures, poll):
         if watch is not None:
             watch()
         if interrupt.STOP.is_set():

@@ -24,17 +24,13 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True,
                        fmi2ValueReference)
 
-from halftruck_phys.model import INDEX_NAMES
+from halftruck_phys.model import INDEX_NAMES, DivergenceError
 
 from halftruck.core.errors import HalftruckError, SimulationFailure
 from halftruck.records.simulation import SimulationRun
 from halftruck.storage.inputs import with_local_files
 
 LOG_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
-
-
-#: The slave's ``error_code`` when the state diverged: the parameters' own failure.
-ERROR_DIVERGED = 4
 
 
 class FmuRunError(SimulationFailure, RuntimeError):
@@ -391,7 +387,8 @@ class FmuRunner:
             if "KeyboardInterrupt" in reason:  # the host's Ctrl-C, caught inside the slave
                 raise KeyboardInterrupt from None
             raise FmuRunError(f"{exc} Reason: {reason}",
-                              diverged=self._error_code() == ERROR_DIVERGED) from None
+                              diverged=self._error_code() == DivergenceError.error_code
+                              ) from None
         except OSError as exc:  # this process's copy of a by-value input cannot be written
             raise FmuRunError(f"an input file cannot be made here: {exc.strerror or exc}"
                               ) from None

@@ -72,17 +72,9 @@ class Evaluator:
             fresh = [k for k in todo if k not in self._replay]
             if fresh:
                 interrupt.check()  # before a batch is a safe point (no FMU call under way)
-                # One batch of every design's realisations; a design's indices are their
-                # means (one realisation on a deterministic road: its own indices).
-                runs = [self.problem.runs(todo[k]) for k in fresh]
-                outcomes = self.executor.map_runs([r for rs in runs for r in rs],
-                                                  self.problem.duration)
-                start = 0
-                for k, rs in zip(fresh, runs):
-                    summary, error = summarize(outcomes[start:start + len(rs)])
-                    start += len(rs)
+                for k, (indices, error) in zip(fresh, self._simulate([todo[k] for k in fresh])):
                     self._replay[k] = {"x": [float(v) for v in todo[k]], "error": error,
-                                       "indices": means(summary) if summary else None}
+                                       "indices": indices}
                     self.fresh.append(self._replay[k])
             for k, x in todo.items():
                 outcome = self._replay.pop(k)
@@ -96,13 +88,25 @@ class Evaluator:
             self.simulations += len(todo)
         return [self.cache[self.key(x)] for x in xs]
 
-    def recheck(self, designs) -> int:
+    def _simulate(self, xs) -> list[tuple[dict | None, str]]:
+        """``(indices or None, error)`` of each design of ``xs``, in one batch of every design's
+        realisations; a design's indices are their means (one realisation on a deterministic
+        road: its own indices)."""
+        runs = [self.problem.runs(x) for x in xs]
+        outcomes = self.executor.map_runs([r for rs in runs for r in rs], self.problem.duration)
+        out, start = [], 0
+        for rs in runs:
+            summary, error = summarize(outcomes[start:start + len(rs)])
+            start += len(rs)
+            out.append((means(summary) if summary else None, error))
+        return out
+
+    def recheck(self, designs) -> None:
         """Simulate again those of ``designs`` answered from a replayed log, and compare.
 
         A checkpoint is data on disk: the answer of a resumed run must not rest on it
         unchecked. Runs are deterministic (same FMU, same parameters, same numbers on every
         host), so a logged outcome that its re-simulation does not reproduce was altered.
-        Returns the number of designs simulated again.
 
         Raises
         ------
@@ -112,20 +116,14 @@ class Evaluator:
         todo = {self.key(d.x): d for d in designs if d is not None}
         todo = {k: d for k, d in todo.items() if k in self._replayed}
         if not todo:
-            return 0
-        runs = [self.problem.runs(d.x) for d in todo.values()]
-        outcomes = self.executor.map_runs([r for rs in runs for r in rs], self.problem.duration)
-        start = 0
-        for d, rs in zip(todo.values(), runs):
-            summary, error = summarize(outcomes[start:start + len(rs)])
-            start += len(rs)
-            why = _mismatch(self.cache[self.key(d.x)], means(summary) if summary else None,
-                            error)
+            return
+        for (k, d), (indices, error) in zip(todo.items(),
+                                            self._simulate([d.x for d in todo.values()])):
+            why = _mismatch(self.cache[k], indices, error)
             if why is not None:
                 raise RunFolderError(f"the checkpoint's outcome of design {list(d.x)} is not "
                                      f"what simulating it gives ({why}): the checkpoint was "
                                      f"altered; remove it to start afresh")
-        return len(todo)
 
     def log_for_checkpoint(self) -> list[dict]:
         """Every outcome known, in evaluation order (replayed ones not yet asked for last)."""

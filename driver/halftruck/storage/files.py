@@ -81,22 +81,19 @@ def read_input_text(path: Path, what: str, max_bytes: int = MAX_INPUT_BYTES) -> 
         raise InputReadError(f"{name}: not UTF-8 text (byte {exc.start})") from None
 
 
-def parse_json_text(text: str, what: str):
-    """JSON data of ``text``; InputReadError naming ``what`` for invalid or absurdly nested
-    JSON (the parser's recursion limit is an error of the file, not a traceback)."""
+def read_json_file(path: Path, what: str = "", max_bytes: int = MAX_INPUT_BYTES):
+    """The JSON data of the regular file ``path`` (see :func:`read_input_text`);
+    InputReadError for invalid or absurdly nested JSON (the parser's recursion limit is an
+    error of the file, not a traceback)."""
+    text = read_input_text(path, what, max_bytes)
+    name = f"{what} {path}" if what else str(path)
     try:
         return json.loads(text)
     except ValueError as exc:
-        raise InputReadError(f"{what}: not valid JSON (line {getattr(exc, 'lineno', '?')})"
+        raise InputReadError(f"{name}: not valid JSON (line {getattr(exc, 'lineno', '?')})"
                              ) from None
     except RecursionError:
-        raise InputReadError(f"{what}: nested too deeply to be a halftruck record") from None
-
-
-def read_json_file(path: Path, what: str = "", max_bytes: int = MAX_INPUT_BYTES):
-    """The JSON data of the regular file ``path`` (see :func:`read_input_text`)."""
-    return parse_json_text(read_input_text(path, what, max_bytes),
-                           f"{what} {path}" if what else str(path))
+        raise InputReadError(f"{name}: nested too deeply to be a halftruck record") from None
 
 
 def atomic_write(path: Path, data: bytes | str) -> None:

@@ -11,6 +11,7 @@ send results, locks and plots elsewhere.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -140,8 +141,8 @@ class OutputFolder:
         try:
             check_owner(self.path, self.command, self.flag)
             if not os.path.lexists(self.path / OWNER_FILE):
-                atomic_write(self.path / OWNER_FILE,
-                             f'{{"format": "{OWNER_FORMAT}", "command": "{self.command}"}}\n')
+                atomic_write(self.path / OWNER_FILE, json.dumps(
+                    {"format": OWNER_FORMAT, "command": self.command}) + "\n")
         except BaseException:
             self.lock.release()
             raise

@@ -67,9 +67,9 @@ class RunFolder:
     :class:`~halftruck.records.front.ParetoResult` for ``pareto``.
     """
 
-    def __init__(self, path: Path, ident: dict, result_name: str = RESULT,
-                 result_type=OptimizationResult, bounds: list | None = None,
-                 command: str = "optimize", root: Path | None = None, flag: str = ""):
+    def __init__(self, path: Path, ident: dict, *, bounds: list, result_name: str = RESULT,
+                 result_type=OptimizationResult, command: str = "optimize",
+                 root: Path | None = None):
         self.path = Path(path)
         self.ident = ident
         #: ``[low, high]`` of each design variable in the order of a logged ``x``.
@@ -77,7 +77,7 @@ class RunFolder:
         self.result_name = result_name
         self.result_type = result_type
         #: Owner record and lock (``root``: the run folder this one was made inside).
-        self.folder = OutputFolder(self.path, command, flag=flag, root=root)
+        self.folder = OutputFolder(self.path, command, flag="", root=root)
         self.lock = self.folder.lock
 
     # -- checks before any work ----------------------------------------------------------------
@@ -141,8 +141,7 @@ class RunFolder:
         if header.get("identity") != self.ident:
             raise RunFolderError(f"{path} belongs to a different run (problem, GA settings or "
                                  f"FMU differ); use another output folder")
-        bounds = self.bounds or [[-math.inf, math.inf]] * len(self.ident["problem"]["bounds"])
-        why = invalid_log(log, bounds)
+        why = invalid_log(log, self.bounds)
         if why is not None:
             raise RunFolderError(f"{path}: {why}; the log is not this run's (was it edited?): "
                                  f"remove it to start afresh")
@@ -291,7 +290,7 @@ def invalid_log(log: list, bounds: list) -> str | None:
             return f"{where}: x is not {len(bounds)} finite numbers"
         for v, (lo, hi) in zip(x, bounds):
             slack = _BOUND_SLACK * max(abs(lo), abs(hi), 1.0)
-            if not lo - slack <= v <= hi + slack:  # inf slack: no bounds given
+            if not lo - slack <= v <= hi + slack:
                 return f"{where}: x = {v:.6g} lies outside its bounds [{lo:g}, {hi:g}]"
         key = tuple(float(v).hex() for v in x)  # -0.0 and 0.0 are two designs to the evaluator
         if key in seen:

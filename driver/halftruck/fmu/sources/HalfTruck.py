@@ -26,7 +26,7 @@ ERROR_OK = 0
 ERROR_PARAMETER = 1
 ERROR_STEP = 2
 ERROR_INTERNAL = 3
-ERROR_DIVERGED = 4  # the state became non-finite: the parameters' own failure, not the host's
+# 4: the state diverged (_phys.DivergenceError.error_code, where the driver reads it too)
 
 #: Relative slack when comparing the host's communication time with the model's own.
 _TIME_SLACK = 1e-9
@@ -179,7 +179,7 @@ class HalfTruck(Fmi2Slave):
             action(*args)
             return True
         except _phys.DivergenceError as exc:
-            self._fail(ERROR_DIVERGED, str(exc))
+            self._fail(_phys.DivergenceError.error_code, str(exc))
         except _phys.ModelError as exc:
             self._fail(code, str(exc))
         except Exception as exc:  # noqa: BLE001 - nothing may escape into pythonfmu
