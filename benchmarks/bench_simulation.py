@@ -106,7 +106,8 @@ def main() -> int:
         work = K.work_arrays()
 
         def kernel_only():
-            K.integrate(np.zeros(K.N_STATE), pts, m._pvec, road, np.zeros(K.N_PEAKS), work)
+            K.integrate(np.zeros(K.N_STATE), pts, m._pvec, road, np.zeros(K.N_PEAKS), work,
+                        m._trace, K.recorder())
 
         fresh = iter(range(1, 10**9))
 

@@ -242,7 +242,8 @@ def test_compiled_and_plain_python_kernels_give_the_same_numbers():
             "from halftruck_phys.parameters import TABLE4_NONLINEAR as T;"
             "out = {};"
             "cases = [{'road': r} for r in (1, 2, 3, 4)] + [{'road': 4, 'iso_class': 6,"
-            " 'road_seed': 7, 'V': 25.0, 'gravity': True}];"
+            " 'road_seed': 7, 'V': 25.0, 'gravity': True}, {'road': 1, 'y_r': 0.0, 'gravity': True,"
+            " 'y_s0': -0.02, 'decay_interval': 0.002, 'decay_start': 0.1}];"
             "exec('for i, c in enumerate(cases):\\n m = HalfTruckModel(); m.update({**T, **c});"
             " m.initialize(0, 2.0); m.advance(2.0); out[i] = {k: float(v) for k, v in"
             " m.outputs().items()}');"
@@ -258,6 +259,7 @@ def test_compiled_and_plain_python_kernels_give_the_same_numbers():
     assert plain["backend"] == "python" and plain["numpy"] is False
     assert jit["out"] == plain["out"]  # bit-identical
     assert jit["out"]["4"]["liftoff_r"] > 0  # the unilateral tyre's branch ran too
+    assert jit["out"]["5"]["decay_peaks"] >= 2  # and the free-decay analysis
 
 
 def test_allowed_ranges_print_as_they_are():

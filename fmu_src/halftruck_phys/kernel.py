@@ -363,8 +363,62 @@ def fill_step_grid(t0, t_end, start, h, k_first, k_last, inner, n_inner, slack, 
     return n
 
 
+@kernel(inline=True)
+def _held(p):
+    """The parameter vector as a tuple: the compiler then keeps its values in registers instead
+    of reloading them after every store into a state array (which it cannot prove is not
+    ``p``)."""
+    return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11],
+            p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22],
+            p[23], p[24], p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[32], p[33],
+            p[34], p[35], p[36], p[37], p[38], p[39], p[40], p[41], p[42], p[43], p[44],
+            p[45], p[46])
+
+
+@kernel(inline=True)
+def _stage(s, h, k, tmp):
+    """``tmp = s + h k`` on the states :func:`derivatives` reads (the motion, the Wk filter and
+    E_w); the quadratures, which nothing reads, are left as they are."""
+    for j in range(8):
+        tmp[j] = s[j] + h * k[j]
+    for j in range(S_WK, S_EW + 1):
+        tmp[j] = s[j] + h * k[j]
+
+
+#: Layout of the decay-trace recorder vector of :func:`integrate`: the time [s] of the next
+#: sample (inf: no trace), the sampling interval [s], the samples taken, the level [m] the
+#: trace is taken about, the time of sample 0 [s] and the slack [s] of a step end that is the
+#: sample's time.
+RC_NEXT, RC_INTERVAL, RC_COUNT, RC_LEVEL, RC_START, RC_SLACK = range(6)
+N_RECORDER = 6
+
+
+def recorder(interval: float = 0.0, level: float = 0.0, start: float = 0.0):
+    """A recorder vector for :func:`integrate`; ``interval`` 0: records nothing."""
+    v = [math.inf if interval == 0.0 else start, interval, 0.0, level, start, 1e-9 * interval]
+    return _jit.array(v)
+
+
+@kernel(inline=True)
+def decay_sample(s, p, level):
+    """The body's displacement directly above the rear axle, ``y_s - a2 theta``, about
+    ``level`` [m]: the trace of the Annex II test (:mod:`halftruck_phys.decay`)."""
+    return s[0] - p[P_A2] * s[1] - level
+
+
+@kernel(inline=True)
+def _record(t, s, p, trace, rec):
+    """Take the trace's sample at step end ``t`` when ``t`` is the next sample's time."""
+    if t >= rec[RC_NEXT] - rec[RC_SLACK]:
+        c = int(rec[RC_COUNT])
+        if c < len(trace):
+            trace[c] = decay_sample(s, p, rec[RC_LEVEL])
+            rec[RC_COUNT] = c + 1
+            rec[RC_NEXT] = rec[RC_START] + (c + 1) * rec[RC_INTERVAL]
+
+
 @kernel
-def integrate(s, boundaries, p, road, peaks, work):
+def integrate(s, boundaries, p, road, peaks, work, trace, rec):
     """Advance ``s`` in place by classical RK4 steps between consecutive ``boundaries`` [s].
 
     ``road`` is the flat table of road inputs at :func:`stage_times` (four entries a row): row
@@ -372,6 +426,9 @@ def integrate(s, boundaries, p, road, peaks, work):
     is the scratch of :func:`work_arrays`. ``peaks`` is updated at the end
     of every step, and ``peaks[PK_A_LAST]`` receives the acceleration at the final state (with a
     single boundary: at the given state, which is how callers evaluate it without stepping).
+    ``trace`` receives :func:`decay_sample` at every step end that is a sample time of the
+    :func:`recorder` ``rec`` (sample times must be step boundaries: the model puts them on the
+    step grid), while it has room.
 
     Returns
     -------
@@ -381,6 +438,7 @@ def integrate(s, boundaries, p, road, peaks, work):
     """
     n_steps = len(boundaries) - 1
     k1, k2, k3, k4, tmp = work
+    p = _held(p)
     n = N_STATE
     # The slope at the end of one step is the first stage of the next (FSAL), and it also
     # gives the end-of-step acceleration for the peaks: four evaluations per step, not five.
@@ -391,14 +449,13 @@ def integrate(s, boundaries, p, road, peaks, work):
         half = 0.5 * h
         sixth = h / 6.0
         r = 2 * i
-        for j in range(n):
-            tmp[j] = s[j] + half * k1[j]
+        # The stages need only the states the derivatives read (motion, Wk filter, E_w); the
+        # quadratures enter the final combination alone.
+        _stage(s, half, k1, tmp)
         derivatives(tmp, p, road, r + 1, k2)
-        for j in range(n):
-            tmp[j] = s[j] + half * k2[j]
+        _stage(s, half, k2, tmp)
         derivatives(tmp, p, road, r + 1, k3)
-        for j in range(n):
-            tmp[j] = s[j] + h * k3[j]
+        _stage(s, h, k3, tmp)
         derivatives(tmp, p, road, r + 2, k4)
         finite = True
         for j in range(n):
@@ -411,6 +468,7 @@ def integrate(s, boundaries, p, road, peaks, work):
             s[j] = tmp[j]
         a_end = derivatives(s, p, road, r + 2, k1)
         _update_peaks(s, p, a_end, peaks)
+        _record(boundaries[i + 1], s, p, trace, rec)
         peaks[PK_A_LAST] = a_end
         qf1, qr1 = relative_contact_loads(s, p, road, r + 2)
         peaks[PK_LIFT_F] += _negative_time(h, qf, qf1)

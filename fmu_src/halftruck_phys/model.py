@@ -11,6 +11,7 @@ import math
 from collections import OrderedDict
 
 from . import _jit
+from . import decay as D
 from . import kernel as K
 from .parameters import (ROAD_PROFILE, SAMPLED_ROADS, ParameterError, coerce_parameter,
                          defaults, validate)
@@ -59,6 +60,17 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "liftoff_f": ("1", "fraction of [0, t] the front tyre is off the road (preloaded mode; paper "
                        "mode: the fraction its linear tyre pulls on the road, P_f < 0)"),
     "liftoff_r": ("1", "fraction of [0, t] the rear tyre is off the road (as liftoff_f)"),
+    "decay_frequency": ("Hz", "Directive 96/53/EC Annex II: frequency of the free decay of the "
+                              "body above the rear axle, (n - 1) / (t_n - t_1) over its n "
+                              "compression peaks since decay_start (0 with fewer than two; 0 "
+                              "without a trace, decay_interval = 0)"),
+    "decay_damping": ("1", "Annex II damping ratio D = ln(A1/A2) / (2 pi), the decrement fitted "
+                           "by least squares to all compression peaks (inf with fewer than two: "
+                           "no oscillation; 0 without a trace)"),
+    "decay_damping_ratio": ("1", "viscous damping ratio of the same decrement, "
+                                 "delta / sqrt(4 pi^2 + delta^2) (1 with fewer than two peaks; "
+                                 "0 without a trace)"),
+    "decay_peaks": ("1", "number of compression peaks behind the decay_* figures"),
 }
 
 INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r",
@@ -67,9 +79,18 @@ INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "
 
 _INDEX_SET = frozenset(INDEX_NAMES)
 
+#: The Annex II free-decay outputs (:mod:`halftruck_phys.decay`): figures of the recorded trace
+#: so far, worth reading only in a run with ``decay_interval > 0``.
+DECAY_NAMES = ("decay_frequency", "decay_damping", "decay_damping_ratio", "decay_peaks")
+_DECAY_SET = frozenset(DECAY_NAMES)
+_NO_DECAY = dict.fromkeys(DECAY_NAMES, 0.0)
+
 #: Most random-road samples one run holds (80 MB as float64): 500 km of road on the default
 #: 5-cm grid, two hours at 70 m/s.
 MAX_ROAD_SAMPLES = 10_000_000
+
+#: Most samples of a free-decay trace (80 MB): a week at the Annex's 2-ms interval.
+MAX_DECAY_SAMPLES = 10_000_000
 
 #: Most solver steps integrated in one piece (9 plan floats each: about 9 MB); a longer
 #: communication step is cut into pieces of this many steps (see HalfTruckModel.advance).
@@ -174,6 +195,8 @@ class HalfTruckModel:
         self._work = K.work_arrays()
         self._signal_values = _jit.zeros(len(K.SIGNAL_NAMES))
         self._kind = 1
+        self._rec = K.recorder()
+        self._trace = _NO_SAMPLES
         # outputs(), signals(), indices() and the road input at the current state, until the
         # state changes
         self._forget()
@@ -233,6 +256,7 @@ class HalfTruckModel:
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.state[i] = float(p[name])
         self.peaks = _jit.zeros(K.N_PEAKS)
+        self._start_trace()
         self._forget()
         start = self.signals()  # kept: a host reading the outputs at the start pays nothing
         self.peaks[K.PK_AS] = abs(start["a_s"])
@@ -241,7 +265,37 @@ class HalfTruckModel:
         self.initialized = True
 
     def _forget(self) -> None:
-        self._outputs = self._signals = self._indices = self._road_now = None
+        self._outputs = self._signals = self._indices = self._road_now = self._decay = None
+
+    def _start_trace(self) -> None:
+        """A fresh recorder and trace, its first sample the state at the start time."""
+        p = self.params
+        interval = float(p["decay_interval"])
+        self._rec = K.recorder(interval, float(p["decay_level"]), self.start_time)
+        self._trace = _NO_SAMPLES
+        if interval > 0.0:
+            horizon = self.stop_time if self.stop_time is not None else self.start_time + 10.0
+            self._ensure_trace(horizon)
+            self._trace[0] = K.decay_sample(self.state, self._pvec, float(p["decay_level"]))
+            self._rec[K.RC_COUNT] = 1.0
+            self._rec[K.RC_NEXT] = self.start_time + interval
+
+    def _ensure_trace(self, t_end: float) -> None:
+        """Room in the trace for every sample up to ``t_end`` [s]."""
+        interval = self._rec[K.RC_INTERVAL]
+        if interval == 0.0:
+            return
+        needed = math.floor((t_end - self.start_time) / interval + _GRID_SLACK) + 2
+        if needed > MAX_DECAY_SAMPLES:
+            raise ModelError(f"the free-decay trace to t = {t_end:g} s needs {needed} samples "
+                             f"(decay_interval = {interval:g} s); at most {MAX_DECAY_SAMPLES} "
+                             f"are held: shorten the run or raise decay_interval")
+        if len(self._trace) < needed:
+            count = int(self._rec[K.RC_COUNT])
+            # Grow geometrically: an open-ended run (no stop time) reallocates rarely.
+            grown = _jit.zeros(min(max(needed, 2 * len(self._trace)), MAX_DECAY_SAMPLES))
+            grown[:count] = self._trace[:count]
+            self._trace = grown
 
     def _road_at(self, t):
         return road_table(self._kind, self._rp, self._samples, t)
@@ -314,6 +368,7 @@ class HalfTruckModel:
         """One piece of :meth:`advance`, at most :data:`MAX_PLAN_STEPS` solver steps."""
         if self._kind in SAMPLED_ROADS:
             self._ensure_road(t_end)
+        self._ensure_trace(t_end)
         self._forget()
         if 9.0 * (t_end - self.time) / self.params["solver_step"] < PLAN_CACHE_MIN:
             plan = self._plan(t_end)  # a short step: its plan is cheaper to build than to keep
@@ -322,7 +377,8 @@ class HalfTruckModel:
                    self.start_time, self.params["solver_step"])
             plan = _cached_plan(key, self._samples, lambda: self._plan(t_end))
         for seg, road in plan:
-            done = K.integrate(self.state, seg, self._pvec, road, self.peaks, self._work)
+            done = K.integrate(self.state, seg, self._pvec, road, self.peaks, self._work,
+                               self._trace, self._rec)
             if done < len(seg) - 1:
                 self.time = float(seg[done])
                 raise DivergenceError(
@@ -358,7 +414,9 @@ class HalfTruckModel:
         """Every output of :data:`OUTPUTS` at the current time (computed once per state)."""
         if self._outputs is None:
             signals, indices = self.signals(), self.indices()
-            self._outputs = {name: signals[name] if name in signals else indices[name]
+            decay = self.decay()
+            self._outputs = {name: signals[name] if name in signals else
+                             indices[name] if name in indices else decay[name]
                              for name in OUTPUTS}
         return self._outputs
 
@@ -367,6 +425,8 @@ class HalfTruckModel:
         kernel call."""
         if name in _INDEX_SET:
             return self.indices()[name]
+        if name in _DECAY_SET:
+            return self.decay()[name]
         return self.signals()[name]
 
     def signals(self) -> dict[str, float]:
@@ -382,6 +442,22 @@ class HalfTruckModel:
         if self._indices is None:
             self._indices = self._compute_indices()
         return self._indices
+
+    def decay(self) -> dict[str, float]:
+        """The :data:`DECAY_NAMES` of the trace recorded so far (zeros without a trace)."""
+        if self._decay is None:
+            interval = self._rec[K.RC_INTERVAL]
+            if interval == 0.0:
+                self._decay = _NO_DECAY
+            else:
+                found = D.decay_test(self._trace, int(self._rec[K.RC_COUNT]), self.start_time,
+                                     interval, float(self.params["decay_start"]))
+                self._decay = {f"decay_{k}": v for k, v in found.items()}
+        return self._decay
+
+    def trace(self) -> list[float]:
+        """The free-decay trace recorded so far [m] (empty without one)."""
+        return _jit.tolist(self._trace[:int(self._rec[K.RC_COUNT])])
 
     def _compute_indices(self) -> dict[str, float]:
         s = self.state
@@ -426,6 +502,8 @@ class HalfTruckModel:
             "peaks": _jit.tolist(self.peaks),
             "initialized": self.initialized,
             "road_samples": len(self._samples),
+            "decay_trace": self.trace(),
+            "decay_recorder": _jit.tolist(self._rec),
         }
 
     def set_snapshot(self, snap: dict) -> None:
@@ -445,4 +523,12 @@ class HalfTruckModel:
         self.time = float(snap["time"])
         self.state = _jit.array(snap["state"])
         self.peaks = _jit.array(snap["peaks"])
+        if snap["initialized"]:
+            self._rec = _jit.array(snap["decay_recorder"])
+            recorded = snap["decay_trace"]
+            if recorded:
+                self._trace = _jit.zeros(len(recorded))
+                self._trace[:len(recorded)] = _jit.array(recorded)
+                self._ensure_trace(self.stop_time if self.stop_time is not None
+                                   else self.time + 10.0)
         self._forget()

@@ -244,6 +244,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("theta0", 0.0, "rad", "initial pitch", lower=-0.5, upper=0.5),
     ParamSpec("y_uf0", 0.0, "m", "initial front unsprung displacement", lower=-1.0, upper=1.0),
     ParamSpec("y_ur0", 0.0, "m", "initial rear unsprung displacement", lower=-1.0, upper=1.0),
+    # Annex II free-decay trace (halftruck_phys.decay): recorded in the kernel as the run
+    # advances, analysed when the decay_* outputs are read
+    ParamSpec("decay_interval", 0.0, "s", "sampling interval of the free-decay trace (the body "
+              "above the rear axle, y_s - a2*theta - decay_level) behind the decay_* outputs; "
+              "a whole multiple of solver_step; 0: no trace", lower=0.0, upper=1.0),
+    ParamSpec("decay_start", 0.0, "s", "start of the analysed part of the free-decay trace",
+              lower=0.0, upper=1e6),
+    ParamSpec("decay_level", 0.0, "m", "final static level of the body above the rear axle, "
+              "about which the free-decay trace oscillates", lower=-1.0, upper=1.0),
     # Solver
     ParamSpec("solver_step", 1e-3, "s", "largest internal fixed step of the RK4 integrator",
               lower=1e-6, upper=0.01),
@@ -315,6 +324,13 @@ def validate(values: dict, ranges: bool = True) -> list[str]:
     if road == ROAD_PROFILE and not str(values.get("road_file", "")).strip():
         problems.append("road = 5 (profile) needs road_file, the CSV of distance [m], "
                         "elevation [m]")
+    interval = values.get("decay_interval", 0.0)
+    if interval:
+        steps = interval / values.get("solver_step", 1e-3)
+        if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * steps:
+            problems.append(f"decay_interval = {interval:g} s must be a whole multiple of "
+                            f"solver_step = {values.get('solver_step', 1e-3):g} s (the trace is "
+                            f"sampled at step ends)")
     if values.get("gravity"):
         for k_lin, k_cub, axle in (("k1", "k2", "front"), ("k3", "k4", "rear")):
             if values.get(k_lin, 1.0) == 0.0 and values.get(k_cub, 1.0) == 0.0:

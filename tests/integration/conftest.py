@@ -53,6 +53,32 @@ def runner(fmu_path, cache_dir):
     r.close()
 
 
+class _RunnerExecutor:
+    """The session's runner as an executor (runs and traces in this process)."""
+
+    runs_traces = True
+
+    def __init__(self, runner):
+        self.runner = runner
+        self.model_id = runner.sha256
+
+    def map_runs(self, runs, stop_time):
+        return [(self.runner.run(p, stop_time, outputs=()).indices, "") for p in runs]
+
+    def map_traces(self, jobs, interval, outputs):
+        out = []
+        for params, stop in jobs:
+            run = self.runner.run(params, stop, output_interval=interval, outputs=outputs)
+            out.append(({"time": run.time, "series": run.series, "indices": run.indices}, ""))
+        return out
+
+
+@pytest.fixture(scope="session")
+def runner_executor(runner):
+    """:func:`runner` behind the executor interface (``map_runs``, ``map_traces``)."""
+    return _RunnerExecutor(runner)
+
+
 def _clean_python_available() -> bool:
     return shutil.which("python3", path=host_check.CLEAN_PATH) is not None
 

@@ -19,21 +19,6 @@ DECOUPLED = {**TABLE3_LINEAR, "I_s": 9000 * 2.34 * 2.885, "k1": 200e3, "k3": 200
              "k_tf": 1e6, "k_tr": 1e6, "c_sf": 15e3, "c_sr": 15e3}
 
 
-class _Serial:
-    """The runner as an executor (map_traces only), for the in-process runner fixture."""
-
-    def __init__(self, runner):
-        self.runner = runner
-        self.model_id = runner.sha256
-
-    def map_traces(self, jobs, interval, outputs):
-        out = []
-        for params, stop in jobs:
-            run = self.runner.run(params, stop, output_interval=interval, outputs=outputs)
-            out.append(({"time": run.time, "series": run.series, "indices": run.indices}, ""))
-        return out
-
-
 def test_fmu_iso_and_profile_roads_match_the_pure_model(runner, tmp_path):
     profile = tmp_path / "p.csv"
     x = np.arange(0, 400.0, 0.05)
@@ -61,8 +46,8 @@ def test_a_bad_profile_is_fmi2error_with_the_reason(runner, tmp_path, shim):
     assert runner.run({"road": 1}, 0.5).indices["road_damage"] > 0  # the instance lives on
 
 
-def test_annex2_test_agrees_with_the_modal_analysis_where_one_mode_dominates(runner):
-    result = road_friendly_test(_Serial(runner), DECOUPLED)
+def test_annex2_test_agrees_with_the_modal_analysis_where_one_mode_dominates(runner_executor):
+    result = road_friendly_test(runner_executor, DECOUPLED)
     modal = result.modal["dampers_fitted"]
     assert modal["dominance"] > 0.95
     for test in (t for t in result.tests if t.dampers == "fitted"):
@@ -77,10 +62,10 @@ def test_annex2_test_agrees_with_the_modal_analysis_where_one_mode_dominates(run
     assert result.passed == all(c["passed"] for c in result.checks.values())
 
 
-def test_linearised_constraints_agree_with_the_simulated_verdict(runner):
+def test_linearised_constraints_agree_with_the_simulated_verdict(runner_executor):
     from halftruck.standards.road_friendly import annex_damping, linear_checks
 
-    result = road_friendly_test(_Serial(runner), DECOUPLED)
+    result = road_friendly_test(runner_executor, DECOUPLED)
     g = linear_checks(DECOUPLED)
     d_linear = annex_damping(result.modal["dampers_fitted"]["damping_ratio"])
     assert result.damping_mean == pytest.approx(d_linear, rel=0.05)

@@ -93,7 +93,7 @@ def cmd_road_friendly(args) -> int:
     folder = OutputFolder(args.out, "road-friendly")
     folder.check()
     with simulations(args, most=6) as executor:
-        result = road_friendly_test(executor, params)
+        result = road_friendly_test(executor, params, traces=True)
     result.model = model
     with folder:
         write_road_friendly(args.out, result)

@@ -140,6 +140,11 @@ for road in (1, 2, 3):
     for t in (0.25, 0.5):
         m.advance(t)
     m.outputs()  # and after a step (the road from the step's plan)
+m = phys.HalfTruckModel()  # the Annex II free-decay trace and its analysis
+m.update({"decay_interval": 2e-3, "y_s0": -0.01})
+m.initialize(0.0, 0.5)
+m.advance(0.5)
+m.outputs()
 """
 
 

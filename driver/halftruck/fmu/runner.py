@@ -24,7 +24,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True,
                        fmi2ValueReference)
 
-from halftruck_phys.model import INDEX_NAMES, DivergenceError
+from halftruck_phys.model import DECAY_NAMES, INDEX_NAMES, DivergenceError
 
 from halftruck.core.errors import HalftruckError, SimulationFailure
 from halftruck.records.simulation import SimulationRun
@@ -274,6 +274,9 @@ class FmuRunner:
         self._start_values = self.start_values()
         self._parameters = {n: v for n, v in self.variables.items() if v.causality == "parameter"}
         self._index_refs = [self.variables[n].valueReference for n in INDEX_NAMES]
+        # Read only in runs that record a free-decay trace (decay_interval > 0).
+        self._decay_refs = [self.variables[n].valueReference for n in DECAY_NAMES
+                            if n in self.variables]
 
     # -- logging ------------------------------------------------------------------------------
     def _reason(self) -> str:
@@ -381,7 +384,9 @@ class FmuRunner:
                 if refs:
                     fmu.fmi2GetReal(component, vr, len(refs), value)
                     samples[i + 1] = value
-            index_values = self.fmu.getReal(self._index_refs)
+            decay = bool(params and params.get("decay_interval"))
+            index_values = self.fmu.getReal(self._index_refs
+                                            + (self._decay_refs if decay else []))
         except FMICallException as exc:
             reason = self._reason()
             if "KeyboardInterrupt" in reason:  # the host's Ctrl-C, caught inside the slave
@@ -396,7 +401,8 @@ class FmuRunner:
         used = {**self._start_values, **(params or {})}
         return SimulationRun(params=used, time=times,
                              series={nm: samples[:, j] for j, nm in enumerate(names)},
-                             indices=dict(zip(INDEX_NAMES, map(float, index_values))),
+                             indices=dict(zip(INDEX_NAMES + (DECAY_NAMES if decay else ()),
+                                              map(float, index_values))),
                              source="fmu")
 
     def close(self) -> None:

@@ -37,6 +37,12 @@ realised:
   the chassis above the rear axle (``y_s0 .. y_ur0``) and is released at t = 0;
 * **drop**: likewise from the deviation with the rear suspension extended by 80 mm.
 
+Each run is one ``doStep`` over the record: the FMU samples the trace every
+:data:`SAMPLE_INTERVAL` in its kernel as it integrates (``decay_interval``, ``decay_start``,
+``decay_level``) and its ``decay_*`` outputs give the frequency, D and the viscous ratio, found
+as :mod:`halftruck_phys.decay` documents (zero-phase 5 Hz low-pass, compression peaks refined
+by parabolas, least-squares decrement over all peaks above 1 % of the first).
+
 The verdict takes the highest frequency of the three, the mean D of the three (the Annex's
 "mean damping ratio") and the mean D with the dampers removed. :func:`rear_body_mode` gives the
 same quantities from the model linearised about the static equilibrium (tangent stiffness
@@ -72,13 +78,6 @@ SAMPLE_INTERVAL = 2e-3
 RECORD_TIME = 12.0
 #: Level road before the step's edge [m].
 STEP_RUN_UP = 1.0
-#: Peaks smaller than this fraction of the first are left out: the oscillation has died there.
-PEAK_FLOOR = 0.01
-#: Zero-phase low-pass of the trace [Hz] (2nd-order Butterworth, forward and backward): the
-#: Annex concerns the low-frequency oscillation of the sprung mass, so the wheel-hop ripple
-#: (~10 Hz) must not make compression peaks of its own. Its gain at 2 Hz is 0.975 and the same
-#: for every peak, so peak ratios (the damping) and peak times (the frequency) keep.
-TRACE_LOWPASS_HZ = 5.0
 
 
 def _step_profile(wheelbase: float, made: dict) -> tuple[RoadProfile, float]:
@@ -104,7 +103,7 @@ def _test_setup(params: dict, method: str, made: dict) -> tuple[dict, float, flo
         profile, edge_end = _step_profile(wheelbase, made)
         t_start = (edge_end + wheelbase) / CREEP_SPEED  # the driving axle has left the step
         p.update({"road": 5, "road_file": profile, "V": CREEP_SPEED, "road_dx": 0.005})
-        return p, t_start, t_start + RECORD_TIME, -STEP_HEIGHT
+        return _traced(p, t_start, t_start + RECORD_TIME, -STEP_HEIGHT)
     flat = {"road": 1, "y_r": 0.0}
     if method == "pull-down":
         extra = (PULL_DOWN_FACTOR - 1.0) * static_wheel_loads(p)[1]
@@ -115,84 +114,48 @@ def _test_setup(params: dict, method: str, made: dict) -> tuple[dict, float, flo
         raise ValueError(f"method {method!r} unknown; allowed: {', '.join(METHODS)}")
     p.update(flat)
     p.update({k: dev[k] for k in ("y_s0", "theta0", "y_uf0", "y_ur0")})
-    return p, 0.0, RECORD_TIME, 0.0
+    return _traced(p, 0.0, RECORD_TIME, 0.0)
 
 
-def compression_peaks(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Times [s] and depths [m] of the compression peaks (minima below 0) of ``x``.
-
-    Each interior minimum is refined by the parabola through it and its neighbours; a trace
-    that starts at rest at a compression (a release test) counts its start as the first peak.
-    Peaks below :data:`PEAK_FLOOR` of the first are dropped.
-    """
-    times, heights = [], []
-    if len(x) > 1 and x[0] < 0 and x[1] >= x[0]:
-        times.append(t[0])
-        heights.append(-x[0])
-    for i in range(1, len(x) - 1):
-        if x[i] < 0 and x[i] < x[i - 1] and x[i] <= x[i + 1]:
-            a, b, c = x[i - 1], x[i], x[i + 1]
-            den = a - 2 * b + c
-            shift = 0.5 * (a - c) / den if den != 0 else 0.0
-            times.append(t[i] + shift * (t[i + 1] - t[i]))
-            heights.append(-(b - 0.25 * (a - c) * shift))
-    times, heights = np.array(times), np.array(heights)
-    if len(heights):
-        keep = heights >= PEAK_FLOOR * heights[0]
-        times, heights = times[keep], heights[keep]
-    return times, heights
+def _traced(p: dict, t_start: float, t_end: float, level: float):
+    """``p`` with the FMU's free-decay trace switched on (sampled every
+    :data:`SAMPLE_INTERVAL`, analysed from ``t_start``, about ``level``), and the record's end
+    moved up to a whole number of samples (so that a host tracing the outputs samples where the
+    FMU does)."""
+    t_end = math.ceil(t_end / SAMPLE_INTERVAL - 1e-9) * SAMPLE_INTERVAL
+    p.update({"decay_interval": SAMPLE_INTERVAL, "decay_start": t_start, "decay_level": level})
+    return p, t_start, t_end, level
 
 
 @dataclass
 class DecayTest:
-    """One simulated Annex II excitation and what its trace shows."""
+    """One simulated Annex II excitation and what its trace shows (the FMU's ``decay_*``
+    outputs, :mod:`halftruck_phys.decay`); the trace itself only when it was recorded."""
 
     method: str
     dampers: str  # "fitted" or "removed"
-    time: np.ndarray = field(repr=False)
-    trace: np.ndarray = field(repr=False)  # body above the rear axle about its final level [m]
-    peak_times: np.ndarray
-    peak_heights: np.ndarray
     frequency_hz: float  # (n - 1) / (t_n - t_1); 0 with fewer than two compression peaks
     damping_annex: float  # decrement / (2 pi), the Annex's D
     damping_ratio: float  # the exact viscous ratio of the same decrement
+    peaks: int  # compression peaks behind the figures
+    time: np.ndarray | None = field(default=None, repr=False)
+    trace: np.ndarray | None = field(default=None, repr=False)  # low-passed, about the level [m]
+    peak_times: np.ndarray | None = None
+    peak_heights: np.ndarray | None = None
+
+    @classmethod
+    def from_outputs(cls, method: str, dampers: str, indices: dict) -> "DecayTest":
+        """The test of one run from the FMU's ``decay_*`` outputs."""
+        return cls(method, dampers, indices["decay_frequency"], indices["decay_damping"],
+                   indices["decay_damping_ratio"], int(indices["decay_peaks"]))
 
     def to_dict(self) -> dict:
-        return jsonable({"method": self.method, "dampers": self.dampers,
-                         "frequency_hz": self.frequency_hz,
-                         "damping_annex": self.damping_annex,
-                         "damping_ratio": self.damping_ratio,
-                         "peak_times_s": self.peak_times,
-                         "peak_depths_m": self.peak_heights})
-
-
-def low_frequency_part(t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``x`` through the zero-phase :data:`TRACE_LOWPASS_HZ` low-pass (even padding: a
-    release trace starts at rest)."""
-    fs = 1.0 / (t[1] - t[0])
-    from scipy import signal  # scipy only where a trace is filtered: optimisers import this module
-
-    b, a = signal.butter(2, TRACE_LOWPASS_HZ, fs=fs)
-    return signal.filtfilt(b, a, x, padtype="even")
-
-
-def analyse_trace(method: str, dampers: str, t: np.ndarray, x: np.ndarray) -> DecayTest:
-    """Frequency and damping of a (low-passed) decay trace from its compression peaks: the
-    mean period over all of them, and the logarithmic decrement per cycle fitted by least
-    squares to ln A over the peak number (with two peaks: ln(A1/A2) exactly).
-
-    A trace with fewer than two compression peaks does not oscillate: its frequency is taken
-    as 0 Hz and its damping as at least critical (D = inf, ratio 1). The Annex describes an
-    oscillating trace only; this reading is the limit of its definitions.
-    """
-    pt, ph = compression_peaks(t, x)
-    if len(ph) < 2:
-        return DecayTest(method, dampers, t, x, pt, ph, 0.0, math.inf, 1.0)
-    f = (len(pt) - 1) / (pt[-1] - pt[0])
-    delta = -float(np.polyfit(np.arange(len(ph)), np.log(ph), 1)[0])
-    d_annex = delta / (2 * math.pi)
-    zeta = delta / math.sqrt(4 * math.pi**2 + delta**2)
-    return DecayTest(method, dampers, t, x, pt, ph, f, d_annex, zeta)
+        out = {"method": self.method, "dampers": self.dampers, "frequency_hz": self.frequency_hz,
+               "damping_annex": self.damping_annex, "damping_ratio": self.damping_ratio,
+               "peaks": self.peaks}
+        if self.peak_times is not None:
+            out.update({"peak_times_s": self.peak_times, "peak_depths_m": self.peak_heights})
+        return jsonable(out)
 
 
 def rear_body_mode(params: dict, dampers: bool = True) -> dict:
@@ -202,7 +165,7 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
     The model is linearised about its static equilibrium under gravity (tangent stiffness
     ``k + 3 k' d^2`` at the static deflections); the drop test's initial deviation is split into
     the eigenvectors of the 8-state system and, among the oscillating modes below
-    :data:`TRACE_LOWPASS_HZ` (those whose peaks the measured trace shows), the one with the
+    ``halftruck_phys.decay.LOWPASS_HZ`` (those whose peaks the measured trace shows), the one with the
     largest share of the motion above the rear axle is returned with its damped frequency,
     natural frequency, damping ratio and that share (``dominance``: its amplitude, with its
     conjugate's, over the sum of all modes'). No such mode: 0 Hz and critical damping.
@@ -211,6 +174,7 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
     if not dampers:
         p.update({"c_sf": 0.0, "c_sr": 0.0})
     from halftruck.model.reference import ReferenceModel  # scipy: only for the linearised test
+    from halftruck_phys.decay import LOWPASS_HZ  # compiles kernels: not at --help
 
     rm = ReferenceModel(p)
     k = rm.tangent_stiffness(rm.q_eq)
@@ -225,7 +189,7 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
     # The trace's peaks show the oscillating modes the low-pass keeps: an overdamped mode only
     # shifts the trace, wheel hop is filtered out.
     seen = (np.abs(lam.imag) > 1e-9 * np.abs(lam)) & (np.abs(lam.imag) / (2 * math.pi)
-                                                      < TRACE_LOWPASS_HZ)
+                                                      < LOWPASS_HZ)
     if not seen.any():
         return {"frequency_hz": 0.0, "natural_frequency_hz": 0.0, "damping_ratio": 1.0,
                 "oscillatory": False, "dominance": 0.0}
@@ -314,11 +278,15 @@ class RoadFriendlyResult:
                 f"(> {100 * DAMPING_LIMIT:g} %), dampers removed "
                 f"{100 * self.damping_removed:.1f} % (<= {100 * REMOVED_RATIO_LIMIT:g} % of D)")
 
-def road_friendly_tests(executor, designs: list[dict]) -> list[RoadFriendlyResult]:
+def road_friendly_tests(executor, designs: list[dict], traces: bool = False
+                        ) -> list[RoadFriendlyResult]:
     """Run the Annex II test of each parameter dict (every FMU parameter, SI) as one batch.
 
-    Six runs per design (three excitations, dampers fitted and removed), each traced every
-    :data:`SAMPLE_INTERVAL`, through ``executor`` (:mod:`halftruck.execution.executors`).
+    Six runs per design (three excitations, dampers fitted and removed), each one ``doStep``
+    whose FMU records the free-decay trace every :data:`SAMPLE_INTERVAL` in its kernel and
+    gives the frequency and damping as its ``decay_*`` outputs. ``traces``: sample the
+    outputs every :data:`SAMPLE_INTERVAL` too, for a figure of the traces and their peaks
+    (the figures still come from the FMU's outputs).
 
     Raises
     ------
@@ -327,7 +295,6 @@ def road_friendly_tests(executor, designs: list[dict]) -> list[RoadFriendlyResul
     """
     fulls = [{**defaults(), **d} for d in designs]
     setups = []
-    jobs = []
     made: dict = {}
     for i, full in enumerate(fulls):
         for dampers in ("fitted", "removed"):
@@ -336,24 +303,47 @@ def road_friendly_tests(executor, designs: list[dict]) -> list[RoadFriendlyResul
                 base.update({"c_sf": 0.0, "c_sr": 0.0})
             for method in METHODS:
                 p, t0, t1, level = _test_setup(base, method, made)
-                jobs.append((p, t1))
-                setups.append((i, method, dampers, t0, level, p["a2"]))
-    outcomes = executor.map_traces(jobs, SAMPLE_INTERVAL, ("y_s", "theta"))
+                setups.append((i, method, dampers, p, t0, t1, level))
+    if traces:
+        outcomes = executor.map_traces([(s[3], s[5]) for s in setups], SAMPLE_INTERVAL,
+                                       ("y_s", "theta"))
+    else:
+        outcomes = [None] * len(setups)
+        by_end: dict = {}  # one batch per record length
+        for k, s in enumerate(setups):
+            by_end.setdefault(s[5], []).append(k)
+        for t1, ks in by_end.items():
+            for k, outcome in zip(ks, executor.map_runs([setups[k][3] for k in ks], t1)):
+                outcomes[k] = outcome
     tests: list[list[DecayTest]] = [[] for _ in fulls]
-    for (i, method, dampers, t0, level, a2), (trace, error) in zip(setups, outcomes):
-        if trace is None:
+    for (i, method, dampers, p, t0, t1, level), (out, error) in zip(setups, outcomes):
+        if out is None:
             raise RoadFriendlyError(f"Annex II {method} test (dampers {dampers}) failed: {error}")
-        t = trace["time"]
-        above = trace["series"]["y_s"] - a2 * trace["series"]["theta"] - level
-        low = low_frequency_part(t, above)
-        window = t >= t0 - 1e-12
-        tests[i].append(analyse_trace(method, dampers, t[window], low[window]))
+        test = DecayTest.from_outputs(method, dampers, out["indices"] if traces else out)
+        if traces:
+            _attach_trace(test, out, p, t0, level)
+        tests[i].append(test)
     return [_verdict(full, ts) for full, ts in zip(fulls, tests)]
 
 
-def road_friendly_test(executor, params: dict) -> RoadFriendlyResult:
+def _attach_trace(test: DecayTest, trace: dict, p: dict, t0: float, level: float) -> None:
+    """The low-passed trace from the analysis start and its compression peaks, for the
+    figure: the FMU's own analysis (:func:`halftruck_phys.decay.decay_test`) of the sampled
+    outputs."""
+    from halftruck_phys.decay import decay_test
+
+    t = trace["time"]
+    above = trace["series"]["y_s"] - p["a2"] * trace["series"]["theta"] - level
+    seen = decay_test(above, len(above), float(t[0]), SAMPLE_INTERVAL, t0, keep=True)
+    test.time = t[len(t) - len(seen["filtered"]):]
+    test.trace = np.array(seen["filtered"])
+    test.peak_times = np.array(seen["peak_times"])
+    test.peak_heights = np.array(seen["peak_depths"])
+
+
+def road_friendly_test(executor, params: dict, traces: bool = False) -> RoadFriendlyResult:
     """:func:`road_friendly_tests` of one design."""
-    return road_friendly_tests(executor, [params])[0]
+    return road_friendly_tests(executor, [params], traces)[0]
 
 
 class RoadFriendlyError(SimulationFailure, RuntimeError):
@@ -373,7 +363,7 @@ def _verdict(full: dict, tests: list) -> RoadFriendlyResult:
         "dampers_removed": {"value": d_removed, "limit": REMOVED_RATIO_LIMIT * d_mean,
                             "passed": bool(d_removed <= REMOVED_RATIO_LIMIT * d_mean)},
     }
-    still = [f"{t.method} (dampers {t.dampers})" for t in tests if len(t.peak_heights) < 2]
+    still = [f"{t.method} (dampers {t.dampers})" for t in tests if t.peaks < 2]
     note = (f"no oscillation (fewer than two compression peaks) in: {', '.join(still)}; taken "
             f"as 0 Hz and at least critical damping" if still else "")
     modal = {"dampers_fitted": rear_body_mode(full, True),
