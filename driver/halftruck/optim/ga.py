@@ -54,7 +54,8 @@ class GASettings:
     refine_evaluations : int
         Simulation budget of the refinement.
     operators : {"sbx", "uniform"}
-        ``"sbx"``: simulated binary crossover and polynomial mutation (real-coded GA);
+        ``"sbx"``: simulated binary crossover and polynomial mutation (real-coded GA, numpy
+        over the population: :mod:`halftruck.optim.operators`);
         ``"uniform"``: scattered crossover and mutation by uniform replacement (MATLAB-like).
     """
 
@@ -105,11 +106,27 @@ class GASettings:
         ])
 
 
+#: Distribution indices of SBX crossover and polynomial mutation.
+SBX_ETA = 15
+POLYNOMIAL_ETA = 20
+
+
+def _sbx(settings: "GASettings") -> dict:
+    # numpy over the population (halftruck.optim.operators): pygad's own per-gene SBX and
+    # polynomial mutation cost ~0.5 s per 20 x 100 GA, as much as a thousand simulations.
+    from halftruck.optim.operators import polynomial_mutation, sbx_crossover
+
+    return dict(crossover_type=sbx_crossover(SBX_ETA, settings.crossover, settings.seed),
+                mutation_type=polynomial_mutation(POLYNOMIAL_ETA, settings.mutation,
+                                                  settings.seed),
+                mutation_by_replacement=False)
+
+
+#: The operator sets by name: each gives pygad's operator arguments for resolved settings.
 OPERATORS = {
-    "sbx": dict(crossover_type="sbx", sbx_crossover_eta=15, mutation_type="polynomial",
-                polynomial_mutation_eta=20, mutation_by_replacement=False),
-    "uniform": dict(crossover_type="scattered", mutation_type="random",
-                    mutation_by_replacement=True),
+    "sbx": _sbx,
+    "uniform": lambda settings: dict(crossover_type="scattered", mutation_type="random",
+                                     mutation_by_replacement=True),
 }
 
 #: Fitness scale of the infeasible: below ``-INFEASIBLE_FLOOR``, far under minus any finite
@@ -204,4 +221,4 @@ def make_ga(n_var: int, settings: GASettings, batch_fitness, on_generation):
                     mutation_probability=settings.mutation,
                     random_seed=settings.seed, suppress_warnings=True,
                     on_generation=_carried(on_generation),
-                    **OPERATORS[settings.operators])
+                    **OPERATORS[settings.operators](settings))
