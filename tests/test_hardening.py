@@ -17,6 +17,7 @@ from halftruck.optim.problem import ProblemError, SuspensionProblem
 from halftruck.storage.files import InputReadError, read_input_text, read_json_file
 from halftruck.storage.run_folder import CHECKPOINT, RESULT, RunFolderError
 from halftruck.studies.optimize import optimize
+from halftruck.records.serial import clock_free
 
 
 def cost(p):
@@ -33,9 +34,7 @@ def _profile(path, amplitude):
 
 
 def _same(a, b):
-    a, b = a.to_dict(), b.to_dict()
-    a.pop("wall_time_s"), b.pop("wall_time_s")
-    return a == b
+    return clock_free(a.to_dict()) == clock_free(b.to_dict())
 
 
 # -- 1. the run identity holds the content of every input file ---------------------------------

@@ -19,6 +19,7 @@ from halftruck.optim.problem import CONSTRAINTS, ProblemError, SuspensionProblem
 from halftruck.storage.run_folder import CHECKPOINT, RESULT, RunFolderError
 from halftruck_phys.parameters import G
 from halftruck_phys.statics import cubic_spring_deflection
+from halftruck.records.serial import clock_free
 
 
 def stiffness_cost(p, scale=1.0):
@@ -35,9 +36,7 @@ def _checkpoint_log(folder):
 
 
 def _same(a, b):
-    a, b = a.to_dict(), b.to_dict()
-    a.pop("wall_time_s"), b.pop("wall_time_s")
-    return a == b
+    return clock_free(a.to_dict()) == clock_free(b.to_dict())
 
 
 def test_static_constraint_uses_axle_loads_and_cubic_root():

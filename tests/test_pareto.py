@@ -27,6 +27,7 @@ from halftruck.storage.run_folder import CHECKPOINT
 from halftruck.studies.sensitivity import (SensitivityError, check_ranges, default_ranges,
                                            gd_of_class, run_sensitivity)
 from halftruck_phys.parameters import TABLE4_NONLINEAR, defaults
+from halftruck.records.serial import clock_free
 
 SMALL_SINGLE = GASettings(population=8, generations=4, refine=False)
 
@@ -165,7 +166,7 @@ def test_same_seed_same_front_other_seed_other_front():
     b = pareto_front(problem(), AnalyticExecutor(trade_off), settings, single_settings=False)
     c = pareto_front(problem(), AnalyticExecutor(trade_off),
                      ParetoSettings(population=12, generations=5, seed=3), single_settings=False)
-    strip = lambda r: {k: v for k, v in r.to_dict().items() if k != "wall_time_s"}  # noqa: E731
+    strip = lambda r: clock_free(r.to_dict())  # noqa: E731
     assert strip(a) == strip(b) and strip(a) != strip(c)
 
 
@@ -180,9 +181,7 @@ def test_resume_after_interruption_equals_the_uninterrupted_run(tmp_path):
     assert (tmp_path / "b" / CHECKPOINT).exists() and not (tmp_path / "b" / "front.json").exists()
     resumed = pareto_front(problem(), ex, settings, out_dir=tmp_path / "b",
                            single_settings=SMALL_SINGLE)
-    a, b = whole.to_dict(), resumed.to_dict()
-    a.pop("wall_time_s"), b.pop("wall_time_s")
-    assert a == b
+    assert clock_free(whole.to_dict()) == clock_free(resumed.to_dict())
     for name in ("front.csv", "report.md", "hypervolume.png", "front_road_damage_ride_rms_w.png"):
         assert (tmp_path / "b" / name).is_file()
     # the resumed part simulated exactly what the interrupted part had not

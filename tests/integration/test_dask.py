@@ -18,14 +18,13 @@ from halftruck.optim.ga import GASettings
 from halftruck.studies.optimize import optimize
 from halftruck.optim.problem import SuspensionProblem
 from halftruck.studies.sweep import run_sweep, sweep_problems
+from halftruck.records.serial import clock_free
 
 SETTINGS = GASettings(population=10, generations=5, refine_evaluations=20, seed=3)
 
 
 def _strip(d):
-    d = dict(d)
-    d.pop("wall_time_s", None)
-    return d
+    return clock_free(d)
 
 
 @pytest.fixture(scope="module")
@@ -75,9 +74,7 @@ def test_sweep_on_dask_equals_serial(dask_ex, serial, tmp_path):
     run_sweep(tmp_path / "serial", serial, problems, settings, log=lambda m: None)
     a = json.loads((tmp_path / "dask" / "sweep.json").read_text())
     b = json.loads((tmp_path / "serial" / "sweep.json").read_text())
-    for p in a["points"] + b["points"]:
-        p.pop("wall_time_s", None)
-    assert a == b
+    assert clock_free(a) == clock_free(b)
 
 
 def test_jobs_run_here_when_the_workers_do_not_see_the_folder(dask_ex, serial, tmp_path,
@@ -192,6 +189,4 @@ def test_ctrl_c_on_the_embedded_cluster_stops_the_jobs_and_the_rerun_resumes(fmu
               GASettings(generations=20), log=lambda m: None)
     a = json.loads((tmp_path / "dask" / "sweep.json").read_text())
     b = json.loads((tmp_path / "serial" / "sweep.json").read_text())
-    for p in a["points"] + b["points"]:
-        p.pop("wall_time_s", None)
-    assert a == b
+    assert clock_free(a) == clock_free(b)

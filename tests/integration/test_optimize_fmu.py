@@ -15,14 +15,13 @@ from halftruck.execution.executors import ProcessExecutor, SerialExecutor
 from halftruck.optim.ga import GASettings
 from halftruck.studies.optimize import optimize
 from halftruck.optim.problem import SuspensionProblem
+from halftruck.records.serial import clock_free
 
 SMALL = ["--population", "8", "--generations", "4", "--no-refine"]
 
 
 def _strip(d):
-    d = dict(d)
-    d.pop("wall_time_s", None)
-    return d
+    return clock_free(d)
 
 
 def _children(pid: int) -> list[int]:
@@ -326,6 +325,4 @@ def test_a_sweep_of_jobs_stopped_mid_way_resumes_to_the_serial_result(fmu_path, 
         pool.close()
     a = json.loads((tmp_path / "pool" / "sweep.json").read_text())
     b = json.loads((tmp_path / "serial" / "sweep.json").read_text())
-    for p in a["points"] + b["points"]:
-        p.pop("wall_time_s", None)
-    assert a == b
+    assert clock_free(a) == clock_free(b)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from halftruck.optim.evaluation import Evaluator, ScipyAdapter
@@ -43,6 +45,7 @@ def refine(evaluator: Evaluator, start: Design, budget: int) -> Refinement:
 
     problem = evaluator.problem
     used_before = evaluator.simulations
+    t0, sims_before = time.monotonic(), evaluator.executor.sim_seconds
     scipy_view = ScipyAdapter(evaluator)
     res = minimize(scipy_view.objective, problem.to_unit(start.x), method="COBYLA",
                    constraints=scipy_view.cobyla_constraints(), bounds=scipy_view.bounds,
@@ -55,4 +58,5 @@ def refine(evaluator: Evaluator, start: Design, budget: int) -> Refinement:
     return Refinement(design=best, accepted=bool(accepted), method="COBYLA",
                       evaluations=evaluator.simulations - used_before,
                       improvement_pct=100.0 * (start.road_damage - best.road_damage)
-                      / start.road_damage)
+                      / start.road_damage, wall_time_s=time.monotonic() - t0,
+                      sim_seconds=evaluator.executor.sim_seconds - sims_before)

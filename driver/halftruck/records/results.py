@@ -58,6 +58,10 @@ class Refinement(Record):
         Distinct designs it simulated.
     improvement_pct : float
         Road damage less than the starting design [%].
+    wall_time_s : float
+        The refinement's wall time [s] (COBYLA and its simulations).
+    sim_seconds : float
+        The part of it spent in simulations [s] (the rest is COBYLA's own work).
     """
 
     design: Design
@@ -65,6 +69,8 @@ class Refinement(Record):
     method: str
     evaluations: int
     improvement_pct: float = field(metadata={"null": 0.0})  # null: no improvement
+    wall_time_s: float = 0.0
+    sim_seconds: float = 0.0
 
 
 @dataclass

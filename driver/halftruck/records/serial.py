@@ -11,6 +11,20 @@ import typing
 from halftruck.records.profile import RoadProfile
 
 
+#: Keys of a record that tell the clock, not the result: two runs of one study differ there.
+CLOCK_KEYS = frozenset({"wall_time_s", "sim_seconds"})
+
+
+def clock_free(data):
+    """``data`` (a record's dict, or JSON data) without its :data:`CLOCK_KEYS`, at any depth:
+    what two runs of the same study must agree on."""
+    if isinstance(data, dict):
+        return {k: clock_free(v) for k, v in data.items() if k not in CLOCK_KEYS}
+    if isinstance(data, list):
+        return [clock_free(v) for v in data]
+    return data
+
+
 def jsonable(value):
     """``value`` with NumPy scalars and arrays as Python ones, and non-finite floats as None."""
     if isinstance(value, dict):

@@ -87,6 +87,45 @@ def convergence_figure(history: list, *, title: str) -> Figure:
     return fig
 
 
+def sweep_convergence_figure(results: list, *, mode: str) -> Figure:
+    """Every point's convergence in one figure: best feasible road damage per generation, one
+    panel per suspension and road, one line per allowed static deflection s (drawn once, at
+    the end of the sweep, from the points' records)."""
+    points = [r for r in results if r.mode == mode and r.ga is not None]
+    suspensions = sorted({r.suspension for r in points})
+    roads = sorted({r.road for r in points})
+    fig = Figure(figsize=(5 * max(len(roads), 1), 3.4 * max(len(suspensions), 1)),
+                 layout="constrained")
+    axes = np.atleast_2d(fig.subplots(max(len(suspensions), 1), max(len(roads), 1),
+                                      squeeze=False))
+    s_all = sorted({r.s for r in points})
+    colours = {s: _colour(i, len(s_all)) for i, s in enumerate(s_all)}
+    for i, susp in enumerate(suspensions):
+        for j, road in enumerate(roads):
+            ax = axes[i, j]
+            for r in sorted((r for r in points if r.suspension == susp and r.road == road),
+                            key=lambda r: r.s):
+                h = r.ga.history
+                rd = [x["best_road_damage"] if x["best_road_damage"] is not None else np.nan
+                      for x in h]
+                ax.plot([x["generation"] for x in h], np.asarray(rd, dtype=float) / 1e13,
+                        lw=1.0, color=colours[r.s], label=f"s = {r.s:g} m")
+            ax.set_title(f"{susp} suspension, {road} road", fontsize=9)
+            ax.set_xlabel("generation")
+            ax.set_ylabel("best feasible road damage [10^13 N^4]")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6, ncol=2)
+    fig.suptitle(f"GA convergence of every sweep point, {mode} mode", fontsize=10)
+    return fig
+
+
+def _colour(i: int, n: int):
+    """Colour ``i`` of ``n`` along the viridis map (no pyplot state)."""
+    from matplotlib import colormaps
+
+    return colormaps["viridis"](i / max(n - 1, 1))
+
+
 def sweep_figure(results: list, *, road: str, mode: str | None = None) -> Figure:
     """Road damage of the optimum vs allowed static deflection, linear vs nonlinear (Figs. 4, 8).
 

@@ -185,7 +185,7 @@ def write_outputs(out: Path, results: list[OptimizationResult], initial: dict,
                   verify: dict | None = None, standards: dict | None = None) -> None:
     """Tables (Markdown + CSV), Figs. 4/8, report.md per mode, and last sweep.json (the
     record comes after everything it describes, so a folder that has it is whole)."""
-    from halftruck.reports.plots import sweep_figure
+    from halftruck.reports.plots import sweep_convergence_figure, sweep_figure
 
     out = Path(out)
     comp = comparisons(results, initial)
@@ -212,6 +212,8 @@ def write_outputs(out: Path, results: list[OptimizationResult], initial: dict,
         save_figure(sweep_figure([r for r in results if r.mode == mode], road=road,
                                  mode=mode),
                     out / f"road_damage_vs_s_{mode}_{road_slug(road)}.png")
+    for mode in by_mode(results):
+        save_figure(sweep_convergence_figure(results, mode=mode), out / f"convergence_{mode}.png")
     atomic_write(out / "report.md", report_text(results, comp, verify, "\n".join(md))
                  + standards_md(results, standards))
     write_json(out / "sweep.json", SweepRecord(

@@ -41,7 +41,8 @@ def run_folder(out_dir: Path, problem: SuspensionProblem, settings: GASettings,
 
 def optimize(problem: SuspensionProblem, executor, settings: GASettings | None = None, *,
              out_dir: Path | None = None, log=None, progress: bool | None = None,
-             stop_after: int | None = None, within: Path | None = None) -> OptimizationResult:
+             stop_after: int | None = None, within: Path | None = None,
+             figure: bool = True) -> OptimizationResult:
     """Run the GA (and the refinement) on ``problem``; checkpoint into ``out_dir`` if given.
 
     Parameters
@@ -63,6 +64,9 @@ def optimize(problem: SuspensionProblem, executor, settings: GASettings | None =
     within : Path, optional
         The run folder ``out_dir`` lies in (a sweep's, a front's): no symbolic link between
         the two is followed.
+    figure : bool
+        Draw ``convergence.png`` in ``out_dir`` (a sweep draws all its points' convergence
+        once, at its end, instead).
     """
     log = log or (lambda msg: None)
     settings = settings or GASettings()
@@ -73,7 +77,7 @@ def optimize(problem: SuspensionProblem, executor, settings: GASettings | None =
     folder = (run_folder(out_dir, problem, settings, executor.model_id, within)
               if out_dir is not None else None)
     return resumable(folder, _label(problem), log, lambda folder, replay: _run(
-        problem, executor, resolved, folder, replay, log, progress, stop_after))
+        problem, executor, resolved, folder, replay, log, progress, stop_after, figure))
 
 
 def annex_verdict(executor, problem: SuspensionProblem, design) -> dict:
@@ -113,7 +117,7 @@ def _base(problem, settings, executor) -> dict:
 
 
 def _run(problem, executor, settings, folder, replay, log, progress,
-         stop_after) -> OptimizationResult:
+         stop_after, figure) -> OptimizationResult:
     t_start = time.monotonic()
     label = _label(problem)
     why = problem.static_infeasibility()
@@ -174,8 +178,9 @@ def _run(problem, executor, settings, folder, replay, log, progress,
         if settings.refine and ga_best.feasible:
             refinement = refine(evaluator, ga_best, settings.refine_evaluations)
             log(f"{label}: refined road damage {refinement.design.road_damage:.5g} N^4 "
-                f"({refinement.improvement_pct:+.2f} %, {refinement.evaluations} simulations"
-                f"{'' if refinement.accepted else ', not accepted'})")
+                f"({refinement.improvement_pct:+.2f} %, {refinement.evaluations} simulations, "
+                f"{refinement.wall_time_s:.2f} s of which {refinement.sim_seconds:.2f} s "
+                f"simulating{'' if refinement.accepted else ', not accepted'})")
         accepted = refinement is not None and refinement.accepted
         final = refinement.design if accepted else ga_best
         # The answer and the refinement's start, when they came from a replayed checkpoint,
@@ -193,9 +198,11 @@ def _run(problem, executor, settings, folder, replay, log, progress,
         raise ended(exc, bar, save) from None
     result.wall_time_s = time.monotonic() - t_start
     if folder is not None:
-        from halftruck.reports.plots import convergence_figure
+        drawn = None
+        if figure:
+            from halftruck.reports.plots import convergence_figure
 
-        folder.write_result(result, convergence_figure(
-            history, title=f"{problem.suspension} suspension, {problem.road} road, "
-            f"s = {problem.s:g} m"))
+            drawn = convergence_figure(history, title=f"{problem.suspension} suspension, "
+                                       f"{problem.road} road, s = {problem.s:g} m")
+        folder.write_result(result, drawn)
     return result

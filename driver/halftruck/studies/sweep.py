@@ -2,9 +2,10 @@
 
 Outputs in the sweep folder:
 
-* ``points/<suspension>_<road>_s<s>/`` -- each point's run folder (``result.json``,
-  convergence plot; a finished point is never recomputed, an interrupted one resumes);
-* ``sweep.json``, ``tables.md``, ``table_*.csv``, ``road_damage_vs_s_*.png``, ``report.md``
+* ``points/<mode>_<suspension>_<road>_s<s>/`` -- each point's run folder (``result.json``
+  with the GA's history; a finished point is never recomputed, an interrupted one resumes);
+* ``sweep.json``, ``tables.md``, ``table_*.csv``, ``road_damage_vs_s_*.png``,
+  ``convergence_<mode>.png`` (every point's GA convergence, drawn once at the end), ``report.md``
   -- written by :mod:`halftruck.reports.sweep_report`.
 """
 
@@ -146,7 +147,7 @@ def optimize_point(executor, item, log) -> OptimizationResult:
     problem, settings, folder, progress, tag = item
     log(f"{tag} {problem.mode}/{problem.suspension}/{problem.road}/s={problem.s:g}")
     return optimize(problem, executor, settings, out_dir=folder, log=log, progress=progress,
-                    within=folder.parent.parent)
+                    within=folder.parent.parent, figure=False)
 
 
 #: The road every sweep's optima are also judged on.
