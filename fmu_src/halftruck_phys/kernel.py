@@ -67,8 +67,8 @@ S_LOAD_F, S_LOAD_R = 23, 26  # first of the three wheel-load integrals per axle
 (P_MS, P_IS, P_MUF, P_MUR, P_A1, P_A2, P_KTF, P_KTR, P_CTF, P_CTR,
  P_K1, P_K2, P_K3, P_K4, P_CSF, P_CSR, P_D0F, P_D0R,
  P_INV_MS, P_INV_IS, P_INV_MUF, P_INV_MUR, P_INV_WF, P_INV_WR, P_INV_TAU,
- P_LOAD_MAX_F, P_LOAD_MAX_R) = range(27)
-P_WK = 27  # the Wk sections' coefficients, SECTION_SIZE per section
+ P_LOAD_MAX_F, P_LOAD_MAX_R, P_F0F, P_F0R) = range(29)
+P_WK = 29  # the Wk sections' coefficients, SECTION_SIZE per section
 N_PARAMS = P_WK + N_SECTIONS * SECTION_SIZE
 VEHICLE_NAMES = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
                  "k1", "k2", "k3", "k4", "c_sf", "c_sr")
@@ -90,6 +90,9 @@ def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
     v += [d0f, d0r, 1.0 / p["m_s"], 1.0 / p["I_s"], 1.0 / p["m_uf"], 1.0 / p["m_ur"],
           1.0 / wheel_loads[0], 1.0 / wheel_loads[1], 1.0 / MTVV_TAU]
     v += [float(wheel_loads[0]), float(wheel_loads[1])] if unilateral else [math.inf, math.inf]
+    # The springs' force at the static deflection, k d0 + k' d0^3 (the same operations in the
+    # same order as the kernel would do them: computed once, not at every evaluation).
+    v += [v[P_K1] * d0f + v[P_K2] * d0f * d0f * d0f, v[P_K3] * d0r + v[P_K4] * d0r * d0r * d0r]
     v += _WK_COEFFICIENTS
     return _jit.array(v)
 
@@ -165,7 +168,8 @@ def weighted(s, p, u):
 
 @kernel(inline=True)
 def comfort_derivatives(s, p, u, ds):
-    """Derivatives of the Wk states and the a_w quadratures (``ds[12:23]``) for input ``u``.
+    """Derivatives of the Wk states and the a_w quadratures (``ds[12:23]``) for input ``u``;
+    returns a_w, the last section's output.
 
     The sections run in series: each one's output is the next one's input.
     """
@@ -181,11 +185,13 @@ def comfort_derivatives(s, p, u, ds):
     ds[S_QW2] = aw2
     ds[S_QW4] = aw2 * aw2
     ds[S_EW] = (aw2 - s[S_EW]) * p[P_INV_TAU]
+    return u
 
 
 @kernel(inline=True)
 def derivatives(s, p, road, r, ds):
-    """Time derivative of the state; returns the sprung-mass CG acceleration [m/s^2].
+    """Time derivative of the state; returns the sprung-mass CG acceleration a_s and its Wk
+    weighting a_w [m/s^2].
 
     ``road[4r:4r+4]`` holds y_rf, y_rf', y_rr, y_rr' at the time of this evaluation.
     """
@@ -200,10 +206,8 @@ def derivatives(s, p, road, r, ds):
     d0r = p[P_D0R]
     ef = d0f + d_f
     er = d0r + d_r
-    f_f = (p[P_CSF] * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef
-           - (p[P_K1] * d0f + p[P_K2] * d0f * d0f * d0f))
-    f_r = (p[P_CSR] * dd_r + p[P_K3] * er + p[P_K4] * er * er * er
-           - (p[P_K3] * d0r + p[P_K4] * d0r * d0r * d0r))
+    f_f = p[P_CSF] * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
+    f_r = p[P_CSR] * dd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
     tyre_f, load_f = contact(tyre_force_front(s, p, road, r), wheel_load_front(s, p, road, r),
                              p[P_LOAD_MAX_F])
     tyre_r, load_r = contact(tyre_force_rear(s, p, road, r), wheel_load_rear(s, p, road, r),
@@ -224,10 +228,10 @@ def derivatives(s, p, road, r, ds):
     ds[9] = tr2 * tr2
     ds[10] = a2s
     ds[11] = a2s * a2s
-    comfort_derivatives(s, p, a_s, ds)
+    a_w = comfort_derivatives(s, p, a_s, ds)
     _load_integrands(load_f * p[P_INV_WF], ds, S_LOAD_F)
     _load_integrands(load_r * p[P_INV_WR], ds, S_LOAD_R)
-    return a_s
+    return a_s, a_w
 
 
 @kernel(inline=True)
@@ -262,11 +266,11 @@ def _negative_time(h, q0, q1):
 
 
 @kernel(inline=True)
-def _update_peaks(s, p, a_s, peaks):
+def _update_peaks(s, p, a_s, a_w, peaks):
     aa = abs(a_s)
     if aa > peaks[PK_AS]:
         peaks[PK_AS] = aa
-    aw = abs(weighted(s, p, a_s))
+    aw = abs(a_w)
     if aw > peaks[PK_AW]:
         peaks[PK_AW] = aw
     if s[S_EW] > peaks[PK_EW]:
@@ -289,7 +293,7 @@ def fill_signals(s, p, road, ds, out):
     """Write the :data:`SIGNAL_NAMES` at state ``s`` with road inputs ``road[0:4]`` into
     ``out`` in one call (a host reading outputs every step would otherwise pay one kernel
     call per signal). ``ds`` is scratch of :data:`N_STATE` entries."""
-    a_s = derivatives(s, p, road, 0, ds)
+    a_s, a_w = derivatives(s, p, road, 0, ds)
     out[0] = s[0]
     out[1] = s[1]
     out[2] = s[2]
@@ -301,7 +305,7 @@ def fill_signals(s, p, road, ds, out):
     out[8] = tyre_force_rear(s, p, road, 0)
     out[9] = deflection_front(s, p)
     out[10] = deflection_rear(s, p)
-    out[11] = weighted(s, p, a_s)
+    out[11] = a_w
     tf, lf = contact(out[7], wheel_load_front(s, p, road, 0), p[P_LOAD_MAX_F])
     tr, lr = contact(out[8], wheel_load_rear(s, p, road, 0), p[P_LOAD_MAX_R])
     out[7] = tf
@@ -372,7 +376,7 @@ def _held(p):
             p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22],
             p[23], p[24], p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[32], p[33],
             p[34], p[35], p[36], p[37], p[38], p[39], p[40], p[41], p[42], p[43], p[44],
-            p[45], p[46])
+            p[45], p[46], p[47], p[48])
 
 
 @kernel(inline=True)
@@ -406,17 +410,6 @@ def decay_sample(s, p, level):
     return s[0] - p[P_A2] * s[1] - level
 
 
-@kernel(inline=True)
-def _record(t, s, p, trace, rec):
-    """Take the trace's sample at step end ``t`` when ``t`` is the next sample's time."""
-    if t >= rec[RC_NEXT] - rec[RC_SLACK]:
-        c = int(rec[RC_COUNT])
-        if c < len(trace):
-            trace[c] = decay_sample(s, p, rec[RC_LEVEL])
-            rec[RC_COUNT] = c + 1
-            rec[RC_NEXT] = rec[RC_START] + (c + 1) * rec[RC_INTERVAL]
-
-
 @kernel
 def integrate(s, boundaries, p, road, peaks, work, trace, rec):
     """Advance ``s`` in place by classical RK4 steps between consecutive ``boundaries`` [s].
@@ -440,9 +433,13 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec):
     k1, k2, k3, k4, tmp = work
     p = _held(p)
     n = N_STATE
+    # The recorder's fields as locals: the loop then tests one register per step.
+    next_sample = rec[RC_NEXT] - rec[RC_SLACK]
+    taken = int(rec[RC_COUNT])
+    room = len(trace)
     # The slope at the end of one step is the first stage of the next (FSAL), and it also
     # gives the end-of-step acceleration for the peaks: four evaluations per step, not five.
-    peaks[PK_A_LAST] = derivatives(s, p, road, 0, k1)
+    peaks[PK_A_LAST] = derivatives(s, p, road, 0, k1)[0]
     qf, qr = relative_contact_loads(s, p, road, 0)
     for i in range(n_steps):
         h = boundaries[i + 1] - boundaries[i]
@@ -466,9 +463,14 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec):
             return i
         for j in range(n):
             s[j] = tmp[j]
-        a_end = derivatives(s, p, road, r + 2, k1)
-        _update_peaks(s, p, a_end, peaks)
-        _record(boundaries[i + 1], s, p, trace, rec)
+        a_end, aw_end = derivatives(s, p, road, r + 2, k1)
+        _update_peaks(s, p, a_end, aw_end, peaks)
+        if boundaries[i + 1] >= next_sample and taken < room:
+            trace[taken] = decay_sample(s, p, rec[RC_LEVEL])
+            taken += 1
+            rec[RC_COUNT] = taken
+            rec[RC_NEXT] = rec[RC_START] + taken * rec[RC_INTERVAL]
+            next_sample = rec[RC_NEXT] - rec[RC_SLACK]
         peaks[PK_A_LAST] = a_end
         qf1, qr1 = relative_contact_loads(s, p, road, r + 2)
         peaks[PK_LIFT_F] += _negative_time(h, qf, qf1)
