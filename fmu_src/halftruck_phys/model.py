@@ -429,6 +429,14 @@ class HalfTruckModel:
             return self.decay()[name]
         return self.signals()[name]
 
+    def output_values(self, names) -> list[float]:
+        """The outputs ``names`` at the current time, in order (one call for a host's whole
+        read: indices alone cost neither the signals nor the decay analysis)."""
+        if _INDEX_SET.issuperset(names):
+            indices = self.indices()
+            return [indices[n] for n in names]
+        return [self.output(n) for n in names]
+
     def signals(self) -> dict[str, float]:
         """The outputs that are not running indices, at the current time."""
         if self._signals is None:

@@ -113,16 +113,18 @@ class ParamSpec:
         ParameterError
             Naming the parameter, the expected type and the allowed range.
         """
-        wrong = ParameterError(f"{self.name} = {value!r} is not {self.expected_type()}; "
-                               f"allowed {self.allowed()}")
+        def wrong():  # formatted only when raised: a host sets parameters at every run
+            return ParameterError(f"{self.name} = {value!r} is not {self.expected_type()}; "
+                                  f"allowed {self.allowed()}")
+
         if self.kind == "string":
             if not isinstance(value, str):
-                raise wrong
+                raise wrong()
         elif isinstance(value, str):
             text = value.strip().lower()
             if self.kind == "boolean":
                 if text not in _TRUE_WORDS + _FALSE_WORDS:
-                    raise wrong
+                    raise wrong()
                 value = text in _TRUE_WORDS
             elif self.name == "road" and text in ROAD_CODE:
                 value = ROAD_CODE[text]
@@ -130,19 +132,19 @@ class ParamSpec:
                 try:
                     value = int(text) if self.kind == "integer" else float(text)
                 except ValueError:
-                    raise wrong from None
+                    raise wrong() from None
         elif self.kind == "boolean":
             if not isinstance(value, bool):
-                raise wrong
+                raise wrong()
         elif isinstance(value, bool):
-            raise wrong
+            raise wrong()
         elif self.kind == "integer":
             if not isinstance(value, int):
-                raise wrong
+                raise wrong()
         elif isinstance(value, (int, float)):
             value = float(value)
         else:
-            raise wrong
+            raise wrong()
         problem = self.check(value)
         if problem:
             raise ParameterError(problem)
@@ -275,7 +277,10 @@ SUSPENSION_NAMES = ("k1", "k2", "k3", "k4", "c_sf", "c_sr")
 
 def defaults() -> dict[str, float | int | bool]:
     """Return a fresh dict of every parameter's default value."""
-    return {p.name: p.default for p in PARAMETERS}
+    return dict(_DEFAULTS)
+
+
+_DEFAULTS = {p.name: p.default for p in PARAMETERS}  # copied, never handed out
 
 
 #: The study's Table 3: linear half HGV validation set (tyre damping zero there).

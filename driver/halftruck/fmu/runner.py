@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True,
-                       fmi2ValueReference)
+from fmpy.fmi2 import (FMU2Slave, fmi2Boolean, fmi2CallbackAllocateMemoryTYPE,
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
+                       fmi2False, fmi2Integer, fmi2Real, fmi2True, fmi2ValueReference)
 
 from halftruck_phys.model import DECAY_NAMES, INDEX_NAMES, DivergenceError
 
@@ -234,6 +234,11 @@ class _Instance:
         _MESSAGE_SINKS.pop(self.sink_id, None)
 
 
+def _buffers(refs: list) -> tuple:
+    """A value-reference array of ``refs`` and a Real array of as many values (ctypes)."""
+    return (fmi2ValueReference * len(refs))(*refs), (fmi2Real * len(refs))()
+
+
 class FmuRunner:
     """One FMU instance, reused for many runs.
 
@@ -277,6 +282,12 @@ class FmuRunner:
         # Read only in runs that record a free-decay trace (decay_interval > 0).
         self._decay_refs = [self.variables[n].valueReference for n in DECAY_NAMES
                             if n in self.variables]
+        # The FMI functions themselves (ctypes, argument types set by fmpy), called with the
+        # status checked here: fmpy's per-call wrapper costs more than the calls of a run.
+        self._fmi = self.fmu._functions
+        self._index_buffers = {decay: _buffers(self._index_refs
+                                               + (self._decay_refs if decay else []))
+                               for decay in (False, True)}
 
     # -- logging ------------------------------------------------------------------------------
     def _reason(self) -> str:
@@ -291,6 +302,12 @@ class FmuRunner:
             return -1
 
     # -- runs ---------------------------------------------------------------------------------
+    def _call(self, name: str, *args) -> None:
+        """FMI function ``name`` on this instance; FMICallException when it fails."""
+        status = self._fmi[name](self.fmu.component, *args)
+        if status > 1:  # worse than fmi2Warning
+            raise FMICallException(function=name, status=status)
+
     def _set(self, params: dict) -> None:
         # After fmi2Reset every parameter is at its start value, so only the others are sent.
         groups = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], []), "String": ([], [])}
@@ -305,12 +322,13 @@ class FmuRunner:
             refs, vals = groups[var.type]
             refs.append(var.valueReference)
             vals.append(value)
-        if groups["Real"][0]:
-            self.fmu.setReal(groups["Real"][0], [float(v) for v in groups["Real"][1]])
-        if groups["Integer"][0]:
-            self.fmu.setInteger(groups["Integer"][0], [int(v) for v in groups["Integer"][1]])
-        if groups["Boolean"][0]:
-            self.fmu.setBoolean(groups["Boolean"][0], [bool(v) for v in groups["Boolean"][1]])
+        for kind, ctype, convert in (("Real", fmi2Real, float), ("Integer", fmi2Integer, int),
+                                     ("Boolean", fmi2Boolean,
+                                      lambda v: fmi2True if v else fmi2False)):
+            refs, vals = groups[kind]
+            if refs:
+                self._call(f"fmi2Set{kind}", (fmi2ValueReference * len(refs))(*refs),
+                           len(refs), (ctype * len(refs))(*map(convert, vals)))
         if groups["String"][0]:
             self.fmu.setString(groups["String"][0], [str(v) for v in groups["String"][1]])
 
@@ -356,15 +374,16 @@ class FmuRunner:
         names = tuple(outputs) if outputs is not None else self.output_names
         refs = [self.variables[n].valueReference for n in names]
         self.messages.clear()
+        call = self._call
         try:
             if self._needs_reset:
-                self.fmu.reset()
+                call("fmi2Reset")
             self._needs_reset = True
-            self.fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
-            self.fmu.enterInitializationMode()
+            call("fmi2SetupExperiment", fmi2False, 0.0, 0.0, fmi2True, float(stop_time))
+            call("fmi2EnterInitializationMode")
             if params:
                 self._set(params)
-            self.fmu.exitInitializationMode()
+            call("fmi2ExitInitializationMode")
             if output_interval is None:
                 n = 1
                 times = np.array([0.0, stop_time])
@@ -372,21 +391,21 @@ class FmuRunner:
                 n = max(1, int(round(stop_time / output_interval)))
                 times = np.arange(n + 1) * (stop_time / n)
             samples = np.empty((n + 1, len(refs)))
+            # The calls on arrays made once: a traced run makes two calls per sample,
+            # thousands per run.
+            vr, value = _buffers(refs)
             if refs:
-                samples[0] = self.fmu.getReal(refs)
-            # fmpy's wrappers (still status-checked) on arrays made once: a traced run makes
-            # two calls per sample, thousands per run.
-            fmu, component = self.fmu, self.fmu.component
-            vr = (fmi2ValueReference * len(refs))(*refs)
-            value = (fmi2Real * len(refs))()
+                call("fmi2GetReal", vr, len(refs), value)
+                samples[0] = value
             for i in range(n):
-                fmu.fmi2DoStep(component, times[i], times[i + 1] - times[i], fmi2True)
+                call("fmi2DoStep", times[i], times[i + 1] - times[i], fmi2True)
                 if refs:
-                    fmu.fmi2GetReal(component, vr, len(refs), value)
+                    call("fmi2GetReal", vr, len(refs), value)
                     samples[i + 1] = value
             decay = bool(params and params.get("decay_interval"))
-            index_values = self.fmu.getReal(self._index_refs
-                                            + (self._decay_refs if decay else []))
+            index_vr, index_value = self._index_buffers[decay]
+            call("fmi2GetReal", index_vr, len(index_vr), index_value)
+            index_values = list(index_value)
         except FMICallException as exc:
             reason = self._reason()
             if "KeyboardInterrupt" in reason:  # the host's Ctrl-C, caught inside the slave

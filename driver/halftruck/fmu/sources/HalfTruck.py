@@ -12,6 +12,7 @@ FMU's status shim turns a non-zero ``error_code`` into fmi2Error for the call th
 import importlib
 import math
 import sys
+import uuid
 from collections import OrderedDict
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
@@ -32,6 +33,9 @@ ERROR_INTERNAL = 3
 _TIME_SLACK = 1e-9
 
 _announced = False  # the backend is logged once per process, not at every fmi2Reset
+#: The slave object's GUID attribute (read only when pythonfmu writes modelDescription.xml at
+#: build time; an instance is identified by the build's GUID): drawn once per process.
+_GUID = uuid.uuid1()
 
 
 def _drop_repeated_path(resources):
@@ -86,6 +90,23 @@ def _variables():
     return _declared
 
 
+#: Value references a host read together -> their output names (() when one is no output).
+_output_reads: dict = {}
+
+
+def _output_names(vrs: tuple) -> tuple:
+    """The output names of ``vrs``, or () when one of them is not a Real output."""
+    names = []
+    for vr in vrs:
+        entry = _table[vr] if isinstance(vr, int) and 0 <= vr < len(_table) else None
+        if entry is None or entry[0] != _OUTPUT:
+            return ()
+        names.append(entry[1])
+    if len(_output_reads) > 1024:  # a host reading ever new combinations: keep it bounded
+        _output_reads.clear()
+    return tuple(names)
+
+
 def _lookup(vr, kind):
     """(role, name) of value reference ``vr``; TypeError when it is not a ``kind`` variable."""
     try:
@@ -107,7 +128,17 @@ class HalfTruck(Fmi2Slave):
 
     def __init__(self, **kwargs):
         global _announced
-        super().__init__(**kwargs)
+        # Fmi2Slave.__init__ of pythonfmu 0.7, less its uuid1() (8 us at every fmi2Reset, which
+        # re-creates this object); tests/integration/test_fmu.py checks the attributes match.
+        self.vars = OrderedDict()
+        self.instance_name = kwargs["instance_name"]
+        self.resources = kwargs.get("resources", None)
+        self.visible = kwargs.get("visible", False)
+        self.log_queue = []
+        self.guid = _GUID
+        self.author = self.license = self.version = self.copyright = None
+        self.modelName = self.__class__.__name__
+        self.description = self.default_experiment = None  # the class's are what the XML uses
         _drop_repeated_path(kwargs.get("resources"))
         if not _announced:
             _announced = True
@@ -140,6 +171,14 @@ class HalfTruck(Fmi2Slave):
         self._guard(ERROR_PARAMETER, self.model.set, name, value)
 
     def get_real(self, vrs):
+        # A host reads the same outputs after every run (or every step): their names are
+        # looked up once per list of value references.
+        key = tuple(vrs)
+        names = _output_reads.get(key)
+        if names is None:
+            names = _output_reads.setdefault(key, _output_names(key))
+        if names and self.model.initialized:
+            return [float(v) for v in self.model.output_values(names)]
         return [float(self._read(vr, "real")) for vr in vrs]
 
     def get_integer(self, vrs):
