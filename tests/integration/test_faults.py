@@ -81,9 +81,11 @@ def _is_worker(pid: int) -> bool:
     return b"multiprocessing.spawn" in cmd or b"spawn_main" in cmd
 
 
+# Long enough that it cannot end within the tests' waits (200 000 runs, minutes on one worker),
+# and chunks of 50 runs (~50 ms), so that a worker stopped while running most likely holds one.
 OPTIMIZE = ["optimize", "--suspension", "nonlinear", "--road", "sine", "--s", "0.15",
-            "--mode", "paper", "--generations", "2000", "--stall-generations", "2000",
-            "--workers", "2"]
+            "--mode", "paper", "--population", "100", "--generations", "2000",
+            "--stall-generations", "2000", "--workers", "2"]
 
 
 def test_workers_die_with_their_parent_and_free_the_point_locks(fmu_path, tmp_path):
