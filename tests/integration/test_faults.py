@@ -124,7 +124,12 @@ def _stop_while_running(pid: int) -> None:
     """SIGSTOP ``pid`` at a moment it is running, so in the middle of a chunk of runs: an idle
     worker that is stopped holds nothing (the healthy one takes the work) and hangs nothing."""
     deadline = time.monotonic() + 30
-    while _state(pid) != "R" and time.monotonic() < deadline:
+    # Running on two looks 2 ms apart: inside a chunk (~50 ms), not the moment it sends one back.
+    while time.monotonic() < deadline:
+        if _state(pid) == "R":
+            time.sleep(0.002)
+            if _state(pid) == "R":
+                break
         time.sleep(0.0005)
     os.kill(pid, signal.SIGSTOP)
 
