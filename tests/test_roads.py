@@ -115,3 +115,18 @@ def test_random_road_psd_matches_eq8():
         band = (omega >= lo) & (omega < hi)
         ratio = phi_sample[band].mean() / road_psd(omega[band], sigma, alpha, v).mean()
         assert ratio == pytest.approx(1.0, abs=0.10), (lo, hi, ratio)
+
+
+def test_iso_phases_are_the_standard_librarys_mersenne_twister_stream():
+    """With numpy the tile phases come from numpy's MT19937 seeded by the same key words:
+    the very doubles random.Random(key).random() gives (the plain-Python path)."""
+    import math
+    import random
+
+    from halftruck_phys import roads
+
+    for seed, tile in ((0, 0), (1, 5), (2**31 - 1, 1234)):
+        key = roads._ISO_STREAM + seed * 2**21 + tile
+        uniform = random.Random(key).random
+        expected = [2.0 * math.pi * uniform() for _ in range(500)]
+        assert [float(v) for v in roads.iso_tile_phases(seed, tile, 500)] == expected

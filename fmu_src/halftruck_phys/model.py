@@ -84,6 +84,8 @@ _INDEX_SET = frozenset(INDEX_NAMES)
 DECAY_NAMES = ("decay_frequency", "decay_damping", "decay_damping_ratio", "decay_peaks")
 _DECAY_SET = frozenset(DECAY_NAMES)
 _NO_DECAY = dict.fromkeys(DECAY_NAMES, 0.0)
+_SIGNAL_SET = frozenset(K.SIGNAL_NAMES)
+_groups: dict = {}  # output names read together -> (indices?, decay?, signals?)
 
 #: Most random-road samples one run holds (80 MB as float64): 500 km of road on the default
 #: 5-cm grid, two hours at 70 m/s.
@@ -429,13 +431,23 @@ class HalfTruckModel:
             return self.decay()[name]
         return self.signals()[name]
 
-    def output_values(self, names) -> list[float]:
-        """The outputs ``names`` at the current time, in order (one call for a host's whole
-        read: indices alone cost neither the signals nor the decay analysis)."""
-        if _INDEX_SET.issuperset(names):
-            indices = self.indices()
-            return [indices[n] for n in names]
-        return [self.output(n) for n in names]
+    def output_values(self, names: tuple) -> list[float]:
+        """The outputs ``names`` at the current time, in order: one call for a host's whole
+        read, computing only the groups (signals, indices, decay figures) it names."""
+        groups = _groups.get(names)
+        if groups is None:
+            groups = (not _INDEX_SET.isdisjoint(names), not _DECAY_SET.isdisjoint(names),
+                      not _SIGNAL_SET.isdisjoint(names))
+            if len(_groups) < 1024:
+                _groups[names] = groups
+        table = {}
+        if groups[2]:
+            table.update(self.signals())
+        if groups[0]:
+            table.update(self.indices())
+        if groups[1]:
+            table.update(self.decay())
+        return [table[n] for n in names]
 
     def signals(self) -> dict[str, float]:
         """The outputs that are not running indices, at the current time."""

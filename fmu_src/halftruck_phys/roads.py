@@ -224,13 +224,21 @@ def _tile_tables(size: int):
     return hit
 
 
-def iso_tile_phases(seed: int, tile: int, count: int) -> list[float]:
+def iso_tile_phases(seed: int, tile: int, count: int):
     """The ``count`` phases [rad] of tile ``tile``: ``2 pi u`` with ``u`` the uniforms of
     ``random.Random(2**63 + seed * 2**21 + tile)`` (the Mersenne Twister stream the standard
     library keeps stable for integer seeds; a road has fewer than 2^21 tiles, see
     ``model.MAX_ROAD_SAMPLES``)."""
-    uniform = random.Random(_ISO_STREAM + int(seed) * 2**21 + int(tile)).random
+    key = _ISO_STREAM + int(seed) * 2**21 + int(tile)
     two_pi = 2.0 * math.pi
+    if _jit._np is not None:
+        # numpy's Mersenne Twister seeded by the same key words gives the same doubles
+        # (init_by_array, genrand_res53; tested), three times faster than a Python loop.
+        n_words = max(1, (key.bit_length() + 31) // 32)
+        words = [(key >> (32 * i)) & 0xFFFFFFFF for i in range(n_words)]
+        state = _jit._np.random.RandomState(_jit._np.array(words, dtype=_jit._np.uint32))
+        return two_pi * state.random_sample(count)
+    uniform = random.Random(key).random
     return [two_pi * uniform() for _ in range(count)]
 
 
@@ -264,23 +272,42 @@ def inverse_fft(re, im, tw_re, tw_im):
             t = im[i]
             im[i] = im[j]
             im[j] = t
-    size = 2
+    # The stages whose butterflies stay inside aligned blocks of FFT_BLOCK samples run block by
+    # block, each block finished while it is in cache; then the rest stage by stage. The same
+    # butterflies on the same inputs: the same numbers as stage by stage throughout.
+    block = min(n, FFT_BLOCK)
+    for base in range(0, n, block):
+        size = 2
+        while size <= block:
+            _butterflies(re, im, tw_re, tw_im, n, size, base, base + block)
+            size *= 2
+    size = 2 * block
     while size <= n:
-        half = size // 2
-        stride = n // size
-        for start in range(0, n, size):
-            for k in range(half):
-                wr = tw_re[k * stride]
-                wi = tw_im[k * stride]
-                a = start + k
-                b = a + half
-                xr = re[b] * wr - im[b] * wi
-                xi = re[b] * wi + im[b] * wr
-                re[b] = re[a] - xr
-                im[b] = im[a] - xi
-                re[a] = re[a] + xr
-                im[a] = im[a] + xi
+        _butterflies(re, im, tw_re, tw_im, n, size, 0, n)
         size *= 2
+
+
+#: Samples (complex) of an FFT block that stays in the L1 cache: 32 KB of doubles.
+FFT_BLOCK = 2048
+
+
+@kernel(inline=True)
+def _butterflies(re, im, tw_re, tw_im, n, size, first, end):
+    """The radix-2 butterflies of stage ``size`` on the groups from ``first`` to ``end``."""
+    half = size // 2
+    stride = n // size
+    for start in range(first, end, size):
+        for k in range(half):
+            wr = tw_re[k * stride]
+            wi = tw_im[k * stride]
+            a = start + k
+            b = a + half
+            xr = re[b] * wr - im[b] * wi
+            xi = re[b] * wi + im[b] * wr
+            re[b] = re[a] - xr
+            im[b] = im[a] - xi
+            re[a] = re[a] + xr
+            im[a] = im[a] + xi
 
 
 @kernel
@@ -343,7 +370,7 @@ def iso_road_samples(p: dict, n: int):
     re, im = _jit.zeros(size), _jit.zeros(size)
     z = _jit.zeros(n)
     for tile in range((n - 1) // hop + 2):
-        phases = _jit.array(iso_tile_phases(p["road_seed"], tile, len(bins_a)))
+        phases = _jit.as_array(iso_tile_phases(p["road_seed"], tile, len(bins_a)))
         _fill_tile(re, im, bins_a, amps_a, phases)
         inverse_fft(re, im, tw_re, tw_im)
         _add_windowed(z, re, window, (tile - 1) * hop)

@@ -96,6 +96,12 @@ class Evaluator:
         outcomes = self.executor.map_runs([r for rs in runs for r in rs], self.problem.duration)
         out, start = [], 0
         for rs in runs:
+            if len(rs) == 1:  # one realisation: its own indices are the means (as summarize)
+                indices, error = outcomes[start]
+                start += 1
+                ok = indices is not None and not error
+                out.append((indices, "") if ok else (None, error or "no result"))
+                continue
             summary, error = summarize(outcomes[start:start + len(rs)])
             start += len(rs)
             out.append((means(summary) if summary else None, error))
