@@ -128,14 +128,13 @@ def run_realizations(executor, runs: list[dict], stop_time: float, k: int,
     """Each of ``runs`` over ``k`` realisations (seeds from ``road_seed + skip``) in one batch:
     a list of :func:`summarize` results ``(summary or None, error)``, one per run (a
     deterministic road: one realisation, its interval None)."""
-    expanded, counts = [], []
-    for params in runs:
-        reps = realizations(params, k, skip)
-        expanded += reps
-        counts.append(len(reps))
-    outcomes = executor.map_runs(expanded, stop_time)
-    out, i = [], 0
-    for n in counts:
-        out.append(summarize(outcomes[i:i + n]))
-        i += n
-    return out
+    per_run = [realizations(params, k, skip) for params in runs]
+    # Realisation-major order: consecutive runs share a road (the same seed), so a worker
+    # synthesises each realisation once and reuses it, and its step plan, for every run of the
+    # batch instead of once per run (the runs are independent: the order changes no number).
+    order = sorted(((j, i) for i, reps in enumerate(per_run) for j in range(len(reps))))
+    outcomes = executor.map_runs([per_run[i][j] for j, i in order], stop_time)
+    placed = [[None] * len(reps) for reps in per_run]
+    for (j, i), outcome in zip(order, outcomes):
+        placed[i][j] = outcome
+    return [summarize(found) for found in placed]
