@@ -45,6 +45,22 @@ def interleaved_medians(fns: dict, repeat: int, block: int = 10) -> dict:
     return {name: statistics.median(ts) for name, ts in times.items()}
 
 
+def kernel_run(params: dict, stop_time: float):
+    """A callable running the kernel's ``integrate`` alone over the run of ``params`` to
+    ``stop_time`` [s] (step plan and road table made once, outside the timing)."""
+    from halftruck_phys import HalfTruckModel
+    from halftruck_phys import kernel as K
+
+    m = HalfTruckModel()
+    m.update(params)
+    m.initialize(0.0, stop_time)
+    pts = m.step_boundaries(stop_time)
+    road = m._road_at(K.stage_times(pts))
+    work = K.work_arrays()
+    return lambda: K.integrate(m.state.copy(), pts, m._pvec, road, np.zeros(K.N_PEAKS), work,
+                               np.zeros(1), K.recorder())
+
+
 def median_time(fn, repeat: int) -> float:
     fn()
     times = []
@@ -84,7 +100,6 @@ def main() -> int:
     from halftruck.fmu.runner import FmuRunner
     from halftruck.model.reference import ReferenceModel
     from halftruck_phys import HalfTruckModel
-    from halftruck_phys import kernel as K
     from halftruck_phys.parameters import TABLE4_NONLINEAR
 
     params = {**TABLE4_NONLINEAR, "road": 1}
@@ -98,16 +113,7 @@ def main() -> int:
             m.advance(10.0)
             return m.indices()
 
-        m = HalfTruckModel()
-        m.update(params)
-        m.initialize(0.0, 10.0)
-        pts = m.step_boundaries(10.0)
-        road = m._road_at(K.stage_times(pts))
-        work = K.work_arrays()
-
-        def kernel_only():
-            K.integrate(np.zeros(K.N_STATE), pts, m._pvec, road, np.zeros(K.N_PEAKS), work,
-                        m._trace, K.recorder())
+        kernel_only = kernel_run(params, 10.0)
 
         fresh = iter(range(1, 10**9))
 

@@ -69,28 +69,16 @@ TARGETS = {"sweep": 1.2, "pareto": 1.25}
 def per_run(fmu: Path, repeat: int = 300) -> dict:
     """FmuRunner's 10-s sine run (Table 4, indices only) against the kernel's integrate of the
     same run: medians of interleaved blocks, in this process."""
-    import numpy as np
-
-    from bench_simulation import interleaved_medians
+    from bench_simulation import interleaved_medians, kernel_run
     from halftruck.fmu.runner import FmuRunner
-    from halftruck_phys import HalfTruckModel
-    from halftruck_phys import kernel as K
     from halftruck_phys.parameters import TABLE4_NONLINEAR
 
     params = {**TABLE4_NONLINEAR, "road": 1}
-    m = HalfTruckModel()
-    m.update(params)
-    m.initialize(0.0, 10.0)
-    pts = m.step_boundaries(10.0)
-    road = m._road_at(K.stage_times(pts))
-    work = K.work_arrays()
     with tempfile.TemporaryDirectory() as tmp:
         runner = FmuRunner(fmu, cache_dir=tmp)
         medians = interleaved_medians({
             "fmu_runner": lambda: runner.run(params, 10.0, outputs=()),
-            "kernel": lambda: K.integrate(m.state.copy(), pts, m._pvec, road,
-                                          np.zeros(K.N_PEAKS), work, np.zeros(1),
-                                          K.recorder())}, repeat)
+            "kernel": kernel_run(params, 10.0)}, repeat)
         runner.close()
     ratio = medians["fmu_runner"] / medians["kernel"]
     print(f"per run      FmuRunner {1e3 * medians['fmu_runner']:.3f} ms, kernel integrate "

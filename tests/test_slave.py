@@ -6,7 +6,8 @@ from pathlib import Path
 
 from pythonfmu import Fmi2Slave
 
-SOURCE = Path(__file__).resolve().parents[1] / "driver" / "halftruck" / "fmu" / "sources" / "HalfTruck.py"
+SOURCE = (Path(__file__).resolve().parents[1] / "driver" / "halftruck" / "fmu" / "sources"
+          / "HalfTruck.py")
 
 
 def _slave_module():

@@ -85,7 +85,6 @@ DECAY_NAMES = ("decay_frequency", "decay_damping", "decay_damping_ratio", "decay
 _DECAY_SET = frozenset(DECAY_NAMES)
 _NO_DECAY = dict.fromkeys(DECAY_NAMES, 0.0)
 _SIGNAL_SET = frozenset(K.SIGNAL_NAMES)
-_groups: dict = {}  # output names read together -> (indices?, decay?, signals?)
 
 #: Most random-road samples one run holds (80 MB as float64): 500 km of road on the default
 #: 5-cm grid, two hours at 70 m/s.
@@ -434,18 +433,12 @@ class HalfTruckModel:
     def output_values(self, names: tuple) -> list[float]:
         """The outputs ``names`` at the current time, in order: one call for a host's whole
         read, computing only the groups (signals, indices, decay figures) it names."""
-        groups = _groups.get(names)
-        if groups is None:
-            groups = (not _INDEX_SET.isdisjoint(names), not _DECAY_SET.isdisjoint(names),
-                      not _SIGNAL_SET.isdisjoint(names))
-            if len(_groups) < 1024:
-                _groups[names] = groups
         table = {}
-        if groups[2]:
+        if not _SIGNAL_SET.isdisjoint(names):
             table.update(self.signals())
-        if groups[0]:
+        if not _INDEX_SET.isdisjoint(names):
             table.update(self.indices())
-        if groups[1]:
+        if not _DECAY_SET.isdisjoint(names):
             table.update(self.decay())
         return [table[n] for n in names]
 

@@ -123,6 +123,19 @@ def separated(a: dict, b: dict) -> bool:
     return a["ci95"][1] < b["ci95"][0] or b["ci95"][1] < a["ci95"][0]
 
 
+def map_runs_by_stop(executor, jobs: list[tuple[dict, float]]) -> list:
+    """``executor.map_runs`` of ``(params, stop_time)`` jobs, one batch per stop time (in the
+    order the stop times first appear); outcomes in the jobs' order."""
+    groups: dict = {}
+    for k, (_, stop) in enumerate(jobs):
+        groups.setdefault(stop, []).append(k)
+    outcomes = [None] * len(jobs)
+    for stop, ks in groups.items():
+        for k, outcome in zip(ks, executor.map_runs([jobs[k][0] for k in ks], stop)):
+            outcomes[k] = outcome
+    return outcomes
+
+
 def run_realizations(executor, runs: list[dict], stop_time: float, k: int,
                      skip: int = 0) -> list:
     """Each of ``runs`` over ``k`` realisations (seeds from ``road_seed + skip``) in one batch:

@@ -26,8 +26,8 @@ def sbx_children(p1: np.ndarray, p2: np.ndarray, eta: float, rng: np.random.Gene
 
     Per gene, with ``y1 <= y2`` the parents' values: ``beta = 1 + 2 min(y1 - lower,
     upper - y2) / (y2 - y1)``, ``alpha = 2 - beta^-(eta + 1)``, a uniform ``u`` gives the spread
-    ``beta_q = (u alpha)^(1/(eta+1))`` for ``u <= 1/alpha``, else ``(1 / (2 - u alpha))^(1/(eta+1))``,
-    and the child is one of ``(y1 + y2 -+ beta_q (y2 - y1)) / 2`` with equal chance, clipped to
+    ``beta_q = (u alpha)^(1/(eta+1))`` for ``u <= 1/alpha``, else
+    ``(1 / (2 - u alpha))^(1/(eta+1))``, and the child is one of ``(y1 + y2 -+ beta_q (y2 - y1)) / 2`` with equal chance, clipped to
     the bounds. Equal genes are copied from ``p1``.
     """
     y1 = np.clip(np.minimum(p1, p2), LOWER, UPPER)

@@ -61,6 +61,7 @@ from halftruck_phys.statics import rear_held_deviation, rear_lift_force, static_
 
 from halftruck.core.errors import SimulationFailure
 from halftruck.model.profiles import STEP_HEIGHT, profile_text, step_off_profile
+from halftruck.model.realizations import map_runs_by_stop
 from halftruck.records.profile import RoadProfile
 from halftruck.records.serial import jsonable
 
@@ -165,8 +166,8 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
     The model is linearised about its static equilibrium under gravity (tangent stiffness
     ``k + 3 k' d^2`` at the static deflections); the drop test's initial deviation is split into
     the eigenvectors of the 8-state system and, among the oscillating modes below
-    ``halftruck_phys.decay.LOWPASS_HZ`` (those whose peaks the measured trace shows), the one with the
-    largest share of the motion above the rear axle is returned with its damped frequency,
+    ``halftruck_phys.decay.LOWPASS_HZ`` (those whose peaks the measured trace shows), the one
+    with the largest share of the motion above the rear axle is returned with its damped frequency,
     natural frequency, damping ratio and that share (``dominance``: its amplitude, with its
     conjugate's, over the sum of all modes'). No such mode: 0 Hz and critical damping.
     """
@@ -308,13 +309,7 @@ def road_friendly_tests(executor, designs: list[dict], traces: bool = False
         outcomes = executor.map_traces([(s[3], s[5]) for s in setups], SAMPLE_INTERVAL,
                                        ("y_s", "theta"))
     else:
-        outcomes = [None] * len(setups)
-        by_end: dict = {}  # one batch per record length
-        for k, s in enumerate(setups):
-            by_end.setdefault(s[5], []).append(k)
-        for t1, ks in by_end.items():
-            for k, outcome in zip(ks, executor.map_runs([setups[k][3] for k in ks], t1)):
-                outcomes[k] = outcome
+        outcomes = map_runs_by_stop(executor, [(s[3], s[5]) for s in setups])
     tests: list[list[DecayTest]] = [[] for _ in fulls]
     for (i, method, dampers, p, t0, t1, level), (out, error) in zip(setups, outcomes):
         if out is None:

@@ -18,7 +18,8 @@ from halftruck_phys.parameters import defaults
 
 from halftruck.core.errors import UsageError
 from halftruck.execution.executors import map_tasks
-from halftruck.model.realizations import DEFAULT_REALIZATIONS, run_realizations
+from halftruck.model.realizations import (DEFAULT_REALIZATIONS, map_runs_by_stop,
+                                          run_realizations)
 from halftruck.model.road_spec import parse_road, road_slug
 from halftruck.model.study import initial_setup
 from halftruck.optim.ga import GASettings
@@ -216,14 +217,9 @@ def initial_setups(executor, problems) -> dict:
     firsts: dict = {}
     for p in problems:
         firsts.setdefault(f"{p.mode}/{p.suspension}/{p.road}", p)
-    by_duration: dict = {}  # one batch per run duration
-    for key, p in firsts.items():
-        by_duration.setdefault(p.duration, []).append(key)
-    outcomes = {}
-    for duration, keys in by_duration.items():
-        runs = [{**defaults(), **firsts[k].base_params, **initial_setup(firsts[k].suspension)}
-                for k in keys]
-        outcomes.update(zip(keys, executor.map_runs(runs, duration)))
+    outcomes = dict(zip(firsts, map_runs_by_stop(executor, [
+        ({**defaults(), **p.base_params, **initial_setup(p.suspension)}, p.duration)
+        for p in firsts.values()])))
     out = {}
     for key, p in firsts.items():
         indices, error = outcomes[key]

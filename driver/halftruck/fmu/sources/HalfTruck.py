@@ -129,7 +129,7 @@ class HalfTruck(Fmi2Slave):
     def __init__(self, **kwargs):
         global _announced
         # Fmi2Slave.__init__ of pythonfmu 0.7, less its uuid1() (8 us at every fmi2Reset, which
-        # re-creates this object); tests/integration/test_fmu.py checks the attributes match.
+        # re-creates this object); tests/test_slave.py checks the attributes match.
         self.vars = OrderedDict()
         self.instance_name = kwargs["instance_name"]
         self.resources = kwargs.get("resources", None)
