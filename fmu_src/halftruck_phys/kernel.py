@@ -1,6 +1,6 @@
 """Equations of motion of the 4-DOF half truck and their fixed-step RK4 integration.
 
-State ``s`` (29 entries):
+State ``s`` (31 entries):
 
 ======  =========  ======================================================================
  0      y_s        sprung-mass CG bounce [m] (up positive)
@@ -18,6 +18,7 @@ State ``s`` (29 entries):
  22     E_w        exponential running mean square of a_w, tau = 1 s [m^2/s^4]
  23-25  front      integrals of f, f^2 and (1 - f)^4 dt, f = F_wf / W_f [s]
  26-28  rear       the same for f = F_wr / W_r
+ 29-30  Q_travel   integrals of defl_f^2 and defl_r^2 dt [m^2 s] (suspension travel r.m.s.)
 ======  =========  ======================================================================
 
 ``F_w* = k_t (y_u - y_r) + c_t (y_u' - y_r')`` is the dynamic wheel load (tyre spring and
@@ -58,10 +59,13 @@ from . import _jit
 from ._jit import kernel
 from .comfort import MTVV_TAU, N_SECTIONS, SECTION_SIZE, wk_sections
 
-N_STATE = 29
+N_STATE = 31
 S_WK = 12  # first Wk filter state
 S_QW2, S_QW4, S_EW = 20, 21, 22
 S_LOAD_F, S_LOAD_R = 23, 26  # first of the three wheel-load integrals per axle
+S_TRAVEL_F, S_TRAVEL_R = 29, 30  # integrals of the squared suspension travels
+#: The quadratures (running integrals behind the indices): what an analysis window restarts.
+QUADRATURES = (8, 9, 10, 11, S_QW2, S_QW4, 23, 24, 25, 26, 27, 28, S_TRAVEL_F, S_TRAVEL_R)
 
 # Layout of the vehicle-parameter vector.
 (P_MS, P_IS, P_MUF, P_MUR, P_A1, P_A2, P_KTF, P_KTR, P_CTF, P_CTR,
@@ -231,6 +235,8 @@ def derivatives(s, p, road, r, ds):
     a_w = comfort_derivatives(s, p, a_s, ds)
     _load_integrands(load_f * p[P_INV_WF], ds, S_LOAD_F)
     _load_integrands(load_r * p[P_INV_WR], ds, S_LOAD_R)
+    ds[S_TRAVEL_F] = d_f * d_f
+    ds[S_TRAVEL_R] = d_r * d_r
     return a_s, a_w
 
 

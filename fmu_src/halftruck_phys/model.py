@@ -34,12 +34,12 @@ OUTPUTS: dict[str, tuple[str, str]] = {
                   "the road)"),
     "defl_f": ("m", "front suspension deflection y_sf - y_uf (dynamic part), extension positive"),
     "defl_r": ("m", "rear suspension deflection y_sr - y_ur (dynamic part), extension positive"),
-    "road_damage": ("N4", "time mean over [0, t] of F_tf^4 + rho*F_tr^4 (study eq. 13)"),
-    "ride_rms": ("m/s2", "RMS of a_s over [0, t] (study eq. 10/12, unweighted)"),
-    "vdv": ("m/s1.75", "vibration dose value (integral of a_s^4 dt)^(1/4) over [0, t]"),
-    "crest_factor": ("1", "max |a_s| / ride_rms over [0, t] (0 before the first step)"),
-    "max_defl_f": ("m", "max |defl_f| over [0, t] (sampled at the internal steps)"),
-    "max_defl_r": ("m", "max |defl_r| over [0, t] (sampled at the internal steps)"),
+    "road_damage": ("N4", "time mean over [t_a, t] of F_tf^4 + rho*F_tr^4 (study eq. 13)"),
+    "ride_rms": ("m/s2", "RMS of a_s over [t_a, t] (study eq. 10/12, unweighted)"),
+    "vdv": ("m/s1.75", "vibration dose value (integral of a_s^4 dt)^(1/4) over [t_a, t]"),
+    "crest_factor": ("1", "max |a_s| / ride_rms over [t_a, t] (0 before the first step)"),
+    "max_defl_f": ("m", "max |defl_f| over [t_a, t] (sampled at the internal steps)"),
+    "max_defl_r": ("m", "max |defl_r| over [t_a, t] (sampled at the internal steps)"),
     "a_w": ("m/s2", "a_s weighted by ISO 2631-1 Wk (band-limited, filter states from t = 0)"),
     "F_wf": ("N", "front dynamic wheel load: tyre spring and damper force (static load excluded),"
                   " positive when the tyre extends (preloaded mode: at most W_f)"),
@@ -48,18 +48,20 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "P_f": ("N", "load of the front wheel on the road W_f - F_wf (preloaded mode: >= 0, 0 while "
                  "airborne; paper mode: negative where the linear tyre pulls)"),
     "P_r": ("N", "load of the rear wheel on the road W_r - F_wr (as P_f)"),
-    "ride_rms_w": ("m/s2", "ISO 2631-1 weighted r.m.s. of a_w over [0, t]"),
+    "ride_rms_w": ("m/s2", "ISO 2631-1 weighted r.m.s. of a_w over [t_a, t]"),
     "vdv_w": ("m/s1.75", "ISO 2631-1 vibration dose value (integral of a_w^4 dt)^(1/4)"),
     "mtvv": ("m/s2", "ISO 2631-1 maximum transient vibration value: max running r.m.s. of a_w, "
                      "exponential, tau = 1 s"),
-    "crest_factor_w": ("1", "max |a_w| / ride_rms_w over [0, t] (0 before the first step)"),
-    "dlc_f": ("1", "front dynamic load coefficient: std of F_wf over [0, t] / static wheel load"),
-    "dlc_r": ("1", "rear dynamic load coefficient: std of F_wr over [0, t] / static wheel load"),
-    "road_stress_f": ("1", "fourth-power law: mean(P_f^4) / W_f^4 over [0, t], P_f = W_f - F_wf"),
-    "road_stress_r": ("1", "fourth-power law: mean(P_r^4) / W_r^4 over [0, t], P_r = W_r - F_wr"),
-    "liftoff_f": ("1", "fraction of [0, t] the front tyre is off the road (preloaded mode; paper "
+    "crest_factor_w": ("1", "max |a_w| / ride_rms_w over [t_a, t] (0 before the first step)"),
+    "dlc_f": ("1", "front dynamic load coefficient: std of F_wf over [t_a, t] / static wheel load"),
+    "dlc_r": ("1", "rear dynamic load coefficient: std of F_wr over [t_a, t] / static wheel load"),
+    "road_stress_f": ("1", "fourth-power law: mean(P_f^4) / W_f^4 over [t_a, t], P_f = W_f - F_wf"),
+    "road_stress_r": ("1", "fourth-power law: mean(P_r^4) / W_r^4 over [t_a, t], P_r = W_r - F_wr"),
+    "liftoff_f": ("1", "fraction of [t_a, t] the front tyre is off the road (preloaded mode; paper "
                        "mode: the fraction its linear tyre pulls on the road, P_f < 0)"),
-    "liftoff_r": ("1", "fraction of [0, t] the rear tyre is off the road (as liftoff_f)"),
+    "liftoff_r": ("1", "fraction of [t_a, t] the rear tyre is off the road (as liftoff_f)"),
+    "travel_rms_f": ("m", "r.m.s. of defl_f over [t_a, t] (the front suspension travel)"),
+    "travel_rms_r": ("m", "r.m.s. of defl_r over [t_a, t] (the rear suspension travel)"),
     "decay_frequency": ("Hz", "Directive 96/53/EC Annex II: frequency of the free decay of the "
                               "body above the rear axle, (n - 1) / (t_n - t_1) over its n "
                               "compression peaks since decay_start (0 with fewer than two; 0 "
@@ -73,9 +75,13 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "decay_peaks": ("1", "number of compression peaks behind the decay_* figures"),
 }
 
+#: The running indices. Each is taken over the analysed window ``[t_a, t]``, ``t_a = start +
+#: lead_in / V`` (the start itself with the default ``lead_in = 0``): written ``[t_a, t]`` in
+#: :data:`OUTPUTS`.
 INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r",
                "ride_rms_w", "vdv_w", "mtvv", "crest_factor_w", "dlc_f", "dlc_r",
-               "road_stress_f", "road_stress_r", "liftoff_f", "liftoff_r")
+               "road_stress_f", "road_stress_r", "liftoff_f", "liftoff_r", "travel_rms_f",
+               "travel_rms_r")
 
 _INDEX_SET = frozenset(INDEX_NAMES)
 
@@ -198,6 +204,10 @@ class HalfTruckModel:
         self._kind = 1
         self._rec = K.recorder()
         self._trace = _NO_SAMPLES
+        #: Start of the analysed window [s] (see :data:`INDEX_NAMES`) and whether the run has
+        #: reached it (the indices' integrals and peaks restarted there).
+        self.analysis_start = 0.0
+        self.analysing = True
         # outputs(), signals(), indices() and the road input at the current state, until the
         # state changes
         self._forget()
@@ -253,6 +263,8 @@ class HalfTruckModel:
             horizon = self.stop_time if self.stop_time is not None else self.start_time + 10.0
             self._ensure_road(horizon)
         self.time = self.start_time
+        self.analysis_start = self.start_time + float(p["lead_in"]) / float(p["V"])
+        self.analysing = not p["lead_in"] > 0.0
         self.state = _jit.zeros(K.N_STATE)
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.state[i] = float(p[name])
@@ -264,6 +276,26 @@ class HalfTruckModel:
         self.peaks[K.PK_DEFLF] = abs(start["defl_f"])
         self.peaks[K.PK_DEFLR] = abs(start["defl_r"])
         self.initialized = True
+
+    def _begin_analysis(self) -> None:
+        """Restart every index at the current time, the start of the analysed window: the
+        integrals from zero, the peaks from the values now, the lift-off times from zero. The
+        motion, the Wk filter and the running mean square behind MTVV go on as driving left
+        them: the truck arrives at the analysed stretch in its driven state, not at rest."""
+        s = self.state
+        for i in K.QUADRATURES:
+            s[i] = 0.0
+        self._indices = self._outputs = None
+        now = self.signals()
+        self.peaks[K.PK_AS] = abs(now["a_s"])
+        self.peaks[K.PK_DEFLF] = abs(now["defl_f"])
+        self.peaks[K.PK_DEFLR] = abs(now["defl_r"])
+        self.peaks[K.PK_AW] = abs(now["a_w"])
+        self.peaks[K.PK_EW] = s[K.S_EW]
+        self.peaks[K.PK_LIFT_F] = 0.0
+        self.peaks[K.PK_LIFT_R] = 0.0
+        self.analysis_start = self.time
+        self.analysing = True
 
     def _forget(self) -> None:
         self._outputs = self._signals = self._indices = self._road_now = self._decay = None
@@ -355,6 +387,20 @@ class HalfTruckModel:
         if dt < 0.0 or not math.isfinite(dt):
             raise ModelError(f"cannot step from t = {self.time!r} to t = {t_end!r}")
         if dt == 0.0:
+            return
+        if not self.analysing:
+            slack = _GRID_SLACK * self.params["solver_step"]
+            if t_end > self.analysis_start - slack:
+                # The window's start is a step boundary however the host cuts its steps (a
+                # communication point within the slack of it is taken as it).
+                start = self.analysis_start if t_end - self.analysis_start > slack else t_end
+                self._advance_pieces(start)
+                self._begin_analysis()
+        self._advance_pieces(t_end)
+
+    def _advance_pieces(self, t_end: float) -> None:
+        """:meth:`advance` to ``t_end`` without regard to the analysed window."""
+        if t_end <= self.time:
             return
         h = self.params["solver_step"]
         # A long step is integrated in pieces that end on grid points: the step boundaries are
@@ -475,7 +521,7 @@ class HalfTruckModel:
     def _compute_indices(self) -> dict[str, float]:
         s = self.state
         p = self.params
-        elapsed = self.time - self.start_time
+        elapsed = self.time - self.analysis_start if self.analysing else 0.0
         if elapsed > 0.0:
             rho = p["rho"]
             road_damage = (s[8] + rho * s[9]) / elapsed
@@ -489,9 +535,11 @@ class HalfTruckModel:
             dlc_r, stress_r = _load_measures(s, K.S_LOAD_R, elapsed)
             lift_f = self.peaks[K.PK_LIFT_F] / elapsed
             lift_r = self.peaks[K.PK_LIFT_R] / elapsed
+            travel_f = math.sqrt(max(s[K.S_TRAVEL_F], 0.0) / elapsed)
+            travel_r = math.sqrt(max(s[K.S_TRAVEL_R], 0.0) / elapsed)
         else:
             road_damage = ride_rms = vdv = crest = ride_w = vdv_w = crest_w = 0.0
-            dlc_f = dlc_r = lift_f = lift_r = 0.0
+            dlc_f = dlc_r = lift_f = lift_r = travel_f = travel_r = 0.0
             stress_f = stress_r = 1.0  # the limit for a run that has not left the static load
         return {
             "road_damage": road_damage, "ride_rms": ride_rms, "vdv": vdv,
@@ -501,6 +549,7 @@ class HalfTruckModel:
             "mtvv": math.sqrt(max(self.peaks[K.PK_EW], 0.0)), "crest_factor_w": crest_w,
             "dlc_f": dlc_f, "dlc_r": dlc_r, "road_stress_f": stress_f, "road_stress_r": stress_r,
             "liftoff_f": lift_f, "liftoff_r": lift_r,
+            "travel_rms_f": travel_f, "travel_rms_r": travel_r,
         }
 
     # -- state snapshot -----------------------------------------------------------------------
@@ -517,6 +566,8 @@ class HalfTruckModel:
             "road_samples": len(self._samples),
             "decay_trace": self.trace(),
             "decay_recorder": _jit.tolist(self._rec),
+            "analysis_start": self.analysis_start,
+            "analysing": self.analysing,
         }
 
     def set_snapshot(self, snap: dict) -> None:
@@ -534,6 +585,9 @@ class HalfTruckModel:
         else:
             self.initialized = False
         self.time = float(snap["time"])
+        if snap["initialized"]:
+            self.analysis_start = float(snap.get("analysis_start", self.analysis_start))
+            self.analysing = bool(snap.get("analysing", self.analysing))
         self.state = _jit.array(snap["state"])
         self.peaks = _jit.array(snap["peaks"])
         if snap["initialized"]:

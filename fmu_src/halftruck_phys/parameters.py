@@ -255,6 +255,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               lower=0.0, upper=1e6),
     ParamSpec("decay_level", 0.0, "m", "final static level of the body above the rear axle, "
               "about which the free-decay trace oscillates", lower=-1.0, upper=1.0),
+    # Analysis window: a random road's response from rest is not its stationary response (the
+    # body modes' decay times reach tens of seconds), so the indices can start after a lead-in
+    ParamSpec("lead_in", 0.0, "m", "road driven before the analysed stretch: every running "
+              "index (road damage, comfort, DLC, road stress, lift-off, maxima, VDV, travel) "
+              "counts only from t = start + lead_in / V, the truck arriving there in the state "
+              "driving gave it; 0: from the start", lower=0.0, upper=1e6),
     # Solver
     ParamSpec("solver_step", 1e-3, "s", "largest internal fixed step of the RK4 integrator",
               lower=1e-6, upper=0.01),

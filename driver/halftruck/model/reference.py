@@ -237,7 +237,9 @@ class ReferenceModel:
         Smooth roads use DOP853 at ``rtol = 1e-10``. The random road is only C1 (cubic Hermite
         between knots every few milliseconds), where a high order buys nothing: RK45 at
         ``rtol = 1e-8`` is then both faster and as accurate. Indices use a grid of spacing
-        ``<= dense_dt`` [s] (composite Simpson for the integrals, max over the grid for peaks).
+        ``<= dense_dt`` [s] (composite Simpson for the integrals, max over the grid for peaks)
+        over the analysed window: from ``lead_in / V`` (the road driven before it is the
+        lead-in) to ``t_end``.
         """
         p = self.p
         sampled = self.kind in SAMPLED_ROADS
@@ -248,9 +250,10 @@ class ReferenceModel:
             profile = (load_profile(local_road_file(p["road_file"]))
                        if self.kind == ROAD_PROFILE else None)
             self._samples = sampled_road(p, random_road_length_needed(t_end, p), profile)
-        n_dense = int(np.ceil(t_end / dense_dt))
+        t_a = min(float(p["lead_in"]) / float(p["V"]), t_end)
+        n_dense = max(int(np.ceil((t_end - t_a) / dense_dt)), 2)
         n_dense += n_dense % 2  # Simpson wants an even number of intervals
-        t_dense = np.linspace(0.0, t_end, n_dense + 1)
+        t_dense = np.linspace(t_a, t_end, n_dense + 1)
         t_all = np.union1d(t_dense, np.asarray(t_out, dtype=float))
         edges = [0.0, *self.breakpoints(t_end), t_end]
         x = np.concatenate([self.q0, np.zeros(4 + self.n_wk + 1)])
@@ -331,6 +334,9 @@ class ReferenceModel:
 
     def _indices(self, t: np.ndarray, s: dict) -> dict:
         duration = t[-1] - t[0]
+        if not duration > 0.0:  # the run ended before its analysed window began
+            return {**dict.fromkeys(INDEX_FORMULAS, 0.0), "road_stress_f": 1.0,
+                    "road_stress_r": 1.0}
         a = s["a_s"]
         rd = simpson(s["F_tf"] ** 4 + self.p["rho"] * s["F_tr"] ** 4, x=t) / duration
         rms = np.sqrt(simpson(a**2, x=t) / duration)
@@ -354,8 +360,17 @@ class ReferenceModel:
             "vdv_w": float(simpson(a_w**4, x=t) ** 0.25),
             "mtvv": float(np.sqrt(np.max(s["E_w"]))),
             "crest_factor_w": float(np.max(np.abs(a_w)) / rms_w) if rms_w > 0 else 0.0,
+            "travel_rms_f": float(np.sqrt(simpson(s["defl_f"] ** 2, x=t) / duration)),
+            "travel_rms_r": float(np.sqrt(simpson(s["defl_r"] ** 2, x=t) / duration)),
             **load,
         }
+
+
+#: The indices the reference computes (its own list: what a validation compares).
+INDEX_FORMULAS = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r",
+                  "ride_rms_w", "vdv_w", "mtvv", "crest_factor_w", "travel_rms_f",
+                  "travel_rms_r", "dlc_f", "dlc_r", "road_stress_f", "road_stress_r",
+                  "liftoff_f", "liftoff_r")
 
 
 def time_below_zero(t: np.ndarray, y: np.ndarray) -> float:

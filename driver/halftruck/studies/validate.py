@@ -60,6 +60,12 @@ CASES: tuple[ValidationCase, ...] = (
                    "nonlinear suspension (Table 4), ISO 8608 class C road (seed 1), 80 km/h, "
                    "gravity on, 10 s", {**TABLE4_NONLINEAR, "road": 4, "iso_class": 3,
                                         "V": 80 / 3.6, "gravity": True}, 10.0),
+    ValidationCase("preloaded_iso_c_lead_in",
+                   "nonlinear suspension (Table 4), ISO 8608 class C road (seed 3), 80 km/h, "
+                   "gravity on, a 250-m lead-in, then 5 s analysed: every index over the "
+                   "window only", {**TABLE4_NONLINEAR, "road": 4, "iso_class": 3, "road_seed": 3,
+                                   "V": 80 / 3.6, "gravity": True, "lead_in": 250.0},
+                   250.0 / (80 / 3.6) + 5.0),
     ValidationCase("preloaded_liftoff_iso_e",
                    "nonlinear suspension (Table 4), ISO 8608 class E road (seed 7), 90 km/h, "
                    "gravity on, 20 s: both tyres leave the road (unilateral contact)",
