@@ -8,8 +8,9 @@ import pytest
 
 from analytic import AnalyticExecutor
 from halftruck.core.modes import ModeError, mode_of, with_mode
-from halftruck.model.realizations import (DEFAULT_REALIZATIONS, interval, realizations,
-                                          run_realizations, seeds, separated, summarize)
+from halftruck.model.realizations import (DEFAULT_REALIZATIONS, POOLING, against_exact, excluded,
+                                          interval, realizations, run_realizations, seeds,
+                                          separated, summarize)
 from halftruck.model.road_spec import parse_roads
 from halftruck.reports.speeds import report
 from halftruck.studies.speeds import run_speed_study
@@ -22,7 +23,7 @@ def test_interval_is_the_student_t_interval_of_the_mean():
     t3 = 3.182446305284263  # Student's t, 97.5 %, 3 degrees of freedom (tables)
     assert got["mean"] == pytest.approx(mean, rel=1e-15) and got["realizations"] == 4
     assert got["ci95"] == pytest.approx([mean - t3 * s / 2, mean + t3 * s / 2], rel=1e-9)
-    assert interval([3.0]) == {"mean": 3.0, "ci95": None, "realizations": 1}
+    assert interval([3.0]) == {"mean": 3.0, "ci95": None, "realizations": 1, "pooled": "mean"}
 
 
 def test_the_interval_covers_the_true_mean_95_times_in_100():
@@ -30,6 +31,61 @@ def test_the_interval_covers_the_true_mean_95_times_in_100():
     hits = sum(lo <= 0.0 <= hi for lo, hi in
                (interval([rng.gauss(0, 1) for _ in range(8)])["ci95"] for _ in range(4000)))
     assert 0.94 < hits / 4000 < 0.96
+
+
+def _short_records(rng, sigma, k, dof):
+    """``k`` realisations' r.m.s. values of a Gaussian signal of standard deviation ``sigma``,
+    each from a record with ``dof`` degrees of freedom (``B_e L`` of a short narrow-band
+    record): its variance estimate is ``sigma^2 chi2(dof) / dof``."""
+    return list(sigma * np.sqrt(rng.chisquare(dof, size=k) / dof))
+
+
+def test_rms_figures_pool_their_variances_and_cover_the_true_value():
+    # Six degrees of freedom per record: the Table 3 truck's 500 m at 80 km/h has B_e L = 1.2,
+    # so the scatter of one realisation's variance is larger still than here.
+    rng = np.random.default_rng(26)
+    sigma, k, trials = 0.07, 64, 3000
+    pooled_hits = naive_hits = 0
+    for _ in range(trials):
+        values = _short_records(rng, sigma, k, 6)
+        got = interval(values, "rms")
+        assert got["mean"] == pytest.approx(math.sqrt(np.mean(np.square(values))), rel=1e-12)
+        pooled_hits += got["ci95"][0] <= sigma <= got["ci95"][1]
+        naive = interval(values)  # the mean of standard deviations, as before
+        naive_hits += naive["ci95"][0] <= sigma <= naive["ci95"][1]
+    # Binomial standard error of a 95 % coverage over 3000 trials: 0.4 %.
+    assert 0.935 <= pooled_hits / trials <= 0.965
+    # The mean of standard deviations is biased low by Jensen's inequality (E sqrt(chi2_6 / 6)
+    # = 0.959, 4 % low against a half-width of 7 %): its interval misses the truth one time in
+    # five, and more often the more realisations it has.
+    assert naive_hits / trials < 0.85
+
+
+def test_every_kind_pools_by_its_own_power():
+    values = [1.0, 2.0, 4.0]
+    assert interval(values, "mean")["mean"] == pytest.approx(7.0 / 3.0)
+    assert interval(values, "rms")["mean"] == pytest.approx(math.sqrt(21.0 / 3.0))
+    assert interval(values, "dose")["mean"] == pytest.approx((273.0 / 3.0) ** 0.25)
+    peak = interval(values, "max")
+    assert peak["mean"] == pytest.approx(7.0 / 3.0) and peak["largest"] == 4.0
+    lo, hi = interval(values, "rms")["ci95"]
+    m2 = interval([v * v for v in values])["ci95"]
+    assert [lo, hi] == pytest.approx([math.sqrt(max(m2[0], 0.0)), math.sqrt(m2[1])])
+    assert POOLING["dlc_f"] == "rms" and POOLING["road_damage"] == "mean"
+    assert POOLING["mtvv"] == "max" and POOLING["vdv_w"] == "dose"
+    summary = summarize([({"dlc_f": 0.03, "mtvv": 1.0}, ""), ({"dlc_f": 0.04, "mtvv": 3.0}, "")])[0]
+    assert summary["dlc_f"]["mean"] == pytest.approx(0.035355339, rel=1e-8)
+    assert summary["mtvv"]["largest"] == 3.0
+
+
+def test_the_exact_value_is_set_beside_the_estimate_and_an_excluding_interval_named():
+    summary = {"dlc_f": {"mean": 0.05, "ci95": [0.048, 0.052]},
+               "dlc_r": {"mean": 0.066, "ci95": [0.06, 0.07]},
+               "mtvv": {"mean": 1.0, "ci95": [0.9, 1.1]}}
+    got = against_exact(summary, {"dlc_f": 0.0618, "dlc_r": 0.0664, "mtvv": 1.0})
+    assert set(got) == {"dlc_f", "dlc_r"}  # a maximum has no stationary exact value
+    assert got["dlc_f"]["relative"] == pytest.approx(0.05 / 0.0618 - 1.0)
+    assert excluded(got) == ["dlc_f"] and got["dlc_r"]["inside"]
 
 
 def test_seeds_are_consecutive_on_random_roads_and_fresh_ones_follow():

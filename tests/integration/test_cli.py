@@ -313,7 +313,7 @@ def test_validate_checks_lift_off_and_the_spectral_figures(fmu_path, tmp_path, c
     assert "| liftoff_f |" in report
 
 
-def test_simulate_on_an_iso_road_reports_the_mean_and_interval_of_its_realisations(
+def test_simulate_on_an_iso_road_reports_the_pooled_figure_and_interval_of_its_realisations(
         fmu_path, tmp_path, cache_dir, monkeypatch):
     import numpy as np
 
@@ -325,13 +325,19 @@ def test_simulate_on_an_iso_road_reports_the_mean_and_interval_of_its_realisatio
                  "--duration", "3", "--realizations", "6", "--out", str(out)]) == 0
     rec = json.loads((out / "indices.json").read_text())
     assert rec["mode"] == "preloaded"
+    lead = rec["record"]["lead_in_m"]
+    assert lead > 0 and rec["record"]["lead_in_given"] is False
+    assert rec["duration"] == pytest.approx(lead / (60 / 3.6) + 3.0)
     dlc = rec["indices"]["dlc_r"]
-    # Independently: the same six seeds, one run each.
+    # Independently: the same six seeds, one run each over the same lead-in and record.
     with FmuRunner(fmu_path) as runner:
         values = [runner.run({"road": 4, "iso_class": 4, "road_seed": s, "V": 60 / 3.6,
-                              "gravity": True}, 3.0).indices["dlc_r"] for s in range(5, 11)]
-    assert dlc["realizations"] == 6 and dlc["mean"] == pytest.approx(np.mean(values), rel=1e-12)
-    half = 2.570581835636314 * np.std(values, ddof=1) / np.sqrt(6)  # t(5), 97.5 %
-    assert dlc["ci95"] == pytest.approx([np.mean(values) - half, np.mean(values) + half],
-                                        rel=1e-9)
+                              "gravity": True, "lead_in": lead}, rec["duration"]
+                             ).indices["dlc_r"] for s in range(5, 11)]
+    squares = np.square(values)
+    assert dlc["realizations"] == 6 and dlc["pooled"] == "rms"
+    assert dlc["mean"] == pytest.approx(np.sqrt(np.mean(squares)), rel=1e-12)
+    half = 2.570581835636314 * np.std(squares, ddof=1) / np.sqrt(6)  # t(5), 97.5 %
+    assert dlc["ci95"] == pytest.approx([np.sqrt(max(np.mean(squares) - half, 0.0)),
+                                         np.sqrt(np.mean(squares) + half)], rel=1e-9)
     assert rec["first_realization"]["dlc_r"] == pytest.approx(values[0], rel=1e-12)

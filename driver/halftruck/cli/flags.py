@@ -155,6 +155,19 @@ def add_realizations(group, default: int | None = None, what: str = "") -> None:
                             f"95 %% confidence interval (default {default})")
 
 
+def add_record(group, length: bool = True) -> None:
+    """--lead-in M (and --length M): the road before the analysed record, and the record."""
+    group.add_argument("--lead-in", dest="lead_in", type=finite("--lead-in"), metavar="M",
+                       help="road driven before the analysed record [m]: every index counts "
+                            "only after it (default on a random road: 4 decay times of the "
+                            "design's slowest mode, linearised; elsewhere 0)")
+    if length:
+        group.add_argument("--length", type=positive("--length"), metavar="M",
+                           help="analysed record after the lead-in [m] (default on an ISO road: "
+                                "long enough that the pooled DLC's standard error is 2 %%; "
+                                "2000 on the study's random road)")
+
+
 def add_executor(group) -> None:
     """--fmu, --workers, --executor and --scheduler: what runs and where."""
     from halftruck.execution.factory import EXECUTORS

@@ -104,7 +104,8 @@ def point_problem(args):
     return SuspensionProblem(args.suspension, args.road, args.s,
                              bounds=bounds.get(args.suspension), base_params=params,
                              road_friendly=args.road_friendly,
-                             realizations=realizations(args.realizations))
+                             realizations=realizations(args.realizations),
+                             lead_in=args.lead_in, length=args.length)
 
 
 def require_fmu(path: Path) -> None:

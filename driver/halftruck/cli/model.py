@@ -35,10 +35,14 @@ def register(sub, design) -> None:
     s.add_argument("--road", metavar="ROAD", help=f"road: {ROAD_SPEC_HELP} (default: sine)")
     flags.add_speed(s)
     s.add_argument("--duration", type=flags.positive("--duration"), default=None,
-                   help="simulated time [s], at most 86400 (default: "
-                   + ", ".join(f"{d:g} for {r}" for r, d in ROAD_DURATION.items()) + ")")
-    s.add_argument("--interval", type=flags.positive("--interval"), default=1e-3,
-                   help="output (communication) interval [s] (default 0.001)")
+                   help="analysed time after the lead-in [s], the whole run at most 86400 "
+                   "(default: " + ", ".join(f"{d:g} for {r}" for r, d in ROAD_DURATION.items()
+                                            if r not in ("iso", "random"))
+                   + "; on a random road the planned record, see --length)")
+    flags.add_record(s)
+    s.add_argument("--interval", type=flags.positive("--interval"), default=None,
+                   help="output (communication) interval [s] (default 0.001; 0.01 on a "
+                   "random road, whose planned runs last minutes)")
     flags.add_params(s)
     flags.add_mode(s)
     flags.add_realizations(s, what=" (the series and plot are of the first)")
@@ -64,17 +68,21 @@ def cmd_validate(args) -> int:
     from halftruck.storage.output_folder import OutputFolder
     from halftruck.studies.validate import run_validation, select_cases
 
-    cases, spectral = select_cases(args.case)
+    cases, spectral, pooled = select_cases(args.case)
     require_fmu(args.fmu)
     folder = OutputFolder(args.out, "validate")
     folder.check()
     with folder:
-        report = run_validation(args.fmu, args.out, cases, spectral_cases=spectral)
+        report = run_validation(args.fmu, args.out, cases, spectral_cases=spectral,
+                                pooled_cases=pooled)
     print(f"{'PASS' if report['passed'] else 'FAIL'}: {args.out / 'report.md'}")
     return 0 if report["passed"] else 1
 
 
 def cmd_simulate(args) -> int:
+    from halftruck_phys.parameters import defaults
+
+    from halftruck.model.realizations import is_random
     from halftruck.model.road_spec import parse_road
     from halftruck.reports.simulation import summary_text, write_simulation
     from halftruck.storage.output_folder import OutputFolder
@@ -83,12 +91,17 @@ def cmd_simulate(args) -> int:
     explicit = explicit_params(args)
     params = in_mode(args.mode, with_speed(explicit, args.speed), explicit)
     spec = parse_road(args.road) if args.road else None
-    params, road, duration = plan_simulation(params, spec, args.duration, args.interval)
+    k = realizations(args.realizations)
+    random_road = (spec.kind in ("iso", "random") if spec is not None
+                   else is_random({**defaults(), **params}))
+    interval = args.interval or (1e-2 if random_road else 1e-3)
+    params, road, duration, plan = plan_simulation(
+        params, spec, args.duration, interval, lead_in=args.lead_in, length=args.length,
+        realizations_count=k)
     require_fmu(args.fmu)
     folder = OutputFolder(args.out, "simulate")
     folder.check()
-    result = simulate(args.fmu, params, road, duration, args.interval,
-                      realizations(args.realizations))
+    result = simulate(args.fmu, params, road, duration, interval, k, plan)
     with folder:
         write_simulation(args.out, result)
     print(summary_text(result, args.out))

@@ -33,6 +33,7 @@ def register(sub) -> None:
                    help="bounds overrides: [linear]/[nonlinear] tables of name = [low, high] (SI)")
     flags.add_params(g, help="fixed FMU parameters (vehicle, mode) as for simulate", pairs=False)
     flags.add_speed(g)
+    flags.add_record(g)
     flags.add_realizations(g, OPTIMIZE_REALIZATIONS, " every design is simulated on (the same "
                            "seeds for all: common random numbers; the optimum is then judged "
                            "on fresh ones)")
@@ -151,7 +152,8 @@ def cmd_sweep(args) -> int:
         modes = MODES if args.mode == "both" else (args.mode,)
     problems = [p for mode in modes for p in sweep_problems(
         suspensions, roads, s_values, bounds, in_mode(mode, params, explicit),
-        args.road_friendly, realizations(args.realizations))]
+        args.road_friendly, realizations(args.realizations), lead_in=args.lead_in,
+        length=args.length)]
     check_sweep_folder(args.out, problems, settings, model_id(args.fmu))
     with simulations(args) as executor:
         run_sweep(args.out, executor, problems, settings, log=log)

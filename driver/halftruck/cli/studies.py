@@ -36,10 +36,10 @@ def register(sub, design) -> None:
                    help=f"comma list of roads: {ROAD_SPEC_HELP} (default iso:B,iso:C,iso:D)")
     q.add_argument("--speed", default="20:100:10",
                    help="speeds [km/h]: START:STOP:STEP or a comma list (default 20:100:10)")
-    q.add_argument("--length", type=flags.positive("--length"), default=None,
-                   help="road length of every run [m] (default 500: the time is length / V)")
+    flags.add_record(q)
     q.add_argument("--duration", type=flags.positive("--duration"), default=None,
-                   help="simulated time of every run [s], instead of a common --length")
+                   help="analysed time of every run after its lead-in [s], instead of a "
+                        "common --length (default on the sine, bump or a profile: 500 m)")
     flags.add_realizations(q)
     flags.add_out(q)
     q.set_defaults(run=cmd_speeds,
@@ -69,8 +69,10 @@ def register(sub, design) -> None:
                     help="Sobol base sample N, a power of 2: 2N(D+2) runs (default 256)")
     gs.add_argument("--trajectories", type=int, default=20, help="Morris trajectories (20)")
     gs.add_argument("--length", type=flags.positive("--length"), default=500.0,
-                    help="every run lasts the time of this much road at the design speed [m] "
-                    "(default 500)")
+                    help="every run's record lasts the time of this much road at the design "
+                    "speed [m], after its lead-in (default 500: the noise share in the report "
+                    "says what it leaves)")
+    flags.add_record(gs, length=False)
     gs.add_argument("--seed", type=int, default=1, help="seed of the samples (1)")
     flags.add_realizations(gs, SENSITIVITY_REALIZATIONS, " every sample is simulated on (the "
                            "same seeds for all; the design itself on the default of speeds)")
@@ -105,21 +107,27 @@ def cmd_speeds(args) -> int:
     from halftruck.model.road_spec import parse_roads, parse_speeds
     from halftruck.reports.speeds import write_speeds
     from halftruck.storage.output_folder import OutputFolder
-    from halftruck.studies.speeds import check_speed_plan, run_speed_study
+    from halftruck.studies.speeds import run_speed_study, speed_plans
 
     params = design_params(args)
     roads, speeds = parse_roads(args.road), parse_speeds(args.speed)
     k = realizations(args.realizations)
-    length = check_speed_plan(params, roads, speeds, args.length, args.duration)
+    plans = speed_plans(params, roads, speeds, length=args.length, duration=args.duration,
+                        lead_in=args.lead_in, realizations_per_point=k)
     flags.check_workers(args.workers)
     model_id(args.fmu)
     folder = OutputFolder(args.out, "speeds")
     folder.check()
     with simulations(args) as executor:
-        study = run_speed_study(executor, params, roads, speeds, length=length,
-                                duration=args.duration, realizations_per_point=k, log=log)
+        study = run_speed_study(executor, params, roads, speeds, length=args.length,
+                                duration=args.duration, lead_in=args.lead_in,
+                                realizations_per_point=k, log=log, plans=plans)
     with folder:
         write_speeds(args.out, study)
+    from halftruck.reports.speeds import plan_warnings
+
+    for line in plan_warnings(study):
+        print(f"warning: {line}")
     failed = sum(p.indices is None for p in study.points)
     print(f"{len(study.points)} points ({failed} failed) in {study.wall_time_s:.1f} s -> "
           f"{args.out / 'report.md'}")
@@ -138,9 +146,10 @@ def cmd_sensitivity(args) -> int:
     params.update(spec.params)
     outputs = flags.split(args.outputs, tuple(OBJECTIVES), "--outputs")
     methods = flags.split(args.method, METHODS, "--method")
-    ranges, duration = plan_sensitivity(params, spec, ranges_file=args.ranges,
-                                        length=args.length, n=args.n,
-                                        trajectories=args.trajectories, seed=args.seed)
+    ranges, duration, lead_s = plan_sensitivity(params, spec, ranges_file=args.ranges,
+                                                length=args.length, n=args.n,
+                                                trajectories=args.trajectories, seed=args.seed,
+                                                lead_in=args.lead_in)
     flags.check_workers(args.workers)
     model_id(args.fmu)
     folder = OutputFolder(args.out, "sensitivity")
@@ -150,7 +159,7 @@ def cmd_sensitivity(args) -> int:
                                  methods=methods, n=args.n, trajectories=args.trajectories,
                                  duration=duration, seed=args.seed,
                                  realizations_per_sample=realizations(args.realizations),
-                                 log=log)
+                                 log=log, lead_s=lead_s)
     with folder:
         write_sensitivity(args.out, result)
     for out in outputs:

@@ -1,25 +1,37 @@
 """Independent realisations of a random road: each index as a mean with a 95 % confidence interval.
 
-One realisation of a random road is one sample of a random variable: over the 500 m of a speed
-study a Table 4 truck's DLC scatters by 20-27 % from seed to seed (class C, 30-110 km/h), its
-road damage by 90 %. So every evaluation on a random road (``road = 3`` or ``4``) runs ``K``
-realisations, seeds ``road_seed, road_seed + 1, ..., road_seed + K - 1``, and reports each
-index as
+One realisation of a random road is one sample of a random variable: over 500 m a Table 4
+truck's DLC scatters by 20-27 % from seed to seed (class C, 30-110 km/h), its road damage by
+90 %. So every evaluation on a random road (``road = 3`` or ``4``) runs ``K`` realisations, seeds
+``road_seed, road_seed + 1, ..., road_seed + K - 1`` (independent: a new seed draws new phases
+for every line of the road), and pools each index by what it is (:data:`POOLING`, the one home
+of that rule):
 
-    {"mean": m, "ci95": [m - t s / sqrt(K), m + t s / sqrt(K)], "realizations": K}
+* **mean-type** (road damage, road stress, lift-off fraction: time means) pool as the mean of
+  the realisations' values;
+* **r.m.s.-type** (DLC, ride_rms, ride_rms_w, travel r.m.s.: standard deviations) pool as the
+  square root of the mean of their squares. Variances pool, standard deviations do not: the
+  mean of per-realisation standard deviations is biased low by Jensen's inequality, by a tenth
+  of the squared relative scatter of the variances (10 % for a realisation of 500 m of the
+  study's Table 3 truck);
+* **dose-type** (VDV: the fourth root of an integral) pool as the fourth root of the mean of
+  fourth powers, likewise;
+* **maxima** (MTVV, max travel, crest factors) are a distribution, not a stationary figure:
+  reported as the mean over the realisations, with the largest beside it.
 
-with ``s`` the sample standard deviation and ``t`` Student's 97.5 % quantile with ``K - 1``
-degrees of freedom (the realisations are independent: a new seed draws new phases for every
-line of the road). Two designs (or speeds) compared on the same seeds see the same roads (common
-random numbers), so their difference is far less noisy than either figure; a ranking is still
-stated only where the intervals separate (:func:`separated`).
-
-:data:`DEFAULT_REALIZATIONS` (128) gives a half-width of at most 5 % of the mean DLC over the
-default 500 m at any speed measured (the worst spread, 27 %, gives 4.7 %).
+Each pooled figure is ``{"mean": x, "ci95": [lo, hi], "realizations": K, "pooled": kind}``
+(``"largest"`` too for maxima; ``mean`` is the pooled estimate). The interval is Student's t
+interval of the mean of the pooled powers ``v_k = x_k^p`` (``p`` = 1, 2, 4),
+``m +- t s / sqrt(K)`` with ``t`` the 97.5 % quantile with ``K - 1`` degrees of freedom, mapped
+through the monotone ``v -> v^(1/p)``: a transformed interval, whose coverage is that of the t
+interval of the mean power (tested). Two designs (or speeds) compared on the same seeds see the
+same roads (common random numbers), so their difference is far less noisy than either figure; a
+ranking is still stated only where the intervals separate (:func:`separated`).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_ISO, ROAD_RANDOM
@@ -72,6 +84,27 @@ def realizations(params: dict, k: int, skip: int = 0) -> list[dict]:
     return [{**params, "road_seed": seed} for seed in seeds(params, k, skip)]
 
 
+#: How each index pools over realisations (see the module docstring): ``mean``, ``rms``,
+#: ``dose`` or ``max``. An index not named here (the Annex II figures) pools as a mean.
+POOLING = {
+    "road_damage": "mean", "road_stress_f": "mean", "road_stress_r": "mean",
+    "liftoff_f": "mean", "liftoff_r": "mean",
+    "dlc_f": "rms", "dlc_r": "rms", "ride_rms": "rms", "ride_rms_w": "rms",
+    "travel_rms_f": "rms", "travel_rms_r": "rms",
+    "vdv": "dose", "vdv_w": "dose",
+    "mtvv": "max", "max_defl_f": "max", "max_defl_r": "max", "crest_factor": "max",
+    "crest_factor_w": "max",
+}
+#: The power each kind pools: the mean of ``x^p``, its ``1/p``-th power the estimate.
+POOL_POWER = {"mean": 1, "rms": 2, "dose": 4, "max": 1}
+
+
+def pooling(name: str) -> str:
+    """How index ``name`` pools (:data:`POOLING`; a mean when not listed)."""
+    return POOLING.get(name, "mean")
+
+
+@functools.lru_cache(maxsize=None)
 def t_quantile(dof: int) -> float:
     """Student's t 97.5 % quantile with ``dof`` degrees of freedom."""
     from scipy.stats import t
@@ -79,27 +112,74 @@ def t_quantile(dof: int) -> float:
     return float(t.ppf(0.975, dof))
 
 
-def interval(values: list[float]) -> dict:
-    """Mean, 95 % confidence interval and count of independent ``values``; one value gives no
-    interval (``ci95`` None)."""
+def interval(values: list[float], kind: str = "mean") -> dict:
+    """The pooled estimate of independent ``values`` with its 95 % confidence interval
+    (``kind``: :data:`POOL_POWER`'s; see the module docstring); one value gives no interval
+    (``ci95`` None)."""
     k = len(values)
-    mean = math.fsum(values) / k
+    power = POOL_POWER[kind]
+    powers = values if power == 1 else [v ** power for v in values]
+    mean = math.fsum(powers) / k
+    out = {"mean": _root(mean, power), "ci95": None, "realizations": k, "pooled": kind}
+    if kind == "max":
+        out["largest"] = max(values)
     if k < 2:
-        return {"mean": mean, "ci95": None, "realizations": k}
-    var = math.fsum((v - mean) ** 2 for v in values) / (k - 1)
+        return out
+    var = math.fsum((v - mean) ** 2 for v in powers) / (k - 1)
     half = t_quantile(k - 1) * math.sqrt(var / k)
-    return {"mean": mean, "ci95": [mean - half, mean + half], "realizations": k}
+    out["ci95"] = [_root(mean - half, power), _root(mean + half, power)]
+    return out
+
+
+def _root(v: float, power: int) -> float:
+    """``v^(1/power)``; a lower interval end below 0 of a power of a positive figure is 0."""
+    if power == 1:
+        return v
+    return max(v, 0.0) ** (1.0 / power)
 
 
 def summarize(outcomes: list) -> tuple[dict | None, str]:
-    """Per index, :func:`interval` over the realisations' ``(indices, error)`` outcomes; the
-    first error instead when one failed (a mean over the runs that happened to succeed would
-    be biased)."""
+    """Per index, :func:`interval` (pooled by :func:`pooling`) over the realisations'
+    ``(indices, error)`` outcomes; the first error instead when one failed (a figure over the
+    runs that happened to succeed would be biased)."""
     for indices, error in outcomes:
         if error or indices is None:
             return None, error or "no result"
     names = outcomes[0][0].keys()
-    return {name: interval([ind[name] for ind, _ in outcomes]) for name in names}, ""
+    return {name: interval([ind[name] for ind, _ in outcomes], pooling(name))
+            for name in names}, ""
+
+
+def inside(x: dict, value: float) -> bool:
+    """Whether ``value`` lies in the interval of the pooled figure ``x`` (its estimate equals
+    it when it has no interval)."""
+    ci = x.get("ci95")
+    if ci is None:
+        return x["mean"] == value
+    return ci[0] <= value <= ci[1]
+
+
+def against_exact(summary: dict, exact: dict | None) -> dict:
+    """The pooled figures of ``summary`` beside their exact stationary values ``exact`` (name
+    -> value, e.g. :attr:`SpectralResult.figures`): name -> ``{"exact", "relative" (estimate
+    over exact - 1), "inside" (the interval contains it)}`` for every figure both have. Maxima
+    have no exact stationary value and are left out."""
+    if not summary or not exact:
+        return {}
+    out = {}
+    for name, x in summary.items():
+        if name not in exact or pooling(name) == "max":
+            continue
+        value = float(exact[name])
+        out[name] = {"exact": value,
+                     "relative": x["mean"] / value - 1.0 if value else math.nan,
+                     "inside": inside(x, value)}
+    return out
+
+
+def excluded(comparison: dict) -> list[str]:
+    """Names of an :func:`against_exact` comparison whose interval excludes the exact value."""
+    return [name for name, c in comparison.items() if not c["inside"]]
 
 
 def means(summary: dict) -> dict:

@@ -203,12 +203,39 @@ def spectral_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE
         For a nonlinear suspension or another road.
     """
     p = check_linear(params)
+    return _figures(p, ReferenceModel({**p, "gravity": False}), points_per_decade)
+
+
+def linearised_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE
+                       ) -> SpectralResult:
+    """:func:`spectral_figures` of any design on an ISO 8608 road, its springs linearised about
+    the mode's equilibrium (tangent stiffness ``k + 3 k' d^2`` at the static deflections in
+    preloaded mode, ``k`` at zero in paper mode): exact for a linear design, an approximation
+    (good for small motions about the equilibrium) for a nonlinear one. The record planner
+    takes its bandwidths from here (:mod:`halftruck.model.record_plan`)."""
+    p = {**defaults(), **params}
+    if p["road"] != ROAD_ISO:
+        raise SpectralError(f"road = {p['road']}: spectral figures need an ISO 8608 road")
+    rm = linearised_model(p)
+    return _figures(p, rm, points_per_decade)
+
+
+def linearised_model(params: dict) -> ReferenceModel:
+    """The reference's matrices of ``params`` with ``K`` its tangent stiffness at the mode's
+    equilibrium (see :func:`linearised_figures`)."""
+    p = {**defaults(), **params}
+    rm = ReferenceModel(p)
+    rm.K = rm.tangent_stiffness(rm.q_eq)
+    return rm
+
+
+def _figures(p: dict, rm: ReferenceModel, points_per_decade: int) -> SpectralResult:
+    """The figures of the (linear, or linearised) model ``rm`` on the ISO road of ``p``."""
     n_min, n_max, v = float(p["road_n_min"]), float(p["road_n_max"]), float(p["V"])
     count = max(int(points_per_decade * math.log10(n_max / n_min)), 64)
     count += count % 2  # Simpson: an even number of intervals
     n = np.geomspace(n_min, n_max, count + 1)
     gd = iso_gd_n0(p) * (n / ISO_N0) ** (-p["road_waviness"])
-    rm = ReferenceModel({**p, "gravity": False})  # the matrices; its own static wheel loads
     transfer = frequency_response(p, 2.0 * np.pi * n * v, rm)
     sigma, bandwidth = {}, {}  # of the signals, and the equivalent bandwidths [cycle/m]
     for name in SIGNALS:
@@ -235,6 +262,32 @@ def spectral_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE
                      f"a real tyre lifts off then, and the simulated (preloaded) figures differ")
     return SpectralResult(params=p, figures=figures, sigma=sigma, bandwidth=bandwidth,
                           band=(n_min, n_max), points=count + 1, notes=notes)
+
+
+def output_psd(params: dict, f_hz: np.ndarray, names=("F_wf", "a_s")) -> dict:
+    """Exact one-sided temporal PSDs ``|H_x(2 pi f)|^2 Gd(f / V) / V`` of the outputs ``names``
+    (:func:`frequency_response`'s) of a linear design on its ISO 8608 road at frequencies
+    ``f_hz`` [Hz], zero outside the road's band: what a Welch estimate of a simulated record
+    converges to [unit^2 / Hz]."""
+    p = check_linear(params)
+    f = np.asarray(f_hz, dtype=float)
+    v = float(p["V"])
+    n = f / v
+    inside = (n >= p["road_n_min"]) & (n <= p["road_n_max"])
+    gd = np.zeros_like(n)
+    gd[inside] = iso_gd_n0(p) * (n[inside] / ISO_N0) ** (-p["road_waviness"])
+    transfer = frequency_response(p, 2.0 * np.pi * f)
+    return {name: np.abs(transfer[name]) ** 2 * gd / v for name in names}
+
+
+def exact_figures(params: dict) -> dict | None:
+    """The exact stationary :data:`FIGURES` of ``params`` when it is a linear design on an ISO
+    8608 road (what a random-road estimate is checked against), else None."""
+    try:
+        check_linear(params)
+    except SpectralError:
+        return None
+    return dict(spectral_figures(params).figures)
 
 
 def spectral_study(params: dict, roads: list, speeds_kmh: list) -> list[tuple]:

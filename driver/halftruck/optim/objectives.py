@@ -41,6 +41,9 @@ class Objective:
         ``indices (dict) -> float``: the value from a run's indices.
     log : bool
         Whether the optimiser works on its log10.
+    pooling : str
+        How it pools over realisations (:data:`halftruck.model.realizations.POOL_POWER`'s
+        kinds, as the indices it comes from).
     """
 
     name: str
@@ -48,6 +51,7 @@ class Objective:
     unit: str
     of_indices: Callable[[dict], float]
     log: bool = False
+    pooling: str = "mean"
 
     def value(self, indices: dict) -> float:
         """The objective of a run's indices; ``nan`` when the run gave none."""
@@ -72,12 +76,12 @@ OBJECTIVES = {o.name: o for o in (
     Objective("road_stress", "road-stress excess (worse axle)", "-",
               lambda i: max(i["road_stress_f"], i["road_stress_r"]) - 1.0, log=True),
     Objective("ride_rms_w", "weighted r.m.s. acceleration a_w", "m/s^2",
-              lambda i: i["ride_rms_w"]),
-    Objective("vdv_w", "weighted VDV", "m/s^1.75", lambda i: i["vdv_w"]),
+              lambda i: i["ride_rms_w"], pooling="rms"),
+    Objective("vdv_w", "weighted VDV", "m/s^1.75", lambda i: i["vdv_w"], pooling="dose"),
     Objective("travel", "max. suspension travel", "m",
-              lambda i: max(i["max_defl_f"], i["max_defl_r"])),
+              lambda i: max(i["max_defl_f"], i["max_defl_r"]), pooling="max"),
     Objective("dlc", "dynamic load coefficient (worse axle)", "-",
-              lambda i: max(i["dlc_f"], i["dlc_r"])),
+              lambda i: max(i["dlc_f"], i["dlc_r"]), pooling="rms"),
 )}
 
 

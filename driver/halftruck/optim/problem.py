@@ -27,6 +27,8 @@ from halftruck.core.errors import HalftruckError
 from halftruck.core.modes import mode_of
 from halftruck.model.realizations import (OPTIMIZE_REALIZATIONS, RealizationError, check_count,
                                           is_random, realizations)
+from halftruck.model.record_plan import (OPTIMIZE_POOLED_ERROR, RecordPlan, RecordPlanError,
+                                         check_lead_in, check_length, plan_over, slowest_decay)
 from halftruck.model.road_spec import RoadSpecError, check_covers, parse_road
 from halftruck.records.design import Design
 from halftruck.records.profile import RoadProfile
@@ -93,7 +95,10 @@ class SuspensionProblem:
         Linear: variables k_sf, k_sr, c_sf, c_sr (k2 = k4 = 0). Nonlinear: k1..k4, c_sf, c_sr.
     road : str
         Road specification (``halftruck.model.road_spec``: sine, bump, random, iso:C, profile:PATH);
-        the simulated time follows ``ROAD_DURATION`` unless ``duration`` is given.
+        the analysed time follows ``ROAD_DURATION`` unless ``duration`` or ``length`` is given;
+        on a random road the lead-in and record are planned over the design box
+        (:meth:`plan_designs`, :func:`~halftruck.model.record_plan.plan_over` with the target
+        :data:`~halftruck.model.record_plan.OPTIMIZE_POOLED_ERROR`).
     s : float
         Allowed static deflection [m], > 0.
     bounds : dict, optional
@@ -106,7 +111,12 @@ class SuspensionProblem:
     travel_limit : float
         Maximum dynamic suspension travel [m].
     duration : float, optional
-        Simulated time [s].
+        Analysed time after the lead-in [s] (:attr:`duration` is then the whole run's).
+    length : float, optional
+        Analysed road after the lead-in [m], instead of ``duration``.
+    lead_in : float, optional
+        Road before the analysed record [m] (default: planned on a random road, else a
+        ``lead_in`` of ``base_params`` or 0).
     road_friendly : bool
         Add Annex II's frequency, damping and removed-damper conditions (linearised).
     realizations : int, optional
@@ -118,7 +128,8 @@ class SuspensionProblem:
     def __init__(self, suspension: str, road: str, s: float, *, bounds: dict | None = None,
                  base_params: dict | None = None, travel_limit: float = TRAVEL_LIMIT,
                  duration: float | None = None, road_friendly: bool = False,
-                 realizations: int | None = None):
+                 realizations: int | None = None, length: float | None = None,
+                 lead_in: float | None = None):
         if suspension not in SUSPENSIONS:
             raise ProblemError(f"suspension {suspension!r} unknown; allowed: linear, nonlinear")
         try:
@@ -138,9 +149,14 @@ class SuspensionProblem:
         self.constraint_names = CONSTRAINTS + (LINEAR_CONSTRAINTS if self.road_friendly else ())
         self.s = float(s)
         self.travel_limit = float(travel_limit)
-        self.duration = float(duration) if duration is not None else spec.duration
-        if not (math.isfinite(self.duration) and self.duration > 0):
-            raise ProblemError(f"duration = {duration!r} must be a finite time > 0 s")
+        try:
+            self.record_inputs = {"lead_in": check_lead_in(lead_in),
+                                  "length": check_length(length, "length"),
+                                  "duration": check_length(duration, "duration")}
+        except RecordPlanError as exc:
+            raise ProblemError(str(exc)) from None
+        if length is not None and duration is not None:
+            raise ProblemError("length and duration exclude each other: give one")
         box = design_box(suspension, bounds)
         self.names = tuple(box)
         self.xl = np.array([box[n][0] for n in self.names])
@@ -152,6 +168,10 @@ class SuspensionProblem:
             except ParameterError as exc:
                 raise ProblemError(f"base_params: {exc}") from None
         params.update(spec.params)
+        if self.record_inputs["lead_in"] is None and "lead_in" in (base_params or {}):
+            self.record_inputs["lead_in"] = params["lead_in"]
+        #: The fixed parameters as given (the planned lead-in is not among them).
+        self.given_params = dict(params)
         self.base_params = params
         if not is_random(params):
             realizations = 1
@@ -160,9 +180,75 @@ class SuspensionProblem:
                                             else realizations, "realizations")
         except RealizationError as exc:
             raise ProblemError(str(exc)) from None
+        self.loads = axle_loads(params["m_s"], params["a1"], params["a2"])
+        #: The lead-in and record on a random road (None elsewhere).
+        self.record_plan: RecordPlan | None = None
+        self._plan_record()
         if params["road"] == ROAD_PROFILE:
             self._check_profile_length()
-        self.loads = axle_loads(params["m_s"], params["a1"], params["a2"])
+
+    def _plan_record(self) -> None:
+        """The lead-in and the run's :attr:`duration` [s], lead-in included."""
+        given = self.record_inputs
+        p = self.base_params
+        if is_random(p):
+            try:
+                self.record_plan = plan_over(self.plan_designs(), self.realizations,
+                                             lead_in=given["lead_in"], length=given["length"],
+                                             duration=given["duration"],
+                                             target=OPTIMIZE_POOLED_ERROR)
+            except RecordPlanError as exc:
+                raise ProblemError(str(exc)) from None
+            p["lead_in"] = self.record_plan.lead_in_m
+            self.duration = self.record_plan.duration
+            return
+        p["lead_in"] = float(given["lead_in"] or 0.0)
+        record = (given["length"] / p["V"] if given["length"] is not None
+                  else given["duration"] or self.road_spec.duration)
+        self.duration = p["lead_in"] / p["V"] + record
+
+    def plan_designs(self) -> list[dict]:
+        """The designs the record is planned over: the corners of the bounds with the lower
+        stiffness ends raised to the static-deflection limit ``s`` (the designs that can be
+        feasible; the softest springs and the lightest dampers decay slowest), without those
+        whose linearised motion has a mode that does not decay (no stiffness about the
+        equilibrium). None left: the box's centre."""
+        import itertools
+
+        found = []
+        for corner in itertools.product((0, 1), repeat=self.n_var):
+            x = [self.xu[i] if c else self.xl[i] for i, c in enumerate(corner)]
+            x = self._statically_feasible(x)
+            if x is None:
+                continue
+            p = self.to_params(x)
+            try:
+                if math.isfinite(slowest_decay(p)[0]):
+                    found.append(p)
+            except (RuntimeError, np.linalg.LinAlgError):
+                continue  # no static equilibrium: no design of the problem
+        return found or [self.to_params(0.5 * (self.xl + self.xu))]
+
+    def _statically_feasible(self, x: list) -> list | None:
+        """``x`` with each axle's stiffness raised to meet ``s`` (the linear stiffness, else the
+        cubic, within the bounds), or None when neither can."""
+        x = list(x)
+        idx = {n: i for i, n in enumerate(self.names)}
+        pairs = ((("k_sf", None), ("k_sr", None)) if self.suspension == "linear"
+                 else (("k1", "k2"), ("k3", "k4")))
+        for (lin, cub), w in zip(pairs, self.loads):
+            i, j = idx[lin], idx.get(cub)
+            k_cub = x[j] if j is not None else 0.0
+            if cubic_spring_deflection(x[i], k_cub, w) <= self.s:
+                continue
+            need = (w - k_cub * self.s**3) / self.s
+            if self.xl[i] <= need <= self.xu[i]:
+                x[i] = need
+            elif j is not None and self.xl[j] <= (w - x[i] * self.s) / self.s**3 <= self.xu[j]:
+                x[j] = (w - x[i] * self.s) / self.s**3
+            else:
+                return None
+        return x
 
     def _check_profile_length(self) -> None:
         p = self.base_params
@@ -283,7 +369,9 @@ class SuspensionProblem:
                 "road_friendly": self.road_friendly, "realizations": self.realizations,
                 "bounds": {n: [float(lo), float(hi)] for n, lo, hi in
                            zip(self.names, self.xl, self.xu)},
-                "base_params": self.base_params, **self._input_digests()}
+                "base_params": self.base_params, **self._input_digests(),
+                "record": {**self.record_inputs, "plan": (self.record_plan.to_dict()
+                                                          if self.record_plan else None)}}
 
     def _input_digests(self) -> dict:
         # A file is named by its path in records, but what shapes the result is its content:
@@ -296,11 +384,16 @@ class SuspensionProblem:
         """The problem of a :meth:`describe` record (e.g. from a sweep's ``sweep.json``)."""
         try:
             bounds = {n: tuple(v) for n, v in desc["bounds"].items()}
+            record = desc.get("record")
+            given = ({k: record.get(k) for k in ("lead_in", "length", "duration")} if record
+                     else {"duration": desc["duration"]})
+            base = dict(desc["base_params"])
+            if record is not None and record.get("lead_in") is None:
+                base.pop("lead_in", None)  # planned, not given: planned again from the box
             problem = cls(desc["suspension"], desc["road"], desc["s"], bounds=bounds,
-                          base_params=desc["base_params"], travel_limit=desc["travel_limit"],
-                          duration=desc["duration"],
+                          base_params=base, travel_limit=desc["travel_limit"],
                           road_friendly=bool(desc.get("road_friendly", False)),
-                          realizations=desc.get("realizations"))
+                          realizations=desc.get("realizations"), **given)
         except (KeyError, TypeError, AttributeError) as exc:
             raise ProblemError(f"problem record is incomplete or malformed ({exc!r})") from None
         recorded = desc.get("road_file_sha256")

@@ -102,7 +102,10 @@ class OptimizationResult:
         :meth:`halftruck.standards.road_friendly.RoadFriendlyResult.verdict`).
     fresh_realizations : dict or None
         On a random road: :attr:`design` on realisations it was not optimised on (seeds after
-        the problem's), each index as ``{"mean", "ci95", "realizations"}``.
+        the problem's), each index pooled as ``{"mean", "ci95", "realizations", "pooled"}``.
+    exact : dict or None
+        The exact stationary figures of :attr:`design` (a linear design on an ISO road), to
+        which its fresh figures are compared.
     """
 
     suspension: str
@@ -120,6 +123,7 @@ class OptimizationResult:
     wall_time_s: float = 0.0
     road_friendly: dict | None = None
     fresh_realizations: dict | None = None
+    exact: dict | None = None
 
     @property
     def feasible(self) -> bool:
@@ -154,7 +158,7 @@ class OptimizationResult:
                   "refinement": self.refinement.to_dict() if self.refinement else None,
                   "problem": self.problem, "settings": self.settings, "model": self.model,
                   "wall_time_s": self.wall_time_s, "road_friendly": self.road_friendly,
-                  "fresh_realizations": self.fresh_realizations})
+                  "fresh_realizations": self.fresh_realizations, "exact": self.exact})
         return jsonable(d)
 
     @classmethod
@@ -172,4 +176,4 @@ class OptimizationResult:
                    problem=dict(d["problem"]), settings=dict(d["settings"]),
                    model=str(d.get("model", "")), wall_time_s=float(d.get("wall_time_s", 0.0)),
                    road_friendly=d.get("road_friendly"),
-                   fresh_realizations=d.get("fresh_realizations"))
+                   fresh_realizations=d.get("fresh_realizations"), exact=d.get("exact"))

@@ -47,7 +47,11 @@ class SensitivityResult(Record):
         Output -> share of the sample outputs' variance that is realisation noise (None on a
         deterministic road).
     design : dict
-        Output -> the design's ``{"mean", "ci95", "realizations"}``.
+        Output -> the design's pooled ``{"mean", "ci95", "realizations", "pooled"}``.
+    lead_in_s : float
+        Lead-in every run drives before its record [s].
+    exact : dict or None
+        Output -> the design's exact stationary value (a linear design on an ISO road).
     """
 
     params: dict
@@ -64,6 +68,8 @@ class SensitivityResult(Record):
     realizations: int = 1
     noise_share: dict = field(default_factory=dict)
     design: dict = field(default_factory=dict)
+    lead_in_s: float = 0.0
+    exact: dict | None = None
 
     def json_extra(self) -> dict:
         return {"mode": mode_of(self.params)}

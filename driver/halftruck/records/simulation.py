@@ -67,4 +67,6 @@ class CaseMetrics(Record):
     tolerances: dict = field(default_factory=dict)
     failures: list = field(default_factory=list)
     description: str = ""
+    #: A pooled case's figures: whether each 95 % interval contains the exact value.
+    inside_ci95: dict | None = None
 

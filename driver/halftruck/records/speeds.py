@@ -19,12 +19,19 @@ class SpeedPoint:
     road : str
     speed_kmh : float
     indices : dict or None
-        Index name -> ``{"mean", "ci95", "realizations"}`` over the realisations
-        (:func:`halftruck.model.realizations.interval`; ``ci95`` None for a deterministic road).
+        Index name -> the pooled ``{"mean", "ci95", "realizations", "pooled"}`` over the
+        realisations (:func:`halftruck.model.realizations.interval`; ``ci95`` None for a
+        deterministic road).
     error : str
         Why the point has no indices (a realisation failed).
     exact : dict or None
         The exact stationary figures of a linear design on an ISO road (``spectral``).
+    lead_in_m : float
+        Road driven before the analysed record [m].
+    record_s : float
+        The analysed record [s].
+    plan : dict or None
+        The :class:`~halftruck.model.record_plan.RecordPlan` of a random road, as JSON data.
     """
 
     road: str
@@ -32,14 +39,19 @@ class SpeedPoint:
     indices: dict | None
     error: str = ""
     exact: dict | None = None
+    lead_in_m: float = 0.0
+    record_s: float = 0.0
+    plan: dict | None = None
 
     def mean(self, name: str) -> float:
         return self.indices[name]["mean"]
 
     def to_dict(self) -> dict:
-        """A row of speeds.json: road, speed, every index's mean and interval, exact figures."""
+        """A row of speeds.json: road, speed, every index's pooled figure and interval, the
+        record and the exact figures."""
         return {"road": self.road, "speed_kmh": self.speed_kmh, **(self.indices or {}),
-                "error": self.error, "exact": self.exact}
+                "error": self.error, "exact": self.exact, "lead_in_m": self.lead_in_m,
+                "record_s": self.record_s, "record": self.plan}
 
 
 @dataclass
@@ -54,9 +66,10 @@ class SpeedStudy(Record):
         Road specifications, in order.
     speeds_kmh : list of float
     length_m : float or None
-        Road length of every run [m]; None when ``duration_s`` fixes the time instead.
+        Analysed road length of every run [m] when given (None: planned per point, or
+        ``duration_s``).
     duration_s : float or None
-        Simulated time of every run [s] when fixed.
+        Analysed time of every run [s] when given.
     realizations : int
         Realisations per point on a random road.
     points : list of SpeedPoint
@@ -80,6 +93,4 @@ class SpeedStudy(Record):
         return {"mode": mode_of(self.params),
                 "suspension": {k: self.params[k] for k in SUSPENSION_NAMES}}
 
-    def stop_time(self, speed_kmh: float) -> float:
-        """Simulated time of the runs at ``speed_kmh`` [s]."""
-        return self.duration_s if self.duration_s else self.length_m / (speed_kmh / 3.6)
+

@@ -26,6 +26,11 @@ COMMUNICATION_STEP = 1e-3
 SPECTRAL_FIGURES = ("dlc_f", "dlc_r", "ride_rms", "ride_rms_w", "travel_rms_f", "travel_rms_r")
 #: A spectral case passes within this many standard errors of one Gaussian realisation.
 SPECTRAL_SIGMAS = 4.0
+#: The band [Hz] over which a simulated PSD's mean ratio to the exact one is taken, and how
+#: far from 1 it may be: thousands of Welch bins of about 40 degrees of freedom each make the
+#: mean ratio of a correct simulation 1 within about 1 %.
+PSD_BAND = (0.3, 30.0)
+PSD_TOL = 0.05
 
 
 
@@ -40,18 +45,26 @@ class ValidationResult:
     cases : list of tuple
         ``(case, CaseMetrics, fmu run, reference run)`` per FMU-vs-reference case.
     spectral : list of tuple
-        ``(case, CaseMetrics, fmu run, exact SpectralFigures)`` per spectral case.
+        ``(case, CaseMetrics, fmu run, exact SpectralFigures, psd)`` per spectral case,
+        ``psd`` signal -> ``(f [Hz], Welch estimate, exact PSD)``.
+    pooled : list of tuple
+        ``(case, CaseMetrics, pooled summary, exact SpectralFigures, RecordPlan)`` per pooled
+        case.
     """
 
     fmu_name: str
     cases: list = field(default_factory=list)
     spectral: list = field(default_factory=list)
+    pooled: list = field(default_factory=list)
+
+    def _every(self) -> list:
+        return [row[1] for row in self.cases + self.spectral + self.pooled]
 
     @property
     def passed(self) -> bool:
-        return all(m.passed for _, m, _, _ in self.cases + self.spectral)
+        return all(m.passed for m in self._every())
 
     def metrics(self) -> dict:
         """``metrics.json``: ``{"passed": bool, "cases": [...]}``."""
-        every = [m for _, m, _, _ in self.cases] + [m for _, m, _, _ in self.spectral]
+        every = self._every()
         return {"passed": all(m.passed for m in every), "cases": [m.to_dict() for m in every]}

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from halftruck.model.realizations import against_exact
+from halftruck.reports.stationary import excluded_lines
+
 
 def summary_line(result, where: Path) -> str:
     """The one line ``halftruck optimize`` prints: the design's road damage (and on fresh
@@ -18,6 +21,22 @@ def summary_line(result, where: Path) -> str:
         x = fresh["road_damage"]
         on_fresh = (f"; on {x['realizations']} fresh realisations {x['mean']:.6g} N^4 "
                     f"(95 % interval {x['ci95'][0]:.6g} to {x['ci95'][1]:.6g})")
-    return (f"{result.message}; road damage {result.design.road_damage:.6g} N^4 "
+    comparison = against_exact(fresh if "error" not in fresh else {}, result.exact)
+    if "road_damage" in comparison:
+        c = comparison["road_damage"]
+        on_fresh += (f", exact stationary {c['exact']:.6g} N^4 ({100 * c['relative']:+.1f} %"
+                     f"{'' if c['inside'] else ', outside the interval'})")
+    plan = (result.problem.get("record") or {}).get("plan")
+    line = (f"{result.message}; road damage {result.design.road_damage:.6g} N^4 "
             f"({result.chosen}){on_fresh}; {verdict} the Annex II road-friendly test -> "
             f"{where}")
+    if plan:
+        from halftruck.model.record_plan import RecordPlan
+
+        record = RecordPlan.from_dict(plan)
+        line += f"\nrecord: {record.summary()}"
+        shown = {n: c for n, c in comparison.items() if n in ("road_damage", "dlc_f", "dlc_r")}
+        line += "".join(f"\nwarning: {w}" for w in excluded_lines(shown, fresh, record))
+        if record.warning():
+            line += f"\nwarning: {record.warning()}"
+    return line

@@ -44,6 +44,32 @@ def validation_figure(time: np.ndarray, fmu: np.ndarray, reference: np.ndarray, 
     return fig
 
 
+def psd_figure(psd: dict, *, title: str) -> Figure:
+    """Simulated (Welch) PSDs against the exact ``|H|^2 G`` on log axes, one panel a signal.
+
+    Parameters
+    ----------
+    psd : dict
+        Signal name -> ``(f [Hz], Welch estimate, exact PSD)`` [unit^2/Hz].
+    title : str
+    """
+    units = {"F_wf": "N^2/Hz", "F_wr": "N^2/Hz", "a_s": "(m/s^2)^2/Hz"}
+    fig = Figure(figsize=(8, 3.2 * len(psd)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(psd), 1, sharex=True))
+    for ax, (name, (f, estimate, exact)) in zip(axes, psd.items()):
+        keep = (f > 0) & (exact > 0)
+        ax.loglog(f[keep], estimate[keep], color="tab:orange", lw=0.8,
+                  label="FMU, Welch estimate")
+        ax.loglog(f[keep], exact[keep], color="tab:blue", lw=1.6, ls="--",
+                  label="exact |H|^2 G (transfer matrix)")
+        ax.set_ylabel(f"PSD of {name} [{units.get(name, '1/Hz')}]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="lower left", fontsize=8)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("frequency [Hz]")
+    return fig
+
+
 def simulation_figure(time: np.ndarray, series: dict, *, title: str) -> Figure:
     """Four panels of one run: body motion, wheel motion and road, tyre forces, deflections."""
     fig = Figure(figsize=(8, 9), layout="constrained")

@@ -56,6 +56,8 @@ def report(result) -> str:
              f"Design: {', '.join(f'{k} = {p[k]:g}' for k in SUSPENSION_NAMES)} (SI); "
              f"{road}, {p['V'] * 3.6:.4g} km/h, "
              f"{mode_of(p)} mode; every run {result.duration_s:g} s"
+             + (f" after a {result.lead_in_s:.4g}-s lead-in (four decay times of the slowest "
+                f"design at the ranges' corners, linearised)" if result.lead_in_s else "")
              + (f"; every sample on the same {result.realizations} realisations of the road "
                 f"(seeds {int(p['road_seed'])}-{int(p['road_seed']) + result.realizations - 1}), "
                 f"its output their mean" if result.realizations > 1 else "")
@@ -68,8 +70,14 @@ def report(result) -> str:
         d = result.design[out]
         at_design = f"At the design: {d['mean']:.4g}"
         if d["ci95"]:
-            at_design += (f" (mean of {d['realizations']} realisations, 95 % interval "
+            at_design += (f" (pooled over {d['realizations']} realisations, 95 % interval "
                           f"{d['ci95'][0]:.4g} to {d['ci95'][1]:.4g})")
+        exact = (result.exact or {}).get(out)
+        if exact is not None:
+            inside = d["ci95"] is None or d["ci95"][0] <= exact <= d["ci95"][1]
+            at_design += (f"; exact stationary value {exact:.4g}"
+                          + ("" if inside else " (**outside the interval**: the record of "
+                             f"{result.duration_s:g} s or the lead-in is too short)"))
         noise = result.noise_share.get(out)
         lines += [f"## {OBJECTIVES[out].axis_label()}", "",
                   f"{at_design}. Over the samples: min {r['min']:.4g}, median "

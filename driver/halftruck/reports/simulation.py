@@ -6,6 +6,7 @@ from pathlib import Path
 
 from halftruck.model.realizations import plus_minus
 from halftruck.reports.plots import run_figure
+from halftruck.reports.stationary import SHOWN, excluded_lines, interval_text
 from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
 from halftruck.storage.tables import csv_text
 
@@ -38,9 +39,30 @@ def summary_text(result, out_dir: Path) -> str:
         return (format(run.indices[name], fmt) if summary is None
                 else plus_minus(summary[name], fmt))
 
-    return (f"{result.to_dict()['mode']} mode"
-            + (f", mean ± 95 % half-width of {k} realisations" if k > 1 else "")
+    text = (f"{result.to_dict()['mode']} mode"
+            + (f", pooled ± 95 % half-width of {k} realisations" if k > 1 else "")
             + f": road_damage = {shown('road_damage', '.6g')} N^4, ride_rms_w = "
             f"{shown('ride_rms_w', '.6g')} m/s^2, DLC f/r = {shown('dlc_f', '.4f')}/"
             f"{shown('dlc_r', '.4f')} -> {out_dir}\n{result.comfort}"
             + (" (realisation 1)" if k > 1 else ""))
+    return "\n".join([text, *stationary_lines(result)])
+
+
+def stationary_lines(result) -> list[str]:
+    """The record's plan, the exact stationary values beside the estimates, and a line for
+    each interval that excludes its exact value (or a user's lead-in that biases them)."""
+    lines = []
+    if result.plan is not None:
+        lines.append(f"record: {result.plan.summary()}")
+        if result.plan.warning():
+            lines.append(f"warning: {result.plan.warning()}")
+    comparison = result.comparison
+    if comparison:
+        estimates = result.estimates
+        lines.append("exact stationary (linear design): " + ", ".join(
+            f"{name} {format(c['exact'], SHOWN[name][0])} (estimate "
+            f"{interval_text(estimates[name], SHOWN[name][0])})"
+            for name, c in comparison.items() if name in ("dlc_f", "dlc_r", "road_damage")))
+        lines += [f"warning: {line}" for line in
+                  excluded_lines(comparison, estimates, result.plan)]
+    return lines

@@ -12,7 +12,8 @@ from halftruck_phys.comfort import evaluation_method
 from halftruck_phys.parameters import SUSPENSION_NAMES
 
 from halftruck.core.modes import mode_of
-from halftruck.model.realizations import plus_minus, separated
+from halftruck.model.realizations import against_exact, plus_minus, separated
+from halftruck.reports.stationary import excluded_lines
 from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
 from halftruck.storage.tables import csv_text
 
@@ -45,25 +46,76 @@ def speeds_csv(study) -> str:
 
 
 def speeds_table_markdown(study) -> str:
-    lines = ["| road | speed [km/h] | road damage [10^13 N^4] | road stress r | DLC f | "
-             "DLC r | lift-off f / r [%] | a_w [m/s^2] | VDV [m/s^1.75] | MTVV [m/s^2] | "
-             "ISO 2631-1 method |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| road | speed [km/h] | lead-in + record [m] | road damage [10^13 N^4] | "
+             "road stress r | DLC f | DLC r | lift-off f / r [%] | a_w [m/s^2] | "
+             "VDV [m/s^1.75] | MTVV [m/s^2] | ISO 2631-1 method |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in study.points:
+        record = f"{p.lead_in_m:g} + {p.record_s * p.speed_kmh / 3.6:.4g}"
         if p.indices is None:
-            lines.append(f"| {p.road} | {p.speed_kmh:g} | failed: {p.error} |||||||||")
+            lines.append(f"| {p.road} | {p.speed_kmh:g} | {record} | failed: {p.error} "
+                         f"|||||||||")
             continue
         x = p.indices
         method = evaluation_method(p.mean("crest_factor_w"), p.mean("ride_rms_w"),
                                    p.mean("mtvv"), p.mean("vdv_w"),
-                                   study.stop_time(p.speed_kmh))["method"]
+                                   p.record_s)["method"]
         pm = plus_minus
-        lines.append(f"| {p.road} | {p.speed_kmh:g} | {pm(x['road_damage'], '.4g', 1e13)} | "
+        lines.append(f"| {p.road} | {p.speed_kmh:g} | {record} | "
+                     f"{pm(x['road_damage'], '.4g', 1e13)} | "
                      f"{pm(x['road_stress_r'], '.4f')} | {pm(x['dlc_f'], '.4f')} | "
                      f"{pm(x['dlc_r'], '.4f')} | {100 * p.mean('liftoff_f'):.3g} / "
                      f"{100 * p.mean('liftoff_r'):.3g} | {pm(x['ride_rms_w'], '.4g')} | "
                      f"{p.mean('vdv_w'):.4g} | {p.mean('mtvv'):.4g} | {method} |")
     return "\n".join(lines) + "\n"
+
+
+def exact_table_markdown(study) -> list[str]:
+    """Markdown: at each point of a linear design on an ISO road, the pooled DLC and road
+    damage beside their exact stationary values, and a line per interval that excludes one."""
+    rows, flagged = [], []
+    for p in study.points:
+        comparison = against_exact(p.indices, p.exact) if p.indices else {}
+        if not comparison:
+            continue
+        cells = []
+        for name, fmt, scale in (("dlc_f", ".4f", 1.0), ("dlc_r", ".4f", 1.0),
+                                 ("road_damage", ".4g", 1e13)):
+            c = comparison[name]
+            cells.append(f"{plus_minus(p.indices[name], fmt, scale)} / "
+                         f"{format(c['exact'] / scale, fmt)} ({100 * c['relative']:+.1f} %"
+                         f"{'' if c['inside'] else ', **outside**'})")
+        rows.append(f"| {p.road} | {p.speed_kmh:g} | " + " | ".join(cells) + " |")
+        from halftruck.model.record_plan import RecordPlan
+
+        plan = RecordPlan.from_dict(p.plan) if p.plan else None
+        flagged += excluded_lines(comparison, p.indices, plan,
+                                  where=f"{p.road} at {p.speed_kmh:g} km/h, ")
+    if not rows:
+        return []
+    lines = ["", "## Simulated against exact (linear design)", "",
+             "Each pooled figure (± its 95 % half-width) / its exact stationary value from the "
+             "transfer matrix (`halftruck spectral`) and their difference.", "",
+             "| road | speed [km/h] | DLC f | DLC r | road damage [10^13 N^4] |",
+             "|---|---|---|---|---|", *rows]
+    if flagged:
+        lines += ["", *[f"- **{line}**" for line in flagged]]
+    else:
+        lines += ["", f"Every interval contains its exact value ({len(rows)} points)."]
+    return lines
+
+
+def plan_warnings(study) -> list[str]:
+    """One line per point whose given lead-in leaves its figures biased by more than their
+    statistical error (:meth:`~halftruck.model.record_plan.RecordPlan.warning`)."""
+    from halftruck.model.record_plan import RecordPlan
+
+    out = []
+    for p in study.points:
+        warning = RecordPlan.from_dict(p.plan).warning() if p.plan else ""
+        if warning:
+            out.append(f"{p.road} at {p.speed_kmh:g} km/h: {warning}")
+    return out
 
 
 def speeds_figure(study) -> Figure:
@@ -121,19 +173,32 @@ def report(study) -> str:
     k = study.realizations
     random_roads = any(p.indices and next(iter(p.indices.values()))["ci95"] is not None
                        for p in study.points)
+    planned = [p for p in study.points if p.plan]
     lines = ["# Speed and road study", "",
              f"Design: {', '.join(f'{k} = {study.params[k]:g}' for k in SUSPENSION_NAMES)} (SI); "
              f"{mode_of(study.params)} mode. Roads: "
              f"{', '.join(study.roads)}; speeds {', '.join(f'{v:g}' for v in study.speeds_kmh)} "
              f"km/h; each run "
-             + (f"{study.duration_s:g} s long" if study.duration_s else
-                f"over {study.length_m:g} m of road") +
+             + (f"analysed over {study.duration_s:g} s" if study.duration_s else
+                f"analysed over {study.length_m:g} m of road" if study.length_m else
+                "over the lead-in and record of its point (table)") +
              (f"; {k} independent realisations of each random road (seeds "
               f"{int(study.params['road_seed'])}-{int(study.params['road_seed']) + k - 1}, the "
-              f"same at every speed), figures as mean ± the 95 % confidence half-width"
-              if random_roads else "") +
+              f"same at every speed), figures pooled (r.m.s. figures from their mean squares) "
+              f"± the 95 % confidence half-width" if random_roads else "") +
              f"; {sum(p.indices is not None for p in study.points)} points in "
              f"{study.wall_time_s:.1f} s.", ""]
+    if planned:
+        slowest = max(planned, key=lambda p: p.plan["decay_time_s"])
+        lines += [f"On the random roads every run drives a lead-in before its analysed record: "
+                  f"{slowest.plan['time_constants']:.2g} times the slowest decay time of the "
+                  f"design's linearised modes ({slowest.plan['decay_time_s']:.3g} s, "
+                  f"{slowest.plan['mode_hz']:.3g} Hz at {100 * slowest.plan['damping_ratio']:.2g} "
+                  f"% damping) at {slowest.speed_kmh:g} km/h, and the record is long enough "
+                  f"for the pooled DLC's planned standard error "
+                  + ", ".join(f"{100 * p.plan['relative_error']:.2g} %" for p in planned
+                              if p.plan.get("relative_error") is not None)
+                  + " (`docs/model.md`).", ""]
     for road in study.roads:
         pts = [p for p in study.points if p.road == road and p.indices is not None]
         if not pts:
@@ -147,11 +212,13 @@ def report(study) -> str:
     if failed:
         lines += ["", f"{len(failed)} points failed: "
                   + "; ".join(f"{p.road} at {p.speed_kmh:g} km/h: {p.error}" for p in failed)]
+    for line in plan_warnings(study):
+        lines += ["", f"**Warning: {line}.**"]
     if any(p.exact for p in study.points):
         lines += ["", "The design is linear: the dashed lines are its exact stationary figures "
-                  "on each ISO road (`halftruck spectral`), which the simulated means approach "
-                  "as the road gets longer."]
-    lines += ["", "![speeds](speeds.png)", "", speeds_table_markdown(study)]
+                  "on each ISO road (`halftruck spectral`)."]
+    lines += ["", "![speeds](speeds.png)", "", speeds_table_markdown(study),
+              *exact_table_markdown(study)]
     return "\n".join(lines)
 
 

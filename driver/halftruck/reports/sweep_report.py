@@ -228,35 +228,43 @@ def standards_md(results: list[OptimizationResult], standards: dict | None) -> s
     iso = standards["iso"]
     lines = ["", "## The optima on an ISO 8608 class C road and in the EU road-friendly test", "",
              f"Each best design (and the study's initial set-up for comparison) on "
-             f"{iso['road']} at {iso['speed_kmh']:g} km/h over {iso['length_m']:g} m of road, "
-             f"each figure the mean ± the 95 % confidence half-width over "
+             f"{iso['road']} at {iso['speed_kmh']:g} km/h, each over its own lead-in and record "
+             f"(columns; the lead-in {_lead_in_text(iso['rows'])}), each figure pooled ± the "
+             f"95 % confidence half-width over "
              f"{iso['realizations']} independent realisations of the road (the same for every "
-             f"design), "
+             f"design; r.m.s. figures pooled by their mean squares), "
              f"same vehicle and mode as its optimisation; road stress is mean(P^4)/W^4 of the "
              f"load on the road P = W - F_w, DLC its standard deviation over the static load, "
              f"lift-off the time a tyre is off the road (preloaded mode) or pulls on it (paper "
              f"mode's linear tyre), a_w the ISO 2631-1 weighted r.m.s. The Annex II verdict is "
              f"the simulated test of Directive 96/53/EC (`halftruck road-friendly`, "
              f"docs/model.md), always at full load under gravity.",
-             "", "| mode | suspension | optimised on | design | road damage [10^13 N^4] | "
+             "", "| mode | suspension | optimised on | design | lead-in + record [m] | "
+             "road damage [10^13 N^4] | "
              "road stress f / r | DLC f / r | lift-off f / r [%] | a_w [m/s^2] | Annex II | "
              "body f [Hz] | D [%] | D removed [%] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    exact_rows = []
     for row in iso["rows"]:
         x = row["indices"]
         rf = row.get("road_friendly") or {}
+        record = row.get("record") or {}
+        rec = (f"{record['lead_in_m']:g} + {record['length_m']:g}" if record else "-")
         if x is None:
             lines.append(f"| {row['mode']} | {row['suspension']} | {row['road']} | "
-                         f"{row['design']} | failed: {row['error']} |||||||||")
+                         f"{row['design']} | {rec} | failed: {row['error']} |||||||||")
             continue
+        if row.get("exact"):
+            exact_rows.append(row)
         verdict = {True: "PASS", False: "FAIL"}.get(rf.get("passed"), "-")
         lines.append(
             f"| {row['mode']} | {row['suspension']} | {row['road']} | {row['design']} | "
-            f"{_pm(x['road_damage'], 1e13, 4)} | {_pm(x['road_stress_f'], 1, 5)} / "
+            f"{rec} | {_pm(x['road_damage'], 1e13, 4)} | {_pm(x['road_stress_f'], 1, 5)} / "
             f"{_pm(x['road_stress_r'], 1, 5)} | {_pm(x['dlc_f'], 1, 4)} / {_pm(x['dlc_r'], 1, 4)}"
             f" | {_pm(x['liftoff_f'], 0.01, 3)} / {_pm(x['liftoff_r'], 0.01, 3)} | "
             f"{_pm(x['ride_rms_w'], 1, 4)} | {verdict} | {_fmt(rf.get('frequency_hz'), 1, 3)} | "
             f"{_fmt(rf.get('damping_mean'), 0.01, 3)} | {_fmt(rf.get('damping_removed'), 0.01, 3)} |")
+    lines += _exact_md(exact_rows)
     verdicts = [r.road_friendly for r in results if r.road_friendly]
     passed = sum(v.get("passed") is True for v in verdicts)
     lines += ["", f"Annex II over all {len(verdicts)} optimised designs of the sweep: {passed} "
@@ -274,6 +282,40 @@ def standards_md(results: list[OptimizationResult], standards: dict | None) -> s
                      f"{_fmt(v.get('frequency_hz'), 1, 3)} | {_fmt(v.get('damping_mean'), 0.01, 3)}"
                      f" | {_fmt(v.get('damping_removed'), 0.01, 3)} | {why} |")
     return "\n".join(lines) + "\n"
+
+
+def _lead_in_text(rows: list[dict]) -> str:
+    """The lead-ins of the judging table in words: how many decay times of each design's
+    slowest linearised mode."""
+    records = [r["record"] for r in rows if r.get("record")]
+    if not records:
+        return "none"
+    lo = min(r["time_constants"] for r in records)
+    hi = max(r["time_constants"] for r in records)
+    return (f"{lo:.2g} to {hi:.2g} decay times of each design's slowest linearised mode, "
+            f"{min(r['decay_time_s'] for r in records):.3g} to "
+            f"{max(r['decay_time_s'] for r in records):.3g} s")
+
+
+def _exact_md(rows: list[dict]) -> list[str]:
+    """The linear designs' pooled DLC and road damage beside their exact stationary values."""
+    from halftruck.model.realizations import against_exact
+    from halftruck.model.record_plan import RecordPlan
+    from halftruck.reports.stationary import exact_table
+
+    if not rows:
+        return []
+    out = ["", "The linear designs against their exact stationary figures (transfer matrix, "
+           "`halftruck spectral`):", ""]
+    for row in rows:
+        out += [f"{row['mode']} {row['suspension']}, {row['design']} ({row['road']}):", "",
+                *exact_table(row["indices"], row["exact"], RecordPlan.from_dict(row["record"])),
+                ""]
+    excluded = sum(not c["inside"] for row in rows
+                   for c in against_exact(row["indices"], row["exact"]).values())
+    out.append(f"{excluded} of the intervals exclude their exact value." if excluded else
+               "Every interval contains its exact value.")
+    return out
 
 
 def _comparison_md(comp: dict, results: list[OptimizationResult], mode: str) -> list[str]:

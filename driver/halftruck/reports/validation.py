@@ -8,9 +8,10 @@ from pathlib import Path
 from halftruck_phys.model import INDEX_NAMES
 
 from halftruck.records.validation import (COMMUNICATION_STEP, DISPLACEMENT_TOL, EXCESS_INDICES,
-                                          INDEX_TOL, SPECTRAL_FIGURES, SPECTRAL_SIGMAS)
+                                          INDEX_TOL, PSD_BAND, SPECTRAL_FIGURES,
+                                          SPECTRAL_SIGMAS)
 from halftruck.reports.comfort import comfort_sentence
-from halftruck.reports.plots import validation_figure
+from halftruck.reports.plots import psd_figure, validation_figure
 from halftruck.storage.files import atomic_write, save_figure, write_json
 
 
@@ -21,8 +22,11 @@ def write_validation(out_dir: Path, result) -> None:
         fig = validation_figure(fmu.time, fmu.series["y_s"], ref.series["y_s"],
                                 title=f"{case.name}: sprung-mass displacement")
         save_figure(fig, out_dir / f"{case.name}.png")
+    for case, _, _, _, psd in result.spectral:
+        save_figure(psd_figure(psd, title=f"{case.name}: simulated and exact PSDs"),
+                    out_dir / f"{case.name}.png")
     atomic_write(out_dir / "report.md", _markdown(result.cases, result.passed, result.fmu_name)
-                 + _spectral_markdown(result.spectral))
+                 + _spectral_markdown(result.spectral) + _pooled_markdown(result.pooled))
     write_json(out_dir / "metrics.json", result.metrics())
 
 
@@ -82,16 +86,54 @@ def _spectral_markdown(cases) -> str:
              "relative standard deviation 1/sqrt(B_e L) for a Gaussian signal of equivalent "
              "bandwidth B_e (half that for a standard deviation); each figure must lie within "
              f"{SPECTRAL_SIGMAS:g} such standard errors.", ""]
-    for case, m, fmu, exact in cases:
+    for case, m, fmu, exact, psd in cases:
         lines += [f"### {case.name}", "", case.description, "",
+                  f"![{case.name}]({case.name}.png)", "",
+                  f"The PSDs of {', '.join(psd)} over a {next(iter(psd.values()))[0][1]:.3g}-Hz "
+                  f"Welch grid against the exact |H|^2 G of the transfer matrix (figure); "
+                  f"the figures below are of the whole record:", "",
                   "| figure | FMU | spectral | relative difference | standard error | "
                   "tolerance |", "|---|---|---|---|---|---|"]
         for name in SPECTRAL_FIGURES:
             se = exact.relative_std_error(name, case.length_m)
             lines.append(f"| {name} | {fmu.indices[name]:.6g} | {exact.figures[name]:.6g} | "
                          f"{m.index_rel_diff[name]:+.2%} | {se:.2%} | {m.tolerances[name]:.2%} |")
-        lines += ["", f"Result: {'PASS' if m.passed else 'FAIL'}"]
-        if m.failures:
-            lines += ["", "Failures:", *[f"- {f}" for f in m.failures]]
-        lines.append("")
+        for name in psd:
+            key = f"psd_{name}"
+            lines.append(f"| PSD of {name}: mean ratio to the exact, {PSD_BAND[0]:g}-"
+                         f"{PSD_BAND[1]:g} Hz | {1 + m.index_rel_diff[key]:.4f} | 1 | "
+                         f"{m.index_rel_diff[key]:+.2%} | - | {m.tolerances[key]:.2%} |")
+        lines += _verdict(m)
+    return "\n".join(lines)
+
+
+def _verdict(m) -> list[str]:
+    """A case's result line and its failures."""
+    lines = ["", f"Result: {'PASS' if m.passed else 'FAIL'}"]
+    if m.failures:
+        lines += ["", "Failures:", *[f"- {f}" for f in m.failures]]
+    return lines + [""]
+
+
+def _pooled_markdown(cases) -> str:
+    if not cases:
+        return ""
+    lines = ["## Many short realisations, pooled, against the exact spectral figures", "",
+             "Each realisation drives its planned lead-in (the design's slowest linearised "
+             "decay time, `docs/model.md`) before its short record; r.m.s. figures pool as the "
+             "square root of the mean of their squares, road damage as a mean "
+             "(`halftruck.model.realizations`). Each pooled figure must lie within "
+             f"{SPECTRAL_SIGMAS:g} of its standard errors (from the realisations' scatter) of "
+             "the exact value; whether its 95 % interval contains it is shown beside (a correct "
+             "model's interval misses it 1 time in 20).", ""]
+    for case, m, summary, exact, plan in cases:
+        lines += [f"### {case.name}", "", case.description, "", f"Record: {plan.summary()}.", "",
+                  "| figure | pooled [95 % interval] | exact | relative difference | "
+                  "tolerance | interval contains it |", "|---|---|---|---|---|---|"]
+        for name, rel in m.index_rel_diff.items():
+            x = summary[name]
+            lines.append(f"| {name} | {x['mean']:.6g} [{x['ci95'][0]:.6g}, {x['ci95'][1]:.6g}] "
+                         f"| {exact.figures[name]:.6g} | {rel:+.2%} | {m.tolerances[name]:.2%} "
+                         f"| {'yes' if m.inside_ci95[name] else 'no'} |")
+        lines += _verdict(m)
     return "\n".join(lines)

@@ -107,6 +107,15 @@ def fresh_statistics(executor, problem: SuspensionProblem, design) -> dict | Non
     return summary if summary is not None else {"error": error}
 
 
+def exact_of(problem: SuspensionProblem, design) -> dict | None:
+    """The exact stationary figures of ``design`` when it is linear on an ISO road."""
+    from halftruck.model.spectral import exact_figures
+
+    if design is None or design.error:
+        return None
+    return exact_figures(problem.to_params(design.x))
+
+
 def _label(problem: SuspensionProblem) -> str:
     return f"{problem.suspension}/{problem.road}/s={problem.s:g}"
 
@@ -191,7 +200,8 @@ def _run(problem, executor, settings, folder, replay, log, progress,
                                     refinement=refinement, **_base(problem, settings, executor),
                                     road_friendly=annex_verdict(executor, problem, final),
                                     fresh_realizations=fresh_statistics(executor, problem,
-                                                                        final))
+                                                                        final),
+                                    exact=exact_of(problem, final))
     except GAAborted as aborted:
         raise ended(aborted, bar, save, aborted.error) from None
     except BaseException as exc:  # whatever ended the run, what was simulated is kept

@@ -16,7 +16,10 @@ left out. A TOML file replaces them: a ``[ranges]`` table of ``name = [low, high
 (only the names it lists vary).
 
 Every run lasts the same time (``length`` of road at the design's speed): all outputs are time
-means or ratios, so a run at another speed is judged over the same time, not the same road.
+means or ratios, so a run at another speed is judged over the same time, not the same road. On a
+random road every run first drives the same lead-in time (:func:`lead_in_time`: four decay times
+of the slowest design the ranges' corners give, linearised), so that no sample is judged on a
+response still building up from rest.
 
 On a random road every sample is simulated on the same ``K`` realisations (common random
 numbers: seeds ``road_seed`` .. ``road_seed + K - 1``) and its output is their mean, so the
@@ -24,7 +27,8 @@ indices describe the mean response. What is left of the realisations' scatter in
 reported as the **noise share**: the mean within-sample variance over ``K`` against the variance
 of the sample means (a share near 0 means the indices are the factors', not the road's). The
 design itself is judged on :data:`~halftruck.model.realizations.DEFAULT_REALIZATIONS` realisations,
-each output as a mean with its 95 % interval.
+each output pooled with its 95 % interval, beside its exact stationary value for a linear design
+on an ISO road.
 
 Methods: **Sobol** (Saltelli's scheme on a scrambled Sobol' sequence, first- and total-order
 indices with bootstrap confidence intervals) with a convergence check: the base sample of 2N
@@ -44,6 +48,7 @@ from halftruck.studies.simulate import MAX_DURATION
 
 from halftruck.core.errors import HalftruckError
 
+import itertools
 import math
 import time
 
@@ -123,11 +128,13 @@ def check_ranges(ranges: dict, params: dict, where: str = "ranges") -> dict:
 
 
 def plan_sensitivity(params: dict, spec, *, ranges_file: Path | None, length: float, n: int,
-                     trajectories: int, seed: int) -> tuple[dict, float]:
-    """``(ranges, duration [s])`` of a study of ``params`` on road ``spec``, every setting
-    checked before anything runs: the seed, the Sobol base sample ``n`` (a power of 2), the
-    Morris ``trajectories``, the ranges (``ranges_file``'s ``[ranges]`` table or the defaults),
-    the run length and the road's reach at the fastest sampled speed."""
+                     trajectories: int, seed: int, lead_in: float | None = None
+                     ) -> tuple[dict, float, float]:
+    """``(ranges, duration [s], lead-in time [s])`` of a study of ``params`` on road ``spec``,
+    every setting checked before anything runs: the seed, the Sobol base sample ``n`` (a power
+    of 2), the Morris ``trajectories``, the ranges (``ranges_file``'s ``[ranges]`` table or the
+    defaults), the run length, the lead-in (``lead_in`` [m] at the design's speed, default
+    :func:`lead_in_time`) and the road's reach at the fastest sampled speed."""
     full = {**defaults(), **params}
     check_seed(seed, "--seed")
     if n < 2 or n & (n - 1) or n > 65536:
@@ -143,23 +150,53 @@ def plan_sensitivity(params: dict, spec, *, ranges_file: Path | None, length: fl
     else:
         ranges = check_ranges(default_ranges(full), full, "default ranges")
     duration = length / full["V"]
-    if duration > MAX_DURATION:
-        raise UsageError(f"--length {length:g} m at {full['V'] * 3.6:g} km/h is "
-                         f"{duration:g} s; at most {MAX_DURATION:g} s")
+    lead_s = lead_in_time(full, ranges, lead_in)
+    if duration + lead_s > MAX_DURATION:
+        raise UsageError(f"--length {length:g} m at {full['V'] * 3.6:g} km/h after a "
+                         f"{lead_s:g}-s lead-in is {duration + lead_s:g} s; at most "
+                         f"{MAX_DURATION:g} s")
     fastest = ranges.get("V", (full["V"], full["V"]))[1]
-    check_covers(spec, fastest * duration, f"{duration:g} s at up to {fastest * 3.6:g} km/h",
-                 full["road_dx"])
-    return ranges, duration
+    check_covers(spec, fastest * (duration + lead_s),
+                 f"{duration + lead_s:g} s at up to {fastest * 3.6:g} km/h", full["road_dx"])
+    return ranges, duration, lead_s
 
 
-def run_params(base: dict, names: list, row) -> dict:
-    """FMU parameters of one sample ``row`` (values of ``names``) over ``base``."""
+def lead_in_time(full: dict, ranges: dict, lead_in: float | None = None) -> float:
+    """The lead-in [s] every run drives before its record: ``lead_in`` [m] at the design's
+    speed when given; on a random road, the planned lead-in of the slowest design among the
+    corners of the ranges of the factors that shape the motion (the road class and the speed
+    do not change a decay time); 0 elsewhere."""
+    from halftruck.model.record_plan import RecordPlanError, check_lead_in, plan_over
+
+    try:
+        if lead_in is not None:
+            return check_lead_in(lead_in) / full["V"]
+        if not is_random(full):
+            return 0.0
+        shaping = {k: v for k, v in ranges.items() if k not in ("iso_class", "V")}
+        corners = []
+        for pick in itertools.product((0, 1), repeat=len(shaping)):
+            corners.append({**full, **{k: float(v[c]) for (k, v), c in
+                                       zip(shaping.items(), pick)}})
+        plan = plan_over(corners, 1, length=1.0)
+    except RecordPlanError as exc:
+        raise UsageError(str(exc)) from None
+    except (RuntimeError, np.linalg.LinAlgError) as exc:  # a corner without equilibrium
+        raise UsageError(f"the ranges reach a design without a static equilibrium ({exc}); "
+                         f"narrow them or give --lead-in") from None
+    return plan.lead_in_m / full["V"]
+
+
+def run_params(base: dict, names: list, row, lead_s: float = 0.0) -> dict:
+    """FMU parameters of one sample ``row`` (values of ``names``) over ``base``, its lead-in
+    ``lead_s`` [s] of driving at its own speed."""
     p = dict(base)
     for name, v in zip(names, row):
         if name == "iso_class":
             p["road_gd_n0"] = gd_of_class(float(v))
         else:
             p[name] = float(v)
+    p["lead_in"] = lead_s * p["V"]
     return p
 
 
@@ -169,7 +206,7 @@ def _problem(ranges: dict) -> dict:
 
 
 def _simulate(executor, base: dict, names: list, rows: np.ndarray, duration: float, what: str,
-              log, outputs, k: int = 1) -> tuple[dict, dict]:
+              log, outputs, k: int = 1, lead_s: float = 0.0) -> tuple[dict, dict]:
     """Output name -> the mean over ``k`` realisations for every sample row, and output name
     -> the mean within-sample variance of those realisations (one executor call per
     :data:`BATCH` runs)."""
@@ -182,8 +219,8 @@ def _simulate(executor, base: dict, names: list, rows: np.ndarray, duration: flo
     for start in range(0, len(rows), per):
         interrupt.check()
         chunk = rows[start:start + per]
-        runs = [realizations(run_params(base, names, r), k) for r in chunk]
-        outcomes = executor.map_runs([run for reps in runs for run in reps], duration)
+        runs = [realizations(run_params(base, names, r, lead_s), k) for r in chunk]
+        outcomes = executor.map_runs([run for reps in runs for run in reps], lead_s + duration)
         i = 0
         for row, reps in zip(chunk, runs):
             got = outcomes[i:i + len(reps)]
@@ -217,7 +254,7 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
                     outputs=DEFAULT_OUTPUTS, methods=METHODS, n: int = 256,
                     trajectories: int = 20, duration: float, seed: int = 1,
                     realizations_per_sample: int = SENSITIVITY_REALIZATIONS,
-                    log=None) -> SensitivityResult:
+                    log=None, lead_s: float | None = None) -> SensitivityResult:
     """Sobol (base samples N = ``n`` and 2N) and/or Morris of ``outputs`` over ``ranges``.
 
     Parameters
@@ -234,10 +271,12 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
     trajectories : int
         Morris trajectories; ``trajectories (D + 1)`` runs.
     duration : float
-        Simulated time of every run [s].
+        Analysed time of every run after its lead-in [s].
     seed : int
     realizations_per_sample : int
         On a random road: realisations every sample is simulated on (common seeds).
+    lead_s : float, optional
+        Lead-in time of every run [s] (default :func:`lead_in_time`).
     """
     from SALib.analyze import morris as morris_analyze
     from SALib.analyze import sobol as sobol_analyze
@@ -256,9 +295,10 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
     problem = _problem(ranges)
     names = problem["names"]
     k = realizations_per_sample if is_random(base) else 1
+    lead_s = lead_in_time(base, ranges) if lead_s is None else lead_s
     result = SensitivityResult(params=base, ranges={k: list(v) for k, v in ranges.items()},
                                outputs=list(outputs), duration_s=duration, seed=seed,
-                               model=executor.model_id, realizations=k)
+                               model=executor.model_id, realizations=k, lead_in_s=lead_s)
     all_values = {out: [] for out in outputs}
     all_within = {out: [] for out in outputs}
     if "sobol" in methods:
@@ -269,7 +309,7 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
         if not np.array_equal(x[:len(half)], half):  # the convergence check relies on it
             raise RuntimeError("SALib's Sobol sample of 2N does not start with that of N")
         values, within = _simulate(executor, base, names, x, duration, "Sobol", log, outputs,
-                                   k)
+                                   k, lead_s)
         result.sobol = {"n": 2 * n, "runs": len(x) * k}
         for label, rows in (("N", len(half)), ("2N", len(x))):
             result.sobol[label] = {}
@@ -288,7 +328,7 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
     if "morris" in methods:
         x = morris_sample.sample(problem, trajectories, num_levels=MORRIS_LEVELS, seed=seed)
         values, within = _simulate(executor, base, names, x, duration, "Morris", log,
-                                   outputs, k)
+                                   outputs, k, lead_s)
         result.morris = {"trajectories": trajectories, "runs": len(x) * k}
         for out in outputs:
             y = values[out]
@@ -311,12 +351,20 @@ def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
         result.noise_share[out] = (min(1.0, noise / float(v.var(ddof=1))) if k > 1
                                    and v.var() > 0 else None)
     # The design itself, on the realisations an evaluation on this road takes.
-    reps = realizations(base, DEFAULT_REALIZATIONS if k > 1 else 1)
-    got = executor.map_runs(reps, duration)
+    own = {**base, "lead_in": lead_s * base["V"]}
+    reps = realizations(own, DEFAULT_REALIZATIONS if k > 1 else 1)
+    got = executor.map_runs(reps, lead_s + duration)
     for ind, error in got:
         if ind is None:
             raise SensitivityError(f"the design's own run failed ({error})")
-    result.design = {out: interval([OBJECTIVES[out].value(ind) for ind, _ in got])
+    result.design = {out: interval([OBJECTIVES[out].value(ind) for ind, _ in got],
+                                   OBJECTIVES[out].pooling)
                      for out in outputs}
+    from halftruck.model.spectral import exact_figures
+
+    exact = exact_figures(own)
+    if exact is not None:
+        result.exact = {out: OBJECTIVES[out].value(exact) for out in outputs
+                        if OBJECTIVES[out].pooling != "max"}
     result.wall_time_s = time.monotonic() - t0
     return result

@@ -19,39 +19,63 @@ from halftruck_phys.parameters import defaults
 
 from halftruck.core.errors import UsageError
 from halftruck.execution.executors import map_tasks, runs_job
-from halftruck.model.realizations import DEFAULT_REALIZATIONS, realizations, summarize
+from halftruck.model.realizations import (DEFAULT_REALIZATIONS, is_random, realizations,
+                                          summarize)
+from halftruck.model.record_plan import RecordPlanError, plan_record
 from halftruck.model.road_spec import RoadSpec, check_covers
-from halftruck.model.spectral import SpectralError, check_linear, spectral_figures
+from halftruck.model.spectral import exact_figures
 from halftruck.records.speeds import SpeedPoint, SpeedStudy
 from halftruck.studies.simulate import MAX_DURATION
 
-#: Road length each run covers by default [m]: several of the longest ISO 8608 waves (90 m).
+#: Road length of every run on a deterministic road (a profile, the sine or the bump) [m];
+#: on a random road the record is planned per point (:mod:`halftruck.model.record_plan`).
 DEFAULT_LENGTH = 500.0
 
 
+def speed_plans(params: dict, roads: list[RoadSpec], speeds_kmh: list[float], *,
+                length: float | None = None, duration: float | None = None,
+                lead_in: float | None = None,
+                realizations_per_point: int = DEFAULT_REALIZATIONS) -> dict:
+    """``(road index, speed index) -> (lead-in [m], record [s], RecordPlan or None)`` of every
+    point, checked against the run limits and the roads' lengths before anything runs.
 
-def check_speed_plan(params: dict, roads: list[RoadSpec], speeds_kmh: list[float],
-                     length: float | None, duration: float | None) -> float:
-    """The run length [m] of every run (``length``, default :data:`DEFAULT_LENGTH`), after
-    checking that ``--length`` and ``--duration`` are not both given, that the longest run is
-    within the limit and that every road covers the farthest run."""
+    On a random road the lead-in and record are planned for the design at that speed (a given
+    ``lead_in``, ``length`` or ``duration`` wins); elsewhere the lead-in is ``lead_in`` or 0
+    and the record ``length`` (default :data:`DEFAULT_LENGTH`) or ``duration``.
+    """
     if duration is not None and length is not None:
         raise UsageError("--length and --duration exclude each other: give one")
-    length = length or DEFAULT_LENGTH
-    longest = duration or length / (min(speeds_kmh) / 3.6)
-    if longest > MAX_DURATION:
-        raise UsageError(f"the longest run would be {longest:g} s; at most {MAX_DURATION:g} s")
-    reach = duration * max(speeds_kmh) / 3.6 if duration else length
-    for road in roads:
-        check_covers(road, reach, "the longest run", params.get("road_dx", 0.05))
-    return length
+    base = {**defaults(), **params}
+    plans = {}
+    for j, road in enumerate(roads):
+        for i, v in enumerate(speeds_kmh):
+            p = {**base, **road.params, "V": v / 3.6}
+            if is_random(p):
+                try:
+                    plan = plan_record(p, realizations_per_point, lead_in=lead_in,
+                                       length=length, duration=duration)
+                except RecordPlanError as exc:
+                    raise UsageError(str(exc)) from None
+                point = (plan.lead_in_m, plan.length_m / p["V"], plan)
+            else:
+                point = (float(lead_in or 0.0), duration or (length or DEFAULT_LENGTH) / p["V"],
+                         None)
+            total = point[0] / p["V"] + point[1]
+            if total > MAX_DURATION:
+                raise UsageError(f"the run at {v:g} km/h on {road.text} would be {total:g} s; "
+                                 f"at most {MAX_DURATION:g} s")
+            check_covers(road, total * p["V"], f"the run at {v:g} km/h", p["road_dx"])
+            plans[(j, i)] = point
+    return plans
 
 
 def run_speed_study(executor, params: dict, roads: list[RoadSpec], speeds_kmh: list[float], *,
-                    length: float = DEFAULT_LENGTH, duration: float | None = None,
-                    realizations_per_point: int = DEFAULT_REALIZATIONS, log=None) -> SpeedStudy:
-    """Simulate ``params`` on every road at every speed (one job per speed: every road and
-    realisation).
+                    length: float | None = None, duration: float | None = None,
+                    lead_in: float | None = None,
+                    realizations_per_point: int = DEFAULT_REALIZATIONS, log=None,
+                    plans: dict | None = None) -> SpeedStudy:
+    """Simulate ``params`` on every road at every speed (one job per speed and road: its
+    realisations), each point over its lead-in and record (:func:`speed_plans`).
 
     Parameters
     ----------
@@ -60,57 +84,56 @@ def run_speed_study(executor, params: dict, roads: list[RoadSpec], speeds_kmh: l
         FMU parameters of the design (road and speed are set per run).
     roads : list of RoadSpec
     speeds_kmh : list of float
-    length : float
-        Road length of every run [m] (the time is ``length / V``).
-    duration : float, optional
-        Simulated time of every run [s] instead of a common length.
+    length, duration : float, optional
+        The analysed record of every run [m] or [s] (default: planned on a random road,
+        :data:`DEFAULT_LENGTH` elsewhere).
+    lead_in : float, optional
+        Road before the record [m] (default: planned on a random road, 0 elsewhere).
     realizations_per_point : int
         Realisations of each point on a random road (the same seeds at every speed).
     log : callable, optional
-        Receives one progress line per speed.
+        Receives one progress line per job.
+    plans : dict, optional
+        :func:`speed_plans` of these arguments, when the caller has it.
     """
     log = log or (lambda msg: None)
     base = {**defaults(), **params}
+    plans = plans or speed_plans(base, roads, speeds_kmh, length=length, duration=duration,
+                                 lead_in=lead_in, realizations_per_point=realizations_per_point)
     study = SpeedStudy(params=base, roads=[r.text for r in roads], speeds_kmh=list(speeds_kmh),
-                       length_m=None if duration else float(length), duration_s=duration,
+                       length_m=None if duration else length, duration_s=duration,
                        realizations=realizations_per_point,
                        model=executor.model_id)
     t0 = time.monotonic()
-    # One job per speed (its roads and realisations, one run length), the longest runs first,
-    # so that the workers stay busy to the end whatever the number of roads.
-    groups = [[realizations({**base, **road.params, "V": v / 3.6}, realizations_per_point)
-               for road in roads] for v in speeds_kmh]
-    items = [([run for group in per_speed for run in group], study.stop_time(v))
-             for per_speed, v in zip(groups, speeds_kmh)]
+    # One job per speed and road (its realisations share one stop time), the longest first
+    # (map_tasks orders by cost), so that the workers stay busy to the end.
+    keys = [(j, i) for i in range(len(speeds_kmh)) for j in range(len(roads))]
+    items = []
+    for j, i in keys:
+        lead, record, _ = plans[(j, i)]
+        p = {**base, **roads[j].params, "V": speeds_kmh[i] / 3.6, "lead_in": lead}
+        items.append((realizations(p, realizations_per_point), lead / p["V"] + record))
     finished = [0]
 
     def done(index, outcomes):
         finished[0] += 1
         elapsed = time.monotonic() - t0
-        log(f"[{finished[0]}/{len(speeds_kmh)}] {speeds_kmh[index]:g} km/h: "
-            f"{len(items[index][0])} runs on {len(roads)} roads ({elapsed:.1f} s, ETA "
-            f"{elapsed / finished[0] * (len(speeds_kmh) - finished[0]):.0f} s)")
+        j, i = keys[index]
+        log(f"[{finished[0]}/{len(items)}] {roads[j].text} at {speeds_kmh[i]:g} km/h: "
+            f"{len(items[index][0])} runs of {items[index][1]:.4g} s ({elapsed:.1f} s, ETA "
+            f"{elapsed / finished[0] * (len(items) - finished[0]):.0f} s)")
 
     outcomes = map_tasks(executor, runs_job, items, on_done=done,
                          cost=lambda item: item[1] * len(item[0]))
     points = {}
-    for i, v in enumerate(speeds_kmh):
-        start = 0
-        for j, road in enumerate(roads):
-            n = len(groups[i][j])
-            summary, error = summarize(outcomes[i][start:start + n])
-            start += n
-            points[(j, i)] = SpeedPoint(road.text, float(v), summary, error,
-                                        _exact({**base, **road.params, "V": v / 3.6}))
+    for index, (j, i) in enumerate(keys):
+        summary, error = summarize(outcomes[index])
+        lead, record, plan = plans[(j, i)]
+        v = speeds_kmh[i]
+        points[(j, i)] = SpeedPoint(roads[j].text, float(v), summary, error,
+                                    exact_figures({**base, **roads[j].params, "V": v / 3.6}),
+                                    lead_in_m=lead, record_s=record,
+                                    plan=plan.to_dict() if plan is not None else None)
     study.points = [points[(j, i)] for j in range(len(roads)) for i in range(len(speeds_kmh))]
     study.wall_time_s = time.monotonic() - t0
     return study
-
-
-def _exact(params: dict) -> dict | None:
-    """The exact stationary figures of a linear design on an ISO road, else None."""
-    try:
-        check_linear(params)
-    except SpectralError:
-        return None
-    return dict(spectral_figures(params).figures)

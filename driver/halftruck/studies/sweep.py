@@ -90,10 +90,13 @@ def point_dir(root: Path, problem: SuspensionProblem) -> Path:
 
 
 def sweep_problems(suspensions, roads, s_values, bounds=None, base_params=None,
-                   road_friendly: bool = False, realizations: int | None = None):
-    """The sweep's problems, in its order (suspension, then road, then s)."""
+                   road_friendly: bool = False, realizations: int | None = None, *,
+                   lead_in: float | None = None, length: float | None = None):
+    """The sweep's problems, in its order (suspension, then road, then s); ``lead_in`` and
+    ``length`` as :class:`SuspensionProblem` takes them."""
     return [SuspensionProblem(su, ro, s, bounds=(bounds or {}).get(su), base_params=base_params,
-                              road_friendly=road_friendly, realizations=realizations)
+                              road_friendly=road_friendly, realizations=realizations,
+                              lead_in=lead_in, length=length)
             for su in suspensions for ro in roads for s in s_values]
 
 
@@ -159,14 +162,15 @@ def standards_check(executor, results: list[OptimizationResult], problems,
                     log=print) -> dict | None:
     """Each (mode, suspension, road)'s best design and the study's initial set-up of that
     suspension in that mode on an ISO 8608 class C road (the optimisation's vehicle, speed and
-    mode, over :data:`~halftruck.studies.speeds.DEFAULT_LENGTH` of road, each index as mean and 95 %
-    interval over :data:`~halftruck.model.realizations.DEFAULT_REALIZATIONS` realisations), with the
-    Annex II verdict of each; None from an executor that runs no time series (an analytic
-    stand-in has no FMU)."""
+    mode, each design over its own planned lead-in and record, :mod:`halftruck.model.record_plan`,
+    each index pooled with its 95 % interval over
+    :data:`~halftruck.model.realizations.DEFAULT_REALIZATIONS` realisations, the exact stationary
+    figures beside those of a linear design), with the Annex II verdict of each; None from an
+    executor that runs no time series (an analytic stand-in has no FMU)."""
     if not executor.runs_traces:
         return None
+    from halftruck.model.spectral import exact_figures
     from halftruck.standards.road_friendly import road_friendly_tests
-    from halftruck.studies.speeds import DEFAULT_LENGTH
     from halftruck.reports.sweep_report import best_points
 
     iso = parse_road(JUDGING_ROAD)
@@ -194,16 +198,43 @@ def standards_check(executor, results: list[OptimizationResult], problems,
                      "design": f"initial set-up (Table {3 if susp == 'linear' else 4})"})
         jobs.append({**params, **iso.params})
     speed = jobs[0]["V"] if jobs else 50 / 3.6
-    by_speed: dict = {}  # one batch per run length (one speed in a sweep: one batch)
-    for row, params in zip(rows, jobs):
-        by_speed.setdefault(params["V"], []).append((row, params))
-    for v, group in by_speed.items():
-        outcomes = run_realizations(executor, [params for _, params in group],
-                                    DEFAULT_LENGTH / v, DEFAULT_REALIZATIONS)
+    jobs = [{**{k: v for k, v in params.items() if k != "lead_in"}} for params in jobs]
+    plans = judging_plans(jobs)
+    by_stop: dict = {}  # one batch per run length (designs of one plan: one batch)
+    for row, params, plan in zip(rows, jobs, plans):
+        row.update({"record": plan.to_dict(), "exact": exact_figures(params)})
+        by_stop.setdefault(plan.duration, []).append((row, {**params,
+                                                             "lead_in": plan.lead_in_m}))
+    for stop, group in by_stop.items():
+        outcomes = run_realizations(executor, [params for _, params in group], stop,
+                                    DEFAULT_REALIZATIONS)
         for (row, _), (summary, error) in zip(group, outcomes):
             row.update({"indices": summary, "error": error})
-    return {"iso": {"road": iso.text, "speed_kmh": speed * 3.6, "length_m": DEFAULT_LENGTH,
+    return {"iso": {"road": iso.text, "speed_kmh": speed * 3.6,
                     "realizations": DEFAULT_REALIZATIONS, "rows": rows}}
+
+
+def judging_plans(jobs: list[dict]) -> list:
+    """Each judged design's lead-in and record for
+    :data:`~halftruck.model.realizations.DEFAULT_REALIZATIONS` realisations. A design whose
+    linearised motion has a mode that does not decay (a paper-mode cubic spring without linear
+    stiffness) takes the longest lead-in of the others, with a note saying so."""
+    from halftruck.model.record_plan import RecordPlanError, plan_record
+
+    plans, unplanned = [], []
+    for params in jobs:
+        try:
+            plans.append(plan_record(params, DEFAULT_REALIZATIONS))
+        except RecordPlanError:
+            plans.append(None)
+            unplanned.append(len(plans) - 1)
+    longest = max((p.lead_in_m for p in plans if p is not None), default=2000.0)
+    for i in unplanned:
+        plan = plan_record(jobs[i], DEFAULT_REALIZATIONS, lead_in=longest)
+        plan.notes.append("its linearised motion has a mode that does not decay: the lead-in "
+                          "is the longest of the other designs'")
+        plans[i] = plan
+    return plans
 
 
 def initial_setups(executor, problems) -> dict:

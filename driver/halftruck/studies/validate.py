@@ -21,12 +21,14 @@ from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 from halftruck.core.errors import UsageError
 from halftruck.fmu.runner import FmuRunner
 from halftruck.model.profiles import example_profile_path
+from halftruck.model.realizations import realizations, summarize, t_quantile
+from halftruck.model.record_plan import plan_record
 from halftruck.model.reference import simulate_reference
-from halftruck.model.spectral import spectral_figures
+from halftruck.model.spectral import output_psd, spectral_figures
 from halftruck.records.simulation import CaseMetrics, SimulationRun
 from halftruck.records.validation import (COMMUNICATION_STEP, DISPLACEMENT_TOL, EXCESS_INDICES,
-                                          INDEX_TOL, SPECTRAL_FIGURES, SPECTRAL_SIGMAS,
-                                          ValidationResult)
+                                          INDEX_TOL, PSD_BAND, PSD_TOL, SPECTRAL_FIGURES,
+                                          SPECTRAL_SIGMAS, ValidationResult)
 from halftruck.reports.validation import write_validation
 
 @dataclass
@@ -92,15 +94,79 @@ class SpectralCase:
 SPECTRAL_CASES: tuple[SpectralCase, ...] = (
     SpectralCase("linear_iso_c_spectral",
                  "linear suspension (Table 3, no tyre damping), ISO 8608 class C road (seed 1), "
-                 "80 km/h, 80 km: simulation vs exact spectral figures",
+                 "80 km/h, 80 km after its planned lead-in: simulation vs exact spectral "
+                 "figures, and the PSDs of a 20-km record against |H|^2 G",
                  {**TABLE3_LINEAR, "road": 4, "iso_class": 3, "road_seed": 1, "V": 80 / 3.6},
                  80_000.0),
 )
+#: The spectral case's PSD record [m] and sampling interval [s] (200 Hz: above twice the road
+#: band's top, 2.83 cycle/m x 22 m/s = 63 Hz), and Welch's segment (about 82 s: 0.012-Hz bins,
+#: which resolve the 0.47-Hz body mode's 0.013-Hz half-power width).
+PSD_LENGTH = 20_000.0
+PSD_INTERVAL = 0.005
+PSD_SEGMENT = 2**14
+PSD_SIGNALS = ("F_wf", "a_s")
 
 
-def compare_spectral(case: SpectralCase, fmu: SimulationRun, spectral) -> CaseMetrics:
+@dataclass
+class PooledCase:
+    """A linear design over many short realisations, pooled, against its exact figures."""
+
+    name: str
+    description: str
+    params: dict
+    realizations: int
+    length_m: float
+
+
+POOLED_CASES: tuple[PooledCase, ...] = (
+    PooledCase("pooled_iso_c_lightly_damped",
+               "Table 3 (no tyre damping: body modes at 1.4-3 % damping), ISO 8608 class C, "
+               "80 km/h, 64 realisations of 500 m, each after the planned lead-in",
+               {**TABLE3_LINEAR, "c_tf": 0.0, "c_tr": 0.0, "road": 4, "iso_class": 3,
+                "V": 80 / 3.6, "gravity": True}, 64, 500.0),
+    PooledCase("pooled_iso_c_well_damped",
+               "Table 3 springs with 10 kN s/m dampers, ISO 8608 class C, 80 km/h, 64 "
+               "realisations of 500 m, each after the planned lead-in",
+               {**TABLE3_LINEAR, "c_sf": 10_000.0, "c_sr": 10_000.0, "c_tf": 0.0, "c_tr": 0.0,
+                "road": 4, "iso_class": 3, "V": 80 / 3.6, "gravity": True}, 64, 500.0),
+)
+#: Figures a pooled case compares (standard deviations and the road damage, a mean).
+POOLED_FIGURES = ("dlc_f", "dlc_r", "ride_rms", "ride_rms_w", "travel_rms_f", "travel_rms_r",
+                  "road_damage")
+
+
+def compare_pooled(case: PooledCase, summary: dict, exact) -> CaseMetrics:
+    """Pooled figures against the exact ones: each within :data:`SPECTRAL_SIGMAS` of its own
+    standard error (the 95 % half-width over Student's t); whether its 95 % interval contains
+    the exact value is recorded beside (a correct model's interval misses 1 time in 20)."""
+    rel, tol, failures, inside = {}, {}, [], {}
+    t = t_quantile(case.realizations - 1)
+    for name in POOLED_FIGURES:
+        x, value = summary[name], exact.figures[name]
+        lo, hi = x["ci95"]
+        rel[name] = x["mean"] / value - 1.0
+        tol[name] = SPECTRAL_SIGMAS * 0.5 * (hi - lo) / t / value
+        inside[name] = lo <= value <= hi
+        if not abs(rel[name]) <= tol[name]:
+            failures.append(f"{name} relative difference {rel[name]:+.3g} > {tol[name]:.3g}")
+    return CaseMetrics(name=case.name, passed=not failures, max_abs_error=0.0, nrmse=0.0,
+                       peak=0.0, index_rel_diff=rel, tolerances=tol, failures=failures,
+                       description=case.description, inside_ci95=inside)
+
+
+def psd_ratio(f: np.ndarray, estimate: np.ndarray, exact: np.ndarray) -> float:
+    """Mean of the Welch estimate over the exact PSD on :data:`PSD_BAND`'s bins."""
+    band = (f >= PSD_BAND[0]) & (f <= PSD_BAND[1]) & (exact > 0)
+    return float(np.mean(estimate[band] / exact[band]))
+
+
+def compare_spectral(case: SpectralCase, fmu: SimulationRun, spectral,
+                     psd: dict | None = None) -> CaseMetrics:
     """Relative differences of a long simulation from the exact figures, each against
-    :data:`SPECTRAL_SIGMAS` standard errors of a realisation of the case's length."""
+    :data:`SPECTRAL_SIGMAS` standard errors of a realisation of the case's length; and the
+    mean ratio of each simulated PSD of ``psd`` (signal -> ``(f, Welch, exact)``) to the exact
+    one, within :data:`PSD_TOL` of 1."""
     rel, tol, failures = {}, {}, []
     for name in SPECTRAL_FIGURES:
         exact = spectral.figures[name]
@@ -108,6 +174,13 @@ def compare_spectral(case: SpectralCase, fmu: SimulationRun, spectral) -> CaseMe
         tol[name] = SPECTRAL_SIGMAS * spectral.relative_std_error(name, case.length_m)
         if not abs(rel[name]) <= tol[name]:
             failures.append(f"{name} relative difference {rel[name]:+.3g} > {tol[name]:.3g}")
+    for name, (f, estimate, exact) in (psd or {}).items():
+        key = f"psd_{name}"
+        rel[key] = psd_ratio(f, estimate, exact) - 1.0
+        tol[key] = PSD_TOL
+        if not abs(rel[key]) <= PSD_TOL:
+            failures.append(f"the PSD of {name} is {rel[key]:+.3g} off the exact one on "
+                            f"{PSD_BAND[0]:g}-{PSD_BAND[1]:g} Hz (mean ratio), > {PSD_TOL:g}")
     return CaseMetrics(name=case.name, passed=not failures, max_abs_error=0.0, nrmse=0.0,
                        peak=0.0, index_rel_diff=rel, tolerances=tol, failures=failures,
                        description=case.description)
@@ -139,25 +212,34 @@ def compare(case: ValidationCase, fmu: SimulationRun, ref: SimulationRun) -> Cas
                        failures=failures, description=case.description)
 
 
-def select_cases(names: list[str] | None) -> tuple[tuple, tuple]:
-    """The FMU-vs-reference and spectral cases named (``--case``; all when None)."""
+def select_cases(names: list[str] | None) -> tuple[tuple, tuple, tuple]:
+    """The FMU-vs-reference, spectral and pooled cases named (``--case``; all when None)."""
     if not names:
-        return CASES, SPECTRAL_CASES
-    known = {c.name: c for c in CASES + SPECTRAL_CASES}
+        return CASES, SPECTRAL_CASES, POOLED_CASES
+    known = {c.name: c for c in CASES + SPECTRAL_CASES + POOLED_CASES}
     unknown = [n for n in names if n not in known]
     if unknown:
         raise UsageError(f"--case {unknown[0]!r} unknown; allowed: {', '.join(known)}")
     return (tuple(c for c in CASES if c.name in names),
-            tuple(c for c in SPECTRAL_CASES if c.name in names))
+            tuple(c for c in SPECTRAL_CASES if c.name in names),
+            tuple(c for c in POOLED_CASES if c.name in names))
+
+
+def welch_psd(series: np.ndarray, interval: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided Welch PSD (Hann, half overlap, :data:`PSD_SEGMENT` samples) of a record
+    sampled every ``interval`` [s]: ``(f [Hz], PSD [unit^2/Hz])``."""
+    from scipy.signal import welch
+
+    return welch(series, fs=1.0 / interval, nperseg=min(PSD_SEGMENT, len(series)))
 
 
 def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, log=print,
-             spectral_cases=SPECTRAL_CASES) -> ValidationResult:
+             spectral_cases=SPECTRAL_CASES, pooled_cases=POOLED_CASES) -> ValidationResult:
     """Run every case on the FMU and the reference and compare them; return the record (its
     runs included, for the report's figures). Writes nothing."""
     own_runner = runner is None
     runner = runner or FmuRunner(fmu_path)
-    results, spectral = [], []
+    results, spectral, pooled = [], [], []
     try:
         for case in cases:
             fmu = runner.run(case.params, case.duration, output_interval=COMMUNICATION_STEP)
@@ -169,26 +251,47 @@ def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, lo
                 f"{metrics.index_rel_diff['road_damage']:+.1e}, ride_rms_w "
                 f"{metrics.index_rel_diff['ride_rms_w']:+.1e})")
         for case in spectral_cases:
-            duration = case.length_m / case.params["V"]
-            fmu = runner.run(case.params, duration, outputs=())
+            plan = plan_record(case.params, 1, length=case.length_m)
+            params = {**case.params, "lead_in": plan.lead_in_m}
+            fmu = runner.run(params, plan.duration, outputs=())
             exact = spectral_figures(fmu.params)
-            metrics = compare_spectral(case, fmu, exact)
-            spectral.append((case, metrics, fmu, exact))
+            record = runner.run(params, (plan.lead_in_m + PSD_LENGTH) / params["V"],
+                                output_interval=PSD_INTERVAL, outputs=PSD_SIGNALS)
+            window = record.time >= plan.lead_in_s - 1e-9
+            psd = {}
+            for name in PSD_SIGNALS:
+                f, estimate = welch_psd(record.series[name][window], PSD_INTERVAL)
+                psd[name] = (f, estimate, output_psd(params, f, (name,))[name])
+            metrics = compare_spectral(case, fmu, exact, psd)
+            spectral.append((case, metrics, fmu, exact, psd))
+            log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} ("
+                + ", ".join(f"{k} {v:+.2%}" for k, v in metrics.index_rel_diff.items()) + ")")
+        for case in pooled_cases:
+            plan = plan_record(case.params, case.realizations, length=case.length_m)
+            params = {**case.params, "lead_in": plan.lead_in_m}
+            outcomes = [(runner.run(p, plan.duration, outputs=()).indices, "")
+                        for p in realizations(params, case.realizations)]
+            summary, _ = summarize(outcomes)
+            exact = spectral_figures(params)
+            metrics = compare_pooled(case, summary, exact)
+            pooled.append((case, metrics, summary, exact, plan))
             log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} ("
                 + ", ".join(f"{k} {v:+.2%}" for k, v in metrics.index_rel_diff.items()) + ")")
     finally:
         if own_runner:
             runner.close()
-    return ValidationResult(fmu_name=Path(fmu_path).name, cases=results, spectral=spectral)
+    return ValidationResult(fmu_name=Path(fmu_path).name, cases=results, spectral=spectral,
+                            pooled=pooled)
 
 
 def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRunner | None = None,
-                   log=print, spectral_cases=SPECTRAL_CASES) -> dict:
+                   log=print, spectral_cases=SPECTRAL_CASES, pooled_cases=POOLED_CASES) -> dict:
     """The validation's entry point: :func:`validate`, then its report, one PNG per case and
     ``metrics.json`` into ``out_dir`` (:func:`halftruck.reports.validation.write_validation`).
 
     Returns the metrics dict ``{"passed": bool, "cases": [...]}``.
     """
-    result = validate(fmu_path, cases, runner=runner, log=log, spectral_cases=spectral_cases)
+    result = validate(fmu_path, cases, runner=runner, log=log, spectral_cases=spectral_cases,
+                      pooled_cases=pooled_cases)
     write_validation(Path(out_dir), result)
     return result.metrics()

@@ -1,0 +1,321 @@
+"""How much random road a run drives: the lead-in before its analysed record, and that record's
+length, so that its figures estimate the stationary response.
+
+**The lead-in.** A run starts at rest (or at the static equilibrium) and its response to a
+random road builds up as its slowest mode settles: the start's influence on the response decays
+as ``exp(-t / T)``, ``T = 1 / min(zeta omega)`` the slowest decay time of the design linearised
+about the mode's equilibrium (:func:`slowest_decay`; the ISO 2631-1 Wk filter's own modes and
+MTVV's 1-s running mean count too). The study's Table 3 truck has a 0.47-Hz body mode at 1.9 %
+damping: ``T`` = 18 s. The FMU's ``lead_in`` makes every index count only after
+:data:`LEAD_IN_TIME_CONSTANTS` such decay times of driving, when the start's share of a
+variance is below ``exp(-2 x 4)`` = 3.4e-4, far below any figure's statistical error.
+
+**The record.** A variance estimated from a record of length ``L`` of a Gaussian process has
+the relative standard deviation ``1 / sqrt(B_e L)``, ``B_e`` the signal's equivalent bandwidth
+in cycle/m (:mod:`halftruck.model.spectral`); pooled over ``K`` realisations
+(:mod:`halftruck.model.realizations`) it is ``1 / sqrt(K B_e L)``, and a standard deviation's
+(the DLC's) half that. The record is made long enough that the pooled DLC's relative standard
+error is at most the target :data:`POOLED_ERROR` (2 %: a 95 % interval of about +-4 %), taking
+``B_e`` as the narrowest of the wheel loads' and tyre forces' (the DLC's and the road damage's
+signals) of the linearised design on its ISO 8608 road; at least :data:`MIN_LENGTH` (several of
+the longest ISO waves, 90 m). The study's own random road (eqs. 8-9) has no spectral figures
+here: its record is :data:`RANDOM_ROAD_LENGTH`.
+
+An optimiser judges its designs on a few common realisations and needs their ranking, not their
+absolute figures (common random numbers make differences far less noisy than either figure):
+its target is :data:`OPTIMIZE_POOLED_ERROR`, over the slowest and narrowest design its bounds
+allow (:func:`plan_over`).
+
+A user's ``--lead-in`` and ``--length`` / ``--duration`` override these; :meth:`RecordPlan.warning`
+says in one line where the choice leaves the estimate biased by more than its statistical error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from halftruck_phys.comfort import MTVV_TAU
+from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_ISO, defaults
+
+from halftruck.model.realizations import RANDOM_ROADS
+from halftruck.records.serial import Record
+
+#: Decay times of driving before the analysed record: the start's share of a variance-type
+#: figure is then at most exp(-8) = 3.4e-4.
+LEAD_IN_TIME_CONSTANTS = 4.0
+#: The lead-in is rounded up to a whole number of these [m] (runs of similar designs share
+#: their stop time, so they batch together).
+LEAD_IN_STEP = 50.0
+#: Target relative standard error of a pooled DLC (a standard deviation) over K realisations.
+POOLED_ERROR = 0.025
+#: The same for the designs an optimiser ranks on its few common realisations.
+OPTIMIZE_POOLED_ERROR = 0.1
+#: Shortest analysed record [m]: several of the longest ISO 8608 waves (90 m).
+MIN_LENGTH = 500.0
+#: Longest analysed record the planner chooses [m]; a longer one can be asked for.
+MAX_LENGTH = 100_000.0
+#: The record of the study's random road (no spectral figures to plan it from) [m].
+RANDOM_ROAD_LENGTH = 2000.0
+#: Slowest decay time [s] a record is planned for over several designs: a design slower than
+#: this (a paper-mode cubic spring with almost no linear stiffness, linearised about zero) is
+#: left out of the plan, which says so in its notes; its figures may then not be stationary.
+MAX_PLANNED_DECAY = 60.0
+#: The signals whose bandwidths set the record: the DLC's wheel loads, road damage's forces.
+BANDWIDTH_SIGNALS = ("F_wf", "F_wr", "F_tf", "F_tr")
+
+
+class RecordPlanError(ValueError):
+    """A lead-in or length the planner cannot use; the message names the flag."""
+
+
+@dataclass
+class RecordPlan(Record):
+    """The lead-in and analysed record of a run (or of every run of a study).
+
+    Attributes
+    ----------
+    lead_in_m : float
+        Road driven before the analysed record [m] (the FMU's ``lead_in``).
+    length_m : float
+        Analysed record [m].
+    speed : float
+        Forward speed [m/s].
+    decay_time_s : float
+        Slowest decay time of the linearised design(s) [s] (inf: a mode that does not decay).
+    mode_hz : float
+        Damped frequency of that mode [Hz] (0: an overdamped mode).
+    damping_ratio : float
+        Its damping ratio.
+    realizations : int
+        Realisations the record was planned for.
+    bandwidth_per_m : float or None
+        Narrowest equivalent bandwidth of :data:`BANDWIDTH_SIGNALS` [cycle/m] (None: no
+        spectral figures for this road).
+    target : float
+        Target relative standard error of the pooled DLC.
+    lead_in_given, length_given : bool
+        Whether the user chose them.
+    """
+
+    lead_in_m: float
+    length_m: float
+    speed: float
+    decay_time_s: float
+    mode_hz: float
+    damping_ratio: float
+    realizations: int
+    bandwidth_per_m: float | None
+    target: float
+    lead_in_given: bool = False
+    length_given: bool = False
+    notes: list = field(default_factory=list)
+
+    @property
+    def lead_in_s(self) -> float:
+        """The lead-in's time [s]."""
+        return self.lead_in_m / self.speed
+
+    @property
+    def duration(self) -> float:
+        """Simulated time of a run [s]: the lead-in and the record."""
+        return (self.lead_in_m + self.length_m) / self.speed
+
+    @property
+    def time_constants(self) -> float:
+        """The lead-in in decay times."""
+        return self.lead_in_s / self.decay_time_s if self.decay_time_s > 0 else math.inf
+
+    def start_bias(self) -> float:
+        """Largest relative shortfall of a variance over the record that the start from rest
+        can leave: ``T / (2 t) (exp(-2 t_l / T) - exp(-2 (t_l + t) / T))`` for a response that
+        builds up as ``1 - exp(-2 t / T)`` (all of it in the slowest mode: a bound)."""
+        tau, t_l, t = self.decay_time_s, self.lead_in_s, self.length_m / self.speed
+        if not math.isfinite(tau):
+            return 1.0
+        return tau / (2.0 * t) * (math.exp(-2.0 * t_l / tau) - math.exp(-2.0 * (t_l + t) / tau))
+
+    def relative_error(self) -> float | None:
+        """Relative standard error of the pooled DLC over the planned realisations (None
+        without a bandwidth)."""
+        if self.bandwidth_per_m is None:
+            return None
+        return 0.5 / math.sqrt(self.realizations * self.bandwidth_per_m * self.length_m)
+
+    def warning(self) -> str:
+        """One line when the record leaves a DLC biased by more than its statistical error
+        (a user's short lead-in; a mode that does not decay), else empty."""
+        bias = 0.5 * self.start_bias()  # of a standard deviation
+        error = self.relative_error()
+        limit = 1.96 * error if error is not None else 0.01
+        if bias <= limit:
+            return ""
+        need = math.ceil(LEAD_IN_TIME_CONSTANTS * self.decay_time_s * self.speed / LEAD_IN_STEP) \
+            * LEAD_IN_STEP if math.isfinite(self.decay_time_s) else math.inf
+        return (f"the lead-in of {self.lead_in_m:g} m is {self.time_constants:.2g} decay times "
+                f"of the slowest mode ({self.decay_time_s:.3g} s): the start can leave the DLC "
+                f"up to {100 * bias:.2g} % low, more than its statistical error "
+                f"({100 * limit:.2g} %); use --lead-in {need:g} or more")
+
+    def cause(self) -> str:
+        """The likely cause of an interval that excludes the exact value, in words."""
+        if self.warning():
+            return f"the lead-in ({self.lead_in_m:g} m, {self.time_constants:.2g} decay times)"
+        return (f"the record ({self.length_m:g} m x {self.realizations} realisations; or a "
+                f"nonlinearity the linear figures leave out, e.g. tyre lift-off)")
+
+    def summary(self) -> str:
+        """The plan in one line."""
+        err = self.relative_error()
+        text = (f"lead-in {self.lead_in_m:g} m ({self.time_constants:.2g} x the slowest decay "
+                f"time {self.decay_time_s:.3g} s{', given' if self.lead_in_given else ''}), "
+                f"record {self.length_m:g} m{' (given)' if self.length_given else ''}")
+        if err is not None:
+            text += (f", pooled DLC standard error {100 * err:.2g} % over {self.realizations} "
+                     f"realisation{'s' if self.realizations != 1 else ''}")
+        return text
+
+    def to_dict(self) -> dict:
+        out = super().to_dict()
+        out.update({"duration_s": self.duration, "lead_in_s": self.lead_in_s,
+                    "time_constants": self.time_constants,
+                    "relative_error": self.relative_error(), "start_bias": self.start_bias()})
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "RecordPlan":
+        names = cls.__dataclass_fields__
+        return cls(**{k: v for k, v in data.items() if k in names})
+
+
+def slowest_decay(params: dict) -> tuple[float, float, float]:
+    """``(T [s], frequency [Hz], damping ratio)`` of the slowest-decaying mode of ``params``
+    linearised about the mode's equilibrium (the Wk filter's and MTVV's memory included).
+
+    ``T = 1 / min(-Re(lambda))`` over the eigenvalues of the 8-state linearised motion.
+    """
+    from halftruck.model.reference import wk_state_space
+    from halftruck.model.spectral import linearised_model
+
+    rm = linearised_model(params)
+    a = np.block([[np.zeros((4, 4)), np.eye(4)], [-rm.Minv @ rm.K, -rm.Minv @ rm.C]])
+    lam = np.linalg.eigvals(a)
+    slow = lam[np.argmin(-lam.real)]
+    rate = -float(slow.real)
+    tau = 1.0 / rate if rate > 0 else math.inf
+    filter_rate = float(np.min(-np.linalg.eigvals(wk_state_space()[0]).real))
+    tau_filter = max(1.0 / filter_rate, MTVV_TAU)
+    wn = abs(slow)
+    if tau_filter > tau:
+        return tau_filter, 0.0, 1.0
+    return tau, abs(float(slow.imag)) / (2 * math.pi), rate / wn if wn > 0 else 1.0
+
+
+def narrowest_bandwidth(params: dict) -> float | None:
+    """The narrowest equivalent bandwidth of :data:`BANDWIDTH_SIGNALS` [cycle/m] of the
+    linearised design on its ISO 8608 road (None on another road)."""
+    p = {**defaults(), **params}
+    if p["road"] != ROAD_ISO:
+        return None
+    from halftruck.model.spectral import linearised_figures
+
+    found = linearised_figures(p, points_per_decade=400).bandwidth
+    return min(found[name] for name in BANDWIDTH_SIGNALS)
+
+
+def check_length(value: float | None, flag: str) -> float | None:
+    """``value`` when it is a finite length or time > 0 (or None)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
+                                       and value > 0):
+        raise RecordPlanError(f"{flag} {value!r} must be a finite number > 0")
+    return float(value)
+
+
+def check_lead_in(value: float | None) -> float | None:
+    """``value`` when it is an allowed ``lead_in`` [m] (or None)."""
+    if value is None:
+        return None
+    spec = PARAM_BY_NAME["lead_in"]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or spec.check(value):
+        raise RecordPlanError(f"--lead-in {value!r} must be a road length in {spec.allowed()}")
+    return float(value)
+
+
+def plan_over(designs: list[dict], realizations: int, *, lead_in: float | None = None,
+              length: float | None = None, duration: float | None = None,
+              target: float = POOLED_ERROR) -> RecordPlan:
+    """One record for every design of ``designs`` (parameter dicts on one random road and
+    speed): the lead-in of the slowest, the length of the narrowest.
+
+    Parameters
+    ----------
+    designs : list of dict
+        Parameters over the defaults; the road and ``V`` of the first.
+    realizations : int
+        Realisations each design runs on (the pooled error's ``K``).
+    lead_in : float, optional
+        The lead-in [m] instead of the planned one.
+    length, duration : float, optional
+        The analysed record [m] or its time [s] instead of the planned one (not both).
+    target : float
+        Target relative standard error of the pooled DLC.
+    """
+    lead_in = check_lead_in(lead_in)
+    length = check_length(length, "--length")
+    duration = check_length(duration, "--duration")
+    if length is not None and duration is not None:
+        raise RecordPlanError("--length and --duration exclude each other: give one")
+    if not designs:
+        raise RecordPlanError("no design to plan a record for")
+    first = {**defaults(), **designs[0]}
+    speed = float(first["V"])
+    notes = []
+    decays = [slowest_decay(d) for d in designs]
+    if len(designs) > 1:
+        kept = [i for i, found in enumerate(decays) if found[0] <= MAX_PLANNED_DECAY]
+        if len(kept) < len(designs):
+            notes.append(f"{len(designs) - len(kept)} of the {len(designs)} designs planned "
+                         f"over decay slower than {MAX_PLANNED_DECAY:g} s when linearised and "
+                         f"are left out: their figures may not be stationary")
+        if not kept:
+            raise RecordPlanError(f"every design decays slower than {MAX_PLANNED_DECAY:g} s "
+                                  f"when linearised: give --lead-in")
+        designs = [designs[i] for i in kept]
+        decays = [decays[i] for i in kept]
+    tau, mode_hz, zeta = max(decays, key=lambda found: found[0])
+    bandwidth = (min(narrowest_bandwidth(d) for d in designs)
+                 if int(first["road"]) == ROAD_ISO else None)
+    given_length = length is not None or duration is not None
+    if duration is not None:
+        length = duration * speed
+    if length is None:
+        if bandwidth is None:
+            length = RANDOM_ROAD_LENGTH
+        else:
+            need = 1.0 / (4.0 * target**2 * realizations * bandwidth)
+            length = min(max(MIN_LENGTH, math.ceil(need / 100.0) * 100.0), MAX_LENGTH)
+    given_lead_in = lead_in is not None
+    if lead_in is None:
+        if not math.isfinite(tau):
+            raise RecordPlanError("a mode of the design does not decay (no stiffness or no "
+                                  "damping on it): no lead-in makes its response stationary; "
+                                  "give --lead-in")
+        lead_in = math.ceil(LEAD_IN_TIME_CONSTANTS * tau * speed / LEAD_IN_STEP) * LEAD_IN_STEP
+    return RecordPlan(lead_in_m=float(lead_in), length_m=float(length), speed=speed,
+                      decay_time_s=tau, mode_hz=mode_hz, damping_ratio=zeta,
+                      realizations=int(realizations), bandwidth_per_m=bandwidth, target=target,
+                      lead_in_given=given_lead_in, length_given=given_length, notes=notes)
+
+
+def is_random_road(params: dict) -> bool:
+    """Whether the road of ``params`` is a random process (the planner's roads)."""
+    return int({**defaults(), **params}["road"]) in RANDOM_ROADS
+
+
+def plan_record(params: dict, realizations: int, **kw) -> RecordPlan:
+    """:func:`plan_over` of one design."""
+    return plan_over([params], realizations, **kw)
