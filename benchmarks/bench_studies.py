@@ -136,6 +136,39 @@ def annex(fmu: Path) -> dict:
     return {"tests": 6 * len(designs), "simulation_s": sims, "wall_s": wall}
 
 
+def timed_command(cmd: list[str], fmu: Path, workers: int) -> dict | None:
+    """``python -m halftruck CMD`` with ``HALFTRUCK_TIMING=1``: the whole command's wall time,
+    the executor's, the simulations' (summed over the workers) and their ratio; None (with the
+    error printed) when the command fails."""
+    env = {**os.environ, "HALFTRUCK_TIMING": "1"}
+    full = [sys.executable, "-m", "halftruck", *cmd, "--fmu", str(fmu), "--workers",
+            str(workers)]
+    t0 = time.perf_counter()
+    proc = subprocess.run(full, capture_output=True, text=True, env=env, cwd=ROOT)
+    whole = time.perf_counter() - t0
+    if proc.returncode != 0:
+        print(f"{' '.join(cmd[:1])}: exit {proc.returncode}: {proc.stderr.strip()[-500:]}")
+        return None
+    found = TIMING.findall(proc.stderr)
+    wall, sims, workers = float(found[-1][0]), float(found[-1][1]), int(found[-1][2])
+    alone = sims / workers
+    return {"command_wall_s": whole, "executor_wall_s": wall, "simulation_s": sims,
+            "workers": workers, "simulations_alone_s": alone, "ratio": wall / alone,
+            "ratio_whole_command": whole / alone}
+
+
+def timed_commands(commands: dict, wanted: list, fmu: Path, workers: int):
+    """``(name, timed_command(...))`` of each command of ``commands`` named in ``wanted``, in
+    order; a command that fails ends the benchmark (exit status 1, its error printed)."""
+    for name, cmd in commands.items():
+        if name not in wanted:
+            continue
+        timed = timed_command(cmd, fmu, workers)
+        if timed is None:
+            raise SystemExit(1)
+        yield name, timed
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fmu", type=Path, default=ROOT / "models" / "HalfTruck.fmu")
@@ -158,26 +191,12 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) if args.keep is None else args.keep
         out.mkdir(parents=True, exist_ok=True)
-        env = {**os.environ, "HALFTRUCK_TIMING": "1"}
-        for name, cmd in studies(out).items():
-            if name not in wanted:
-                continue
-            full = [sys.executable, "-m", "halftruck", *cmd, "--fmu", str(args.fmu),
-                    "--workers", str(args.workers)]
-            t0 = time.perf_counter()
-            proc = subprocess.run(full, capture_output=True, text=True, env=env, cwd=ROOT)
-            whole = time.perf_counter() - t0
-            if proc.returncode != 0:
-                print(f"{name}: exit {proc.returncode}: {proc.stderr.strip()[-500:]}")
-                return 1
-            found = TIMING.findall(proc.stderr)
-            wall, sims, workers = (float(found[-1][0]), float(found[-1][1]),
-                                   int(found[-1][2]))
-            alone = sims / workers
-            figures[name] = {"command_wall_s": whole, "executor_wall_s": wall,
-                             "simulation_s": sims, "workers": workers,
-                             "simulations_alone_s": alone, "ratio": wall / alone,
-                             "ratio_whole_command": whole / alone}
+        for name, timed in timed_commands(studies(out), wanted, args.fmu, args.workers):
+            figures[name] = timed
+            whole, wall, sims, workers, alone = (timed["command_wall_s"],
+                                                 timed["executor_wall_s"],
+                                                 timed["simulation_s"], timed["workers"],
+                                                 timed["simulations_alone_s"])
             target = TARGETS.get(name)
             print(f"{name:12s} command {whole:7.1f} s, executor {wall:7.1f} s; simulations "
                   f"{sims:7.1f} s over {workers} workers = {alone:7.1f} s alone; ratio "

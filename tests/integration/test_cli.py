@@ -79,7 +79,7 @@ def test_simulate_writes_csv_indices_and_plot(fmu_path, tmp_path, cache_dir, mon
     (["road-friendly", "--result", "missing.json"], "--result missing.json: file not found"),
     (["optimize", "--suspension", "linear", "--road", "profile:SHORT", "--s", "0.1"],
      "the profile covers 1 m"),
-    (["speeds", "--road", "profile:SHORT"], "the profile covers 1 m; the longest run needs"),
+    (["speeds", "--road", "profile:SHORT"], "the profile covers 1 m; the run at 20 km/h needs"),
     (["simulate", "--road", "profile:SHORT"], "the profile covers 1 m; 10 s at 50 km/h"),
     (["simulate", "--params", "missing.toml"], "file not found"),
     (["validate", "--case", "nope"], "--case 'nope' unknown"),

@@ -64,8 +64,8 @@ def test_the_ga_optimum_on_an_iso_road_is_the_stationary_optimum(fmu_path, tmp_p
     monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
     out = tmp_path / "opt"
     assert main(["optimize", "--fmu", str(fmu_path), "--suspension", "linear", "--road",
-                 "iso:C", "--s", "0.15", "--speed", "80", "--generations", "30",
-                 "--no-refine", "--workers", "2", "--out", str(out)]) == 0
+                 "iso:C", "--s", "0.15", "--speed", "80", "--generations", "20",
+                 "--workers", "2", "--out", str(out)]) == 0
     result = json.loads((out / "result.json").read_text())
     problem = SuspensionProblem("linear", "iso:C", 0.15,
                                 base_params=with_mode({"V": 80 / 3.6}, None))

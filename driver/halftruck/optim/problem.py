@@ -170,8 +170,6 @@ class SuspensionProblem:
         params.update(spec.params)
         if self.record_inputs["lead_in"] is None and "lead_in" in (base_params or {}):
             self.record_inputs["lead_in"] = params["lead_in"]
-        #: The fixed parameters as given (the planned lead-in is not among them).
-        self.given_params = dict(params)
         self.base_params = params
         if not is_random(params):
             realizations = 1

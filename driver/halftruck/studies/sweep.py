@@ -18,7 +18,7 @@ from halftruck_phys.parameters import defaults
 
 from halftruck.core.errors import UsageError
 from halftruck.execution.executors import map_tasks
-from halftruck.model.realizations import (DEFAULT_REALIZATIONS, map_runs_by_stop,
+from halftruck.model.realizations import (map_runs_by_stop,
                                           run_realizations)
 from halftruck.model.road_spec import parse_road, road_slug
 from halftruck.model.study import initial_setup
@@ -156,6 +156,11 @@ def optimize_point(executor, item, log) -> OptimizationResult:
 
 #: The road every sweep's optima are also judged on.
 JUDGING_ROAD = "iso:C"
+#: Realisations of that road each judged design runs on. Its record is planned for them
+#: (:mod:`halftruck.model.record_plan`: the same pooled precision as 128 shorter records),
+#: so fewer realisations mean fewer lead-ins, which dominate a lightly damped design's cost:
+#: a quarter of the lead-ins at 128's precision.
+JUDGING_REALIZATIONS = 32
 
 
 def standards_check(executor, results: list[OptimizationResult], problems,
@@ -164,7 +169,7 @@ def standards_check(executor, results: list[OptimizationResult], problems,
     suspension in that mode on an ISO 8608 class C road (the optimisation's vehicle, speed and
     mode, each design over its own planned lead-in and record, :mod:`halftruck.model.record_plan`,
     each index pooled with its 95 % interval over
-    :data:`~halftruck.model.realizations.DEFAULT_REALIZATIONS` realisations, the exact stationary
+    :data:`JUDGING_REALIZATIONS` realisations, the exact stationary
     figures beside those of a linear design), with the Annex II verdict of each; None from an
     executor that runs no time series (an analytic stand-in has no FMU)."""
     if not executor.runs_traces:
@@ -207,16 +212,16 @@ def standards_check(executor, results: list[OptimizationResult], problems,
                                                              "lead_in": plan.lead_in_m}))
     for stop, group in by_stop.items():
         outcomes = run_realizations(executor, [params for _, params in group], stop,
-                                    DEFAULT_REALIZATIONS)
+                                    JUDGING_REALIZATIONS)
         for (row, _), (summary, error) in zip(group, outcomes):
             row.update({"indices": summary, "error": error})
     return {"iso": {"road": iso.text, "speed_kmh": speed * 3.6,
-                    "realizations": DEFAULT_REALIZATIONS, "rows": rows}}
+                    "realizations": JUDGING_REALIZATIONS, "rows": rows}}
 
 
 def judging_plans(jobs: list[dict]) -> list:
     """Each judged design's lead-in and record for
-    :data:`~halftruck.model.realizations.DEFAULT_REALIZATIONS` realisations. A design whose
+    :data:`JUDGING_REALIZATIONS` realisations. A design whose
     linearised motion has a mode that does not decay (a paper-mode cubic spring without linear
     stiffness) takes the longest lead-in of the others, with a note saying so."""
     from halftruck.model.record_plan import RecordPlanError, plan_record
@@ -224,13 +229,13 @@ def judging_plans(jobs: list[dict]) -> list:
     plans, unplanned = [], []
     for params in jobs:
         try:
-            plans.append(plan_record(params, DEFAULT_REALIZATIONS))
+            plans.append(plan_record(params, JUDGING_REALIZATIONS))
         except RecordPlanError:
             plans.append(None)
             unplanned.append(len(plans) - 1)
     longest = max((p.lead_in_m for p in plans if p is not None), default=2000.0)
     for i in unplanned:
-        plan = plan_record(jobs[i], DEFAULT_REALIZATIONS, lead_in=longest)
+        plan = plan_record(jobs[i], JUDGING_REALIZATIONS, lead_in=longest)
         plan.notes.append("its linearised motion has a mode that does not decay: the lead-in "
                           "is the longest of the other designs'")
         plans[i] = plan
