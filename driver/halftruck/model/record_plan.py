@@ -187,7 +187,10 @@ class RecordPlan(Record):
     @classmethod
     def from_dict(cls, data: dict) -> "RecordPlan":
         names = cls.__dataclass_fields__
-        return cls(**{k: v for k, v in data.items() if k in names})
+        found = {k: v for k, v in data.items() if k in names}
+        if found.get("decay_time_s") is None:  # JSON has no inf: a mode that does not decay
+            found["decay_time_s"] = math.inf
+        return cls(**found)
 
 
 def slowest_decay(params: dict) -> tuple[float, float, float]:

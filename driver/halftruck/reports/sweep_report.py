@@ -288,13 +288,19 @@ def _lead_in_text(rows: list[dict]) -> str:
     """The lead-ins of the judging table in words: how many decay times of each design's
     slowest linearised mode."""
     records = [r["record"] for r in rows if r.get("record")]
-    if not records:
+    planned = [r for r in records if r.get("decay_time_s") is not None]
+    if not planned:
         return "none"
-    lo = min(r["time_constants"] for r in records)
-    hi = max(r["time_constants"] for r in records)
-    return (f"{lo:.2g} to {hi:.2g} decay times of each design's slowest linearised mode, "
-            f"{min(r['decay_time_s'] for r in records):.3g} to "
-            f"{max(r['decay_time_s'] for r in records):.3g} s")
+    lo = min(r["time_constants"] for r in planned)
+    hi = max(r["time_constants"] for r in planned)
+    text = (f"{lo:.2g} to {hi:.2g} decay times of each design's slowest linearised mode, "
+            f"{min(r['decay_time_s'] for r in planned):.3g} to "
+            f"{max(r['decay_time_s'] for r in planned):.3g} s")
+    if len(planned) < len(records):
+        text += (f"; {len(records) - len(planned)} design(s) whose linearised motion does not "
+                 f"decay (a cubic spring without linear stiffness about zero, paper mode) take "
+                 f"the longest of the others' lead-ins")
+    return text
 
 
 def _exact_md(rows: list[dict]) -> list[str]:
