@@ -7,8 +7,8 @@
 * ``iso-point``: one more sweep point on ISO class C (linear, s = 0.15 m, preloaded, 50 km/h):
   what adding an ISO point to a sweep costs, its own judging table included;
 * ``optimize``: ``optimize --suspension linear --road iso:C --s 0.15 --speed 80`` (planned
-  lead-in and record), and ``optimize-from-rest`` the same with ``--lead-in 0 --duration 10``
-  (the old default);
+  lead-in and record), and ``optimize-from-rest`` the same with ``--lead-in 0 --length 222.2``
+  (the old default: 10 s from rest);
 * ``speeds``: the Table 3 truck without tyre damping on class C at 60, 80 and 100 km/h (planned),
   and ``speeds-from-rest`` with ``--lead-in 0 --length 500`` (the old default).
 
@@ -44,8 +44,8 @@ def commands(out: Path) -> dict[str, list[str]]:
         "iso-point": ["sweep", "--suspension", "linear", "--road", "iso:C", "--s", "0.15",
                       "--mode", "preloaded", "--out", str(out / "iso_point")],
         "optimize": [*OPTIMIZE, "--out", str(out / "optimize")],
-        "optimize-from-rest": [*OPTIMIZE, "--lead-in", "0", "--duration", "10", "--out",
-                               str(out / "optimize_from_rest")],
+        "optimize-from-rest": [*OPTIMIZE, "--lead-in", "0", "--length", f"{10 * 80 / 3.6:.4f}",
+                               "--out", str(out / "optimize_from_rest")],
         "speeds": [*SPEEDS, "--out", str(out / "speeds")],
         "speeds-from-rest": [*SPEEDS, "--lead-in", "0", "--length", "500", "--out",
                              str(out / "speeds_from_rest")],

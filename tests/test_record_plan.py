@@ -139,16 +139,19 @@ def test_designs_that_do_not_decay_are_left_out_of_a_plan_over_many():
         plan_record({**slow, "c_sf": 0.0, "c_sr": 0.0, "c_tf": 0.0, "c_tr": 0.0}, 8)
 
 
-def test_the_sweeps_judging_gives_a_design_that_does_not_decay_the_longest_lead_in():
+def test_the_sweeps_judging_plans_one_record_and_names_a_design_that_does_not_decay():
     from halftruck.reports.sweep_report import _lead_in_text
-    from halftruck.studies.sweep import JUDGING_REALIZATIONS, judging_plans
+    from halftruck.studies.sweep import JUDGING_REALIZATIONS, judging_plan
 
     cubic = {**TABLE3, "k1": 0.0, "k2": 3e6, "k3": 0.0, "k4": 2e6, "gravity": False}
-    plans = judging_plans([TABLE3, cubic])
-    assert plans[1].lead_in_m == plans[0].lead_in_m and plans[1].notes
-    assert plans[1].realizations == JUDGING_REALIZATIONS
-    records = [{"record": p.to_dict()} for p in plans]
-    assert records[1]["record"]["decay_time_s"] is None  # JSON has no inf
-    assert RecordPlan.from_dict(records[1]["record"]).decay_time_s == math.inf
-    text = _lead_in_text(records)
-    assert "1 design(s) whose linearised motion does not decay" in text
+    damped = {**TABLE3, "c_sf": 10_000.0, "c_sr": 10_000.0}
+    plan = judging_plan([TABLE3, cubic, damped])
+    assert plan.realizations == JUDGING_REALIZATIONS
+    assert plan.decay_time_s == slowest_decay(TABLE3)[0]  # the slowest of those that decay
+    assert plan.length_m == plan_over([TABLE3, damped], JUDGING_REALIZATIONS).length_m
+    text = _lead_in_text({"record": plan.to_dict()})
+    assert f"{plan.lead_in_m:g} m of lead-in" in text
+    assert "1 of the 3 designs planned over decay slower than 60 s" in text
+    # JSON has no inf: a plan read back restores a mode that does not decay
+    record = {**plan.to_dict(), "decay_time_s": None}
+    assert RecordPlan.from_dict(record).decay_time_s == math.inf

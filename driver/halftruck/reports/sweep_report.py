@@ -228,8 +228,8 @@ def standards_md(results: list[OptimizationResult], standards: dict | None) -> s
     iso = standards["iso"]
     lines = ["", "## The optima on an ISO 8608 class C road and in the EU road-friendly test", "",
              f"Each best design (and the study's initial set-up for comparison) on "
-             f"{iso['road']} at {iso['speed_kmh']:g} km/h, each over its own lead-in and record "
-             f"(columns; the lead-in {_lead_in_text(iso['rows'])}), each figure pooled ± the "
+             f"{iso['road']} at {iso['speed_kmh']:g} km/h, every design over the same record "
+             f"({_lead_in_text(iso)}), each figure pooled ± the "
              f"95 % confidence half-width over "
              f"{iso['realizations']} independent realisations of the road (the same for every "
              f"design; r.m.s. figures pooled by their mean squares), "
@@ -239,27 +239,24 @@ def standards_md(results: list[OptimizationResult], standards: dict | None) -> s
              f"mode's linear tyre), a_w the ISO 2631-1 weighted r.m.s. The Annex II verdict is "
              f"the simulated test of Directive 96/53/EC (`halftruck road-friendly`, "
              f"docs/model.md), always at full load under gravity.",
-             "", "| mode | suspension | optimised on | design | lead-in + record [m] | "
-             "road damage [10^13 N^4] | "
+             "", "| mode | suspension | optimised on | design | road damage [10^13 N^4] | "
              "road stress f / r | DLC f / r | lift-off f / r [%] | a_w [m/s^2] | Annex II | "
              "body f [Hz] | D [%] | D removed [%] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     exact_rows = []
     for row in iso["rows"]:
         x = row["indices"]
         rf = row.get("road_friendly") or {}
-        record = row.get("record") or {}
-        rec = (f"{record['lead_in_m']:g} + {record['length_m']:g}" if record else "-")
         if x is None:
             lines.append(f"| {row['mode']} | {row['suspension']} | {row['road']} | "
-                         f"{row['design']} | {rec} | failed: {row['error']} |||||||||")
+                         f"{row['design']} | failed: {row['error']} |||||||||")
             continue
         if row.get("exact"):
             exact_rows.append(row)
         verdict = {True: "PASS", False: "FAIL"}.get(rf.get("passed"), "-")
         lines.append(
             f"| {row['mode']} | {row['suspension']} | {row['road']} | {row['design']} | "
-            f"{rec} | {_pm(x['road_damage'], 1e13, 4)} | {_pm(x['road_stress_f'], 1, 5)} / "
+            f"{_pm(x['road_damage'], 1e13, 4)} | {_pm(x['road_stress_f'], 1, 5)} / "
             f"{_pm(x['road_stress_r'], 1, 5)} | {_pm(x['dlc_f'], 1, 4)} / {_pm(x['dlc_r'], 1, 4)}"
             f" | {_pm(x['liftoff_f'], 0.01, 3)} / {_pm(x['liftoff_r'], 0.01, 3)} | "
             f"{_pm(x['ride_rms_w'], 1, 4)} | {verdict} | {_fmt(rf.get('frequency_hz'), 1, 3)} | "
@@ -284,23 +281,15 @@ def standards_md(results: list[OptimizationResult], standards: dict | None) -> s
     return "\n".join(lines) + "\n"
 
 
-def _lead_in_text(rows: list[dict]) -> str:
-    """The lead-ins of the judging table in words: how many decay times of each design's
-    slowest linearised mode."""
-    records = [r["record"] for r in rows if r.get("record")]
-    planned = [r for r in records if r.get("decay_time_s") is not None]
-    if not planned:
+def _lead_in_text(iso: dict) -> str:
+    """The judging table's lead-in and record in words, with the plan's notes."""
+    plan = iso.get("record")
+    if not plan:
         return "none"
-    lo = min(r["time_constants"] for r in planned)
-    hi = max(r["time_constants"] for r in planned)
-    text = (f"{lo:.2g} to {hi:.2g} decay times of each design's slowest linearised mode, "
-            f"{min(r['decay_time_s'] for r in planned):.3g} to "
-            f"{max(r['decay_time_s'] for r in planned):.3g} s")
-    if len(planned) < len(records):
-        text += (f"; {len(records) - len(planned)} design(s) whose linearised motion does not "
-                 f"decay (a cubic spring without linear stiffness about zero, paper mode) take "
-                 f"the longest of the others' lead-ins")
-    return text
+    text = (f"{plan['lead_in_m']:g} m of lead-in, {plan['time_constants']:.2g} decay times of "
+            f"the slowest judged design's slowest linearised mode ({plan['decay_time_s']:.3g} "
+            f"s), then {plan['length_m']:g} m analysed")
+    return text + "".join(f"; {note}" for note in plan.get("notes", []))
 
 
 def _exact_md(rows: list[dict]) -> list[str]:

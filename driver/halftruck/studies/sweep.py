@@ -156,7 +156,7 @@ def optimize_point(executor, item, log) -> OptimizationResult:
 
 #: The road every sweep's optima are also judged on.
 JUDGING_ROAD = "iso:C"
-#: Realisations of that road each judged design runs on. Its record is planned for them
+#: Realisations of that road each judged design runs on. The record is planned for them
 #: (:mod:`halftruck.model.record_plan`: the same pooled precision as 128 shorter records),
 #: so fewer realisations mean fewer lead-ins, which dominate a lightly damped design's cost:
 #: a quarter of the lead-ins at 128's precision.
@@ -167,7 +167,8 @@ def standards_check(executor, results: list[OptimizationResult], problems,
                     log=print) -> dict | None:
     """Each (mode, suspension, road)'s best design and the study's initial set-up of that
     suspension in that mode on an ISO 8608 class C road (the optimisation's vehicle, speed and
-    mode, each design over its own planned lead-in and record, :mod:`halftruck.model.record_plan`,
+    mode, every design over one lead-in and record planned over all of them,
+    :mod:`halftruck.model.record_plan`,
     each index pooled with its 95 % interval over
     :data:`JUDGING_REALIZATIONS` realisations, the exact stationary
     figures beside those of a linear design), with the Annex II verdict of each; None from an
@@ -203,43 +204,31 @@ def standards_check(executor, results: list[OptimizationResult], problems,
                      "design": f"initial set-up (Table {3 if susp == 'linear' else 4})"})
         jobs.append({**params, **iso.params})
     speed = jobs[0]["V"] if jobs else 50 / 3.6
-    jobs = [{**{k: v for k, v in params.items() if k != "lead_in"}} for params in jobs]
-    plans = judging_plans(jobs)
-    by_stop: dict = {}  # one batch per run length (designs of one plan: one batch)
-    for row, params, plan in zip(rows, jobs, plans):
+    jobs = [{k: v for k, v in params.items() if k != "lead_in"} for params in jobs]
+    plan = judging_plan(jobs)
+    for row, params in zip(rows, jobs):
         row.update({"record": plan.to_dict(), "exact": exact_figures(params)})
-        by_stop.setdefault(plan.duration, []).append((row, {**params,
-                                                             "lead_in": plan.lead_in_m}))
-    for stop, group in by_stop.items():
-        outcomes = run_realizations(executor, [params for _, params in group], stop,
-                                    JUDGING_REALIZATIONS)
-        for (row, _), (summary, error) in zip(group, outcomes):
-            row.update({"indices": summary, "error": error})
+    # One record for every design: the same stretch of the same roads (common random
+    # numbers), and one batch, realisation-major, in which each road's step plan serves all.
+    outcomes = run_realizations(executor, [{**params, "lead_in": plan.lead_in_m}
+                                           for params in jobs], plan.duration,
+                                JUDGING_REALIZATIONS)
+    for row, (summary, error) in zip(rows, outcomes):
+        row.update({"indices": summary, "error": error})
     return {"iso": {"road": iso.text, "speed_kmh": speed * 3.6,
-                    "realizations": JUDGING_REALIZATIONS, "rows": rows}}
+                    "realizations": JUDGING_REALIZATIONS, "record": plan.to_dict(),
+                    "rows": rows}}
 
 
-def judging_plans(jobs: list[dict]) -> list:
-    """Each judged design's lead-in and record for
-    :data:`JUDGING_REALIZATIONS` realisations. A design whose
-    linearised motion has a mode that does not decay (a paper-mode cubic spring without linear
-    stiffness) takes the longest lead-in of the others, with a note saying so."""
-    from halftruck.model.record_plan import RecordPlanError, plan_record
+def judging_plan(jobs: list[dict]):
+    """The lead-in and record every judged design drives, planned over all of them for
+    :data:`JUDGING_REALIZATIONS` realisations (:func:`~halftruck.model.record_plan.plan_over`:
+    the slowest design's lead-in, the narrowest's record; a design whose linearised motion
+    does not decay, a paper-mode cubic spring without linear stiffness, is left out of the
+    plan and the plan's notes say so)."""
+    from halftruck.model.record_plan import plan_over
 
-    plans, unplanned = [], []
-    for params in jobs:
-        try:
-            plans.append(plan_record(params, JUDGING_REALIZATIONS))
-        except RecordPlanError:
-            plans.append(None)
-            unplanned.append(len(plans) - 1)
-    longest = max((p.lead_in_m for p in plans if p is not None), default=2000.0)
-    for i in unplanned:
-        plan = plan_record(jobs[i], JUDGING_REALIZATIONS, lead_in=longest)
-        plan.notes.append("its linearised motion has a mode that does not decay: the lead-in "
-                          "is the longest of the other designs'")
-        plans[i] = plan
-    return plans
+    return plan_over(jobs, JUDGING_REALIZATIONS)
 
 
 def initial_setups(executor, problems) -> dict:
