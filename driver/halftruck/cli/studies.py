@@ -47,7 +47,7 @@ def register(sub, design) -> None:
 
     gs = sub.add_parser("sensitivity", parents=[design],
                         help="global sensitivity (Sobol, Morris) of road damage, DLC, comfort",
-                        description="Sobol indices (first and total order, bootstrap 95 %% "
+                        description="Sobol indices (first and total order, bootstrap 95 % "
                         "intervals, checked at N and 2N) and Morris elementary effects of the "
                         "outputs to the suspension, vehicle and road factors, over ranges from "
                         "--ranges or the documented defaults (springs and dampers x0.5..1.5, "
