@@ -40,7 +40,6 @@ import numpy as np
 from halftruck_phys.comfort import MTVV_TAU
 from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_ISO, defaults
 
-from halftruck.model.realizations import RANDOM_ROADS
 from halftruck.records.serial import Record
 
 #: Decay times of driving before the analysed record: the start's share of a variance-type
@@ -152,8 +151,7 @@ class RecordPlan(Record):
         limit = 1.96 * error if error is not None else 0.01
         if bias <= limit:
             return ""
-        need = math.ceil(LEAD_IN_TIME_CONSTANTS * self.decay_time_s * self.speed / LEAD_IN_STEP) \
-            * LEAD_IN_STEP if math.isfinite(self.decay_time_s) else math.inf
+        need = planned_lead_in(self.decay_time_s, self.speed)
         return (f"the lead-in of {self.lead_in_m:g} m is {self.time_constants:.2g} decay times "
                 f"of the slowest mode ({self.decay_time_s:.3g} s): the start can leave the DLC "
                 f"up to {100 * bias:.2g} % low, more than its statistical error "
@@ -191,6 +189,15 @@ class RecordPlan(Record):
         if found.get("decay_time_s") is None:  # JSON has no inf: a mode that does not decay
             found["decay_time_s"] = math.inf
         return cls(**found)
+
+
+def planned_lead_in(decay_time: float, speed: float) -> float:
+    """The lead-in [m] of a slowest decay time [s] at ``speed`` [m/s]:
+    :data:`LEAD_IN_TIME_CONSTANTS` of them, rounded up to :data:`LEAD_IN_STEP` (inf for a
+    mode that does not decay)."""
+    if not math.isfinite(decay_time):
+        return math.inf
+    return math.ceil(LEAD_IN_TIME_CONSTANTS * decay_time * speed / LEAD_IN_STEP) * LEAD_IN_STEP
 
 
 def slowest_decay(params: dict) -> tuple[float, float, float]:
@@ -307,16 +314,11 @@ def plan_over(designs: list[dict], realizations: int, *, lead_in: float | None =
             raise RecordPlanError("a mode of the design does not decay (no stiffness or no "
                                   "damping on it): no lead-in makes its response stationary; "
                                   "give --lead-in")
-        lead_in = math.ceil(LEAD_IN_TIME_CONSTANTS * tau * speed / LEAD_IN_STEP) * LEAD_IN_STEP
+        lead_in = planned_lead_in(tau, speed)
     return RecordPlan(lead_in_m=float(lead_in), length_m=float(length), speed=speed,
                       decay_time_s=tau, mode_hz=mode_hz, damping_ratio=zeta,
                       realizations=int(realizations), bandwidth_per_m=bandwidth, target=target,
                       lead_in_given=given_lead_in, length_given=given_length, notes=notes)
-
-
-def is_random_road(params: dict) -> bool:
-    """Whether the road of ``params`` is a random process (the planner's roads)."""
-    return int({**defaults(), **params}["road"]) in RANDOM_ROADS
 
 
 def plan_record(params: dict, realizations: int, **kw) -> RecordPlan:

@@ -13,6 +13,7 @@ from halftruck_phys.parameters import SUSPENSION_NAMES
 
 from halftruck.core.modes import mode_of
 from halftruck.model.realizations import against_exact, plus_minus, separated
+from halftruck.model.record_plan import RecordPlan
 from halftruck.reports.stationary import excluded_lines
 from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
 from halftruck.storage.tables import csv_text
@@ -86,8 +87,6 @@ def exact_table_markdown(study) -> list[str]:
                          f"{format(c['exact'] / scale, fmt)} ({100 * c['relative']:+.1f} %"
                          f"{'' if c['inside'] else ', **outside**'})")
         rows.append(f"| {p.road} | {p.speed_kmh:g} | " + " | ".join(cells) + " |")
-        from halftruck.model.record_plan import RecordPlan
-
         plan = RecordPlan.from_dict(p.plan) if p.plan else None
         flagged += excluded_lines(comparison, p.indices, plan,
                                   where=f"{p.road} at {p.speed_kmh:g} km/h, ")
@@ -108,8 +107,6 @@ def exact_table_markdown(study) -> list[str]:
 def plan_warnings(study) -> list[str]:
     """One line per point whose given lead-in leaves its figures biased by more than their
     statistical error (:meth:`~halftruck.model.record_plan.RecordPlan.warning`)."""
-    from halftruck.model.record_plan import RecordPlan
-
     out = []
     for p in study.points:
         warning = RecordPlan.from_dict(p.plan).warning() if p.plan else ""
