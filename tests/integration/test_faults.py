@@ -33,12 +33,22 @@ def _children(pid: int) -> list[int]:
 
 
 def _alive(pid: int) -> bool:
+    """Whether any thread of process ``pid`` still runs. A killed process's leader thread can
+    show "Z" while its other threads are still exiting, and they hold its files (and so its
+    flocks) until the last one has gone."""
     try:
-        with open(f"/proc/{pid}/stat") as fh:
-            text = fh.read()
+        tasks = os.listdir(f"/proc/{pid}/task")
     except OSError:
         return False
-    return text[text.rfind(")") + 2:].split()[0] != "Z"
+    for task in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{task}/stat") as fh:
+                text = fh.read()
+        except OSError:
+            continue
+        if text[text.rfind(")") + 2:].split()[0] != "Z":
+            return True
+    return False
 
 
 def _wait_for(condition, timeout: float, what: str):
