@@ -15,7 +15,7 @@ the relative standard deviation ``1 / sqrt(B_e L)``, ``B_e`` the signal's equiva
 in cycle/m (:mod:`halftruck.model.spectral`); pooled over ``K`` realisations
 (:mod:`halftruck.model.realizations`) it is ``1 / sqrt(K B_e L)``, and a standard deviation's
 (the DLC's) half that. The record is made long enough that the pooled DLC's relative standard
-error is at most the target :data:`POOLED_ERROR` (2 %: a 95 % interval of about +-4 %), taking
+error is at most the target :data:`POOLED_ERROR` (2.5 %: a 95 % interval of about +-5 %), taking
 ``B_e`` as the narrowest of the wheel loads' and tyre forces' (the DLC's and the road damage's
 signals) of the linearised design on its ISO 8608 road; at least :data:`MIN_LENGTH` (several of
 the longest ISO waves, 90 m). The study's own random road (eqs. 8-9) has no spectral figures
@@ -297,8 +297,8 @@ def plan_over(designs: list[dict], realizations: int, *, lead_in: float | None =
         designs = [designs[i] for i in kept]
         decays = [decays[i] for i in kept]
     tau, mode_hz, zeta = max(decays, key=lambda found: found[0])
-    bandwidth = (min(narrowest_bandwidth(d) for d in designs)
-                 if int(first["road"]) == ROAD_ISO else None)
+    bandwidths = [narrowest_bandwidth(d) for d in designs]  # None off an ISO 8608 road
+    bandwidth = None if None in bandwidths else min(bandwidths)
     given_length = length is not None or duration is not None
     if duration is not None:
         length = duration * speed
