@@ -1,11 +1,23 @@
-"""Docs stay true to the code: the FMU variable table matches the parameter table."""
+"""Docs stay true to the code: the FMU variable tables match the parameter, input and output
+tables."""
 
 from pathlib import Path
 
-from halftruck_phys import OUTPUTS
-from halftruck_phys.parameters import PARAMETERS
+from halftruck_phys import INPUTS, OUTPUTS
+from halftruck_phys.components import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ROAD_OUTPUTS
+from halftruck_phys.interfaces import interfaces
+from halftruck_phys.parameters import PARAM_BY_NAME, PARAMETERS
 
 DOC = (Path(__file__).resolve().parents[1] / "docs" / "fmu.md").read_text()
+
+
+def _section(title: str) -> str:
+    """The part of docs/fmu.md under the heading ``title`` (to the next heading of its level)."""
+    start = DOC.index(title)
+    level = title.split(" ")[0]
+    rest = DOC[start + len(title):]
+    ends = [i for i in (rest.find(f"\n{level} "),) if i >= 0]
+    return rest[:ends[0]] if ends else rest
 
 
 def test_every_parameter_is_documented_with_unit_default_and_range():
@@ -15,9 +27,27 @@ def test_every_parameter_is_documented_with_unit_default_and_range():
         assert row in DOC, row
 
 
-def test_every_output_is_documented_with_unit():
+def test_every_output_and_input_is_documented_with_unit():
     for name, (unit, _) in OUTPUTS.items():
         assert f"| `{name}` | output | real | {unit} |" in DOC, name
+    for name, (unit, _, start) in INPUTS.items():
+        assert f"| `{name}` | input | real | {unit} | {start:.10g} |" in DOC, name
+
+
+def test_the_road_and_controller_fmus_variables_are_documented_in_their_sections():
+    road = _section("### Road.fmu")
+    controller = _section("### Controller.fmu")
+    for name in interfaces()["Road"].variables:
+        if name.causality == "parameter":
+            assert f"| `{name.name}` | parameter |" in road, name.name
+    for name, (unit, _) in ROAD_OUTPUTS.items():
+        assert f"| `{name}` | output | real | {unit} |" in road, name
+    for name in ("G_sky_f", "G_sky_r", "G_gnd_f", "G_gnd_r", "c_min", "c_max"):
+        assert f"| `{name}` | parameter | real | {PARAM_BY_NAME[name].unit} |" in controller
+    for name, (unit, _, start) in CONTROLLER_INPUTS.items():
+        assert f"| `{name}` | input | real | {unit} | {start:.10g} |" in controller, name
+    for name, (unit, _) in CONTROLLER_OUTPUTS.items():
+        assert f"| `{name}` | output | real | {unit} |" in controller, name
 
 
 def test_pyproject_license_is_an_spdx_string():

@@ -196,7 +196,8 @@ def test_rho_weights_the_rear_tyre_by_the_sampled_tyre_forces():
 def test_out_of_range_parameters_are_rejected_by_name():
     m = HalfTruckModel()
     for name, value in [("m_s", 0.0), ("I_s", -1.0), ("k_tf", 0.0), ("c_sf", -5.0),
-                        ("k2", math.nan), ("V", math.inf), ("road", 6), ("solver_step", 0.5),
+                        ("k2", math.nan), ("V", math.inf), ("road", 7), ("solver_step", 0.5),
+                        ("damping", 3), ("c_max", -1.0), ("G_gnd_f", math.nan),
                         # physical ranges: outside them a run silently gave zeros, ran out
                         # of memory or returned an infinite road damage
                         ("V", 1e-300), ("V", 1e300), ("solver_step", 1e-300),
@@ -268,8 +269,9 @@ def test_allowed_ranges_print_as_they_are():
     assert ParamSpec("x", 0.0, "m", "", lower=-math.inf).allowed() == "(-inf, inf) m"
     assert PARAM_BY_NAME["bump_height"].allowed() == "[-1, 1] m"
     assert PARAM_BY_NAME["road_seed"].allowed() == "[0, 2147483647]"
-    assert PARAM_BY_NAME["road"].allowed() == ("1 (sine), 2 (bump), 3 (random), 4 (iso) or "
-                                               "5 (profile)")
+    assert PARAM_BY_NAME["road"].allowed() == ("1 (sine), 2 (bump), 3 (random), 4 (iso), "
+                                               "5 (profile) or 6 (external)")
+    assert PARAM_BY_NAME["damping"].allowed() == "0 (passive), 1 (external) or 2 (controlled)"
 
 
 @pytest.mark.parametrize("name,value,needle", [

@@ -1,4 +1,4 @@
-"""The FMU's slave source (driver/halftruck/fmu/sources/HalfTruck.py) against pythonfmu's own
+"""The FMUs' slave source (driver/halftruck/fmu/sources/slaves.py) against pythonfmu's own
 Fmi2Slave, whose constructor it replaces (it re-runs at every fmi2Reset)."""
 
 import importlib.util
@@ -7,7 +7,7 @@ from pathlib import Path
 from pythonfmu import Fmi2Slave
 
 SOURCE = (Path(__file__).resolve().parents[1] / "driver" / "halftruck" / "fmu" / "sources"
-          / "HalfTruck.py")
+          / "slaves.py")
 
 
 def _slave_module():

@@ -10,15 +10,18 @@ import importlib
 #: Where each top-level name lives. They load on first use (PEP 562), so reading the parameter
 #: table (``halftruck_phys.parameters``) does not import numba and compile nothing: the driver's
 #: ``--help`` and argument errors stay fast. The slave's first ``_phys.HalfTruckModel`` loads it.
-_LAZY = {"BACKEND": "_jit", "INDEX_NAMES": "model", "DECAY_NAMES": "model", "OUTPUTS": "model", "HalfTruckModel": "model",
+_LAZY = {"BACKEND": "_jit", "INDEX_NAMES": "model", "DECAY_NAMES": "model", "OUTPUTS": "model", "INPUTS": "model",
+         "HalfTruckModel": "model", "RoadModel": "components", "ControllerModel": "components",
+         "interface": "interfaces",
          "ModelError": "model", "DivergenceError": "model", "PARAMETERS": "parameters", "PARAM_BY_NAME": "parameters",
          "defaults": "parameters"}
 
-__all__ = ["BACKEND", "HalfTruckModel", "ModelError", "DivergenceError", "OUTPUTS", "INDEX_NAMES", "DECAY_NAMES", "PARAMETERS",
+__all__ = ["BACKEND", "HalfTruckModel", "RoadModel", "ControllerModel", "INPUTS", "interface", "ModelError", "DivergenceError", "OUTPUTS", "INDEX_NAMES", "DECAY_NAMES", "PARAMETERS",
            "PARAM_BY_NAME", "defaults"]
 
 
-_SUBMODULES = ("_jit", "comfort", "decay", "kernel", "model", "parameters", "roads", "statics")
+_SUBMODULES = ("_jit", "comfort", "components", "control", "decay", "interfaces", "kernel", "model",
+               "parameters", "roads", "statics")
 
 
 def __getattr__(name):

@@ -58,6 +58,7 @@ import math
 from . import _jit
 from ._jit import kernel
 from .comfort import MTVV_TAU, N_SECTIONS, SECTION_SIZE, wk_sections
+from .control import hybrid_coefficient
 
 N_STATE = 31
 S_WK = 12  # first Wk filter state
@@ -73,7 +74,13 @@ QUADRATURES = (8, 9, 10, 11, S_QW2, S_QW4, 23, 24, 25, 26, 27, 28, S_TRAVEL_F, S
  P_INV_MS, P_INV_IS, P_INV_MUF, P_INV_MUR, P_INV_WF, P_INV_WR, P_INV_TAU,
  P_LOAD_MAX_F, P_LOAD_MAX_R, P_F0F, P_F0R) = range(29)
 P_WK = 29  # the Wk sections' coefficients, SECTION_SIZE per section
-N_PARAMS = P_WK + N_SECTIONS * SECTION_SIZE
+# After the Wk sections: the damper control (P_CONTROLLED 1: the hybrid law of
+# halftruck_phys.control sets each damper's coefficient at every evaluation; 0: P_CSF, P_CSR).
+P_CONTROLLED = P_WK + N_SECTIONS * SECTION_SIZE
+P_GSKYF, P_GSKYR, P_GGNDF, P_GGNDR, P_CMIN, P_CMAX = range(P_CONTROLLED + 1, P_CONTROLLED + 7)
+N_PARAMS = P_CONTROLLED + 7
+#: The damper-control parameters of the vector, in its order (after P_CONTROLLED).
+CONTROL_NAMES = ("G_sky_f", "G_sky_r", "G_gnd_f", "G_gnd_r", "c_min", "c_max")
 VEHICLE_NAMES = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
                  "k1", "k2", "k3", "k4", "c_sf", "c_sr")
 
@@ -85,10 +92,12 @@ N_PEAKS = 8
 
 
 def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
-                 wheel_loads: tuple[float, float] = (1.0, 1.0), unilateral: bool = False):
-    """Pack the vehicle parameters, signed static deflections [m], static wheel loads [N] and
-    the Wk coefficients into the kernel vector; ``unilateral``: the tyres leave the road
-    instead of pulling on it (preloaded mode)."""
+                 wheel_loads: tuple[float, float] = (1.0, 1.0), unilateral: bool = False,
+                 controlled: bool = False):
+    """Pack the vehicle parameters, signed static deflections [m], static wheel loads [N],
+    the Wk coefficients and the damper control into the kernel vector; ``unilateral``: the
+    tyres leave the road instead of pulling on it (preloaded mode); ``controlled``: the
+    control law sets the damper coefficients (``damping = 2``)."""
     v = [float(p[name]) for name in VEHICLE_NAMES]
     # Reciprocals: a multiply is several times cheaper than a divide in the inner loop.
     v += [d0f, d0r, 1.0 / p["m_s"], 1.0 / p["I_s"], 1.0 / p["m_uf"], 1.0 / p["m_ur"],
@@ -98,6 +107,8 @@ def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
     # same order as the kernel would do them: computed once, not at every evaluation).
     v += [v[P_K1] * d0f + v[P_K2] * d0f * d0f * d0f, v[P_K3] * d0r + v[P_K4] * d0r * d0r * d0r]
     v += _WK_COEFFICIENTS
+    v += [1.0 if controlled else 0.0]
+    v += [float(p.get(name, 0.0)) for name in CONTROL_NAMES]
     return _jit.array(v)
 
 
@@ -193,6 +204,19 @@ def comfort_derivatives(s, p, u, ds):
 
 
 @kernel(inline=True)
+def damper_coefficients(s, p):
+    """The front and rear damper coefficients [N s/m] at state ``s``: the control law's on
+    the body velocity above each axle and the unsprung velocity (``P_CONTROLLED``), else the
+    vector's c_sf, c_sr (passive, or an external input the model wrote there)."""
+    if p[P_CONTROLLED] == 0.0:
+        return p[P_CSF], p[P_CSR]
+    v_sf = s[4] + p[P_A1] * s[5]
+    v_sr = s[4] - p[P_A2] * s[5]
+    return (hybrid_coefficient(p[P_GSKYF], p[P_GGNDF], v_sf, s[6], p[P_CMIN], p[P_CMAX]),
+            hybrid_coefficient(p[P_GSKYR], p[P_GGNDR], v_sr, s[7], p[P_CMIN], p[P_CMAX]))
+
+
+@kernel(inline=True)
 def derivatives(s, p, road, r, ds):
     """Time derivative of the state; returns the sprung-mass CG acceleration a_s and its Wk
     weighting a_w [m/s^2].
@@ -210,8 +234,9 @@ def derivatives(s, p, road, r, ds):
     d0r = p[P_D0R]
     ef = d0f + d_f
     er = d0r + d_r
-    f_f = p[P_CSF] * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
-    f_r = p[P_CSR] * dd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
+    c_f, c_r = damper_coefficients(s, p)
+    f_f = c_f * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
+    f_r = c_r * dd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
     tyre_f, load_f = contact(tyre_force_front(s, p, road, r), wheel_load_front(s, p, road, r),
                              p[P_LOAD_MAX_F])
     tyre_r, load_r = contact(tyre_force_rear(s, p, road, r), wheel_load_rear(s, p, road, r),
@@ -291,7 +316,8 @@ def _update_peaks(s, p, a_s, a_w, peaks):
 
 #: The signals :func:`fill_signals` writes, in its order.
 SIGNAL_NAMES = ("y_s", "theta", "y_uf", "y_ur", "y_rf", "y_rr", "a_s", "F_tf", "F_tr", "defl_f",
-                "defl_r", "a_w", "F_wf", "F_wr", "P_f", "P_r")
+                "defl_r", "a_w", "F_wf", "F_wr", "P_f", "P_r", "v_rf", "v_rr", "v_sf", "v_sr",
+                "v_uf", "v_ur", "c_f", "c_r")
 
 
 @kernel
@@ -320,6 +346,15 @@ def fill_signals(s, p, road, ds, out):
     out[13] = lr
     out[14] = 1.0 / p[P_INV_WF] - lf
     out[15] = 1.0 / p[P_INV_WR] - lr
+    out[16] = road[1]
+    out[17] = road[3]
+    out[18] = s[4] + p[P_A1] * s[5]
+    out[19] = s[4] - p[P_A2] * s[5]
+    out[20] = s[6]
+    out[21] = s[7]
+    c_f, c_r = damper_coefficients(s, p)
+    out[22] = c_f
+    out[23] = c_r
 
 
 @kernel
@@ -382,7 +417,7 @@ def _held(p):
             p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22],
             p[23], p[24], p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[32], p[33],
             p[34], p[35], p[36], p[37], p[38], p[39], p[40], p[41], p[42], p[43], p[44],
-            p[45], p[46], p[47], p[48])
+            p[45], p[46], p[47], p[48], p[49], p[50], p[51], p[52], p[53], p[54], p[55])
 
 
 @kernel(inline=True)

@@ -13,10 +13,12 @@ from collections import OrderedDict
 from . import _jit
 from . import decay as D
 from . import kernel as K
-from .parameters import (ROAD_PROFILE, SAMPLED_ROADS, ParameterError, coerce_parameter,
+from .control import clip_coefficient
+from .parameters import (DAMPING_CONTROLLED, DAMPING_EXTERNAL, PARAM_BY_NAME, ROAD_EXTERNAL,
+                         ROAD_PROFILE, SAMPLED_ROADS, ParameterError, coerce_parameter,
                          defaults, validate)
-from .roads import (input_breakpoints, load_profile, random_road_length_needed,
-                    road_param_vector, road_table, sampled_road)
+from .roads import (MAX_ROAD_SAMPLES, grown_samples, input_breakpoints,  # noqa: F401
+                    load_profile, road_param_vector, road_table, sampled_road)
 from .statics import static_suspension_deflections, static_wheel_loads
 
 #: Outputs: name -> (unit, description). Order is the FMU's declaration order.
@@ -73,7 +75,37 @@ OUTPUTS: dict[str, tuple[str, str]] = {
                                  "delta / sqrt(4 pi^2 + delta^2) (1 with fewer than two peaks; "
                                  "0 without a trace)"),
     "decay_peaks": ("1", "number of compression peaks behind the decay_* figures"),
+    "v_rf": ("m/s", "vertical velocity of the road under the front tyre"),
+    "v_rr": ("m/s", "vertical velocity of the road under the rear tyre"),
+    "v_sf": ("m/s", "vertical velocity of the body above the front axle, y_s' + a1 theta' (the "
+                    "sky-hook velocity)"),
+    "v_sr": ("m/s", "vertical velocity of the body above the rear axle, y_s' - a2 theta'"),
+    "v_uf": ("m/s", "front unsprung-mass vertical velocity (the ground-hook velocity)"),
+    "v_ur": ("m/s", "rear unsprung-mass vertical velocity"),
+    "c_f": ("N.s/m", "front damper coefficient in use: c_sf (passive), the clipped input "
+                     "c_sf_in (external) or the control law's (controlled)"),
+    "c_r": ("N.s/m", "rear damper coefficient in use (as c_f)"),
 }
+
+#: Inputs: name -> (unit, description, start). Order is the FMU's declaration order. The
+#: first four are the road under each wheel (``road = 6``), continuous: a host may set their
+#: time derivatives (order 1), and within a communication step the model then uses the value
+#: extrapolated linearly from where it was set, else the held value. The last two are the
+#: damper coefficients (``damping = 1``), held over a step (discrete: a controller's sample).
+INPUTS: dict[str, tuple[str, str, float]] = {
+    "y_rf_in": ("m", "road elevation under the front tyre (road = 6)", 0.0),
+    "v_rf_in": ("m/s", "vertical velocity of the road under the front tyre (road = 6)", 0.0),
+    "y_rr_in": ("m", "road elevation under the rear tyre (road = 6): the front track a "
+                     "wheelbase later", 0.0),
+    "v_rr_in": ("m/s", "vertical velocity of the road under the rear tyre (road = 6)", 0.0),
+    "c_sf_in": ("N.s/m", "front damper coefficient (damping = 1), clipped to [c_min, c_max]",
+                PARAM_BY_NAME["c_sf"].default),
+    "c_sr_in": ("N.s/m", "rear damper coefficient (damping = 1), clipped to [c_min, c_max]",
+                PARAM_BY_NAME["c_sr"].default),
+}
+#: The continuous inputs, whose derivatives a host may set: the road's four columns.
+ROAD_INPUTS = ("y_rf_in", "v_rf_in", "y_rr_in", "v_rr_in")
+_ROAD_INPUT_COLUMN = {name: j for j, name in enumerate(ROAD_INPUTS)}
 
 #: The running indices. Each is taken over the analysed window ``[t_a, t]``, ``t_a = start +
 #: lead_in / V`` (the start itself with the default ``lead_in = 0``): written ``[t_a, t]`` in
@@ -92,9 +124,6 @@ _DECAY_SET = frozenset(DECAY_NAMES)
 _NO_DECAY = dict.fromkeys(DECAY_NAMES, 0.0)
 _SIGNAL_SET = frozenset(K.SIGNAL_NAMES)
 
-#: Most random-road samples one run holds (80 MB as float64): 500 km of road on the default
-#: 5-cm grid, two hours at 70 m/s.
-MAX_ROAD_SAMPLES = 10_000_000
 
 #: Most samples of a free-decay trace (80 MB): a week at the Annex's 2-ms interval.
 MAX_DECAY_SAMPLES = 10_000_000
@@ -171,6 +200,20 @@ class DivergenceError(ModelError):
     error_code = 4
 
 
+def set_parameter(params: dict, name: str, value, initialized: bool) -> None:
+    """``params[name] = value`` checked against its range; :class:`ModelError` naming it.
+
+    Every parameter is fixed: once a run is initialised it uses the old value, so taking a new
+    one would report a value the results do not come from."""
+    if initialized:
+        raise ModelError(f"{name} is a fixed parameter: set it before the end of "
+                         f"initialization (or after a reset), not during the run")
+    try:
+        params[name] = coerce_parameter(name, value)
+    except ParameterError as exc:
+        raise ModelError(str(exc)) from None
+
+
 class HalfTruckModel:
     """One half-truck run.
 
@@ -204,6 +247,10 @@ class HalfTruckModel:
         self._kind = 1
         self._rec = K.recorder()
         self._trace = _NO_SAMPLES
+        #: The inputs' values (:data:`INPUTS`) and the external road's table columns: value,
+        #: time derivative and the time it was set, per road input (see :meth:`set_input`).
+        self.inputs = {name: spec[2] for name, spec in INPUTS.items()}
+        self._held = _jit.zeros(3 * len(ROAD_INPUTS))
         #: Start of the analysed window [s] (see :data:`INDEX_NAMES`) and whether the run has
         #: reached it (the indices' integrals and peaks restarted there).
         self.analysis_start = 0.0
@@ -216,20 +263,71 @@ class HalfTruckModel:
     # -- parameters ---------------------------------------------------------------------------
     def set(self, name: str, value) -> None:
         """Set parameter ``name``; raise :class:`ModelError` naming it when out of range."""
-        if self.initialized:
-            # Every parameter is fixed: the run already uses the old value, so taking a new one
-            # would report a value the results do not come from.
-            raise ModelError(f"{name} is a fixed parameter: set it before the end of "
-                             f"initialization (or after a reset), not during the run")
-        try:
-            self.params[name] = coerce_parameter(name, value)
-        except ParameterError as exc:
-            raise ModelError(str(exc)) from None
+        set_parameter(self.params, name, value, self.initialized)
 
     def update(self, values: dict) -> None:
         """Set several parameters (see :meth:`set`)."""
         for name, value in values.items():
             self.set(name, value)
+
+    # -- inputs -------------------------------------------------------------------------------
+    def set_input(self, name: str, value: float) -> None:
+        """Set input ``name`` (:data:`INPUTS`) at the current time [its unit].
+
+        Allowed at any time before the run ends. A road input's time derivative goes back to
+        0 (the held value) until :meth:`set_input_derivative` gives a new one: a derivative
+        belongs to the value it was set with.
+
+        Raises
+        ------
+        ModelError
+            For an unknown input or a value that is not a finite number.
+        """
+        value = self._finite_input(name, value, "")
+        self.inputs[name] = value
+        column = _ROAD_INPUT_COLUMN.get(name)
+        if column is not None:
+            self._held[3 * column] = value
+            self._held[3 * column + 1] = 0.0
+            self._held[3 * column + 2] = self.time
+        elif self.initialized:
+            self._apply_damper_inputs()
+        self._forget()
+
+    def set_input_derivative(self, name: str, value: float) -> None:
+        """Set the first time derivative [unit/s] of road input ``name``: within the next
+        communication steps the model uses ``u + du (t - t_u)``, ``t_u`` the time the value
+        was set at (FMI 2.0 ``fmi2SetRealInputDerivatives``, order 1)."""
+        column = _ROAD_INPUT_COLUMN.get(name)
+        if column is None:
+            raise ModelError(f"{name} takes no derivative: only the road inputs "
+                             f"{', '.join(ROAD_INPUTS)} are continuous")
+        value = self._finite_input(name, value, " derivative")
+        # Re-based at the current time, so that value and derivative describe one line.
+        t_u = self._held[3 * column + 2]
+        self._held[3 * column] += self._held[3 * column + 1] * (self.time - t_u)
+        self._held[3 * column + 1] = value
+        self._held[3 * column + 2] = self.time
+        self._forget()
+
+    @staticmethod
+    def _finite_input(name: str, value, what: str) -> float:
+        if name not in INPUTS:
+            raise ModelError(f"unknown input {name!r}; inputs: {', '.join(INPUTS)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ModelError(f"input {name}{what} = {value!r} is not a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ModelError(f"input {name}{what} = {value!r} is not a finite number "
+                             f"[{INPUTS[name][0]}]")
+        return value
+
+    def _apply_damper_inputs(self) -> None:
+        """External damping: the clipped input coefficients into the kernel's vector."""
+        if int(self.params["damping"]) == DAMPING_EXTERNAL:
+            p = self.params
+            self._pvec[K.P_CSF] = clip_coefficient(self.inputs["c_sf_in"], p["c_min"], p["c_max"])
+            self._pvec[K.P_CSR] = clip_coefficient(self.inputs["c_sr_in"], p["c_min"], p["c_max"])
 
     # -- run ----------------------------------------------------------------------------------
     def initialize(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
@@ -240,14 +338,17 @@ class HalfTruckModel:
         self._checked = True
         p = self.params
         self.wheel_loads = static_wheel_loads(p)
+        controlled = int(p["damping"]) == DAMPING_CONTROLLED
         if p["gravity"]:
             c_f, c_r = static_suspension_deflections(p)
             # Compression shortens y_s* - y_u*: the signed static deflection is negative.
             self.static_deflection = (c_f, c_r)
-            self._pvec = K.param_vector(p, -c_f, -c_r, self.wheel_loads, unilateral=True)
+            self._pvec = K.param_vector(p, -c_f, -c_r, self.wheel_loads, unilateral=True,
+                                        controlled=controlled)
         else:
             self.static_deflection = (0.0, 0.0)
-            self._pvec = K.param_vector(p, wheel_loads=self.wheel_loads)
+            self._pvec = K.param_vector(p, wheel_loads=self.wheel_loads, controlled=controlled)
+        self._apply_damper_inputs()
         self._rp = road_param_vector(p)
         self._kind = int(p["road"])
         self.start_time = float(start_time)
@@ -263,6 +364,10 @@ class HalfTruckModel:
             horizon = self.stop_time if self.stop_time is not None else self.start_time + 10.0
             self._ensure_road(horizon)
         self.time = self.start_time
+        for j in range(len(ROAD_INPUTS)):  # inputs set before the start count from it
+            self._held[3 * j + 2] = self.start_time
+        if self._kind == ROAD_EXTERNAL:
+            self._samples = self._held
         self.analysis_start = self.start_time + float(p["lead_in"]) / float(p["V"])
         self.analysing = not p["lead_in"] > 0.0
         self.state = _jit.zeros(K.N_STATE)
@@ -334,23 +439,10 @@ class HalfTruckModel:
         return road_table(self._kind, self._rp, self._samples, t)
 
     def _ensure_road(self, t_end: float) -> None:
-        p = self.params
-        needed = random_road_length_needed(t_end, p)
-        if needed > MAX_ROAD_SAMPLES:
-            raise ModelError(
-                f"the sampled road to t = {t_end:g} s needs {needed} samples (V = {p['V']:g} m/s, "
-                f"road_dx = {p['road_dx']:g} m); at most {MAX_ROAD_SAMPLES} are held: "
-                f"shorten the run or raise road_dx")
-        if len(self._samples) < needed:
-            # Grow geometrically so that open-ended runs regenerate rarely; the realisation is a
-            # pure function of (seed, grid), so regenerating never changes what was already used.
-            n = min(max(needed, 2 * len(self._samples)), MAX_ROAD_SAMPLES)
-            if self._kind == ROAD_PROFILE:
-                n = needed  # a file's length is what it is: ask for no more than the run needs
-            try:
-                self._samples = sampled_road(p, n, self._profile)
-            except ValueError as exc:
-                raise ModelError(str(exc)) from None
+        try:
+            self._samples = grown_samples(self.params, self._samples, t_end, self._profile)
+        except ValueError as exc:
+            raise ModelError(str(exc)) from None
 
     def step_boundaries(self, t_end: float):
         """Internal step boundaries from the current time to ``t_end`` [s].
@@ -417,8 +509,11 @@ class HalfTruckModel:
             self._ensure_road(t_end)
         self._ensure_trace(t_end)
         self._forget()
-        if 9.0 * (t_end - self.time) / self.params["solver_step"] < PLAN_CACHE_MIN:
-            plan = self._plan(t_end)  # a short step: its plan is cheaper to build than to keep
+        if (9.0 * (t_end - self.time) / self.params["solver_step"] < PLAN_CACHE_MIN
+                or self._kind == ROAD_EXTERNAL):
+            # A short step: its plan is cheaper to build than to keep. An external road's
+            # plan holds this step's inputs: never one to keep.
+            plan = self._plan(t_end)
         else:
             key = (self._kind, tuple(_jit.tolist(self._rp)), self.time, float(t_end),
                    self.start_time, self.params["solver_step"])
@@ -568,6 +663,8 @@ class HalfTruckModel:
             "decay_recorder": _jit.tolist(self._rec),
             "analysis_start": self.analysis_start,
             "analysing": self.analysing,
+            "inputs": dict(self.inputs),
+            "held_inputs": _jit.tolist(self._held),
         }
 
     def set_snapshot(self, snap: dict) -> None:
@@ -588,6 +685,13 @@ class HalfTruckModel:
         if snap["initialized"]:
             self.analysis_start = float(snap.get("analysis_start", self.analysis_start))
             self.analysing = bool(snap.get("analysing", self.analysing))
+        self.inputs = dict(snap.get("inputs", self.inputs))
+        held = snap.get("held_inputs")
+        if held is not None:
+            for j, v in enumerate(held):  # in place: an external road's table reads this array
+                self._held[j] = float(v)
+        if snap["initialized"]:
+            self._apply_damper_inputs()
         self.state = _jit.array(snap["state"])
         self.peaks = _jit.array(snap["peaks"])
         if snap["initialized"]:

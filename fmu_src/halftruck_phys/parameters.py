@@ -20,14 +20,28 @@ ROAD_BUMP = 2
 ROAD_RANDOM = 3
 ROAD_ISO = 4
 ROAD_PROFILE = 5
+#: The road comes from outside: the inputs y_rf_in, v_rf_in, y_rr_in, v_rr_in (a road FMU, a
+#: measured or generated signal in the host).
+ROAD_EXTERNAL = 6
 ROAD_NAMES = {ROAD_SINE: "sine", ROAD_BUMP: "bump", ROAD_RANDOM: "random", ROAD_ISO: "iso",
-              ROAD_PROFILE: "profile"}
+              ROAD_PROFILE: "profile", ROAD_EXTERNAL: "external"}
 #: Roads sampled on a spatial grid and interpolated (C1 Catmull-Rom) under both wheels.
 SAMPLED_ROADS = (ROAD_RANDOM, ROAD_ISO, ROAD_PROFILE)
 #: Road name -> the ``road`` parameter's code (the inverse of :data:`ROAD_NAMES`).
 ROAD_CODE = {name: code for code, name in ROAD_NAMES.items()}
 #: Simulated time per road [s], as in the study (10 s sine, 5 s bump); random like the sine.
-ROAD_DURATION = {"sine": 10.0, "bump": 5.0, "random": 10.0, "iso": 10.0, "profile": 10.0}
+ROAD_DURATION = {"sine": 10.0, "bump": 5.0, "random": 10.0, "iso": 10.0, "profile": 10.0,
+                 "external": 10.0}
+
+#: The ``damping`` parameter: passive dampers c_sf, c_sr (the study's); the coefficients
+#: from the inputs c_sf_in, c_sr_in (a semi-active damper driven by a controller outside);
+#: the coefficients from the control law of :mod:`halftruck_phys.control` inside the model.
+DAMPING_PASSIVE = 0
+DAMPING_EXTERNAL = 1
+DAMPING_CONTROLLED = 2
+DAMPING_NAMES = {DAMPING_PASSIVE: "passive", DAMPING_EXTERNAL: "external",
+                 DAMPING_CONTROLLED: "controlled"}
+DAMPING_CODE = {name: code for code, name in DAMPING_NAMES.items()}
 
 #: ISO 8608:2016 Table 1: geometric mean of the displacement PSD Gd(n0) at n0 = 0.1 cycle/m
 #: per road class, A (1) to H (8) [m^3].
@@ -83,8 +97,9 @@ class ParamSpec:
             return "true or false"
         if self.kind == "string":
             return f"a path of at most {MAX_STRING} characters (empty: none)"
-        if self.name == "road":
-            codes = [f"{c} ({n})" for c, n in ROAD_NAMES.items()]
+        named = {"road": ROAD_NAMES, "damping": DAMPING_NAMES}.get(self.name)
+        if named:
+            codes = [f"{c} ({n})" for c, n in named.items()]
             return ", ".join(codes[:-1]) + " or " + codes[-1]
         lo = "(" if self.lower_open or math.isinf(self.lower) else "["
         hi = ")" if self.upper_open or math.isinf(self.upper) else "]"
@@ -106,7 +121,7 @@ class ParamSpec:
 
         Text (a command-line ``NAME=VALUE``) is parsed by kind; typed values (TOML, FMI
         setters) must already be of the kind: a boolean is not a number, ``1.5`` is not an
-        integer. The ``road`` parameter also takes a road name.
+        integer. The ``road`` and ``damping`` parameters also take their names.
 
         Raises
         ------
@@ -128,6 +143,8 @@ class ParamSpec:
                 value = text in _TRUE_WORDS
             elif self.name == "road" and text in ROAD_CODE:
                 value = ROAD_CODE[text]
+            elif self.name == "damping" and text in DAMPING_CODE:
+                value = DAMPING_CODE[text]
             else:
                 try:
                     value = int(text) if self.kind == "integer" else float(text)
@@ -197,6 +214,20 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _nonneg("k4", 2098120.0, "N/m3", "rear suspension cubic stiffness"),
     _nonneg("c_sf", 1190.0, "N.s/m", "front suspension damping"),
     _nonneg("c_sr", 1000.0, "N.s/m", "rear suspension damping"),
+    # Semi-active dampers (damping = 1 or 2): each damper's coefficient within [c_min, c_max]
+    ParamSpec("damping", DAMPING_PASSIVE, "", "dampers: 0 passive (c_sf, c_sr); 1 external, "
+              "the coefficients from the inputs c_sf_in, c_sr_in, clipped to [c_min, c_max]; 2 "
+              "controlled, the sky-hook/ground-hook law c = clip((G_sky v_s - G_gnd v_u) / "
+              "(v_s - v_u), c_min, c_max) per axle inside the model", kind="integer", lower=0,
+              upper=2),
+    _nonneg("c_min", 300.0, "N.s/m", "smallest coefficient of a semi-active damper"),
+    _nonneg("c_max", 20000.0, "N.s/m", "largest coefficient of a semi-active damper"),
+    _nonneg("G_sky_f", 0.0, "N.s/m", "front sky-hook gain of the control law (body velocity "
+            "above the front axle)", upper=1e7),
+    _nonneg("G_sky_r", 0.0, "N.s/m", "rear sky-hook gain of the control law", upper=1e7),
+    _nonneg("G_gnd_f", 0.0, "N.s/m", "front ground-hook gain of the control law (front "
+            "unsprung velocity)", upper=1e7),
+    _nonneg("G_gnd_r", 0.0, "N.s/m", "rear ground-hook gain of the control law", upper=1e7),
     # Indices
     _nonneg("rho", 1.0, "1", "weight of the rear tyre in the road-damage index", upper=100.0),
     # Mode
@@ -206,8 +237,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "deviations from it, tyres leave the road instead of pulling)", kind="boolean"),
     # Road
     ParamSpec("road", ROAD_SINE, "", "road profile: 1 sine, 2 bump, 3 random (eq. 8-9), "
-              "4 ISO 8608 random, 5 measured profile (road_file)", kind="integer",
-              lower=1, upper=5),
+              "4 ISO 8608 random, 5 measured profile (road_file), 6 external (the inputs "
+              "y_rf_in, v_rf_in, y_rr_in, v_rr_in)", kind="integer", lower=1, upper=6),
     _nonneg("y_r", 0.0198, "m", "sine road amplitude", upper=1.0),
     _nonneg("omega", 41.20, "rad/s", "sine road angular frequency (temporal)", upper=1000.0),
     # Walking pace to well above any truck's top speed: outside it the rear wheel's delay
@@ -335,6 +366,10 @@ def validate(values: dict, ranges: bool = True) -> list[str]:
     if road == ROAD_PROFILE and not str(values.get("road_file", "")).strip():
         problems.append("road = 5 (profile) needs road_file, the CSV of distance [m], "
                         "elevation [m]")
+    if values.get("damping", DAMPING_PASSIVE) != DAMPING_PASSIVE:
+        c_min, c_max = values.get("c_min", 300.0), values.get("c_max", 20000.0)
+        if not c_min <= c_max:
+            problems.append(f"c_min = {c_min:g} N.s/m must not exceed c_max = {c_max:g} N.s/m")
     interval = values.get("decay_interval", 0.0)
     if interval:
         steps = interval / values.get("solver_step", 1e-3)

@@ -47,8 +47,8 @@ import random
 
 from . import _jit
 from ._jit import kernel
-from .parameters import (ISO_GD_N0, ISO_N0, ROAD_BUMP, ROAD_ISO, ROAD_PROFILE, ROAD_RANDOM,
-                         ROAD_SINE, SAMPLED_ROADS)
+from .parameters import (ISO_GD_N0, ISO_N0, ROAD_BUMP, ROAD_EXTERNAL, ROAD_ISO, ROAD_PROFILE,
+                         ROAD_RANDOM, ROAD_SINE, SAMPLED_ROADS)
 
 # Layout of the road-parameter vector passed to kernels.
 RP_Y_R, RP_OMEGA, RP_V, RP_TD, RP_BUMP_H, RP_BUMP_L, RP_BUMP_X0, RP_DX = range(8)
@@ -507,6 +507,37 @@ def sampled_road(p: dict, n: int, profile=None):
     raise ValueError(f"road = {kind} is not a sampled road")
 
 
+#: Most random-road samples one run holds (80 MB as float64): 500 km of road on the default
+#: 5-cm grid, two hours at 70 m/s.
+MAX_ROAD_SAMPLES = 10_000_000
+
+
+def grown_samples(p: dict, samples, t_end: float, profile=None):
+    """The sampled road ``p["road"]`` long enough for the front wheel up to ``t_end`` [s]:
+    ``samples`` itself when it already is, else a longer realisation (the same road: a
+    realisation is a pure function of the seed and the grid, so regenerating never changes
+    what was already used). ``profile`` is a profile road's ``(distances, elevations)``.
+
+    Raises
+    ------
+    ValueError
+        When the road would exceed :data:`MAX_ROAD_SAMPLES` or the profile is too short.
+    """
+    needed = random_road_length_needed(t_end, p)
+    if needed > MAX_ROAD_SAMPLES:
+        raise ValueError(
+            f"the sampled road to t = {t_end:g} s needs {needed} samples (V = {p['V']:g} m/s, "
+            f"road_dx = {p['road_dx']:g} m); at most {MAX_ROAD_SAMPLES} are held: "
+            f"shorten the run or raise road_dx")
+    if len(samples) >= needed:
+        return samples
+    # Grow geometrically so that open-ended runs regenerate rarely; a file's length is what
+    # it is: ask it for no more than the run needs.
+    n = needed if int(p["road"]) == ROAD_PROFILE else min(max(needed, 2 * len(samples)),
+                                                           MAX_ROAD_SAMPLES)
+    return sampled_road(p, n, profile)
+
+
 def random_road_length_needed(t_end: float, p: dict) -> int:
     """Samples needed so that the front wheel stays on the grid up to ``t_end`` (with margin)."""
     return int(math.ceil((p["V"] * t_end) / p["road_dx"])) + 4
@@ -565,6 +596,9 @@ def fill_road_table(kind, rp, samples, t, left_limit_last, out):
     Where the input jumps (the rear wheel meeting the sine at ``t_d``: its slope jumps), values
     are right limits, except the last row when ``left_limit_last``: an integration step that
     ends on the jump must see the input from before it.
+
+    The external road (6) takes its four columns from ``samples[3j:3j+3]``: the input's value
+    at time ``samples[3j+2]`` and its time derivative (0: the held value).
     """
     last = len(t) - 1
     td = rp[RP_TD]
@@ -599,6 +633,11 @@ def fill_road_table(kind, rp, samples, t, left_limit_last, out):
             y, sl = _bump(rp, v * (ti - td))
             out[4 * i + 2] = y
             out[4 * i + 3] = v * sl
+        elif kind == ROAD_EXTERNAL:
+            # ``samples`` holds the inputs: value, time derivative and the time they were set
+            # at, per column (see HalfTruckModel.set_input).
+            for j in range(4):
+                out[4 * i + j] = samples[3 * j] + samples[3 * j + 1] * (ti - samples[3 * j + 2])
         else:
             y, sl = _hermite(samples, dx, v * ti)
             out[4 * i] = y
@@ -624,9 +663,9 @@ def road_table(kind: int, rp, samples, t, left_limit_last: bool = False,
     """
     t = _jit.as_array(t)
     kind = int(kind)
-    if kind not in (ROAD_SINE, ROAD_BUMP, *SAMPLED_ROADS):
+    if kind not in (ROAD_SINE, ROAD_BUMP, *SAMPLED_ROADS, ROAD_EXTERNAL):
         raise ValueError(f"road = {kind!r} is not one of 1 (sine), 2 (bump), 3 (random), "
-                         f"4 (iso), 5 (profile)")
+                         f"4 (iso), 5 (profile), 6 (external)")
     if kind in SAMPLED_ROADS and len(t):
         reach = rp[RP_V] * (t[len(t) - 1] if ascending else _jit.largest(t))
         if reach >= (len(samples) - 2) * rp[RP_DX]:

@@ -22,9 +22,16 @@ def cache_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def fmu_path(tmp_path_factory, cache_dir):
-    out = tmp_path_factory.mktemp("fmu") / "HalfTruck.fmu"
-    return build_fmu.build(out, quiet=True, shim=not NO_SHIM)
+def component_fmus(tmp_path_factory, cache_dir):
+    """The three FMUs of one build (one staging, one JIT warm-up): name -> path."""
+    folder = tmp_path_factory.mktemp("fmu")
+    return build_fmu.build_components({c: folder / f"{c}.fmu" for c in build_fmu.COMPONENTS},
+                                      quiet=True, shim=not NO_SHIM)
+
+
+@pytest.fixture(scope="session")
+def fmu_path(component_fmus):
+    return component_fmus["HalfTruck"]
 
 
 @pytest.fixture(scope="session")

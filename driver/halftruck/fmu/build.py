@@ -1,7 +1,8 @@
-"""Build ``HalfTruck.fmu`` (FMI 2.0 co-simulation) with pythonfmu, from the installed package.
+"""Build ``HalfTruck.fmu``, ``Road.fmu`` and ``Controller.fmu`` (FMI 2.0 co-simulation) with
+pythonfmu, from the installed package.
 
-Everything the build needs ships in the wheel: the physics package ``halftruck_phys``, the slave
-``halftruck/fmu/sources/HalfTruck.py`` and the shim ``halftruck/fmu/sources/shim/status_shim.c``;
+Everything the build needs ships in the wheel: the physics package ``halftruck_phys``, the
+slaves ``halftruck/fmu/sources/slaves.py`` and the shim ``halftruck/fmu/sources/shim/status_shim.c``;
 so ``halftruck build-fmu`` works in a fresh venv without a checkout (with pythonfmu, installed as
 a dependency, and a C compiler for the shim). ``build_fmu.py`` at the top of a clone is a thin
 entry point to :func:`main`.
@@ -14,6 +15,13 @@ What this adds to a plain ``pythonfmu build``:
   this source tree imported by the host) would otherwise silently share the first one's code.
 * ``ModelStructure/InitialUnknowns`` is written (pythonfmu omits it), so that
   ``fmpy.validation.validate_fmu`` reports no problem.
+* Units: every Real variable gets its ``unit`` (and ``V`` its ``displayUnit`` km/h), declared in
+  ``UnitDefinitions`` with SI base units, from :mod:`halftruck_phys.interfaces` (pythonfmu 0.7's
+  ``Real`` takes no unit).
+* Input and output derivatives: with the shim, ``canInterpolateInputs`` (the truck: its road
+  inputs) and ``maxOutputDerivativeOrder = 1`` (the road) are declared, because the shim takes
+  ``fmi2SetRealInputDerivatives`` / ``fmi2GetRealOutputDerivatives`` to the slave; without it
+  both stay false / 0 (pythonfmu's own calls only return fmi2Error).
 * On Linux, the status shim (``sources/shim/status_shim.c``) is compiled and becomes
   ``binaries/linux64/HalfTruck.so``; pythonfmu's own library sits beside it. It turns the
   slave's logged failures into fmi2Error. Without a C compiler the FMU is still built, with a
@@ -25,8 +33,8 @@ What this adds to a plain ``pythonfmu build``:
   folder on the build machine starts without the JIT compile (about 3 s here). On another CPU
   or numba version the kernels are simply compiled at first use.
 
-Usage: ``halftruck build-fmu [--out models/HalfTruck.fmu] [--no-shim] [--if-changed]`` (or
-``python build_fmu.py ...`` in a clone).
+Usage: ``halftruck build-fmu [--out models/HalfTruck.fmu] [--component NAME|all] [--no-shim]
+[--if-changed]`` (or ``python build_fmu.py ...`` in a clone).
 """
 
 from __future__ import annotations
@@ -51,10 +59,20 @@ SOURCES = Path(__file__).resolve().parent / "sources"
 #: The physics package as installed (a folder: a clone's ``fmu_src/halftruck_phys`` when the
 #: project is installed editable, site-packages from a wheel).
 PHYSICS = Path(importlib.util.find_spec("halftruck_phys").submodule_search_locations[0])
-SLAVE = SOURCES / "HalfTruck.py"
+SLAVE = SOURCES / "slaves.py"
 SHIM = SOURCES / "shim" / "status_shim.c"
-MODEL_IDENTIFIER = "HalfTruck"
+#: The FMUs this build makes (model identifiers, the classes of ``slaves.py``); the first is
+#: the truck.
+COMPONENTS = ("HalfTruck", "Road", "Controller")
+MODEL_IDENTIFIER = COMPONENTS[0]
 INNER_LIBRARY = "pythonfmu-export.so"
+
+
+def component_path(out: Path, component: str) -> Path:
+    """Where ``component``'s FMU goes when the truck's goes to ``out``: beside it, named
+    after its model identifier (the truck's is ``out`` itself)."""
+    out = Path(out)
+    return out if component == MODEL_IDENTIFIER else out.with_name(f"{component}.fmu")
 
 
 def source_hash() -> str:
@@ -62,7 +80,7 @@ def source_hash() -> str:
     (12 hex digits); named as in a clone's ``fmu_src/`` before the move, so the tag is a
     function of the sources' content and names only."""
     h = hashlib.sha256()
-    for path, name in sorted([(SLAVE, "HalfTruck.py"), (SHIM, "shim/status_shim.c"),
+    for path, name in sorted([(SLAVE, "slaves.py"), (SHIM, "shim/status_shim.c"),
                               *((p, "halftruck_phys/" + p.relative_to(PHYSICS).as_posix())
                                 for p in PHYSICS.rglob("*.py") if "__pycache__" not in p.parts)],
                              key=lambda item: item[1]):
@@ -72,9 +90,9 @@ def source_hash() -> str:
     return h.hexdigest()[:12]
 
 
-def up_to_date(out: Path, shim: bool) -> bool:
-    """Whether ``out`` is an FMU this script built from the current sources (its physics
-    package carries :func:`source_hash`) with the status shim as asked.
+def up_to_date(out: Path, shim: bool, component: str = MODEL_IDENTIFIER) -> bool:
+    """Whether ``out`` is the FMU ``component`` this script built from the current sources
+    (its physics package carries :func:`source_hash`) with the status shim as asked.
 
     A build is not byte-for-byte reproducible (pythonfmu draws a new GUID, zip entries carry
     the time), and every run's identity holds the FMU's SHA-256: rebuilding unchanged sources
@@ -85,12 +103,17 @@ def up_to_date(out: Path, shim: bool) -> bool:
             names = set(z.namelist())
     except (OSError, zipfile.BadZipFile):
         return False
-    package = f"resources/halftruck_phys_{source_hash()}/__init__.py"
+    tag = source_hash()
+    package = f"resources/halftruck_phys_{tag}/__init__.py"
     has_shim = f"binaries/linux64/{INNER_LIBRARY}" in names
-    return package in names and has_shim == shim
+    return (package in names and f"resources/{_slave_stub_name(component, tag)}.py" in names
+            and has_shim == shim)
 
 
-def _stage(stage: Path, tag: str) -> tuple[Path, Path]:
+def _stage(stage: Path, tag: str, component: str) -> tuple[Path, Path]:
+    """Stage the physics package, the slaves' module and ``component``'s stub (the script
+    pythonfmu builds from and runs at every fmi2Instantiate); return the stub and the
+    package folder."""
     package = f"halftruck_phys_{tag}"
     pkg_dir = stage / package
     shutil.copytree(PHYSICS, pkg_dir, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
@@ -98,18 +121,25 @@ def _stage(stage: Path, tag: str) -> tuple[Path, Path]:
     text, n = re.subn(r'^PHYSICS_PACKAGE = "halftruck_phys"$', f'PHYSICS_PACKAGE = "{package}"',
                       text, flags=re.M)
     if n != 1:
-        raise RuntimeError("PHYSICS_PACKAGE line not found in HalfTruck.py")
-    slave = stage / f"halftruck_slave_{tag}.py"
-    slave.write_text(text)
-    return slave, pkg_dir
+        raise RuntimeError("PHYSICS_PACKAGE line not found in slaves.py")
+    (stage / f"{_slave_impl(tag)}.py").write_text(text)
+    stub = stage / f"{_slave_stub_name(component, tag)}.py"
+    stub.write_text(_slave_stub(component, tag))
+    return stub, pkg_dir
 
 
 def _slave_impl(tag: str) -> str:
-    """Module name of the slave itself inside the FMU (see :func:`_slave_stub`)."""
+    """Module name of the slaves inside the FMU (the same in the three FMUs of one build: an
+    identical module, so sharing it in one process is harmless)."""
     return f"halftruck_slave_impl_{tag}"
 
 
-def _slave_stub(tag: str) -> str:
+def _slave_stub_name(component: str, tag: str) -> str:
+    """Module name of ``component``'s stub (distinct per FMU: pythonfmu imports it by name)."""
+    return f"halftruck_slave_{component.lower()}_{tag}"
+
+
+def _slave_stub(component: str, tag: str) -> str:
     """The file pythonfmu runs at every fmi2Instantiate: one import of the slave, so that
     what pythonfmu leaks per run of it (what it makes of each class defined there) is one
     class, not the whole slave.
@@ -122,7 +152,7 @@ def _slave_stub(tag: str) -> str:
     """
     return (f'"""pythonfmu runs this file at every fmi2Instantiate; the slave is '
             f'{_slave_impl(tag)}.py (see halftruck.fmu.build._slave_stub)."""\n'
-            f"from {_slave_impl(tag)} import HalfTruck  # noqa: F401\n"
+            f"from {_slave_impl(tag)} import {component}  # noqa: F401\n"
             f'globals().setdefault("_pythonfmu_refs", []).append(globals())\n')
 
 
@@ -145,6 +175,15 @@ m.update({"decay_interval": 2e-3, "y_s0": -0.01})
 m.initialize(0.0, 0.5)
 m.advance(0.5)
 m.outputs()
+for road in (1, 2, 3, 4):  # the road and the controller components
+    r = phys.RoadModel()
+    r.set("road", road)
+    r.initialize(0.0, 0.5)
+    r.output_values(("y_rf", "v_rf"))
+    r.output_derivative("v_rf")
+c = phys.ControllerModel()
+c.initialize(0.0, 0.5)
+c.output_values(("c_sf", "c_sr"))
 """
 
 
@@ -162,20 +201,49 @@ def _warm_jit_cache(stage: Path, package: str) -> list[Path]:
     return sorted(p for p in cache.glob("*") if p.suffix in (".nbi", ".nbc"))
 
 
-def _fix_model_description(xml: bytes) -> tuple[bytes, int, str]:
-    """Add InitialUnknowns for every output; return the XML, error_code's value reference and
-    the GUID."""
+def _fix_model_description(xml: bytes, component: str) -> tuple[bytes, int, str]:
+    """Add InitialUnknowns for every output and the units of every Real variable; return the
+    XML, error_code's value reference and the GUID."""
+    from halftruck_phys.interfaces import (BASE_UNITS, DISPLAY_UNITS, VARIABLE_DISPLAY_UNITS,
+                                           interface)
+
+    units = {v.name: v.unit for v in interface(component).variables if v.kind == "real"}
     root = ET.fromstring(xml)
     variables = root.find("ModelVariables")
     outputs_idx = []
     error_vr = None
+    used = []
     for i, sv in enumerate(variables.findall("ScalarVariable"), start=1):
         if sv.get("causality") == "output":
             outputs_idx.append(i)
         if sv.get("name") == "error_code":
             error_vr = int(sv.get("valueReference"))
+        real = sv.find("Real")
+        if real is not None:
+            unit = units.get(sv.get("name"))
+            if not unit:
+                raise RuntimeError(f"Real variable {sv.get('name')!r} of {component} has no unit")
+            real.set("unit", unit)
+            display = VARIABLE_DISPLAY_UNITS.get(sv.get("name"))
+            if display is not None:
+                real.set("displayUnit", display)
+            if unit not in used:
+                used.append(unit)
     if error_vr is None:
         raise RuntimeError("error_code variable missing from the model description")
+    # UnitDefinitions sits right after the CoSimulation element (the schema's order).
+    for old in root.findall("UnitDefinitions"):
+        root.remove(old)
+    definitions = ET.Element("UnitDefinitions")
+    for unit in sorted(used):
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        exponents = BASE_UNITS[unit]
+        if exponents is not None:
+            ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in exponents.items()})
+        for name, factor in DISPLAY_UNITS.get(unit, {}).items():
+            ET.SubElement(element, "DisplayUnit", name=name, factor=repr(factor))
+    cosim = root.find("CoSimulation")
+    root.insert(list(root).index(cosim) + 1, definitions)
     structure = root.find("ModelStructure")
     for child in list(structure):
         if child.tag == "InitialUnknowns":
@@ -183,15 +251,33 @@ def _fix_model_description(xml: bytes) -> tuple[bytes, int, str]:
     initial = ET.SubElement(structure, "InitialUnknowns")
     for i in outputs_idx:
         ET.SubElement(initial, "Unknown", index=str(i))
-    cosim = root.find("CoSimulation")
     cosim.set("canGetAndSetFMUstate", "true")
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), error_vr, root.get("guid")
 
 
-def vars_header(md_xml: bytes) -> str:
+def _declare_derivatives(md: bytes, component: str) -> bytes:
+    """``canInterpolateInputs`` and ``maxOutputDerivativeOrder`` as the shim honours them."""
+    from halftruck_phys.interfaces import interface
+
+    root = ET.fromstring(md)
+    cosim = root.find("CoSimulation")
+    spec = interface(component)
+    if spec.takes_input_derivatives:
+        cosim.set("canInterpolateInputs", "true")
+    if spec.gives_output_derivatives:
+        cosim.set("maxOutputDerivativeOrder", "1")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def vars_header(md_xml: bytes, component: str = MODEL_IDENTIFIER) -> str:
     """The shim's table of the model's variables (C): type letter, whether a host may set it
-    (a parameter or an input), causality and name, indexed by value reference."""
+    (a parameter or an input), causality, whether its first derivative is honoured (an
+    input's) or given (an output's), and name, indexed by value reference."""
+    from halftruck_phys.interfaces import interface
+
+    derivative = {v.name for v in interface(component).variables if v.derivative}
     root = ET.fromstring(md_xml)
     table = {}
     for sv in root.find("ModelVariables").findall("ScalarVariable"):
@@ -199,21 +285,23 @@ def vars_header(md_xml: bytes) -> str:
         causality = sv.get("causality", "local")
         table[int(sv.get("valueReference"))] = (
             {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}.get(kind, "?"),
-            int(causality in ("parameter", "input")), causality, sv.get("name"))
+            int(causality in ("parameter", "input")), causality,
+            int(sv.get("name") in derivative), sv.get("name"))
     n = max(table) + 1
     rows = []
     for vr in range(n):
-        kind, settable, causality, name = table.get(vr, ("\\0", 0, "none", ""))
+        kind, settable, causality, deriv, name = table.get(vr, ("\\0", 0, "none", 0, ""))
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.]*|", name):
             raise RuntimeError(f"unexpected variable name {name!r} in the model description")
-        rows.append(f"    {{'{kind}', {settable}, \"{causality}\", \"{name}\"}},")
+        rows.append(f"    {{'{kind}', {settable}, \"{causality}\", {deriv}, \"{name}\"}},")
     return ("/* Generated by halftruck.fmu.build from modelDescription.xml. */\n"
             "static const struct { char type; int settable; const char* causality; "
-            "const char* name; } VARS[] = {\n" + "\n".join(rows) + "\n};\n"
+            "int derivative; const char* name; } VARS[] = {\n" + "\n".join(rows) + "\n};\n"
             f"#define N_VARS {n}\n")
 
 
-def _compile_shim(error_vr: int, guid: str, md_xml: bytes, out_so: Path) -> str | None:
+def _compile_shim(error_vr: int, guid: str, md_xml: bytes, out_so: Path,
+                  component: str = MODEL_IDENTIFIER) -> str | None:
     """Compile the status shim; return None on success or the reason it was skipped."""
     if not sys.platform.startswith("linux"):
         return f"status shim is built for linux only (this is {sys.platform})"
@@ -228,11 +316,14 @@ def _compile_shim(error_vr: int, guid: str, md_xml: bytes, out_so: Path) -> str 
     if not re.fullmatch(r"[0-9A-Za-z{}-]+", guid or ""):
         return f"unexpected GUID {guid!r} in the model description"
     header = out_so.parent / "halftruck_vars.h"
-    header.write_text(vars_header(md_xml))
+    header.write_text(vars_header(md_xml, component))
+    from halftruck_phys.interfaces import DERIVATIVE_VR_OFFSET
+
     cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-pthread",
            f"-I{include}", f"-DERROR_CODE_VR={error_vr}", f'-DINNER_LIBRARY="{INNER_LIBRARY}"',
-           f'-DMODEL_GUID="{guid}"', f'-DVARS_HEADER="{header}"', str(SHIM), "-o",
-           str(out_so), "-ldl", "-lm"]
+           f'-DMODEL_GUID="{guid}"', f'-DVARS_HEADER="{header}"',
+           f'-DMODEL_IDENTIFIER="{component}"', f"-DDERIVATIVE_VR_OFFSET={DERIVATIVE_VR_OFFSET}u",
+           str(SHIM), "-o", str(out_so), "-ldl", "-lm"]
     try:
         result = subprocess.run(cmd, capture_output=True, text=True)
     except OSError as exc:
@@ -246,8 +337,9 @@ def _compile_shim(error_vr: int, guid: str, md_xml: bytes, out_so: Path) -> str 
     return None
 
 
-def build(out: Path = DEFAULT_FMU, *, shim: bool = True, quiet: bool = False) -> Path:
-    """Build the FMU at ``out`` and return its path.
+def build(out: Path = DEFAULT_FMU, *, shim: bool = True, quiet: bool = False,
+          component: str = MODEL_IDENTIFIER) -> Path:
+    """Build the FMU ``component`` at ``out`` and return its path.
 
     Parameters
     ----------
@@ -257,80 +349,115 @@ def build(out: Path = DEFAULT_FMU, *, shim: bool = True, quiet: bool = False) ->
         Compile and install the status shim (Linux; needs a C compiler).
     quiet : bool
         Print nothing but warnings.
+    component : str
+        One of :data:`COMPONENTS`.
     """
+    return build_components({component: Path(out)}, shim=shim, quiet=quiet)[component]
+
+
+def build_components(outs: dict, *, shim: bool = True, quiet: bool = False) -> dict:
+    """Build each FMU of ``outs`` (component -> destination ``.fmu``) from one staging and one
+    JIT warm-up; return component -> path."""
     from pythonfmu import FmuBuilder
 
-    out = Path(out).resolve()
-    out.parent.mkdir(parents=True, exist_ok=True)
+    unknown = [c for c in outs if c not in COMPONENTS]
+    if unknown:
+        raise ValueError(f"unknown component {unknown[0]!r}; known: {', '.join(COMPONENTS)}")
     tag = source_hash()
+    built = {}
+    reasons = {}
     with tempfile.TemporaryDirectory(prefix="halftruck_build_") as tmp:
         tmp = Path(tmp)
-        stage = tmp / "stage"
-        stage.mkdir()
-        slave, pkg_dir = _stage(stage, tag)
-        raw = tmp / "raw.fmu"
-        sys.path.insert(0, str(stage))
-        loaded = set(sys.modules)
-        try:
-            FmuBuilder.build_FMU(slave, dest=raw, project_files=[pkg_dir])
-        finally:
-            sys.path.remove(str(stage))
-            # Forget the staged modules the builder imported, and only those: an FMU of the
-            # same sources already running in this process keeps its own.
-            for name in [m for m in sys.modules if m not in loaded and (
-                    m.endswith(tag) or m.startswith(f"halftruck_phys_{tag}."))]:
-                del sys.modules[name]
-        jit_files = _warm_jit_cache(stage, pkg_dir.name)
-        with zipfile.ZipFile(raw) as zin:
-            md, error_vr, guid = _fix_model_description(zin.read("modelDescription.xml"))
-            shim_so = tmp / "shim.so"
-            reason = (_compile_shim(error_vr, guid, md, shim_so) if shim
-                      else "disabled by --no-shim")
-            tmp_out = out.with_suffix(".fmu.part")
-            with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as zout:
-                for item in zin.infolist():
-                    name = item.filename
-                    if name == "modelDescription.xml":
-                        zout.writestr(name, md)
-                    elif name == f"resources/{slave.name}":
-                        # pythonfmu compiles and runs the slave module's file again at every
-                        # fmi2Instantiate, leaking what it makes of each class there (~34 KB
-                        # a cycle for the whole slave); the file it runs only imports it.
-                        zout.writestr(name, _slave_stub(tag))
-                        zout.writestr(f"resources/{_slave_impl(tag)}.py", zin.read(name))
-                    elif name == f"binaries/linux64/{MODEL_IDENTIFIER}.so" and reason is None:
-                        zout.writestr(f"binaries/linux64/{INNER_LIBRARY}", zin.read(name))
-                        zout.write(shim_so, name)
-                    else:
-                        zout.writestr(item, zin.read(name))
-                for f in jit_files:
-                    zout.write(f, f"resources/{pkg_dir.name}/__pycache__/{f.name}")
-        os.replace(tmp_out, out)
-    if reason is not None:
-        print(f"warning: {reason}; failures will be reported as fmi2Discard, not fmi2Error",
-              file=sys.stderr)
-    if not quiet:
-        print(f"wrote {out} (code tag {tag}{', status shim' if reason is None else ''})")
-    return out
+        jit_files = None
+        for component, out in outs.items():
+            out = Path(out).resolve()
+            out.parent.mkdir(parents=True, exist_ok=True)
+            stage = tmp / f"stage_{component}"
+            stage.mkdir()
+            stub, pkg_dir = _stage(stage, tag, component)
+            impl = stage / f"{_slave_impl(tag)}.py"
+            raw = tmp / f"{component}.raw.fmu"
+            sys.path.insert(0, str(stage))
+            loaded = set(sys.modules)
+            try:
+                FmuBuilder.build_FMU(stub, dest=raw, project_files=[pkg_dir, impl])
+            finally:
+                sys.path.remove(str(stage))
+                # Forget the staged modules the builder imported, and only those: an FMU of
+                # the same sources already running in this process keeps its own.
+                for name in [m for m in sys.modules if m not in loaded and (
+                        m.endswith(tag) or m.startswith(f"halftruck_phys_{tag}."))]:
+                    del sys.modules[name]
+            if jit_files is None:  # one warm-up: the three FMUs ship the same package
+                jit_files = _warm_jit_cache(stage, pkg_dir.name)
+            with zipfile.ZipFile(raw) as zin:
+                md, error_vr, guid = _fix_model_description(zin.read("modelDescription.xml"),
+                                                            component)
+                shim_so = tmp / f"{component}.shim.so"
+                reason = (_compile_shim(error_vr, guid, md, shim_so, component) if shim
+                          else "disabled by --no-shim")
+                if reason is None:
+                    md = _declare_derivatives(md, component)
+                tmp_out = out.with_suffix(".fmu.part")
+                with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as zout:
+                    for item in zin.infolist():
+                        name = item.filename
+                        if name == "modelDescription.xml":
+                            zout.writestr(name, md)
+                        elif name == f"binaries/linux64/{component}.so" and reason is None:
+                            zout.writestr(f"binaries/linux64/{INNER_LIBRARY}", zin.read(name))
+                            zout.write(shim_so, name)
+                        else:
+                            zout.writestr(item, zin.read(name))
+                    for f in jit_files:
+                        zout.write(f, f"resources/{pkg_dir.name}/__pycache__/{f.name}")
+            os.replace(tmp_out, out)
+            built[component] = out
+            reasons[component] = reason
+    for component, reason in reasons.items():
+        if reason is not None:
+            print(f"warning: {component}: {reason}; failures will be reported as fmi2Discard, "
+                  f"not fmi2Error", file=sys.stderr)
+        if not quiet:
+            print(f"wrote {built[component]} (code tag {tag}"
+                  f"{', status shim' if reason is None else ''})")
+    return built
 
 
-def build_if_changed(out: Path = DEFAULT_FMU, *, shim: bool = True,
-                     if_changed: bool = False) -> str:
-    """Build the FMU at ``out`` unless ``if_changed`` and it is :func:`up_to_date`; return the
-    line to print."""
-    if if_changed and up_to_date(out, shim=shim):
-        return f"{out} is up to date (code tag {source_hash()}); kept"
-    built = build(out, shim=shim, quiet=True)
-    with zipfile.ZipFile(built) as z:
-        has_shim = f"binaries/linux64/{INNER_LIBRARY}" in z.namelist()
-    return f"wrote {built} (code tag {source_hash()}{', status shim' if has_shim else ''})"
+def build_if_changed(out: Path = DEFAULT_FMU, *, shim: bool = True, if_changed: bool = False,
+                     components: tuple = (MODEL_IDENTIFIER,)) -> str:
+    """Build the FMUs ``components`` (the truck at ``out``, the others beside it, see
+    :func:`component_path`) unless ``if_changed`` and they are :func:`up_to_date`; return the
+    lines to print."""
+    lines, todo = [], {}
+    for component in components:
+        path = component_path(out, component)
+        if if_changed and up_to_date(path, shim=shim, component=component):
+            lines.append(f"{path} is up to date (code tag {source_hash()}); kept")
+        else:
+            todo[component] = path
+    for component, path in build_components(todo, shim=shim, quiet=True).items():
+        with zipfile.ZipFile(path) as z:
+            has_shim = f"binaries/linux64/{INNER_LIBRARY}" in z.namelist()
+        lines.append(f"wrote {path} (code tag {source_hash()}"
+                     f"{', status shim' if has_shim else ''})")
+    return "\n".join(lines)
+
+
+def selected_components(choice: str) -> tuple:
+    """The components ``--component`` names (``all``: every one)."""
+    return COMPONENTS if choice == "all" else (choice,)
 
 
 def add_build_flags(parser) -> None:
-    """``--out``, ``--no-shim``, ``--if-changed``: the build's flags, for :func:`main` and
-    ``halftruck build-fmu``."""
+    """``--out``, ``--component``, ``--no-shim``, ``--if-changed``: the build's flags, for
+    :func:`main` and ``halftruck build-fmu``."""
     parser.add_argument("--out", type=Path, default=DEFAULT_FMU,
-                        help=f"destination .fmu (default: {DEFAULT_FMU})")
+                        help=f"destination of the truck's .fmu (default: {DEFAULT_FMU}); the "
+                        "road's and the controller's go beside it as Road.fmu, Controller.fmu")
+    parser.add_argument("--component", choices=(*COMPONENTS, "all"), default=MODEL_IDENTIFIER,
+                        help="which FMU to build: the truck (default), its road source, its "
+                        "damper controller, or all three")
     parser.add_argument("--no-shim", action="store_true",
                         help="do not compile the fmi2Error status shim")
     parser.add_argument("--if-changed", action="store_true",
@@ -339,10 +466,12 @@ def add_build_flags(parser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="Build the HalfTruck FMI 2.0 co-simulation FMU.")
+    parser = argparse.ArgumentParser(description="Build the HalfTruck FMI 2.0 co-simulation FMU "
+                                     "(and its Road and Controller FMUs).")
     add_build_flags(parser)
     args = parser.parse_args(argv)
-    print(build_if_changed(args.out, shim=not args.no_shim, if_changed=args.if_changed))
+    print(build_if_changed(args.out, shim=not args.no_shim, if_changed=args.if_changed,
+                           components=selected_components(args.component)))
     return 0
 
 

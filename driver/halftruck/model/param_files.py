@@ -74,12 +74,16 @@ def read_params(path: Path, flag: str = "--params") -> dict:
     return out
 
 
-def parse_pairs(pairs) -> dict:
-    """``NAME=VALUE`` texts (``--set``) as parameters."""
+def parse_pairs(pairs, flag: str = "--set", allowed: tuple | None = None) -> dict:
+    """``NAME=VALUE`` texts (``--set``) as parameters; ``allowed``: the names ``flag`` takes."""
     out = {}
     for pair in pairs or []:
-        name, sep, raw = pair.partition("=")
-        if not sep:
-            raise InputFileError(f"--set {pair!r}: expected NAME=VALUE")
-        out[name.strip()] = coerce_param(name.strip(), raw.strip())
+        name, sep, raw = (part.strip() for part in pair.partition("="))
+        if not sep or (allowed is not None and name not in allowed):
+            names = f" with NAME one of {', '.join(allowed)}" if allowed else ""
+            raise InputFileError(f"{flag} {pair!r}: expected NAME=VALUE{names}")
+        try:
+            out[name] = coerce_param(name, raw)
+        except InputFileError as exc:
+            raise InputFileError(f"{flag}: {exc}") if flag != "--set" else exc from None
     return out

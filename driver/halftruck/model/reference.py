@@ -28,6 +28,14 @@ polynomials, each realised by ``scipy.signal.tf2ss`` and connected in series, it
 integrated with the motion (with one more state for the exponential running r.m.s. behind
 MTVV). Static wheel loads come from its own root solve of the equilibrium under gravity.
 Indices are computed from the dense trajectory with their textbook formulas.
+
+**An external road** (``road = 6``) is any function of time giving the road under both wheels
+(``road_input``); the reference then reads nothing of the road code, e.g. the road FMU's own
+outputs recorded through an FMI host. **Semi-active dampers** (``damping = 2``) are written here
+as forces, not coefficients: each damper delivers, of the forces it can give at its extension
+rate ``v_rel`` (between ``c_min v_rel`` and ``c_max v_rel``), the one nearest the force the
+ideal sky-hook and ground-hook dampers would put between body and wheel, ``G_sky v_s - G_gnd
+v_u`` (Karnopp et al. 1974; Valasek et al. 1997).
 """
 
 from __future__ import annotations
@@ -39,7 +47,8 @@ from scipy.optimize import root
 
 from halftruck_phys.comfort import MTVV_TAU, WK_PARAMETERS
 from halftruck_phys.parameters import G as GRAVITY
-from halftruck_phys.parameters import (ROAD_BUMP, ROAD_PROFILE, ROAD_SINE, SAMPLED_ROADS,
+from halftruck_phys.parameters import (DAMPING_CONTROLLED, DAMPING_PASSIVE, ROAD_BUMP,
+                                       ROAD_EXTERNAL, ROAD_PROFILE, ROAD_SINE, SAMPLED_ROADS,
                                        defaults)
 from halftruck_phys.roads import (load_profile, random_road_length_needed, road_param_vector,
                                   road_table, sampled_road)
@@ -107,10 +116,14 @@ class ReferenceModel:
     Parameters
     ----------
     params : dict
-        Parameters (SI) over the defaults; see ``halftruck_phys.parameters``.
+        Parameters (SI) over the defaults; see ``halftruck_phys.parameters``. ``damping``
+        0 (passive) or 2 (the semi-active law, written here as forces).
+    road_input : callable, optional
+        For ``road = 6`` (external): ``t`` (array [s]) -> array (n, 4) of y_rf [m], y_rf'
+        [m/s], y_rr [m], y_rr' [m/s].
     """
 
-    def __init__(self, params: dict | None = None):
+    def __init__(self, params: dict | None = None, road_input=None):
         p = defaults()
         p.update(params or {})
         self.p = p
@@ -118,7 +131,16 @@ class ReferenceModel:
         self.G = np.array([[1.0, a1, -1.0, 0.0], [1.0, -a2, 0.0, -1.0]])
         self.M = np.diag([p["m_s"], p["I_s"], p["m_uf"], p["m_ur"]])
         ks = np.diag([p["k1"], p["k3"]])
-        cs = np.diag([p["c_sf"], p["c_sr"]])
+        damping = int(p.get("damping", DAMPING_PASSIVE))
+        if damping not in (DAMPING_PASSIVE, DAMPING_CONTROLLED):
+            raise ValueError(f"damping = {damping}: the reference has passive (0) and "
+                             f"controlled (2) dampers")
+        self.controlled = damping == DAMPING_CONTROLLED
+        # The body points above the axles, whose absolute velocities a sky-hook reads.
+        self.body_points = np.array([[1.0, a1, 0.0, 0.0], [1.0, -a2, 0.0, 0.0]])
+        self.gains = (np.array([p["G_sky_f"], p["G_sky_r"]]),
+                      np.array([p["G_gnd_f"], p["G_gnd_r"]]))
+        cs = np.zeros((2, 2)) if self.controlled else np.diag([p["c_sf"], p["c_sr"]])
         # The tyres' parts of K and C, kept apart: a tyre off the road exerts no force.
         self.k_tyre = np.array([p["k_tf"], p["k_tr"]])
         self.c_tyre = np.array([p["c_tf"], p["c_tr"]])
@@ -132,6 +154,9 @@ class ReferenceModel:
         self.gvec = GRAVITY * (self.M @ np.array([1.0, 0.0, 1.0, 1.0])) if self.gravity \
             else np.zeros(4)
         self.kind = int(p["road"])
+        if (self.kind == ROAD_EXTERNAL) != (road_input is not None):
+            raise ValueError("road = 6 (external) and road_input come together")
+        self.road_input = road_input
         self._rp = road_param_vector(p)
         self._samples = np.zeros(4)  # a sampled road's samples, drawn per run in simulate()
         self.q_eq = self.static_equilibrium() if self.gravity else np.zeros(4)
@@ -185,7 +210,22 @@ class ReferenceModel:
 
     def road(self, t) -> np.ndarray:
         """(n, 4) road inputs y_rf, y_rf', y_rr, y_rr' at times ``t``."""
+        if self.road_input is not None:
+            return np.reshape(np.asarray(self.road_input(np.atleast_1d(t)), dtype=float),
+                              (-1, 4))
         return np.reshape(road_table(self.kind, self._rp, self._samples, t), (-1, 4))
+
+    def damper_forces(self, v: np.ndarray) -> np.ndarray:
+        """Semi-active damper forces [N] along each suspension's extension (pulling body and
+        wheel together when positive), for velocities ``v`` of shape (..., 4): the attainable
+        force nearest the ideal sky-hook and ground-hook one (see the module)."""
+        v_body = v @ self.body_points.T
+        v_wheel = v[..., 2:4]
+        v_rel = v_body - v_wheel
+        g_sky, g_gnd = self.gains
+        ideal = g_sky * v_body - g_gnd * v_wheel
+        ends = np.stack([self.p["c_min"] * v_rel, self.p["c_max"] * v_rel])
+        return np.clip(ideal, ends.min(axis=0), ends.max(axis=0))
 
     def tyre_forces(self, q: np.ndarray, v: np.ndarray, r: np.ndarray) -> np.ndarray:
         """Upward forces [N] of the front and rear tyre on their wheels while on the road,
@@ -199,6 +239,8 @@ class ReferenceModel:
         on the wheels, for states of shape (4,) or (n, 4)."""
         d = q @ self.G.T
         force = -(v @ self.C_susp.T) - q @ self.K_susp.T - (self.k_cubic * d**3) @ self.G - self.gvec
+        if self.controlled:
+            force = force - self.damper_forces(v) @ self.G
         force[..., 2:4] += tyre
         return force
 
@@ -227,6 +269,8 @@ class ReferenceModel:
             pts = [t0, t1, t0 + td, t1 + td]
         elif self.kind in SAMPLED_ROADS:
             pts = [td]
+        elif self.kind == ROAD_EXTERNAL:
+            pts = list(getattr(self.road_input, "breakpoints", ()))
         return sorted(t for t in pts if 0.0 < t < t_end)
 
     # -- run ----------------------------------------------------------------------------------
@@ -243,9 +287,12 @@ class ReferenceModel:
         """
         p = self.p
         sampled = self.kind in SAMPLED_ROADS
-        method = "RK45" if sampled else "DOP853"
+        # A sampled or external road is at most C1, and the semi-active law has kinks: a high
+        # order buys nothing there.
+        rough = sampled or self.kind == ROAD_EXTERNAL or self.controlled
+        method = "RK45" if rough else "DOP853"
         if rtol is None:
-            rtol = 1e-8 if sampled else 1e-10
+            rtol = 1e-8 if rough else 1e-10
         if sampled:
             profile = (load_profile(local_road_file(p["road_file"]))
                        if self.kind == ROAD_PROFILE else None)

@@ -125,13 +125,17 @@ class SuspensionProblem:
         :data:`~halftruck.model.realizations.OPTIMIZE_REALIZATIONS`. 1 on any other road.
     """
 
+    #: The suspension types this class poses (a subclass adds its own).
+    KINDS = SUSPENSIONS
+
     def __init__(self, suspension: str, road: str, s: float, *, bounds: dict | None = None,
                  base_params: dict | None = None, travel_limit: float = TRAVEL_LIMIT,
                  duration: float | None = None, road_friendly: bool = False,
                  realizations: int | None = None, length: float | None = None,
                  lead_in: float | None = None):
-        if suspension not in SUSPENSIONS:
-            raise ProblemError(f"suspension {suspension!r} unknown; allowed: linear, nonlinear")
+        if suspension not in self.KINDS:
+            raise ProblemError(f"suspension {suspension!r} unknown; allowed: "
+                               f"{', '.join(self.KINDS)}")
         try:
             spec = parse_road(road)
         except RoadSpecError as exc:

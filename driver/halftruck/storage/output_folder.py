@@ -35,6 +35,8 @@ RECORD_FILES = {
     "road-friendly": ("road_friendly.json",),
     "spectral": ("spectral.json",),
     "export": ("HOSTING.md",),
+    "cosim": (),  # newer than the owner record: its folders always carry one
+    "semiactive": (),
 }
 
 

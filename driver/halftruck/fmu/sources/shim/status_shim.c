@@ -1,6 +1,7 @@
 /*
- * FMI 2.0 shim for the HalfTruck FMU (linux64): status mapping, a Python for hosts without one,
- * a clean process exit, and every resource-URI form.
+ * FMI 2.0 shim for the HalfTruck, Road and Controller FMUs (linux64): status mapping, a Python
+ * for hosts without one, a clean process exit, every resource-URI form, and input and output
+ * derivatives.
  *
  * This library is the FMU's binaries/linux64/<modelIdentifier>.so. It loads pythonfmu's export
  * library (shipped beside it as INNER_LIBRARY) and forwards every FMI call, adding:
@@ -44,6 +45,13 @@
  *    the message text as a printf format. The inner instance is always created with logging
  *    on and with the shim's own logger, which forwards each message as "%s" to the host's
  *    logger when the host turned logging on; when it did not, warnings and errors go to stderr.
+ *
+ * 8. Derivatives. pythonfmu 0.7's fmi2SetRealInputDerivatives and fmi2GetRealOutputDerivatives
+ *    only return fmi2Error. The shim checks such a call (first order only, inputs the model
+ *    interpolates, outputs it differentiates, finite values, a mode that allows it) and hands
+ *    it to the slave as fmi2SetReal / fmi2GetReal of value reference + DERIVATIVE_VR_OFFSET,
+ *    which the slave reads as that variable's derivative. Only then does the model description
+ *    declare canInterpolateInputs / maxOutputDerivativeOrder.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -73,13 +81,21 @@
 #ifndef MODEL_GUID
 #define MODEL_GUID ""
 #endif
+#ifndef MODEL_IDENTIFIER
+#define MODEL_IDENTIFIER "HalfTruck"
+#endif
+#ifndef DERIVATIVE_VR_OFFSET
+#error "DERIVATIVE_VR_OFFSET must be defined (halftruck_phys.interfaces.DERIVATIVE_VR_OFFSET)"
+#endif
+/* Most value references one derivative call passes on (the slave's are a few dozen). */
+#define MAX_DERIVATIVE_REFS 256
 
 extern char** environ;
 
 #ifndef VARS_HEADER
 #error "VARS_HEADER must name the generated table of the model's variables"
 #endif
-#include VARS_HEADER /* VARS[] (type, settable, name by value reference) and N_VARS */
+#include VARS_HEADER /* VARS[] (type, settable, causality, derivative, name) and N_VARS */
 
 /* Where an instance is in the FMI 2.0 co-simulation state machine. */
 enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED };
@@ -156,10 +172,10 @@ static void emit(const fmi2CallbackFunctions* cb, int logging_on, const char* na
                  fmi2Status status, const char* category, const char* text)
 {
     if (logging_on && cb != NULL && cb->logger != NULL) {
-        cb->logger(cb->componentEnvironment, name ? name : "HalfTruck", status,
+        cb->logger(cb->componentEnvironment, name ? name : MODEL_IDENTIFIER, status,
                    category ? category : "logAll", "%s", text);
     } else if (status != fmi2OK) {
-        fprintf(stderr, "HalfTruck.fmu [%s] %s: %s\n", name ? name : "HalfTruck",
+        fprintf(stderr, MODEL_IDENTIFIER ".fmu [%s] %s: %s\n", name ? name : MODEL_IDENTIFIER,
                 status_label(status), text);
         fflush(stderr);
     }
@@ -858,7 +874,7 @@ static fmi2Status refuse(Shim* s, const char* fmt, ...)
 
 static fmi2Status unknown_instance(const char* function, const void* c)
 {
-    fprintf(stderr, "HalfTruck.fmu [?] ERROR: %s called with %s%p, which is no live instance "
+    fprintf(stderr, MODEL_IDENTIFIER ".fmu [?] ERROR: %s called with %s%p, which is no live instance "
             "of this FMU (never instantiated here, or already freed)\n", function,
             c == NULL ? "NULL " : "", c);
     fflush(stderr);
@@ -904,8 +920,8 @@ static fmi2Status check_refs(Shim* s, const char* function, const fmi2ValueRefer
         }
         if (to_set && !VARS[vr[i]].settable) {
             return refuse(s, "%s: %s (value reference %u) is %s and cannot be set; only "
-                          "parameters can", function, VARS[vr[i]].name, (unsigned)vr[i],
-                          VARS[vr[i]].causality);
+                          "parameters and inputs can", function, VARS[vr[i]].name,
+                          (unsigned)vr[i], VARS[vr[i]].causality);
         }
     }
     return fmi2OK;
@@ -943,12 +959,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     char err[8600];
     char resources[PATH_MAX];
     char uri[PATH_MAX + 16];
-    const char* name = instanceName ? instanceName : "HalfTruck";
+    const char* name = instanceName ? instanceName : MODEL_IDENTIFIER;
     Shim* s;
     fmi2Component inner;
     if (fmuType != fmi2CoSimulation) {
         shim_log(functions, loggingOn, name, fmi2Error,
-                 "HalfTruck.fmu supports co-simulation only (fmuType must be fmi2CoSimulation)");
+                 MODEL_IDENTIFIER ".fmu supports co-simulation only (fmuType must be fmi2CoSimulation)");
         return NULL;
     }
     if (MODEL_GUID[0] != '\0' && (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0)) {
@@ -1144,7 +1160,15 @@ fmi2Status fmi2Reset(fmi2Component c)
 static fmi2Status check_values_Real(Shim* s, const fmi2ValueReference vr[], size_t n,
                                     const fmi2Real v[])
 {
-    (void)s; (void)vr; (void)n; (void)v;
+    size_t i;
+    /* A parameter's range (finite numbers included) is the slave's to name; an input has
+       none but finiteness, and a NaN there would poison the state silently. */
+    for (i = 0; i < n; i++) {
+        if (strcmp(VARS[vr[i]].causality, "input") == 0 && !isfinite(v[i])) {
+            return refuse(s, "fmi2SetReal: %g for input %s is not a finite number", v[i],
+                          VARS[vr[i]].name);
+        }
+    }
     return fmi2OK;
 }
 
@@ -1324,20 +1348,78 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     return p_GetDirectionalDerivative(SHIM(c)->inner, vU, nU, vK, nK, dvK, dvU);
 }
 
+/* Check a derivative call's arguments: value references of `causality` variables whose first
+   derivative the model handles, order 1, room for the shifted references. */
+static fmi2Status check_derivative_refs(Shim* s, const char* function,
+                                        const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], const void* value,
+                                        const char* causality)
+{
+    size_t i;
+    if (s->mode == MODE_TERMINATED) {
+        return refuse(s, "%s is not allowed now: the instance is %s", function,
+                      mode_name(s->mode));
+    }
+    if (check_refs(s, function, vr, nvr, 'R', 0) != fmi2OK) return fmi2Error;
+    if (nvr > 0 && (order == NULL || value == NULL)) {
+        return refuse(s, "%s: order or value is NULL for nvr = %zu", function, nvr);
+    }
+    if (nvr > MAX_DERIVATIVE_REFS) {
+        return refuse(s, "%s: %zu value references in one call; at most %d", function, nvr,
+                      MAX_DERIVATIVE_REFS);
+    }
+    for (i = 0; i < nvr; i++) {
+        if (strcmp(VARS[vr[i]].causality, causality) != 0 || !VARS[vr[i]].derivative) {
+            return refuse(s, "%s: %s (value reference %u) is %s; this FMU gives derivatives "
+                          "of its %s%s only", function, VARS[vr[i]].name, (unsigned)vr[i],
+                          VARS[vr[i]].causality, causality,
+                          strcmp(causality, "input") == 0 ? " road inputs" : "s");
+        }
+        if (order[i] != 1) {
+            return refuse(s, "%s: order %d for %s; only order 1 is honoured", function,
+                          (int)order[i], VARS[vr[i]].name);
+        }
+    }
+    return fmi2OK;
+}
+
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[])
 {
+    fmi2ValueReference shifted[MAX_DERIVATIVE_REFS];
+    size_t i;
     GUARD(c);
-    return p_SetRealInputDerivatives(SHIM(c)->inner, vr, nvr, order, value);
+    if (check_derivative_refs(SHIM(c), __func__, vr, nvr, order, value, "input") != fmi2OK) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; i++) {
+        if (!isfinite(value[i])) {
+            return refuse(SHIM(c), "%s: %g for the derivative of %s is not a finite number",
+                          __func__, value[i], VARS[vr[i]].name);
+        }
+        shifted[i] = vr[i] + DERIVATIVE_VR_OFFSET;
+    }
+    if (nvr == 0) return fmi2OK;
+    return checked(SHIM(c), p_SetReal(SHIM(c)->inner, shifted, nvr, value));
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                         size_t nvr, const fmi2Integer order[],
                                         fmi2Real value[])
 {
+    fmi2ValueReference shifted[MAX_DERIVATIVE_REFS];
+    fmi2Status st;
+    size_t i;
     GUARD(c);
-    return p_GetRealOutputDerivatives(SHIM(c)->inner, vr, nvr, order, value);
+    if (check_derivative_refs(SHIM(c), __func__, vr, nvr, order, value, "output") != fmi2OK) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; i++) shifted[i] = vr[i] + DERIVATIVE_VR_OFFSET;
+    if (nvr == 0) return fmi2OK;
+    st = p_GetReal(SHIM(c)->inner, shifted, nvr, value);
+    if (st == fmi2Fatal) SHIM(c)->dead = 1;
+    return checked(SHIM(c), st);
 }
 
 /* Relative slack of a step's end past a defined stop time (rounding of t + h). */

@@ -1,8 +1,11 @@
-"""FMI 2.0 co-simulation slave of the half-truck model (pythonfmu).
+"""FMI 2.0 co-simulation slaves of the half truck, its road and its damper controller
+(pythonfmu).
 
-Thin by design: it declares the variables and forwards to the pure physics package, whose
-import name the build (``halftruck.fmu.build``) replaces with a content-hashed one (see
-``PHYSICS_PACKAGE``).
+Thin by design: one class, :class:`PhysicsSlave`, declares an FMU's variables from its table in
+:mod:`halftruck_phys.interfaces` and forwards to that FMU's model in the pure physics package,
+whose import name the build (``halftruck.fmu.build``) replaces with a content-hashed one (see
+``PHYSICS_PACKAGE``). ``HalfTruck``, ``Road`` and ``Controller`` are its three FMUs; each FMU
+ships this module and runs the one class its model identifier names.
 
 The slave never lets an exception escape into pythonfmu (which would turn it into fmi2Fatal and
 free this object). A failure is logged with its reason and recorded in ``error_code``; the
@@ -45,60 +48,67 @@ def _drop_repeated_path(resources):
         sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != resources]
 
 
-_PARAMETER, _OUTPUT, _ERROR_CODE = range(3)
+_PARAMETER, _OUTPUT, _ERROR_CODE, _INPUT = range(4)
+_ROLES = {"parameter": _PARAMETER, "output": _OUTPUT, "input": _INPUT}
 _KINDS = {"real": Real, "integer": Integer, "boolean": Boolean, "string": String}
-_table = None  # value reference -> (role, name, kind), built once per process
-_declared = None
+_CAUSALITY = {"parameter": Fmi2Causality.parameter, "output": Fmi2Causality.output,
+              "input": Fmi2Causality.input}
+_VARIABILITY = {"fixed": Fmi2Variability.fixed, "continuous": Fmi2Variability.continuous,
+                "discrete": Fmi2Variability.discrete}
+#: A value reference this far above a variable's is its first time derivative: the status
+#: shim hands fmi2SetRealInputDerivatives and fmi2GetRealOutputDerivatives to the slave as
+#: fmi2SetReal and fmi2GetReal of these (pythonfmu 0.7 has no path of its own for them).
+DERIVATIVE_VR_OFFSET = _phys.interfaces.DERIVATIVE_VR_OFFSET
+#: Per FMU (model identifier): value reference -> (role, name, kind), and the declared
+#: variables; built once per process.
+_tables: dict = {}
 
 
 def _unused(*_):
-    raise RuntimeError("HalfTruck reads its variables through its value-reference tables")
+    raise RuntimeError("the slave reads its variables through its value-reference tables")
 
 
-def _build_variables():
-    """The FMU's variables in declaration order (value reference = position)."""
-    global _table, _declared
+def _build_variables(model: str):
+    """The FMU ``model``'s variables in declaration order (value reference = position)."""
     table, variables = [], []
-    for spec in _phys.PARAMETERS:
-        unit = f" [{spec.unit}]" if spec.unit else ""
-        variables.append(_KINDS[spec.kind](
-            spec.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-            description=f"{spec.description}{unit}; allowed {spec.allowed()}",
-            getter=_unused, setter=_unused))
-        table.append((_PARAMETER, spec.name, spec.kind))
-    for name, (unit, text) in _phys.OUTPUTS.items():
-        variables.append(Real(
-            name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-            description=f"{text} [{unit}]", getter=_unused))
-        table.append((_OUTPUT, name, "real"))
+    for v in _phys.interface(model).variables:
+        variables.append(_KINDS[v.kind](
+            v.name, causality=_CAUSALITY[v.causality], variability=_VARIABILITY[v.variability],
+            description=v.description, getter=_unused,
+            setter=None if v.causality == "output" else _unused))
+        table.append((_ROLES[v.causality], v.name, v.kind))
     variables.append(Integer(
         "error_code", causality=Fmi2Causality.local, variability=Fmi2Variability.discrete,
-        description="0 ok; 1 invalid parameter; 2 failed step; 3 internal error; 4 the "
-                    "state diverged (the parameters make the model unstable); the reason is "
-                    "logged", getter=_unused, setter=None))
+        description="0 ok; 1 invalid parameter or input; 2 failed step; 3 internal error; 4 "
+                    "the state diverged (the parameters make the model unstable); the reason "
+                    "is logged", getter=_unused, setter=None))
     table.append((_ERROR_CODE, "error_code", "integer"))
     declared = OrderedDict()
     for vr, var in enumerate(variables):
         var.value_reference = vr
         declared[vr] = var
-    _table, _declared = table, declared
+    _tables[model] = (table, declared)
+    return _tables[model]
 
 
-def _variables():
-    if _declared is None:
-        _build_variables()
-    return _declared
+def _variables(model: str):
+    return (_tables.get(model) or _build_variables(model))[1]
 
 
-#: Value references a host read together -> their output names (() when one is no output).
+def _table(model: str):
+    return (_tables.get(model) or _build_variables(model))[0]
+
+
+#: (model, value references a host read together) -> their output names (() when one is no
+#: output).
 _output_reads: dict = {}
 
 
-def _output_names(vrs: tuple) -> tuple:
+def _output_names(table, vrs: tuple) -> tuple:
     """The output names of ``vrs``, or () when one of them is not a Real output."""
     names = []
     for vr in vrs:
-        entry = _table[vr] if isinstance(vr, int) and 0 <= vr < len(_table) else None
+        entry = table[vr] if isinstance(vr, int) and 0 <= vr < len(table) else None
         if entry is None or entry[0] != _OUTPUT:
             return ()
         names.append(entry[1])
@@ -107,10 +117,10 @@ def _output_names(vrs: tuple) -> tuple:
     return tuple(names)
 
 
-def _lookup(vr, kind):
+def _lookup(table, vr, kind):
     """(role, name) of value reference ``vr``; TypeError when it is not a ``kind`` variable."""
     try:
-        role, name, declared = _table[vr]
+        role, name, declared = table[vr]
     except (IndexError, TypeError):
         raise KeyError(f"no variable with valueReference={vr}") from None
     if declared != kind:
@@ -118,12 +128,12 @@ def _lookup(vr, kind):
     return role, name
 
 
-class HalfTruck(Fmi2Slave):
+class PhysicsSlave(Fmi2Slave):
+    """The slave of one FMU of :mod:`halftruck_phys.interfaces`: a subclass names it by
+    ``MODEL``, its model identifier (and class name)."""
+
+    MODEL = ""
     author = "halftruck project"
-    description = ("4-DOF half truck (bounce, pitch, two unsprung masses) with cubic nonlinear "
-                   "suspension springs, linear dampers and linear damped tyres, on a sine, bump, "
-                   "random, ISO 8608 or measured road; running road-damage, ISO 2631-1 "
-                   "weighted comfort, dynamic-load and fourth-power road-stress indices.")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
 
     def __init__(self, **kwargs):
@@ -137,7 +147,7 @@ class HalfTruck(Fmi2Slave):
         self.log_queue = []
         self.guid = _GUID
         self.author = self.license = self.version = self.copyright = None
-        self.modelName = self.__class__.__name__
+        self.modelName = self.MODEL
         self.description = self.default_experiment = None  # the class's are what the XML uses
         _drop_repeated_path(kwargs.get("resources"))
         if not _announced:
@@ -147,36 +157,63 @@ class HalfTruck(Fmi2Slave):
         # pythonfmu re-creates the slave at every fmi2Reset, so this constructor stays cheap:
         # the variables are declared once per process (_variables) and every value is read and
         # written through the value-reference tables below, not through per-instance closures.
-        self.model = _phys.HalfTruckModel()
+        self.model = getattr(_phys, _phys.interface(self.MODEL).model)()
         self.error_code = ERROR_OK
         self._start_time = 0.0
         self._stop_time = None
-        self.vars = _variables()
+        self.vars = _variables(self.MODEL)
+        self._vr_table = _table(self.MODEL)
 
     # -- variables: one table per process --------------------------------------------------------
     def _read(self, vr, kind):
-        role, name = _lookup(vr, kind)
+        if kind == "real" and isinstance(vr, int) and vr >= DERIVATIVE_VR_OFFSET:
+            return self._read_derivative(vr - DERIVATIVE_VR_OFFSET)
+        role, name = _lookup(self._vr_table, vr, kind)
         if role == _OUTPUT:
             # Zeros until initialization: real outputs here would JIT-compile the kernel at
             # fmi2Instantiate and at every fmi2Reset.
             return self.model.output(name) if self.model.initialized else 0.0
         if role == _PARAMETER:
             return self.model.params[name]
+        if role == _INPUT:
+            return self.model.inputs[name]
         return self.error_code
 
+    def _read_derivative(self, vr):
+        """An output's first time derivative (the shim's fmi2GetRealOutputDerivatives)."""
+        role, name = _lookup(self._vr_table, vr, "real")
+        if role != _OUTPUT:
+            raise TypeError(f"variable with valueReference={vr} ({name}) is no output")
+        if not self.model.initialized:
+            return 0.0
+        found = []
+        if self._guard(ERROR_STEP, lambda: found.append(self.model.output_derivative(name))):
+            return found[0]
+        return 0.0
+
     def _write(self, vr, kind, value):
-        role, name = _lookup(vr, kind)
-        if role != _PARAMETER:
+        if kind == "real" and isinstance(vr, int) and vr >= DERIVATIVE_VR_OFFSET:
+            role, name = _lookup(self._vr_table, vr - DERIVATIVE_VR_OFFSET, kind)
+            if role != _INPUT:
+                raise TypeError(f"variable with valueReference={vr - DERIVATIVE_VR_OFFSET} "
+                                f"({name}) is no input")
+            self._guard(ERROR_PARAMETER, self.model.set_input_derivative, name, value)
+            return
+        role, name = _lookup(self._vr_table, vr, kind)
+        if role == _PARAMETER:
+            self._guard(ERROR_PARAMETER, self.model.set, name, value)
+        elif role == _INPUT:
+            self._guard(ERROR_PARAMETER, self.model.set_input, name, value)
+        else:
             raise TypeError(f"variable with valueReference={vr} ({name}) cannot be set")
-        self._guard(ERROR_PARAMETER, self.model.set, name, value)
 
     def get_real(self, vrs):
         # A host reads the same outputs after every run (or every step): their names are
         # looked up once per list of value references.
-        key = tuple(vrs)
+        key = (self.MODEL, tuple(vrs))
         names = _output_reads.get(key)
         if names is None:
-            names = _output_reads.setdefault(key, _output_names(key))
+            names = _output_reads.setdefault(key, _output_names(self._vr_table, key[1]))
         if names and self.model.initialized:
             return [float(v) for v in self.model.output_values(names)]
         return [float(self._read(vr, "real")) for vr in vrs]
@@ -267,3 +304,15 @@ class HalfTruck(Fmi2Slave):
             self._start_time = state["start_time"]
             self._stop_time = state["stop_time"]
         self._guard(ERROR_INTERNAL, restore)
+
+
+def _slave(model: str):
+    """The slave class of FMU ``model``, named after it (pythonfmu finds it by its class)."""
+    return type(model, (PhysicsSlave,), {
+        "MODEL": model, "description": _phys.interface(model).description,
+        "__module__": __name__, "__qualname__": model})
+
+
+HalfTruck = _slave("HalfTruck")
+Road = _slave("Road")
+Controller = _slave("Controller")
