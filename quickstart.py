@@ -79,7 +79,7 @@ def main(argv: list[str]) -> int:
     if argv:
         raise SystemExit(f"unknown command {argv[0]!r}; use no argument or 'test'")
     # Unchanged sources keep the FMU (and its SHA-256): re-running resumes the sweep.
-    run(str(PY), "build_fmu.py", "--if-changed")
+    run(str(PY), "build_fmu.py", "--if-changed", "--component", "all")
     run(str(PY), "-m", "halftruck", "validate", "--out", "results/validation")
     keep_sweep_of_another_fmu(ROOT / "results" / "sweep", ROOT / "models" / "HalfTruck.fmu")
     run(str(PY), "-m", "halftruck", "sweep", "--out", "results/sweep")

@@ -293,3 +293,37 @@ def test_inputs_have_start_values_the_model_starts_from():
     m = HalfTruckModel()
     assert m.inputs == {name: spec[2] for name, spec in INPUTS.items()}
     assert np.all(np.asarray(m._held) == 0.0)
+
+
+def test_the_paired_change_of_a_pooled_figure_and_its_interval():
+    from halftruck.studies.semiactive import paired_change, verdict
+
+    # Semi-active exactly 0.8 of passive on every road: the change is -20 % with no spread.
+    b = [0.05, 0.06, 0.055, 0.07]
+    exact = paired_change([0.8 * v for v in b], b, "rms")
+    assert exact["change"] == pytest.approx(-0.2) and exact["ci95"] == pytest.approx([-0.2, -0.2])
+    assert verdict(exact) == "agrees"
+    # r.m.s. pooling: the ratio of the pooled mean squares, mapped back by the square root.
+    a = [0.04, 0.05, 0.05, 0.06]
+    got = paired_change(a, b, "rms")["change"]
+    assert got == pytest.approx(math.sqrt(sum(x * x for x in a) / sum(y * y for y in b)) - 1)
+    assert verdict({"change": -0.05, "ci95": [-0.07, -0.03]}) == "a smaller reduction"
+    assert verdict({"change": 0.0, "ci95": [-0.02, 0.02]}) == "no significant change"
+    assert verdict({"change": 0.1, "ci95": [0.05, 0.15]}) == "an increase, not a reduction"
+
+
+def test_the_semiactive_problem_keeps_the_springs_and_varies_only_the_gains():
+    from halftruck.optim.semiactive_problem import GAINS, SemiActiveProblem
+
+    springs = {"k1": 3e5, "k2": 0.0, "k3": 2.6e5, "k4": 0.0, "c_sf": 6e4, "c_sr": 4.6e4}
+    problem = SemiActiveProblem(springs, (5e3, 6e4), "iso:C", 0.15,
+                                base_params={"gravity": True, "V": 80 / 3.6})
+    assert problem.names == GAINS
+    p = problem.to_params([1e3, 2e3, 3e3, 4e3])
+    assert p["damping"] == 2 and p["c_min"] == 5e3 and p["c_max"] == 6e4
+    assert p["k1"] == 3e5 and p["G_gnd_r"] == 4e3
+    d_f, d_r = problem.static_deflections([0, 0, 0, 0])
+    assert d_f == pytest.approx(problem.loads[0] / 3e5)
+    again = SemiActiveProblem.from_description(problem.describe())
+    assert again.describe() == problem.describe()
+    assert problem.record_plan is not None and problem.record_plan.lead_in_m > 0

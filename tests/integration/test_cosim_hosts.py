@@ -161,3 +161,50 @@ def test_cosim_command_writes_outputs_and_indices(bump_ssp, tmp_path, shim):
     assert header[:3] == ["time", "y_s", "theta"] and "road_damage" in header
     assert len((out / "outputs.csv").read_text().splitlines()) == 2502  # header, 0..5 s by 2 ms
     assert "largest coupling error" in proc.stdout
+
+
+def test_validation_runs_the_ssp_case_and_the_ground_hook_case(fmu_path, tmp_path, cache_dir,
+                                                               monkeypatch, shim):
+    from halftruck.cli import main
+
+    monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
+    out = tmp_path / "val"
+    assert main(["validate", "--fmu", str(fmu_path), "--out", str(out), "--case",
+                 "cosim_ssp_bump", "--case", "preloaded_ground_hook_bump"]) == 0
+    metrics = {c["name"]: c for c in json.loads((out / "metrics.json").read_text())["cases"]}
+    for name in ("cosim_ssp_bump", "preloaded_ground_hook_bump"):
+        case = metrics[name]
+        assert case["passed"], case["failures"]
+        # The co-simulation against the reference on the road it passed, the coefficient law
+        # against the force law: both far inside the tolerances.
+        assert case["max_abs_error"] < 1e-5 * case["peak"], name
+        assert abs(case["index_rel_diff"]["road_damage"]) < 2e-4, name
+    assert "cosim_ssp_bump" in (out / "report.md").read_text()
+
+
+def test_semiactive_compares_on_common_roads_and_reports_its_numbers(fmu_path, tmp_path,
+                                                                     cache_dir, monkeypatch):
+    from halftruck.cli import main
+    from halftruck.reports.semiactive import _change
+
+    monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
+    out = tmp_path / "sa"
+    assert main(["semiactive", "--fmu", str(fmu_path), "--out", str(out), "--population", "4",
+                 "--generations", "1", "--realizations", "4", "--speeds", "80",
+                 "--workers", "2"]) == 0
+    data = json.loads((out / "semiactive.json").read_text())
+    row = data["speeds"][0]
+    passive, semi = row["figures"]["passive"], row["figures"]["semiactive"]
+    assert passive["dlc_f"]["realizations"] == 4 == semi["dlc_f"]["realizations"]
+    for name in ("dlc_f", "dlc_r", "road_stress_f", "ride_rms_w", "travel_rms_r", "road_damage"):
+        c = row["change"][name]
+        assert c["ci95"][0] <= c["change"] <= c["ci95"][1], name
+        # The paired change is the change of the pooled figures (their ratio).
+        assert c["change"] == pytest.approx(semi[name]["mean"] / passive[name]["mean"] - 1,
+                                            rel=1e-9, abs=1e-12), name
+    limits = data["semiactive"]["limits"]
+    assert limits == [5000.0, 60000.0]
+    assert row["exact_passive"]["dlc_f"]["exact"] > 0
+    report = (out / "report.md").read_text()
+    assert _change(row["change"]["dlc_f"]) in report  # the report's numbers are the record's
+    assert "Valasek" in report and data["published"]["80 km/h dlc_f"] in report

@@ -260,21 +260,35 @@ def test_every_failure_in_hosting_md_is_what_the_fmu_says(master, unzip, md, tmp
         assert failure.message in proc.stderr, (failure.situation, proc.stderr)
 
 
-def test_export_writes_the_fmu_hosting_notes_and_the_check(tmp_path, shim):
-    from halftruck.cli import main
+def test_export_writes_the_fmu_hosting_notes_the_check_and_the_ssp(tmp_path, shim, capsys):
+    import zipfile
 
+    from halftruck.cli import main
+    from halftruck.cosim.ssp import validate
+
+    pytest.importorskip("libcosimpy")
     if hc.compile_master(tmp_path)[0] is None:
         pytest.skip("no C compiler: export refuses an FMU without its shim")
     out = tmp_path / "export"
-    assert main(["export", "--out", str(out)]) == 0
+    assert main(["export", "--out", str(out), "--ssp", "--controller",
+                 "G_gnd_f=5000,G_gnd_r=5000"]) == 0
     text = (out / "HOSTING.md").read_text()
     assert "HALFTRUCK_PYTHON" in text and "C host, clean environment" in text
-    # the shipped check runs standalone, with nothing but the standard library
-    proc = subprocess.run([sys.executable, "-I", "-S", str(out / "check_host.py"),
-                           str(out / "HalfTruck.fmu")], capture_output=True, text=True,
-                          cwd=out)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stdout.count("OK ") == 3
+    printed = capsys.readouterr().out
+    assert "SSP 1.0 schema ok" in printed
+    for host in ("python", "c", "libcosim"):  # each host ran the three-FMU system
+        assert f"  {host:9s} ok: road damage" in printed, printed
+    assert validate(out / "HalfTruck.ssp") == []
+    with zipfile.ZipFile(out / "HalfTruck.ssp") as z:
+        assert {"resources/HalfTruck.fmu", "resources/Road.fmu", "resources/Controller.fmu",
+                "resources/Controller.ssv"} <= set(z.namelist())
+        (tmp_path / "Road.fmu").write_bytes(z.read("resources/Road.fmu"))
+    # the shipped check runs standalone, with nothing but the standard library, on every FMU
+    for fmu in (out / "HalfTruck.fmu", tmp_path / "Road.fmu"):
+        proc = subprocess.run([sys.executable, "-I", "-S", str(out / "check_host.py"),
+                               str(fmu)], capture_output=True, text=True, cwd=out)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert proc.stdout.count("OK ") == 3
 
 
 def test_no_invalid_memory_access_at_exit_under_valgrind(master, unzip, md):

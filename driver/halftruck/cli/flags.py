@@ -70,8 +70,10 @@ def add_settings_flags(group, settings_class, choices: dict) -> None:
             group.add_argument(flag, dest=f.name, choices=choices[f.name], default=default,
                                help=f"{help_text} (default {default})")
             continue
-        kind = int if f.type.startswith("int") else finite(flag)
-        shown = "" if default is None else f" (default {default:g})"
+        kind = (int if f.type.startswith("int") else str if f.type == "str"
+                else finite(flag))
+        shown = ("" if default is None else f" (default {default})" if isinstance(default, str)
+                 else f" (default {default:g})")
         group.add_argument(flag, dest=f.name, type=kind, default=default,
                            help=help_text + shown)
 
@@ -164,7 +166,7 @@ def add_record(group, length: bool = True) -> None:
     if length:
         group.add_argument("--length", type=positive("--length"), metavar="M",
                            help="analysed record after the lead-in [m] (default on an ISO road: "
-                                "long enough that the pooled DLC's standard error is 2 %%; "
+                                "long enough that the pooled DLC's standard error is 2.5 %%; "
                                 "2000 on the study's random road)")
 
 

@@ -59,12 +59,14 @@ def register(sub) -> None:
                     "(fmi2SetRealInputDerivatives, order 1)")
     co.set_defaults(run=cmd_cosim)
 
-    c = sub.add_parser("check-host", help="does the FMU run in a C host and a bare Python here?",
-                       description="Run a 10-s simulation of FMU in a C FMI master (compiled "
-                       "with cc; in this environment and in a clean one) and in a Python host "
-                       "without packages; print each result. Exit status 1 when one fails.")
-    c.add_argument("fmu", type=Path, nargs="?", default=DEFAULT_FMU, metavar="FMU",
-                   help=f"the .fmu file (default {DEFAULT_FMU})")
+    c = sub.add_parser("check-host", help="do the FMUs run in a C host and a bare Python here?",
+                       description="Run a 10-s simulation of each FMU in a C FMI master "
+                       "(compiled with cc; in this environment and in a clean one) and in a "
+                       "Python host without packages; print each result. Exit status 1 when "
+                       "one fails.")
+    c.add_argument("fmu", type=Path, nargs="*", metavar="FMU",
+                   help=f"the .fmu files (default {DEFAULT_FMU} and the Road.fmu and "
+                   f"Controller.fmu beside it, those that are there)")
     c.set_defaults(run=cmd_check_host)
 
 
@@ -158,7 +160,16 @@ def cmd_cosim(args) -> int:
 def cmd_check_host(args) -> int:
     from halftruck.fmu import host_check
 
-    require_fmu(args.fmu)
-    results = host_check.check_host(args.fmu)
-    print(host_check.format_report(results))
-    return 0 if host_check.all_passed(results) else 1
+    from halftruck.fmu.build import COMPONENTS, component_path
+
+    fmus = args.fmu or [p for p in (component_path(DEFAULT_FMU, c) for c in COMPONENTS)
+                        if p == DEFAULT_FMU or p.is_file()]
+    for fmu in fmus:
+        require_fmu(fmu)
+    ok = True
+    for fmu in fmus:
+        results = host_check.check_host(fmu)
+        print(f"{fmu}:")
+        print(host_check.format_report(results))
+        ok = ok and host_check.all_passed(results)
+    return 0 if ok else 1

@@ -1,4 +1,5 @@
-"""Studies of one design: ``road-friendly``, ``speeds``, ``sensitivity``."""
+"""Studies of one design: ``road-friendly``, ``speeds``, ``sensitivity``, and ``semiactive``
+(the controlled truck against the best passive one)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,30 @@ from halftruck.model.road_spec import ROAD_SPEC_HELP
 
 def register(sub, design) -> None:
     from halftruck.optim.objectives import OBJECTIVES
+    from halftruck.studies.semiactive import SemiActiveSettings
+
+    sa = sub.add_parser("semiactive", help="semi-active dampers (optimised sky-hook/ground-hook "
+                        "gains) against the best passive design of the same static deflection",
+                        description="Find the best linear passive design of static deflection "
+                        "limit --s on the ISO road at --design-speed (the exact stationary "
+                        "optimum), give its springs semi-active dampers within the passive "
+                        "problem's damper bounds, optimise the four gains of the hybrid law "
+                        "with the GA, and judge both trucks on the same fresh ISO realisations "
+                        "at every --speeds: road stress, DLC, weighted acceleration, suspension "
+                        "travel, lift-off and road damage with 95 % intervals, and the change "
+                        "with its paired interval, held against the published ~20 % lower "
+                        "tyre force (Valasek et al. 1997). Writes DIR/semiactive.json, "
+                        "DIR/report.md and the GA's run in DIR/ga (resumable).")
+    sg = sa.add_argument_group("study")
+    flags.add_settings_flags(sg, SemiActiveSettings, {})
+    bg = sa.add_argument_group("the truck (parameters over the FMU's defaults)")
+    flags.add_params(bg)
+    flags.add_mode(bg)
+    flags.add_executor(bg)
+    flags.add_out(sa)
+    sa.set_defaults(run=cmd_semiactive,
+                    interrupted="the GA's checkpoint in DIR/ga is kept: run it again to resume")
+
     from halftruck.records.sensitivity import (DEFAULT_OUTPUTS, METHODS,
                                                SENSITIVITY_REALIZATIONS)
 
@@ -165,4 +190,25 @@ def cmd_sensitivity(args) -> int:
     for out in outputs:
         print(f"{out}: {' > '.join(result.ranking[out])}")
     print(f"-> {args.out / 'report.md'}")
+    return 0
+
+
+def cmd_semiactive(args) -> int:
+    from halftruck.cli.inputs import explicit_params, in_mode
+    from halftruck.reports.semiactive import summary_text, write_semiactive
+    from halftruck.storage.output_folder import OutputFolder
+    from halftruck.studies.semiactive import SemiActiveSettings, semiactive
+
+    settings = flags.settings_from(args, SemiActiveSettings)
+    explicit = explicit_params(args)
+    base = in_mode(args.mode, explicit, explicit)
+    flags.check_workers(args.workers)
+    model_id(args.fmu)
+    folder = OutputFolder(args.out, "semiactive")
+    folder.check()
+    with folder:
+        with simulations(args) as executor:
+            result = semiactive(executor, settings, base, out_dir=args.out, log=log)
+        write_semiactive(args.out, result)
+    print(summary_text(result, args.out))
     return 0

@@ -17,7 +17,9 @@ At every communication point ``t`` (step ``h``):
 
 Parameters are set in initialization mode from the system's values (the SSD's bindings: not
 fmpy's ``simulate_ssp``, which ignores them), connected inputs get their sources' values
-before the first step, and the truck's outputs are recorded at every communication point.
+before the first step, and the truck's outputs are recorded at every communication point once
+its inputs there are set (so a recorded road row is the one the truck holds over the next
+step).
 """
 
 from __future__ import annotations
@@ -246,25 +248,23 @@ def run_system(system: System, fmus: dict, settings: CosimSettings,
         times = []
         for name in order:  # connected inputs start from their sources' start values
             links[name].transfer()
-        for k in range(n_steps):
+        for k in range(n_steps + 1):
             t = k * settings.step
-            if k % every == 0:
+            if k:  # the communication point's exchange (Gauss-Seidel: the truck's inputs)
+                if settings.method == "jacobi":
+                    _jacobi_exchange(links, order)
+                else:
+                    links[order[0]].transfer()
+            if k % every == 0 or k == n_steps:
                 truck.call("fmi2GetReal", rec_refs, len(names), rec_buf)
                 rows.append(list(rec_buf))
                 times.append(t)
-            if settings.method == "jacobi":
-                if k:
-                    _jacobi_exchange(links, order)
-                for name in order:
-                    elements[name].call("fmi2DoStep", t, settings.step, 1)
-            else:
-                for name in order:
-                    if k:
-                        links[name].transfer()
-                    elements[name].call("fmi2DoStep", t, settings.step, 1)
-        truck.call("fmi2GetReal", rec_refs, len(names), rec_buf)
-        rows.append(list(rec_buf))
-        times.append(n_steps * settings.step)
+            if k == n_steps:
+                break
+            for i, name in enumerate(order):
+                if settings.method == "gauss-seidel" and i and k:
+                    links[name].transfer()
+                elements[name].call("fmi2DoStep", t, settings.step, 1)
         index_refs = (fmi2ValueReference * len(INDEX_NAMES))(*[truck.vr(n) for n in INDEX_NAMES])
         index_buf = (fmi2Real * len(INDEX_NAMES))()
         truck.call("fmi2GetReal", index_refs, len(INDEX_NAMES), index_buf)

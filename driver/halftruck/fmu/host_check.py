@@ -36,8 +36,21 @@ from xml.etree import ElementTree as ET
 HERE = Path(__file__).resolve().parent
 MASTER_SOURCE = HERE / "fmi2_master.c"
 CLEAN_PATH = "/usr/bin:/bin"
-#: Indices compared between hosts (all outputs of the FMU).
-CHECKED_OUTPUTS = ("road_damage", "ride_rms", "y_s", "max_defl_f")
+#: Outputs compared between hosts, per model identifier (the truck's indices; the road's
+#: signals; the controller's coefficients), read at the end of the run on default parameters.
+CHECKED = {"HalfTruck": ("road_damage", "ride_rms", "y_s", "max_defl_f"),
+           "Road": ("y_rf", "v_rf", "y_rr", "v_rr"),
+           "Controller": ("c_sf", "c_sr")}
+CHECKED_OUTPUTS = CHECKED["HalfTruck"]
+
+
+def checked_outputs(md: dict) -> tuple:
+    """The outputs a host check reads of the FMU ``md`` describes (its first output when it is
+    none of this project's)."""
+    found = CHECKED.get(md["model_identifier"])
+    if found is None:
+        found = tuple(n for n, (kind, _) in md["variables"].items() if kind == "Real")[:1]
+    return found
 
 
 def read_description(unzip_dir: Path) -> dict:
@@ -86,8 +99,10 @@ def compile_master(out_dir: Path) -> tuple[Path | None, str]:
 
 
 def master_commands(md: dict, params: dict | None = None, stop_time: float = 10.0,
-                    step: float = 1e-3, outputs=CHECKED_OUTPUTS, logging: bool = True) -> list:
-    """fmi2_master commands for one run: instantiate, set ``params``, step, read ``outputs``."""
+                    step: float = 1e-3, outputs=None, logging: bool = True) -> list:
+    """fmi2_master commands for one run: instantiate, set ``params``, step, read ``outputs``
+    (default :func:`checked_outputs`)."""
+    outputs = checked_outputs(md) if outputs is None else outputs
     cmds = ["inst", "0", "1" if logging else "0", "init", "0", repr(stop_time)]
     for name, value in (params or {}).items():
         kind, vr = md["variables"][name]
@@ -140,13 +155,14 @@ class _Callbacks(ctypes.Structure):
 
 
 def run_python_host(unzip_dir: Path, params: dict | None = None, stop_time: float = 10.0,
-                    step: float = 1e-3, outputs=CHECKED_OUTPUTS) -> dict:
+                    step: float = 1e-3, outputs=None) -> dict:
     """Run the FMU's binary through ctypes in this interpreter; return values and timing.
 
     The FMI logger is variadic; this FMU's binary always calls it with the format ``"%s"``
     and the text as the one extra argument, which on x86-64 arrives like a sixth argument.
     """
     md = read_description(unzip_dir)
+    outputs = checked_outputs(md) if outputs is None else outputs
     lib = ctypes.CDLL(str(binary_path(unzip_dir, md)))
     messages = []
 
@@ -162,7 +178,7 @@ def run_python_host(unzip_dir: Path, params: dict | None = None, stop_time: floa
     lib.fmi2Instantiate.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
                                     ctypes.c_char_p, ctypes.POINTER(_Callbacks), ctypes.c_int,
                                     ctypes.c_int]
-    c = lib.fmi2Instantiate(b"truck", 1, md["guid"].encode(),
+    c = lib.fmi2Instantiate(md["model_identifier"].encode(), 1, md["guid"].encode(),
                             resource_uri(unzip_dir).encode(), ctypes.byref(callbacks), 0, 1)
     if not c:
         return {"ok": False, "messages": messages, "values": None, "seconds": None}
@@ -228,7 +244,7 @@ def check_host(fmu: Path, *, stop_time: float = 10.0, python: str | None = None)
                 detail = (f"no reason given (exit status {proc.returncode}; last output: "
                           f"{(proc.stdout.strip().splitlines() or ['none'])[-1][:200]})")
             results.append({"host": label, "ok": bool(ok), "exit_status": proc.returncode,
-                            "seconds": out["seconds"],
+                            "seconds": out["seconds"], "outputs": checked_outputs(md),
                             "values": out["values"][0] if out["values"] else None,
                             "backend": _backend(out["log"]), "detail": detail})
         py = python or shutil.which("python3") or sys.executable
@@ -237,6 +253,7 @@ def check_host(fmu: Path, *, stop_time: float = 10.0, python: str | None = None)
                               capture_output=True, text=True)
         row = {"host": f"Python host without packages ({py} -I -S, ctypes)",
                "exit_status": proc.returncode, "ok": False, "seconds": None, "values": None,
+               "outputs": checked_outputs(md),
                "backend": None, "detail": "; ".join(proc.stderr.strip().splitlines()[-3:])}
         for line in proc.stdout.splitlines():
             if line.startswith("result "):
@@ -278,7 +295,10 @@ def format_report(results: list[dict]) -> str:
             text += f", physics backend {r['backend']}"
         if r.get("values") and reference:
             same = max(abs(a - b) / max(abs(b), 1e-300) for a, b in zip(r["values"], reference))
-            text += f", road damage {r['values'][0]:.12g} N^4 (max relative difference to the " \
+            name = (r.get("outputs") or CHECKED_OUTPUTS)[0]
+            label = "road damage" if name == "road_damage" else name
+            unit = " N^4" if name == "road_damage" else ""
+            text += f", {label} {r['values'][0]:.12g}{unit} (max relative difference to the " \
                     f"first host {same:.1e})"
         if r.get("exit_status") not in (None, 0):
             text += f", exit status {r['exit_status']}"
@@ -289,8 +309,9 @@ def format_report(results: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="Check that HalfTruck.fmu runs in a C host and "
-                                     "in a Python host without packages on this machine.")
+    parser = argparse.ArgumentParser(description="Check that an FMU of this project (HalfTruck, "
+                                     "Road, Controller) runs in a C host and in a Python host "
+                                     "without packages on this machine.")
     parser.add_argument("fmu", type=Path, nargs="?", help="the .fmu file")
     parser.add_argument("--stop-time", type=float, default=10.0, help="simulated time [s]")
     parser.add_argument("--python-host", type=Path, metavar="UNZIP_DIR",

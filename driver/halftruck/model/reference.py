@@ -110,6 +110,24 @@ def _wk_state_space(par: dict):
     return a, b, c, d
 
 
+class HeldRoad:
+    """A road held constant between communication points: what a co-simulation host without
+    input derivatives passes. ``rows[k]`` (y_rf, y_rf', y_rr, y_rr') holds on ``[times[k],
+    times[k + 1])``; :meth:`ReferenceModel.simulate` integrates each such piece apart, with
+    the piece's own row at both of its ends."""
+
+    def __init__(self, times, rows):
+        self.times = np.asarray(times, dtype=float)
+        self.rows = np.asarray(rows, dtype=float).reshape(-1, 4)
+        if len(self.times) != len(self.rows) or len(self.times) < 2:
+            raise ValueError("a held road needs one row per communication point, at least 2")
+        self.breakpoints = tuple(self.times[1:-1])
+
+    def __call__(self, t) -> np.ndarray:
+        k = np.searchsorted(self.times, np.atleast_1d(t), side="right") - 1
+        return self.rows[np.clip(k, 0, len(self.rows) - 1)]
+
+
 class ReferenceModel:
     """Matrix-form half truck for ``solve_ivp``.
 
@@ -157,6 +175,7 @@ class ReferenceModel:
         if (self.kind == ROAD_EXTERNAL) != (road_input is not None):
             raise ValueError("road = 6 (external) and road_input come together")
         self.road_input = road_input
+        self._piece_row = None
         self._rp = road_param_vector(p)
         self._samples = np.zeros(4)  # a sampled road's samples, drawn per run in simulate()
         self.q_eq = self.static_equilibrium() if self.gravity else np.zeros(4)
@@ -210,6 +229,8 @@ class ReferenceModel:
 
     def road(self, t) -> np.ndarray:
         """(n, 4) road inputs y_rf, y_rf', y_rr, y_rr' at times ``t``."""
+        if self._piece_row is not None:  # a held road's piece being integrated
+            return np.tile(self._piece_row, (np.size(t), 1))
         if self.road_input is not None:
             return np.reshape(np.asarray(self.road_input(np.atleast_1d(t)), dtype=float),
                               (-1, 4))
@@ -308,8 +329,11 @@ class ReferenceModel:
         on_road = np.ones((t_all.size, 2), dtype=bool)
         self.contact_changes = []  # (time [s], wheel 0 front / 1 rear, on the road after)
         contact = [True, True]
+        held = isinstance(self.road_input, HeldRoad)
         for a, b in zip(edges[:-1], edges[1:]):
             t0 = a
+            if held:
+                self._piece_row = self.road_input(a)[0]
             while True:
                 events = self._contact_events(contact) if self.gravity else None
                 sol = solve_ivp(self.rhs, (t0, b), x, method=method, rtol=rtol, atol=atol,
@@ -327,6 +351,7 @@ class ReferenceModel:
                 contact[wheel] = not contact[wheel]
                 self.contact_changes.append((t1, wheel, contact[wheel]))
                 t0 = t1
+        self._piece_row = None
         signals = self._signals(t_all, states, on_road)
         dense = np.isin(t_all, t_dense)
         out = np.isin(t_all, t_out)

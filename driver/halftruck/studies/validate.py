@@ -23,7 +23,7 @@ from halftruck.fmu.runner import FmuRunner
 from halftruck.model.profiles import example_profile_path
 from halftruck.model.realizations import realizations, summarize, t_quantile
 from halftruck.model.record_plan import plan_record
-from halftruck.model.reference import simulate_reference
+from halftruck.model.reference import HeldRoad, ReferenceModel, simulate_reference
 from halftruck.model.spectral import output_psd, spectral_figures
 from halftruck.records.simulation import CaseMetrics, SimulationRun
 from halftruck.records.validation import (COMMUNICATION_STEP, DISPLACEMENT_TOL, EXCESS_INDICES,
@@ -39,6 +39,16 @@ class ValidationCase:
     description: str
     params: dict
     duration: float
+
+
+@dataclass
+class CosimCase(ValidationCase):
+    """The truck co-simulated with its road FMU from an SSP file (the road FMU and the
+    controller FMU beside HalfTruck.fmu, :func:`~halftruck.fmu.build.component_path`), against
+    the reference on the road that co-simulation passed; ``params`` are the truck's with its
+    road, which becomes the road FMU's."""
+
+    host: str = "python"
 
 
 CASES: tuple[ValidationCase, ...] = (
@@ -73,11 +83,25 @@ CASES: tuple[ValidationCase, ...] = (
                    "gravity on, 20 s: both tyres leave the road (unilateral contact)",
                    {**TABLE4_NONLINEAR, "road": 4, "iso_class": 5, "road_seed": 7, "V": 25.0,
                     "gravity": True}, 20.0),
+    ValidationCase("preloaded_ground_hook_bump",
+                   "semi-active dampers (damping = 2: ground-hook G_gnd = 5000 N s/m per axle, "
+                   "sky-hook 1000 N s/m, coefficients in [300, 10000] N s/m) on the Table 4 "
+                   "springs, gravity on, bump road, 5 s: the FMU's coefficient law against the "
+                   "reference's own force law",
+                   {**TABLE4_NONLINEAR, "road": 2, "gravity": True, "damping": 2,
+                    "G_gnd_f": 5000.0, "G_gnd_r": 5000.0, "G_sky_f": 1000.0, "G_sky_r": 1000.0,
+                    "c_min": 300.0, "c_max": 10000.0}, 5.0),
     ValidationCase("linear_measured_profile",
                    "linear suspension (Table 3, tyre damping 700 N s/m), the shipped example "
                    "profile (ISO class B with a 25-mm joint at 300 m), 72 km/h, 10 s",
                    {**TABLE3_LINEAR, "c_tf": 700.0, "c_tr": 700.0, "road": 5,
                     "road_file": str(example_profile_path()), "V": 20.0}, 10.0),
+    CosimCase("cosim_ssp_bump",
+              "HalfTruck.ssp: the truck (Table 4, gravity on, road = 6) driven by Road.fmu's "
+              "bump, 5 s, in the project's Python master (Gauss-Seidel, 1 ms, held inputs), "
+              "against the reference driven through its own external-road path by the road "
+              "the co-simulation passed (each 1-ms step's held elevations and velocities)",
+              {**TABLE4_NONLINEAR, "road": 2, "gravity": True}, 5.0),
 )
 
 
@@ -233,6 +257,37 @@ def welch_psd(series: np.ndarray, interval: float) -> tuple[np.ndarray, np.ndarr
     return welch(series, fs=1.0 / interval, nperseg=min(PSD_SEGMENT, len(series)))
 
 
+def cosimulated(case: CosimCase, fmu_path: Path) -> tuple[SimulationRun, SimulationRun]:
+    """``case`` written as an SSP file with the FMUs beside ``fmu_path`` and run in its host,
+    and the reference on the road the co-simulation passed to the truck."""
+    import tempfile
+
+    from halftruck.cosim import hosts
+    from halftruck.cosim.master import CosimSettings
+    from halftruck.cosim.ssp import write_ssp
+    from halftruck.cosim.system import TRUCK, truck_system
+    from halftruck.fmu.build import component_path
+
+    system = truck_system(case.params)
+    fmus = {name: component_path(fmu_path, name) for name in system.elements}
+    missing = [str(p) for p in fmus.values() if not p.is_file()]
+    if missing:
+        raise UsageError(f"validation case {case.name} needs {', '.join(missing)} beside "
+                         f"{fmu_path.name}: halftruck build-fmu --out {fmu_path} --component all")
+    settings = CosimSettings(stop=case.duration, step=COMMUNICATION_STEP, method="gauss-seidel")
+    with tempfile.TemporaryDirectory(prefix="halftruck_validate_") as tmp:
+        ssp = write_ssp(system, fmus, Path(tmp) / "HalfTruck.ssp", case.duration)
+        result = hosts.run_ssp_in_host(case.host, ssp, settings,
+                                       record=("y_s", "y_rf", "v_rf", "y_rr", "v_rr"))
+    t, out = result.time, result.outputs
+    road = HeldRoad(t, np.column_stack([out["y_rf"], out["v_rf"], out["y_rr"], out["v_rr"]]))
+    params = {**system.parameters[TRUCK]}
+    cosim = SimulationRun(params=params, time=t, series={"y_s": out["y_s"]},
+                          indices=dict(result.indices), source=f"cosim ({result.host})")
+    ref = ReferenceModel(params, road_input=road).simulate(case.duration, t)
+    return cosim, ref
+
+
 def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, log=print,
              spectral_cases=SPECTRAL_CASES, pooled_cases=POOLED_CASES) -> ValidationResult:
     """Run every case on the FMU and the reference and compare them; return the record (its
@@ -242,8 +297,11 @@ def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, lo
     results, spectral, pooled = [], [], []
     try:
         for case in cases:
-            fmu = runner.run(case.params, case.duration, output_interval=COMMUNICATION_STEP)
-            ref = simulate_reference(fmu.params, case.duration, fmu.time)
+            if isinstance(case, CosimCase):
+                fmu, ref = cosimulated(case, Path(fmu_path))
+            else:
+                fmu = runner.run(case.params, case.duration, output_interval=COMMUNICATION_STEP)
+                ref = simulate_reference(fmu.params, case.duration, fmu.time)
             metrics = compare(case, fmu, ref)
             results.append((case, metrics, fmu, ref))
             log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} "
