@@ -327,3 +327,22 @@ def test_the_semiactive_problem_keeps_the_springs_and_varies_only_the_gains():
     again = SemiActiveProblem.from_description(problem.describe())
     assert again.describe() == problem.describe()
     assert problem.record_plan is not None and problem.record_plan.lead_in_m > 0
+
+
+def test_the_road_component_reads_a_measured_profile_as_the_truck_does():
+    from halftruck.model.profiles import example_profile_path
+
+    params = {"road": 5, "road_file": str(example_profile_path()), "V": 20.0}
+    r = RoadModel()
+    r.update(params)
+    r.initialize(0.0, 10.0)
+    truck = _truck(params, road=5, stop=10.0)
+    for t in (1.0, 4.5, 9.9):
+        r.advance(t)
+        table = road_table(5, road_param_vector(truck.params), truck._samples, [t])
+        assert r.output_values(("y_rf", "v_rf", "y_rr", "v_rr")) == pytest.approx(
+            list(table), rel=1e-12, abs=1e-15)
+    long = RoadModel()
+    long.update(params)
+    with pytest.raises(ModelError, match="covers"):
+        long.initialize(0.0, 1e4)  # the file is shorter than the run

@@ -29,6 +29,9 @@ def bump_ssp(component_fmus, tmp_path_factory):
 
 
 def test_every_fmu_validates_and_every_real_variable_has_its_unit(component_fmus, has_shim):
+    # Each FMU its own GUID: hosts key their FMU caches by it (libcosim took one for another).
+    guids = {read_model_description(str(p)).guid for p in component_fmus.values()}
+    assert len(guids) == len(component_fmus)
     for name, path in component_fmus.items():
         assert validate_fmu(str(path)) == [], name
         md = read_model_description(str(path))

@@ -202,3 +202,40 @@ def test_fmusim_passing_a_state_where_its_address_belongs_is_fmi2error_not_a_cra
     proc = _fmusim(fmusim, fmu_path, tmp_path, "--final-fmu-state-file",
                    str(tmp_path / "state.bin"))
     assert proc.returncode in (0, 3), (proc.returncode, proc.stdout[-1500:], proc.stderr[-1500:])
+
+
+def test_fmusim_drives_the_external_road_from_a_csv_and_accepts_the_units(fmusim, fmu_path,
+                                                                          component_fmus,
+                                                                          tmp_path):
+    # The reference host reads the model description (units, inputs) and feeds the road
+    # inputs from a file, held over each 1-ms step: as the project's masters hold Road.fmu's.
+    from halftruck.cosim import hosts
+    from halftruck.cosim.master import CosimSettings
+    from halftruck.cosim.system import truck_system
+    from halftruck_phys.components import RoadModel
+    from halftruck_phys.parameters import TABLE4_NONLINEAR
+
+    road = RoadModel()
+    road.update({k: v for k, v in TABLE4_NONLINEAR.items() if k in road.params})
+    road.set("road", 2)
+    road.initialize(0.0, 1.0)
+    rows = ["time,y_rf_in,v_rf_in,y_rr_in,v_rr_in"]
+    for k in range(1001):
+        road.advance(k * 1e-3)
+        values = road.output_values(("y_rf", "v_rf", "y_rr", "v_rr"))
+        rows.append(",".join(repr(v) for v in [k * 1e-3, *values]))
+    (tmp_path / "road.csv").write_text("\n".join(rows) + "\n")
+    setup = [a for name, value in TABLE4_NONLINEAR.items() if name in ("k1", "k2", "k3", "k4",
+             "c_sf", "c_sr", "c_tf", "c_tr") for a in ("--start-value", name, repr(value))]
+    env = {"PATH": hc.CLEAN_PATH, "HOME": str(tmp_path)}
+    proc = subprocess.run([str(fmusim), "--interface-type", "cs", "--stop-time", "1",
+                           "--output-interval", "0.001", "--start-value", "road", "6", *setup,
+                           "--input-file", str(tmp_path / "road.csv"), "--output-variable",
+                           "road_damage", "--output-file", str(tmp_path / "out.csv"),
+                           str(fmu_path)], capture_output=True, text=True, env=env,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stdout[-1500:] + proc.stderr[-1500:]
+    got = float((tmp_path / "out.csv").read_text().splitlines()[-1].split(",")[1])
+    held = hosts.run_in_host("python", truck_system({"road": 2}), component_fmus,
+                             CosimSettings(stop=1.0, step=1e-3), record=("y_s",))
+    assert got == pytest.approx(held.indices["road_damage"], rel=1e-12)

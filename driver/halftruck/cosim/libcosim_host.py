@@ -46,7 +46,9 @@ def run_ssp(ssp: Path, stop: float, step: float = 1e-3) -> CosimResult:
     try:
         execution = CosimExecution.from_ssp_file(str(Path(ssp).resolve()), step_size=step_ns)
     except AssertionError:
-        raise CosimError(f"libcosim cannot load {ssp} (see its log above)") from None
+        from libcosimpy._internal import get_last_error_message
+
+        raise CosimError(f"libcosim cannot load {ssp}: {get_last_error_message()}") from None
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     index = execution.slave_index_from_instance_name(TRUCK)

@@ -49,6 +49,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import uuid
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -252,6 +253,10 @@ def _fix_model_description(xml: bytes, component: str) -> tuple[bytes, int, str]
     for i in outputs_idx:
         ET.SubElement(initial, "Unknown", index=str(i))
     cosim.set("canGetAndSetFMUstate", "true")
+    # A GUID of this FMU's own: pythonfmu writes the slave module's, which the three FMUs of a
+    # build share when that module was already loaded in this process (a host's FMU), and
+    # hosts key their FMU caches by GUID (libcosim took Controller.fmu for HalfTruck.fmu).
+    root.set("guid", str(uuid.uuid4()))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), error_vr, root.get("guid")
 
