@@ -346,3 +346,25 @@ def test_the_road_component_reads_a_measured_profile_as_the_truck_does():
     long.update(params)
     with pytest.raises(ModelError, match="covers"):
         long.initialize(0.0, 1e4)  # the file is shorter than the run
+
+
+def test_a_build_whose_pythonfmu_has_no_binaries_is_refused(monkeypatch, tmp_path):
+    # pythonfmu copies its binaries from its own folder: the copy an FMU ships has none, and
+    # a build through it must fail with the reason, not write an FMU no host can load.
+    import sys
+
+    from pythonfmu import FmuBuilder
+
+    from halftruck.fmu import build
+
+    def without_binaries(script, dest, project_files):
+        with zipfile.ZipFile(dest, "w") as z:
+            z.writestr("modelDescription.xml", "<fmiModelDescription/>")
+        return dest
+
+    monkeypatch.setattr(FmuBuilder, "build_FMU", staticmethod(without_binaries))
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the linux64 binary is checked on Linux")
+    with pytest.raises(RuntimeError, match="without a linux64 binary"):
+        build.build_components({"Controller": tmp_path / "C.fmu"}, quiet=True)
+    assert not (tmp_path / "C.fmu").exists()

@@ -393,6 +393,17 @@ def build_components(outs: dict, *, shim: bool = True, quiet: bool = False) -> d
                 for name in [m for m in sys.modules if m not in loaded and (
                         m.endswith(tag) or m.startswith(f"halftruck_phys_{tag}."))]:
                     del sys.modules[name]
+            with zipfile.ZipFile(raw) as zin:
+                if f"binaries/linux64/{component}.so" not in zin.namelist() \
+                        and sys.platform.startswith("linux"):
+                    import pythonfmu
+
+                    # pythonfmu copies its binaries from its own folder; a copy an FMU ships
+                    # (imported in a process that loaded one of our FMUs before pythonfmu
+                    # itself) has none.
+                    raise RuntimeError(f"pythonfmu (imported from {pythonfmu.__file__}) built "
+                                       f"{component}.fmu without a linux64 binary: build in a "
+                                       f"process that imports pythonfmu before loading an FMU")
             if jit_files is None:  # one warm-up: the three FMUs ship the same package
                 jit_files = _warm_jit_cache(stage, pkg_dir.name)
             with zipfile.ZipFile(raw) as zin:
