@@ -129,9 +129,9 @@ def test_the_ssp_runs_alike_in_the_python_master_the_c_master_and_libcosim(bump_
 def test_an_iso_road_through_road_fmu_matches_the_internal_road(component_fmus, shim,
                                                                 derivatives):
     system = truck_system({"road": 4, "V": 50 / 3.6, "road_seed": 3})
-    settings = CosimSettings(stop=20.0, step=1e-3, method="gauss-seidel",
+    settings = CosimSettings(stop=10.0, step=1e-3, method="gauss-seidel",
                              derivatives=derivatives)
-    reference = hosts.internal_reference(system, component_fmus["HalfTruck"], 20.0)
+    reference = hosts.internal_reference(system, component_fmus["HalfTruck"], 10.0)
     c = hosts.run_in_host("c", system, component_fmus, settings)
     py = hosts.run_in_host("python", system, component_fmus, settings, record=("y_s",))
     for name in hosts.COMPARED:

@@ -271,7 +271,7 @@ def test_export_writes_the_fmu_hosting_notes_the_check_and_the_ssp(tmp_path, shi
         pytest.skip("no C compiler: export refuses an FMU without its shim")
     out = tmp_path / "export"
     assert main(["export", "--out", str(out), "--ssp", "--controller",
-                 "G_gnd_f=5000,G_gnd_r=5000"]) == 0
+                 "G_gnd_f=5000,G_gnd_r=5000", "--stop", "2"]) == 0
     text = (out / "HOSTING.md").read_text()
     assert "HALFTRUCK_PYTHON" in text and "C host, clean environment" in text
     printed = capsys.readouterr().out

@@ -24,7 +24,7 @@ def test_the_wheel_alone_builds_the_fmu_and_runs_optimize(tmp_path):
     (wheel,) = dist.glob("*.whl")
     assert wheel.name == f"halftruck-{halftruck.__version__}-py3-none-any.whl"
     names = set(zipfile.ZipFile(wheel).namelist())
-    for needed in ("halftruck/fmu/sources/HalfTruck.py", "halftruck/fmu/sources/shim/status_shim.c",
+    for needed in ("halftruck/fmu/sources/slaves.py", "halftruck/fmu/sources/shim/status_shim.c",
                    "halftruck/fmu/fmi2_master.c", "halftruck/fmu/build.py",
                    "halftruck/data/example_profile.csv", "halftruck_phys/kernel.py"):
         assert needed in names, needed

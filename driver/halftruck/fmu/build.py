@@ -202,6 +202,25 @@ def _warm_jit_cache(stage: Path, package: str) -> list[Path]:
     return sorted(p for p in cache.glob("*") if p.suffix in (".nbi", ".nbc"))
 
 
+#: The numba cache of a source tag this process warmed already: (file name, bytes) per file.
+#: The staged sources keep their files' times (copytree copies them), so a later build of the
+#: same tag stages the very sources the cache was compiled from.
+_warmed: dict = {}
+
+
+def _warmed_cache(stage: Path, package: str, tag: str, tmp: Path) -> list[Path]:
+    """:func:`_warm_jit_cache`, once per source tag and process: later builds reuse its files."""
+    if tag not in _warmed:
+        _warmed[tag] = [(f.name, f.read_bytes()) for f in _warm_jit_cache(stage, package)]
+    folder = tmp / f"jit_{tag}"
+    folder.mkdir(exist_ok=True)
+    files = []
+    for name, data in _warmed[tag]:
+        (folder / name).write_bytes(data)
+        files.append(folder / name)
+    return files
+
+
 def _fix_model_description(xml: bytes, component: str) -> tuple[bytes, int, str]:
     """Add InitialUnknowns for every output and the units of every Real variable; return the
     XML, error_code's value reference and the GUID."""
@@ -404,8 +423,8 @@ def build_components(outs: dict, *, shim: bool = True, quiet: bool = False) -> d
                     raise RuntimeError(f"pythonfmu (imported from {pythonfmu.__file__}) built "
                                        f"{component}.fmu without a linux64 binary: build in a "
                                        f"process that imports pythonfmu before loading an FMU")
-            if jit_files is None:  # one warm-up: the three FMUs ship the same package
-                jit_files = _warm_jit_cache(stage, pkg_dir.name)
+            if jit_files is None:  # one warm-up: the FMUs of one source tag ship one cache
+                jit_files = _warmed_cache(stage, pkg_dir.name, tag, tmp)
             with zipfile.ZipFile(raw) as zin:
                 md, error_vr, guid = _fix_model_description(zin.read("modelDescription.xml"),
                                                             component)

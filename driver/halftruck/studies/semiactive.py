@@ -38,6 +38,11 @@ from halftruck.records.serial import Record
 #: The figures the comparison reports (their pooling from realizations.POOLING).
 FIGURES = ("road_stress_f", "road_stress_r", "dlc_f", "dlc_r", "ride_rms_w", "travel_rms_f",
            "travel_rms_r", "liftoff_f", "liftoff_r", "road_damage")
+#: Differential evolution's population and generations for the passive optimum: on the
+#: default problem they find the optimum of the defaults (20, 200) to 4e-10 in road damage with
+#: a sixth of the evaluations (5 s instead of 27 s, measured).
+SEARCH_POPSIZE = 8
+SEARCH_GENERATIONS = 60
 #: The published figure the dynamic tyre force is held against: "about 20 % less", read as a
 #: reduction between 15 % and 25 % (:func:`verdict`).
 PUBLISHED_REDUCTION = 0.20
@@ -189,7 +194,8 @@ def semiactive(executor, settings: SemiActiveSettings, base_params: dict, *,
     base = {**base_params, **spec.params, "V": settings.design_speed / 3.6}
     passive_problem = SuspensionProblem("linear", spec.text, settings.s, base_params=base,
                                         realizations=1, length=1000.0)
-    found = exact_optimum(passive_problem, seed=settings.seed)
+    found = exact_optimum(passive_problem, seed=settings.seed, popsize=SEARCH_POPSIZE,
+                          maxiter=SEARCH_GENERATIONS)
     passive = passive_problem.suspension_params(found["x"])
     log(f"passive optimum (exact, {spec.text}, s = {settings.s:g} m, "
         f"{settings.design_speed:g} km/h): k_sf {passive['k1']:.4g} N/m, k_sr "
