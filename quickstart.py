@@ -2,7 +2,7 @@
 """One-command setup and run, for a fresh clone with only python3 (>= 3.11).
 
     python3 quickstart.py        # set up .venv, build the FMU, validate and run the study's sweep
-    python3 quickstart.py test   # set up .venv (if needed) and run the test suite
+    python3 quickstart.py test   # set up .venv (if needed) and run the test suite (2 processes)
 
 The virtual environment is (re)installed whenever pyproject.toml changes.
 """
@@ -75,7 +75,12 @@ def keep_sweep_of_another_fmu(folder: Path, fmu: Path) -> None:
 def main(argv: list[str]) -> int:
     setup()
     if argv[:1] == ["test"]:
-        return subprocess.run([str(PY), "-m", "pytest", *argv[1:]], cwd=ROOT).returncode
+        extra = argv[1:]
+        if not any(a in ("-n", "--numprocesses") or a.startswith(("-n", "--numprocesses="))
+                   for a in extra):
+            # Two processes, one test file each at a time (pytest-xdist; -n 0: serial).
+            extra = ["-n", "2", "--dist", "loadfile", *extra]
+        return subprocess.run([str(PY), "-m", "pytest", *extra], cwd=ROOT).returncode
     if argv:
         raise SystemExit(f"unknown command {argv[0]!r}; use no argument or 'test'")
     # Unchanged sources keep the FMU (and its SHA-256): re-running resumes the sweep.
