@@ -257,6 +257,10 @@ def test_the_system_wires_every_input_to_one_output_of_the_same_unit(tmp_path):
         assert start[0] == "output" and end[0] == "input" and start[1] == end[1], c
     assert s.parameters[TRUCK]["road"] == 6 and s.parameters[TRUCK]["damping"] == 1
     assert s.parameters[ROAD]["road"] == 2 and s.parameters[CONTROLLER]["G_gnd_f"] == 1000.0
+    from halftruck.cosim.system import stepping_order
+
+    assert stepping_order(s, "gauss-seidel") == [TRUCK, CONTROLLER, ROAD]
+    assert stepping_order(s, "jacobi") == s.elements
     alone = internal_equivalent(s)
     assert alone["road"] == 2 and alone["damping"] == 2 and alone["G_gnd_f"] == 1000.0
 

@@ -15,11 +15,12 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from xml.etree import ElementTree as ET
 
 from halftruck_phys.model import INDEX_NAMES
 
 from halftruck.cosim.master import CosimError, CosimResult, CosimSettings
-from halftruck.cosim.system import TRUCK, System
+from halftruck.cosim.system import TRUCK, System, stepping_order
 from halftruck.fmu.host_check import binary_path, extract, read_description, resource_uri
 
 SOURCE = Path(__file__).resolve().parent / "fmi2_cosim_master.c"
@@ -64,8 +65,6 @@ def plan_text(system: System, unzipped: dict, settings: CosimSettings) -> str:
         folder = unzipped[name]
         md = read_description(folder)
         described[name] = md
-        from xml.etree import ElementTree as ET
-
         cosim = ET.parse(str(Path(folder) / "modelDescription.xml")).getroot().find("CoSimulation")
         interpolates = int(cosim.get("canInterpolateInputs", "false") == "true")
         order = int(cosim.get("maxOutputDerivativeOrder", "0"))
@@ -80,10 +79,7 @@ def plan_text(system: System, unzipped: dict, settings: CosimSettings) -> str:
                                 str(described[c.start_element]["variables"][c.start_connector][1]),
                                 c.end_element,
                                 str(described[c.end_element]["variables"][c.end_connector][1])]))
-    order = [TRUCK] + [n for n in system.elements if n != TRUCK]
-    if settings.method == "gauss-seidel":  # as the Python master: the road, with no inputs, last
-        order = [TRUCK] + [n for n in system.elements if n != TRUCK and system.inputs_of(n)] + \
-                [n for n in system.elements if n != TRUCK and not system.inputs_of(n)]
+    order = stepping_order(system, settings.method)
     lines += ["method\t" + settings.method, "order\t" + "\t".join(order),
               f"step\t{settings.step!r}", f"stop\t{settings.stop!r}",
               f"derivatives\t{int(settings.derivatives)}",

@@ -14,7 +14,7 @@ from pathlib import Path
 from halftruck.cosim import c_master, libcosim_host, master
 from halftruck.cosim.master import CosimError, CosimResult, CosimSettings
 from halftruck.cosim.ssp import read_ssp, write_ssp
-from halftruck.cosim.system import TRUCK, System, internal_equivalent
+from halftruck.cosim.system import System, internal_equivalent
 from halftruck.fmu.runner import FmuRunner
 
 HOSTS = ("python", "c", "libcosim")
@@ -64,6 +64,3 @@ def coupling_error(indices: dict, reference: dict, names=COMPARED) -> dict:
     """Index -> relative difference of the co-simulated ``indices`` from the truck alone's."""
     return {n: indices[n] / reference[n] - 1.0 for n in names if reference.get(n)}
 
-
-def truck_fmu(fmus: dict) -> Path:
-    return Path(fmus[TRUCK])

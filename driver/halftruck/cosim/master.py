@@ -35,7 +35,7 @@ from fmpy.fmi2 import fmi2Integer, fmi2Real, fmi2ValueReference
 from halftruck_phys.model import INDEX_NAMES
 
 from halftruck.core.errors import SimulationFailure, UsageError
-from halftruck.cosim.system import TRUCK, System
+from halftruck.cosim.system import TRUCK, System, stepping_order
 from halftruck.fmu.runner import _Instance, check_fmu, extract_cached
 
 METHODS = ("jacobi", "gauss-seidel")
@@ -236,11 +236,7 @@ def run_system(system: System, fmus: dict, settings: CosimSettings,
                 by_source.setdefault(c.start_element, (src, []))[1].append(
                     (src.vr(c.start_connector), e.vr(c.end_connector)))
             links[name] = _Links(e, list(by_source.values()), settings.derivatives)
-        order = list(elements)
-        if settings.method == "gauss-seidel":
-            # The truck first, the road (no inputs) last: see the module's docstring.
-            order = [TRUCK] + [n for n in order if n != TRUCK and links[n].n] + \
-                    [n for n in order if n != TRUCK and not links[n].n]
+        order = stepping_order(system, settings.method)
         rec_refs = (fmi2ValueReference * len(names))(*[truck.vr(n) for n in names])
         rec_buf = (fmi2Real * len(names))()
         every = int(settings.record_every)

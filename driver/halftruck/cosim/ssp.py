@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 import shutil
-import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -238,7 +237,3 @@ def read_ssp(path: Path, folder: Path) -> tuple[System, dict, float | None]:
                                f"system does not have")
     return System(parameters, connections, sys_el.get("name", "system")), fmus, stop
 
-
-def extracted(path: Path):
-    """A temporary folder for :func:`read_ssp` (a context manager)."""
-    return tempfile.TemporaryDirectory(prefix="halftruck_ssp_")

@@ -103,6 +103,18 @@ def truck_system(truck: dict | None = None, road: dict | None = None,
     return System(parameters, connections)
 
 
+def stepping_order(system: System, method: str) -> list[str]:
+    """The order the elements step in: the system's for Jacobi (where it changes nothing);
+    for Gauss-Seidel the truck first, then the elements that read inputs, then those that
+    read none (the road), so that the truck's step starts from the road at its own start and
+    the controller commands from the truck's state at the step's end."""
+    if method != "gauss-seidel":
+        return list(system.elements)
+    rest = [n for n in system.elements if n != TRUCK]
+    return ([TRUCK] + [n for n in rest if system.inputs_of(n)]
+            + [n for n in rest if not system.inputs_of(n)])
+
+
 def internal_equivalent(system: System) -> dict:
     """The truck's parameters that make one HalfTruck.fmu run the same system alone: its own
     road (the road FMU's) and, with a controller, the control law inside (``damping = 2``)."""
