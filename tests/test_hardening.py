@@ -348,13 +348,13 @@ def test_one_long_step_holds_a_bounded_plan():
 
 # -- lines that said too much or too little -----------------------------------------------------
 def test_a_road_file_error_names_the_line_not_its_content(tmp_path):
-    from halftruck_phys.roads import load_profile
+    from halftruck_phys.profile_file import load_profile
 
     secret = tmp_path / "id_rsa"
     secret.write_text("0,0\nSECRET-KEY-MATERIAL,zz\n")
     with pytest.raises(ValueError) as info:
         load_profile(str(secret))
-    assert "line 2: not two numbers" in str(info.value)
+    assert "line 2: a field is not a decimal number" in str(info.value)
     assert "SECRET" not in str(info.value)
 
 

@@ -13,7 +13,8 @@ from halftruck_phys import HalfTruckModel, ModelError
 from halftruck_phys import kernel as K
 from halftruck_phys.comfort import evaluation_method, wk_magnitude_phase
 from halftruck_phys.parameters import TABLE3_LINEAR, defaults
-from halftruck_phys.roads import iso_road_samples, read_profile
+from halftruck_phys.profile_file import read_profile
+from halftruck_phys.roads import iso_road_samples
 
 # -- ISO 8608 ------------------------------------------------------------------------------------
 
@@ -114,10 +115,10 @@ def test_profile_is_read_with_header_and_interpolated(tmp_path):
 
 
 @pytest.mark.parametrize("text,needle", [
-    (None, "cannot be read"),
+    (None, "file not found"),
     ("0,0\n1,0\n1,0.1\n", "does not increase"),
-    ("0,0\n1,nan\n", "a value is not finite"),
-    ("0,0\n1,abc\n", "not two numbers"),
+    ("0,0\n1,1e999\n", "a value is not finite"),
+    ("0,0\n1,abc\n", "line 2: a field is not a decimal number"),
     ("0,0\n", "at least 2"),
     ("0,0\n1,0\n", "covers 1 m but the run needs"),
 ])

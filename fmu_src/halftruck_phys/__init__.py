@@ -20,8 +20,8 @@ __all__ = ["BACKEND", "HalfTruckModel", "RoadModel", "ControllerModel", "INPUTS"
            "PARAM_BY_NAME", "defaults"]
 
 
-_SUBMODULES = ("_jit", "comfort", "components", "control", "decay", "interfaces", "kernel", "model",
-               "parameters", "roads", "statics")
+_SUBMODULES = ("_jit", "comfort", "components", "control", "decay", "files", "interfaces", "kernel", "model",
+               "parameters", "profile_file", "roads", "statics")
 
 
 def __getattr__(name):

@@ -18,7 +18,8 @@ from .control import hybrid_coefficient
 from .model import ModelError, set_parameter
 from .parameters import (PARAM_BY_NAME, ROAD_EXTERNAL, ROAD_NAMES, ROAD_PROFILE, SAMPLED_ROADS,
                          defaults, validate)
-from .roads import grown_samples, input_breakpoints, load_profile, road_param_vector, road_table
+from .profile_file import load_profile
+from .roads import grown_samples, input_breakpoints, road_param_vector, road_table
 
 #: The road FMU's parameters: the truck's road parameters, and the lever arms whose sum is the
 #: wheelbase (the rear wheel's delay).

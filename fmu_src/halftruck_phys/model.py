@@ -17,8 +17,9 @@ from .control import clip_coefficient
 from .parameters import (DAMPING_CONTROLLED, DAMPING_EXTERNAL, PARAM_BY_NAME, ROAD_EXTERNAL,
                          ROAD_PROFILE, SAMPLED_ROADS, ParameterError, coerce_parameter,
                          defaults, validate)
+from .profile_file import load_profile
 from .roads import (MAX_ROAD_SAMPLES, grown_samples, input_breakpoints,  # noqa: F401
-                    load_profile, road_param_vector, road_table, sampled_road)
+                    road_param_vector, road_table, sampled_road)
 from .statics import static_suspension_deflections, static_wheel_loads
 
 #: Outputs: name -> (unit, description). Order is the FMU's declaration order.

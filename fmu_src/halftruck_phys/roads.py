@@ -28,7 +28,7 @@ Three profiles (the ``road`` parameter):
    extends a shorter one. Cached per process (an optimisation uses one road throughout) and
    interpolated as the random road is.
 5. **profile** -- a measured longitudinal profile read from ``road_file`` (CSV of distance
-   [m], elevation [m]; :func:`read_profile`), resampled linearly onto the ``road_dx`` grid from
+   [m], elevation [m]; the format of :mod:`.profile_file`), resampled linearly onto the ``road_dx`` grid from
    its first distance and interpolated as above. Elevations are taken relative to the first
    point, so that the run starts level.
 
@@ -42,7 +42,6 @@ asks for the road inputs at all its stage times once per communication step.
 from __future__ import annotations
 
 import math
-import os
 import random
 
 from . import _jit
@@ -70,8 +69,6 @@ _ISO_STREAM = 2**63
 _ISO_CACHE_SIZE = 8
 _iso_cache: dict = {}
 _random_cache: dict = {}
-#: Largest road_file read [bytes] (a 50-km profile at 1-cm spacing is about 100 MB).
-MAX_PROFILE_BYTES = 200_000_000
 
 
 def road_param_vector(p: dict):
@@ -387,61 +384,6 @@ def _keep(cache: dict, key, value):
     return value
 
 
-def read_profile(path: str) -> tuple[list[float], list[float]]:
-    """Distance [m] and elevation [m] columns of a profile CSV.
-
-    Lines are ``distance, elevation`` (comma, semicolon, tab or spaces between); blank lines
-    and lines starting with ``#`` are skipped, and a first line that is not numeric is a header.
-
-    Raises
-    ------
-    ValueError
-        Naming the file and the reason: missing or unreadable, too large, a malformed or
-        non-finite line (with its number), fewer than 2 points, distance not increasing.
-    """
-    try:
-        size = os.path.getsize(path)
-        if size > MAX_PROFILE_BYTES:
-            raise ValueError(f"road_file {path!r} is {size} bytes; at most "
-                             f"{MAX_PROFILE_BYTES} are read")
-        with open(path, encoding="utf-8") as fh:
-            lines = fh.read().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"road_file {path!r} cannot be read: "
-                         f"{getattr(exc, 'strerror', None) or exc}") from None
-    xs, zs = [], []
-    first = True
-    for number, raw in enumerate(lines, 1):
-        text = raw.strip()
-        if not text or text.startswith("#"):
-            continue
-        fields = text.replace(";", ",").replace("\t", ",").split(",")
-        if len(fields) == 1:
-            fields = text.split()
-        try:
-            if len(fields) < 2:
-                raise ValueError
-            x, z = float(fields[0]), float(fields[1])
-        except ValueError:
-            if first:
-                first = False
-                continue  # a header
-            # The line itself is not quoted: a mistaken road_file may be a secret file.
-            raise ValueError(f"road_file {path!r} line {number}: not two "
-                             f"numbers (distance [m], elevation [m])") from None
-        first = False
-        if not (math.isfinite(x) and math.isfinite(z)):
-            raise ValueError(f"road_file {path!r} line {number}: a value is not finite")
-        if xs and not x > xs[-1]:
-            raise ValueError(f"road_file {path!r} line {number}: distance {x:g} m does not "
-                             f"increase (previous {xs[-1]:g} m)")
-        xs.append(x)
-        zs.append(z)
-    if len(xs) < 2:
-        raise ValueError(f"road_file {path!r} holds {len(xs)} point(s); at least 2 are needed")
-    return xs, zs
-
-
 def profile_samples(xs: list[float], zs: list[float], dx: float, n: int):
     """``n`` samples [m] of the profile at ``xs[0] + k dx`` by linear interpolation, relative
     to the first elevation. The caller checks that the grid stays inside the file."""
@@ -456,25 +398,6 @@ def profile_samples(xs: list[float], zs: list[float], dx: float, n: int):
         u = (x - xs[j]) / (xs[j + 1] - xs[j])
         out[k] = zs[j] + min(max(u, 0.0), 1.0) * (zs[j + 1] - zs[j]) - z0
     return out
-
-
-_profile_cache: dict = {}
-
-
-def load_profile(path: str) -> tuple[list[float], list[float]]:
-    """:func:`read_profile`, cached per process by path, size and modification time."""
-    try:
-        st = os.stat(path)
-        key = (path, st.st_size, st.st_mtime_ns)
-    except OSError:
-        key = None
-    if key is not None and key in _profile_cache:
-        return _profile_cache[key]
-    data = read_profile(path)
-    if key is not None:
-        _profile_cache.clear()  # one file at a time: a profile can be large
-        _profile_cache[key] = data
-    return data
 
 
 def sampled_road(p: dict, n: int, profile=None):

@@ -119,6 +119,24 @@ def test_a_freed_or_foreign_instance_is_never_touched(master, unzip):
     assert proc.stderr.count("which is no live instance of this FMU") >= 4, proc.stderr
 
 
+def test_after_an_fmi2fatal_every_call_but_free_is_fatal(master, unzip, tmp_path):
+    """A slave whose do_step raises (a fault injected into a copy of the FMU): pythonfmu
+    reports fmi2Fatal, and from then on reset, doStep and the getters are refused."""
+    import shutil
+
+    broken = tmp_path / "fmu"
+    shutil.copytree(unzip, broken)
+    impl = next((broken / "resources").glob("halftruck_slave_impl_*.py"))
+    impl.write_text(impl.read_text() + "\n\ndef _fault(self, *args):\n"
+                    "    raise RuntimeError('injected fault')\n\n\n"
+                    "PhysicsSlave.do_step = _fault\n")
+    out, _ = run(master, broken, "inst", "0", "1", "init", "0", "1", "exit",
+                 "dostep", "0", "0.1", "reset", "dostep", "0", "0.1", "term", "free")
+    assert out["statuses"] == [("init", 0), ("exit", 0), ("dostep", 4), ("reset", 4),
+                               ("dostep", 4), ("term", 4)], out
+    assert sum("unusable after an earlier fatal error" in line for line in out["log"]) >= 3
+
+
 # -- fmpy in this process ------------------------------------------------------------------------
 @pytest.fixture
 def fresh(fmu_path, cache_dir, shim):
@@ -140,6 +158,10 @@ def test_fmpy_sees_fmi2error_and_the_reason_for_each_misuse(fresh):
         (lambda: fmu.fmi2SetFMUstate(fmu.component, ctypes.c_void_p(0x1000)),
          "is no FMU state of this FMU"),
         (lambda: fmu.exitInitializationMode(), "fmi2ExitInitializationMode is not allowed now"),
+        (lambda: _set_raw_string(fmu, var["road_file"].valueReference, b"\xff\xfe.csv"),
+         "is not UTF-8 text"),
+        (lambda: _set_raw_string(fmu, var["road_file"].valueReference, b"\xed\xa0\x80"),
+         "is not UTF-8 text"),
     ]
     for call, needle in cases:
         fresh.messages.clear()
@@ -149,6 +171,82 @@ def test_fmpy_sees_fmi2error_and_the_reason_for_each_misuse(fresh):
             needle, fresh.messages)
     run = fresh.run({"road": 2}, 1.0)  # and it runs as if nothing happened
     assert run.indices["road_damage"] > 0
+
+
+def _set_raw_string(fmu, vr, raw: bytes):
+    return fmu.fmi2SetString(fmu.component, (ctypes.c_uint * 1)(vr), 1,
+                             (ctypes.c_char_p * 1)(raw))
+
+
+def test_fmu_states_are_not_serialised_and_junk_bytes_are_fmi2error(fresh):
+    """canSerializeFMUstate is false: all three serialisation calls are fmi2Error with the
+    reason (junk bytes were fmi2Fatal), and the instance runs on."""
+    from fmpy.model_description import read_model_description
+
+    fmu = fresh.fmu
+    assert not read_model_description(fresh.fmu_path).coSimulation.canSerializeFMUstate
+    fmu.setupExperiment(startTime=0.0, stopTime=1.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    state = fmu.getFMUstate()
+    junk = (ctypes.c_char * 64)(*b"\x80\x04junk" * 8)
+    size = ctypes.c_size_t()
+    out_state = ctypes.c_void_p()
+    for call in (lambda: fmu.fmi2SerializedFMUstateSize(fmu.component, state, ctypes.byref(size)),
+                 lambda: fmu.fmi2SerializeFMUstate(fmu.component, state, junk, 64),
+                 lambda: fmu.fmi2DeSerializeFMUstate(fmu.component, junk, 64,
+                                                     ctypes.byref(out_state))):
+        fresh.messages.clear()
+        with pytest.raises(FMICallException, match="status 3"):
+            call()
+        assert any(label == "ERROR" and "does not serialise its state" in m
+                   for label, m in fresh.messages), fresh.messages
+    fmu.doStep(0.0, 0.5)  # still usable: no fatal, no dead instance
+    fmu.setFMUstate(state)
+    fmu.freeFMUstate(state)
+    fmu.terminate()
+    fresh._needs_reset = True
+
+
+@pytest.mark.parametrize("special", ["/dev/zero", "fifo", "eu.csv"])
+@pytest.mark.parametrize("component", ["HalfTruck", "Road"])
+def test_road_file_in_the_fmu_is_read_boundedly_or_refused(component_fmus, cache_dir, shim,
+                                                          tmp_path, special, component):
+    """road_file = /dev/zero filled the host's memory, a FIFO blocked
+    fmi2ExitInitializationMode for ever: both, and a European CSV, are fmi2Error at once."""
+    import threading
+
+    from halftruck.cosim.master import CosimError, _Element
+
+    path = {"/dev/zero": "/dev/zero", "fifo": tmp_path / "fifo", "eu.csv": tmp_path / "eu.csv"
+            }[special]
+    if special == "fifo":
+        os.mkfifo(path)
+    if special == "eu.csv":
+        path.write_text("distance_m;elevation_m\n0;0,0000\n1;0,0129\n")
+    needle = "line 1: a semicolon" if special == "eu.csv" else "not a regular file"
+    element = _Element(component, component_fmus[component])
+    result = {}
+
+    def initialise():
+        try:
+            element.call("fmi2SetupExperiment", 0, 0.0, 0.0, 1, 1.0)
+            element.set_parameters({"road": 5, "road_file": str(path)})
+            element.call("fmi2EnterInitializationMode")
+            element.call("fmi2ExitInitializationMode")
+            result["outcome"] = "OK"
+        except CosimError as exc:
+            result["outcome"] = str(exc)
+
+    try:
+        worker = threading.Thread(target=initialise, daemon=True)
+        worker.start()
+        worker.join(60.0)
+        assert "outcome" in result, "fmi2ExitInitializationMode did not return"
+        assert "fmi2ExitInitializationMode failed (status 3)" in result["outcome"], result
+        assert needle in result["outcome"], result
+    finally:
+        element.free()
 
 
 def test_fmpy_doStep_past_the_stop_time_and_after_terminate(fresh):

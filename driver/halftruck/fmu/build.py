@@ -272,6 +272,7 @@ def _fix_model_description(xml: bytes, component: str) -> tuple[bytes, int, str]
     for i in outputs_idx:
         ET.SubElement(initial, "Unknown", index=str(i))
     cosim.set("canGetAndSetFMUstate", "true")
+    cosim.set("canSerializeFMUstate", "false")  # the shim refuses it (see its note 9)
     # A GUID of this FMU's own: pythonfmu writes the slave module's, which the three FMUs of a
     # build share when that module was already loaded in this process (a host's FMU), and
     # hosts key their FMU caches by GUID (libcosim took Controller.fmu for HalfTruck.fmu).

@@ -2,7 +2,7 @@
 80-mm step of the Directive 96/53/EC Annex II test.
 
 A profile file is CSV: a header line ``distance_m,elevation_m``, then one ``distance, elevation``
-pair [m] per line, distances increasing (see ``halftruck_phys.roads.read_profile``).
+pair [m] per line, distances increasing (the format of ``halftruck_phys.profile_file``).
 """
 
 from __future__ import annotations

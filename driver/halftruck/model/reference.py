@@ -50,11 +50,11 @@ from halftruck_phys.parameters import G as GRAVITY
 from halftruck_phys.parameters import (DAMPING_CONTROLLED, DAMPING_PASSIVE, ROAD_BUMP,
                                        ROAD_EXTERNAL, ROAD_PROFILE, ROAD_SINE, SAMPLED_ROADS,
                                        defaults)
-from halftruck_phys.roads import (load_profile, random_road_length_needed, road_param_vector,
+from halftruck_phys.roads import (random_road_length_needed, road_param_vector,
                                   road_table, sampled_road)
 
 from halftruck.records.simulation import SimulationRun
-from halftruck.storage.inputs import local_road_file
+from halftruck.records.profile import profile_points
 
 
 def wk_sections_tf(par: dict = WK_PARAMETERS) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -315,8 +315,7 @@ class ReferenceModel:
         if rtol is None:
             rtol = 1e-8 if rough else 1e-10
         if sampled:
-            profile = (load_profile(local_road_file(p["road_file"]))
-                       if self.kind == ROAD_PROFILE else None)
+            profile = (profile_points(p["road_file"]) if self.kind == ROAD_PROFILE else None)
             self._samples = sampled_road(p, random_road_length_needed(t_end, p), profile)
         t_a = min(float(p["lead_in"]) / float(p["V"]), t_end)
         n_dense = max(int(np.ceil((t_end - t_a) / dense_dt)), 2)

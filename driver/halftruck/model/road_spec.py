@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from halftruck_phys.parameters import (ISO_CLASSES, PARAM_BY_NAME, ROAD_CODE, ROAD_DURATION,
@@ -16,7 +16,6 @@ from halftruck_phys.parameters import (ISO_CLASSES, PARAM_BY_NAME, ROAD_CODE, RO
 
 from halftruck.core.errors import HalftruckError
 from halftruck.records.profile import RoadProfile
-from halftruck.storage.inputs import local_road_file
 
 ROAD_SPEC_HELP = ("sine, bump, random, iso:A..iso:H (ISO 8608 class, optionally iso:C:SEED) or "
                   "profile:PATH (CSV of distance, elevation [m])")
@@ -95,19 +94,13 @@ def parse_road(text: str) -> RoadSpec:
         return RoadSpec(name, "iso", params)
     if low.startswith("profile:"):
         path = Path(t.split(":", 1)[1]).expanduser()
-        if not path.is_file():
-            raise RoadSpecError(f"road {text!r}: {path} is not a file (a CSV of distance [m], "
-                                f"elevation [m])")
         resolved = path.resolve()
-        from halftruck_phys.roads import MAX_PROFILE_BYTES  # numba: only for a profile road
-
-        try:  # read here, once: the runs carry the text to whichever worker runs them
-            profile = RoadProfile.read(resolved, MAX_PROFILE_BYTES)
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise RoadSpecError(f"road {text!r}: {path} cannot be read as a profile "
-                                f"({getattr(exc, 'strerror', None) or exc})") from None
+        try:  # read and checked here, once: the runs carry the text to their workers
+            profile = RoadProfile.read(path)  # messages name the path as the user wrote it
+        except ValueError as exc:
+            raise RoadSpecError(f"road {text!r}: {exc}") from None
         return RoadSpec(f"profile:{resolved}", "profile",
-                        {"road": ROAD_PROFILE, "road_file": profile})
+                        {"road": ROAD_PROFILE, "road_file": replace(profile, name=str(resolved))})
     raise RoadSpecError(f"road {text!r} unknown; allowed: {ROAD_SPEC_HELP}")
 
 
@@ -117,10 +110,10 @@ def check_covers(spec: RoadSpec, metres: float, what: str,
     ``road_dx`` grid; ``what`` says which run needs it. Other roads are unbounded."""
     if spec.kind != "profile":
         return
-    from halftruck_phys.roads import load_profile  # numba: only for a profile road
-
+    value = spec.params["road_file"]
     try:
-        xs, _ = load_profile(local_road_file(spec.params["road_file"]))
+        xs, _ = (value.points() if isinstance(value, RoadProfile)
+                 else RoadProfile.read(Path(value)).points())
     except ValueError as exc:
         raise RoadSpecError(str(exc)) from None
     need = metres + 4 * road_dx

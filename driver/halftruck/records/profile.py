@@ -17,6 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
+#: The last profile parsed in this process: {"sha256", "points"}.
+_parsed: dict = {}
+
+
 @dataclass(frozen=True)
 class RoadProfile:
     """The text of a road profile CSV (distance [m], elevation [m] per line).
@@ -37,14 +41,45 @@ class RoadProfile:
         object.__setattr__(self, "sha256", hashlib.sha256(self.text.encode()).hexdigest())
 
     @classmethod
-    def read(cls, path: Path, max_bytes: int) -> "RoadProfile":
-        """The profile at ``path`` (at most ``max_bytes``; OSError/UnicodeDecodeError as is)."""
-        path = Path(path)
-        size = path.stat().st_size
-        if size > max_bytes:
-            raise ValueError(f"road_file {str(path)!r} is {size} bytes; at most {max_bytes} "
-                             f"are read")
-        return cls(text=path.read_text(encoding="utf-8"), name=str(path))
+    def read(cls, path: Path, max_bytes: int | None = None) -> "RoadProfile":
+        """The profile at ``path``, read boundedly and checked against the profile format
+        (:mod:`halftruck_phys.profile_file`) before anything is copied; at most ``max_bytes``
+        (default: the FMU's own limit).
+
+        Raises
+        ------
+        halftruck_phys.files.FileReadError
+            Naming ``path`` (the user's file), the line and the reason.
+        """
+        from halftruck_phys.profile_file import (MAX_PROFILE_BYTES, file_name, parse_profile,
+                                                 read_regular_text)
+
+        name = file_name(path)
+        text = read_regular_text(path, name, MAX_PROFILE_BYTES if max_bytes is None
+                                 else max_bytes)
+        parse_profile(text, name)
+        return cls(text=text, name=str(path))
+
+    def points(self) -> tuple[list[float], list[float]]:
+        """Distance [m] and elevation [m] of the profile, parsed from :attr:`text`; messages
+        name :attr:`name`, where it came from."""
+        from halftruck_phys.profile_file import file_name, parse_profile
+
+        if _parsed.get("sha256") != self.sha256:  # one profile at a time: it can be large
+            _parsed.clear()
+            _parsed.update(sha256=self.sha256, points=parse_profile(self.text,
+                                                                    file_name(self.name)))
+        return _parsed["points"]
 
     def __str__(self) -> str:
         return self.name
+
+
+def profile_points(value) -> tuple[list[float], list[float]]:
+    """Distance [m] and elevation [m] of a ``road_file`` value: a :class:`RoadProfile` (its
+    text, no file is written) or a path (read boundedly, cached per process)."""
+    if isinstance(value, RoadProfile):
+        return value.points()
+    from halftruck_phys.profile_file import load_profile
+
+    return load_profile(value)

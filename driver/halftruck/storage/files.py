@@ -39,46 +39,22 @@ MAX_INPUT_BYTES = 64 << 20
 def read_input_text(path: Path, what: str, max_bytes: int = MAX_INPUT_BYTES) -> str:
     """The UTF-8 text of the regular file ``path`` (a leading BOM dropped).
 
-    ``what`` (the flag or the role of the file) starts the error message. Only regular files
-    are read, and at most ``max_bytes`` of them: a FIFO, a device (``/dev/zero``) or a huge
-    file is refused at once instead of blocking or filling the memory.
+    ``what`` (the flag or the role of the file) starts the error message. The reading is
+    :func:`halftruck_phys.files.read_regular_file`'s, the FMU's own: only regular files, at
+    most ``max_bytes`` of them, opened without blocking, so a FIFO, a device (``/dev/zero``) or
+    a huge file is refused at once instead of blocking or filling the memory.
 
     Raises
     ------
     InputReadError
         For a missing, non-regular, unreadable, too large or non-UTF-8 file.
     """
-    import stat
+    from halftruck_phys.files import FileReadError, read_regular_text
 
-    name = f"{what} {path}" if what else str(path)
     try:
-        # O_NONBLOCK: opening a FIFO must not wait for a writer; fstat then refuses it.
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
-    except FileNotFoundError:
-        raise InputReadError(f"{name}: file not found") from None
-    except OSError as exc:
-        raise InputReadError(f"{name}: cannot be read ({exc.strerror or exc})") from None
-    try:
-        info = os.fstat(fd)
-        if stat.S_ISDIR(info.st_mode):
-            raise InputReadError(f"{name}: is a folder, not a file")
-        if not stat.S_ISREG(info.st_mode):
-            raise InputReadError(f"{name}: not a regular file (a FIFO, socket or device is "
-                                 f"not read)")
-        if info.st_size > max_bytes:
-            raise InputReadError(f"{name}: {info.st_size} bytes; at most {max_bytes} are read")
-        with os.fdopen(os.dup(fd), "rb") as fh:
-            blob = fh.read(max_bytes + 1)
-    except OSError as exc:
-        raise InputReadError(f"{name}: cannot be read ({exc.strerror or exc})") from None
-    finally:
-        os.close(fd)
-    if len(blob) > max_bytes:  # it grew while we read
-        raise InputReadError(f"{name}: more than {max_bytes} bytes; at most that is read")
-    try:
-        return blob.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InputReadError(f"{name}: not UTF-8 text (byte {exc.start})") from None
+        return read_regular_text(path, f"{what} {path}" if what else str(path), max_bytes)
+    except FileReadError as exc:
+        raise InputReadError(str(exc)) from None
 
 
 def read_json_file(path: Path, what: str = "", max_bytes: int = MAX_INPUT_BYTES):

@@ -3,7 +3,10 @@ becomes a file where the process that runs the FMU (a worker on any machine) can
 
 Copies are content-addressed (``<sha256>.csv``) in a private folder of this user's temp
 directory, written once per machine and atomically, so concurrent workers never read a half
-written file and the same profile is never written twice.
+written file and the same profile is never written twice. A profile is checked against the
+profile format before its copy is made (messages name where it came from, never the copy), and
+the folder keeps the :data:`MAX_COPIES` most recently used copies: writing a new one removes
+the oldest.
 """
 
 from __future__ import annotations
@@ -39,20 +42,56 @@ def _signature(path: Path) -> tuple | None:
     return (st.st_ino, st.st_size, st.st_mtime_ns)
 
 
+#: Copies kept in the folder: the most recently used ones.
+MAX_COPIES = 16
+
+
+def _prune(folder: Path, keep: Path) -> None:
+    """Remove all but the :data:`MAX_COPIES` most recently used copies (``keep`` stays)."""
+    copies = []
+    for entry in folder.glob("*.csv"):
+        try:
+            copies.append((entry.stat().st_mtime_ns, entry))
+        except OSError:
+            continue  # removed by another process meanwhile
+    copies.sort(reverse=True)
+    for _, entry in copies[MAX_COPIES:]:
+        if entry != keep:
+            try:
+                entry.unlink()
+            except OSError:
+                pass
+
+
 def local_road_file(value) -> str:
-    """A path to read ``value`` from: itself for a path, a local copy of a RoadProfile."""
+    """A path to read ``value`` from: itself for a path, a local copy of a RoadProfile.
+
+    Raises
+    ------
+    halftruck_phys.files.FileReadError
+        For a profile that is not one (checked before a copy is written), naming its
+        :attr:`~halftruck.records.profile.RoadProfile.name`.
+    """
     if not isinstance(value, RoadProfile):
         return value
     known = _CHECKED.get(value.sha256)
     if known is not None and _signature(Path(known[0])) == known[1]:
         return known[0]
-    path = _cache_dir() / f"{value.sha256}.csv"
+    folder = _cache_dir()
+    path = folder / f"{value.sha256}.csv"
     try:
         intact = hashlib.sha256(path.read_bytes()).hexdigest() == value.sha256
     except OSError:
         intact = False
-    if not intact:
+    if intact:
+        try:
+            os.utime(path)  # used: the pruning keeps the most recently used copies
+        except OSError:
+            pass
+    else:
+        value.points()  # the format is checked, naming the user's file, before any copy
         atomic_write(path, value.text.encode())
+        _prune(folder, path)
     _CHECKED[value.sha256] = (str(path), _signature(path))
     return str(path)
 

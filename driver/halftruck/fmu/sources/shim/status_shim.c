@@ -52,6 +52,12 @@
  *    it to the slave as fmi2SetReal / fmi2GetReal of value reference + DERIVATIVE_VR_OFFSET,
  *    which the slave reads as that variable's derivative. Only then does the model description
  *    declare canInterpolateInputs / maxOutputDerivativeOrder.
+ *
+ * 9. FMU states. fmi2GetFMUstate / fmi2SetFMUstate / fmi2FreeFMUstate are checked against the
+ *    states this library made. Serialisation is refused with fmi2Error (canSerializeFMUstate
+ *    is false): pythonfmu's bytes are a pickle, and junk bytes ended the instance with
+ *    fmi2Fatal. Every forwarded fmi2Fatal marks the instance dead: after it every call but
+ *    fmi2FreeInstance returns fmi2Fatal again, with the reason logged.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -138,9 +144,6 @@ static fmi2SetStringTYPE* p_SetString;
 static fmi2GetFMUstateTYPE* p_GetFMUstate;
 static fmi2SetFMUstateTYPE* p_SetFMUstate;
 static fmi2FreeFMUstateTYPE* p_FreeFMUstate;
-static fmi2SerializedFMUstateSizeTYPE* p_SerializedFMUstateSize;
-static fmi2SerializeFMUstateTYPE* p_SerializeFMUstate;
-static fmi2DeSerializeFMUstateTYPE* p_DeSerializeFMUstate;
 static fmi2GetDirectionalDerivativeTYPE* p_GetDirectionalDerivative;
 static fmi2SetRealInputDerivativesTYPE* p_SetRealInputDerivatives;
 static fmi2GetRealOutputDerivativesTYPE* p_GetRealOutputDerivatives;
@@ -474,16 +477,26 @@ static int hex_value(char c)
     return -1;
 }
 
+/* Well-formed UTF-8 as Python's decoder takes it (RFC 3629): no overlong forms, no UTF-16
+   surrogates, nothing above U+10FFFF. */
 static int valid_utf8(const unsigned char* p)
 {
     while (*p) {
         int extra;
+        unsigned char lo = 0x80, hi = 0xBF; /* the range of the second byte */
         if (*p < 0x80) { p++; continue; }
-        if ((*p & 0xE0) == 0xC0 && *p >= 0xC2) extra = 1;
-        else if ((*p & 0xF0) == 0xE0) extra = 2;
-        else if ((*p & 0xF8) == 0xF0 && *p <= 0xF4) extra = 3;
-        else return 0;
+        if (*p >= 0xC2 && *p <= 0xDF) extra = 1;
+        else if (*p >= 0xE0 && *p <= 0xEF) {
+            extra = 2;
+            if (*p == 0xE0) lo = 0xA0;
+            if (*p == 0xED) hi = 0x9F;
+        } else if (*p >= 0xF0 && *p <= 0xF4) {
+            extra = 3;
+            if (*p == 0xF0) lo = 0x90;
+            if (*p == 0xF4) hi = 0x8F;
+        } else return 0;
         p++;
+        if (*p < lo || *p > hi) return 0;
         while (extra--) {
             if ((*p & 0xC0) != 0x80) return 0;
             p++;
@@ -641,9 +654,6 @@ static int load_inner(char* err, size_t err_size)
     RESOLVE(p_GetFMUstate, fmi2GetFMUstate);
     RESOLVE(p_SetFMUstate, fmi2SetFMUstate);
     RESOLVE(p_FreeFMUstate, fmi2FreeFMUstate);
-    RESOLVE(p_SerializedFMUstateSize, fmi2SerializedFMUstateSize);
-    RESOLVE(p_SerializeFMUstate, fmi2SerializeFMUstate);
-    RESOLVE(p_DeSerializeFMUstate, fmi2DeSerializeFMUstate);
     RESOLVE(p_GetDirectionalDerivative, fmi2GetDirectionalDerivative);
     RESOLVE(p_SetRealInputDerivatives, fmi2SetRealInputDerivatives);
     RESOLVE(p_GetRealOutputDerivatives, fmi2GetRealOutputDerivatives);
@@ -662,6 +672,14 @@ static int load_inner(char* err, size_t err_size)
         return 0;
     }
     return 1;
+}
+
+/* An inner status as it is: an fmi2Fatal marks the instance dead (only fmi2FreeInstance is
+   allowed after it, FMI 2.0 section 2.1.3). */
+static fmi2Status forwarded(Shim* s, fmi2Status st)
+{
+    if (st == fmi2Fatal) s->dead = 1;
+    return st;
 }
 
 /* Map an inner status: fmi2Error once the slave has logged a failure (see 1. above). */
@@ -1198,6 +1216,10 @@ static fmi2Status check_values_String(Shim* s, const fmi2ValueReference vr[], si
     size_t i;
     for (i = 0; i < n; i++) {
         if (v[i] == NULL) return refuse(s, "fmi2SetString: NULL for %s", VARS[vr[i]].name);
+        if (!valid_utf8((const unsigned char*)v[i])) {
+            return refuse(s, "fmi2SetString: the value for %s is not UTF-8 text (FMI 2.0 "
+                          "strings are UTF-8)", VARS[vr[i]].name);
+        }
     }
     return fmi2OK;
 }
@@ -1293,7 +1315,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state)
     if (state == NULL || *state == NULL) return fmi2OK; /* FMI 2.0: nothing to free */
     st_ptr = *state;
     REQUIRE_STATE(SHIM(c), st_ptr, __func__);
-    st = p_FreeFMUstate(SHIM(c)->inner, state);
+    st = forwarded(SHIM(c), p_FreeFMUstate(SHIM(c)->inner, state));
     if (st <= fmi2Warning) {
         remove_state(st_ptr);
         *state = NULL;
@@ -1301,43 +1323,39 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state)
     return st;
 }
 
+/* Serialisation is not offered (canSerializeFMUstate="false"): pythonfmu's serialised bytes
+   are a pickle of the slave's state, so deserialising bytes a host hands in would run whatever
+   they hold, and junk bytes end the instance with fmi2Fatal. All three calls are refused. */
+#define NO_SERIALIZATION(c)                                                                   \
+    refuse(SHIM(c), "%s: this FMU does not serialise its state (canSerializeFMUstate is "     \
+           "false); fmi2GetFMUstate and fmi2SetFMUstate keep states in memory", __func__)
+
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t* size)
 {
+    (void)state;
+    (void)size;
     GUARD(c);
-    REQUIRE_STATE(SHIM(c), state, __func__);
-    if (size == NULL) return refuse(SHIM(c), "%s: size is NULL", __func__);
-    return p_SerializedFMUstateSize(SHIM(c)->inner, state, size);
+    return NO_SERIALIZATION(c);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
                                  size_t size)
 {
+    (void)state;
+    (void)bytes;
+    (void)size;
     GUARD(c);
-    REQUIRE_STATE(SHIM(c), state, __func__);
-    if (bytes == NULL && size > 0) return refuse(SHIM(c), "%s: serializedState is NULL", __func__);
-    return p_SerializeFMUstate(SHIM(c)->inner, state, bytes, size);
+    return NO_SERIALIZATION(c);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                    fmi2FMUstate* state)
 {
-    fmi2Status st;
+    (void)bytes;
+    (void)size;
+    (void)state;
     GUARD(c);
-    if (state == NULL || (bytes == NULL && size > 0)) {
-        return refuse(SHIM(c), "%s: serializedState or FMUstate is NULL", __func__);
-    }
-    st = p_DeSerializeFMUstate(SHIM(c)->inner, bytes, size, state);
-    if (st <= fmi2Warning && *state != NULL) {
-        /* A serialised state says nothing of the shim's machine: it is taken as a running
-           one, with no stop time (the slave keeps its own). */
-        Shim probe = *SHIM(c);
-        probe.mode = MODE_STEP;
-        probe.stop_time_defined = 0;
-        if (!add_state(*state, &probe)) {
-            return refuse(SHIM(c), "%s: out of memory for the state list", __func__);
-        }
-    }
-    return st;
+    return NO_SERIALIZATION(c);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vU[],
@@ -1345,7 +1363,8 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Real dvK[], fmi2Real dvU[])
 {
     GUARD(c);
-    return p_GetDirectionalDerivative(SHIM(c)->inner, vU, nU, vK, nK, dvK, dvU);
+    return forwarded(SHIM(c), p_GetDirectionalDerivative(SHIM(c)->inner, vU, nU, vK, nK, dvK,
+                                                         dvU));
 }
 
 /* Check a derivative call's arguments: value references of `causality` variables whose first
@@ -1443,35 +1462,35 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
     GUARD(c);
-    return p_CancelStep(SHIM(c)->inner);
+    return forwarded(SHIM(c), p_CancelStep(SHIM(c)->inner));
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value)
 {
     GUARD(c);
-    return p_GetStatus(SHIM(c)->inner, s, value);
+    return forwarded(SHIM(c), p_GetStatus(SHIM(c)->inner, s, value));
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value)
 {
     GUARD(c);
-    return p_GetRealStatus(SHIM(c)->inner, s, value);
+    return forwarded(SHIM(c), p_GetRealStatus(SHIM(c)->inner, s, value));
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* value)
 {
     GUARD(c);
-    return p_GetIntegerStatus(SHIM(c)->inner, s, value);
+    return forwarded(SHIM(c), p_GetIntegerStatus(SHIM(c)->inner, s, value));
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value)
 {
     GUARD(c);
-    return p_GetBooleanStatus(SHIM(c)->inner, s, value);
+    return forwarded(SHIM(c), p_GetBooleanStatus(SHIM(c)->inner, s, value));
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* value)
 {
     GUARD(c);
-    return p_GetStringStatus(SHIM(c)->inner, s, value);
+    return forwarded(SHIM(c), p_GetStringStatus(SHIM(c)->inner, s, value));
 }
