@@ -256,8 +256,12 @@ def test_a_link_planted_inside_a_sweep_folder_is_refused(tmp_path, link):
     from halftruck.storage.files import OutputError
     from halftruck.studies.sweep import run_sweep, sweep_problems
 
+    from halftruck.storage.output_folder import OutputFolder
+
     out, elsewhere = tmp_path / "sweep", tmp_path / "elsewhere"
     elsewhere.mkdir()
+    with OutputFolder(out, "sweep"):  # the sweep's own folder, then a link planted in it
+        pass
     (out / link).parent.mkdir(parents=True, exist_ok=True)
     os.symlink(elsewhere, out / link)
     problems = sweep_problems(["linear"], ["sine"], [0.2], base_params={"gravity": False})

@@ -313,6 +313,16 @@ def test_a_planted_pickle_is_never_loaded(tmp_path):
             return (os.system, (f"touch {marker}",))
 
     (tmp_path / "checkpoint.pkl").write_bytes(pickle.dumps(Evil()))
+    from halftruck.storage.files import OutputError
+
+    # A folder halftruck did not make is refused outright; in one it made, the pickle is
+    # refused by name. Either way it is never loaded.
+    with pytest.raises(OutputError, match="halftruck did not write"):
+        optimize(SuspensionProblem("linear", "sine", 0.15), AnalyticExecutor(stiffness_cost),
+                 GASettings(generations=3), out_dir=tmp_path)
+    from halftruck.storage.output_folder import OWNER_FILE
+
+    (tmp_path / OWNER_FILE).write_text('{"format": "halftruck-folder", "command": "optimize"}')
     with pytest.raises(RunFolderError, match="not loaded"):
         optimize(SuspensionProblem("linear", "sine", 0.15), AnalyticExecutor(stiffness_cost),
                  GASettings(generations=3), out_dir=tmp_path)
@@ -385,8 +395,11 @@ def test_a_second_run_into_a_locked_folder_says_who_holds_it(tmp_path):
 def test_writes_do_not_follow_planted_links(tmp_path):
     victim = tmp_path / "victim"
     victim.write_text("precious")
+    from halftruck.storage.output_folder import OutputFolder
+
     out = tmp_path / "out"
-    out.mkdir()
+    with OutputFolder(out, "optimize"):  # a folder of the tool's own, then links planted
+        pass
     for name in ("convergence.png", RESULT + ".tmp", CHECKPOINT + ".tmp", ".result.json.tmp"):
         (out / name).symlink_to(victim)
     (out / CHECKPOINT).symlink_to(tmp_path / "nowhere")

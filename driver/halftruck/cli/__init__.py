@@ -33,6 +33,14 @@ def build_parser() -> Parser:
     return parser
 
 
+def shortened(text: str, most: int = 160) -> str:
+    """``text`` cut in its middle to at most ``most`` characters, for a one-line message."""
+    if len(text) <= most:
+        return text
+    half = (most - 5) // 2
+    return f"{text[:half]}[...]{text[-half:]}"
+
+
 def main(argv: list[str] | None = None) -> int:
     interrupted = "nothing is kept"
     for stream in (sys.stdout, sys.stderr):
@@ -54,6 +62,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"halftruck: error: {exc}", file=sys.stderr)
         return 1
     except OSError as exc:  # the system's (a disk, a device): one line naming what and why
-        where = f"{exc.filename}: " if exc.filename else ""
+        where = f"{shortened(str(exc.filename))}: " if exc.filename else ""
         print(f"halftruck: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1

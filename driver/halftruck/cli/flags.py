@@ -89,11 +89,38 @@ def settings_from(args, settings_class):
     return s
 
 
+#: Longest path and path component the system takes [bytes] (Linux PATH_MAX, NAME_MAX).
+PATH_MAX, NAME_MAX = 4095, 255
+
+
+def check_path_length(text: str, flag: str) -> None:
+    """Refuse a path the system cannot take (one line; the path itself is not repeated)."""
+    size = len(os.fsencode(text))
+    if size > PATH_MAX:
+        raise argparse.ArgumentTypeError(f"{flag}: a path of {size} bytes; at most {PATH_MAX}")
+    longest = max((len(os.fsencode(part)) for part in text.split("/")), default=0)
+    if longest > NAME_MAX:
+        raise argparse.ArgumentTypeError(f"{flag}: a path with a {longest}-byte name in it; "
+                                         f"at most {NAME_MAX} per name")
+
+
 def folder_path(flag: str):
-    """A folder's path; an empty text is refused (``Path("")`` is the current folder)."""
+    """A folder's path; an empty text is refused (``Path("")`` is the current folder), and so
+    is one the system cannot take."""
     def conv(text: str) -> Path:
         if not text.strip():
             raise argparse.ArgumentTypeError(f"{flag} is empty; name a folder")
+        check_path_length(text, flag)
+        return Path(text)
+    return conv
+
+
+def file_path(flag: str):
+    """A file's path, checked as :func:`folder_path` checks a folder's."""
+    def conv(text: str) -> Path:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{flag} is empty; name a file")
+        check_path_length(text, flag)
         return Path(text)
     return conv
 
@@ -117,7 +144,8 @@ def add_out(parser, required: bool = True, help: str = "output folder") -> None:
 
 
 def add_fmu(group) -> None:
-    group.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"FMU (default {DEFAULT_FMU})")
+    group.add_argument("--fmu", type=file_path("--fmu"), default=DEFAULT_FMU,
+                       help=f"FMU (default {DEFAULT_FMU})")
 
 
 def add_speed(group, help: str = "forward speed [km/h] (default: the parameter V, 50 km/h)"):
@@ -127,7 +155,7 @@ def add_speed(group, help: str = "forward speed [km/h] (default: the parameter V
 def add_params(group, help: str = "TOML file of parameters (top level or a [params] table)",
                pairs: bool = True) -> None:
     """--params TOML (and --set NAME=VALUE): parameters over the FMU's defaults."""
-    group.add_argument("--params", type=Path, metavar="TOML", help=help)
+    group.add_argument("--params", type=file_path("--params"), metavar="TOML", help=help)
     if pairs:
         group.add_argument("--set", action="append", metavar="NAME=VALUE", dest="pairs",
                            help="set one parameter (repeatable; wins over --params)")
@@ -211,7 +239,7 @@ def design_flags() -> Parser:
     dg.add_argument("--setup", choices=("table3", "table4"),
                     help="start from the study's Table 3 (linear) or Table 4 (nonlinear) "
                     "validation set: vehicle, tyres, suspension, road amplitude, 50 km/h")
-    dg.add_argument("--result", type=Path, metavar="JSON",
+    dg.add_argument("--result", type=file_path("--result"), metavar="JSON",
                     help="an optimize result.json: its final design and fixed parameters")
     add_params(dg, help="TOML file of parameters (over --result)")
     add_mode(dg)

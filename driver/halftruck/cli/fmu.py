@@ -45,7 +45,7 @@ def register(sub) -> None:
                         "DIR/outputs.csv (the truck's outputs at every communication point) and "
                         "DIR/indices.json (its indices, and beside them HalfTruck.fmu alone on "
                         "the same set-up: the coupling error).")
-    co.add_argument("ssp", type=Path, metavar="SSP", help="the .ssp file")
+    co.add_argument("ssp", type=flags.file_path("SSP"), metavar="SSP", help="the .ssp file")
     flags.add_out(co)
     co.add_argument("--step", type=flags.positive("--step"), default=1e-3, metavar="S",
                     help="communication step [s] (default 0.001)")
@@ -64,7 +64,7 @@ def register(sub) -> None:
                        "(compiled with cc; in this environment and in a clean one) and in a "
                        "Python host without packages; print each result. Exit status 1 when "
                        "one fails.")
-    c.add_argument("fmu", type=Path, nargs="*", metavar="FMU",
+    c.add_argument("fmu", type=flags.file_path("FMU"), nargs="*", metavar="FMU",
                    help=f"the .fmu files (default {DEFAULT_FMU} and the Road.fmu and "
                    f"Controller.fmu beside it, those that are there)")
     c.set_defaults(run=cmd_check_host)

@@ -35,29 +35,111 @@ def with_speed(params: dict, kmh: float | None) -> dict:
 
 
 def explicit_params(args) -> dict:
-    """The parameters the user named: ``--params`` then ``--set``."""
+    """The parameters the user named: ``--params`` then ``--set`` (read once per command)."""
     from halftruck.model.param_files import parse_pairs, read_params
 
+    known = getattr(args, "_explicit", None)
+    if known is not None:
+        return dict(known)
     explicit = read_params(args.params) if args.params else {}
     explicit.update(parse_pairs(getattr(args, "pairs", None)))
+    args._explicit = dict(explicit)
     return explicit
+
+
+def _road_choosers() -> dict:
+    """Parameters that choose a road: parameter -> (the road code that reads it, how to ask
+    for that road). Naming one for another road would leave it silently unused."""
+    from halftruck_phys.parameters import ROAD_ISO, ROAD_PROFILE
+
+    return {"road_file": (ROAD_PROFILE, f"road = {ROAD_PROFILE} (profile), or --road "
+                                        f"profile:PATH"),
+            "iso_class": (ROAD_ISO, f"road = {ROAD_ISO} (iso), or --road iso:A .. iso:H")}
+
+
+def _shown(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else repr(str(value)) if isinstance(
+        value, str) else str(value)
+
+
+def refuse_contradictions(explicit: dict, roads=(), speed_text: str | None = None,
+                          speeds_kmh=(), road_flag: str = "--road",
+                          speed_flag: str = "--speed") -> None:
+    """Refuse flags and parameters that contradict each other, as ``--mode`` and ``gravity``
+    are: a flag would otherwise silently win over a parameter the user named (or a parameter
+    be silently unused).
+
+    Parameters
+    ----------
+    explicit : dict
+        The parameters named in ``--params``/``--set``.
+    roads : sequence of RoadSpec
+        The roads of ``road_flag`` (empty: the road is the parameters').
+    speed_text, speeds_kmh :
+        ``speed_flag`` as written and its speeds [km/h] (empty: the speed is ``V``).
+
+    Raises
+    ------
+    UsageError
+        One line naming the flag, the parameter and both values.
+    """
+    from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_NAMES
+
+    if speeds_kmh and "V" in explicit:
+        v = float(explicit["V"])
+        if len(speeds_kmh) > 1 or abs(speeds_kmh[0] / 3.6 - v) > 1e-9 * max(v, 1.0):
+            raise UsageError(f"{speed_flag} {speed_text} contradicts V = {v:g} m/s "
+                             f"({v * 3.6:g} km/h) given as a parameter; drop one of them")
+    for spec in roads:
+        for name, value in spec.params.items():
+            if name == "road_file" or name not in explicit:
+                continue
+            if explicit[name] != value:
+                raise UsageError(f"{road_flag} {spec.text} contradicts {name} = "
+                                 f"{_shown(explicit[name])} given as a parameter; drop one "
+                                 f"of them")
+        if "road_file" in explicit:
+            given = Path(str(explicit["road_file"])).expanduser()
+            same = (spec.kind == "profile"
+                    and given.resolve() == Path(str(spec.params["road_file"])).resolve())
+            if not same:
+                raise UsageError(f"{road_flag} {spec.text} contradicts road_file = "
+                                 f"{_shown(explicit['road_file'])} given as a parameter; drop "
+                                 f"one of them")
+    codes = ([int(spec.params["road"]) for spec in roads] if roads
+             else [int(explicit.get("road", PARAM_BY_NAME["road"].default))])
+    for name, (code, how) in _road_choosers().items():
+        if name in explicit and any(c != code for c in codes):
+            other = next(c for c in codes if c != code)
+            raise UsageError(f"{name} = {_shown(explicit[name])} is read only on road {code} "
+                             f"({ROAD_NAMES[code]}), and the road here is {other} "
+                             f"({ROAD_NAMES[other]}); use {how}")
 
 
 #: Parameters a design study sets itself, and the flag that sets each: a --params entry for
 #: them would be silently overwritten.
-_STUDY_SETS = {"road": "--road", "road_file": "--road profile:PATH", "iso_class": "--road iso:X",
-               **{n: "--bounds (a design variable)" for n in
+_STUDY_SETS = {"road": "use --road", "road_file": "use --road profile:PATH",
+               "iso_class": "use --road iso:X",
+               **{n: "use --bounds (a design variable)" for n in
                   ("k1", "k2", "k3", "k4", "c_sf", "c_sr")}}
 
 
 def study_params(args) -> dict:
     """:func:`explicit_params` of an optimisation (``optimize``, ``sweep``, ``pareto``),
-    refusing the parameters the study itself sets (a design variable, the road)."""
-    explicit = explicit_params(args)
-    for name, flag in _STUDY_SETS.items():
+    refusing the parameters the study itself sets (a design variable, the road) and a ``V``
+    that contradicts ``--speed``."""
+    explicit = refuse_study_sets(explicit_params(args), _STUDY_SETS, "an optimisation")
+    if args.speed is not None:
+        refuse_contradictions(explicit, speed_text=f"{args.speed:g}", speeds_kmh=[args.speed])
+    return explicit
+
+
+def refuse_study_sets(explicit: dict, sets: dict, study: str) -> dict:
+    """``explicit`` when it names none of the parameters ``study`` sets itself (``sets``:
+    parameter -> what to do instead); else one line naming both."""
+    for name, remedy in sets.items():
         if name in explicit:
-            raise UsageError(f"--params/--set {name}: an optimisation sets {name} itself; use "
-                             f"{flag} instead")
+            raise UsageError(f"--params/--set {name}: {study} sets {name} itself; {remedy}")
     return explicit
 
 

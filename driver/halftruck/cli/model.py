@@ -6,9 +6,12 @@ from halftruck_phys.parameters import ROAD_DURATION
 
 from halftruck.cli import flags
 from halftruck.cli.inputs import (design_params, explicit_params, in_mode, realizations,
-                                  require_fmu, with_speed)
+                                  refuse_contradictions, require_fmu, with_speed)
 from halftruck.core.errors import UsageError
 from halftruck.model.road_spec import ROAD_SPEC_HELP
+
+#: spectral's speed [km/h] when neither --speed nor V is given.
+DEFAULT_SPECTRAL_KMH = 80.0
 
 
 def register(sub, design) -> None:
@@ -58,8 +61,9 @@ def register(sub, design) -> None:
                         "DIR/spectral.json.")
     sp.add_argument("--road", default="iso:C",
                     help="comma list of ISO 8608 roads iso:A..iso:H (default iso:C)")
-    sp.add_argument("--speed", default="80",
-                    help="speeds [km/h]: START:STOP:STEP or a comma list (default 80)")
+    sp.add_argument("--speed", default=None,
+                    help=f"speeds [km/h]: START:STOP:STEP or a comma list (default: V when "
+                    f"given as a parameter, else {DEFAULT_SPECTRAL_KMH:g})")
     flags.add_out(sp, required=False, help="also write DIR/spectral.json")
     sp.set_defaults(run=cmd_spectral)
 
@@ -89,8 +93,11 @@ def cmd_simulate(args) -> int:
     from halftruck.studies.simulate import plan_simulation, simulate
 
     explicit = explicit_params(args)
-    params = in_mode(args.mode, with_speed(explicit, args.speed), explicit)
     spec = parse_road(args.road) if args.road else None
+    refuse_contradictions(explicit, [spec] if spec else [],
+                          speed_text=None if args.speed is None else f"{args.speed:g}",
+                          speeds_kmh=[] if args.speed is None else [args.speed])
+    params = in_mode(args.mode, with_speed(explicit, args.speed), explicit)
     k = realizations(args.realizations)
     random_road = (spec.kind in ("iso", "random") if spec is not None
                    else is_random({**defaults(), **params}))
@@ -98,9 +105,9 @@ def cmd_simulate(args) -> int:
     params, road, duration, plan = plan_simulation(
         params, spec, args.duration, interval, lead_in=args.lead_in, length=args.length,
         realizations_count=k)
-    require_fmu(args.fmu)
     folder = OutputFolder(args.out, "simulate")
     folder.check()
+    require_fmu(args.fmu)
     result = simulate(args.fmu, params, road, duration, interval, k, plan)
     with folder:
         write_simulation(args.out, result)
@@ -109,13 +116,21 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_spectral(args) -> int:
-    from halftruck.model.road_spec import parse_roads, parse_speeds
+    from halftruck.model.road_spec import check_distinct, labelled, parse_roads, parse_speeds
     from halftruck.model.spectral import spectral_study
     from halftruck.reports.spectral import SHOWN, write_spectral
     from halftruck.storage.output_folder import OutputFolder
 
     params = design_params(args)
-    roads, speeds = parse_roads(args.road), parse_speeds(args.speed)
+    explicit = explicit_params(args)
+    roads = parse_roads(args.road)
+    if args.speed is None:  # the speed of V given as a parameter, else 80 km/h
+        speeds = [params["V"] * 3.6] if "V" in explicit else [DEFAULT_SPECTRAL_KMH]
+    else:
+        speeds = parse_speeds(args.speed)
+    refuse_contradictions(explicit, roads, args.speed, [] if args.speed is None else speeds)
+    check_distinct(roads, params)
+    roads = labelled(roads, params)
     for road in roads:
         if road.kind != "iso":
             raise UsageError(f"--road {road.text}: exact spectral figures need an ISO 8608 "
@@ -124,9 +139,11 @@ def cmd_spectral(args) -> int:
     if folder is not None:
         folder.check()
     points = spectral_study(params, roads, speeds)
-    print("road    km/h " + " ".join(f"{n:>13s}" for n in SHOWN))
+    width = max(7, *(len(road.text) for road in roads))
+    print(f"{'road':{width}s} km/h " + " ".join(f"{n:>13s}" for n in SHOWN))
     for road, v, figures in points:
-        print(f"{road.text:7s} {v:4g} " + " ".join(f"{figures.figures[n]:13.6g}" for n in SHOWN))
+        print(f"{road.text:{width}s} {v:4g} " + " ".join(f"{figures.figures[n]:13.6g}"
+                                                        for n in SHOWN))
         for note in figures.notes:
             print(f"        note: {note}")
     if folder is not None:

@@ -6,9 +6,19 @@ from __future__ import annotations
 from pathlib import Path
 
 from halftruck.cli import flags
-from halftruck.cli.inputs import design_params, log, model_id, realizations, simulations, with_speed
+from halftruck.cli.inputs import (design_params, explicit_params, log, model_id, realizations,
+                                  refuse_contradictions, refuse_study_sets, simulations,
+                                  with_speed)
 from halftruck.core.errors import UsageError
 from halftruck.model.road_spec import ROAD_SPEC_HELP
+
+#: What the Annex II test sets itself: its 80-mm step, at its creep speed.
+ROAD_FRIENDLY_SETS = {**{n: "the test drives off its own 80-mm step: drop it" for n in
+                         ("road", "road_file", "iso_class")},
+                      "V": "the test creeps at 5 km/h: drop it"}
+#: What the semi-active study sets itself: its ISO road and its speeds.
+SEMIACTIVE_SETS = {**{n: "use --road iso:X instead" for n in ("road", "road_file", "iso_class")},
+                   "V": "use --design-speed and --speeds instead"}
 
 
 def register(sub, design) -> None:
@@ -82,7 +92,7 @@ def register(sub, design) -> None:
     gs.add_argument("--road", default="iso:C", metavar="ROAD",
                     help=f"road: {ROAD_SPEC_HELP} (default iso:C)")
     flags.add_speed(gs, help="design speed [km/h] (default: the parameter V, 50 km/h)")
-    gs.add_argument("--ranges", type=Path, metavar="TOML",
+    gs.add_argument("--ranges", type=flags.file_path("--ranges"), metavar="TOML",
                     help="[ranges] table of name = [low, high] (SI; iso_class as a real class "
                     "number 1-8): exactly these factors vary")
     gs.add_argument("--outputs", default=",".join(DEFAULT_OUTPUTS), metavar="LIST",
@@ -115,6 +125,7 @@ def cmd_road_friendly(args) -> int:
         raise UsageError("--mode paper: the Annex II test is defined at maximum load under "
                          "gravity, so it always runs in preloaded mode")
     params = design_params(args)
+    refuse_study_sets(explicit_params(args), ROAD_FRIENDLY_SETS, "the Annex II test")
     flags.check_workers(args.workers)
     model = model_id(args.fmu)
     folder = OutputFolder(args.out, "road-friendly")
@@ -129,13 +140,16 @@ def cmd_road_friendly(args) -> int:
 
 
 def cmd_speeds(args) -> int:
-    from halftruck.model.road_spec import parse_roads, parse_speeds
+    from halftruck.model.road_spec import check_distinct, labelled, parse_roads, parse_speeds
     from halftruck.reports.speeds import write_speeds
     from halftruck.storage.output_folder import OutputFolder
     from halftruck.studies.speeds import run_speed_study, speed_plans
 
     params = design_params(args)
     roads, speeds = parse_roads(args.road), parse_speeds(args.speed)
+    check_distinct(roads, params)
+    refuse_contradictions(explicit_params(args), roads, args.speed, speeds)
+    roads = labelled(roads, params)
     k = realizations(args.realizations)
     plans = speed_plans(params, roads, speeds, length=args.length, duration=args.duration,
                         lead_in=args.lead_in, realizations_per_point=k)
@@ -166,8 +180,11 @@ def cmd_sensitivity(args) -> int:
     from halftruck.storage.output_folder import OutputFolder
     from halftruck.studies.sensitivity import METHODS, plan_sensitivity, run_sensitivity
 
-    params = with_speed(design_params(args), args.speed)
     spec = parse_road(args.road)
+    refuse_contradictions(explicit_params(args), [spec],
+                          None if args.speed is None else f"{args.speed:g}",
+                          [] if args.speed is None else [args.speed])
+    params = with_speed(design_params(args), args.speed)
     params.update(spec.params)
     outputs = flags.split(args.outputs, tuple(OBJECTIVES), "--outputs")
     methods = flags.split(args.method, METHODS, "--method")
@@ -194,13 +211,13 @@ def cmd_sensitivity(args) -> int:
 
 
 def cmd_semiactive(args) -> int:
-    from halftruck.cli.inputs import explicit_params, in_mode
+    from halftruck.cli.inputs import in_mode
     from halftruck.reports.semiactive import summary_text, write_semiactive
     from halftruck.storage.output_folder import OutputFolder
     from halftruck.studies.semiactive import SemiActiveSettings, semiactive
 
     settings = flags.settings_from(args, SemiActiveSettings)
-    explicit = explicit_params(args)
+    explicit = refuse_study_sets(explicit_params(args), SEMIACTIVE_SETS, "semiactive")
     base = in_mode(args.mode, explicit, explicit)
     flags.check_workers(args.workers)
     model_id(args.fmu)

@@ -54,6 +54,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from halftruck.core.errors import HalftruckError
 from halftruck.fmu import DEFAULT_FMU
 
 SOURCES = Path(__file__).resolve().parent / "sources"
@@ -67,6 +68,78 @@ SHIM = SOURCES / "shim" / "status_shim.c"
 COMPONENTS = ("HalfTruck", "Road", "Controller")
 MODEL_IDENTIFIER = COMPONENTS[0]
 INNER_LIBRARY = "pythonfmu-export.so"
+
+
+class FmuDestinationError(HalftruckError, ValueError):
+    """A build destination that is not a new file nor an FMU this tool wrote; the message
+    names it and why (nothing was written)."""
+
+
+def fmu_destination(out: Path) -> Path:
+    """The truck's FMU path of ``--out``: ``out`` itself when it names a ``.fmu`` file,
+    ``out/HalfTruck.fmu`` when it is an existing folder.
+
+    Raises
+    ------
+    FmuDestinationError
+        For another name (an FMU's file name ends in ``.fmu``).
+    """
+    out = Path(out)
+    if out.is_dir():
+        return out / f"{MODEL_IDENTIFIER}.fmu"
+    if out.suffix.lower() != ".fmu":
+        raise FmuDestinationError(f"--out {out}: an FMU's file name ends in .fmu; name the "
+                                  f"file {out.name}.fmu, or an existing folder to build "
+                                  f"{MODEL_IDENTIFIER}.fmu in")
+    return out
+
+
+def is_own_fmu(path: Path, component: str) -> bool:
+    """Whether the regular file ``path`` is an FMU this tool built of ``component`` (a zip
+    whose model description names it and which ships the slave stub of some source tag)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+            if "modelDescription.xml" not in names:
+                return False
+            head = z.read("modelDescription.xml")[:4096].decode("utf-8", "replace")
+    except (OSError, zipfile.BadZipFile, RuntimeError, ValueError):
+        return False
+    stub = f"resources/halftruck_slave_{component.lower()}_"
+    return (f'modelName="{component}"' in head
+            and any(n.startswith(stub) and n.endswith(".py") for n in names))
+
+
+def check_replaceable(path: Path, component: str) -> None:
+    """Refuse to write ``component``'s FMU at ``path`` unless nothing is there, or an FMU of
+    ``component`` this tool built (a device, a link, a folder or a user's file is never
+    replaced).
+
+    Raises
+    ------
+    FmuDestinationError
+    """
+    import stat
+
+    path = Path(path)
+    try:
+        info = path.lstat()
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise FmuDestinationError(f"{path}: cannot be checked ({exc.strerror or exc})") from None
+    if stat.S_ISLNK(info.st_mode):
+        raise FmuDestinationError(f"{path} is a symbolic link; it is not replaced (name the "
+                                  f"file itself, or another path)")
+    if stat.S_ISDIR(info.st_mode):
+        raise FmuDestinationError(f"{path} is a folder; it is not replaced")
+    if not stat.S_ISREG(info.st_mode):
+        raise FmuDestinationError(f"{path} is not a regular file (a device, FIFO or socket); "
+                                  f"it is not replaced")
+    if not is_own_fmu(path, component):
+        raise FmuDestinationError(f"{path} exists and is not a {component}.fmu this tool "
+                                  f"built; it is not replaced (move it away, or choose another "
+                                  f"path)")
 
 
 def component_path(out: Path, component: str) -> Path:
@@ -388,6 +461,8 @@ def build_components(outs: dict, *, shim: bool = True, quiet: bool = False) -> d
     unknown = [c for c in outs if c not in COMPONENTS]
     if unknown:
         raise ValueError(f"unknown component {unknown[0]!r}; known: {', '.join(COMPONENTS)}")
+    for component, out in outs.items():  # before anything is built
+        check_replaceable(out, component)
     tag = source_hash()
     built = {}
     reasons = {}
@@ -396,7 +471,11 @@ def build_components(outs: dict, *, shim: bool = True, quiet: bool = False) -> d
         jit_files = None
         for component, out in outs.items():
             out = Path(out).resolve()
-            out.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                out.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise FmuDestinationError(f"{out.parent}: cannot be made "
+                                          f"({exc.strerror or exc})") from None
             stage = tmp / f"stage_{component}"
             stage.mkdir()
             stub, pkg_dir = _stage(stage, tag, component)
@@ -434,20 +513,32 @@ def build_components(outs: dict, *, shim: bool = True, quiet: bool = False) -> d
                           else "disabled by --no-shim")
                 if reason is None:
                     md = _declare_derivatives(md, component)
-                tmp_out = out.with_suffix(".fmu.part")
-                with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as zout:
-                    for item in zin.infolist():
-                        name = item.filename
-                        if name == "modelDescription.xml":
-                            zout.writestr(name, md)
-                        elif name == f"binaries/linux64/{component}.so" and reason is None:
-                            zout.writestr(f"binaries/linux64/{INNER_LIBRARY}", zin.read(name))
-                            zout.write(shim_so, name)
-                        else:
-                            zout.writestr(item, zin.read(name))
-                    for f in jit_files:
-                        zout.write(f, f"resources/{pkg_dir.name}/__pycache__/{f.name}")
-            os.replace(tmp_out, out)
+                # A fresh name in the destination's folder (never a planted link, never a
+                # name of the user's), renamed over the checked destination, removed on failure.
+                fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".part",
+                                                dir=out.parent)
+                os.close(fd)
+                tmp_out = Path(tmp_name)
+                try:
+                    with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as zout:
+                        for item in zin.infolist():
+                            name = item.filename
+                            if name == "modelDescription.xml":
+                                zout.writestr(name, md)
+                            elif name == f"binaries/linux64/{component}.so" and reason is None:
+                                zout.writestr(f"binaries/linux64/{INNER_LIBRARY}",
+                                              zin.read(name))
+                                zout.write(shim_so, name)
+                            else:
+                                zout.writestr(item, zin.read(name))
+                        for f in jit_files:
+                            zout.write(f, f"resources/{pkg_dir.name}/__pycache__/{f.name}")
+                    os.chmod(tmp_out, 0o644)
+                    check_replaceable(out, component)  # still so, just before the rename
+                    os.replace(tmp_out, out)
+                except BaseException:
+                    tmp_out.unlink(missing_ok=True)
+                    raise
             built[component] = out
             reasons[component] = reason
     for component, reason in reasons.items():
@@ -466,6 +557,7 @@ def build_if_changed(out: Path = DEFAULT_FMU, *, shim: bool = True, if_changed: 
     :func:`component_path`) unless ``if_changed`` and they are :func:`up_to_date`; return the
     lines to print."""
     lines, todo = [], {}
+    out = fmu_destination(out)
     for component in components:
         path = component_path(out, component)
         if if_changed and up_to_date(path, shim=shim, component=component):
@@ -489,8 +581,10 @@ def add_build_flags(parser) -> None:
     """``--out``, ``--component``, ``--no-shim``, ``--if-changed``: the build's flags, for
     :func:`main` and ``halftruck build-fmu``."""
     parser.add_argument("--out", type=Path, default=DEFAULT_FMU,
-                        help=f"destination of the truck's .fmu (default: {DEFAULT_FMU}); the "
-                        "road's and the controller's go beside it as Road.fmu, Controller.fmu")
+                        help=f"destination of the truck's .fmu (default: {DEFAULT_FMU}), or an "
+                        "existing folder to build HalfTruck.fmu in; the road's and the "
+                        "controller's go beside it as Road.fmu, Controller.fmu. Only a new file "
+                        "or an FMU this tool built is replaced")
     parser.add_argument("--component", choices=(*COMPONENTS, "all"), default=MODEL_IDENTIFIER,
                         help="which FMU to build: the truck (default), its road source, its "
                         "damper controller, or all three")
@@ -506,8 +600,12 @@ def main(argv: list[str] | None = None) -> int:
                                      "(and its Road and Controller FMUs).")
     add_build_flags(parser)
     args = parser.parse_args(argv)
-    print(build_if_changed(args.out, shim=not args.no_shim, if_changed=args.if_changed,
-                           components=selected_components(args.component)))
+    try:
+        print(build_if_changed(args.out, shim=not args.no_shim, if_changed=args.if_changed,
+                               components=selected_components(args.component)))
+    except FmuDestinationError as exc:
+        print(f"build_fmu: error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

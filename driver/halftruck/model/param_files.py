@@ -10,21 +10,33 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from halftruck_phys.parameters import PARAM_BY_NAME, ParameterError, coerce_parameter
+from halftruck_phys.parameters import (DAMPING_CODE, PARAM_BY_NAME, ROAD_CODE, ParameterError,
+                                       coerce_parameter)
 
 from halftruck.core.errors import HalftruckError
 from halftruck.storage.files import InputReadError, read_input_text
 
 
 
+#: Parameters that also take a name, in TOML as text: name -> {name: code}.
+NAMED_CODES = {"road": ROAD_CODE, "damping": DAMPING_CODE}
+
+
 class InputFileError(HalftruckError, ValueError):
     """A file that cannot be used as given; the message names the file, the field and why."""
 
 
+#: Largest TOML input read [bytes]: the whole parameter table with comments is under 8 KB,
+#: bounds and ranges files smaller still; a 30-MB file of unknown names took 32 s and 420 MB
+#: to parse before its first name could be refused.
+MAX_TOML_BYTES = 1 << 20
+
+
 def read_toml(path: Path, flag: str) -> dict:
-    """The TOML document at ``path``; one readable error for missing or malformed files."""
+    """The TOML document at ``path`` (at most :data:`MAX_TOML_BYTES`); one readable error for
+    missing, oversized or malformed files."""
     try:
-        text = read_input_text(path, flag)
+        text = read_input_text(path, flag, MAX_TOML_BYTES)
     except InputReadError as exc:
         raise InputFileError(str(exc)) from None
     try:
@@ -62,11 +74,15 @@ def read_params(path: Path, flag: str = "--params") -> dict:
             raise InputFileError(f"{flag} {path}: [{name}] is not a parameter table; use "
                                  f"[params]")
         spec = PARAM_BY_NAME.get(name)
-        if isinstance(value, str) and spec is not None and spec.kind != "string":
+        if (isinstance(value, str) and spec is not None and spec.kind != "string"
+                and not value.strip().lower() in NAMED_CODES.get(name, {})):
             # TOML has typed values: text where a number or boolean belongs is a mistake
             # (``gravity = "true"``), not something to parse.
+            named = NAMED_CODES.get(name)
             raise InputFileError(f"{flag} {path}: {name} = {value!r} is text; write it as a "
-                                 f"TOML {spec.kind} without quotes (allowed {spec.allowed()})")
+                                 f"TOML {spec.kind} without quotes (allowed {spec.allowed()})"
+                                 + (f" or one of the names {', '.join(map(repr, named))}"
+                                    if named else ""))
         try:
             out[name] = coerce_param(name, value)
         except InputFileError as exc:

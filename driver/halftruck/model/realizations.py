@@ -74,8 +74,9 @@ def seeds(params: dict, k: int, skip: int = 0) -> list[int]:
         return [int(params.get("road_seed", PARAM_BY_NAME["road_seed"].default))]
     top = PARAM_BY_NAME["road_seed"].upper
     if first + k - 1 > top:
-        raise RealizationError(f"road_seed {first} + {k} realisations passes the largest seed "
-                               f"{top:g}; lower road_seed")
+        raise RealizationError(f"road_seed {first} and {k} realisations need seeds up to "
+                               f"{first + k - 1}, past the largest, {int(top)}; lower road_seed "
+                               f"to at most {int(top) - k + 1 - skip}")
     return list(range(first, first + k))
 
 

@@ -133,6 +133,58 @@ def parse_roads(text: str) -> list[RoadSpec]:
     return specs
 
 
+def _effective(spec: RoadSpec, params: dict) -> tuple:
+    """What makes ``spec`` the road it is under ``params`` (the design's parameters): two
+    specifications with the same key drive the same road."""
+    from halftruck_phys.parameters import ISO_GD_N0, defaults
+
+    p = {**defaults(), **params, **spec.params}
+    if spec.kind == "iso":
+        gd = p["road_gd_n0"] if p["road_gd_n0"] > 0 else ISO_GD_N0[int(p["iso_class"])]
+        return ("iso", gd, p["road_waviness"], p["road_n_min"], p["road_n_max"],
+                p["road_seed"])
+    if spec.kind == "random":
+        return ("random", p["road_seed"])
+    return (spec.text,)
+
+
+def check_distinct(specs: list[RoadSpec], params: dict, flag: str = "--road") -> None:
+    """Refuse a road list that names one road twice under ``params`` (``iso:C`` and
+    ``iso:C:1`` when the seed is 1; every class when ``road_gd_n0`` overrides it)."""
+    seen: dict = {}
+    for spec in specs:
+        key = _effective(spec, params)
+        if key in seen:
+            raise RoadSpecError(f"{flag}: {seen[key]} and {spec.text} are the same road here"
+                                f"{road_note(spec, params)}; name it once")
+        seen[key] = spec.text
+
+
+def road_note(spec: RoadSpec, params: dict) -> str:
+    """What the parameters change in an ISO road that its name does not say ('' if nothing):
+    ``road_gd_n0`` replaces the class's Gd(n0); the seed of a road named without one."""
+    if spec.kind != "iso":
+        return ""
+    notes = []
+    if float(params.get("road_gd_n0", 0.0)) > 0:
+        notes.append(f"Gd(n0) = {params['road_gd_n0']:g} m3 from road_gd_n0, not the class's")
+    if "road_seed" not in spec.params and "road_seed" in params:
+        notes.append(f"seed {int(params['road_seed'])}")
+    return f" ({'; '.join(notes)})" if notes else ""
+
+
+def labelled(specs: list[RoadSpec], params: dict) -> list[RoadSpec]:
+    """``specs`` named for what they are under ``params``: an ISO road whose Gd(n0) comes
+    from ``road_gd_n0`` is ``iso:Gd=<value>`` (its class letter would misname it)."""
+    out = []
+    for spec in specs:
+        if spec.kind == "iso" and float(params.get("road_gd_n0", 0.0)) > 0:
+            seed = f":{spec.params['road_seed']}" if "road_seed" in spec.params else ""
+            spec = replace(spec, text=f"iso:Gd={params['road_gd_n0']:.4g}{seed}")
+        out.append(spec)
+    return out
+
+
 def check_speed(kmh: float, flag: str = "--speed") -> float:
     """``kmh`` [km/h] when inside :data:`SPEED_RANGE_KMH`; returns it in m/s."""
     lo, hi = SPEED_RANGE_KMH

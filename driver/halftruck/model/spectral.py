@@ -203,7 +203,59 @@ def spectral_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE
         For a nonlinear suspension or another road.
     """
     p = check_linear(params)
-    return _figures(p, ReferenceModel({**p, "gravity": False}), points_per_decade)
+    rm = reference_model({**p, "gravity": False})
+    check_damped(rm, points_per_decade)
+    return _figures(p, rm, points_per_decade)
+
+
+#: Least damping ratio of a mode whose stationary response the frequency grid resolves: at
+#: :data:`POINTS_PER_DECADE` its resonance's half-power width (2 zeta f) spans 3.5 points.
+def least_resolved_damping(points_per_decade: int = POINTS_PER_DECADE) -> float:
+    """The damping ratio below which :func:`spectral_figures` refuses a mode (see above)."""
+    return 0.5 * 3.5 * math.log(10.0) / points_per_decade
+
+
+def modes(rm: ReferenceModel) -> list[tuple[float, float, float]]:
+    """``(natural frequency [Hz], damping ratio, real part [1/s])`` of each mode of the
+    linear model ``rm`` (its state matrix's eigenvalues, one per conjugate pair or real
+    root), from the slowest-decaying."""
+    n = rm.M.shape[0]
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, n:] = np.eye(n)
+    a[n:, :n] = -rm.Minv @ rm.K
+    a[n:, n:] = -rm.Minv @ rm.C
+    out = []
+    for lam in np.linalg.eigvals(a):
+        if lam.imag < 0:
+            continue  # its conjugate stands for the pair
+        w = abs(lam)
+        out.append((w / (2 * math.pi), -lam.real / w if w > 0 else math.inf, lam.real))
+    return sorted(out, key=lambda m: -m[2])
+
+
+def check_damped(rm: ReferenceModel, points_per_decade: int = POINTS_PER_DECADE) -> None:
+    """Refuse a model with a mode that is undamped or unstable (its stationary variance is
+    infinite: no stationary figures exist) or too lightly damped for the frequency grid.
+
+    Raises
+    ------
+    SpectralError
+        Naming the mode's frequency and damping ratio.
+    """
+    least = least_resolved_damping(points_per_decade)
+    for f_hz, zeta, real in modes(rm):
+        if not real < 0.0:
+            what = "undamped" if real == 0.0 or abs(real) < 1e-12 * max(2 * math.pi * f_hz, 1)\
+                else "unstable"
+            raise SpectralError(f"the mode at {f_hz:.4g} Hz is {what} (real part {real:.3g} "
+                                f"1/s): its stationary variance is infinite, so there are no "
+                                f"exact stationary figures; give it damping (c_sf, c_sr, c_tf, "
+                                f"c_tr)")
+        if zeta < least:
+            raise SpectralError(f"the mode at {f_hz:.4g} Hz has a damping ratio of {zeta:.3g}, "
+                                f"below the {least:.3g} whose resonance the frequency grid "
+                                f"resolves: its variance is nearly infinite and not computed "
+                                f"exactly; give it damping (c_sf, c_sr, c_tf, c_tr)")
 
 
 def linearised_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE
@@ -224,9 +276,20 @@ def linearised_model(params: dict) -> ReferenceModel:
     """The reference's matrices of ``params`` with ``K`` its tangent stiffness at the mode's
     equilibrium (see :func:`linearised_figures`)."""
     p = {**defaults(), **params}
-    rm = ReferenceModel(p)
+    rm = reference_model(p)
     rm.K = rm.tangent_stiffness(rm.q_eq)
     return rm
+
+
+def reference_model(p: dict) -> ReferenceModel:
+    """The :class:`ReferenceModel` of ``p``; SpectralError (one line) when it has no static
+    equilibrium (a tyre or spring too soft to carry its load)."""
+    try:
+        return ReferenceModel(p)
+    except RuntimeError as exc:  # the wheel loads' static equilibrium
+        raise SpectralError(f"these parameters have no static equilibrium to vibrate about "
+                            f"({' '.join(str(exc).split())}); check the spring and tyre "
+                            f"stiffnesses") from None
 
 
 def _figures(p: dict, rm: ReferenceModel, points_per_decade: int) -> SpectralResult:

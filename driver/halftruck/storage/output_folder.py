@@ -34,10 +34,19 @@ RECORD_FILES = {
     "sensitivity": ("sensitivity.json",),
     "road-friendly": ("road_friendly.json",),
     "spectral": ("spectral.json",),
-    "export": ("HOSTING.md",),
-    "cosim": (),  # newer than the owner record: its folders always carry one
+    # Newer than the owner record: their folders always carry one (a user's HOSTING.md
+    # does not make a folder an export's).
+    "export": (),
+    "cosim": (),
     "semiactive": (),
 }
+
+#: The lock: in a folder without the owner record it is the trace of a claim that ended
+#: before the record was written, and says nothing of the other files.
+LOCK_NAME = ".lock"
+#: A run's checkpoint names no command (its identity decides whose it is) but marks a folder
+#: a halftruck run made before folders recorded their command.
+CHECKPOINT_NAME = "checkpoint.json"
 
 
 def folder_owner(path: Path) -> str | None:
@@ -68,15 +77,31 @@ def folder_owner(path: Path) -> str | None:
 
 
 def check_owner(path: Path, command: str, flag: str = "--out") -> None:
-    """Refuse ``path`` when another command's results are in it (creates nothing)."""
+    """Refuse ``path`` when another command's results are in it, or files this tool did not
+    write: a folder is a new or empty one, or one a halftruck command made (creates nothing).
+    """
     path = Path(path)
+    name = f"{flag} {path}" if flag else str(path)
+    if path.resolve() == Path(path.anchor or "/").resolve():
+        raise OutputError(f"{name} is the file system's root; name a folder for the results")
     if not path.is_dir():
         return
     owner = folder_owner(path)
     if owner is not None and owner != command:
-        name = f"{flag} {path}" if flag else str(path)
         raise OutputError(f"{name} holds the results of `halftruck {owner}`; `halftruck "
                           f"{command}` writes a folder of its own: use another output folder")
+    if owner is None:
+        try:
+            with os.scandir(path) as entries:
+                names = sorted(e.name for e in entries)
+        except OSError as exc:
+            raise OutputError(f"{name}: cannot be listed ({exc.strerror or exc})") from None
+        foreign = [n for n in names if n != LOCK_NAME]
+        if foreign and CHECKPOINT_NAME not in names:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
+                                             if len(foreign) > 3 else "")
+            raise OutputError(f"{name} holds files halftruck did not write ({shown}); nothing "
+                              f"there is replaced: use a new or empty folder")
 
 
 def check_no_links(root: Path, path: Path) -> None:

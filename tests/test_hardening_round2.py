@@ -1,0 +1,277 @@
+"""Hardening, second round (issue 28), the fast tier: flags that contradict parameters, the
+undamped spectral design, build destinations, folder ownership, bounded TOML, and the
+smaller messages. Each case failed on the main before it (silently wrong, a traceback, a
+replaced user file or an unbounded wait)."""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from halftruck.cli import main
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "driver" / "halftruck" / "data" / \
+    "example_profile.csv"
+
+
+def _one_line(capsys, argv, needle, code=2):
+    rc = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert rc == code, err
+    assert "\n" not in err and "Traceback" not in err, err
+    assert needle in err, err
+    return err
+
+
+# -- 3. flags and parameters that contradict each other ---------------------------------------
+@pytest.mark.parametrize("argv, needle", [
+    (["simulate", "--road", "bump", "--set", "road=3"],
+     "--road bump contradicts road = 3 given as a parameter"),
+    (["simulate", "--road", "iso:C:7", "--set", "road_seed=8"],
+     "--road iso:C:7 contradicts road_seed = 8"),
+    (["simulate", "--road", "iso:C", "--set", "iso_class=5"],
+     "--road iso:C contradicts iso_class = 5"),
+    (["simulate", "--speed", "60", "--set", "V=10"],
+     "--speed 60 contradicts V = 10 m/s (36 km/h) given as a parameter"),
+    (["simulate", "--set", f"road_file={EXAMPLE}"],
+     "is read only on road 5 (profile), and the road here is 1 (sine)"),
+    (["simulate", "--set", "road=2", "--set", "iso_class=4"],
+     "iso_class = 4 is read only on road 4 (iso), and the road here is 2 (bump)"),
+    (["simulate", "--road", f"profile:{EXAMPLE}", "--set", "road_file=/elsewhere.csv"],
+     "contradicts road_file = '/elsewhere.csv'"),
+    (["speeds", "--set", "V=10"], "--speed 20:100:10 contradicts V = 10 m/s"),
+    (["speeds", "--road", "iso:C", "--speed", "50", "--set", "iso_class=2"],
+     "--road iso:C contradicts iso_class = 2"),
+    (["sensitivity", "--speed", "70", "--set", "V=20"], "--speed 70 contradicts V = 20 m/s"),
+    (["spectral", "--setup", "table3", "--speed", "60,80", "--set", "V=10"],
+     "--speed 60,80 contradicts V = 10 m/s"),
+    (["road-friendly", "--set", "V=3"], "the Annex II test sets V itself"),
+    (["road-friendly", "--set", "road=4"], "the Annex II test sets road itself"),
+    (["semiactive", "--set", "iso_class=4"], "semiactive sets iso_class itself"),
+])
+def test_a_flag_that_contradicts_a_parameter_is_one_line(tmp_path, capsys, argv, needle):
+    _one_line(capsys, [*argv, "--out", str(tmp_path / "out")], needle)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_road_in_params_with_another_road_flag_is_refused(tmp_path, capsys):
+    params = tmp_path / "p.toml"
+    params.write_text(f'road = 5\nroad_file = "{EXAMPLE}"\n')
+    _one_line(capsys, ["simulate", "--road", "bump", "--params", str(params), "--out",
+                       str(tmp_path / "o")], "--road bump contradicts road = 5")
+    params.write_text("V = 10.0\n")
+    for command in ("optimize", "sweep"):
+        _one_line(capsys, [command, "--out", str(tmp_path / "run"), "--suspension", "linear",
+                           "--road", "sine", "--s", "0.2", "--speed", "60", "--params",
+                           str(params)], "--speed 60 contradicts V = 10 m/s")
+
+
+def test_agreeing_flags_and_parameters_pass_and_v_sets_spectral_speed(capsys):
+    assert main(["spectral", "--setup", "table3", "--speed", "36", "--set", "V=10"]) == 0
+    first = capsys.readouterr().out
+    assert main(["spectral", "--setup", "table3", "--set", "V=10"]) == 0
+    second = capsys.readouterr().out
+    assert first == second and "iso:C     36 " in first  # V = 10 m/s is 36 km/h, not 80
+
+
+# -- 12. road names in a TOML, seeds, duplicate roads, the labelled override ------------------
+def test_road_takes_its_name_in_a_toml_file(tmp_path):
+    from halftruck.model.param_files import InputFileError, read_params
+
+    f = tmp_path / "p.toml"
+    f.write_text('road = "Bump"\ndamping = "controlled"\n')
+    assert read_params(f) == {"road": 2, "damping": 2}
+    f.write_text('road = "bumpy"\n')
+    with pytest.raises(InputFileError, match="or one of the names 'sine', 'bump'"):
+        read_params(f)
+
+
+def test_the_largest_seed_is_printed_as_an_integer(capsys):
+    from halftruck.model.realizations import RealizationError, seeds
+
+    with pytest.raises(RealizationError) as info:
+        seeds({"road": 4, "road_seed": 2**31 - 1}, 4)
+    assert "2147483647" in str(info.value) and "e+09" not in str(info.value)
+    assert "at most 2147483644" in str(info.value)
+
+
+@pytest.mark.parametrize("roads, params, needle", [
+    ("iso:C,iso:C:1", {}, "iso:C and iso:C:1 are the same road here"),
+    ("iso:C:1,iso:c", {}, "iso:C:1 and iso:C are the same road here"),
+    ("iso:B,iso:C", {"road_gd_n0": 1e-4}, r"iso:B and iso:C are the same road here \(Gd\(n0\)"),
+])
+def test_one_road_named_twice_is_refused(roads, params, needle):
+    from halftruck.model.road_spec import RoadSpecError, check_distinct, parse_roads
+
+    with pytest.raises(RoadSpecError, match=needle):
+        check_distinct(parse_roads(roads), params)
+    check_distinct(parse_roads("iso:C,iso:C:1"), {"road_seed": 5})  # seed 5 and seed 1
+
+
+def test_a_gd_override_is_labelled_by_its_value_in_spectral(capsys):
+    assert main(["spectral", "--setup", "table3", "--set", "road_gd_n0=1e-4"]) == 0
+    out = capsys.readouterr().out
+    assert "iso:Gd=0.0001" in out and "iso:C " not in out
+
+
+def test_an_overlong_path_is_one_line_exit_2(capsys):
+    _one_line(capsys, ["simulate", "--out", "x" * 5000], "--out: a path of 5000 bytes; at most")
+    err = _one_line(capsys, ["simulate", "--out", "d/" + "y" * 300], "a 300-byte name in it")
+    assert len(err) < 200
+
+
+# -- 2. spectral of an undamped or unsupported design ------------------------------------------
+@pytest.mark.parametrize("sets, needle", [
+    (["c_sf=0", "c_sr=0", "c_tf=0", "c_tr=0"], "is undamped"),
+    (["c_sf=1", "c_sr=1", "c_tf=0", "c_tr=0"], "has a damping ratio of"),
+    (["k_tf=1e-9"], "no static equilibrium to vibrate about"),
+])
+def test_spectral_refuses_what_has_no_finite_stationary_figures(capsys, sets, needle):
+    argv = ["spectral", "--setup", "table3", "--speed", "79,80,81"]
+    for s in sets:
+        argv += ["--set", s]
+    _one_line(capsys, argv, needle)
+
+
+def test_the_undamped_mode_is_the_closed_form_one():
+    """The modes of an undamped linear truck are those of K and M alone: the check names a
+    real frequency of the system (the closed-form heave of the front wheel on its tyre and
+    spring, sqrt((k1 + k_tf)/m_uf), is one when the body is held)."""
+    import math
+
+    import numpy as np
+
+    from halftruck_phys.parameters import TABLE3_LINEAR, defaults
+
+    from halftruck.model.reference import ReferenceModel
+    from halftruck.model.spectral import modes
+
+    p = {**defaults(), **TABLE3_LINEAR, "c_sf": 0.0, "c_sr": 0.0, "c_tf": 0.0, "c_tr": 0.0,
+         "gravity": False}
+    rm = ReferenceModel(p)
+    found = sorted(f for f, _, _ in modes(rm))
+    exact = sorted(np.sqrt(np.linalg.eigvals(np.linalg.solve(rm.M, rm.K)).real) / (2 * math.pi))
+    assert found == pytest.approx(exact, rel=1e-9)
+    assert all(abs(zeta) < 1e-9 for _, zeta, _ in modes(rm))
+
+
+# -- 4. build-fmu never replaces what it did not write -------------------------------------------
+def _fake_fmu(path: Path, component="HalfTruck", ours=True):
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("modelDescription.xml", f'<fmiModelDescription fmiVersion="2.0" '
+                                           f'modelName="{component}"/>')
+        if ours:
+            z.writestr(f"resources/halftruck_slave_{component.lower()}_abc.py", "")
+
+
+def test_build_destinations_are_new_files_or_our_own_fmus(tmp_path):
+    from halftruck.fmu.build import FmuDestinationError, check_replaceable, fmu_destination
+
+    assert fmu_destination(tmp_path) == tmp_path / "HalfTruck.fmu"
+    assert fmu_destination(tmp_path / "x.fmu") == tmp_path / "x.fmu"
+    for bad in ("/dev/null", tmp_path / "notes", tmp_path / "HalfTruck.zip"):
+        with pytest.raises(FmuDestinationError, match="ends in .fmu"):
+            fmu_destination(bad)
+    check_replaceable(tmp_path / "new.fmu", "HalfTruck")  # nothing there
+    own = tmp_path / "own.fmu"
+    _fake_fmu(own)
+    check_replaceable(own, "HalfTruck")
+    with pytest.raises(FmuDestinationError, match="not a Road.fmu this tool built"):
+        check_replaceable(own, "Road")
+    theirs = tmp_path / "theirs.fmu"
+    _fake_fmu(theirs, ours=False)
+    (tmp_path / "notes.fmu").write_text("my notes")
+    fifo = tmp_path / "pipe.fmu"
+    os.mkfifo(fifo)
+    link = tmp_path / "link.fmu"
+    link.symlink_to("/dev/null")
+    (tmp_path / "dir.fmu").mkdir()
+    for path, needle in ((theirs, "not a HalfTruck.fmu this tool built"),
+                         (tmp_path / "notes.fmu", "not a HalfTruck.fmu this tool built"),
+                         (fifo, "not a regular file"), (link, "is a symbolic link"),
+                         (tmp_path / "dir.fmu", "is a folder")):
+        with pytest.raises(FmuDestinationError, match=needle):
+            check_replaceable(path, "HalfTruck")
+    assert (tmp_path / "notes.fmu").read_text() == "my notes"
+
+
+def test_build_fmu_refuses_before_building(tmp_path, capsys):
+    (tmp_path / "notes.fmu").write_text("my notes")
+    _one_line(capsys, ["build-fmu", "--out", str(tmp_path / "notes.fmu")],
+              "is not a HalfTruck.fmu this tool built; it is not replaced")
+    _one_line(capsys, ["build-fmu", "--out", "/dev/null"], "an FMU's file name ends in .fmu")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.fmu"]
+
+
+# -- 5. every command's folder: new, empty, or the tool's own ------------------------------------
+@pytest.mark.parametrize("command, files", [
+    ("simulate", ["outputs.csv"]),
+    ("export", ["HOSTING.md", "check_host.py"]),
+    ("spectral", ["notes.txt"]),
+    ("cosim", ["outputs.csv"]),
+    ("semiactive", ["report.md"]),
+    ("speeds", ["speeds.csv"]),
+    ("validate", ["report.md"]),
+    ("road-friendly", ["road_friendly.png"]),
+    ("sensitivity", [".hidden"]),
+])
+def test_a_users_folder_is_refused_and_kept(tmp_path, command, files):
+    from halftruck.storage.files import OutputError
+    from halftruck.storage.output_folder import OutputFolder
+
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    for name in files:
+        (folder / name).write_text("the user's")
+    with pytest.raises(OutputError, match="holds files halftruck did not write"):
+        OutputFolder(folder, command).check()
+    with pytest.raises(OutputError, match="holds files halftruck did not write"):
+        with OutputFolder(folder, command):
+            pass
+    assert all((folder / n).read_text() == "the user's" for n in files)
+    assert sorted(p.name for p in folder.iterdir()) == sorted(files)
+
+
+def test_new_empty_and_own_folders_are_taken_and_the_root_never(tmp_path):
+    from halftruck.storage.files import OutputError
+    from halftruck.storage.output_folder import OWNER_FILE, OutputFolder
+
+    (tmp_path / "empty").mkdir()
+    for path in (tmp_path / "new" / "deep", tmp_path / "empty"):
+        with OutputFolder(path, "simulate"):
+            (path / "outputs.csv").write_text("ours")
+        assert json.loads((path / OWNER_FILE).read_text())["command"] == "simulate"
+        OutputFolder(path, "simulate").check()  # its own command writes there again
+    for root in ("/", "//", "/tmp/.."):
+        with pytest.raises(OutputError, match="the file system's root"):
+            OutputFolder(root, "simulate").check()
+
+
+def test_the_cli_refuses_a_users_folder_for_simulate(tmp_path, capsys):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "outputs.csv").write_text("the user's")
+    _one_line(capsys, ["simulate", "--out", str(folder), "--fmu", str(tmp_path / "none.fmu")],
+              "holds files halftruck did not write (outputs.csv)")
+    _one_line(capsys, ["spectral", "--setup", "table3", "--out", "/"],
+              "the file system's root")
+    assert (folder / "outputs.csv").read_text() == "the user's"
+
+
+# -- 10. a huge TOML is refused before it is parsed -----------------------------------------------
+def test_a_huge_toml_is_refused_at_once(tmp_path):
+    from halftruck.model.param_files import MAX_TOML_BYTES, InputFileError, read_params
+
+    f = tmp_path / "huge.toml"
+    with open(f, "w") as fh:
+        for k in range(2_000_000):
+            fh.write(f"unknown_{k} = 1\n")
+    with pytest.raises(InputFileError, match=f"at most {MAX_TOML_BYTES} are read"):
+        read_params(f)  # refused by its size, before any parsing
+    f.write_text("".join(f"unknown_{k} = 1\n" for k in range(40_000)))  # under the bound
+    with pytest.raises(InputFileError, match="unknown parameter 'unknown_0'"):
+        read_params(f)
