@@ -275,3 +275,23 @@ def test_a_huge_toml_is_refused_at_once(tmp_path):
     f.write_text("".join(f"unknown_{k} = 1\n" for k in range(40_000)))  # under the bound
     with pytest.raises(InputFileError, match="unknown parameter 'unknown_0'"):
         read_params(f)
+
+
+# -- special files as inputs: named for what they are, never read -------------------------------
+@pytest.mark.parametrize("argv, needle", [
+    (["cosim", "/dev/zero", "--out", "OUT"], "/dev/zero: not a regular file"),
+    (["cosim", "FIFO", "--out", "OUT"], "not a regular file"),
+    (["simulate", "--out", "OUT", "--fmu", "/dev/zero"], "/dev/zero: not a regular file"),
+    (["check-host", "/dev/null"], "/dev/null: not a regular file"),
+    (["spectral", "--result", "/dev/zero"], "--result /dev/zero: not a regular file"),
+    (["spectral", "--params", "FIFO"], "not a regular file"),
+    (["sensitivity", "--out", "OUT", "--ranges", "/dev/urandom"], "not a regular file"),
+    (["simulate", "--out", "OUT", "--road", "profile:/dev/zero"], "not a regular file"),
+    (["simulate", "--out", "OUT", "--road", "profile:FIFO"], "not a regular file"),
+])
+def test_special_files_as_inputs_are_refused_at_once(tmp_path, capsys, argv, needle):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    argv = [a.replace("FIFO", str(fifo)) if "FIFO" in a else str(tmp_path / "out")
+            if a == "OUT" else a for a in argv]
+    _one_line(capsys, argv, needle)

@@ -72,7 +72,7 @@ def test_simulate_writes_csv_indices_and_plot(fmu_path, tmp_path, cache_dir, mon
     (["simulate", "--duration", "-1"], "--duration must be a finite number > 0"),
     (["simulate", "--road", "cobbles"], "road 'cobbles' unknown; allowed: sine, bump"),
     (["simulate", "--road", "iso:Z"], "an ISO 8608 road is iso:A .. iso:H"),
-    (["simulate", "--road", "profile:nofile.csv"], "is not a file"),
+    (["simulate", "--road", "profile:nofile.csv"], "road_file 'nofile.csv': file not found"),
     (["simulate", "--speed", "500"], "--speed 500 km/h is outside the allowed range [1.8, 252]"),
     (["speeds", "--speed", "100:20:10"], "need START <= STOP and STEP > 0"),
     (["speeds", "--length", "1e9"], "at most 86400 s"),

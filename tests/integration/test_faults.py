@@ -316,3 +316,63 @@ def test_a_full_disk_is_one_line_and_the_rerun_finishes_whole(fmu_path, tmp_path
     second = (logs / "second.ls").read_text().split()
     assert "result.json" in second and "convergence.png" in second
     assert "checkpoint.json" not in second
+
+
+# -- one stop is enough, however long the run in progress -----------------------------------------
+# Runs of 40 000 s of driving (about 20 s of computing each): no safe point comes soon.
+LONG_SPEEDS = ["speeds", "--road", "iso:C", "--speed", "30,40", "--duration", "40000",
+               "--realizations", "2"]
+
+
+@pytest.mark.parametrize("sig, workers", [(signal.SIGTERM, 2), (signal.SIGINT, 2),
+                                          (signal.SIGTERM, 1)])
+def test_one_signal_ends_a_long_study_within_seconds(fmu_path, tmp_path, sig, workers):
+    """One SIGTERM or Ctrl-C ends a study whose runs last minutes: its workers are given
+    STOP_GRACE, then stopped with the pool; a run in this process (one worker) is abandoned
+    by the hard stop, HARD_STOP_AFTER after the signal. No process is left behind."""
+    from halftruck.core.interrupt import HARD_STOP_AFTER
+
+    proc = _start([*LONG_SPEEDS, "--workers", workers, "--fmu", fmu_path,
+                   "--out", tmp_path / "speeds"], tmp_path)
+    _wait_for(lambda: "speeds: " in _output(proc), 120, "the study's start")
+    kids = _workers(proc, workers) if workers > 1 else []
+    time.sleep(3)  # runs under way
+    assert proc.poll() is None, _output(proc)
+    t0 = time.monotonic()
+    proc.send_signal(sig)
+    code = proc.wait(timeout=HARD_STOP_AFTER + 30)
+    elapsed = time.monotonic() - t0
+    out = _output(proc)
+    assert code == 130 and elapsed < HARD_STOP_AFTER + 5, (code, elapsed, out[-1500:])
+    assert "halftruck: interrupted" in out and "Traceback" not in out, out[-1500:]
+    _wait_for(lambda: not any(_alive(k) for k in kids), 10, "the workers to end")
+    assert not (tmp_path / "speeds" / "speeds.json").exists()
+
+
+def _listening(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def test_a_scheduler_that_is_not_dask_is_refused_in_bounded_time(fmu_path, tmp_path):
+    """A plain HTTP server at --scheduler hung the command without a word, deaf to SIGTERM:
+    now one line names the address within the handshake's bound."""
+    port = _free_port()
+    server = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind",
+                               "127.0.0.1"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        _wait_for(lambda: _listening(port), 30, "the HTTP server")
+        address = f"tcp://127.0.0.1:{port}"
+        proc = _start(["speeds", "--road", "iso:C", "--speed", "50", "--realizations", "2",
+                       "--scheduler", address, "--fmu", fmu_path, "--out",
+                       tmp_path / "speeds"], tmp_path)
+        code = proc.wait(timeout=60)
+        out = _output(proc)
+        errors = [line for line in out.splitlines() if line.startswith("halftruck: error")]
+        assert code == 2 and len(errors) == 1, out
+        assert address in errors[0] and "no Dask scheduler answered" in errors[0], out
+        assert "Traceback" not in out
+    finally:
+        os.killpg(server.pid, signal.SIGKILL)
+        server.wait(timeout=10)

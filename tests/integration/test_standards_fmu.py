@@ -41,7 +41,7 @@ def test_a_bad_profile_is_fmi2error_with_the_reason(runner, tmp_path, shim):
     bad.write_text("0,0\n2,0.1\n1,0.2\n")
     with pytest.raises(FmuRunError, match="status 3 .*distance 1 m does not increase"):
         runner.run({"road": 5, "road_file": str(bad)}, 1.0)
-    with pytest.raises(FmuRunError, match="status 3 .*cannot be read"):
+    with pytest.raises(FmuRunError, match="status 3 .*file not found"):
         runner.run({"road": 5, "road_file": str(tmp_path / "none.csv")}, 1.0)
     assert runner.run({"road": 1}, 0.5).indices["road_damage"] > 0  # the instance lives on
 
@@ -76,7 +76,8 @@ def test_linearised_constraints_agree_with_the_simulated_verdict(runner_executor
 def test_road_friendly_and_speeds_commands(fmu_path, tmp_path, cache_dir, monkeypatch):
     monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
     out = tmp_path / "rf"
-    pairs = [a for k, v in DECOUPLED.items() for a in ("--set", f"{k}={v}")]
+    # V is the test's own (it creeps at 5 km/h): naming it is refused, so it is left out.
+    pairs = [a for k, v in DECOUPLED.items() if k != "V" for a in ("--set", f"{k}={v}")]
     assert main(["road-friendly", "--fmu", str(fmu_path), "--workers", "1", *pairs,
                  "--out", str(out)]) == 0
     rf = json.loads((out / "road_friendly.json").read_text())

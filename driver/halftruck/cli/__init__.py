@@ -16,6 +16,7 @@ import sys
 
 from halftruck.cli import fmu, model, optimization, studies
 from halftruck.cli.flags import Parser, design_flags
+from halftruck.core import interrupt
 from halftruck.core.errors import HalftruckError, SimulationFailure
 
 __all__ = ["build_parser", "main"]
@@ -51,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         interrupted = getattr(args, "interrupted", interrupted)
+        interrupt.set_note(interrupted)
         return args.run(args)
     except HalftruckError as exc:
         print(f"halftruck: error: {exc}", file=sys.stderr)

@@ -214,6 +214,16 @@ def add_executor(group) -> None:
                             "implies --executor dask")
 
 
+def add_max_simulated(group) -> None:
+    """--max-simulated S: the study's size limit in seconds of driving."""
+    from halftruck.core.workload import MAX_SIMULATED_S, max_simulated
+
+    group.add_argument("--max-simulated", type=max_simulated, default=MAX_SIMULATED_S,
+                       metavar="S", help=f"refuse a study that would simulate more than S "
+                       f"seconds of driving in all, before it starts (default {MAX_SIMULATED_S:g}, "
+                       f"about 3 CPU-hours)")
+
+
 def check_workers(n: int) -> None:
     if not 1 <= n <= MAX_WORKERS:
         raise UsageError(f"--workers {n} must be in [1, {MAX_WORKERS}]")

@@ -49,6 +49,7 @@ def register(sub, design) -> None:
     flags.add_params(s)
     flags.add_mode(s)
     flags.add_realizations(s, what=" (the series and plot are of the first)")
+    flags.add_max_simulated(s)
     s.set_defaults(run=cmd_simulate)
 
     sp = sub.add_parser("spectral", parents=[design],
@@ -86,6 +87,7 @@ def cmd_validate(args) -> int:
 def cmd_simulate(args) -> int:
     from halftruck_phys.parameters import defaults
 
+    from halftruck.core.workload import Workload, check_workload
     from halftruck.model.realizations import is_random
     from halftruck.model.road_spec import parse_road
     from halftruck.reports.simulation import summary_text, write_simulation
@@ -105,6 +107,9 @@ def cmd_simulate(args) -> int:
     params, road, duration, plan = plan_simulation(
         params, spec, args.duration, interval, lead_in=args.lead_in, length=args.length,
         realizations_count=k)
+    runs = k if is_random({**defaults(), **params}) else 1
+    check_workload(Workload(runs, runs * duration), "this simulation", args.max_simulated,
+                   "fewer --realizations or a shorter --duration or --length")
     folder = OutputFolder(args.out, "simulate")
     folder.check()
     require_fmu(args.fmu)

@@ -76,6 +76,7 @@ def register(sub, design) -> None:
                    help="analysed time of every run after its lead-in [s], instead of a "
                         "common --length (default on the sine, bump or a profile: 500 m)")
     flags.add_realizations(q)
+    flags.add_max_simulated(q)
     flags.add_out(q)
     q.set_defaults(run=cmd_speeds,
                    interrupted="a speed study keeps no checkpoint: run it again to start over")
@@ -111,6 +112,7 @@ def register(sub, design) -> None:
     gs.add_argument("--seed", type=int, default=1, help="seed of the samples (1)")
     flags.add_realizations(gs, SENSITIVITY_REALIZATIONS, " every sample is simulated on (the "
                            "same seeds for all; the design itself on the default of speeds)")
+    flags.add_max_simulated(gs)
     flags.add_out(gs)
     gs.set_defaults(run=cmd_sensitivity, interrupted="a sensitivity study keeps no "
                     "checkpoint: run it again to start over")
@@ -143,7 +145,8 @@ def cmd_speeds(args) -> int:
     from halftruck.model.road_spec import check_distinct, labelled, parse_roads, parse_speeds
     from halftruck.reports.speeds import write_speeds
     from halftruck.storage.output_folder import OutputFolder
-    from halftruck.studies.speeds import run_speed_study, speed_plans
+    from halftruck.core.workload import check_workload
+    from halftruck.studies.speeds import run_speed_study, speed_plans, speeds_workload
 
     params = design_params(args)
     roads, speeds = parse_roads(args.road), parse_speeds(args.speed)
@@ -153,10 +156,14 @@ def cmd_speeds(args) -> int:
     k = realizations(args.realizations)
     plans = speed_plans(params, roads, speeds, length=args.length, duration=args.duration,
                         lead_in=args.lead_in, realizations_per_point=k)
+    size = check_workload(speeds_workload(params, roads, speeds, plans, k), "this speed study",
+                          args.max_simulated, "fewer speeds, roads or --realizations, or a "
+                          "shorter --length or --duration")
     flags.check_workers(args.workers)
     model_id(args.fmu)
     folder = OutputFolder(args.out, "speeds")
     folder.check()
+    log(f"speeds: {size.text()}")  # once every input is checked: the study starts
     with simulations(args) as executor:
         study = run_speed_study(executor, params, roads, speeds, length=args.length,
                                 duration=args.duration, lead_in=args.lead_in,
@@ -178,7 +185,9 @@ def cmd_sensitivity(args) -> int:
     from halftruck.optim.objectives import OBJECTIVES
     from halftruck.reports.sensitivity import write_sensitivity
     from halftruck.storage.output_folder import OutputFolder
-    from halftruck.studies.sensitivity import METHODS, plan_sensitivity, run_sensitivity
+    from halftruck.core.workload import check_workload
+    from halftruck.studies.sensitivity import (METHODS, plan_sensitivity, run_sensitivity,
+                                               sensitivity_workload)
 
     spec = parse_road(args.road)
     refuse_contradictions(explicit_params(args), [spec],
@@ -192,10 +201,17 @@ def cmd_sensitivity(args) -> int:
                                                 length=args.length, n=args.n,
                                                 trajectories=args.trajectories, seed=args.seed,
                                                 lead_in=args.lead_in)
+    size = check_workload(sensitivity_workload(params, ranges, methods, args.n,
+                                               args.trajectories, duration + lead_s,
+                                               realizations(args.realizations)),
+                          "this sensitivity study", args.max_simulated,
+                          "a smaller --n, fewer --trajectories, factors or --realizations, or "
+                          "a shorter --length")
     flags.check_workers(args.workers)
     model_id(args.fmu)
     folder = OutputFolder(args.out, "sensitivity")
     folder.check()
+    log(f"sensitivity: {size.text()}")  # once every input is checked: the study starts
     with simulations(args) as executor:
         result = run_sensitivity(executor, params, ranges=ranges, outputs=outputs,
                                  methods=methods, n=args.n, trajectories=args.trajectories,

@@ -236,6 +236,63 @@ def _wait_some(pending: set, timeout: float):
     return done, pending - done
 
 
+#: Seconds a scheduler has to accept a connection and send its handshake.
+HANDSHAKE_TIMEOUT = 5.0
+
+
+def probe_scheduler(address: str, timeout: float = HANDSHAKE_TIMEOUT) -> None:
+    """Refuse, in bounded time, a ``tcp://`` (or ``HOST:PORT``) address where no Dask scheduler
+    answers: distributed's Client waits for the handshake without a bound, so a server that
+    is not Dask (a plain HTTP server says nothing until asked) hung the command, deaf to
+    SIGTERM. A Dask comm writes its handshake first: a frame count and lengths, as
+    little-endian uint64, then msgpack (distributed.comm.tcp). Other schemes (tls, ws, ucx)
+    are left to the Client.
+
+    Raises
+    ------
+    ExecutorError
+        One line naming the address and what it did.
+    """
+    import socket
+    import struct
+
+    text = address.strip().rstrip("/")
+    if "://" in text:
+        scheme, _, rest = text.partition("://")
+        if scheme != "tcp":
+            return
+    else:
+        rest = text
+    host, _, port_text = rest.rpartition(":")
+    host = host.strip("[]")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ExecutorError(f"--scheduler {address}: no port in the address") from None
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            sock.settimeout(timeout)
+            head = b""
+            while len(head) < 24:
+                chunk = sock.recv(24 - len(head))
+                if not chunk:
+                    break
+                head += chunk
+    except socket.timeout:
+        raise ExecutorError(f"--scheduler {address}: no Dask scheduler answered within "
+                            f"{timeout:g} s (a server that is not Dask, or a busy one)") from None
+    except OSError as exc:
+        raise ExecutorError(f"cannot reach the Dask scheduler at {address}: "
+                            f"{exc.strerror or exc}") from None
+    if len(head) < 24:
+        raise ExecutorError(f"--scheduler {address}: the server closed the connection without "
+                            f"a Dask handshake (it is not a Dask scheduler)")
+    total, frames, first = struct.unpack("<QQQ", head)
+    if not (1 <= frames <= 64 and 8 + 8 * frames + first <= total < 1 << 26):
+        raise ExecutorError(f"--scheduler {address}: the server's first bytes are not a Dask "
+                            f"handshake (it is not a Dask scheduler)")
+
+
 class DaskExecutor:
     """Simulations on Dask workers, one FMU instance each (see the module docstring).
 
@@ -264,6 +321,7 @@ class DaskExecutor:
         self._quiet = False
         try:
             if scheduler:
+                probe_scheduler(scheduler)
                 try:
                     self.client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT)
                 except (OSError, TimeoutError) as exc:

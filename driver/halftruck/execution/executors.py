@@ -245,13 +245,16 @@ def gather_tasks(futures: list, result_of: Callable, request_stop: Callable,
     worker, a cluster without workers): the wait is bounded.
 
     The first failing job stops the others (they checkpoint) and its exception is raised once
-    all ended; a stop request ends with KeyboardInterrupt the same way.
+    all ended; a stop request ends with KeyboardInterrupt the same way. Jobs still running
+    :data:`STOP_GRACE` seconds after the stop are abandoned (KeyboardInterrupt; the caller's
+    executor stops their workers): a job can be a day of driving.
     """
     index = {f: i for i, f in enumerate(futures)}
     results: list = [None] * len(futures)
     pending = set(futures)
     error = None
     stopped = False
+    stop_since = None
 
     def stop_all():
         request_stop()
@@ -266,6 +269,10 @@ def gather_tasks(futures: list, result_of: Callable, request_stop: Callable,
         if interrupt.STOP.is_set() and not stopped:
             stopped = True
             stop_all()
+        if stopped or error is not None:
+            stop_since = stop_since or time.monotonic()
+            if pending and time.monotonic() - stop_since > STOP_GRACE:
+                raise error if error is not None else KeyboardInterrupt()
         for f in sorted(done, key=index.get):
             if f.cancelled():
                 continue
@@ -384,9 +391,8 @@ def env_seconds(name: str, default: float) -> float:
 #: debugger, a deadlock) before the batch is abandoned with an ExecutorError; a simulation
 #: always computes, so a minute of nothing is no slow run. ``HALFTRUCK_STALL_SECONDS`` sets it.
 STALL_SECONDS = 60.0
-#: Seconds a batch under way may take to finish after a stop request (Ctrl-C, SIGTERM) before
-#: it is abandoned: the workers are stopped with the pool, and what was finished is kept.
-STOP_GRACE = 10.0
+#: Seconds jobs under way may take to finish after a stop request (its one home: interrupt).
+STOP_GRACE = interrupt.STOP_GRACE
 
 
 def _proc_stat(pid: int) -> tuple[str, int] | None:

@@ -96,6 +96,9 @@ def check_fmu(fmu_path: Path):
     """
     fmu_path = Path(fmu_path)
     if not fmu_path.is_file():
+        if fmu_path.exists():
+            raise FmuFileError(f"{fmu_path}: not a regular file (a folder, FIFO or device is "
+                               f"not an FMU)")
         raise FmuFileError(f"{fmu_path}: file not found (build it: halftruck build-fmu)")
     if fmu_path.stat().st_size == 0:
         raise FmuFileError(f"{fmu_path}: empty file, not an FMU")

@@ -54,7 +54,8 @@ def cosimulate(ssp: Path, *, step: float = 1e-3, stop: float | None = None,
     the SSD's DefaultExperiment."""
     ssp = Path(ssp)
     if not ssp.is_file():
-        raise SspError(f"{ssp}: no such file")
+        raise SspError(f"{ssp}: not a regular file (a folder, FIFO or device is not an SSP)"
+                       if ssp.exists() else f"{ssp}: no such file")
     with tempfile.TemporaryDirectory(prefix="halftruck_cosim_") as tmp:
         system, fmus, default_stop = read_ssp(ssp, Path(tmp))
         if TRUCK not in system.parameters:

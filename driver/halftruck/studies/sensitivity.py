@@ -250,6 +250,20 @@ def _finite(out: str, values: list) -> np.ndarray:
     return v
 
 
+def sensitivity_workload(params: dict, ranges: dict, methods, n: int, trajectories: int,
+                         run_s: float, realizations_per_sample: int):
+    """The :class:`~halftruck.core.workload.Workload` of :func:`run_sensitivity`: Sobol's
+    ``2N (D + 2)`` and Morris' ``trajectories (D + 1)`` samples, each ``run_s`` [s] on every
+    realisation of a random road, and the design itself."""
+    from halftruck.core.workload import Workload
+
+    d = len(ranges)
+    samples = 1 + (2 * n * (d + 2) if "sobol" in methods else 0) + \
+        (trajectories * (d + 1) if "morris" in methods else 0)
+    k = realizations_per_sample if is_random({**defaults(), **params}) else 1
+    return Workload(samples * k, samples * k * run_s)
+
+
 def run_sensitivity(executor, params: dict, *, ranges: dict | None = None,
                     outputs=DEFAULT_OUTPUTS, methods=METHODS, n: int = 256,
                     trajectories: int = 20, duration: float, seed: int = 1,

@@ -69,6 +69,22 @@ def speed_plans(params: dict, roads: list[RoadSpec], speeds_kmh: list[float], *,
     return plans
 
 
+def speeds_workload(params: dict, roads: list[RoadSpec], speeds_kmh: list[float], plans: dict,
+                    realizations_per_point: int):
+    """The :class:`~halftruck.core.workload.Workload` of a speed study of ``plans``
+    (:func:`speed_plans`): ``K`` runs per point on a random road, one elsewhere."""
+    from halftruck.core.workload import Workload
+
+    base = {**defaults(), **params}
+    runs, seconds = 0, 0.0
+    for (j, i), (lead, record, _) in plans.items():
+        p = {**base, **roads[j].params, "V": speeds_kmh[i] / 3.6}
+        k = realizations_per_point if is_random(p) else 1
+        runs += k
+        seconds += k * (lead / p["V"] + record)
+    return Workload(runs, seconds)
+
+
 def run_speed_study(executor, params: dict, roads: list[RoadSpec], speeds_kmh: list[float], *,
                     length: float | None = None, duration: float | None = None,
                     lead_in: float | None = None,
