@@ -295,3 +295,48 @@ def test_special_files_as_inputs_are_refused_at_once(tmp_path, capsys, argv, nee
     argv = [a.replace("FIFO", str(fifo)) if "FIFO" in a else str(tmp_path / "out")
             if a == "OUT" else a for a in argv]
     _one_line(capsys, argv, needle)
+
+
+# -- 8. a study's size, before it starts ----------------------------------------------------------
+@pytest.mark.parametrize("argv, needle", [
+    # The case: 81 speeds x 4096 realisations x 80 000 s.
+    (["speeds", "--road", "iso:C", "--speed", "20:100:1", "--duration", "80000",
+      "--realizations", "4096"], "this speed study would be 331776 runs, 2.66e+10 s of driving"),
+    (["simulate", "--road", "iso:C", "--duration", "80000", "--interval", "1",
+      "--realizations", "4096"], "this simulation would be 4096 runs"),
+    (["sensitivity", "--n", "65536", "--realizations", "64"], "this sensitivity study would be"),
+    (["speeds", "--road", "iso:C", "--speed", "50", "--realizations", "2", "--max-simulated",
+      "100"], "the limit is 100 s of driving"),
+])
+def test_a_study_too_large_is_refused_before_it_starts(tmp_path, capsys, argv, needle):
+    err = _one_line(capsys, [*argv, "--out", str(tmp_path / "out"), "--fmu",
+                             str(tmp_path / "none.fmu")], needle)
+    assert "--max-simulated" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_workload_counts_runs_and_driving():
+    from halftruck_phys.parameters import defaults
+
+    from halftruck.model.road_spec import parse_roads, parse_speeds
+    from halftruck.studies.speeds import speed_plans, speeds_workload
+
+    roads, speeds = parse_roads("bump,iso:C"), parse_speeds("36,72")
+    plans = speed_plans({}, roads, speeds, length=720.0, lead_in=0.0, realizations_per_point=3)
+    size = speeds_workload(defaults(), roads, speeds, plans, 3)
+    # bump: one run per speed; iso: three. 720 m at 10 and 20 m/s: 72 s and 36 s.
+    assert size.runs == 2 + 6
+    assert size.simulated_s == pytest.approx((72 + 36) * (1 + 3))
+
+
+def test_a_long_optimisation_is_warned_of_not_refused(capsys):
+    from halftruck.cli.inputs import check_optimisation_size
+    from halftruck.optim.problem import SuspensionProblem
+
+    problem = SuspensionProblem("linear", "sine", 0.15)
+    size = check_optimisation_size([problem], 1000, 10000, 150, "this optimisation")
+    assert size.runs == 1000 * 10000 + 150
+    assert size.simulated_s == pytest.approx(size.runs * problem.duration)
+    assert "warning: at most, this optimisation is 10000150 runs" in capsys.readouterr().err
+    check_optimisation_size([problem], 10, 10, 0, "this optimisation")
+    assert capsys.readouterr().err == ""

@@ -190,6 +190,27 @@ def point_problem(args):
                              lead_in=args.lead_in, length=args.length)
 
 
+def check_optimisation_size(problems, population: int, generations: int, extra: int,
+                            what: str):
+    """Warn (one line on stderr) when an optimisation of ``problems`` can simulate more than
+    :data:`~halftruck.core.workload.MAX_SIMULATED_S` seconds of driving: every generation's
+    whole population and ``extra`` evaluations (the refinement's) on each of a design's runs.
+    It is an upper bound (a stall ends the GA sooner) of a study that checkpoints, so it is
+    not refused: a stop keeps its work and the same command resumes it."""
+    from halftruck.core.workload import MAX_SIMULATED_S, Workload
+
+    runs, seconds = 0, 0.0
+    for problem in problems:
+        n = (population * generations + extra) * len(problem.runs(problem.xl))
+        runs += n
+        seconds += n * problem.duration
+    size = Workload(runs, seconds)
+    if seconds > MAX_SIMULATED_S:
+        log(f"warning: at most, {what} is {size.text()}, above {MAX_SIMULATED_S:.3g} s of "
+            f"driving; it checkpoints: Ctrl-C keeps its work and the same command resumes it")
+    return size
+
+
 def require_fmu(path: Path) -> None:
     """Refuse a missing or broken FMU before any work."""
     from halftruck.fmu.runner import check_fmu

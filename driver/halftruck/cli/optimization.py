@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from halftruck.cli import flags
-from halftruck.cli.inputs import (finished_or_run, in_mode, log, model_id, point_problem,
+from halftruck.cli.inputs import (check_optimisation_size, finished_or_run, in_mode, log,
+                                  model_id, point_problem,
                                   realizations, require_fmu, simulations, study_params,
                                   with_speed)
 from halftruck.core.errors import UsageError
@@ -125,6 +126,9 @@ def cmd_optimize(args) -> int:
 
     settings = flags.settings_from(args, GASettings)
     problem = point_problem(args)
+    check_optimisation_size([problem], settings.population, settings.generations,
+                            settings.refine_evaluations if settings.refine else 0,
+                            "this optimisation")
     result = finished_or_run(run_folder(args.out, problem, settings, model_id(args.fmu)), args,
                              lambda ex: optimize(problem, ex, settings, out_dir=args.out, log=log))
     print(summary_line(result, args.out / "result.json"))
@@ -154,6 +158,9 @@ def cmd_sweep(args) -> int:
         suspensions, roads, s_values, bounds, in_mode(mode, params, explicit),
         args.road_friendly, realizations(args.realizations), lead_in=args.lead_in,
         length=args.length)]
+    check_optimisation_size(problems, settings.population, settings.generations,
+                            settings.refine_evaluations if settings.refine else 0,
+                            "this sweep")
     check_sweep_folder(args.out, problems, settings, model_id(args.fmu))
     with simulations(args) as executor:
         run_sweep(args.out, executor, problems, settings, log=log)
@@ -184,6 +191,8 @@ def cmd_pareto(args) -> int:
 
     settings = flags.settings_from(args, ParetoSettings)
     base = point_problem(args)
+    check_optimisation_size([base], settings.population, settings.generations, 0,
+                            "this front")
     problem = ParetoProblem(base, args.objectives)
     why = base.static_infeasibility()
     if why is not None:  # before the output folder is made: nothing is written
