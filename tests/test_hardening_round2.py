@@ -218,6 +218,9 @@ def test_build_fmu_refuses_before_building(tmp_path, capsys):
     ("validate", ["report.md"]),
     ("road-friendly", ["road_friendly.png"]),
     ("sensitivity", [".hidden"]),
+    ("optimize", ["result.csv"]),
+    ("pareto", ["front.csv"]),
+    ("sweep", ["points"]),
 ])
 def test_a_users_folder_is_refused_and_kept(tmp_path, command, files):
     from halftruck.storage.files import OutputError
@@ -340,3 +343,32 @@ def test_a_long_optimisation_is_warned_of_not_refused(capsys):
     assert "warning: at most, this optimisation is 10000150 runs" in capsys.readouterr().err
     check_optimisation_size([problem], 10, 10, 0, "this optimisation")
     assert capsys.readouterr().err == ""
+
+
+# -- the Annex II test of a design at the bounds' corner ----------------------------------------
+def test_an_annex_excitation_outside_the_model_is_not_applicable_not_a_crash():
+    """The linear problem's stiffest rear spring (1500 kN/m): extending it by 80 mm takes
+    120 kN, whose held state would lift the wheel 1.19 m (y_ur0 outside [-1, 1] m: pareto
+    and optimize --road-friendly crashed there). The drop is not applicable; the Annex asks
+    for one of its three methods."""
+    from halftruck_phys.parameters import defaults
+    from halftruck_phys.statics import rear_held_deviation, rear_lift_force
+
+    from halftruck.standards.road_friendly import NotApplicable, _test_setup, _verdict
+
+    p = {**defaults(), "k1": 1.5e6, "k2": 0.0, "k3": 1.5e6, "k4": 0.0, "c_sf": 5e3,
+         "c_sr": 5e3, "gravity": True}
+    lift = rear_lift_force(p, 0.080)
+    assert lift == pytest.approx(1.5e6 * 0.080)  # a linear spring: k e
+    assert rear_held_deviation(p, lift)["y_ur0"] == pytest.approx(lift / p["k_tr"])
+    with pytest.raises(NotApplicable, match=r"drop: its initial deviation would be y_ur0 = "
+                                            r"1\.18\d* m, outside \[-1, 1\] m"):
+        _test_setup(p, "drop", {})
+    _test_setup(p, "pull-down", {})  # the others stay
+    _test_setup(p, "step", {})
+    from halftruck.standards.road_friendly import DecayTest
+
+    tests = [DecayTest(m, d, 1.2, 0.25, 0.25, 5) for m in ("step", "pull-down")
+             for d in ("fitted", "removed")]
+    result = _verdict(p, tests, {"drop": "drop: its initial deviation would be y_ur0 = 1.19 m"})
+    assert "not applicable, drop" in result.note and result.frequency_hz == 1.2

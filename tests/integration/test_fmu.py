@@ -239,3 +239,23 @@ def test_rebuild_if_changed_keeps_an_fmu_of_the_same_sources(fmu_path, has_shim,
     (tmp_path / "junk.fmu").write_bytes(b"not a zip")
     assert not build_fmu.up_to_date(tmp_path / "junk.fmu", shim=False)
     assert not build_fmu.up_to_date(tmp_path / "missing.fmu", shim=False)
+
+
+def test_build_fmu_into_a_folder_and_over_its_own_fmus_only(component_fmus, tmp_path):
+    """An existing folder gets HalfTruck.fmu inside it (it failed, leaving a .part file), and
+    the FMUs this tool built are recognised as its own, so a rebuild may replace them."""
+    from halftruck.fmu import build as build_fmu
+
+    for component, path in component_fmus.items():
+        assert build_fmu.is_own_fmu(path, component), component
+        other = next(c for c in component_fmus if c != component)
+        assert not build_fmu.is_own_fmu(path, other)
+    folder = tmp_path / "bdir"
+    folder.mkdir()
+    assert build_fmu.main(["--out", str(folder)]) == 0
+    assert sorted(p.name for p in folder.iterdir()) == ["HalfTruck.fmu"]
+    assert build_fmu.is_own_fmu(folder / "HalfTruck.fmu", "HalfTruck")
+    (tmp_path / "mine.fmu").write_text("not yours")
+    assert build_fmu.main(["--out", str(tmp_path / "mine.fmu")]) == 2
+    assert (tmp_path / "mine.fmu").read_text() == "not yours"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bdir", "mine.fmu"]

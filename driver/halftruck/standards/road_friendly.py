@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from halftruck_phys.parameters import SUSPENSION_NAMES, defaults
+from halftruck_phys.parameters import PARAM_BY_NAME, SUSPENSION_NAMES, defaults
 from halftruck_phys.statics import rear_held_deviation, rear_lift_force, static_wheel_loads
 
 from halftruck.core.errors import SimulationFailure
@@ -95,6 +95,11 @@ def _step_profile(wheelbase: float, made: dict) -> tuple[RoadProfile, float]:
     return made[wheelbase]
 
 
+class NotApplicable(ValueError):
+    """An excitation the design cannot be given as the model sets it up (the message says
+    why); the Annex asks for one of the three methods, so the others decide."""
+
+
 def _test_setup(params: dict, method: str, made: dict) -> tuple[dict, float, float, float]:
     """FMU parameters, analysis start [s] and end [s] and final static level of the body above
     the rear axle [m] of one excitation."""
@@ -110,9 +115,17 @@ def _test_setup(params: dict, method: str, made: dict) -> tuple[dict, float, flo
         extra = (PULL_DOWN_FACTOR - 1.0) * static_wheel_loads(p)[1]
         dev = rear_held_deviation(p, -extra)
     elif method == "drop":
-        dev = rear_held_deviation(p, rear_lift_force(p, DROP_LIFT))
+        lift = rear_lift_force(p, DROP_LIFT)
+        dev = rear_held_deviation(p, lift)
     else:
         raise ValueError(f"method {method!r} unknown; allowed: {', '.join(METHODS)}")
+    for name in ("y_s0", "theta0", "y_uf0", "y_ur0"):
+        spec = PARAM_BY_NAME[name]
+        if spec.check(dev[name]):
+            # A rear suspension so stiff that extending it by 80 mm takes a force that would
+            # lift the wheel more than a metre (the tyre modelled as pulling on the road).
+            raise NotApplicable(f"{method}: its initial deviation would be {name} = "
+                                f"{dev[name]:.4g} {spec.unit}, outside {spec.allowed()}")
     p.update(flat)
     p.update({k: dev[k] for k in ("y_s0", "theta0", "y_uf0", "y_ur0")})
     return _traced(p, 0.0, RECORD_TIME, 0.0)
@@ -297,13 +310,18 @@ def road_friendly_tests(executor, designs: list[dict], traces: bool = False
     fulls = [{**defaults(), **d} for d in designs]
     setups = []
     made: dict = {}
+    skipped: list[dict] = [{} for _ in fulls]
     for i, full in enumerate(fulls):
         for dampers in ("fitted", "removed"):
             base = dict(full)
             if dampers == "removed":
                 base.update({"c_sf": 0.0, "c_sr": 0.0})
             for method in METHODS:
-                p, t0, t1, level = _test_setup(base, method, made)
+                try:
+                    p, t0, t1, level = _test_setup(base, method, made)
+                except NotApplicable as exc:
+                    skipped[i].setdefault(method, str(exc))
+                    continue
                 setups.append((i, method, dampers, p, t0, t1, level))
     if traces:
         outcomes = executor.map_traces([(s[3], s[5]) for s in setups], SAMPLE_INTERVAL,
@@ -318,7 +336,7 @@ def road_friendly_tests(executor, designs: list[dict], traces: bool = False
         if traces:
             _attach_trace(test, out, p, t0, level)
         tests[i].append(test)
-    return [_verdict(full, ts) for full, ts in zip(fulls, tests)]
+    return [_verdict(full, ts, skip) for full, ts, skip in zip(fulls, tests, skipped)]
 
 
 def _attach_trace(test: DecayTest, trace: dict, p: dict, t0: float, level: float) -> None:
@@ -345,7 +363,7 @@ class RoadFriendlyError(SimulationFailure, RuntimeError):
     """A simulation of the Annex II test failed; the message has the FMU's reason."""
 
 
-def _verdict(full: dict, tests: list) -> RoadFriendlyResult:
+def _verdict(full: dict, tests: list, skipped: dict | None = None) -> RoadFriendlyResult:
     fitted = [t for t in tests if t.dampers == "fitted"]
     removed = [t for t in tests if t.dampers == "removed"]
     freq = max(t.frequency_hz for t in fitted)
@@ -359,8 +377,11 @@ def _verdict(full: dict, tests: list) -> RoadFriendlyResult:
                             "passed": bool(d_removed <= REMOVED_RATIO_LIMIT * d_mean)},
     }
     still = [f"{t.method} (dampers {t.dampers})" for t in tests if t.peaks < 2]
-    note = (f"no oscillation (fewer than two compression peaks) in: {', '.join(still)}; taken "
-            f"as 0 Hz and at least critical damping" if still else "")
+    notes = [f"no oscillation (fewer than two compression peaks) in: {', '.join(still)}; "
+             f"taken as 0 Hz and at least critical damping"] if still else []
+    notes += [f"not applicable, {why}; the Annex asks for one of the three methods, and the "
+              f"others decide" for why in (skipped or {}).values()]
+    note = "; ".join(notes)
     modal = {"dampers_fitted": rear_body_mode(full, True),
              "dampers_removed": rear_body_mode(full, False)}
     return RoadFriendlyResult(params=full, tests=tests, frequency_hz=freq, damping_mean=d_mean,
