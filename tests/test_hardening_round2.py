@@ -372,3 +372,9 @@ def test_an_annex_excitation_outside_the_model_is_not_applicable_not_a_crash():
              for d in ("fitted", "removed")]
     result = _verdict(p, tests, {"drop": "drop: its initial deviation would be y_ur0 = 1.19 m"})
     assert "not applicable, drop" in result.note and result.frequency_hz == 1.2
+
+
+def test_an_overlong_road_is_one_short_line(capsys):
+    err = _one_line(capsys, ["simulate", "--out", "o", "--road", "profile:" + "x" * 5000],
+                    "[...]")
+    assert len(err) < 700 and "File name too long" in err

@@ -88,8 +88,12 @@ def parse_profile(text: str, name: str) -> tuple[list[float], list[float]]:
 
 
 def file_name(path) -> str:
-    """How messages name the profile file at ``path``."""
-    return f"road_file {os.fspath(path)!r}"
+    """How messages name the profile file at ``path`` (a path longer than 160 characters cut
+    in its middle: a message stays one readable line)."""
+    text = os.fspath(path)
+    if len(text) > 160:
+        text = f"{text[:77]}[...]{text[-78:]}"
+    return f"road_file {text!r}"
 
 
 def read_profile(path, max_bytes: int = MAX_PROFILE_BYTES) -> tuple[list[float], list[float]]:

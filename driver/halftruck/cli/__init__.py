@@ -55,7 +55,9 @@ def main(argv: list[str] | None = None) -> int:
         interrupt.set_note(interrupted)
         return args.run(args)
     except HalftruckError as exc:
-        print(f"halftruck: error: {exc}", file=sys.stderr)
+        # One readable line, however long the input it quotes (a 5000-character path).
+        print(f"halftruck: error: {shortened(' '.join(str(exc).split()), 600)}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"halftruck: interrupted; {interrupted}", file=sys.stderr)

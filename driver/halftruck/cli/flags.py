@@ -89,19 +89,14 @@ def settings_from(args, settings_class):
     return s
 
 
-#: Longest path and path component the system takes [bytes] (Linux PATH_MAX, NAME_MAX).
-PATH_MAX, NAME_MAX = 4095, 255
+def check_path_length(text: str) -> None:
+    """Refuse a path the system cannot take (:mod:`halftruck.core.paths`; argparse names the
+    flag)."""
+    from halftruck.core.paths import path_length_problem
 
-
-def check_path_length(text: str, flag: str) -> None:
-    """Refuse a path the system cannot take (one line; the path itself is not repeated)."""
-    size = len(os.fsencode(text))
-    if size > PATH_MAX:
-        raise argparse.ArgumentTypeError(f"{flag}: a path of {size} bytes; at most {PATH_MAX}")
-    longest = max((len(os.fsencode(part)) for part in text.split("/")), default=0)
-    if longest > NAME_MAX:
-        raise argparse.ArgumentTypeError(f"{flag}: a path with a {longest}-byte name in it; "
-                                         f"at most {NAME_MAX} per name")
+    problem = path_length_problem(text)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
 
 
 def folder_path(flag: str):
@@ -110,7 +105,7 @@ def folder_path(flag: str):
     def conv(text: str) -> Path:
         if not text.strip():
             raise argparse.ArgumentTypeError(f"{flag} is empty; name a folder")
-        check_path_length(text, flag)
+        check_path_length(text)
         return Path(text)
     return conv
 
@@ -120,7 +115,7 @@ def file_path(flag: str):
     def conv(text: str) -> Path:
         if not text.strip():
             raise argparse.ArgumentTypeError(f"{flag} is empty; name a file")
-        check_path_length(text, flag)
+        check_path_length(text)
         return Path(text)
     return conv
 

@@ -577,10 +577,20 @@ def selected_components(choice: str) -> tuple:
     return COMPONENTS if choice == "all" else (choice,)
 
 
+def _out_path(text: str) -> Path:
+    """``--out`` of a build: a path the system can take."""
+    from halftruck.core.paths import path_length_problem
+
+    problem = path_length_problem(text) if text.strip() else "empty; name the .fmu file"
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return Path(text)
+
+
 def add_build_flags(parser) -> None:
     """``--out``, ``--component``, ``--no-shim``, ``--if-changed``: the build's flags, for
     :func:`main` and ``halftruck build-fmu``."""
-    parser.add_argument("--out", type=Path, default=DEFAULT_FMU,
+    parser.add_argument("--out", type=_out_path, default=DEFAULT_FMU,
                         help=f"destination of the truck's .fmu (default: {DEFAULT_FMU}), or an "
                         "existing folder to build HalfTruck.fmu in; the road's and the "
                         "controller's go beside it as Road.fmu, Controller.fmu. Only a new file "
