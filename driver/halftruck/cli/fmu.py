@@ -3,8 +3,6 @@ and ``cosim``, which runs an SSP file in the project's Python master."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from halftruck.cli import flags
 from halftruck.fmu import DEFAULT_FMU
 from halftruck.fmu.build import add_build_flags

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from halftruck.cli import flags
 from halftruck.cli.inputs import (check_optimisation_size, finished_or_run, in_mode, log,
                                   model_id, point_problem,

@@ -3,8 +3,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from halftruck.cli import flags
 from halftruck.cli.inputs import (design_params, explicit_params, log, model_id, realizations,
                                   refuse_contradictions, refuse_study_sets, simulations,
