@@ -13,6 +13,14 @@ import os
 import stat
 
 
+def shortened(text: str, most: int = 160) -> str:
+    """``text`` cut in its middle to at most ``most`` characters, for a one-line message."""
+    if len(text) <= most:
+        return text
+    half = (most - 5) // 2
+    return f"{text[:half]}[...]{text[-half:]}"
+
+
 class FileReadError(ValueError):
     """A file that cannot be read as given; the message names it and why."""
 

@@ -47,6 +47,11 @@ DAMPING_CODE = {name: code for code, name in DAMPING_NAMES.items()}
 #: per road class, A (1) to H (8) [m^3].
 ISO_CLASSES = "ABCDEFGH"
 ISO_GD_N0 = {i + 1: 16e-6 * 4.0**i for i in range(8)}
+
+
+def iso_gd_n0(p: dict) -> float:
+    """Gd(n0) [m^3] of the parameters: ``road_gd_n0`` when > 0, else the class's."""
+    return p["road_gd_n0"] if p["road_gd_n0"] > 0.0 else ISO_GD_N0[int(p["iso_class"])]
 #: ISO 8608 reference spatial frequency n0 [cycle/m].
 ISO_N0 = 0.1
 

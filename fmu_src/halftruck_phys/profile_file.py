@@ -24,7 +24,7 @@ import math
 import os
 import re
 
-from .files import FileReadError, read_regular_text
+from .files import FileReadError, read_regular_text, shortened
 
 #: Largest profile file read [bytes] (a 50-km profile at 1-cm spacing is about 100 MB).
 MAX_PROFILE_BYTES = 200_000_000
@@ -90,10 +90,7 @@ def parse_profile(text: str, name: str) -> tuple[list[float], list[float]]:
 def file_name(path) -> str:
     """How messages name the profile file at ``path`` (a path longer than 160 characters cut
     in its middle: a message stays one readable line)."""
-    text = os.fspath(path)
-    if len(text) > 160:
-        text = f"{text[:77]}[...]{text[-78:]}"
-    return f"road_file {text!r}"
+    return f"road_file {shortened(os.fspath(path))!r}"
 
 
 def read_profile(path, max_bytes: int = MAX_PROFILE_BYTES) -> tuple[list[float], list[float]]:

@@ -46,8 +46,8 @@ import random
 
 from . import _jit
 from ._jit import kernel
-from .parameters import (ISO_GD_N0, ISO_N0, ROAD_BUMP, ROAD_EXTERNAL, ROAD_ISO, ROAD_PROFILE,
-                         ROAD_RANDOM, ROAD_SINE, SAMPLED_ROADS)
+from .parameters import (ISO_N0, ROAD_BUMP, ROAD_EXTERNAL, ROAD_ISO, ROAD_PROFILE, ROAD_RANDOM,
+                         ROAD_SINE, SAMPLED_ROADS, iso_gd_n0)
 
 # Layout of the road-parameter vector passed to kernels.
 RP_Y_R, RP_OMEGA, RP_V, RP_TD, RP_BUMP_H, RP_BUMP_L, RP_BUMP_X0, RP_DX = range(8)
@@ -149,11 +149,6 @@ def _ar1(z, w, phi, gain):
     z[0] = 0.0
     for k in range(len(z) - 1):
         z[k + 1] = phi * z[k] + gain * w[k]
-
-
-def iso_gd_n0(p: dict) -> float:
-    """Gd(n0) [m^3] of the parameters: ``road_gd_n0`` when > 0, else the class's."""
-    return p["road_gd_n0"] if p["road_gd_n0"] > 0.0 else ISO_GD_N0[int(p["iso_class"])]
 
 
 def iso_band_integral(gd_n0: float, waviness: float, lo: float, hi: float) -> float:

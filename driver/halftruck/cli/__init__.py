@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import sys
 
+from halftruck_phys.files import shortened
+
 from halftruck.cli import fmu, model, optimization, studies
 from halftruck.cli.flags import Parser, design_flags
 from halftruck.core import interrupt
@@ -32,14 +34,6 @@ def build_parser() -> Parser:
     studies.register(sub, design)
     fmu.register(sub)
     return parser
-
-
-def shortened(text: str, most: int = 160) -> str:
-    """``text`` cut in its middle to at most ``most`` characters, for a one-line message."""
-    if len(text) <= most:
-        return text
-    half = (most - 5) // 2
-    return f"{text[:half]}[...]{text[-half:]}"
 
 
 def main(argv: list[str] | None = None) -> int:

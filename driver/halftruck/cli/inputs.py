@@ -76,7 +76,8 @@ def refuse_contradictions(explicit: dict, roads=(), speed_text: str | None = Non
     roads : sequence of RoadSpec
         The roads of ``road_flag`` (empty: the road is the parameters').
     speed_text, speeds_kmh :
-        ``speed_flag`` as written and its speeds [km/h] (empty: the speed is ``V``).
+        ``speed_flag`` as written (default: the speeds) and its speeds [km/h]: a list, one
+        number, or None or empty (the speed is ``V``).
 
     Raises
     ------
@@ -85,6 +86,10 @@ def refuse_contradictions(explicit: dict, roads=(), speed_text: str | None = Non
     """
     from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_NAMES
 
+    if isinstance(speeds_kmh, (int, float)):
+        speeds_kmh = [speeds_kmh]
+    speeds_kmh = list(speeds_kmh or [])
+    speed_text = speed_text or ",".join(f"{v:g}" for v in speeds_kmh)
     if speeds_kmh and "V" in explicit:
         v = float(explicit["V"])
         if len(speeds_kmh) > 1 or abs(speeds_kmh[0] / 3.6 - v) > 1e-9 * max(v, 1.0):
@@ -129,8 +134,7 @@ def study_params(args) -> dict:
     refusing the parameters the study itself sets (a design variable, the road) and a ``V``
     that contradicts ``--speed``."""
     explicit = refuse_study_sets(explicit_params(args), _STUDY_SETS, "an optimisation")
-    if args.speed is not None:
-        refuse_contradictions(explicit, speed_text=f"{args.speed:g}", speeds_kmh=[args.speed])
+    refuse_contradictions(explicit, speeds_kmh=args.speed)
     return explicit
 
 

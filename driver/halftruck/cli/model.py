@@ -96,9 +96,7 @@ def cmd_simulate(args) -> int:
 
     explicit = explicit_params(args)
     spec = parse_road(args.road) if args.road else None
-    refuse_contradictions(explicit, [spec] if spec else [],
-                          speed_text=None if args.speed is None else f"{args.speed:g}",
-                          speeds_kmh=[] if args.speed is None else [args.speed])
+    refuse_contradictions(explicit, [spec] if spec else [], speeds_kmh=args.speed)
     params = in_mode(args.mode, with_speed(explicit, args.speed), explicit)
     k = realizations(args.realizations)
     random_road = (spec.kind in ("iso", "random") if spec is not None

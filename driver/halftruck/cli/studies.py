@@ -188,9 +188,7 @@ def cmd_sensitivity(args) -> int:
                                                sensitivity_workload)
 
     spec = parse_road(args.road)
-    refuse_contradictions(explicit_params(args), [spec],
-                          None if args.speed is None else f"{args.speed:g}",
-                          [] if args.speed is None else [args.speed])
+    refuse_contradictions(explicit_params(args), [spec], speeds_kmh=args.speed)
     params = with_speed(design_params(args), args.speed)
     params.update(spec.params)
     outputs = flags.split(args.outputs, tuple(OBJECTIVES), "--outputs")

@@ -207,11 +207,9 @@ def slowest_decay(params: dict) -> tuple[float, float, float]:
     ``T = 1 / min(-Re(lambda))`` over the eigenvalues of the 8-state linearised motion.
     """
     from halftruck.model.reference import wk_state_space
-    from halftruck.model.spectral import linearised_model
+    from halftruck.model.spectral import linearised_model, state_matrix
 
-    rm = linearised_model(params)
-    a = np.block([[np.zeros((4, 4)), np.eye(4)], [-rm.Minv @ rm.K, -rm.Minv @ rm.C]])
-    lam = np.linalg.eigvals(a)
+    lam = np.linalg.eigvals(state_matrix(linearised_model(params)))
     slow = lam[np.argmin(-lam.real)]
     rate = -float(slow.real)
     tau = 1.0 / rate if rate > 0 else math.inf

@@ -96,11 +96,12 @@ def parse_road(text: str) -> RoadSpec:
         path = Path(t.split(":", 1)[1]).expanduser()
         resolved = path.resolve()
         try:  # read and checked here, once: the runs carry the text to their workers
-            profile = RoadProfile.read(path)  # messages name the path as the user wrote it
+            # Messages name the path as the user wrote it; the record, the resolved one.
+            profile = RoadProfile.read(path, name=str(resolved))
         except ValueError as exc:
             raise RoadSpecError(f"road {text!r}: {exc}") from None
         return RoadSpec(f"profile:{resolved}", "profile",
-                        {"road": ROAD_PROFILE, "road_file": replace(profile, name=str(resolved))})
+                        {"road": ROAD_PROFILE, "road_file": profile})
     raise RoadSpecError(f"road {text!r} unknown; allowed: {ROAD_SPEC_HELP}")
 
 
@@ -136,12 +137,11 @@ def parse_roads(text: str) -> list[RoadSpec]:
 def _effective(spec: RoadSpec, params: dict) -> tuple:
     """What makes ``spec`` the road it is under ``params`` (the design's parameters): two
     specifications with the same key drive the same road."""
-    from halftruck_phys.parameters import ISO_GD_N0, defaults
+    from halftruck_phys.parameters import defaults, iso_gd_n0
 
     p = {**defaults(), **params, **spec.params}
     if spec.kind == "iso":
-        gd = p["road_gd_n0"] if p["road_gd_n0"] > 0 else ISO_GD_N0[int(p["iso_class"])]
-        return ("iso", gd, p["road_waviness"], p["road_n_min"], p["road_n_max"],
+        return ("iso", iso_gd_n0(p), p["road_waviness"], p["road_n_min"], p["road_n_max"],
                 p["road_seed"])
     if spec.kind == "random":
         return ("random", p["road_seed"])

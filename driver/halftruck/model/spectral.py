@@ -41,8 +41,7 @@ import numpy as np
 from scipy.integrate import simpson
 from scipy.special import ndtr
 
-from halftruck_phys.parameters import ISO_N0, ROAD_ISO, defaults
-from halftruck_phys.roads import iso_gd_n0
+from halftruck_phys.parameters import ISO_N0, ROAD_ISO, defaults, iso_gd_n0
 
 from halftruck.core.errors import HalftruckError
 from halftruck.model.reference import ReferenceModel, wk_sections_tf
@@ -215,17 +214,20 @@ def least_resolved_damping(points_per_decade: int = POINTS_PER_DECADE) -> float:
     return 0.5 * 3.5 * math.log(10.0) / points_per_decade
 
 
+def state_matrix(rm: ReferenceModel, k: np.ndarray | None = None) -> np.ndarray:
+    """The 8 x 8 state matrix of the linear motion ``M q'' + C q' + K q = 0`` of ``rm``
+    (``k``: another stiffness, e.g. the tangent one), states ``(q, q')``."""
+    k = rm.K if k is None else k
+    n = rm.M.shape[0]
+    return np.block([[np.zeros((n, n)), np.eye(n)], [-rm.Minv @ k, -rm.Minv @ rm.C]])
+
+
 def modes(rm: ReferenceModel) -> list[tuple[float, float, float]]:
     """``(natural frequency [Hz], damping ratio, real part [1/s])`` of each mode of the
     linear model ``rm`` (its state matrix's eigenvalues, one per conjugate pair or real
     root), from the slowest-decaying."""
-    n = rm.M.shape[0]
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, n:] = np.eye(n)
-    a[n:, :n] = -rm.Minv @ rm.K
-    a[n:, n:] = -rm.Minv @ rm.C
     out = []
-    for lam in np.linalg.eigvals(a):
+    for lam in np.linalg.eigvals(state_matrix(rm)):
         if lam.imag < 0:
             continue  # its conjugate stands for the pair
         w = abs(lam)

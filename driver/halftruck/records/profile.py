@@ -21,6 +21,11 @@ from pathlib import Path
 _parsed: dict = {}
 
 
+def _remember(sha256: str, points) -> None:
+    _parsed.clear()  # one profile at a time: it can be large
+    _parsed.update(sha256=sha256, points=points)
+
+
 @dataclass(frozen=True)
 class RoadProfile:
     """The text of a road profile CSV (distance [m], elevation [m] per line).
@@ -41,10 +46,12 @@ class RoadProfile:
         object.__setattr__(self, "sha256", hashlib.sha256(self.text.encode()).hexdigest())
 
     @classmethod
-    def read(cls, path: Path, max_bytes: int | None = None) -> "RoadProfile":
+    def read(cls, path: Path, max_bytes: int | None = None,
+             name: str | None = None) -> "RoadProfile":
         """The profile at ``path``, read boundedly and checked against the profile format
         (:mod:`halftruck_phys.profile_file`) before anything is copied; at most ``max_bytes``
-        (default: the FMU's own limit).
+        (default: the FMU's own limit). Messages name ``path`` as given; the record is named
+        ``name`` (default: ``path``).
 
         Raises
         ------
@@ -54,21 +61,20 @@ class RoadProfile:
         from halftruck_phys.profile_file import (MAX_PROFILE_BYTES, file_name, parse_profile,
                                                  read_regular_text)
 
-        name = file_name(path)
-        text = read_regular_text(path, name, MAX_PROFILE_BYTES if max_bytes is None
+        text = read_regular_text(path, file_name(path), MAX_PROFILE_BYTES if max_bytes is None
                                  else max_bytes)
-        parse_profile(text, name)
-        return cls(text=text, name=str(path))
+        points = parse_profile(text, file_name(path))  # checked before anything is copied
+        profile = cls(text=text, name=str(path) if name is None else name)
+        _remember(profile.sha256, points)  # parsed once: points() takes it from here
+        return profile
 
     def points(self) -> tuple[list[float], list[float]]:
         """Distance [m] and elevation [m] of the profile, parsed from :attr:`text`; messages
         name :attr:`name`, where it came from."""
         from halftruck_phys.profile_file import file_name, parse_profile
 
-        if _parsed.get("sha256") != self.sha256:  # one profile at a time: it can be large
-            _parsed.clear()
-            _parsed.update(sha256=self.sha256, points=parse_profile(self.text,
-                                                                    file_name(self.name)))
+        if _parsed.get("sha256") != self.sha256:
+            _remember(self.sha256, parse_profile(self.text, file_name(self.name)))
         return _parsed["points"]
 
     def __str__(self) -> str:

@@ -190,11 +190,10 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
     from halftruck.model.reference import ReferenceModel  # scipy: only for the linearised test
     from halftruck_phys.decay import LOWPASS_HZ  # compiles kernels: not at --help
 
+    from halftruck.model.spectral import state_matrix
+
     rm = ReferenceModel(p)
-    k = rm.tangent_stiffness(rm.q_eq)
-    minv = rm.Minv
-    a = np.block([[np.zeros((4, 4)), np.eye(4)], [-minv @ k, -minv @ rm.C]])
-    lam, vec = np.linalg.eig(a)
+    lam, vec = np.linalg.eig(state_matrix(rm, rm.tangent_stiffness(rm.q_eq)))
     dev = rear_held_deviation(p, rear_lift_force(p, DROP_LIFT))
     x0 = np.array([dev["y_s0"], dev["theta0"], dev["y_uf0"], dev["y_ur0"], 0, 0, 0, 0])
     coef = np.linalg.solve(vec, x0)

@@ -41,10 +41,7 @@ RECORD_FILES = {
     "semiactive": (),
 }
 
-#: The lock: in a folder without the owner record it is the trace of a claim that ended
-#: before the record was written, and says nothing of the other files.
-LOCK_NAME = ".lock"
-#: A run's checkpoint names no command (its identity decides whose it is) but marks a folder
+#: A run's checkpoint (its one home; :mod:`halftruck.storage.run_folder` writes it) names no command (its identity decides whose it is) but marks a folder
 #: a halftruck run made before folders recorded their command.
 CHECKPOINT_NAME = "checkpoint.json"
 
@@ -96,7 +93,9 @@ def check_owner(path: Path, command: str, flag: str = "--out") -> None:
                 names = sorted(e.name for e in entries)
         except OSError as exc:
             raise OutputError(f"{name}: cannot be listed ({exc.strerror or exc})") from None
-        foreign = [n for n in names if n != LOCK_NAME]
+        # The lock, in a folder without the owner record, is the trace of a claim that ended
+        # before the record was written, and says nothing of the other files.
+        foreign = [n for n in names if n != FolderLock.NAME]
         if foreign and CHECKPOINT_NAME not in names:
             shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
                                              if len(foreign) > 3 else "")

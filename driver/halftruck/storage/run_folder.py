@@ -27,9 +27,9 @@ from halftruck.records.results import OptimizationResult
 from halftruck.records.serial import jsonable
 from halftruck.storage.files import (InputReadError, atomic_write, read_input_text,
                                      read_json_file, save_figure, write_error, write_json)
-from halftruck.storage.output_folder import OutputFolder
+from halftruck.storage.output_folder import CHECKPOINT_NAME, OutputFolder
 
-CHECKPOINT = "checkpoint.json"
+CHECKPOINT = CHECKPOINT_NAME
 RESULT = "result.json"
 #: A checkpoint of halftruck before 0.2: a pickle, which is never loaded (it could run code).
 LEGACY_CHECKPOINT = "checkpoint.pkl"
