@@ -13,6 +13,7 @@ from collections import OrderedDict
 from . import _jit
 from . import decay as D
 from . import kernel as K
+from . import twin as T
 from .control import clip_coefficient
 from .parameters import (DAMPING_CONTROLLED, DAMPING_EXTERNAL, PARAM_BY_NAME, ROAD_EXTERNAL,
                          ROAD_PROFILE, SAMPLED_ROADS, ParameterError, coerce_parameter,
@@ -86,6 +87,17 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "c_f": ("N.s/m", "front damper coefficient in use: c_sf (passive), the clipped input "
                      "c_sf_in (external) or the control law's (controlled)"),
     "c_r": ("N.s/m", "rear damper coefficient in use (as c_f)"),
+    # The linear twin (twin = true): its figures over the same window, sampled every twin step
+    "twin_road_damage": ("N4", "the linear twin's road_damage over [t_a, t] (0 without twin)"),
+    "twin_ride_rms": ("m/s2", "the linear twin's ride_rms over [t_a, t]"),
+    "twin_ride_rms_w": ("m/s2", "the linear twin's ride_rms_w over [t_a, t]"),
+    "twin_dlc_f": ("1", "the linear twin's dlc_f over [t_a, t]"),
+    "twin_dlc_r": ("1", "the linear twin's dlc_r over [t_a, t]"),
+    "twin_road_stress_f": ("1", "the linear twin's road_stress_f over [t_a, t] (its linear "
+                                "tyre may pull)"),
+    "twin_road_stress_r": ("1", "the linear twin's road_stress_r over [t_a, t]"),
+    "twin_travel_rms_f": ("m", "the linear twin's travel_rms_f over [t_a, t]"),
+    "twin_travel_rms_r": ("m", "the linear twin's travel_rms_r over [t_a, t]"),
 }
 
 #: Inputs: name -> (unit, description, start). Order is the FMU's declaration order. The
@@ -122,6 +134,8 @@ _INDEX_SET = frozenset(INDEX_NAMES)
 #: so far, worth reading only in a run with ``decay_interval > 0``.
 DECAY_NAMES = ("decay_frequency", "decay_damping", "decay_damping_ratio", "decay_peaks")
 _DECAY_SET = frozenset(DECAY_NAMES)
+TWIN_NAMES = T.TWIN_NAMES
+_TWIN_SET = frozenset(TWIN_NAMES)
 _NO_DECAY = dict.fromkeys(DECAY_NAMES, 0.0)
 _SIGNAL_SET = frozenset(K.SIGNAL_NAMES)
 
@@ -256,6 +270,8 @@ class HalfTruckModel:
         #: reached it (the indices' integrals and peaks restarted there).
         self.analysis_start = 0.0
         self.analysing = True
+        #: The linear twin (:mod:`halftruck_phys.twin`), None when the run has none.
+        self._twin = None
         # outputs(), signals(), indices() and the road input at the current state, until the
         # state changes
         self._forget()
@@ -376,6 +392,9 @@ class HalfTruckModel:
             self.state[i] = float(p[name])
         self.peaks = _jit.zeros(K.N_PEAKS)
         self._start_trace()
+        self._twin = None
+        if p["twin"] or p["twin_lead_in"] > 0.0:
+            self._twin = _Twin(self)
         self._forget()
         start = self.signals()  # kept: a host reading the outputs at the start pays nothing
         self.peaks[K.PK_AS] = abs(start["a_s"])
@@ -481,6 +500,18 @@ class HalfTruckModel:
             raise ModelError(f"cannot step from t = {self.time!r} to t = {t_end!r}")
         if dt == 0.0:
             return
+        twin = self._twin
+        if twin is not None and self.time < twin.handover:
+            # The stationary start: the twin alone drives to the hand-over, then the full
+            # model takes its state over (before it, the outputs show the twin's state).
+            reach = min(t_end, twin.handover)
+            self._ensure_road(reach)
+            twin.advance_to(reach)
+            self._forget()
+            T.full_state_from(twin.z, self.state)
+            self.time = twin.handover if reach == twin.handover else t_end
+            if self.time == t_end:
+                return
         if not self.analysing:
             slack = _GRID_SLACK * self.params["solver_step"]
             if t_end > self.analysis_start - slack:
@@ -490,6 +521,8 @@ class HalfTruckModel:
                 self._advance_pieces(start)
                 self._begin_analysis()
         self._advance_pieces(t_end)
+        if twin is not None and twin.running:
+            twin.advance_to(t_end)
 
     def _advance_pieces(self, t_end: float) -> None:
         """:meth:`advance` to ``t_end`` without regard to the analysed window."""
@@ -556,11 +589,8 @@ class HalfTruckModel:
     def outputs(self) -> dict[str, float]:
         """Every output of :data:`OUTPUTS` at the current time (computed once per state)."""
         if self._outputs is None:
-            signals, indices = self.signals(), self.indices()
-            decay = self.decay()
-            self._outputs = {name: signals[name] if name in signals else
-                             indices[name] if name in indices else decay[name]
-                             for name in OUTPUTS}
+            table = {**self.signals(), **self.indices(), **self.decay(), **self.twin()}
+            self._outputs = {name: table[name] for name in OUTPUTS}
         return self._outputs
 
     def output(self, name: str) -> float:
@@ -570,6 +600,8 @@ class HalfTruckModel:
             return self.indices()[name]
         if name in _DECAY_SET:
             return self.decay()[name]
+        if name in _TWIN_SET:
+            return self.twin()[name]
         return self.signals()[name]
 
     def output_values(self, names: tuple) -> list[float]:
@@ -582,6 +614,8 @@ class HalfTruckModel:
             table.update(self.indices())
         if not _DECAY_SET.isdisjoint(names):
             table.update(self.decay())
+        if not _TWIN_SET.isdisjoint(names):
+            table.update(self.twin())
         return [table[n] for n in names]
 
     def signals(self) -> dict[str, float]:
@@ -597,6 +631,13 @@ class HalfTruckModel:
         if self._indices is None:
             self._indices = self._compute_indices()
         return self._indices
+
+    def twin(self) -> dict[str, float]:
+        """The linear twin's :data:`TWIN_NAMES` over the analysed window so far (zeros, and
+        unit stress factors, without a twin)."""
+        found = T.figures(self._twin.quad if self._twin is not None else (0.0,),
+                          float(self.params["rho"]))
+        return found
 
     def decay(self) -> dict[str, float]:
         """The :data:`DECAY_NAMES` of the trace recorded so far (zeros without a trace)."""
@@ -666,6 +707,7 @@ class HalfTruckModel:
             "analysing": self.analysing,
             "inputs": dict(self.inputs),
             "held_inputs": _jit.tolist(self._held),
+            "twin": self._twin.snapshot() if self._twin is not None else None,
         }
 
     def set_snapshot(self, snap: dict) -> None:
@@ -695,6 +737,8 @@ class HalfTruckModel:
             self._apply_damper_inputs()
         self.state = _jit.array(snap["state"])
         self.peaks = _jit.array(snap["peaks"])
+        if self._twin is not None and snap.get("twin"):
+            self._twin.restore(snap["twin"])
         if snap["initialized"]:
             self._rec = _jit.array(snap["decay_recorder"])
             recorded = snap["decay_trace"]
@@ -704,3 +748,65 @@ class HalfTruckModel:
                 self._ensure_trace(self.stop_time if self.stop_time is not None
                                    else self.time + 10.0)
         self._forget()
+
+
+class _Twin:
+    """The linear twin of one run (:mod:`halftruck_phys.twin`): its state, running sums and
+    step grid ``start + j H``, ``H`` a whole number of solver steps.
+
+    Attributes
+    ----------
+    handover : float
+        Time [s] the full model takes the twin's state over (the start without
+        ``twin_lead_in``): ``twin_lead_in / V`` rounded down to the twin's grid.
+    running : bool
+        Whether the twin goes on after the hand-over (``twin = true``).
+    """
+
+    #: Twin steps propagated in one piece (the road table of a piece: 2 rows a step).
+    PIECE = 1 << 15
+
+    def __init__(self, model: "HalfTruckModel"):
+        p = model.params
+        h = float(p["solver_step"])
+        self.model = model
+        self.steps_per = T.twin_steps_per(h)
+        self.h = self.steps_per * h
+        self.start = model.start_time
+        d0f, d0r = (-model.static_deflection[0], -model.static_deflection[1])
+        self.phi, self.g, self.cols, self.n_cols, self.out = T.pack(
+            p, d0f, d0r, model.wheel_loads, self.h)
+        self.z = _jit.zeros(T.N_TWIN)
+        for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
+            self.z[i] = float(p[name])
+        self.quad = _jit.zeros(T.N_QUAD)
+        self.done = 0  # twin steps taken
+        virtual = float(p["twin_lead_in"]) / float(p["V"])
+        self.handover = self.start + math.floor(virtual / self.h + _GRID_SLACK) * self.h
+        self.running = bool(p["twin"])
+        self.window = model.analysis_start
+
+    def advance_to(self, t: float) -> None:
+        """Every twin step that ends by ``t`` [s]."""
+        slack = _GRID_SLACK * self.h
+        last = int(math.floor((t - self.start) / self.h + _GRID_SLACK))
+        m = self.model
+        while self.done < last:
+            n = min(last - self.done, self.PIECE)
+            times = _jit.zeros(2 * n + 1)
+            T.fill_twin_times(self.start, self.h, self.done, n, times)
+            road = road_table(m._kind, m._rp, m._samples, times, ascending=True)
+            # The first step whose end lies inside the analysed window counts.
+            first = int(math.ceil((self.window + slack - self.start) / self.h)) - 1
+            counting = min(max(first - self.done, 0), n)
+            T.propagate(self.z, self.phi, self.g, self.cols, self.n_cols, road, n, counting,
+                        self.quad, self.out)
+            self.done += n
+
+    def snapshot(self) -> dict:
+        return {"z": _jit.tolist(self.z), "quad": _jit.tolist(self.quad), "done": self.done}
+
+    def restore(self, snap: dict) -> None:
+        self.z = _jit.array(snap["z"])
+        self.quad = _jit.array(snap["quad"])
+        self.done = int(snap["done"])

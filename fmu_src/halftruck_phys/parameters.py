@@ -297,6 +297,14 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "index (road damage, comfort, DLC, road stress, lift-off, maxima, VDV, travel) "
               "counts only from t = start + lead_in / V, the truck arriving there in the state "
               "driving gave it; 0: from the start", lower=0.0, upper=1e6),
+    # The linear twin (halftruck_phys.twin): the design linearised about its equilibrium on the
+    # same road, whose figures a driver uses as control variates, and a stationary start
+    ParamSpec("twin", False, "", "also run the linear twin (the springs' tangent stiffness at "
+              "the static deflection, passive dampers, linear tyres) on the same road and "
+              "window: its figures are the twin_* outputs (sampled roads only)", kind="boolean"),
+    ParamSpec("twin_lead_in", 0.0, "m", "road the linear twin alone drives from the start, "
+              "exactly and cheaply, before the full model takes its state over (a stationary "
+              "start); at most lead_in; sampled roads only; 0: none", lower=0.0, upper=1e6),
     # Solver
     ParamSpec("solver_step", 1e-3, "s", "largest internal fixed step of the RK4 integrator",
               lower=1e-6, upper=0.01),
@@ -382,6 +390,14 @@ def validate(values: dict, ranges: bool = True) -> list[str]:
             problems.append(f"decay_interval = {interval:g} s must be a whole multiple of "
                             f"solver_step = {values.get('solver_step', 1e-3):g} s (the trace is "
                             f"sampled at step ends)")
+    if values.get("twin") or values.get("twin_lead_in", 0.0) > 0.0:
+        if values.get("road", ROAD_SINE) not in SAMPLED_ROADS:
+            problems.append(f"twin and twin_lead_in need a sampled road (road = 3 random, 4 "
+                            f"iso or 5 profile), not road = {values.get('road')}")
+        if values.get("twin_lead_in", 0.0) > values.get("lead_in", 0.0):
+            problems.append(f"twin_lead_in = {values.get('twin_lead_in'):g} m must not exceed "
+                            f"lead_in = {values.get('lead_in', 0.0):g} m (the analysed window "
+                            f"is the full model's)")
     if values.get("gravity"):
         for k_lin, k_cub, axle in (("k1", "k2", "front"), ("k3", "k4", "rear")):
             if values.get(k_lin, 1.0) == 0.0 and values.get(k_cub, 1.0) == 0.0:
