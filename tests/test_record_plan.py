@@ -52,7 +52,8 @@ def test_the_slowest_decay_is_what_the_shipped_model_shows_in_free_vibration():
 
 
 def test_the_lead_in_is_four_decay_times_rounded_up_and_the_record_meets_its_target():
-    plan = plan_record(TABLE3, 128)
+    plan = plan_record(TABLE3, 128, twin=False)  # plain means from rest (with the twin:
+    # tests/test_control_variates.py)
     tau = slowest_decay(TABLE3)[0]
     need = LEAD_IN_TIME_CONSTANTS * tau * TABLE3["V"]
     assert need <= plan.lead_in_m < need + LEAD_IN_STEP

@@ -21,7 +21,7 @@ __all__ = ["BACKEND", "HalfTruckModel", "RoadModel", "ControllerModel", "INPUTS"
 
 
 _SUBMODULES = ("_jit", "comfort", "components", "control", "decay", "files", "interfaces", "kernel", "model",
-               "parameters", "profile_file", "roads", "statics")
+               "parameters", "profile_file", "roads", "statics", "twin", "twin_names")
 
 
 def __getattr__(name):

@@ -153,9 +153,10 @@ _GRID_SLACK = 1e-9
 #: Road-table floats the per-process step-plan cache may hold (64 MB): a design study runs
 #: thousands of runs on one road, speed and step grid, and its table is the same for all.
 PLAN_CACHE_FLOATS = 8_000_000
-#: Plans kept; only plans of at least PLAN_CACHE_MIN floats are kept (a host stepping 1 ms at a
+#: Plans kept (the full model's and the linear twin's road tables); only plans of at least
+#: PLAN_CACHE_MIN floats are kept (a host stepping 1 ms at a
 #: time makes a new small plan per step, cheaper to build than to look after).
-PLAN_CACHE_ENTRIES = 16
+PLAN_CACHE_ENTRIES = 32
 PLAN_CACHE_MIN = 4096
 #: The samples of a road that has none (sine, bump): one object, so that plans on it are found.
 _NO_SAMPLES = _jit.zeros(4)
@@ -793,15 +794,23 @@ class _Twin:
         m = self.model
         while self.done < last:
             n = min(last - self.done, self.PIECE)
-            times = _jit.zeros(2 * n + 1)
-            T.fill_twin_times(self.start, self.h, self.done, n, times)
-            road = road_table(m._kind, m._rp, m._samples, times, ascending=True)
+            road = _cached_plan(("twin", m._kind, tuple(_jit.tolist(m._rp)), self.start,
+                                 self.h, self.done, n), m._samples,
+                                lambda: [self._road(self.done, n)])[0][1]
             # The first step whose end lies inside the analysed window counts.
             first = int(math.ceil((self.window + slack - self.start) / self.h)) - 1
             counting = min(max(first - self.done, 0), n)
             T.propagate(self.z, self.phi, self.g, self.cols, self.n_cols, road, n, counting,
                         self.quad, self.out)
             self.done += n
+
+    def _road(self, first: int, n: int) -> tuple:
+        """``(times, road table)`` of the twin steps ``first .. first + n - 1``: a study's runs
+        on one road share it (the step plans' cache)."""
+        m = self.model
+        times = _jit.zeros(2 * n + 1)
+        T.fill_twin_times(self.start, self.h, first, n, times)
+        return times, road_table(m._kind, m._rp, m._samples, times, ascending=True)
 
     def snapshot(self) -> dict:
         return {"z": _jit.tolist(self.z), "quad": _jit.tolist(self.quad), "done": self.done}

@@ -42,13 +42,8 @@ from . import _jit
 from . import kernel as K
 from ._jit import kernel
 from .comfort import N_SECTIONS, wk_sections
+from .twin_names import TWIN_NAMES, TWIN_OF  # noqa: F401  (re-exported: the twin's names)
 
-#: The twin's indices: each is the twin of the full model's index without ``twin_``.
-TWIN_NAMES = ("twin_road_damage", "twin_ride_rms", "twin_ride_rms_w", "twin_dlc_f",
-              "twin_dlc_r", "twin_road_stress_f", "twin_road_stress_r", "twin_travel_rms_f",
-              "twin_travel_rms_r")
-#: Full-model index -> its twin's output.
-TWIN_OF = {name[len("twin_"):]: name for name in TWIN_NAMES}
 
 #: Twin step [s] (rounded down to a whole number of solver steps, at least one): with the
 #: road's quintic over it, a linear design's twin agrees with the full model to about 3e-5 in

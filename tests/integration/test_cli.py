@@ -329,15 +329,36 @@ def test_simulate_on_an_iso_road_reports_the_pooled_figure_and_interval_of_its_r
     assert lead > 0 and rec["record"]["lead_in_given"] is False
     assert rec["duration"] == pytest.approx(lead / (60 / 3.6) + 3.0)
     dlc = rec["indices"]["dlc_r"]
-    # Independently: the same six seeds, one run each over the same lead-in and record.
+    # Independently: the same six seeds, one run each over the same lead-in and record, with
+    # the linear twin and its stationary start as planned.
+    plan = rec["record"]
+    assert plan["twin_lead_in_m"] > 0 and plan["control_variate"]
     with FmuRunner(fmu_path) as runner:
-        values = [runner.run({"road": 4, "iso_class": 4, "road_seed": s, "V": 60 / 3.6,
-                              "gravity": True, "lead_in": lead}, rec["duration"]
-                             ).indices["dlc_r"] for s in range(5, 11)]
+        runs = [runner.run({"road": 4, "iso_class": 4, "road_seed": s, "V": 60 / 3.6,
+                            "gravity": True, "lead_in": lead, "twin": True,
+                            "twin_lead_in": plan["twin_lead_in_m"]}, rec["duration"]).indices
+                for s in range(5, 11)]
+    values = [r["dlc_r"] for r in runs]
     squares = np.square(values)
     assert dlc["realizations"] == 6 and dlc["pooled"] == "rms"
-    assert dlc["mean"] == pytest.approx(np.sqrt(np.mean(squares)), rel=1e-12)
+    assert dlc["plain"]["mean"] == pytest.approx(np.sqrt(np.mean(squares)), rel=1e-12)
     half = 2.570581835636314 * np.std(squares, ddof=1) / np.sqrt(6)  # t(5), 97.5 %
-    assert dlc["ci95"] == pytest.approx([np.sqrt(max(np.mean(squares) - half, 0.0)),
-                                         np.sqrt(np.mean(squares) + half)], rel=1e-9)
+    assert dlc["plain"]["ci95"] == pytest.approx([np.sqrt(max(np.mean(squares) - half, 0.0)),
+                                                  np.sqrt(np.mean(squares) + half)], rel=1e-9)
+    # The control variate: the twin's squares regressed out, its exact value from the spectral
+    # method; the interval a regression's mean response at that value (t with K - 2 = 4 dof).
+    from halftruck.model.spectral import linearised_figures
+
+    exact = linearised_figures({"road": 4, "iso_class": 4, "V": 60 / 3.6, "gravity": True}
+                               ).figures["dlc_r"] ** 2
+    twins = np.square([r["twin_dlc_r"] for r in runs])
+    beta = np.cov(squares, twins, ddof=1)[0, 1] / np.var(twins, ddof=1)
+    resid = squares - beta * (twins - exact)
+    se = np.sqrt(np.var(resid, ddof=2) * (1 / 6 + (twins.mean() - exact) ** 2
+                                          / np.sum((twins - twins.mean()) ** 2)))
+    assert dlc["estimator"] == "control variate" and dlc["beta"] == pytest.approx(beta)
+    assert dlc["mean"] == pytest.approx(np.sqrt(resid.mean()), rel=1e-10)
+    assert dlc["ci95"] == pytest.approx([np.sqrt(resid.mean() - 2.7764451051977987 * se),
+                                         np.sqrt(resid.mean() + 2.7764451051977987 * se)],
+                                        rel=1e-9)
     assert rec["first_realization"]["dlc_r"] == pytest.approx(values[0], rel=1e-12)

@@ -181,7 +181,8 @@ def add_realizations(group, default: int | None = None, what: str = "") -> None:
 
 
 def add_record(group, length: bool = True) -> None:
-    """--lead-in M (and --length M): the road before the analysed record, and the record."""
+    """--lead-in M (and --length M, --plain): the road before the analysed record, the record,
+    and whether the linear twin serves as control variate and stationary start."""
     group.add_argument("--lead-in", dest="lead_in", type=finite("--lead-in"), metavar="M",
                        help="road driven before the analysed record [m]: every index counts "
                             "only after it (default on a random road: 4 decay times of the "
@@ -191,6 +192,11 @@ def add_record(group, length: bool = True) -> None:
                            help="analysed record after the lead-in [m] (default on an ISO road: "
                                 "long enough that the pooled DLC's standard error is 2.5 %%; "
                                 "2000 on the study's random road)")
+        group.add_argument("--plain", action="store_true",
+                           help="plain Monte-Carlo estimates: no linear twin (no control "
+                                "variate, no stationary start: every run drives its whole "
+                                "lead-in from rest), for comparison (default: the twin on "
+                                "random roads, docs/model.md)")
 
 
 def add_executor(group) -> None:

@@ -191,7 +191,7 @@ def point_problem(args):
                              bounds=bounds.get(args.suspension), base_params=params,
                              road_friendly=args.road_friendly,
                              realizations=realizations(args.realizations),
-                             lead_in=args.lead_in, length=args.length)
+                             lead_in=args.lead_in, length=args.length, twin=not args.plain)
 
 
 def check_optimisation_size(problems, population: int, generations: int, extra: int,

@@ -104,7 +104,7 @@ def cmd_simulate(args) -> int:
     interval = args.interval or (1e-2 if random_road else 1e-3)
     params, road, duration, plan = plan_simulation(
         params, spec, args.duration, interval, lead_in=args.lead_in, length=args.length,
-        realizations_count=k)
+        realizations_count=k, twin=not args.plain)
     runs = k if is_random({**defaults(), **params}) else 1
     check_workload(Workload(runs, runs * duration), "this simulation", args.max_simulated,
                    "fewer --realizations or a shorter --duration or --length")

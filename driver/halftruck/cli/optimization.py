@@ -155,7 +155,7 @@ def cmd_sweep(args) -> int:
     problems = [p for mode in modes for p in sweep_problems(
         suspensions, roads, s_values, bounds, in_mode(mode, params, explicit),
         args.road_friendly, realizations(args.realizations), lead_in=args.lead_in,
-        length=args.length)]
+        length=args.length, twin=not args.plain)]
     check_optimisation_size(problems, settings.population, settings.generations,
                             settings.refine_evaluations if settings.refine else 0,
                             "this sweep")

@@ -153,7 +153,7 @@ def cmd_speeds(args) -> int:
     roads = labelled(roads, params)
     k = realizations(args.realizations)
     plans = speed_plans(params, roads, speeds, length=args.length, duration=args.duration,
-                        lead_in=args.lead_in, realizations_per_point=k)
+                        lead_in=args.lead_in, realizations_per_point=k, twin=not args.plain)
     size = check_workload(speeds_workload(params, roads, speeds, plans, k), "this speed study",
                           args.max_simulated, "fewer speeds, roads or --realizations, or a "
                           "shorter --length or --duration")

@@ -244,6 +244,11 @@ for road in (1, 2, 3):
     for t in (0.25, 0.5):
         m.advance(t)
     m.outputs()  # and after a step (the road from the step's plan)
+m = phys.HalfTruckModel()  # the linear twin, with a stationary start
+m.update({"road": 4, "twin": True, "lead_in": 20.0, "twin_lead_in": 10.0})
+m.initialize(0.0, 3.0)
+m.advance(3.0)
+m.outputs()
 m = phys.HalfTruckModel()  # the Annex II free-decay trace and its analysis
 m.update({"decay_interval": 2e-3, "y_s0": -0.01})
 m.initialize(0.0, 0.5)

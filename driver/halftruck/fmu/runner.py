@@ -24,7 +24,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2Boolean, fmi2CallbackAllocateMemoryTYPE,
                        fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
                        fmi2False, fmi2Integer, fmi2Real, fmi2True, fmi2ValueReference)
 
-from halftruck_phys.model import DECAY_NAMES, INDEX_NAMES, DivergenceError
+from halftruck_phys.model import DECAY_NAMES, INDEX_NAMES, TWIN_NAMES, DivergenceError
 
 from halftruck.core.errors import HalftruckError, SimulationFailure
 from halftruck.records.simulation import SimulationRun
@@ -288,9 +288,13 @@ class FmuRunner:
         # The FMI functions themselves (ctypes, argument types set by fmpy), called with the
         # status checked here: fmpy's per-call wrapper costs more than the calls of a run.
         self._fmi = self.fmu._functions
-        self._index_buffers = {decay: _buffers(self._index_refs
-                                               + (self._decay_refs if decay else []))
-                               for decay in (False, True)}
+        # And in runs with the linear twin (twin = true), its figures.
+        self._twin_refs = [self.variables[n].valueReference for n in TWIN_NAMES
+                           if n in self.variables]
+        self._index_buffers = {(decay, twin): _buffers(self._index_refs
+                                                       + (self._decay_refs if decay else [])
+                                                       + (self._twin_refs if twin else []))
+                               for decay in (False, True) for twin in (False, True)}
 
     # -- logging ------------------------------------------------------------------------------
     def _reason(self) -> str:
@@ -406,7 +410,8 @@ class FmuRunner:
                     call("fmi2GetReal", vr, len(refs), value)
                     samples[i + 1] = value
             decay = bool(params and params.get("decay_interval"))
-            index_vr, index_value = self._index_buffers[decay]
+            twin = bool(params and params.get("twin") and self._twin_refs)
+            index_vr, index_value = self._index_buffers[decay, twin]
             call("fmi2GetReal", index_vr, len(index_vr), index_value)
             index_values = list(index_value)
         except FMICallException as exc:
@@ -423,7 +428,8 @@ class FmuRunner:
         used = {**self._start_values, **(params or {})}
         return SimulationRun(params=used, time=times,
                              series={nm: samples[:, j] for j, nm in enumerate(names)},
-                             indices=dict(zip(INDEX_NAMES + (DECAY_NAMES if decay else ()),
+                             indices=dict(zip(INDEX_NAMES + (DECAY_NAMES if decay else ())
+                                              + (TWIN_NAMES if twin else ()),
                                               map(float, index_values))),
                              source="fmu")
 

@@ -19,6 +19,27 @@ of that rule):
 * **maxima** (MTVV, max travel, crest factors) are a distribution, not a stationary figure:
   reported as the mean over the realisations, with the largest beside it.
 
+**Control variates.** A run with the linear twin (FMU parameter ``twin``,
+:mod:`halftruck_phys.twin`) also gives each figure of :data:`~halftruck_phys.twin.TWIN_OF` for
+the design linearised about its equilibrium on the same road, whose stationary value is known
+exactly on an ISO 8608 road (:func:`twin_expectations`, the reference's own linearisation by
+the spectral method). The pooled figure is then estimated as (:func:`control_variate`)::
+
+    theta = mean_k (v_k - beta (w_k - E[w]))
+
+with ``v_k = x_k^p`` the design's and ``w_k = y_k^p`` the twin's pooled powers, ``E[w]`` the
+twin's exact value to that power and ``beta`` the regression of ``v`` on ``w`` over the same
+realisations (:data:`MIN_REGRESSION` of them or more; fewer: ``beta = 1``, the difference
+estimator). Its 95 % interval is Student's on the residuals ``e_k`` with ``K - 2`` degrees of
+freedom (``K - 1`` for ``beta = 1``), the interval of a regression's mean response at ``E[w]``
+(its standard error ``s_e sqrt(1/K + (mean(w) - E[w])^2 / S_ww)``). The estimate is unbiased whatever the design (the twin
+need only have a known mean; ``beta`` estimated on the same sample adds a bias of order
+``1 / K`` of the residual variance, covered by the tested coverage), and its variance is that
+of the residuals: ``1 - rho^2`` of the plain mean's for a twin that correlates at ``rho``. A
+linear design whose tyres never left the road *is* its twin: its figure is the exact value
+(``"exact": True``, the measured correction beside it). Figures without a twin (maxima, VDV,
+lift-off) keep the plain estimate.
+
 Each pooled figure is ``{"mean": x, "ci95": [lo, hi], "realizations": K, "pooled": kind}``
 (``"largest"`` too for maxima; ``mean`` is the pooled estimate). The interval is Student's t
 interval of the mean of the pooled powers ``v_k = x_k^p`` (``p`` = 1, 2, 4),
@@ -34,7 +55,8 @@ from __future__ import annotations
 import functools
 import math
 
-from halftruck_phys.parameters import PARAM_BY_NAME, ROAD_ISO, ROAD_RANDOM
+from halftruck_phys.parameters import DAMPING_PASSIVE, PARAM_BY_NAME, ROAD_ISO, ROAD_RANDOM
+from halftruck_phys.twin_names import TWIN_NAMES, TWIN_OF
 
 #: Realisations of an evaluation on a random road (see the module docstring).
 DEFAULT_REALIZATIONS = 128
@@ -139,16 +161,130 @@ def _root(v: float, power: int) -> float:
     return max(v, 0.0) ** (1.0 / power)
 
 
-def summarize(outcomes: list) -> tuple[dict | None, str]:
+#: Realisations from which ``beta`` is regressed (fewer: ``beta = 1``).
+MIN_REGRESSION = 6
+
+
+def control_variate(values: list[float], twins: list[float], expected: float,
+                    kind: str = "mean") -> dict:
+    """The pooled estimate of ``values`` with the twin's ``twins`` (same realisations) as
+    control variate, ``expected`` the twin's exact stationary figure (see the module
+    docstring): :func:`interval`'s record with ``"estimator": "control variate"``, ``beta``,
+    ``"plain"`` (the plain estimate and interval) and ``variance_reduction`` (the plain mean's
+    variance over the estimate's; inf for residuals that are all equal)."""
+    k = len(values)
+    power = POOL_POWER[kind]
+    v = values if power == 1 else [x ** power for x in values]
+    w = twins if power == 1 else [y ** power for y in twins]
+    e_w = expected ** power
+    plain = interval(values, kind)
+    mean_v, mean_w = math.fsum(v) / k, math.fsum(w) / k
+    s_ww = math.fsum((y - mean_w) ** 2 for y in w)
+    if k >= MIN_REGRESSION:
+        cov = math.fsum((x - mean_v) * (y - mean_w) for x, y in zip(v, w))
+        beta, dof = (cov / s_ww if s_ww > 0 else 0.0), k - 2
+    else:
+        beta, dof = 1.0, k - 1
+    resid = [x - beta * (y - e_w) for x, y in zip(v, w)]
+    mean = math.fsum(resid) / k
+    out = {"mean": _root(mean, power), "ci95": None, "realizations": k, "pooled": kind,
+           "estimator": "control variate", "beta": beta,
+           "plain": {"mean": plain["mean"], "ci95": plain["ci95"]}}
+    if k < 2 or dof < 1:
+        return out
+    var_e = math.fsum((e - mean) ** 2 for e in resid) / dof
+    # With beta regressed, the estimate is the regression line's value at E[w]: its variance
+    # is var_e (1/K + (mean(w) - E[w])^2 / S_ww), the interval of a mean response.
+    spread = 1.0 / k
+    if dof == k - 2 and s_ww > 0:
+        spread += (mean_w - e_w) ** 2 / s_ww
+    half = t_quantile(dof) * math.sqrt(var_e * spread)
+    out["ci95"] = [_root(mean - half, power), _root(mean + half, power)]
+    var_v = math.fsum((x - mean_v) ** 2 for x in v) / (k - 1)
+    out["variance_reduction"] = var_v / var_e if var_e > 0 else math.inf
+    return out
+
+
+def is_linear(params: dict) -> bool:
+    """Whether the design of ``params`` is its own linear twin wherever its tyres stay on the
+    road: linear springs and passive dampers."""
+    from halftruck_phys.parameters import defaults
+
+    p = {**defaults(), **params}
+    return p["k2"] == 0.0 and p["k4"] == 0.0 and int(p["damping"]) == DAMPING_PASSIVE
+
+
+@functools.lru_cache(maxsize=256)
+def _expectations(items: tuple) -> dict | None:
+    from halftruck.model.spectral import SpectralError, linearised_figures
+
+    try:
+        return dict(linearised_figures(dict(items)).figures)
+    except (SpectralError, ValueError, ArithmeticError, RuntimeError):
+        return None
+
+
+def twin_expectations(params: dict) -> dict | None:
+    """The exact stationary figures of the linear twin of ``params`` on its ISO 8608 road (the
+    reference's tangent linearisation, :func:`~halftruck.model.spectral.linearised_figures`),
+    or None where there are none (another road, a mode that does not decay)."""
+    from halftruck_phys.parameters import defaults
+
+    p = {**defaults(), **params}
+    if int(p["road"]) != ROAD_ISO:
+        return None
+    p.pop("road_seed", None)  # every realisation's twin has the same expectation
+    return _expectations(tuple(sorted(p.items())))
+
+
+def summarize(outcomes: list, params: dict | None = None) -> tuple[dict | None, str]:
     """Per index, :func:`interval` (pooled by :func:`pooling`) over the realisations'
     ``(indices, error)`` outcomes; the first error instead when one failed (a figure over the
-    runs that happened to succeed would be biased)."""
+    runs that happened to succeed would be biased).
+
+    With ``params`` (the runs' parameters but the seed) and outcomes that carry the linear
+    twin's figures, every figure with a twin is the :func:`control_variate` estimate (the
+    exact value for a linear design whose tyres stayed on the road, see the module). The
+    twin's own figures are not listed.
+    """
     for indices, error in outcomes:
         if error or indices is None:
             return None, error or "no result"
-    names = outcomes[0][0].keys()
-    return {name: interval([ind[name] for ind, _ in outcomes], pooling(name))
-            for name in names}, ""
+    names = [n for n in outcomes[0][0] if n not in _TWIN_SET]
+    expected = None
+    if params is not None and TWIN_NAMES[0] in outcomes[0][0]:
+        expected = twin_expectations(params)
+    out = {}
+    for name in names:
+        values = [ind[name] for ind, _ in outcomes]
+        twin = TWIN_OF.get(name)
+        if expected is None or twin is None or name not in expected:
+            out[name] = interval(values, pooling(name))
+            continue
+        out[name] = control_variate(values, [ind[twin] for ind, _ in outcomes],
+                                    float(expected[name]), pooling(name))
+    if expected is not None and is_linear(params) and _stayed_on_the_road(params, outcomes):
+        for name in names:
+            if out[name].get("estimator") == "control variate":
+                exact = float(expected[name])
+                found = out[name]
+                found.update({"mean": exact, "ci95": [exact, exact], "exact": True,
+                              "correction": found["mean"] / exact - 1.0 if exact else 0.0})
+    return out, ""
+
+
+_TWIN_SET = frozenset(TWIN_NAMES)
+
+
+def _stayed_on_the_road(params: dict, outcomes: list) -> bool:
+    """Whether no tyre left the road in any of the outcomes (paper mode's linear tyre never
+    does: it pulls instead, linearly)."""
+    from halftruck_phys.parameters import defaults
+
+    if not {**defaults(), **params}["gravity"]:
+        return True
+    return all(ind.get("liftoff_f", 0.0) == 0.0 and ind.get("liftoff_r", 0.0) == 0.0
+               for ind, _ in outcomes)
 
 
 def inside(x: dict, value: float) -> bool:
@@ -188,10 +324,37 @@ def means(summary: dict) -> dict:
     return {name: s["mean"] for name, s in summary.items()}
 
 
+def estimator_sentence(summary: dict | None) -> str:
+    """How the pooled figures of ``summary`` were estimated, in one sentence (empty for plain
+    means): the exact values of a design that is its own twin, or control variates with the
+    variance reduction they achieved."""
+    if not summary:
+        return ""
+    found = [x for x in summary.values() if x.get("estimator") == "control variate"]
+    if not found:
+        return ""
+    if all(x.get("exact") for x in found):
+        worst = max(abs(x["correction"]) for x in found)
+        return (f"The design is linear and no tyre left the road: it is its own linear twin, so "
+                f"its stationary figures are the exact ones (the simulated runs differ from the "
+                f"twin's by at most {100 * worst:.2g} %, the twin's sampling).")
+    reductions = sorted(x["variance_reduction"] for x in found if "variance_reduction" in x)
+    if not reductions:
+        return ("Figures with a linear twin are control-variate estimates (twin's exact value "
+                "plus the pooled correction).")
+    middle = reductions[len(reductions) // 2]
+    return (f"Figures with a linear twin are control-variate estimates (the twin's exact value "
+            f"plus the pooled correction, `docs/model.md`): their variance is {middle:.3g} times "
+            f"less than plain means' (median over the figures; {reductions[0]:.3g} to "
+            f"{reductions[-1]:.3g}).")
+
+
 def plus_minus(x: dict, fmt: str = ".4g", scale: float = 1.0, half_fmt: str = ".2g") -> str:
     """``mean ± half-width`` of an :func:`interval` (divided by ``scale``); the mean alone
-    without an interval."""
+    without an interval, and marked ``(exact)`` when it is the exact value."""
     mean = format(x["mean"] / scale, fmt)
+    if x.get("exact"):
+        return f"{mean} (exact)"
     if x.get("ci95") is None:
         return mean
     return f"{mean} ± {format(0.5 * (x['ci95'][1] - x['ci95'][0]) / scale, half_fmt)}"
@@ -231,4 +394,4 @@ def run_realizations(executor, runs: list[dict], stop_time: float, k: int,
     placed = [[None] * len(reps) for reps in per_run]
     for (j, i), outcome in zip(order, outcomes):
         placed[i][j] = outcome
-    return [summarize(found) for found in placed]
+    return [summarize(found, params) for found, params in zip(placed, runs)]

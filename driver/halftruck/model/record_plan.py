@@ -26,7 +26,25 @@ absolute figures (common random numbers make differences far less noisy than eit
 its target is :data:`OPTIMIZE_POOLED_ERROR`, over the slowest and narrowest design its bounds
 allow (:func:`plan_over`).
 
-A user's ``--lead-in`` and ``--length`` / ``--duration`` override these; :meth:`RecordPlan.warning`
+**The stationary start and the control variate** (:mod:`halftruck_phys.twin`). The linear twin
+drives the planned lead-in alone, exactly and at a fraction of the full model's cost
+(``twin_lead_in``), and hands its state over; the full model then drives only what its
+nonlinearity needs to settle: the mismatch between the two models' states decays as the
+slowest mode does. How large it is at the hand-over depends on the design; the plan assumes
+the worst, :data:`MISMATCH_SHARE` = 1 of a figure's variance (as much as a start from rest:
+measured 1.2 for Table 4's cubic springs with 5 kN s/m dampers, whose stiffening detunes a
+0.35 %-damped body mode, tests/test_control_variates.py), so the full model drives
+:data:`TWIN_LEAD_IN_TIME_CONSTANTS` decay times, which leave a bias below ``exp(-5)`` of a
+variance at the record's start, falling from there (:meth:`RecordPlan.start_bias`). A linear
+design that keeps its tyres on the road (a pull fraction below :data:`PULL_NEGLIGIBLE`) *is*
+its twin: it drives only :data:`SETTLE_TIME` for MTVV's running mean. On an ISO 8608 road the
+figures are control-variate estimates (:mod:`halftruck.model.realizations`) whose variance is
+the residuals': the record is planned for :data:`ASSUMED_REDUCTION` times less variance than a
+plain mean (measured 8-30x for a strongly nonlinear design), and the reports give the interval
+the residuals actually had.
+
+A user's ``--lead-in`` and ``--length`` / ``--duration`` override these (a given lead-in is the
+full model's own, with no stationary start); :meth:`RecordPlan.warning`
 says in one line where the choice leaves the estimate biased by more than its statistical error.
 """
 
@@ -62,6 +80,19 @@ RANDOM_ROAD_LENGTH = 2000.0
 #: this (a paper-mode cubic spring with almost no linear stiffness, linearised about zero) is
 #: left out of the plan, which says so in its notes; its figures may then not be stationary.
 MAX_PLANNED_DECAY = 60.0
+#: Decay times the full model drives after the twin's hand-over (a nonlinear design).
+TWIN_LEAD_IN_TIME_CONSTANTS = 2.5
+#: Largest share of a figure's variance the two models' mismatch holds at the hand-over.
+MISMATCH_SHARE = 1.0
+#: What the full model drives after the hand-over at least [s]: five of MTVV's running-mean
+#: time constants (the Wk filter's states are handed over, MTVV's mean square is not).
+SETTLE_TIME = 5.0 * MTVV_TAU
+#: Pull fraction of a linear tyre (spectral, Q(1 / DLC)) below which no lift-off is expected
+#: over any planned record.
+PULL_NEGLIGIBLE = 1e-7
+#: Variance reduction the record plan assumes of a control-variate estimate of a design that
+#: is not its own twin.
+ASSUMED_REDUCTION = 4.0
 #: The signals whose bandwidths set the record: the DLC's wheel loads, road damage's forces.
 BANDWIDTH_SIGNALS = ("F_wf", "F_wr", "F_tf", "F_tr")
 
@@ -111,6 +142,29 @@ class RecordPlan(Record):
     lead_in_given: bool = False
     length_given: bool = False
     notes: list = field(default_factory=list)
+    #: Of ``lead_in_m``, what the linear twin drives alone before the hand-over [m] (0: no
+    #: stationary start).
+    twin_lead_in_m: float = 0.0
+    #: Whether the runs carry the linear twin as control variate (an ISO 8608 road).
+    control_variate: bool = False
+    #: Whether every design planned for is its own twin on this road (linear, no lift-off).
+    linear: bool = False
+    #: Variance reduction of the estimates the record was planned for (1: plain means).
+    reduction: float = 1.0
+
+    @property
+    def full_lead_in_m(self) -> float:
+        """What the full model drives before the record [m]."""
+        return self.lead_in_m - self.twin_lead_in_m
+
+    def run_params(self) -> dict:
+        """The FMU parameters that carry out this plan (before the record's stop time)."""
+        out = {"lead_in": self.lead_in_m}
+        if self.twin_lead_in_m > 0.0:
+            out["twin_lead_in"] = self.twin_lead_in_m
+        if self.control_variate:
+            out["twin"] = True
+        return out
 
     @property
     def lead_in_s(self) -> float:
@@ -128,20 +182,27 @@ class RecordPlan(Record):
         return self.lead_in_s / self.decay_time_s if self.decay_time_s > 0 else math.inf
 
     def start_bias(self) -> float:
-        """Largest relative shortfall of a variance over the record that the start from rest
-        can leave: ``T / (2 t) (exp(-2 t_l / T) - exp(-2 (t_l + t) / T))`` for a response that
-        builds up as ``1 - exp(-2 t / T)`` (all of it in the slowest mode: a bound)."""
-        tau, t_l, t = self.decay_time_s, self.lead_in_s, self.length_m / self.speed
+        """Largest relative shortfall of a variance over the record that the start can leave:
+        ``s T / (2 t) (exp(-2 t_l / T) - exp(-2 (t_l + t) / T))`` for a difference from the
+        stationary state that decays as the slowest mode (all of it in that mode: a bound),
+        ``t_l`` the full model's own lead-in and ``s`` the share of the variance it holds at
+        its start: 1 from rest, :data:`MISMATCH_SHARE` after the twin's hand-over, 0 for a
+        design that is its own twin."""
+        tau, t = self.decay_time_s, self.length_m / self.speed
+        t_l = self.full_lead_in_m / self.speed
         if not math.isfinite(tau):
             return 1.0
-        return tau / (2.0 * t) * (math.exp(-2.0 * t_l / tau) - math.exp(-2.0 * (t_l + t) / tau))
+        share = 1.0 if self.twin_lead_in_m == 0.0 else 0.0 if self.linear else MISMATCH_SHARE
+        return share * tau / (2.0 * t) * (math.exp(-2.0 * t_l / tau)
+                                          - math.exp(-2.0 * (t_l + t) / tau))
 
     def relative_error(self) -> float | None:
         """Relative standard error of the pooled DLC over the planned realisations (None
         without a bandwidth)."""
         if self.bandwidth_per_m is None:
             return None
-        return 0.5 / math.sqrt(self.realizations * self.bandwidth_per_m * self.length_m)
+        return 0.5 / math.sqrt(self.realizations * self.bandwidth_per_m * self.length_m
+                               * self.reduction)
 
     def warning(self) -> str:
         """One line when the record leaves a DLC biased by more than its statistical error
@@ -168,8 +229,14 @@ class RecordPlan(Record):
         """The plan in one line."""
         err = self.relative_error()
         text = (f"lead-in {self.lead_in_m:g} m ({self.time_constants:.2g} x the slowest decay "
-                f"time {self.decay_time_s:.3g} s{', given' if self.lead_in_given else ''}), "
-                f"record {self.length_m:g} m{' (given)' if self.length_given else ''}")
+                f"time {self.decay_time_s:.3g} s{', given' if self.lead_in_given else ''}"
+                + (f"; the linear twin drives the first {self.twin_lead_in_m:g} m, the full "
+                   f"model {self.full_lead_in_m:g} m" if self.twin_lead_in_m else "")
+                + f"), record {self.length_m:g} m{' (given)' if self.length_given else ''}")
+        if self.control_variate:
+            text += (", figures exact (the design is its own linear twin)" if self.linear
+                     else f", control-variate figures (planned for {self.reduction:g}x less "
+                          f"variance)")
         if err is not None:
             text += (f", pooled DLC standard error {100 * err:.2g} % over {self.realizations} "
                      f"realisation{'s' if self.realizations != 1 else ''}")
@@ -188,6 +255,8 @@ class RecordPlan(Record):
         found = {k: v for k, v in data.items() if k in names}
         if found.get("decay_time_s") is None:  # JSON has no inf: a mode that does not decay
             found["decay_time_s"] = math.inf
+        if found.get("reduction") is None:
+            found["reduction"] = math.inf
         return cls(**found)
 
 
@@ -255,7 +324,7 @@ def check_lead_in(value: float | None) -> float | None:
 
 def plan_over(designs: list[dict], realizations: int, *, lead_in: float | None = None,
               length: float | None = None, duration: float | None = None,
-              target: float = POOLED_ERROR) -> RecordPlan:
+              target: float = POOLED_ERROR, twin: bool = True) -> RecordPlan:
     """One record for every design of ``designs`` (parameter dicts on one random road and
     speed): the lead-in of the slowest, the length of the narrowest.
 
@@ -271,6 +340,9 @@ def plan_over(designs: list[dict], realizations: int, *, lead_in: float | None =
         The analysed record [m] or its time [s] instead of the planned one (not both).
     target : float
         Target relative standard error of the pooled DLC.
+    twin : bool
+        Plan the stationary start and, on an ISO 8608 road, the control variate (see the
+        module); False: runs from rest with plain means.
     """
     lead_in = check_lead_in(lead_in)
     length = check_length(length, "--length")
@@ -297,6 +369,9 @@ def plan_over(designs: list[dict], realizations: int, *, lead_in: float | None =
     tau, mode_hz, zeta = max(decays, key=lambda found: found[0])
     bandwidths = [narrowest_bandwidth(d) for d in designs]  # None off an ISO 8608 road
     bandwidth = None if None in bandwidths else min(bandwidths)
+    control_variate = bandwidth is not None and twin
+    linear = control_variate and all(_own_twin(d) for d in designs)
+    reduction = (math.inf if linear else ASSUMED_REDUCTION) if control_variate else 1.0
     given_length = length is not None or duration is not None
     if duration is not None:
         length = duration * speed
@@ -304,19 +379,46 @@ def plan_over(designs: list[dict], realizations: int, *, lead_in: float | None =
         if bandwidth is None:
             length = RANDOM_ROAD_LENGTH
         else:
-            need = 1.0 / (4.0 * target**2 * realizations * bandwidth)
+            need = 1.0 / (4.0 * target**2 * realizations * bandwidth * reduction)
             length = min(max(MIN_LENGTH, math.ceil(need / 100.0) * 100.0), MAX_LENGTH)
     given_lead_in = lead_in is not None
+    twin_lead_in = 0.0
     if lead_in is None:
         if not math.isfinite(tau):
             raise RecordPlanError("a mode of the design does not decay (no stiffness or no "
                                   "damping on it): no lead-in makes its response stationary; "
                                   "give --lead-in")
         lead_in = planned_lead_in(tau, speed)
+        if twin:
+            # The twin drives the planned lead-in; the full model what its nonlinearity needs.
+            own = SETTLE_TIME if linear else max(SETTLE_TIME, TWIN_LEAD_IN_TIME_CONSTANTS * tau)
+            twin_lead_in = lead_in
+            lead_in = twin_lead_in + math.ceil(own * speed / LEAD_IN_STEP) * LEAD_IN_STEP
     return RecordPlan(lead_in_m=float(lead_in), length_m=float(length), speed=speed,
                       decay_time_s=tau, mode_hz=mode_hz, damping_ratio=zeta,
                       realizations=int(realizations), bandwidth_per_m=bandwidth, target=target,
-                      lead_in_given=given_lead_in, length_given=given_length, notes=notes)
+                      lead_in_given=given_lead_in, length_given=given_length, notes=notes,
+                      twin_lead_in_m=float(twin_lead_in), control_variate=control_variate,
+                      linear=linear, reduction=reduction)
+
+
+def _own_twin(params: dict) -> bool:
+    """Whether ``params`` is its own linear twin on its ISO road: linear springs, passive
+    dampers and a linear tyre that would pull on the road for less than
+    :data:`PULL_NEGLIGIBLE` of the time (paper mode's tyre is linear anyway)."""
+    from halftruck.model.realizations import is_linear
+    from halftruck.model.spectral import SpectralError, linearised_figures
+
+    p = {**defaults(), **params}
+    if not is_linear(p):
+        return False
+    if not p["gravity"]:
+        return True
+    try:
+        found = linearised_figures(p, points_per_decade=400).figures
+    except SpectralError:
+        return False
+    return max(found["pull_fraction_f"], found["pull_fraction_r"]) < PULL_NEGLIGIBLE
 
 
 def plan_record(params: dict, realizations: int, **kw) -> RecordPlan:

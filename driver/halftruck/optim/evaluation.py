@@ -102,7 +102,7 @@ class Evaluator:
                 ok = indices is not None and not error
                 out.append((indices, "") if ok else (None, error or "no result"))
                 continue
-            summary, error = summarize(outcomes[start:start + len(rs)])
+            summary, error = summarize(outcomes[start:start + len(rs)], rs[0])
             start += len(rs)
             out.append((means(summary) if summary else None, error))
         return out

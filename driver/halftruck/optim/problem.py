@@ -132,7 +132,7 @@ class SuspensionProblem:
                  base_params: dict | None = None, travel_limit: float = TRAVEL_LIMIT,
                  duration: float | None = None, road_friendly: bool = False,
                  realizations: int | None = None, length: float | None = None,
-                 lead_in: float | None = None):
+                 lead_in: float | None = None, twin: bool = True):
         if suspension not in self.KINDS:
             raise ProblemError(f"suspension {suspension!r} unknown; allowed: "
                                f"{', '.join(self.KINDS)}")
@@ -153,6 +153,7 @@ class SuspensionProblem:
         self.constraint_names = CONSTRAINTS + (LINEAR_CONSTRAINTS if self.road_friendly else ())
         self.s = float(s)
         self.travel_limit = float(travel_limit)
+        self.twin = bool(twin)
         try:
             self.record_inputs = {"lead_in": check_lead_in(lead_in),
                                   "length": check_length(length, "length"),
@@ -198,10 +199,10 @@ class SuspensionProblem:
                 self.record_plan = plan_over(self.plan_designs(), self.realizations,
                                              lead_in=given["lead_in"], length=given["length"],
                                              duration=given["duration"],
-                                             target=OPTIMIZE_POOLED_ERROR)
+                                             target=OPTIMIZE_POOLED_ERROR, twin=self.twin)
             except RecordPlanError as exc:
                 raise ProblemError(str(exc)) from None
-            p["lead_in"] = self.record_plan.lead_in_m
+            p.update({"twin": False, "twin_lead_in": 0.0, **self.record_plan.run_params()})
             self.duration = self.record_plan.duration
             return
         p["lead_in"] = float(given["lead_in"] or 0.0)
@@ -372,8 +373,8 @@ class SuspensionProblem:
                 "bounds": {n: [float(lo), float(hi)] for n, lo, hi in
                            zip(self.names, self.xl, self.xu)},
                 "base_params": self.base_params, **self._input_digests(),
-                "record": {**self.record_inputs, "plan": (self.record_plan.to_dict()
-                                                          if self.record_plan else None)}}
+                "record": {**self.record_inputs, "twin": self.twin,
+                           "plan": (self.record_plan.to_dict() if self.record_plan else None)}}
 
     def _input_digests(self) -> dict:
         # A file is named by its path in records, but what shapes the result is its content:
@@ -391,11 +392,13 @@ class SuspensionProblem:
                      else {"duration": desc["duration"]})
             base = dict(desc["base_params"])
             if record is not None and record.get("lead_in") is None:
-                base.pop("lead_in", None)  # planned, not given: planned again from the box
+                for name in ("lead_in", "twin_lead_in", "twin"):
+                    base.pop(name, None)  # planned, not given: planned again from the box
             problem = cls(desc["suspension"], desc["road"], desc["s"], bounds=bounds,
                           base_params=base, travel_limit=desc["travel_limit"],
                           road_friendly=bool(desc.get("road_friendly", False)),
-                          realizations=desc.get("realizations"), **given)
+                          realizations=desc.get("realizations"),
+                          twin=bool(record.get("twin", True)) if record else True, **given)
         except (KeyError, TypeError, AttributeError) as exc:
             raise ProblemError(f"problem record is incomplete or malformed ({exc!r})") from None
         recorded = desc.get("road_file_sha256")

@@ -159,13 +159,34 @@ class OptimizationResult:
                   "problem": self.problem, "settings": self.settings, "model": self.model,
                   "wall_time_s": self.wall_time_s, "road_friendly": self.road_friendly,
                   "fresh_realizations": self.fresh_realizations, "exact": self.exact})
+        fresh = self.out_of_sample()
+        if fresh is not None:
+            # The top level is the design's out-of-sample figures: the optimiser chose it on
+            # its training realisations, where its noise was kindest (selection bias). Its
+            # training figures are kept, named as what they are.
+            d["training"] = {"road_damage": self.design.road_damage,
+                             "indices": dict(self.design.indices),
+                             "realizations": self.problem.get("realizations")}
+            d["road_damage"] = fresh["road_damage"]["mean"]
+            d["road_damage_ci95"] = fresh["road_damage"]["ci95"]
+            d["indices"] = {name: x["mean"] for name, x in fresh.items()}
         return jsonable(d)
+
+    def out_of_sample(self) -> dict | None:
+        """The design's fresh pooled figures (:attr:`fresh_realizations`) when it has them."""
+        fresh = self.fresh_realizations
+        if self.design is None or not fresh or "error" in fresh or "road_damage" not in fresh:
+            return None
+        return fresh
 
     @classmethod
     def from_dict(cls, d: dict) -> "OptimizationResult":
         """The record of a ``result.json`` (raises KeyError/TypeError/ValueError if malformed)."""
         if not isinstance(d, dict):
             raise TypeError("a result record must be a JSON object")
+        if d.get("training"):  # the design record holds the optimiser's own figures
+            d = {**d, "road_damage": d["training"]["road_damage"],
+                 "indices": d["training"]["indices"]}
         design = Design.from_dict(d) if d.get("x") is not None else None
         return cls(suspension=str(d["suspension"]), road=str(d["road"]), s=float(d["s"]),
                    message=str(d["message"]), design=design, chosen=d.get("chosen"),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from halftruck.model.realizations import plus_minus
+from halftruck.model.realizations import estimator_sentence, plus_minus
 from halftruck.reports.plots import run_figure
 from halftruck.reports.stationary import SHOWN, excluded_lines, interval_text
 from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
@@ -56,6 +56,9 @@ def stationary_lines(result) -> list[str]:
         lines.append(f"record: {result.plan.summary()}")
         if result.plan.warning():
             lines.append(f"warning: {result.plan.warning()}")
+    sentence = estimator_sentence(result.summary)
+    if sentence:
+        lines.append(f"estimates: {sentence}")
     comparison = result.comparison
     if comparison:
         estimates = result.estimates

@@ -12,7 +12,8 @@ from halftruck_phys.comfort import evaluation_method
 from halftruck_phys.parameters import SUSPENSION_NAMES
 
 from halftruck.core.modes import mode_of
-from halftruck.model.realizations import against_exact, plus_minus, separated
+from halftruck.model.realizations import (against_exact, estimator_sentence, plus_minus,
+                                          separated)
 from halftruck.model.record_plan import RecordPlan
 from halftruck.reports.stationary import excluded_lines
 from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
@@ -191,11 +192,20 @@ def report(study) -> str:
                   f"{slowest.plan['time_constants']:.2g} times the slowest decay time of the "
                   f"design's linearised modes ({slowest.plan['decay_time_s']:.3g} s, "
                   f"{slowest.plan['mode_hz']:.3g} Hz at {100 * slowest.plan['damping_ratio']:.2g} "
-                  f"% damping) at {slowest.speed_kmh:g} km/h, and the record is long enough "
-                  f"for the pooled DLC's planned standard error "
-                  + ", ".join(f"{100 * p.plan['relative_error']:.2g} %" for p in planned
-                              if p.plan.get("relative_error") is not None)
+                  f"% damping) at {slowest.speed_kmh:g} km/h"
+                  + (f", of which the linear twin drives the first "
+                     f"{slowest.plan['twin_lead_in_m']:g} m alone and hands its state over (a "
+                     f"stationary start)" if slowest.plan.get("twin_lead_in_m") else "")
+                  + ("; the design is its own linear twin, so its figures are exact and the "
+                     "record only checks that no tyre leaves the road" if slowest.plan.get("linear")
+                     else ", and the record is long enough for the pooled DLC's planned "
+                     "standard error "
+                     + ", ".join(f"{100 * p.plan['relative_error']:.2g} %" for p in planned
+                                 if p.plan.get("relative_error") is not None))
                   + " (`docs/model.md`).", ""]
+        sentence = estimator_sentence(next((p.indices for p in planned if p.indices), None))
+        if sentence:
+            lines += [sentence, ""]
     for road in study.roads:
         pts = [p for p in study.points if p.road == road and p.indices is not None]
         if not pts:

@@ -306,7 +306,10 @@ def road_friendly_tests(executor, designs: list[dict], traces: bool = False
     RoadFriendlyError
         When a run fails, with the FMU's reason.
     """
-    fulls = [{**defaults(), **d} for d in designs]
+    # The test drives its own roads from rest: a design's random-road record plan (its lead-in
+    # and linear twin) does not apply to it.
+    fulls = [{**defaults(), **d, "lead_in": 0.0, "twin": False, "twin_lead_in": 0.0}
+             for d in designs]
     setups = []
     made: dict = {}
     skipped: list[dict] = [{} for _ in fulls]

@@ -137,7 +137,7 @@ def _judge(executor, designs: dict, base: dict, kmh: float, k: int, skip: int) -
     passive_like = [{**runs["passive"]}, *({**runs["passive"], "c_sf": c, "c_sr": c}
                                            for c in (runs["semiactive"]["c_min"],
                                                      runs["semiactive"]["c_max"]))]
-    plan = plan_over(passive_like, k)
+    plan = plan_over(passive_like, k, twin=False)  # paired plain means, as published
     batch, slots = [], []
     for name, params in runs.items():
         for j, p in enumerate(realizations({**params, "lead_in": plan.lead_in_m}, k, skip)):

@@ -178,7 +178,7 @@ def lead_in_time(full: dict, ranges: dict, lead_in: float | None = None) -> floa
         for pick in itertools.product((0, 1), repeat=len(shaping)):
             corners.append({**full, **{k: float(v[c]) for (k, v), c in
                                        zip(shaping.items(), pick)}})
-        plan = plan_over(corners, 1, length=1.0)
+        plan = plan_over(corners, 1, length=1.0, twin=False)
     except RecordPlanError as exc:
         raise UsageError(str(exc)) from None
     except (RuntimeError, np.linalg.LinAlgError) as exc:  # a corner without equilibrium

@@ -91,9 +91,10 @@ class SimulationResult:
 
 def plan_simulation(params: dict, spec, duration: float | None, interval: float, *,
                     lead_in: float | None = None, length: float | None = None,
-                    realizations_count: int = 1) -> tuple:
+                    realizations_count: int = 1, twin: bool = True) -> tuple:
     """``(params, road name, duration, plan)`` of a run on road ``spec`` (a RoadSpec, or None
-    for the parameters' own road), checked against the run limits before anything runs.
+    for the parameters' own road), checked against the run limits before anything runs;
+    ``twin``: the linear twin's stationary start and control variate on a random road.
 
     ``duration`` [s] or ``length`` [m] is the analysed record after the lead-in ``lead_in``
     [m] (a ``lead_in`` among ``params`` counts as given). On a random road the lead-in and the
@@ -117,7 +118,7 @@ def plan_simulation(params: dict, spec, duration: float | None, interval: float,
     try:
         if is_random(full):
             plan = plan_record(full, realizations_count, lead_in=lead_in, length=length,
-                               duration=duration)
+                               duration=duration, twin=twin)
             lead_in, duration = plan.lead_in_m, plan.duration
         else:
             lead_in = float(lead_in or 0.0)
@@ -126,6 +127,8 @@ def plan_simulation(params: dict, spec, duration: float | None, interval: float,
     except RecordPlanError as exc:
         raise UsageError(str(exc)) from None
     params["lead_in"] = lead_in
+    if plan is not None:
+        params.update(plan.run_params())
     check_duration(duration, "the run (lead-in and record)")
     if interval > duration:
         raise UsageError(f"--interval {interval:g} s exceeds --duration {duration:g} s")
@@ -157,7 +160,7 @@ def simulate(fmu: Path, params: dict, road: str, duration: float, interval: floa
         run = runner.run(params, duration, output_interval=interval)
         others = [(runner.run(p, duration, outputs=()).indices, "")
                   for p in realizations(full, k)[1:]]
-    summary = summarize([(run.indices, ""), *others])[0] if k > 1 else None
+    summary = summarize([(run.indices, ""), *others], full)[0] if k > 1 else None
     record = duration - float(full["lead_in"]) / float(full["V"])
     return SimulationResult(run=run, road=road, duration=duration, realizations=k,
                             summary=summary, comfort=comfort_sentence(run.indices, record),

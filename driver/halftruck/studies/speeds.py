@@ -35,13 +35,14 @@ DEFAULT_LENGTH = 500.0
 def speed_plans(params: dict, roads: list[RoadSpec], speeds_kmh: list[float], *,
                 length: float | None = None, duration: float | None = None,
                 lead_in: float | None = None,
-                realizations_per_point: int = DEFAULT_REALIZATIONS) -> dict:
+                realizations_per_point: int = DEFAULT_REALIZATIONS, twin: bool = True) -> dict:
     """``(road index, speed index) -> (lead-in [m], record [s], RecordPlan or None)`` of every
     point, checked against the run limits and the roads' lengths before anything runs.
 
     On a random road the lead-in and record are planned for the design at that speed (a given
     ``lead_in``, ``length`` or ``duration`` wins); elsewhere the lead-in is ``lead_in`` or 0
-    and the record ``length`` (default :data:`DEFAULT_LENGTH`) or ``duration``.
+    and the record ``length`` (default :data:`DEFAULT_LENGTH`) or ``duration``. ``twin``: the
+    linear twin's stationary start and control variate (False: plain means from rest).
     """
     if duration is not None and length is not None:
         raise UsageError("--length and --duration exclude each other: give one")
@@ -53,7 +54,7 @@ def speed_plans(params: dict, roads: list[RoadSpec], speeds_kmh: list[float], *,
             if is_random(p):
                 try:
                     plan = plan_record(p, realizations_per_point, lead_in=lead_in,
-                                       length=length, duration=duration)
+                                       length=length, duration=duration, twin=twin)
                 except RecordPlanError as exc:
                     raise UsageError(str(exc)) from None
                 point = (plan.lead_in_m, plan.length_m / p["V"], plan)
@@ -126,8 +127,9 @@ def run_speed_study(executor, params: dict, roads: list[RoadSpec], speeds_kmh: l
     keys = [(j, i) for i in range(len(speeds_kmh)) for j in range(len(roads))]
     items = []
     for j, i in keys:
-        lead, record, _ = plans[(j, i)]
-        p = {**base, **roads[j].params, "V": speeds_kmh[i] / 3.6, "lead_in": lead}
+        lead, record, plan = plans[(j, i)]
+        p = {**base, **roads[j].params, "V": speeds_kmh[i] / 3.6,
+             **(plan.run_params() if plan is not None else {"lead_in": lead})}
         items.append((realizations(p, realizations_per_point), lead / p["V"] + record))
     finished = [0]
 
@@ -143,8 +145,8 @@ def run_speed_study(executor, params: dict, roads: list[RoadSpec], speeds_kmh: l
                          cost=lambda item: item[1] * len(item[0]))
     points = {}
     for index, (j, i) in enumerate(keys):
-        summary, error = summarize(outcomes[index])
         lead, record, plan = plans[(j, i)]
+        summary, error = summarize(outcomes[index], items[index][0][0])
         v = speeds_kmh[i]
         points[(j, i)] = SpeedPoint(roads[j].text, float(v), summary, error,
                                     exact_figures({**base, **roads[j].params, "V": v / 3.6}),

@@ -91,12 +91,13 @@ def point_dir(root: Path, problem: SuspensionProblem) -> Path:
 
 def sweep_problems(suspensions, roads, s_values, bounds=None, base_params=None,
                    road_friendly: bool = False, realizations: int | None = None, *,
-                   lead_in: float | None = None, length: float | None = None):
-    """The sweep's problems, in its order (suspension, then road, then s); ``lead_in`` and
-    ``length`` as :class:`SuspensionProblem` takes them."""
+                   lead_in: float | None = None, length: float | None = None,
+                   twin: bool = True):
+    """The sweep's problems, in its order (suspension, then road, then s); ``lead_in``,
+    ``length`` and ``twin`` as :class:`SuspensionProblem` takes them."""
     return [SuspensionProblem(su, ro, s, bounds=(bounds or {}).get(su), base_params=base_params,
                               road_friendly=road_friendly, realizations=realizations,
-                              lead_in=lead_in, length=length)
+                              lead_in=lead_in, length=length, twin=twin)
             for su in suspensions for ro in roads for s in s_values]
 
 
@@ -210,7 +211,7 @@ def standards_check(executor, results: list[OptimizationResult], problems,
         row.update({"record": plan.to_dict(), "exact": exact_figures(params)})
     # One record for every design: the same stretch of the same roads (common random
     # numbers), and one batch, realisation-major, in which each road's step plan serves all.
-    outcomes = run_realizations(executor, [{**params, "lead_in": plan.lead_in_m}
+    outcomes = run_realizations(executor, [{**params, **plan.run_params()}
                                            for params in jobs], plan.duration,
                                 JUDGING_REALIZATIONS)
     for row, (summary, error) in zip(rows, outcomes):

@@ -309,7 +309,7 @@ def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, lo
                 f"{metrics.index_rel_diff['road_damage']:+.1e}, ride_rms_w "
                 f"{metrics.index_rel_diff['ride_rms_w']:+.1e})")
         for case in spectral_cases:
-            plan = plan_record(case.params, 1, length=case.length_m)
+            plan = plan_record(case.params, 1, length=case.length_m, twin=False)
             params = {**case.params, "lead_in": plan.lead_in_m}
             fmu = runner.run(params, plan.duration, outputs=())
             exact = spectral_figures(fmu.params)
@@ -325,7 +325,8 @@ def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, lo
             log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} ("
                 + ", ".join(f"{k} {v:+.2%}" for k, v in metrics.index_rel_diff.items()) + ")")
         for case in pooled_cases:
-            plan = plan_record(case.params, case.realizations, length=case.length_m)
+            plan = plan_record(case.params, case.realizations, length=case.length_m,
+                               twin=False)  # plain means: the check of the model itself
             params = {**case.params, "lead_in": plan.lead_in_m}
             outcomes = [(runner.run(p, plan.duration, outputs=()).indices, "")
                         for p in realizations(params, case.realizations)]
