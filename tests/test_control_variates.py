@@ -8,8 +8,8 @@ import pytest
 
 from halftruck.model.realizations import control_variate, realizations, summarize
 from halftruck.model.record_plan import (ASSUMED_REDUCTION, LEAD_IN_STEP, MIN_LENGTH,
-                                         SETTLE_TIME, plan_record, planned_lead_in,
-                                         slowest_decay)
+                                         OWN_TWIN_RECORD, SETTLE_TIME, plan_record,
+                                         planned_lead_in, slowest_decay)
 from halftruck.model.spectral import spectral_figures
 from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
 from model_runs import run_model
@@ -74,7 +74,8 @@ def test_a_linear_design_that_keeps_its_tyres_on_the_road_reports_its_exact_figu
     exact = spectral_figures(design).figures
     assert not error
     for name in ("dlc_f", "dlc_r", "road_damage", "ride_rms_w", "travel_rms_r"):
-        assert summary[name]["exact"] and summary[name]["mean"] == exact[name]
+        assert summary[name]["exact"]
+        assert summary[name]["mean"] == pytest.approx(exact[name], rel=1e-5)
         # What the simulated runs measured is the exact value to the twin's sampling.
         assert abs(summary[name]["correction"]) < 1e-3, name
     assert "twin_dlc_f" not in summary
@@ -129,7 +130,8 @@ def test_the_plan_hands_the_lead_in_to_the_twin():
     twin = plan_record(linear, 32)
     assert twin.twin_lead_in_m == plain.lead_in_m  # the twin drives the planned lead-in
     assert twin.full_lead_in_m == math.ceil(SETTLE_TIME * linear["V"] / LEAD_IN_STEP) * LEAD_IN_STEP
-    assert twin.linear and twin.length_m == MIN_LENGTH and twin.start_bias() == 0.0
+    assert twin.linear and twin.start_bias() == 0.0
+    assert twin.length_m == math.ceil(OWN_TWIN_RECORD * linear["V"] / 10.0) * 10.0  # 10 s
     assert twin.run_params() == {"lead_in": twin.lead_in_m, "twin_lead_in": twin.twin_lead_in_m,
                                  "twin": True}
     nonlinear = {**TABLE4_NONLINEAR, **ISO_C_80, "c_sf": 5e3, "c_sr": 5e3}
@@ -142,3 +144,19 @@ def test_the_plan_hands_the_lead_in_to_the_twin():
     # A given lead-in is the full model's own: no stationary start.
     given = plan_record(nonlinear, 32, lead_in=500.0)
     assert given.twin_lead_in_m == 0.0 and given.run_params()["lead_in"] == 500.0
+
+
+@pytest.mark.parametrize("design", [
+    {**TABLE3_LINEAR, "gravity": True},  # body mode 1.4 % damped
+    {**TABLE4_NONLINEAR, "c_sf": 5e3, "c_sr": 5e3, "c_tf": 0.0, "c_tr": 0.0, "gravity": True},
+    {"k1": 400e3, "k2": 0.0, "k3": 350e3, "k4": 0.0, "c_sf": 10e3, "c_sr": 10e3},
+])
+def test_the_twins_expectation_on_its_adapted_grid_is_the_default_grids(design):
+    from halftruck.model.realizations import twin_expectations
+    from halftruck.model.spectral import linearised_figures
+
+    params = {**design, "road": 4, "iso_class": 3, "V": 80 / 3.6, "road_seed": 9}
+    found = twin_expectations(params)
+    default = linearised_figures(params).figures
+    for name, value in found.items():
+        assert value == pytest.approx(default[name], rel=1e-5, abs=1e-12), name

@@ -88,3 +88,27 @@ def test_a_profile_by_value_gets_one_content_addressed_local_copy(tmp_path, monk
     assert local_road_file(profile) == path and open(path).read() == profile.text
     assert with_local_files({"road_file": profile, "V": 1.0}) == {"road_file": path, "V": 1.0}
     assert local_road_file("/a/path.csv") == "/a/path.csv"
+
+
+def test_a_results_top_level_is_its_fresh_figure_and_its_training_figure_is_kept_as_such():
+    from halftruck.records.results import OptimizationResult
+
+    design = _design(road_damage=3.68e14, indices={"road_damage": 3.68e14, "dlc_f": 0.05})
+    fresh = {"road_damage": {"mean": 4.22e14, "ci95": [4.1e14, 4.3e14], "realizations": 128},
+             "dlc_f": {"mean": 0.055, "ci95": [0.054, 0.056], "realizations": 128}}
+    result = OptimizationResult(suspension="linear", road="iso:C", s=0.15, message="ok",
+                                design=design, problem={"realizations": 8}, settings={},
+                                fresh_realizations=fresh)
+    data = json.loads(json.dumps(result.to_dict()))
+    # A program reading the top level gets the out-of-sample figure, not the selected one.
+    assert data["road_damage"] == 4.22e14 and data["road_damage_ci95"] == [4.1e14, 4.3e14]
+    assert data["indices"] == {"road_damage": 4.22e14, "dlc_f": 0.055}
+    assert data["training"] == {"road_damage": 3.68e14, "realizations": 8,
+                                "indices": {"road_damage": 3.68e14, "dlc_f": 0.05}}
+    back = OptimizationResult.from_dict(data)
+    assert back.design.road_damage == 3.68e14  # the record is the optimiser's own
+    assert back.to_dict() == result.to_dict()
+    # Without fresh figures (a deterministic road) the top level is the design's.
+    plain = OptimizationResult(suspension="linear", road="sine", s=0.15, message="ok",
+                               design=design, problem={}, settings={})
+    assert plain.to_dict()["road_damage"] == 3.68e14 and "training" not in plain.to_dict()

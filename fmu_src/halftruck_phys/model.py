@@ -753,13 +753,15 @@ class HalfTruckModel:
 
 class _Twin:
     """The linear twin of one run (:mod:`halftruck_phys.twin`): its state, running sums and
-    step grid ``start + j H``, ``H`` a whole number of solver steps.
+    step grid ``start + j H``, ``H`` a whole number of solver steps; before the hand-over it
+    takes steps of :data:`~halftruck_phys.twin.VIRTUAL_STEPS` ``H`` (what it then
+    misrepresents of the road is fast wheel motion, gone within the full model's own lead-in).
 
     Attributes
     ----------
     handover : float
         Time [s] the full model takes the twin's state over (the start without
-        ``twin_lead_in``): ``twin_lead_in / V`` rounded down to the twin's grid.
+        ``twin_lead_in``): ``twin_lead_in / V`` rounded down to the virtual steps' grid.
     running : bool
         Whether the twin goes on after the hand-over (``twin = true``).
     """
@@ -775,41 +777,57 @@ class _Twin:
         self.h = self.steps_per * h
         self.start = model.start_time
         d0f, d0r = (-model.static_deflection[0], -model.static_deflection[1])
-        self.phi, self.g, self.cols, self.n_cols, self.out = T.pack(
-            p, d0f, d0r, model.wheel_loads, self.h)
+        self.fine = T.pack(p, d0f, d0r, model.wheel_loads, self.h)
         self.z = _jit.zeros(T.N_TWIN)
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.z[i] = float(p[name])
         self.quad = _jit.zeros(T.N_QUAD)
-        self.done = 0  # twin steps taken
+        self.done = 0  # twin steps (of h) taken
         virtual = float(p["twin_lead_in"]) / float(p["V"])
-        self.handover = self.start + math.floor(virtual / self.h + _GRID_SLACK) * self.h
+        coarse = T.VIRTUAL_STEPS * self.h
+        #: Twin steps (of h) before the hand-over: a whole number of virtual steps.
+        self.handover_steps = T.VIRTUAL_STEPS * int(math.floor(virtual / coarse + _GRID_SLACK))
+        self.handover = self.start + self.handover_steps * self.h
+        self.virtual = (T.pack(p, d0f, d0r, model.wheel_loads, coarse)
+                        if self.handover_steps else None)
         self.running = bool(p["twin"])
         self.window = model.analysis_start
 
     def advance_to(self, t: float) -> None:
         """Every twin step that ends by ``t`` [s]."""
-        slack = _GRID_SLACK * self.h
         last = int(math.floor((t - self.start) / self.h + _GRID_SLACK))
-        m = self.model
+        ratio = T.VIRTUAL_STEPS
         while self.done < last:
+            if self.done < self.handover_steps:
+                # Whole virtual steps only: a host's shorter step leaves the twin at its last
+                # virtual grid point, so the hand-over state is the same however the host
+                # cuts its steps (the hand-over is on that grid).
+                n = min((min(last, self.handover_steps) - self.done) // ratio, self.PIECE)
+                if n == 0:
+                    return
+                self._steps(self.virtual, self.h * ratio, self.done // ratio, n, n)
+                self.done += n * ratio
+                continue
             n = min(last - self.done, self.PIECE)
-            road = _cached_plan(("twin", m._kind, tuple(_jit.tolist(m._rp)), self.start,
-                                 self.h, self.done, n), m._samples,
-                                lambda: [self._road(self.done, n)])[0][1]
             # The first step whose end lies inside the analysed window counts.
-            first = int(math.ceil((self.window + slack - self.start) / self.h)) - 1
-            counting = min(max(first - self.done, 0), n)
-            T.propagate(self.z, self.phi, self.g, self.cols, self.n_cols, road, n, counting,
-                        self.quad, self.out)
+            first = int(math.ceil((self.window + _GRID_SLACK * self.h - self.start) / self.h)) - 1
+            self._steps(self.fine, self.h, self.done, n, min(max(first - self.done, 0), n))
             self.done += n
 
-    def _road(self, first: int, n: int) -> tuple:
-        """``(times, road table)`` of the twin steps ``first .. first + n - 1``: a study's runs
-        on one road share it (the step plans' cache)."""
+    def _steps(self, packed, h: float, first: int, n: int, counting: int) -> None:
+        """``n`` steps of ``h`` [s] from step ``first`` of that grid, the road table shared by a
+        study's runs on one road (the step plans' cache)."""
+        m = self.model
+        key = ("twin", m._kind, tuple(_jit.tolist(m._rp)), self.start, h, first, n)
+        road = _cached_plan(key, m._samples, lambda: [self._road(h, first, n)])[0][1]
+        phi, g, cols, n_cols, out = packed
+        T.propagate(self.z, phi, g, cols, n_cols, road, n, counting, self.quad, out)
+
+    def _road(self, h: float, first: int, n: int) -> tuple:
+        """``(times, road table)`` of the steps ``first .. first + n - 1`` of ``h`` [s]."""
         m = self.model
         times = _jit.zeros(2 * n + 1)
-        T.fill_twin_times(self.start, self.h, first, n, times)
+        T.fill_twin_times(self.start, h, first, n, times)
         return times, road_table(m._kind, m._rp, m._samples, times, ascending=True)
 
     def snapshot(self) -> dict:

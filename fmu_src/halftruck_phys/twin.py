@@ -51,6 +51,12 @@ from .twin_names import TWIN_NAMES, TWIN_OF  # noqa: F401  (re-exported: the twi
 #: measured; tests/test_twin.py holds it to 2e-4).
 TWIN_STEP = 0.01
 
+#: Twin steps per step of the virtual lead-in (before the hand-over): 40 ms, where the road's
+#: quintic still follows every wave the body modes answer (2 Hz and below: waves of 10 m and
+#: more at truck speeds) and the wheels' misfollowed fast motion decays in a tenth of a
+#: second of the full model's own lead-in.
+VIRTUAL_STEPS = 4
+
 N_MOTION = 8
 N_TWIN = N_MOTION + 2 * N_SECTIONS  # 16
 N_INPUT = 4
@@ -155,16 +161,25 @@ def _matmul(a, b):
     return out
 
 
-def expm(m: list) -> list:
+def expm_array(m):
+    """:func:`expm` of a numpy array, as a numpy array (numpy present)."""
+    return expm(m, keep_array=True)
+
+
+def expm(m: list, keep_array: bool = False) -> list:
     """``exp(m)`` of a square matrix (list of rows) by scaling and squaring of its Taylor
     series (order 18 at norm <= 1/2: truncation below 1e-22), numpy's products when present."""
     n = len(m)
-    norm = max(sum(abs(v) for v in row) for row in m)
-    squarings = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
-    scale = 2.0 ** -squarings
     np = _jit._np
     if np is not None:
-        a = np.array(m, dtype=float) * scale
+        a = np.asarray(m, dtype=float)
+        norm = float(np.abs(a).sum(axis=1).max())
+    else:
+        norm = max(sum(abs(v) for v in row) for row in m)
+    squarings = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
+    scale = 2.0 ** -squarings
+    if np is not None:
+        a = a * scale
         result = np.eye(n)
         term = np.eye(n)
         for k in range(1, 19):
@@ -172,7 +187,7 @@ def expm(m: list) -> list:
             result = result + term
         for _ in range(squarings):
             result = result @ result
-        return result.tolist()
+        return result if keep_array else result.tolist()
     a = [[v * scale for v in row] for row in m]
     result = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
     term = [row[:] for row in result]
@@ -227,6 +242,8 @@ def discretise(a_rows: list, b_rows: list, h: float) -> tuple[list, list]:
     ``w_5' = 0``: the top row of its exponential maps the Taylor coefficients at the start, which
     :func:`_hermite_to_taylor` makes of the table's entries.
     """
+    if _jit._np is not None:
+        return _discretise_numpy(a_rows, b_rows, h)
     n = len(a_rows)
     chain = 6
     size = n + 2 * chain
@@ -259,6 +276,33 @@ def discretise(a_rows: list, b_rows: list, h: float) -> tuple[list, list]:
                 row[col] = sum(gamma[k] * taylor[k][q] for k in range(chain)) * scale
         g.append(row)
     return phi, g
+
+
+def _discretise_numpy(a_rows: list, b_rows: list, h: float) -> tuple[list, list]:
+    """:func:`discretise` on numpy arrays (the same algebra; a design's matrices in a tenth of
+    a millisecond instead of two)."""
+    np = _jit._np
+    a, b = np.array(a_rows, dtype=float), np.array(b_rows, dtype=float)
+    n, chain = a.shape[0], 6
+    size = n + 2 * chain
+    big = np.zeros((size, size))
+    big[:n, :n] = a * h
+    for wheel in range(2):
+        o = n + chain * wheel
+        big[:n, o] = b[:, 2 * wheel] * h
+        big[:n, o + 1] = b[:, 2 * wheel + 1]
+        for k in range(chain - 1):
+            big[o + k, o + k + 1] = 1.0
+    e = expm_array(big)
+    taylor = np.array(_hermite_to_taylor())  # (k, q)
+    g = np.zeros((n, 12))
+    for wheel in range(2):
+        o = n + chain * wheel
+        mapped = e[:n, o:o + chain] @ taylor  # (n, q)
+        for q, (sigma, d) in enumerate(_HERMITE_POINTS):
+            col = 4 * int(round(2 * sigma)) + 2 * wheel + d
+            g[:, col] = mapped[:, q] * (h if d == 1 else 1.0)
+    return e[:n, :n].tolist(), g.tolist()
 
 
 #: Discretisations kept per process (key: the twin's coefficients and the step): an

@@ -347,10 +347,10 @@ def test_simulate_on_an_iso_road_reports_the_pooled_figure_and_interval_of_its_r
                                                   np.sqrt(np.mean(squares) + half)], rel=1e-9)
     # The control variate: the twin's squares regressed out, its exact value from the spectral
     # method; the interval a regression's mean response at that value (t with K - 2 = 4 dof).
-    from halftruck.model.spectral import linearised_figures
+    from halftruck.model.realizations import twin_expectations
 
-    exact = linearised_figures({"road": 4, "iso_class": 4, "V": 60 / 3.6, "gravity": True}
-                               ).figures["dlc_r"] ** 2
+    exact = twin_expectations({"road": 4, "iso_class": 4, "V": 60 / 3.6, "gravity": True}
+                              )["dlc_r"] ** 2
     twins = np.square([r["twin_dlc_r"] for r in runs])
     beta = np.cov(squares, twins, ddof=1)[0, 1] / np.var(twins, ddof=1)
     resid = squares - beta * (twins - exact)

@@ -169,15 +169,21 @@ def add_mode(group, both: bool = False) -> None:
                             f"{default}, or the mode of a gravity in {given})")
 
 
-def add_realizations(group, default: int | None = None, what: str = "") -> None:
-    """--realizations K: independent realisations of a random road."""
+def add_realizations(group, default: int | None = None, what: str = "",
+                     own_twin: bool = False) -> None:
+    """--realizations K: independent realisations of a random road (``own_twin``: left None
+    by default, the problem choosing fewer where every design is its own linear twin)."""
     from halftruck.model.realizations import DEFAULT_REALIZATIONS
+    from halftruck.model.record_plan import OWN_TWIN_REALIZATIONS
 
     default = DEFAULT_REALIZATIONS if default is None else default
-    group.add_argument("--realizations", type=int, default=default, metavar="K",
+    text = (f"{default}; {OWN_TWIN_REALIZATIONS} on an ISO road where every design is its own "
+            f"linear twin, its figures exact" if own_twin else f"{default}")
+    group.add_argument("--realizations", type=int, default=None if own_twin else default,
+                       metavar="K",
                        help=f"independent realisations of a random road (iso, random; seeds "
                             f"road_seed .. road_seed + K - 1){what}: every index as mean and "
-                            f"95 %% confidence interval (default {default})")
+                            f"95 %% confidence interval (default {text})")
 
 
 def add_record(group, length: bool = True) -> None:

@@ -147,11 +147,11 @@ def refuse_study_sets(explicit: dict, sets: dict, study: str) -> dict:
     return explicit
 
 
-def realizations(k: int) -> int:
-    """``--realizations`` checked."""
+def realizations(k: int | None) -> int | None:
+    """``--realizations`` checked (None: the command's default, chosen later)."""
     from halftruck.model.realizations import check_count
 
-    return check_count(k)
+    return None if k is None else check_count(k)
 
 
 def design_params(args) -> dict:

@@ -35,7 +35,7 @@ def register(sub) -> None:
     flags.add_record(g)
     flags.add_realizations(g, OPTIMIZE_REALIZATIONS, " every design is simulated on (the same "
                            "seeds for all: common random numbers; the optimum is then judged "
-                           "on fresh ones)")
+                           "on fresh ones)", own_twin=True)
     g.add_argument("--road-friendly", action="store_true",
                    help="add Directive 96/53/EC Annex II's conditions (body frequency <= 2 Hz, "
                    "damping > 20 %%, dampers removed <= 50 %% of it) as constraints, from the "

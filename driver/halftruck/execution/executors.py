@@ -79,11 +79,19 @@ def run_one(runner, params: dict, stop_time: float) -> Outcome:
     from halftruck.fmu.runner import FmuRunError
 
     try:
-        return runner.run(params, stop_time, outputs=()).indices, ""
+        indices = runner.run(params, stop_time, outputs=()).indices
     except FmuRunError as exc:
         if not exc.diverged:
             raise
         return None, str(exc)
+    if params.get("twin"):
+        # The twin's exact stationary figures, computed here, on the worker, beside its run
+        # (the reference's own linearisation; cached per process): a study's designs then
+        # cost the driver no spectral integrals of its own.
+        from halftruck.model.realizations import with_twin_expectations
+
+        indices = with_twin_expectations(indices, params)
+    return indices, ""
 
 
 def trace_one(runner, params: dict, stop_time: float, interval: float, outputs) -> Outcome:

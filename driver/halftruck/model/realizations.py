@@ -214,12 +214,27 @@ def is_linear(params: dict) -> bool:
     return p["k2"] == 0.0 and p["k4"] == 0.0 and int(p["damping"]) == DAMPING_PASSIVE
 
 
+#: Frequency points per decade of a twin's expectation, times its least damping ratio: its
+#: sharpest resonance's half-power band (2 zeta / ln 10 decades) then spans about 14 points,
+#: and the figures agree with the default 2000 per decade's to 1e-5 (tested), at a third of
+#: the cost for a well-damped design (at least 400 per decade, at most the default's).
+POINTS_PER_DAMPING = 16.0
+
+
+#: How far a twin's exact figure may lie from the default grid's (see POINTS_PER_DAMPING).
+EXACT_TOLERANCE = 1e-5
+
+
 @functools.lru_cache(maxsize=256)
 def _expectations(items: tuple) -> dict | None:
-    from halftruck.model.spectral import SpectralError, linearised_figures
+    from halftruck.model.spectral import (POINTS_PER_DECADE, SpectralError, linearised_figures,
+                                          linearised_model, modes)
 
+    p = dict(items)
     try:
-        return dict(linearised_figures(dict(items)).figures)
+        zeta = min(z for _, z, _ in modes(linearised_model(p)))
+        points = int(min(POINTS_PER_DECADE, max(400, math.ceil(POINTS_PER_DAMPING / zeta))))
+        return dict(linearised_figures(p, points).figures)
     except (SpectralError, ValueError, ArithmeticError, RuntimeError):
         return None
 
@@ -237,6 +252,20 @@ def twin_expectations(params: dict) -> dict | None:
     return _expectations(tuple(sorted(p.items())))
 
 
+#: Prefix of the twin's exact figures a worker attaches to a run's indices.
+EXACT_PREFIX = "twin_exact_"
+
+
+def with_twin_expectations(indices: dict, params: dict) -> dict:
+    """``indices`` with the twin's exact stationary figures of ``params`` beside them (as
+    ``twin_exact_<name>``; none where there are none)."""
+    found = twin_expectations(params)
+    if not found:
+        return indices
+    return {**indices, **{EXACT_PREFIX + name: float(found[name]) for name in TWIN_OF
+                          if name in found}}
+
+
 def summarize(outcomes: list, params: dict | None = None) -> tuple[dict | None, str]:
     """Per index, :func:`interval` (pooled by :func:`pooling`) over the realisations'
     ``(indices, error)`` outcomes; the first error instead when one failed (a figure over the
@@ -250,10 +279,13 @@ def summarize(outcomes: list, params: dict | None = None) -> tuple[dict | None, 
     for indices, error in outcomes:
         if error or indices is None:
             return None, error or "no result"
-    names = [n for n in outcomes[0][0] if n not in _TWIN_SET]
+    first = outcomes[0][0]
+    names = [n for n in first if n not in _TWIN_SET and not n.startswith(EXACT_PREFIX)]
     expected = None
-    if params is not None and TWIN_NAMES[0] in outcomes[0][0]:
-        expected = twin_expectations(params)
+    if params is not None and TWIN_NAMES[0] in first:
+        attached = {n[len(EXACT_PREFIX):]: v for n, v in first.items()
+                    if n.startswith(EXACT_PREFIX)}
+        expected = attached or twin_expectations(params)
     out = {}
     for name in names:
         values = [ind[name] for ind, _ in outcomes]
@@ -290,6 +322,8 @@ def _stayed_on_the_road(params: dict, outcomes: list) -> bool:
 def inside(x: dict, value: float) -> bool:
     """Whether ``value`` lies in the interval of the pooled figure ``x`` (its estimate equals
     it when it has no interval)."""
+    if x.get("exact"):  # the twin's exact value, on its own grid: the default grid's to 1e-5
+        return abs(x["mean"] - value) <= EXACT_TOLERANCE * abs(value)
     ci = x.get("ci95")
     if ci is None:
         return x["mean"] == value

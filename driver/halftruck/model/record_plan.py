@@ -37,7 +37,10 @@ measured 1.2 for Table 4's cubic springs with 5 kN s/m dampers, whose stiffening
 :data:`TWIN_LEAD_IN_TIME_CONSTANTS` decay times, which leave a bias below ``exp(-5)`` of a
 variance at the record's start, falling from there (:meth:`RecordPlan.start_bias`). A linear
 design that keeps its tyres on the road (a pull fraction below :data:`PULL_NEGLIGIBLE`) *is*
-its twin: it drives only :data:`SETTLE_TIME` for MTVV's running mean. On an ISO 8608 road the
+its twin: it drives only :data:`SETTLE_TIME` for MTVV's running mean and a record of
+:data:`OWN_TWIN_RECORD` (its figures are exact; the record gives the maxima and checks that
+no tyre leaves the road), and an optimiser then needs only :data:`OWN_TWIN_REALIZATIONS` of it
+per design. On an ISO 8608 road the
 figures are control-variate estimates (:mod:`halftruck.model.realizations`) whose variance is
 the residuals': the record is planned for :data:`ASSUMED_REDUCTION` times less variance than a
 plain mean (measured 8-30x for a strongly nonlinear design), and the reports give the interval
@@ -84,15 +87,20 @@ MAX_PLANNED_DECAY = 60.0
 TWIN_LEAD_IN_TIME_CONSTANTS = 2.5
 #: Largest share of a figure's variance the two models' mismatch holds at the hand-over.
 MISMATCH_SHARE = 1.0
-#: What the full model drives after the hand-over at least [s]: five of MTVV's running-mean
-#: time constants (the Wk filter's states are handed over, MTVV's mean square is not).
-SETTLE_TIME = 5.0 * MTVV_TAU
+#: What the full model drives after the hand-over at least [s]: three of MTVV's running-mean
+#: time constants (the Wk filter's states are handed over, MTVV's mean square is not; the
+#: wheels' fast motion the twin's virtual steps misfollow is gone in a tenth of a second).
+SETTLE_TIME = 3.0 * MTVV_TAU
 #: Pull fraction of a linear tyre (spectral, Q(1 / DLC)) below which no lift-off is expected
 #: over any planned record.
 PULL_NEGLIGIBLE = 1e-7
 #: Variance reduction the record plan assumes of a control-variate estimate of a design that
 #: is not its own twin.
 ASSUMED_REDUCTION = 4.0
+#: The record of a design that is its own twin [s] (the study's sine-road record).
+OWN_TWIN_RECORD = 10.0
+#: Realisations an optimiser runs each design on when every design is its own twin.
+OWN_TWIN_REALIZATIONS = 1
 #: The signals whose bandwidths set the record: the DLC's wheel loads, road damage's forces.
 BANDWIDTH_SIGNALS = ("F_wf", "F_wr", "F_tf", "F_tr")
 
@@ -378,6 +386,8 @@ def plan_over(designs: list[dict], realizations: int, *, lead_in: float | None =
     if length is None:
         if bandwidth is None:
             length = RANDOM_ROAD_LENGTH
+        elif linear:
+            length = math.ceil(OWN_TWIN_RECORD * speed / 10.0) * 10.0
         else:
             need = 1.0 / (4.0 * target**2 * realizations * bandwidth * reduction)
             length = min(max(MIN_LENGTH, math.ceil(need / 100.0) * 100.0), MAX_LENGTH)

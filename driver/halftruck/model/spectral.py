@@ -163,7 +163,7 @@ def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | 
     system = (-(omega**2)[:, None, None] * rm.M + 1j * omega[:, None, None] * rm.C + rm.K)
     force = np.zeros((omega.size, 4), dtype=complex)
     force[:, 2:4] = tyre * road
-    q = np.linalg.solve(system, force[..., None])[..., 0]  # (N, 4)
+    q = batched_solve(system, force)  # (N, 4)
     a_s = -(omega**2) * q[:, 0]
     return {
         "F_wf": tyre[:, 0] * (q[:, 2] - road[:, 0]),
@@ -176,6 +176,32 @@ def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | 
         "defl_r": q @ rm.G[1],
         "y_s": q[:, 0], "theta": q[:, 1], "y_uf": q[:, 2], "y_ur": q[:, 3],
     }
+
+
+def batched_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``x`` with ``a[k] x[k] = b[k]`` for every ``k`` (``a`` of shape (N, n, n), ``b`` (N, n)):
+    Gaussian elimination with partial pivoting, each step one array operation over all N
+    systems. For the small systems here (n = 4, thousands of frequencies) it is several
+    times faster than ``numpy.linalg.solve``, which calls LAPACK once per system."""
+    a = np.array(a, dtype=complex)
+    b = np.array(b, dtype=complex)
+    n_sys, n = b.shape
+    rows = np.arange(n_sys)
+    for col in range(n):
+        piv = col + np.argmax(np.abs(a[:, col:, col]), axis=1)
+        swap = piv != col
+        if swap.any():
+            idx = rows[swap]
+            a[idx, col], a[idx, piv[swap]] = a[idx, piv[swap]].copy(), a[idx, col].copy()
+            b[idx, col], b[idx, piv[swap]] = b[idx, piv[swap]].copy(), b[idx, col].copy()
+        factor = a[:, col + 1:, col] / a[:, col, col][:, None]
+        a[:, col + 1:, col:] -= factor[:, :, None] * a[:, col, col:][:, None, :]
+        b[:, col + 1:] -= factor * b[:, col][:, None]
+    x = np.empty_like(b)
+    for row in range(n - 1, -1, -1):
+        x[:, row] = (b[:, row] - np.einsum("kj,kj->k", a[:, row, row + 1:], x[:, row + 1:])
+                     ) / a[:, row, row]
+    return x
 
 
 #: The signals whose standard deviations :func:`spectral_figures` reports.
@@ -303,11 +329,11 @@ def _figures(p: dict, rm: ReferenceModel, points_per_decade: int) -> SpectralRes
     gd = iso_gd_n0(p) * (n / ISO_N0) ** (-p["road_waviness"])
     transfer = frequency_response(p, 2.0 * np.pi * n * v, rm)
     sigma, bandwidth = {}, {}  # of the signals, and the equivalent bandwidths [cycle/m]
-    for name in SIGNALS:
-        psd = np.abs(transfer[name]) ** 2 * gd  # [unit^2 / (cycle/m)]
-        var = float(simpson(psd, x=n))
+    psds = np.abs(np.stack([transfer[name] for name in SIGNALS])) ** 2 * gd  # [unit^2/(c/m)]
+    variances, squares = simpson(psds, x=n, axis=-1), simpson(psds**2, x=n, axis=-1)
+    for name, var, square in zip(SIGNALS, map(float, variances), map(float, squares)):
         sigma[name] = math.sqrt(var)
-        bandwidth[name] = var**2 / float(simpson(psd**2, x=n)) if var > 0 else math.inf
+        bandwidth[name] = var**2 / square if var > 0 else math.inf
     w_f, w_r = rm.wheel_loads
     dlc_f, dlc_r = sigma["F_wf"] / w_f, sigma["F_wr"] / w_r
     figures = {

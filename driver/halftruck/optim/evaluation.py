@@ -96,7 +96,7 @@ class Evaluator:
         outcomes = self.executor.map_runs([r for rs in runs for r in rs], self.problem.duration)
         out, start = [], 0
         for rs in runs:
-            if len(rs) == 1:  # one realisation: its own indices are the means (as summarize)
+            if len(rs) == 1 and not rs[0].get("twin"):  # its own indices are the means
                 indices, error = outcomes[start]
                 start += 1
                 ok = indices is not None and not error

@@ -27,7 +27,8 @@ from halftruck.core.errors import HalftruckError
 from halftruck.core.modes import mode_of
 from halftruck.model.realizations import (OPTIMIZE_REALIZATIONS, RealizationError, check_count,
                                           is_random, realizations)
-from halftruck.model.record_plan import (OPTIMIZE_POOLED_ERROR, RecordPlan, RecordPlanError,
+from halftruck.model.record_plan import (OPTIMIZE_POOLED_ERROR, OWN_TWIN_REALIZATIONS, RecordPlan,
+                                         RecordPlanError,
                                          check_lead_in, check_length, plan_over, slowest_decay)
 from halftruck.model.road_spec import RoadSpecError, check_covers, parse_road
 from halftruck.records.design import Design
@@ -122,7 +123,9 @@ class SuspensionProblem:
     realizations : int, optional
         On a random road (iso, random): realisations every design is simulated on, the same
         seeds for all (common random numbers), its indices their means; default
-        :data:`~halftruck.model.realizations.OPTIMIZE_REALIZATIONS`. 1 on any other road.
+        :data:`~halftruck.model.realizations.OPTIMIZE_REALIZATIONS`, or
+        :data:`~halftruck.model.record_plan.OWN_TWIN_REALIZATIONS` when every design of the
+        box is its own linear twin (its figures are exact). 1 on any other road.
     """
 
     #: The suspension types this class poses (a subclass adds its own).
@@ -187,6 +190,11 @@ class SuspensionProblem:
         #: The lead-in and record on a random road (None elsewhere).
         self.record_plan: RecordPlan | None = None
         self._plan_record()
+        if realizations is None and self.record_plan is not None and self.record_plan.linear:
+            # Every design of the box is its own linear twin: its figures are exact, and one
+            # realisation gives its maxima and checks that no tyre leaves the road.
+            self.realizations = OWN_TWIN_REALIZATIONS
+            self._plan_record()
         if params["road"] == ROAD_PROFILE:
             self._check_profile_length()
 

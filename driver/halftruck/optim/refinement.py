@@ -1,4 +1,9 @@
-"""Local refinement of a design: COBYLA from the GA's best (like MATLAB ga's HybridFcn)."""
+"""Local refinement of a design: COBYLA from the GA's best (like MATLAB ga's HybridFcn).
+
+The COBYLA is NLopt's (``LN_COBYLA``: Powell's algorithm, compiled C): scipy's is a pure-Python
+port since scipy 1.16, whose own arithmetic cost 47 s of CPU per default sweep, more than the
+sweep's refinement simulations themselves.
+"""
 
 from __future__ import annotations
 
@@ -41,16 +46,31 @@ def refine(evaluator: Evaluator, start: Design, budget: int) -> Refinement:
     Refinement
         ``accepted`` when the result is feasible and strictly better than ``start``.
     """
-    from scipy.optimize import minimize
+    import nlopt
 
     problem = evaluator.problem
     used_before = evaluator.simulations
     t0, sims_before = time.monotonic(), evaluator.executor.sim_seconds
     scipy_view = ScipyAdapter(evaluator)
-    res = minimize(scipy_view.objective, problem.to_unit(start.x), method="COBYLA",
-                   constraints=scipy_view.cobyla_constraints(), bounds=scipy_view.bounds,
-                   options=COBYLA_OPTIONS | {"maxiter": budget})
-    best = scipy_view.designs(np.asarray(res.x))[0]
+    n = problem.n_var
+    opt = nlopt.opt(nlopt.LN_COBYLA, n)
+    opt.set_lower_bounds(np.zeros(n))
+    opt.set_upper_bounds(np.ones(n))
+    opt.set_min_objective(lambda u, grad: scipy_view.objective(np.array(u)))
+    count = len(scipy_view.constraint_names)
+
+    def constraints(result, u, grad):  # NLopt's form: every entry <= 0 when met, as ours
+        result[:] = scipy_view.constraints(np.array(u))
+
+    opt.add_inequality_mconstraint(constraints, np.zeros(count))
+    opt.set_initial_step(COBYLA_OPTIONS["rhobeg"])
+    opt.set_xtol_abs(COBYLA_OPTIONS["tol"])
+    opt.set_maxeval(budget)
+    u0 = np.clip(problem.to_unit(start.x), 0.0, 1.0)
+    try:
+        best = scipy_view.designs(np.asarray(opt.optimize(u0), dtype=float))[0]
+    except nlopt.RoundoffLimited:  # stopped by rounding: the best point it visited counts
+        best = evaluator.best()
     # COBYLA may end marginally infeasible: then the best feasible point it visited counts.
     if not best.feasible:
         best = evaluator.best()

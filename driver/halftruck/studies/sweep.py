@@ -18,7 +18,7 @@ from halftruck_phys.parameters import defaults
 
 from halftruck.core.errors import UsageError
 from halftruck.execution.executors import map_tasks
-from halftruck.model.realizations import (map_runs_by_stop,
+from halftruck.model.realizations import (is_random, map_runs_by_stop,
                                           run_realizations)
 from halftruck.model.road_spec import parse_road, road_slug
 from halftruck.model.study import initial_setup
@@ -117,7 +117,10 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
 
     The points are independent jobs (:func:`~halftruck.execution.executors.map_tasks`): on a pool each
     worker runs whole optimisations, simulating in its own process, so no generation waits for
-    this process; a point's result does not depend on where it ran.
+    this process; a point's result does not depend on where it ran. A point on a random road
+    is not one job: its optimisation runs here, one after another, and each generation's
+    designs and realisations are spread over all the workers (a single ISO point would
+    otherwise run on one core while the others idle).
     """
     from halftruck.reports.sweep_report import write_outputs
 
@@ -134,10 +137,22 @@ def run_sweep(out: Path, executor, problems, settings: GASettings, *, log=print,
         if not in_process:
             log(f"{finished[0]}/{len(problems)} points done")
 
+    spread = ([] if in_process else
+              [i for i, problem in enumerate(problems) if is_random(problem.base_params)])
+    whole = [i for i in range(len(items)) if i not in spread]
     with OutputFolder(out, "sweep"):
+        results = [None] * len(items)
         # Longest runs first (the results come back in the sweep's order).
-        results = map_tasks(executor, optimize_point, items, on_done=done, log=log, folder=out,
-                            cost=lambda item: item[0].duration)
+        found = map_tasks(executor, optimize_point, [items[i] for i in whole],
+                          on_done=lambda index, result: done(whole[index], result), log=log,
+                          folder=out, cost=lambda item: item[0].duration) if whole else []
+        for i, result in zip(whole, found):
+            results[i] = result
+        for i in spread:
+            problem, point_settings, folder, _, tag = items[i]
+            results[i] = optimize_point(executor, (problem, point_settings, folder, progress,
+                                                   tag), log)
+            done(i, results[i])
         initial = initial_setups(executor, problems)
         standards = standards_check(executor, results, problems, log)
         # Finished points never change, so an earlier verification still applies to them.
