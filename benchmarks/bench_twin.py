@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import sys
@@ -60,7 +61,8 @@ def commands(out: Path) -> dict[str, list[str]]:
 
 
 def per_run(fmu: Path, repeat: int = 15) -> dict:
-    """Median seconds of one 200-s run at 80 km/h per case (interleaved)."""
+    """Median seconds of one 200-s run at 80 km/h per case, interleaved within two groups: the
+    roads already driven (their step plans cached), then new seeds (which would evict them)."""
     from halftruck.fmu.runner import FmuRunner
     from halftruck_phys.parameters import TABLE3_LINEAR
 
@@ -68,25 +70,43 @@ def per_run(fmu: Path, repeat: int = 15) -> dict:
     base = {**TABLE3_LINEAR, "V": v, "gravity": True}
     iso = {**base, "road": 4, "iso_class": 3, "road_seed": 1}
     seeds = iter(range(1000, 100000))
-    cases = {
+    groups = [{
         "sine": lambda: base | {"road": 1},
         "iso": lambda: iso,
         "iso+twin": lambda: iso | {"twin": True},
+        "twin alone": lambda: iso | {"lead_in": 200 * v, "twin_lead_in": 200 * v},
+    }, {
         "iso new seed": lambda: iso | {"road_seed": next(seeds)},
         "iso new seed+twin": lambda: iso | {"road_seed": next(seeds), "twin": True},
-        "twin alone": lambda: iso | {"lead_in": 200 * v, "twin_lead_in": 200 * v},
-    }
-    times = {name: [] for name in cases}
+    }]
+    times = {}
     with FmuRunner(fmu) as runner:
-        for make in cases.values():
-            runner.run(make(), 200.0)
-        for _ in range(repeat):
-            for name, make in cases.items():
-                params = make()
-                t0 = time.perf_counter()
-                runner.run(params, 200.0)
-                times[name].append(time.perf_counter() - t0)
-    return {name: statistics.median(ts) for name, ts in times.items()}
+        for cases in groups:
+            for make in cases.values():
+                runner.run(make(), 200.0)
+            found = {name: [] for name in cases}
+            for _ in range(repeat):
+                for name, make in cases.items():
+                    params = make()
+                    t0 = time.perf_counter()
+                    runner.run(params, 200.0)
+                    found[name].append(time.perf_counter() - t0)
+            times.update({name: statistics.median(ts) for name, ts in found.items()})
+    return times
+
+
+def timed_simulate(cmd: list[str], fmu: Path) -> dict | None:
+    """``python -m halftruck simulate ...`` (one process, no executor): its wall time."""
+    import subprocess
+
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "halftruck", *cmd, "--fmu", str(fmu)],
+                          capture_output=True, text=True, cwd=ROOT)
+    if proc.returncode != 0:
+        print(f"simulate: exit {proc.returncode}: {proc.stderr.strip()[-500:]}")
+        return None
+    wall = time.perf_counter() - t0
+    return {"command_wall_s": wall, "simulation_s": math.nan}
 
 
 def figures_of(name: str, folder: Path) -> dict:
@@ -95,6 +115,8 @@ def figures_of(name: str, folder: Path) -> dict:
         if not x or x.get("ci95") is None:
             return None
         return 50.0 * (x["ci95"][1] - x["ci95"][0]) / x["mean"]
+
+    from halftruck.model.realizations import inside as contains
 
     out = {}
     if name.startswith("simulate"):
@@ -119,8 +141,7 @@ def figures_of(name: str, folder: Path) -> dict:
             twin += k * plan.get("twin_lead_in_m", 0.0)
             for n in ("dlc_f", "dlc_r"):
                 halves.append(half(p[n]))
-                lo, hi = p[n]["ci95"]
-                inside.append(lo <= p["exact"][n] <= hi)
+                inside.append(contains(p[n], p["exact"][n]))
         out = {"full_model_m": full, "twin_alone_m": twin, "dlc_half_pct": halves,
                "all_inside_exact": all(inside)}
         # Seconds of driving: each point at its own speed.
@@ -168,7 +189,14 @@ def main() -> int:
             names.append(group)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        for name, timed in timed_commands(commands(out), names, args.fmu, args.workers):
+        cmds = commands(out)
+        pool = {n: c for n, c in cmds.items() if not n.startswith("simulate")}
+        timed_all = [(n, timed_simulate(cmds[n], args.fmu)) for n in names
+                     if n.startswith("simulate")]
+        if any(t is None for _, t in timed_all):
+            return 1
+        timed_all += list(timed_commands(pool, names, args.fmu, args.workers))
+        for name, timed in timed_all:
             found = figures_of(name, out / name.replace("-", "_"))
             timed.update(found)
             figures[name] = timed
