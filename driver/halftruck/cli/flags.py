@@ -192,12 +192,15 @@ def add_record(group, length: bool = True) -> None:
     group.add_argument("--lead-in", dest="lead_in", type=finite("--lead-in"), metavar="M",
                        help="road driven before the analysed record [m]: every index counts "
                             "only after it (default on a random road: 4 decay times of the "
-                            "design's slowest mode, linearised; elsewhere 0)")
+                            "design's slowest mode, linearised, driven by its linear twin, "
+                            "then 3 s or 2.5 decay times of the full model; a given one is "
+                            "the full model's own; elsewhere 0)")
     if length:
         group.add_argument("--length", type=positive("--length"), metavar="M",
                            help="analysed record after the lead-in [m] (default on an ISO road: "
-                                "long enough that the pooled DLC's standard error is 2.5 %%; "
-                                "2000 on the study's random road)")
+                                "long enough that the pooled DLC's standard error is 2.5 %% "
+                                "(with the twin: for 4x less variance; 10 s for a design that "
+                                "is its own twin); 2000 on the study's random road)")
         group.add_argument("--plain", action="store_true",
                            help="plain Monte-Carlo estimates: no linear twin (no control "
                                 "variate, no stationary start: every run drives its whole "
