@@ -132,26 +132,20 @@ def figures_of(name: str, folder: Path) -> dict:
                "twin_alone_m": plan["realizations"] * plan.get("twin_lead_in_m", 0.0)}
     elif name.startswith("speeds"):
         rec = json.loads((folder / "speeds.json").read_text())
-        full = twin = 0.0
-        halves, inside = [], []
+        out = {"full_model_m": 0.0, "twin_alone_m": 0.0, "full_model_s": 0.0,
+               "twin_alone_s": 0.0, "dlc_half_pct": [], "all_inside_exact": True}
         for p in rec["points"]:
             plan = p["record"]
-            k = plan["realizations"]
-            full += k * (plan["lead_in_m"] - plan.get("twin_lead_in_m", 0.0) + plan["length_m"])
-            twin += k * plan.get("twin_lead_in_m", 0.0)
+            k, speed = plan["realizations"], p["speed_kmh"] / 3.6
+            full = k * (plan["lead_in_m"] - plan.get("twin_lead_in_m", 0.0) + plan["length_m"])
+            twin = k * plan.get("twin_lead_in_m", 0.0)
+            out["full_model_m"] += full
+            out["twin_alone_m"] += twin
+            out["full_model_s"] += full / speed  # seconds of driving: each at its own speed
+            out["twin_alone_s"] += twin / speed
             for n in ("dlc_f", "dlc_r"):
-                halves.append(half(p[n]))
-                inside.append(contains(p[n], p["exact"][n]))
-        out = {"full_model_m": full, "twin_alone_m": twin, "dlc_half_pct": halves,
-               "all_inside_exact": all(inside)}
-        # Seconds of driving: each point at its own speed.
-        out["full_model_s"] = sum(
-            p["record"]["realizations"] * (p["record"]["lead_in_m"] - p["record"].get(
-                "twin_lead_in_m", 0.0) + p["record"]["length_m"]) / (p["speed_kmh"] / 3.6)
-            for p in rec["points"])
-        out["twin_alone_s"] = sum(
-            p["record"]["realizations"] * p["record"].get("twin_lead_in_m", 0.0)
-            / (p["speed_kmh"] / 3.6) for p in rec["points"])
+                out["dlc_half_pct"].append(half(p[n]))
+                out["all_inside_exact"] &= contains(p[n], p["exact"][n])
     elif name.startswith("optimize"):
         rec = json.loads((folder / "result.json").read_text())
         out = {"road_damage": rec["road_damage"], "road_damage_ci95": rec.get("road_damage_ci95"),

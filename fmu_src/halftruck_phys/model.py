@@ -510,8 +510,8 @@ class HalfTruckModel:
             twin.advance_to(reach)
             self._forget()
             T.full_state_from(twin.z, self.state)
-            self.time = twin.handover if reach == twin.handover else t_end
-            if self.time == t_end:
+            self.time = reach
+            if reach == t_end:
                 return
         if not self.analysing:
             slack = _GRID_SLACK * self.params["solver_step"]
@@ -636,9 +636,8 @@ class HalfTruckModel:
     def twin(self) -> dict[str, float]:
         """The linear twin's :data:`TWIN_NAMES` over the analysed window so far (zeros, and
         unit stress factors, without a twin)."""
-        found = T.figures(self._twin.quad if self._twin is not None else (0.0,),
-                          float(self.params["rho"]))
-        return found
+        return T.figures(self._twin.quad if self._twin is not None else (0.0,),
+                         float(self.params["rho"]))
 
     def decay(self) -> dict[str, float]:
         """The :data:`DECAY_NAMES` of the trace recorded so far (zeros without a trace)."""

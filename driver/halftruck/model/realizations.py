@@ -55,8 +55,11 @@ from __future__ import annotations
 import functools
 import math
 
-from halftruck_phys.parameters import DAMPING_PASSIVE, PARAM_BY_NAME, ROAD_ISO, ROAD_RANDOM
+from halftruck_phys.parameters import (DAMPING_PASSIVE, PARAM_BY_NAME, ROAD_ISO, ROAD_RANDOM,
+                                       defaults)
 from halftruck_phys.twin_names import TWIN_NAMES, TWIN_OF
+
+_TWIN_SET = frozenset(TWIN_NAMES)
 
 #: Realisations of an evaluation on a random road (see the module docstring).
 DEFAULT_REALIZATIONS = 128
@@ -208,8 +211,6 @@ def control_variate(values: list[float], twins: list[float], expected: float,
 def is_linear(params: dict) -> bool:
     """Whether the design of ``params`` is its own linear twin wherever its tyres stay on the
     road: linear springs and passive dampers."""
-    from halftruck_phys.parameters import defaults
-
     p = {**defaults(), **params}
     return p["k2"] == 0.0 and p["k4"] == 0.0 and int(p["damping"]) == DAMPING_PASSIVE
 
@@ -243,8 +244,6 @@ def twin_expectations(params: dict) -> dict | None:
     """The exact stationary figures of the linear twin of ``params`` on its ISO 8608 road (the
     reference's tangent linearisation, :func:`~halftruck.model.spectral.linearised_figures`),
     or None where there are none (another road, a mode that does not decay)."""
-    from halftruck_phys.parameters import defaults
-
     p = {**defaults(), **params}
     if int(p["road"]) != ROAD_ISO:
         return None
@@ -305,14 +304,9 @@ def summarize(outcomes: list, params: dict | None = None) -> tuple[dict | None, 
     return out, ""
 
 
-_TWIN_SET = frozenset(TWIN_NAMES)
-
-
 def _stayed_on_the_road(params: dict, outcomes: list) -> bool:
     """Whether no tyre left the road in any of the outcomes (paper mode's linear tyre never
     does: it pulls instead, linearly)."""
-    from halftruck_phys.parameters import defaults
-
     if not {**defaults(), **params}["gravity"]:
         return True
     return all(ind.get("liftoff_f", 0.0) == 0.0 and ind.get("liftoff_r", 0.0) == 0.0

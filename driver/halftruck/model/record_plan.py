@@ -43,8 +43,9 @@ no tyre leaves the road), and an optimiser then needs only :data:`OWN_TWIN_REALI
 per design. On an ISO 8608 road the
 figures are control-variate estimates (:mod:`halftruck.model.realizations`) whose variance is
 the residuals': the record is planned for :data:`ASSUMED_REDUCTION` times less variance than a
-plain mean (measured 8-30x for a strongly nonlinear design), and the reports give the interval
-the residuals actually had.
+plain mean (measured 3.3-4.7x for the strongly nonlinear Table 4 design with 5 kN s/m dampers,
+far more for mildly nonlinear ones), and the reports give the interval the residuals actually
+had.
 
 A user's ``--lead-in`` and ``--length`` / ``--duration`` override these (a given lead-in is the
 full model's own, with no stationary start); :meth:`RecordPlan.warning`
@@ -416,19 +417,17 @@ def _own_twin(params: dict) -> bool:
     """Whether ``params`` is its own linear twin on its ISO road: linear springs, passive
     dampers and a linear tyre that would pull on the road for less than
     :data:`PULL_NEGLIGIBLE` of the time (paper mode's tyre is linear anyway)."""
-    from halftruck.model.realizations import is_linear
-    from halftruck.model.spectral import SpectralError, linearised_figures
+    from halftruck.model.realizations import is_linear, twin_expectations
 
     p = {**defaults(), **params}
     if not is_linear(p):
         return False
     if not p["gravity"]:
         return True
-    try:
-        found = linearised_figures(p, points_per_decade=400).figures
-    except SpectralError:
-        return False
-    return max(found["pull_fraction_f"], found["pull_fraction_r"]) < PULL_NEGLIGIBLE
+    # The same (cached) exact figures its estimates will stand on.
+    found = twin_expectations(p)
+    return found is not None and max(found["pull_fraction_f"],
+                                     found["pull_fraction_r"]) < PULL_NEGLIGIBLE
 
 
 def plan_record(params: dict, realizations: int, **kw) -> RecordPlan:
