@@ -62,6 +62,14 @@ def zeros(n: int):
     return [0.0] * int(n)
 
 
+def empty(n: int):
+    """A new float array of ``n`` entries for a caller that writes every one of them before
+    reading it (no zero fill of many megabytes on numpy; zeros on plain Python)."""
+    if _np is not None:
+        return _np.empty(int(n))
+    return [0.0] * int(n)
+
+
 def array(values):
     """A float array of the backend's type holding ``values`` (an iterable or a scalar)."""
     if _np is not None:

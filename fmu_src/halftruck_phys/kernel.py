@@ -372,7 +372,7 @@ def fill_stage_times(boundaries, n, out):
 def stage_times(boundaries):
     """Times of the road table that :func:`integrate` reads: each step's start, midpoint, end."""
     n = len(boundaries)
-    out = _jit.zeros(2 * n - 1)
+    out = _jit.empty(2 * n - 1)
     fill_stage_times(boundaries, n, out)
     return out
 

@@ -479,7 +479,7 @@ class HalfTruckModel:
         k_last = math.ceil((t_end - self.start_time) / h - _GRID_SLACK) - 1
         inner = sorted(b for b in input_breakpoints(self._kind, self._rp)
                        if t0 + _GRID_SLACK * h < b < t_end - _GRID_SLACK * h)
-        out = _jit.zeros(max(k_last - k_first + 1, 0) + 2 + len(inner))
+        out = _jit.empty(max(k_last - k_first + 1, 0) + 2 + len(inner))
         n = K.fill_step_grid(t0, t_end, self.start_time, h, k_first, k_last,
                              _jit.array(inner or [0.0]), len(inner), _GRID_SLACK * h, out)
         return out[:n]

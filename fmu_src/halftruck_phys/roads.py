@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 import random
+import threading
 
 from . import _jit
 from ._jit import kernel
@@ -190,6 +191,8 @@ def iso_lines(gd_n0: float, waviness: float, n_min: float, n_max: float, length:
 
 
 _line_cache: dict = {}
+#: Each thread's numpy Mersenne Twister for :func:`iso_tile_phases`.
+_generators = threading.local()
 _table_cache: dict = {}
 
 
@@ -209,7 +212,7 @@ def _tile_tables(size: int):
     (every realisation of a road uses the same ones)."""
     hit = _table_cache.get(size)
     if hit is None:
-        tw_re, tw_im, window = _jit.zeros(size // 2), _jit.zeros(size // 2), _jit.zeros(size)
+        tw_re, tw_im, window = _jit.zeros(size), _jit.zeros(size), _jit.zeros(size)
         fft_twiddles(size, tw_re, tw_im)
         _fill_window(window)
         hit = _keep(_table_cache, size, (tw_re, tw_im, window))
@@ -228,7 +231,12 @@ def iso_tile_phases(seed: int, tile: int, count: int):
         # (init_by_array, genrand_res53; tested), three times faster than a Python loop.
         n_words = max(1, (key.bit_length() + 31) // 32)
         words = [(key >> (32 * i)) & 0xFFFFFFFF for i in range(n_words)]
-        state = _jit._np.random.RandomState(_jit._np.array(words, dtype=_jit._np.uint32))
+        # Re-seeding a kept generator costs 17 us, making one 300 us; one per thread, since
+        # seeding and drawing are two calls that another thread's tile must not come between.
+        state = getattr(_generators, "state", None)
+        if state is None:
+            state = _generators.state = _jit._np.random.RandomState()
+        state.seed(_jit._np.array(words, dtype=_jit._np.uint32))
         return two_pi * state.random_sample(count)
     uniform = random.Random(key).random
     return [two_pi * uniform() for _ in range(count)]
@@ -236,12 +244,19 @@ def iso_tile_phases(seed: int, tile: int, count: int):
 
 @kernel
 def fft_twiddles(n, out_re, out_im):
-    """``exp(2 pi i j / n)`` for ``j < n / 2`` into the two arrays (each evaluated directly,
-    so no rounding accumulates)."""
-    for j in range(n // 2):
-        angle = 2.0 * math.pi * j / n
-        out_re[j] = math.cos(angle)
-        out_im[j] = math.sin(angle)
+    """The twiddles of every radix-2 stage of an ``n``-point inverse DFT, stage by stage: the
+    stage of butterfly span ``2 h`` holds ``exp(2 pi i k / (2 h))``, ``k < h``, at entries
+    ``h + k`` (so each stage reads its twiddles in order, not strided through one table).
+    Each is evaluated directly as ``exp(2 pi i j / n)``, ``j = k n / (2 h)``: no rounding
+    accumulates, and every stage sees the same values as one table of ``n / 2`` would give."""
+    half = 1
+    while half < n:
+        stride = n // (2 * half)
+        for k in range(half):
+            angle = 2.0 * math.pi * (k * stride) / n
+            out_re[half + k] = math.cos(angle)
+            out_im[half + k] = math.sin(angle)
+        half *= 2
 
 
 @kernel
@@ -271,11 +286,11 @@ def inverse_fft(re, im, tw_re, tw_im):
     for base in range(0, n, block):
         size = 2
         while size <= block:
-            _butterflies(re, im, tw_re, tw_im, n, size, base, base + block)
+            _butterflies(re, im, tw_re, tw_im, size, base, base + block)
             size *= 2
     size = 2 * block
     while size <= n:
-        _butterflies(re, im, tw_re, tw_im, n, size, 0, n)
+        _butterflies(re, im, tw_re, tw_im, size, 0, n)
         size *= 2
 
 
@@ -284,14 +299,13 @@ FFT_BLOCK = 2048
 
 
 @kernel(inline=True)
-def _butterflies(re, im, tw_re, tw_im, n, size, first, end):
+def _butterflies(re, im, tw_re, tw_im, size, first, end):
     """The radix-2 butterflies of stage ``size`` on the groups from ``first`` to ``end``."""
     half = size // 2
-    stride = n // size
     for start in range(first, end, size):
         for k in range(half):
-            wr = tw_re[k * stride]
-            wi = tw_im[k * stride]
+            wr = tw_re[half + k]
+            wi = tw_im[half + k]
             a = start + k
             b = a + half
             xr = re[b] * wr - im[b] * wi
@@ -303,15 +317,35 @@ def _butterflies(re, im, tw_re, tw_im, n, size, first, end):
 
 
 @kernel
-def _fill_tile(re, im, bins, amps, phases):
-    """Zero the tile's spectrum, then line ``i`` at bin ``bins[i]``: ``amps[i] e^(i phases[i])``."""
-    for k in range(len(re)):
+def _fill_tile_pair(re, im, bins, amps, phases_a, phases_b):
+    """The spectrum whose inverse DFT is tile A in ``re`` and tile B in ``im``.
+
+    Tile X is the real part of the one-sided sum of lines ``amps[i] e^(i phases_x[i])`` at bins
+    ``bins[i]``, i.e. the inverse DFT of its Hermitian half ``H_X[k] = X_k / 2``,
+    ``H_X[N - k] = conj(X_k) / 2`` (so that ``re(x)`` is all there is). Two real sequences share
+    one complex transform: ``Z = H_A + i H_B``. ``phases_b`` empty: tile B is zero.
+    """
+    n = len(re)
+    for k in range(n):
         re[k] = 0.0
         im[k] = 0.0
     for i in range(len(bins)):
         b = int(bins[i])
-        re[b] = amps[i] * math.cos(phases[i])
-        im[b] = amps[i] * math.sin(phases[i])
+        ca = 0.5 * amps[i] * math.cos(phases_a[i])
+        sa = 0.5 * amps[i] * math.sin(phases_a[i])
+        re[b] += ca
+        im[b] += sa
+        re[n - b] += ca
+        im[n - b] -= sa
+    if len(phases_b):
+        for i in range(len(bins)):
+            b = int(bins[i])
+            cb = 0.5 * amps[i] * math.cos(phases_b[i])
+            sb = 0.5 * amps[i] * math.sin(phases_b[i])
+            re[b] -= sb
+            im[b] += cb
+            re[n - b] += sb
+            im[n - b] += cb
 
 
 @kernel
@@ -359,13 +393,19 @@ def iso_road_samples(p: dict, n: int):
     bins_a, amps_a = _iso_line_arrays(gd, float(p["road_waviness"]), float(p["road_n_min"]),
                                       float(p["road_n_max"]), size * dx)
     tw_re, tw_im, window = _tile_tables(size)
-    re, im = _jit.zeros(size), _jit.zeros(size)
+    re, im = _jit.empty(size), _jit.empty(size)
     z = _jit.zeros(n)
-    for tile in range((n - 1) // hop + 2):
-        phases = _jit.as_array(iso_tile_phases(p["road_seed"], tile, len(bins_a)))
-        _fill_tile(re, im, bins_a, amps_a, phases)
+    tiles = (n - 1) // hop + 2
+    none = _jit.zeros(0)
+    for tile in range(0, tiles, 2):  # two real tiles per complex transform
+        phases_a = _jit.as_array(iso_tile_phases(p["road_seed"], tile, len(bins_a)))
+        phases_b = (_jit.as_array(iso_tile_phases(p["road_seed"], tile + 1, len(bins_a)))
+                    if tile + 1 < tiles else none)
+        _fill_tile_pair(re, im, bins_a, amps_a, phases_a, phases_b)
         inverse_fft(re, im, tw_re, tw_im)
         _add_windowed(z, re, window, (tile - 1) * hop)
+        if tile + 1 < tiles:
+            _add_windowed(z, im, window, tile * hop)
     _shift(z, z[0])
     return _keep(_iso_cache, key, z)
 
@@ -471,31 +511,6 @@ def road_psd(omega: float, sigma: float, alpha: float, V: float) -> float:
 
 
 @kernel(inline=True)
-def _hermite(samples, dx, x):
-    """Catmull-Rom value [m] and slope [-] of the sampled profile at position ``x`` [m].
-
-    Flat (0) before x = 0; the slope at the first knot is 0, so the profile is C1 everywhere.
-    The caller guarantees ``x < (len(samples) - 2) dx``.
-    """
-    if x <= 0.0:
-        return 0.0, 0.0
-    u = x / dx
-    k = int(math.floor(u))
-    s = u - k
-    z0 = samples[k]
-    z1 = samples[k + 1]
-    m0 = 0.0 if k == 0 else 0.5 * (z1 - samples[k - 1])
-    m1 = 0.5 * (samples[k + 2] - z0)
-    s2 = s * s
-    s3 = s2 * s
-    value = ((2.0 * s3 - 3.0 * s2 + 1.0) * z0 + (s3 - 2.0 * s2 + s) * m0
-             + (-2.0 * s3 + 3.0 * s2) * z1 + (s3 - s2) * m1)
-    slope = ((6.0 * s2 - 6.0 * s) * z0 + (3.0 * s2 - 4.0 * s + 1.0) * m0
-             + (-6.0 * s2 + 6.0 * s) * z1 + (3.0 * s2 - 2.0 * s) * m1) / dx
-    return value, slope
-
-
-@kernel(inline=True)
 def _bump(rp, x):
     """Height [m] and slope [-] of the 1-cos hump at road position ``x`` [m]."""
     x0 = rp[RP_BUMP_X0]
@@ -523,7 +538,7 @@ def fill_road_table(kind, rp, samples, t, left_limit_last, out):
     v = rp[RP_V]
     amp = rp[RP_Y_R]
     w = rp[RP_OMEGA]
-    dx = rp[RP_DX]
+    inv_dx = 1.0 / rp[RP_DX]
     # Rear phase of the sine by angle addition: half the transcendental calls.
     sd = math.sin(w * td)
     cd = math.cos(w * td)
@@ -557,12 +572,61 @@ def fill_road_table(kind, rp, samples, t, left_limit_last, out):
             for j in range(4):
                 out[4 * i + j] = samples[3 * j] + samples[3 * j + 1] * (ti - samples[3 * j + 2])
         else:
-            y, sl = _hermite(samples, dx, v * ti)
-            out[4 * i] = y
-            out[4 * i + 1] = v * sl
-            y, sl = _hermite(samples, dx, v * (ti - td))
-            out[4 * i + 2] = y
-            out[4 * i + 3] = v * sl
+            _fill_sampled(samples, inv_dx, v, td, t, out)
+            return
+
+
+@kernel(inline=True)
+def _segment(samples, k):
+    """The Catmull-Rom cubic ``z0 + m0 s + c2 s^2 + c3 s^3`` of grid interval ``k`` (``s`` in
+    [0, 1) across it): the Hermite cubic through the samples ``k`` and ``k + 1`` with the
+    central-difference slopes, 0 at the first knot so that the profile is C1 from the flat
+    road before it."""
+    z0 = samples[k]
+    z1 = samples[k + 1]
+    m0 = 0.0 if k == 0 else 0.5 * (z1 - samples[k - 1])
+    m1 = 0.5 * (samples[k + 2] - z0)
+    d = z1 - z0
+    return z0, m0, 3.0 * d - 2.0 * m0 - m1, m0 + m1 - 2.0 * d
+
+
+@kernel
+def _fill_sampled(samples, inv_dx, v, td, t, out):
+    """:func:`fill_road_table` of a sampled road: the Catmull-Rom profile (:func:`_segment`),
+    flat before x = 0, under both wheels, the rear on the front's track ``td`` later. The
+    caller guarantees every position lies below ``(len(samples) - 2) dx``. Consecutive times
+    mostly fall in the same grid interval, so each wheel keeps its interval's coefficients
+    until it leaves it."""
+    rate = v * inv_dx
+    kf = -1
+    kr = -1
+    zf = mf = af = bf = 0.0
+    zr = mr = ar = br = 0.0
+    for i in range(len(t)):
+        u = v * t[i] * inv_dx
+        if u <= 0.0:
+            out[4 * i] = 0.0
+            out[4 * i + 1] = 0.0
+        else:
+            k = int(u)  # u > 0: truncation is the floor
+            if k != kf:
+                kf = k
+                zf, mf, af, bf = _segment(samples, k)
+            s = u - k
+            out[4 * i] = zf + s * (mf + s * (af + s * bf))
+            out[4 * i + 1] = (mf + s * (2.0 * af + 3.0 * s * bf)) * rate
+        u = v * (t[i] - td) * inv_dx
+        if u <= 0.0:
+            out[4 * i + 2] = 0.0
+            out[4 * i + 3] = 0.0
+        else:
+            k = int(u)
+            if k != kr:
+                kr = k
+                zr, mr, ar, br = _segment(samples, k)
+            s = u - k
+            out[4 * i + 2] = zr + s * (mr + s * (ar + s * br))
+            out[4 * i + 3] = (mr + s * (2.0 * ar + 3.0 * s * br)) * rate
 
 
 def road_table(kind: int, rp, samples, t, left_limit_last: bool = False,
@@ -589,7 +653,7 @@ def road_table(kind: int, rp, samples, t, left_limit_last: bool = False,
         if reach >= (len(samples) - 2) * rp[RP_DX]:
             raise ValueError(f"sampled road evaluated at x = {reach:.6g} m, beyond its generated "
                              f"length {(len(samples) - 2) * rp[RP_DX]:.6g} m")
-    out = _jit.zeros(4 * len(t))
+    out = _jit.empty(4 * len(t))
     fill_road_table(kind, rp, samples, t, bool(left_limit_last), out)
     return out
 

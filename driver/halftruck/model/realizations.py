@@ -233,9 +233,10 @@ def _expectations(items: tuple) -> dict | None:
 
     p = dict(items)
     try:
-        zeta = min(z for _, z, _ in modes(linearised_model(p)))
+        model = linearised_model(p)
+        zeta = min(z for _, z, _ in modes(model))
         points = int(min(POINTS_PER_DECADE, max(400, math.ceil(POINTS_PER_DAMPING / zeta))))
-        return dict(linearised_figures(p, points).figures)
+        return dict(linearised_figures(p, points, model).figures)
     except (SpectralError, ValueError, ArithmeticError, RuntimeError):
         return None
 

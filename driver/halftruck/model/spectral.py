@@ -286,18 +286,19 @@ def check_damped(rm: ReferenceModel, points_per_decade: int = POINTS_PER_DECADE)
                                 f"exactly; give it damping (c_sf, c_sr, c_tf, c_tr)")
 
 
-def linearised_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE
-                       ) -> SpectralResult:
+def linearised_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE,
+                       model: ReferenceModel | None = None) -> SpectralResult:
     """:func:`spectral_figures` of any design on an ISO 8608 road, its springs linearised about
     the mode's equilibrium (tangent stiffness ``k + 3 k' d^2`` at the static deflections in
     preloaded mode, ``k`` at zero in paper mode): exact for a linear design, an approximation
     (good for small motions about the equilibrium) for a nonlinear one. The record planner
-    takes its bandwidths from here (:mod:`halftruck.model.record_plan`)."""
+    takes its bandwidths from here (:mod:`halftruck.model.record_plan`). ``model``: the
+    :func:`linearised_model` of ``params`` when the caller already has it (its static
+    equilibrium is most of the cost)."""
     p = {**defaults(), **params}
     if p["road"] != ROAD_ISO:
         raise SpectralError(f"road = {p['road']}: spectral figures need an ISO 8608 road")
-    rm = linearised_model(p)
-    return _figures(p, rm, points_per_decade)
+    return _figures(p, model if model is not None else linearised_model(p), points_per_decade)
 
 
 def linearised_model(params: dict) -> ReferenceModel:
