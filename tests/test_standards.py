@@ -74,6 +74,39 @@ def test_same_seed_same_road_classes_scale_and_prefix_extends():
     assert np.allclose(explicit, a, rtol=1e-12, atol=1e-15)
 
 
+def test_iso_road_is_the_overlap_added_inverse_dft_of_its_lines_whatever_its_length():
+    """The synthesis against its definition, written here with numpy's FFT: tile ``m`` is
+    ``Re(sum_k A_k e^(i phi_mk) e^(2 pi i j k / N))`` windowed by ``sin(pi j / N)`` and added from
+    sample ``(m - 1) N / 2``; then shifted to start level. Two tiles share one complex transform
+    in the FMU's code, so the prefix of a realisation must not depend on how many tiles (odd or
+    even) a request needed: requests across a pair boundary agree to the last bit."""
+    from halftruck_phys import roads
+
+    p = iso_params(iso_class=3, road_seed=5)
+    size = roads.iso_tile_length(p["road_dx"], p["road_n_min"])
+    hop = size // 2
+    n = 3 * hop + 1000  # five tiles: the last one without a partner of its own
+    bins, amps = roads.iso_lines(roads.iso_gd_n0(p), p["road_waviness"], p["road_n_min"],
+                                 p["road_n_max"], size * p["road_dx"])
+    window = np.sin(np.pi * np.arange(size) / size)
+    z = np.zeros(n + size)
+    for m in range((n - 1) // hop + 2):
+        phases = np.asarray(roads.iso_tile_phases(5, m, len(bins)))
+        spectrum = np.zeros(size, dtype=complex)
+        spectrum[bins] = np.asarray(amps) * np.exp(1j * phases)
+        tile = np.real(np.fft.ifft(spectrum)) * size
+        first = (m - 1) * hop
+        lo = max(0, -first)
+        z[first + lo:first + size] += (window * tile)[lo:]
+    z = z[:n] - z[0]
+    roads._iso_cache.clear()
+    got = np.asarray(roads.iso_road_samples(p, n)).copy()
+    assert np.max(np.abs(got - z)) < 1e-12 * np.std(z)
+    roads._iso_cache.clear()
+    shorter = np.asarray(roads.iso_road_samples(p, 2 * hop - 10)).copy()  # three tiles
+    assert np.array_equal(shorter, got[:len(shorter)])
+
+
 def test_rear_wheel_follows_the_front_track_delayed():
     m = HalfTruckModel()
     m.update({"road": 4, "V": 20.0})

@@ -323,7 +323,7 @@ def _fill_tile_pair(re, im, bins, amps, phases_a, phases_b):
     Tile X is the real part of the one-sided sum of lines ``amps[i] e^(i phases_x[i])`` at bins
     ``bins[i]``, i.e. the inverse DFT of its Hermitian half ``H_X[k] = X_k / 2``,
     ``H_X[N - k] = conj(X_k) / 2`` (so that ``re(x)`` is all there is). Two real sequences share
-    one complex transform: ``Z = H_A + i H_B``. ``phases_b`` empty: tile B is zero.
+    one complex transform: ``Z = H_A + i H_B``.
     """
     n = len(re)
     for k in range(n):
@@ -337,15 +337,12 @@ def _fill_tile_pair(re, im, bins, amps, phases_a, phases_b):
         im[b] += sa
         re[n - b] += ca
         im[n - b] -= sa
-    if len(phases_b):
-        for i in range(len(bins)):
-            b = int(bins[i])
-            cb = 0.5 * amps[i] * math.cos(phases_b[i])
-            sb = 0.5 * amps[i] * math.sin(phases_b[i])
-            re[b] -= sb
-            im[b] += cb
-            re[n - b] += sb
-            im[n - b] += cb
+        cb = 0.5 * amps[i] * math.cos(phases_b[i])
+        sb = 0.5 * amps[i] * math.sin(phases_b[i])
+        re[b] -= sb
+        im[b] += cb
+        re[n - b] += sb
+        im[n - b] += cb
 
 
 @kernel
@@ -396,16 +393,17 @@ def iso_road_samples(p: dict, n: int):
     re, im = _jit.empty(size), _jit.empty(size)
     z = _jit.zeros(n)
     tiles = (n - 1) // hop + 2
-    none = _jit.zeros(0)
-    for tile in range(0, tiles, 2):  # two real tiles per complex transform
+    # Two real tiles per complex transform, always tiles 2j and 2j + 1 together: rounding mixes
+    # a pair's two tiles, so a tile's last bits depend on its partner, and a shorter request
+    # must pair as a longer one does (a realisation's prefix never changes with its length).
+    # Tile (n - 1) // hop + 2, when it is a partner, starts past the end: adding it is a no-op.
+    for tile in range(0, tiles, 2):
         phases_a = _jit.as_array(iso_tile_phases(p["road_seed"], tile, len(bins_a)))
-        phases_b = (_jit.as_array(iso_tile_phases(p["road_seed"], tile + 1, len(bins_a)))
-                    if tile + 1 < tiles else none)
+        phases_b = _jit.as_array(iso_tile_phases(p["road_seed"], tile + 1, len(bins_a)))
         _fill_tile_pair(re, im, bins_a, amps_a, phases_a, phases_b)
         inverse_fft(re, im, tw_re, tw_im)
         _add_windowed(z, re, window, (tile - 1) * hop)
-        if tile + 1 < tiles:
-            _add_windowed(z, im, window, tile * hop)
+        _add_windowed(z, im, window, tile * hop)
     _shift(z, z[0])
     return _keep(_iso_cache, key, z)
 
