@@ -96,8 +96,10 @@ SETTLE_TIME = 3.0 * MTVV_TAU
 #: over any planned record.
 PULL_NEGLIGIBLE = 1e-7
 #: Variance reduction the record plan assumes of a control-variate estimate of a design that
-#: is not its own twin.
-ASSUMED_REDUCTION = 4.0
+#: is not its own twin: below the least measured (3.3, the strongly nonlinear Table 4 springs
+#: with 5 kN s/m dampers on ISO C; 35-130 for the mildly nonlinear default), so that such a
+#: design's intervals still reach the plain plan's precision.
+ASSUMED_REDUCTION = 3.0
 #: The record of a design that is its own twin [s] (the study's sine-road record).
 OWN_TWIN_RECORD = 10.0
 #: Realisations an optimiser runs each design on when every design is its own twin.
