@@ -265,13 +265,13 @@ def test_the_system_wires_every_input_to_one_output_of_the_same_unit(tmp_path):
     assert alone["road"] == 2 and alone["damping"] == 2 and alone["G_gnd_f"] == 1000.0
 
 
-def test_the_ssp_file_passes_the_ssp_schema_and_reads_back(tmp_path):
-    from halftruck.cosim.ssp import read_ssp, validate, write_ssp
+def test_the_ssp_file_passes_the_ssp_schema(tmp_path):
+    from halftruck.cosim.ssp import validate, write_ssp
     from halftruck.cosim.system import truck_system
 
     s = truck_system({"road": 2, "V": 15.0}, controller={"G_sky_f": 500.0})
     fmus = {}
-    for name in s.elements:  # stand-ins: the schema and the reader do not open them
+    for name in s.elements:  # stand-ins: the schema check does not open them
         fmus[name] = tmp_path / f"{name}.fmu"
         fmus[name].write_bytes(b"PK")
     ssp = write_ssp(s, fmus, tmp_path / "HalfTruck.ssp", stop_time=4.0)
@@ -285,12 +285,8 @@ def test_the_ssp_file_passes_the_ssp_schema_and_reads_back(tmp_path):
     with zipfile.ZipFile(bad, "w") as z:
         z.writestr("SystemStructure.ssd", broken)
     assert validate(bad) and "sideways" in " ".join(validate(bad))
-    (tmp_path / "out").mkdir()
-    back, extracted, stop = read_ssp(ssp, tmp_path / "out")
-    assert back.parameters == s.parameters and back.connections == s.connections
-    assert stop == 4.0 and set(extracted) == set(s.elements)
-    assert isinstance(back.parameters["HalfTruck"]["road"], int)
-    assert back.parameters["Road"]["V"] == 15.0
+    # Reading it back checks it against the FMUs themselves: see
+    # tests/integration/test_hardening_round3_fmu.py (test_the_good_ssp_reads_back).
 
 
 def test_inputs_have_start_values_the_model_starts_from():

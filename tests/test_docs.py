@@ -114,3 +114,23 @@ def test_every_halftruck_command_in_the_scaling_doc_parses():
         args = build_parser().parse_args(shlex.split(cmd.replace("$SCRATCH", "/scratch"))[1:])
         assert args.command == "sweep"
         assert args.scheduler or args.executor == "dask"
+
+
+def test_every_halftruck_command_in_the_readme_and_the_usage_doc_parses():
+    """The landing page's and the usage guide's command lines are ones the CLI takes (a flag
+    renamed in the code and left in the docs fails here)."""
+    import shlex
+
+    from halftruck.cli import build_parser
+
+    root = Path(__file__).resolve().parents[1]
+    commands = []
+    for name in ("README.md", "docs/usage.md"):
+        for line in (root / name).read_text().splitlines():
+            line = line.split("  #")[0].strip()
+            if line.startswith("halftruck "):
+                commands.append(line)
+    assert len(commands) >= 25
+    for cmd in commands:
+        args = build_parser().parse_args(shlex.split(cmd)[1:])
+        assert args.command == shlex.split(cmd)[1], cmd

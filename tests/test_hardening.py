@@ -215,10 +215,8 @@ def test_one_commands_folder_is_not_anothers(tmp_path):
     from halftruck.storage.files import FolderLock, OutputError
     from halftruck.storage.output_folder import OWNER_FILE, OutputFolder
 
-    front = tmp_path / "front"
-    front.mkdir()
-    (front / "front.json").write_text("{}")  # a folder of before the owner record
-    (front / "report.md").write_text("the front's report")
+    with OutputFolder(tmp_path / "front", "pareto") as front:
+        (front / "report.md").write_text("the front's report")
     with pytest.raises(OutputError, match="holds the results of `halftruck pareto`"):
         OutputFolder(front, "sensitivity").check()
     assert (front / "report.md").read_text() == "the front's report"

@@ -12,19 +12,14 @@ from pathlib import Path
 
 import pytest
 
+from cli_checks import one_line as _one_line
+
 from halftruck.cli import main
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "driver" / "halftruck" / "data" / \
     "example_profile.csv"
 
 
-def _one_line(capsys, argv, needle, code=2):
-    rc = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert rc == code, err
-    assert "\n" not in err and "Traceback" not in err, err
-    assert needle in err, err
-    return err
 
 
 # -- 3. flags and parameters that contradict each other ---------------------------------------

@@ -329,10 +329,19 @@ def test_a_planted_pickle_is_never_loaded(tmp_path):
     assert not marker.exists()
 
 
+def _made_by_optimize(folder):
+    """Mark ``folder`` as one ``optimize`` made (its owner record): the checks of its content
+    are what is tested, not the refusal of a folder the tool did not make."""
+    from halftruck.storage.output_folder import OWNER_FILE
+
+    (folder / OWNER_FILE).write_text('{"format": "halftruck-folder", "command": "optimize"}')
+
+
 @pytest.mark.parametrize("content", [b"", b"\x80\x04garbage", b"[1, 2]",
                                      b'{"format": "halftruck-checkpoint", "version": 1}',
                                      b"{\"evaluations\": 3"])
 def test_a_malformed_checkpoint_is_refused_with_one_line(tmp_path, content):
+    _made_by_optimize(tmp_path)
     (tmp_path / CHECKPOINT).write_bytes(content)
     ex = AnalyticExecutor(stiffness_cost)
     with pytest.raises(RunFolderError, match="not a halftruck checkpoint|different run"):
@@ -356,6 +365,7 @@ def test_a_checkpoint_with_wrong_entries_is_refused(tmp_path):
 
 
 def test_result_json_that_is_a_folder_is_refused_before_any_work(tmp_path):
+    _made_by_optimize(tmp_path)
     (tmp_path / RESULT).mkdir()
     ex = AnalyticExecutor(stiffness_cost)
     with pytest.raises(RunFolderError, match="not a regular file"):

@@ -46,6 +46,16 @@ def hybrid_coefficient(g_sky, g_gnd, v_s, v_u, c_min, c_max):
     [N s/m]."""
     v_rel = v_s - v_u
     demand = g_sky * v_s - g_gnd * v_u
+    if not (abs(v_rel) <= _LARGE and abs(demand) <= _LARGE):
+        # Finite velocities whose difference or demand overflows (1.7e308 against -1.7e308):
+        # the same ratio from the velocities scaled by the larger, so inf / inf is no NaN.
+        m = max(abs(v_s), abs(v_u))
+        v_rel = v_s / m - v_u / m
+        demand = g_sky * (v_s / m) - g_gnd * (v_u / m)
     if demand * v_rel <= 0.0:
         return c_min
     return clip_coefficient(demand / v_rel, c_min, c_max)
+
+
+#: Beyond this a difference or product of velocities and gains may have overflowed.
+_LARGE = 1e300

@@ -57,6 +57,9 @@ ISO_N0 = 0.1
 
 #: Longest text a string parameter (a file path) takes.
 MAX_STRING = 4096
+#: Largest solver step [s]: half of where RK4 leaves the stability region of the Wk filter's
+#: 100-Hz poles (the figures converge up to here, tests/test_hardening_round3.py).
+MAX_SOLVER_STEP = 2e-3
 
 _TRUE_WORDS = ("1", "true", "yes", "on")
 _FALSE_WORDS = ("0", "false", "no", "off")
@@ -95,6 +98,8 @@ class ParamSpec:
     upper: float = math.inf
     lower_open: bool = False
     upper_open: bool = False
+    #: Why the range is what it is, where the bound is not obvious (said when it is passed).
+    why: str = ""
 
     def allowed(self) -> str:
         """Human-readable allowed range, e.g. ``(0, inf) kg``."""
@@ -188,7 +193,8 @@ class ParamSpec:
         if self.kind == "integer" and not bad and v != int(v):
             bad = True
         if bad:
-            return f"{self.name} = {value!r} is outside the allowed range {self.allowed()}"
+            return (f"{self.name} = {value!r} is outside the allowed range {self.allowed()}"
+                    + (f": {self.why}" if self.why else ""))
         return None
 
 
@@ -307,7 +313,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "start); at most lead_in; sampled roads only; 0: none", lower=0.0, upper=1e6),
     # Solver
     ParamSpec("solver_step", 1e-3, "s", "largest internal fixed step of the RK4 integrator",
-              lower=1e-6, upper=0.01),
+              lower=1e-6, upper=MAX_SOLVER_STEP,
+              why="the ISO 2631-1 Wk filter's band-limiting poles (|s| = 2 pi 100 Hz) leave "
+                  "RK4's stability region above about 4 ms; up to 2 ms every mean figure is "
+                  "within 1e-4 and every peak within 1e-3 of a 0.1-ms step's (tested)"),
 )
 
 PARAM_BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}

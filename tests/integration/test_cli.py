@@ -155,15 +155,17 @@ def test_bad_folders_and_sizes_are_one_line(tmp_path, fmu_path, args, needle):
 ])
 def test_a_folder_of_another_command_is_refused_and_kept(tmp_path, fmu_path, command, record,
                                                          owner):
-    folder = tmp_path / "theirs"
-    folder.mkdir()
-    (folder / record).write_text("{}")
-    (folder / "report.md").write_text("their report")
+    from halftruck.storage.output_folder import OutputFolder
+
+    with OutputFolder(tmp_path / "theirs", owner) as folder:  # the folder `owner` made
+        (folder / record).write_text("{}")
+        (folder / "report.md").write_text("their report")
     proc = subprocess.run([sys.executable, "-m", "halftruck", *command, "--out", str(folder),
                            "--fmu", str(fmu_path)], capture_output=True, text=True, cwd=tmp_path)
     _one_line_exit_2(proc, f"holds the results of `halftruck {owner}`")
     assert (folder / "report.md").read_text() == "their report"
-    assert sorted(p.name for p in folder.iterdir()) == sorted([record, "report.md"])
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        [record, "report.md", ".halftruck-folder.json", ".lock"])
 
 
 def test_a_non_ascii_folder_prints_under_an_ascii_terminal(tmp_path, fmu_path):

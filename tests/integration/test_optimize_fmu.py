@@ -55,10 +55,10 @@ def test_parallel_equals_serial(fmu_path, cache_dir):
 
 
 def test_failed_simulations_make_candidates_infeasible(fmu_path, cache_dir):
-    # cubic springs so stiff that RK4 at a 5 ms step cannot follow them: every run diverges
+    # cubic springs so stiff that RK4 at a 2 ms step cannot follow them: every run diverges
     problem = SuspensionProblem("nonlinear", "sine", 0.3,
                                 bounds={"k2": (1e18, 1e19), "k4": (1e18, 1e19)},
-                                base_params={"y_r": 0.5, "solver_step": 0.005})
+                                base_params={"y_r": 0.5, "solver_step": 0.002})
     logs = []
     ex = SerialExecutor(fmu_path, cache_dir)
     try:

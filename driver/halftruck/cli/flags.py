@@ -169,6 +169,20 @@ def add_mode(group, both: bool = False) -> None:
                             f"{default}, or the mode of a gravity in {given})")
 
 
+class _Given(argparse.Action):
+    """Store the value and note that the flag was given (``<dest>_given``): a default and an
+    explicit request of the same value are not the same request."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        setattr(namespace, f"{self.dest}_given", True)
+
+
+def given(args, dest: str) -> bool:
+    """Whether the flag of ``dest`` (one stored with :class:`_Given`) was on the command line."""
+    return bool(getattr(args, f"{dest}_given", False))
+
+
 def add_realizations(group, default: int | None = None, what: str = "",
                      own_twin: bool = False) -> None:
     """--realizations K: independent realisations of a random road (``own_twin``: left None
@@ -180,7 +194,7 @@ def add_realizations(group, default: int | None = None, what: str = "",
     text = (f"{default}; {OWN_TWIN_REALIZATIONS} on an ISO road where every design is its own "
             f"linear twin, its figures exact" if own_twin else f"{default}")
     group.add_argument("--realizations", type=int, default=None if own_twin else default,
-                       metavar="K",
+                       metavar="K", action=_Given,
                        help=f"independent realisations of a random road (iso, random; seeds "
                             f"road_seed .. road_seed + K - 1){what}: every index as mean and "
                             f"95 %% confidence interval (default {text})")

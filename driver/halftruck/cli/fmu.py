@@ -4,6 +4,7 @@ and ``cosim``, which runs an SSP file in the project's Python master."""
 from __future__ import annotations
 
 from halftruck.cli import flags
+from halftruck.core.errors import UsageError
 from halftruck.fmu import DEFAULT_FMU
 from halftruck.fmu.build import add_build_flags
 from halftruck.cli.inputs import require_fmu
@@ -80,7 +81,7 @@ def add_system_flags(group) -> None:
     """The co-simulated system's set-up: road, speed, controller, stop time."""
     from halftruck.model.road_spec import ROAD_SPEC_HELP
 
-    group.add_argument("--road", default="bump", metavar="ROAD",
+    group.add_argument("--road", metavar="ROAD",
                        help=f"the road FMU's road: {ROAD_SPEC_HELP} (default: bump)")
     flags.add_speed(group)
     group.add_argument("--controller", metavar="NAME=VALUE,...",
@@ -97,17 +98,28 @@ def system_from(args):
     from halftruck_phys.components import CONTROLLER_PARAMETERS
 
     from halftruck.cli.inputs import with_speed
+    from halftruck.cosim.export import SSP_STEP
+    from halftruck.cosim.master import CosimSettings
     from halftruck.cosim.system import truck_system
     from halftruck.model.param_files import parse_pairs
     from halftruck.model.road_spec import parse_road
 
-    spec = parse_road(args.road)
+    spec = parse_road(args.road or "bump")
     truck = with_speed(dict(spec.params), args.speed)
     controller = None
     if args.controller is not None:
-        controller = parse_pairs([p for p in args.controller.split(",") if p.strip()],
-                                 "--controller", CONTROLLER_PARAMETERS)
-    return truck_system(truck, controller=controller), args.stop or spec.duration
+        pairs = [p.strip() for p in args.controller.split(",")]
+        if not any(pairs) or not all(pairs):
+            raise UsageError(f"--controller {args.controller!r}: expected NAME=VALUE pairs "
+                             f"separated by commas, none of them empty")
+        names = [p.partition("=")[0].strip() for p in pairs]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise UsageError(f"--controller gives {twice[0]} twice; give each gain once")
+        controller = parse_pairs(pairs, "--controller", CONTROLLER_PARAMETERS)
+    system, stop = truck_system(truck, controller=controller), args.stop or spec.duration
+    CosimSettings(stop=stop, step=SSP_STEP).check()  # before any build or run
+    return system, stop
 
 
 def cmd_export(args) -> int:
@@ -119,6 +131,13 @@ def cmd_export(args) -> int:
     system = stop = None
     if args.ssp:
         system, stop = system_from(args)  # a bad road or gain is refused before any build
+    else:
+        given = [f for f, v in (("--road", args.road), ("--speed", args.speed),
+                                ("--controller", args.controller), ("--stop", args.stop))
+                 if v is not None]
+        if given:
+            raise UsageError(f"{given[0]} describes the co-simulated system, which only "
+                             f"--ssp writes: add --ssp or drop {given[0]}")
     with OutputFolder(args.out, "export"):
         facts = export(args.out)
         if system is not None:

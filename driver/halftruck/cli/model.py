@@ -80,7 +80,9 @@ def cmd_validate(args) -> int:
     with folder:
         report = run_validation(args.fmu, args.out, cases, spectral_cases=spectral,
                                 pooled_cases=pooled)
-    print(f"{'PASS' if report['passed'] else 'FAIL'}: {args.out / 'report.md'}")
+    skipped = report["not_run"]
+    print(f"{'PASS' if report['passed'] else 'FAIL'}: {args.out / 'report.md'}"
+          + (f" ({len(skipped)} case(s) not run: {skipped[0]['reason']})" if skipped else ""))
     return 0 if report["passed"] else 1
 
 
@@ -101,6 +103,9 @@ def cmd_simulate(args) -> int:
     k = realizations(args.realizations)
     random_road = (spec.kind in ("iso", "random") if spec is not None
                    else is_random({**defaults(), **params}))
+    if flags.given(args, "realizations") and not random_road:
+        raise UsageError(f"--realizations {args.realizations} needs a random road (iso:X or "
+                         f"random); on this road one run is the whole answer")
     interval = args.interval or (1e-2 if random_road else 1e-3)
     params, road, duration, plan = plan_simulation(
         params, spec, args.duration, interval, lead_in=args.lead_in, length=args.length,

@@ -151,6 +151,10 @@ def cmd_speeds(args) -> int:
     check_distinct(roads, params)
     refuse_contradictions(explicit_params(args), roads, args.speed, speeds)
     roads = labelled(roads, params)
+    if flags.given(args, "realizations") and not any(r.kind in ("iso", "random")
+                                                      for r in roads):
+        raise UsageError(f"--realizations {args.realizations} needs a random road (iso:X or "
+                         f"random); on these roads one run per speed is the whole answer")
     k = realizations(args.realizations)
     plans = speed_plans(params, roads, speeds, length=args.length, duration=args.duration,
                         lead_in=args.lead_in, realizations_per_point=k, twin=not args.plain)
@@ -158,9 +162,9 @@ def cmd_speeds(args) -> int:
                           args.max_simulated, "fewer speeds, roads or --realizations, or a "
                           "shorter --length or --duration")
     flags.check_workers(args.workers)
-    model_id(args.fmu)
     folder = OutputFolder(args.out, "speeds")
     folder.check()
+    model_id(args.fmu)
     log(f"speeds: {size.text()}")  # once every input is checked: the study starts
     with simulations(args) as executor:
         study = run_speed_study(executor, params, roads, speeds, length=args.length,
@@ -228,8 +232,17 @@ def cmd_semiactive(args) -> int:
     from halftruck.storage.output_folder import OutputFolder
     from halftruck.studies.semiactive import SemiActiveSettings, semiactive
 
+    from halftruck.optim.semiactive_problem import GAINS
+
     settings = flags.settings_from(args, SemiActiveSettings)
-    explicit = refuse_study_sets(explicit_params(args), SEMIACTIVE_SETS, "semiactive")
+    sets = {**SEMIACTIVE_SETS,
+            "damping": "it runs the passive (0) and the semi-active (2) dampers itself",
+            **{n: "the GA optimises it" for n in GAINS},
+            **{n: "it takes the exact passive optimum's (give --s, --road, --design-speed)"
+               for n in ("k1", "k2", "k3", "k4", "c_sf", "c_sr")},
+            **{n: "the semi-active dampers span the passive problem's damper bounds"
+               for n in ("c_min", "c_max")}}
+    explicit = refuse_study_sets(explicit_params(args), sets, "semiactive")
     base = in_mode(args.mode, explicit, explicit)
     flags.check_workers(args.workers)
     model_id(args.fmu)

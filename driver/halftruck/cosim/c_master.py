@@ -9,6 +9,7 @@ process's own interpreter is named, so that the physics runs on the same backend
 
 from __future__ import annotations
 
+import atexit
 import os
 import shutil
 import subprocess
@@ -36,7 +37,11 @@ def compile_master(folder: Path | None = None) -> Path:
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise CosimError("no C compiler (cc) on PATH for the C co-simulation master")
-    folder = Path(folder or tempfile.mkdtemp(prefix="halftruck_cmaster_"))
+    if folder is None:
+        # Kept for the process's later runs, removed when it exits.
+        folder = Path(tempfile.mkdtemp(prefix="halftruck_cmaster_"))
+        atexit.register(shutil.rmtree, folder, True)
+    folder = Path(folder)
     exe = folder / "fmi2_cosim_master"
     proc = subprocess.run([cc, "-O2", "-std=c99", "-o", str(exe), str(SOURCE), "-ldl", "-lm"],
                           capture_output=True, text=True)

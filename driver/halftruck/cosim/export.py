@@ -18,9 +18,11 @@ from halftruck.cosim.system import System
 from halftruck.fmu import build as builder
 
 SSP_NAME = "HalfTruck.ssp"
+#: The communication step [s] each host runs the exported system with.
+SSP_STEP = 1e-3
 
 
-def export_ssp(out_dir: Path, system: System, stop: float, step: float = 1e-3,
+def export_ssp(out_dir: Path, system: System, stop: float, step: float = SSP_STEP,
                check: bool = True) -> dict:
     """Write ``out_dir/HalfTruck.ssp`` of ``system``; return its path, schema problems and,
     with ``check``, each host's indices and coupling error (``hosts``)."""

@@ -8,6 +8,7 @@ difference of their indices, the co-simulation's coupling error.
 
 from __future__ import annotations
 
+import math
 import tempfile
 from pathlib import Path
 
@@ -61,6 +62,14 @@ def internal_reference(system: System, truck_fmu: Path, stop: float) -> dict:
 
 
 def coupling_error(indices: dict, reference: dict, names=COMPARED) -> dict:
-    """Index -> relative difference of the co-simulated ``indices`` from the truck alone's."""
-    return {n: indices[n] / reference[n] - 1.0 for n in names if reference.get(n)}
+    """Index -> relative difference of the co-simulated ``indices`` from the truck alone's:
+    0 where both are 0, infinite where only the reference is (no index is left out, or a
+    system whose reference is at rest would look coupled to within its other indices)."""
+    out = {}
+    for n in names:
+        if reference[n]:
+            out[n] = indices[n] / reference[n] - 1.0
+        else:
+            out[n] = 0.0 if indices[n] == 0 else math.copysign(math.inf, indices[n])
+    return out
 

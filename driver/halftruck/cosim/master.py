@@ -25,7 +25,7 @@ step).
 from __future__ import annotations
 
 import math
-from ctypes import c_int
+from ctypes import c_char_p, c_int
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -149,8 +149,9 @@ class _Element:
                 self.call("fmi2SetInteger", ref, 1, (fmi2Integer * 1)(int(value)))
             elif var.type == "Boolean":
                 self.call("fmi2SetBoolean", ref, 1, (c_int * 1)(1 if value else 0))
-            else:
-                self.fmu.setString([var.valueReference], [str(value)])
+            else:  # the same status check as every other call (fmpy's setString raises)
+                text = (c_char_p * 1)(str(value).encode("utf-8"))
+                self.call("fmi2SetString", ref, 1, text)
 
     def free(self) -> None:
         try:

@@ -93,6 +93,11 @@ def truck_system(truck: dict | None = None, road: dict | None = None,
         if unknown:
             raise HalftruckError(f"unknown controller parameter {unknown[0]!r}; known: "
                                  f"{', '.join(CONTROLLER_PARAMETERS)}")
+        c_min = controller.get("c_min", PARAM_BY_NAME["c_min"].default)
+        c_max = controller.get("c_max", PARAM_BY_NAME["c_max"].default)
+        if not c_min <= c_max:
+            raise HalftruckError(f"the controller's c_min = {c_min:g} N.s/m must not exceed its "
+                                 f"c_max = {c_max:g} N.s/m")
         truck_values["damping"] = DAMPING_EXTERNAL
         for name in ("c_min", "c_max"):  # the truck clips to the controller's own limits
             if name in controller:
@@ -101,6 +106,78 @@ def truck_system(truck: dict | None = None, road: dict | None = None,
         connections += [Connection(TRUCK, a, CONTROLLER, b) for a, b in SENSOR_CONNECTIONS]
         connections += [Connection(CONTROLLER, a, TRUCK, b) for a, b in COMMAND_CONNECTIONS]
     return System(parameters, connections)
+
+
+def wiring(controller: bool) -> list[Connection]:
+    """The connections of the truck's system (with the controller's when ``controller``)."""
+    out = [Connection(ROAD, a, TRUCK, b) for a, b in ROAD_CONNECTIONS]
+    if controller:
+        out += [Connection(TRUCK, a, CONTROLLER, b) for a, b in SENSOR_CONNECTIONS]
+        out += [Connection(CONTROLLER, a, TRUCK, b) for a, b in COMMAND_CONNECTIONS]
+    return out
+
+
+def _text(c: Connection) -> str:
+    return f"{c.start_element}.{c.start_connector} -> {c.end_element}.{c.end_connector}"
+
+
+def check_truck_system(system: System, defaults: dict) -> None:
+    """Refuse ``system`` unless it is the truck's (what :func:`truck_system` makes): its
+    elements, every input connected once to its source and nothing else, the road's geometry
+    the truck's, the truck reading its road (and, with the controller, its dampers) from its
+    inputs. ``defaults``: element -> its FMU's parameter start values, for what no binding sets.
+    A system of another shape would run, but the truck alone could not reproduce it, so its
+    coupling error would compare two different set-ups."""
+    names = system.elements
+    for needed, why in ((TRUCK, "this command runs the truck's systems"),
+                        (ROAD, "it drives the truck's road inputs")):
+        if needed not in names:
+            raise HalftruckError(f"no element named {needed} ({why})")
+    extra = [n for n in names if n not in (TRUCK, ROAD, CONTROLLER)]
+    if extra:
+        raise HalftruckError(f"element {extra[0]!r} is not one of the truck's system "
+                             f"({TRUCK}, {ROAD}, {CONTROLLER})")
+    expected = wiring(CONTROLLER in names)
+    into: dict = {}
+    for c in system.connections:
+        into.setdefault((c.end_element, c.end_connector), []).append(c)
+    for (element, connector), sources in into.items():
+        if len(sources) > 1:
+            raise HalftruckError(f"{element}.{connector} is connected {len(sources)} times ("
+                                 f"{'; '.join(map(_text, sources))}): an input takes one "
+                                 f"source")
+    for c in system.connections:
+        if c not in expected:
+            raise HalftruckError(f"connection {_text(c)} is not one of the truck's system; it "
+                                 f"connects {'; '.join(map(_text, expected))}")
+    for c in expected:
+        if c not in system.connections:
+            raise HalftruckError(f"{c.end_element}.{c.end_connector} is not connected (the "
+                                 f"truck's system connects {_text(c)})")
+
+    def value(element: str, name: str) -> float:
+        return float(system.parameters[element].get(name, defaults[element].get(name)))
+
+    for name in ("V", "a1", "a2"):
+        road, truck = value(ROAD, name), value(TRUCK, name)
+        if abs(road - truck) > 1e-12 * max(abs(road), abs(truck)):  # a converted unit rounds
+            unit = PARAM_BY_NAME[name].unit
+            raise HalftruckError(f"{ROAD}.{name} = {road:.10g} {unit} but {TRUCK}.{name} = "
+                                 f"{truck:.10g} {unit}: the road under the wheels and the "
+                                 f"truck must agree")
+    if int(value(TRUCK, "road")) != ROAD_EXTERNAL:
+        raise HalftruckError(f"{TRUCK}.road = {int(value(TRUCK, 'road'))}: the truck reads "
+                             f"{ROAD}.fmu's road only with road = {ROAD_EXTERNAL} (external)")
+    if int(value(ROAD, "road")) == ROAD_EXTERNAL:
+        raise HalftruckError(f"{ROAD}.road = {ROAD_EXTERNAL}: the road FMU makes roads 1 to 5")
+    damping = int(value(TRUCK, "damping"))
+    if CONTROLLER in names and damping != DAMPING_EXTERNAL:
+        raise HalftruckError(f"{TRUCK}.damping = {damping}: with a {CONTROLLER} the truck "
+                             f"takes its damper coefficients from it (damping = "
+                             f"{DAMPING_EXTERNAL})")
+    if CONTROLLER not in names and damping == DAMPING_EXTERNAL:
+        raise HalftruckError(f"{TRUCK}.damping = {DAMPING_EXTERNAL} (external) but the system "
+                             f"has no {CONTROLLER} to give the coefficients")
 
 
 def stepping_order(system: System, method: str) -> list[str]:

@@ -75,10 +75,20 @@ def resource_uri(unzip_dir: Path) -> str:
     return (Path(unzip_dir).resolve() / "resources").as_uri()
 
 
+#: Most bytes an FMU may unpack to here (this project's unpack to about 3 MB). This script
+#: runs on hosts with a plain Python, so it keeps its own bound rather than the driver's.
+MAX_UNPACKED = 500_000_000
+
+
 def extract(fmu: Path, target: Path) -> Path:
-    """Unzip ``fmu`` into ``target`` (created) and return it."""
-    target.mkdir(parents=True, exist_ok=True)
+    """Unzip ``fmu`` into ``target`` (created) and return it; refused before anything is
+    written when its entries declare more than :data:`MAX_UNPACKED` bytes (Python's reader
+    never inflates an entry past its declared size)."""
     with zipfile.ZipFile(str(fmu)) as z:
+        total = sum(info.file_size for info in z.infolist())
+        if total > MAX_UNPACKED:
+            raise SystemExit(f"{fmu}: unpacks to {total} bytes, more than {MAX_UNPACKED}")
+        target.mkdir(parents=True, exist_ok=True)
         z.extractall(str(target))
     return target
 

@@ -28,6 +28,8 @@ from halftruck_phys.model import DECAY_NAMES, INDEX_NAMES, TWIN_NAMES, Divergenc
 
 from halftruck.core.errors import HalftruckError, SimulationFailure
 from halftruck.records.simulation import SimulationRun
+from halftruck.storage.archives import (FMU_BOUNDS, ZIP_ERRORS, ArchiveError, check_bounds,
+                                        extract_all)
 from halftruck.storage.inputs import with_local_files
 
 LOG_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
@@ -104,6 +106,7 @@ def check_fmu(fmu_path: Path):
         raise FmuFileError(f"{fmu_path}: empty file, not an FMU")
     try:
         with zipfile.ZipFile(fmu_path) as z:
+            check_bounds(z, str(fmu_path), FMU_BOUNDS)  # before testzip inflates anything
             bad = z.testzip()
             if bad is not None:
                 raise FmuFileError(f"{fmu_path}: corrupt FMU ({bad} fails its CRC check)")
@@ -124,7 +127,9 @@ def check_fmu(fmu_path: Path):
             if not _elf_is_complete(z.read(binary)):
                 raise FmuFileError(f"{fmu_path}: {binary} is truncated or not an x86-64 shared "
                                    f"library")
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError) as exc:
+    except ArchiveError as exc:
+        raise FmuFileError(str(exc)) from None
+    except (*ZIP_ERRORS, OSError) as exc:
         raise FmuFileError(f"{fmu_path}: not a readable FMU (zip archive): {exc}") from None
     return md
 
@@ -173,7 +178,7 @@ def extract_cached(fmu_path: Path, root: Path | None = None, sha256: str | None 
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f"{digest}.", dir=target.parent))
     with zipfile.ZipFile(fmu_path) as z:
-        z.extractall(tmp)
+        extract_all(z, tmp, str(fmu_path))
     try:
         tmp.rename(target)
     except OSError:  # another process won the race: theirs is identical

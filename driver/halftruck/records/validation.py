@@ -50,21 +50,25 @@ class ValidationResult:
     pooled : list of tuple
         ``(case, CaseMetrics, pooled summary, exact SpectralFigures, RecordPlan)`` per pooled
         case.
+    not_run : list of tuple
+        ``(case name, reason)`` of each case that could not run here (an FMU it needs is
+        missing); the validation passes only when every case ran and passed.
     """
 
     fmu_name: str
     cases: list = field(default_factory=list)
     spectral: list = field(default_factory=list)
     pooled: list = field(default_factory=list)
+    not_run: list = field(default_factory=list)
 
     def _every(self) -> list:
         return [row[1] for row in self.cases + self.spectral + self.pooled]
 
     @property
     def passed(self) -> bool:
-        return all(m.passed for m in self._every())
+        return not self.not_run and all(m.passed for m in self._every())
 
     def metrics(self) -> dict:
-        """``metrics.json``: ``{"passed": bool, "cases": [...]}``."""
-        every = self._every()
-        return {"passed": all(m.passed for m in every), "cases": [m.to_dict() for m in every]}
+        """``metrics.json``: ``{"passed": bool, "cases": [...], "not_run": [...]}``."""
+        return {"passed": self.passed, "cases": [m.to_dict() for m in self._every()],
+                "not_run": [{"name": n, "reason": r} for n, r in self.not_run]}

@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import math
+
 from pathlib import Path
 
 from matplotlib.figure import Figure
@@ -186,8 +188,18 @@ def report(study) -> str:
               f"± the 95 % confidence half-width" if random_roads else "") +
              f"; {sum(p.indices is not None for p in study.points)} points in "
              f"{study.wall_time_s:.1f} s.", ""]
-    if planned:
-        slowest = max(planned, key=lambda p: p.plan["decay_time_s"])
+    def decay(point) -> float:  # JSON has no inf: None is a mode that does not decay
+        value = point.plan.get("decay_time_s")
+        return math.inf if value is None else float(value)
+
+    undecaying = [p for p in planned if not math.isfinite(decay(p))]
+    if undecaying:
+        lines += [f"On the random roads every run drives the lead-in given, "
+                  f"{undecaying[0].plan['lead_in_m']:g} m, before its analysed record: the design "
+                  f"has a mode that does not decay (no damping), so no decay time plans the "
+                  f"lead-in and the figures need not be stationary ones (`docs/model.md`).", ""]
+    elif planned:
+        slowest = max(planned, key=decay)
         lines += [f"On the random roads every run drives a lead-in before its analysed record: "
                   f"{slowest.plan['time_constants']:.2g} times the slowest decay time of the "
                   f"design's linearised modes ({slowest.plan['decay_time_s']:.3g} s, "

@@ -26,8 +26,18 @@ def write_validation(out_dir: Path, result) -> None:
         save_figure(psd_figure(psd, title=f"{case.name}: simulated and exact PSDs"),
                     out_dir / f"{case.name}.png")
     atomic_write(out_dir / "report.md", _markdown(result.cases, result.passed, result.fmu_name)
-                 + _spectral_markdown(result.spectral) + _pooled_markdown(result.pooled))
+                 + _not_run_markdown(result.not_run) + _spectral_markdown(result.spectral)
+                 + _pooled_markdown(result.pooled))
     write_json(out_dir / "metrics.json", result.metrics())
+
+
+def _not_run_markdown(not_run: list) -> str:
+    """The cases that could not run, each with its reason (the overall verdict is FAIL)."""
+    if not not_run:
+        return ""
+    return "\n".join(["", "## Not run", "",
+                      *(f"- **{name}**: NOT RUN: {reason}." for name, reason in not_run),
+                      ""]) + "\n"
 
 
 def _markdown(results, passed: bool, fmu_name: str) -> str:

@@ -1,12 +1,12 @@
 """Who owns an output folder: every command that writes a folder records itself there, refuses
 a folder of another command, and holds the folder's lock while it writes.
 
-The record is ``DIR/.halftruck-folder.json`` (``{"format", "command"}``). A folder made before
-folders recorded their command is recognised by the files each command writes
-(:data:`RECORD_FILES`): ``sensitivity --out <a pareto folder>`` is refused instead of replacing
-that folder's ``report.md``. Folders a run makes inside its own (a sweep's ``points``, a
-front's ``single_objective``) are never followed through a symbolic link: a planted link would
-send results, locks and plots elsewhere.
+The record is ``DIR/.halftruck-folder.json`` (``{"format", "command"}``), and it is the only
+mark of ownership: a folder without it that holds anything (a user's ``spectral.json`` as
+much as their notes) is not the tool's, and nothing in it is replaced; the file names in a
+folder are never taken as a sign of who made it. Folders a run makes inside its own (a sweep's
+``points``, a front's ``single_objective``) are never followed through a symbolic link: a
+planted link would send results, locks and plots elsewhere.
 """
 
 from __future__ import annotations
@@ -21,28 +21,11 @@ from halftruck.storage.files import (FolderLock, InputReadError, OutputError, at
 OWNER_FILE = ".halftruck-folder.json"
 OWNER_FORMAT = "halftruck-folder"
 
-#: The record file that marks an older folder (one without the owner record) as each
-#: command's. A lone ``checkpoint.json`` names no command (optimize and pareto both write
-#: one): its identity decides.
-RECORD_FILES = {
-    "pareto": ("front.json",),
-    "optimize": ("result.json",),
-    "sweep": ("sweep.json",),
-    "validate": ("metrics.json",),
-    "simulate": ("indices.json",),
-    "speeds": ("speeds.json",),
-    "sensitivity": ("sensitivity.json",),
-    "road-friendly": ("road_friendly.json",),
-    "spectral": ("spectral.json",),
-    # Newer than the owner record: their folders always carry one (a user's HOSTING.md
-    # does not make a folder an export's).
-    "export": (),
-    "cosim": (),
-    "semiactive": (),
-}
+#: The commands that write an output folder (the owner record names one of them).
+COMMANDS = ("pareto", "optimize", "sweep", "validate", "simulate", "speeds", "sensitivity",
+            "road-friendly", "spectral", "export", "cosim", "semiactive")
 
-#: A run's checkpoint (its one home; :mod:`halftruck.storage.run_folder` writes it) names no command (its identity decides whose it is) but marks a folder
-#: a halftruck run made before folders recorded their command.
+#: A run's checkpoint (its one home; :mod:`halftruck.storage.run_folder` writes it).
 CHECKPOINT_NAME = "checkpoint.json"
 
 
@@ -64,12 +47,9 @@ def folder_owner(path: Path) -> str | None:
         except InputReadError as exc:
             raise OutputError(f"{exc}; move it away") from None
         if not (isinstance(data, dict) and data.get("format") == OWNER_FORMAT
-                and data.get("command") in RECORD_FILES):
+                and data.get("command") in COMMANDS):
             raise OutputError(f"{record} is not a halftruck folder record; move it away")
         return data["command"]
-    for command, names in RECORD_FILES.items():
-        if any(os.path.lexists(path / n) for n in names):
-            return command
     return None
 
 
@@ -96,7 +76,7 @@ def check_owner(path: Path, command: str, flag: str = "--out") -> None:
         # The lock, in a folder without the owner record, is the trace of a claim that ended
         # before the record was written, and says nothing of the other files.
         foreign = [n for n in names if n != FolderLock.NAME]
-        if foreign and CHECKPOINT_NAME not in names:
+        if foreign:
             shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
                                              if len(foreign) > 3 else "")
             raise OutputError(f"{name} holds files halftruck did not write ({shown}); nothing "
@@ -129,7 +109,7 @@ class OutputFolder:
     ----------
     path : Path
     command : str
-        A key of :data:`RECORD_FILES`.
+        One of :data:`COMMANDS`.
     flag : str
         The option that named the folder, for messages.
     root : Path, optional
@@ -137,7 +117,7 @@ class OutputFolder:
     """
 
     def __init__(self, path: Path, command: str, flag: str = "--out", root: Path | None = None):
-        if command not in RECORD_FILES:
+        if command not in COMMANDS:
             raise ValueError(f"unknown command {command!r}")
         if not str(path):
             raise OutputError(f"{flag}: an empty path; name the output folder")

@@ -57,10 +57,7 @@ def cosimulate(ssp: Path, *, step: float = 1e-3, stop: float | None = None,
         raise SspError(f"{ssp}: not a regular file (a folder, FIFO or device is not an SSP)"
                        if ssp.exists() else f"{ssp}: no such file")
     with tempfile.TemporaryDirectory(prefix="halftruck_cosim_") as tmp:
-        system, fmus, default_stop = read_ssp(ssp, Path(tmp))
-        if TRUCK not in system.parameters:
-            raise SspError(f"{ssp}: no element named {TRUCK}; this command runs the truck's "
-                           f"systems")
+        system, fmus, default_stop = read_ssp(ssp, Path(tmp))  # the truck's system, checked
         stop = stop or default_stop
         if stop is None:
             raise SspError(f"{ssp}: no DefaultExperiment stopTime; give --stop")

@@ -257,6 +257,15 @@ def welch_psd(series: np.ndarray, interval: float) -> tuple[np.ndarray, np.ndarr
     return welch(series, fs=1.0 / interval, nperseg=min(PSD_SEGMENT, len(series)))
 
 
+def missing_fmus(case: CosimCase, fmu_path: Path) -> list[str]:
+    """The FMUs ``case``'s system needs beside ``fmu_path`` that are not there."""
+    from halftruck.cosim.system import truck_system
+    from halftruck.fmu.build import component_path
+
+    return [str(component_path(fmu_path, name)) for name in truck_system(case.params).elements
+            if not component_path(fmu_path, name).is_file()]
+
+
 def cosimulated(case: CosimCase, fmu_path: Path) -> tuple[SimulationRun, SimulationRun]:
     """``case`` written as an SSP file with the FMUs beside ``fmu_path`` and run in its host,
     and the reference on the road the co-simulation passed to the truck."""
@@ -270,10 +279,6 @@ def cosimulated(case: CosimCase, fmu_path: Path) -> tuple[SimulationRun, Simulat
 
     system = truck_system(case.params)
     fmus = {name: component_path(fmu_path, name) for name in system.elements}
-    missing = [str(p) for p in fmus.values() if not p.is_file()]
-    if missing:
-        raise UsageError(f"validation case {case.name} needs {', '.join(missing)} beside "
-                         f"{fmu_path.name}: halftruck build-fmu --out {fmu_path} --component all")
     settings = CosimSettings(stop=case.duration, step=COMMUNICATION_STEP, method="gauss-seidel")
     with tempfile.TemporaryDirectory(prefix="halftruck_validate_") as tmp:
         ssp = write_ssp(system, fmus, Path(tmp) / "HalfTruck.ssp", case.duration)
@@ -294,10 +299,17 @@ def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, lo
     runs included, for the report's figures). Writes nothing."""
     own_runner = runner is None
     runner = runner or FmuRunner(fmu_path)
-    results, spectral, pooled = [], [], []
+    results, spectral, pooled, not_run = [], [], [], []
     try:
         for case in cases:
             if isinstance(case, CosimCase):
+                missing = missing_fmus(case, Path(fmu_path))
+                if missing:
+                    reason = (f"needs {', '.join(missing)} beside {Path(fmu_path).name} (build "
+                              f"them: halftruck build-fmu --out {fmu_path} --component all)")
+                    not_run.append((case.name, reason))
+                    log(f"{case.name}: NOT RUN ({reason})")
+                    continue
                 fmu, ref = cosimulated(case, Path(fmu_path))
             else:
                 fmu = runner.run(case.params, case.duration, output_interval=COMMUNICATION_STEP)
@@ -340,7 +352,7 @@ def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, lo
         if own_runner:
             runner.close()
     return ValidationResult(fmu_name=Path(fmu_path).name, cases=results, spectral=spectral,
-                            pooled=pooled)
+                            pooled=pooled, not_run=not_run)
 
 
 def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRunner | None = None,
