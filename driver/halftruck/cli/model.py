@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 from halftruck_phys.parameters import ROAD_DURATION
 
 from halftruck.cli import flags
@@ -28,6 +30,8 @@ def register(sub, design) -> None:
     flags.add_fmu(v)
     v.add_argument("--case", action="append", metavar="NAME",
                    help="run only this case (repeatable)")
+    v.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="processes the FMU-vs-reference cases run on (default: CPU count)")
     v.set_defaults(run=cmd_validate)
 
     s = sub.add_parser("simulate", help="one run: CSV of outputs, indices JSON, plot",
@@ -74,12 +78,13 @@ def cmd_validate(args) -> int:
     from halftruck.studies.validate import run_validation, select_cases
 
     cases, spectral, pooled = select_cases(args.case)
+    flags.check_workers(args.workers)
     require_fmu(args.fmu)
     folder = OutputFolder(args.out, "validate")
     folder.check()
     with folder:
         report = run_validation(args.fmu, args.out, cases, spectral_cases=spectral,
-                                pooled_cases=pooled)
+                                pooled_cases=pooled, workers=args.workers)
     skipped = report["not_run"]
     print(f"{'PASS' if report['passed'] else 'FAIL'}: {args.out / 'report.md'}"
           + (f" ({len(skipped)} case(s) not run: {skipped[0]['reason']})" if skipped else ""))

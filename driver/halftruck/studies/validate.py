@@ -293,76 +293,132 @@ def cosimulated(case: CosimCase, fmu_path: Path) -> tuple[SimulationRun, Simulat
     return cosim, ref
 
 
-def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, log=print,
-             spectral_cases=SPECTRAL_CASES, pooled_cases=POOLED_CASES) -> ValidationResult:
-    """Run every case on the FMU and the reference and compare them; return the record (its
-    runs included, for the report's figures). Writes nothing."""
-    own_runner = runner is None
-    runner = runner or FmuRunner(fmu_path)
-    results, spectral, pooled, not_run = [], [], [], []
-    try:
+_worker_runner: dict = {}
+
+
+def _runner_for(fmu_path: Path, runner: FmuRunner | None) -> FmuRunner:
+    """``runner``, else this process's own runner of ``fmu_path`` (a worker keeps one)."""
+    if runner is not None:
+        return runner
+    found = _worker_runner.get(str(fmu_path))
+    if found is None:
+        found = _worker_runner[str(fmu_path)] = FmuRunner(fmu_path)
+    return found
+
+
+def run_case(case, fmu_path: Path, runner: FmuRunner | None = None) -> tuple:
+    """One case's runs and metrics: the row of :class:`ValidationResult` it belongs in.
+
+    An FMU-vs-reference case (or a co-simulated one) gives ``(case, metrics, FMU run,
+    reference run)``; a spectral case ``(case, metrics, FMU run, exact figures, psd)``; a
+    pooled case ``(case, metrics, summary, exact figures, plan)``.
+    """
+    fmu_path = Path(fmu_path)
+    if isinstance(case, CosimCase):
+        fmu, ref = cosimulated(case, fmu_path)
+        return case, compare(case, fmu, ref), fmu, ref
+    runner = _runner_for(fmu_path, runner)
+    if isinstance(case, SpectralCase):
+        plan = plan_record(case.params, 1, length=case.length_m, twin=False)
+        params = {**case.params, "lead_in": plan.lead_in_m}
+        fmu = runner.run(params, plan.duration, outputs=())
+        exact = spectral_figures(fmu.params)
+        record = runner.run(params, (plan.lead_in_m + PSD_LENGTH) / params["V"],
+                            output_interval=PSD_INTERVAL, outputs=PSD_SIGNALS)
+        window = record.time >= plan.lead_in_s - 1e-9
+        psd = {}
+        for name in PSD_SIGNALS:
+            f, estimate = welch_psd(record.series[name][window], PSD_INTERVAL)
+            psd[name] = (f, estimate, output_psd(params, f, (name,))[name])
+        return case, compare_spectral(case, fmu, exact, psd), fmu, exact, psd
+    if isinstance(case, PooledCase):
+        plan = plan_record(case.params, case.realizations, length=case.length_m,
+                           twin=False)  # plain means: the check of the model itself
+        params = {**case.params, "lead_in": plan.lead_in_m}
+        outcomes = [(runner.run(p, plan.duration, outputs=()).indices, "")
+                    for p in realizations(params, case.realizations)]
+        summary, _ = summarize(outcomes)
+        exact = spectral_figures(params)
+        return case, compare_pooled(case, summary, exact), summary, exact, plan
+    fmu = runner.run(case.params, case.duration, output_interval=COMMUNICATION_STEP)
+    ref = simulate_reference(fmu.params, case.duration, fmu.time)
+    return case, compare(case, fmu, ref), fmu, ref
+
+
+def _rows(cases: list, fmu_path: Path, runner: FmuRunner | None, workers: int):
+    """:func:`run_case` of each case in order; on ``workers`` processes when more than one
+    (each case is serial: the scipy reference most of its time)."""
+    if workers <= 1 or len(cases) <= 1:
         for case in cases:
-            if isinstance(case, CosimCase):
-                missing = missing_fmus(case, Path(fmu_path))
-                if missing:
-                    reason = (f"needs {', '.join(missing)} beside {Path(fmu_path).name} (build "
-                              f"them: halftruck build-fmu --out {fmu_path} --component all)")
-                    not_run.append((case.name, reason))
-                    log(f"{case.name}: NOT RUN ({reason})")
-                    continue
-                fmu, ref = cosimulated(case, Path(fmu_path))
-            else:
-                fmu = runner.run(case.params, case.duration, output_interval=COMMUNICATION_STEP)
-                ref = simulate_reference(fmu.params, case.duration, fmu.time)
-            metrics = compare(case, fmu, ref)
-            results.append((case, metrics, fmu, ref))
-            log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} "
-                f"(y_s max err {metrics.max_abs_error:.2e} m, road damage rel diff "
-                f"{metrics.index_rel_diff['road_damage']:+.1e}, ride_rms_w "
-                f"{metrics.index_rel_diff['ride_rms_w']:+.1e})")
-        for case in spectral_cases:
-            plan = plan_record(case.params, 1, length=case.length_m, twin=False)
-            params = {**case.params, "lead_in": plan.lead_in_m}
-            fmu = runner.run(params, plan.duration, outputs=())
-            exact = spectral_figures(fmu.params)
-            record = runner.run(params, (plan.lead_in_m + PSD_LENGTH) / params["V"],
-                                output_interval=PSD_INTERVAL, outputs=PSD_SIGNALS)
-            window = record.time >= plan.lead_in_s - 1e-9
-            psd = {}
-            for name in PSD_SIGNALS:
-                f, estimate = welch_psd(record.series[name][window], PSD_INTERVAL)
-                psd[name] = (f, estimate, output_psd(params, f, (name,))[name])
-            metrics = compare_spectral(case, fmu, exact, psd)
-            spectral.append((case, metrics, fmu, exact, psd))
-            log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} ("
+            yield run_case(case, fmu_path, runner)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn: a forked child would inherit the parent's loaded FMU binaries and their state.
+    with ProcessPoolExecutor(min(workers, len(cases)),
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(run_case, case, fmu_path) for case in cases]
+        try:
+            for future in futures:
+                yield future.result()
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def _line(row) -> str:
+    case, metrics = row[0], row[1]
+    verdict = "PASS" if metrics.passed else "FAIL"
+    if isinstance(case, (SpectralCase, PooledCase)):
+        return (f"{case.name}: {verdict} ("
                 + ", ".join(f"{k} {v:+.2%}" for k, v in metrics.index_rel_diff.items()) + ")")
-        for case in pooled_cases:
-            plan = plan_record(case.params, case.realizations, length=case.length_m,
-                               twin=False)  # plain means: the check of the model itself
-            params = {**case.params, "lead_in": plan.lead_in_m}
-            outcomes = [(runner.run(p, plan.duration, outputs=()).indices, "")
-                        for p in realizations(params, case.realizations)]
-            summary, _ = summarize(outcomes)
-            exact = spectral_figures(params)
-            metrics = compare_pooled(case, summary, exact)
-            pooled.append((case, metrics, summary, exact, plan))
-            log(f"{case.name}: {'PASS' if metrics.passed else 'FAIL'} ("
-                + ", ".join(f"{k} {v:+.2%}" for k, v in metrics.index_rel_diff.items()) + ")")
+    return (f"{case.name}: {verdict} (y_s max err {metrics.max_abs_error:.2e} m, road damage "
+            f"rel diff {metrics.index_rel_diff['road_damage']:+.1e}, ride_rms_w "
+            f"{metrics.index_rel_diff['ride_rms_w']:+.1e})")
+
+
+def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, log=print,
+             spectral_cases=SPECTRAL_CASES, pooled_cases=POOLED_CASES,
+             workers: int = 1) -> ValidationResult:
+    """Run every case on the FMU and the reference and compare them; return the record (its
+    runs included, for the report's figures). Writes nothing. ``workers`` > 1 runs the cases
+    on that many processes (``runner``, when given, runs them all here); a co-simulated case
+    whose FMUs are missing is reported as not run, with its reason."""
+    not_run, ready = [], []
+    for case in [*cases, *spectral_cases, *pooled_cases]:
+        missing = missing_fmus(case, Path(fmu_path)) if isinstance(case, CosimCase) else []
+        if missing:
+            reason = (f"needs {', '.join(missing)} beside {Path(fmu_path).name} (build "
+                      f"them: halftruck build-fmu --out {fmu_path} --component all)")
+            not_run.append((case.name, reason))
+            log(f"{case.name}: NOT RUN ({reason})")
+        else:
+            ready.append(case)
+    result = ValidationResult(fmu_name=Path(fmu_path).name, not_run=not_run)
+    try:
+        for row in _rows(ready, Path(fmu_path), runner, 1 if runner is not None else workers):
+            kind = (result.spectral if isinstance(row[0], SpectralCase) else result.pooled
+                    if isinstance(row[0], PooledCase) else result.cases)
+            kind.append(row)
+            log(_line(row))
     finally:
-        if own_runner:
-            runner.close()
-    return ValidationResult(fmu_name=Path(fmu_path).name, cases=results, spectral=spectral,
-                            pooled=pooled, not_run=not_run)
+        own = _worker_runner.pop(str(Path(fmu_path)), None)
+        if own is not None:
+            own.close()
+    return result
 
 
 def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRunner | None = None,
-                   log=print, spectral_cases=SPECTRAL_CASES, pooled_cases=POOLED_CASES) -> dict:
+                   log=print, spectral_cases=SPECTRAL_CASES, pooled_cases=POOLED_CASES,
+                   workers: int = 1) -> dict:
     """The validation's entry point: :func:`validate`, then its report, one PNG per case and
     ``metrics.json`` into ``out_dir`` (:func:`halftruck.reports.validation.write_validation`).
 
     Returns the metrics dict ``{"passed": bool, "cases": [...]}``.
     """
     result = validate(fmu_path, cases, runner=runner, log=log, spectral_cases=spectral_cases,
-                      pooled_cases=pooled_cases)
+                      pooled_cases=pooled_cases, workers=workers)
     write_validation(Path(out_dir), result)
     return result.metrics()
