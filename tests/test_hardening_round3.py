@@ -84,6 +84,12 @@ def test_a_folder_the_command_made_keeps_the_users_other_files(tmp_path, capsys)
      "--realizations 3 needs a random road"),
     (["speeds", "--road", "bump", "--speed", "50", "--realizations", "3"],
      "--realizations 3 needs a random road"),
+    (["optimize", "--suspension", "linear", "--road", "sine", "--s", "0.15", "--realizations",
+      "3"], "--realizations 3 needs a random road"),
+    (["pareto", "--suspension", "linear", "--road", "bump", "--s", "0.15", "--realizations",
+      "2"], "--realizations 2 needs a random road"),
+    (["sweep", "--suspension", "linear", "--road", "sine,bump", "--s", "0.15",
+      "--realizations", "2"], "--realizations 2 needs a random road"),
 ])
 def test_a_flag_without_effect_or_out_of_bounds_is_refused_first(tmp_path, capsys, argv, needle):
     _one_line(capsys, [*argv, "--out", str(tmp_path / "out")], needle)

@@ -187,11 +187,27 @@ def point_problem(args):
     explicit = study_params(args)
     params = in_mode(args.mode, with_speed(explicit, args.speed), explicit)
     bounds = read_bounds(args.bounds) if args.bounds else {}
-    return SuspensionProblem(args.suspension, args.road, args.s,
-                             bounds=bounds.get(args.suspension), base_params=params,
-                             road_friendly=args.road_friendly,
-                             realizations=realizations(args.realizations),
-                             lead_in=args.lead_in, length=args.length, twin=not args.plain)
+    problem = SuspensionProblem(args.suspension, args.road, args.s,
+                                bounds=bounds.get(args.suspension), base_params=params,
+                                road_friendly=args.road_friendly,
+                                realizations=realizations(args.realizations),
+                                lead_in=args.lead_in, length=args.length, twin=not args.plain)
+    refuse_realizations_off_random_roads(args, [problem.base_params])
+    return problem
+
+
+def refuse_realizations_off_random_roads(args, designs: list) -> None:
+    """Refuse an explicit ``--realizations`` when none of ``designs`` (parameter dicts) is on
+    a random road: there it would be silently one run."""
+    from halftruck_phys.parameters import defaults
+
+    from halftruck.cli.flags import given
+    from halftruck.model.realizations import is_random
+
+    if given(args, "realizations") and not any(is_random({**defaults(), **d})
+                                               for d in designs):
+        raise UsageError(f"--realizations {args.realizations} needs a random road (iso:X or "
+                         f"random); on this road one run is the whole answer")
 
 
 def check_optimisation_size(problems, population: int, generations: int, extra: int,

@@ -8,7 +8,8 @@ from halftruck_phys.parameters import ROAD_DURATION
 
 from halftruck.cli import flags
 from halftruck.cli.inputs import (design_params, explicit_params, in_mode, realizations,
-                                  refuse_contradictions, require_fmu, with_speed)
+                                  refuse_contradictions, refuse_realizations_off_random_roads,
+                                  require_fmu, with_speed)
 from halftruck.core.errors import UsageError
 from halftruck.model.road_spec import ROAD_SPEC_HELP
 
@@ -108,9 +109,7 @@ def cmd_simulate(args) -> int:
     k = realizations(args.realizations)
     random_road = (spec.kind in ("iso", "random") if spec is not None
                    else is_random({**defaults(), **params}))
-    if flags.given(args, "realizations") and not random_road:
-        raise UsageError(f"--realizations {args.realizations} needs a random road (iso:X or "
-                         f"random); on this road one run is the whole answer")
+    refuse_realizations_off_random_roads(args, [{**params, **(spec.params if spec else {})}])
     interval = args.interval or (1e-2 if random_road else 1e-3)
     params, road, duration, plan = plan_simulation(
         params, spec, args.duration, interval, lead_in=args.lead_in, length=args.length,

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from halftruck.cli import flags
 from halftruck.cli.inputs import (check_optimisation_size, finished_or_run, in_mode, log,
-                                  model_id, point_problem,
-                                  realizations, require_fmu, simulations, study_params,
-                                  with_speed)
+                                  model_id, point_problem, realizations,
+                                  refuse_realizations_off_random_roads, require_fmu,
+                                  simulations, study_params, with_speed)
 from halftruck.core.errors import UsageError
 from halftruck.model.road_spec import ROAD_SPEC_HELP
 
@@ -156,6 +156,7 @@ def cmd_sweep(args) -> int:
         suspensions, roads, s_values, bounds, in_mode(mode, params, explicit),
         args.road_friendly, realizations(args.realizations), lead_in=args.lead_in,
         length=args.length, twin=not args.plain)]
+    refuse_realizations_off_random_roads(args, [p.base_params for p in problems])
     check_optimisation_size(problems, settings.population, settings.generations,
                             settings.refine_evaluations if settings.refine else 0,
                             "this sweep")

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from halftruck.cli import flags
 from halftruck.cli.inputs import (design_params, explicit_params, log, model_id, realizations,
-                                  refuse_contradictions, refuse_study_sets, simulations,
-                                  with_speed)
+                                  refuse_contradictions, refuse_realizations_off_random_roads,
+                                  refuse_study_sets, simulations, with_speed)
 from halftruck.core.errors import UsageError
 from halftruck.model.road_spec import ROAD_SPEC_HELP
 
@@ -151,10 +151,7 @@ def cmd_speeds(args) -> int:
     check_distinct(roads, params)
     refuse_contradictions(explicit_params(args), roads, args.speed, speeds)
     roads = labelled(roads, params)
-    if flags.given(args, "realizations") and not any(r.kind in ("iso", "random")
-                                                      for r in roads):
-        raise UsageError(f"--realizations {args.realizations} needs a random road (iso:X or "
-                         f"random); on these roads one run per speed is the whole answer")
+    refuse_realizations_off_random_roads(args, [{**params, **r.params} for r in roads])
     k = realizations(args.realizations)
     plans = speed_plans(params, roads, speeds, length=args.length, duration=args.duration,
                         lead_in=args.lead_in, realizations_per_point=k, twin=not args.plain)
