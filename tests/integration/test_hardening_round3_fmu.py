@@ -30,6 +30,9 @@ ROOT = Path(__file__).resolve().parents[2]
     (["semiactive"], "semiactive.json"),
     (["cosim", str(ROOT / "pyproject.toml")], "indices.json"),
     (["export"], "HOSTING.md"),
+    (["pareto", "--suspension", "linear", "--road", "sine", "--s", "0.15", "--objectives",
+      "road_damage,ride_rms_w"], "front.json"),
+    (["sweep", "--suspension", "linear", "--road", "sine", "--s", "0.15"], "sweep.json"),
 ])
 def test_the_cli_keeps_a_users_file_named_like_its_record(tmp_path, capsys, fmu_path, argv,
                                                          record):
