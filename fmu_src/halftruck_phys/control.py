@@ -29,6 +29,10 @@ from __future__ import annotations
 from ._jit import kernel
 
 
+#: Beyond this a difference or product of velocities and gains may have overflowed.
+_LARGE = 1e300
+
+
 @kernel(inline=True)
 def clip_coefficient(c, c_min, c_max):
     """``c`` clipped to ``[c_min, c_max]`` [N s/m]."""
@@ -55,7 +59,3 @@ def hybrid_coefficient(g_sky, g_gnd, v_s, v_u, c_min, c_max):
     if demand * v_rel <= 0.0:
         return c_min
     return clip_coefficient(demand / v_rel, c_min, c_max)
-
-
-#: Beyond this a difference or product of velocities and gains may have overflowed.
-_LARGE = 1e300

@@ -4,6 +4,8 @@ without the co-simulation's FMUs)."""
 
 from __future__ import annotations
 
+import re
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -51,8 +53,6 @@ def test_the_cli_keeps_a_users_file_named_like_its_record(tmp_path, capsys, fmu_
 
 
 # -- 2, 4, 5. SSP archives: bounded, and checked before anything runs ---------------------------
-import zipfile  # noqa: E402
-
 SSD = "SystemStructure.ssd"
 
 
@@ -95,6 +95,12 @@ def text_edit(name_wanted: str, old: str, new: str, count: int = 1):
         assert old in text, (name, old)
         return text.replace(old, new, count).encode()
     return edit
+
+
+def connector_unit(unit: str):
+    """The edit that declares the truck's ``y_rf_in`` connector in ``unit``."""
+    head = '<ssd:Connector name="y_rf_in" kind="input">\n            '
+    return text_edit(SSD, head + '<ssc:Real unit="m" />', head + f'<ssc:Real unit="{unit}" />')
 
 
 def refused(path: Path, tmp_path: Path, needle: str):
@@ -171,24 +177,13 @@ def test_the_archive_bounds_hold_for_an_fmu_too(tmp_path):
     ("V in km/h without a definition",
      text_edit("resources/Road.ssv", 'unit="m/s"', 'unit="km/h"'),
      "unit 'km/h' has no definition"),
-    ("a connector in mm", text_edit(SSD, '<ssd:Connector name="y_rf_in" kind="input">\n'
-                                    '            <ssc:Real unit="m" />',
-                                    '<ssd:Connector name="y_rf_in" kind="input">\n'
-                                    '            <ssc:Real unit="mm" />'),
-     "unit 'mm' has no definition"),
+    ("a connector in mm", connector_unit("mm"), "unit 'mm' has no definition"),
     ("a connector in mm with its definition",
      lambda n, d: text_edit(SSD, "<ssd:Units>", '<ssd:Units><ssc:Unit name="mm"><ssc:BaseUnit '
-                            'm="1" factor="0.001"/></ssc:Unit>')(n, text_edit(
-                                SSD, '<ssd:Connector name="y_rf_in" kind="input">\n'
-                                '            <ssc:Real unit="m" />',
-                                '<ssd:Connector name="y_rf_in" kind="input">\n'
-                                '            <ssc:Real unit="mm" />')(n, d)),
+                            'm="1" factor="0.001"/></ssc:Unit>')(n, connector_unit("mm")(n, d)),
      "connector HalfTruck.y_rf_in is in 'mm', its FMU's variable in 'm': this master does not "
      "convert connector units"),
-    ("a connector in N", text_edit(SSD, '<ssd:Connector name="y_rf_in" kind="input">\n'
-                                   '            <ssc:Real unit="m" />',
-                                   '<ssd:Connector name="y_rf_in" kind="input">\n'
-                                   '            <ssc:Real unit="N" />'),
+    ("a connector in N", connector_unit("N"),
      "connector HalfTruck.y_rf_in is in 'N', its FMU's variable in 'm'"),
     ("a connector of the wrong kind",
      text_edit(SSD, '<ssd:Connector name="y_rf_in" kind="input">',
@@ -210,11 +205,11 @@ def test_the_archive_bounds_hold_for_an_fmu_too(tmp_path):
      text_edit(SSD, 'endConnector="y_rr_in"', 'endConnector="y_rf_in"'),
      "HalfTruck.y_rf_in is connected 2 times"),
     ("an input left unconnected",
-     lambda n, d: d if n != SSD else __import__("re").sub(
+     lambda n, d: d if n != SSD else re.sub(
          rb'<ssd:Connection startElement="Road" startConnector="v_rr"[^>]*/>', b"", d),
      "HalfTruck.v_rr_in is not connected"),
     ("no connections at all",
-     lambda n, d: d if n != SSD else __import__("re").sub(rb"<ssd:Connection [^>]*/>", b"", d),
+     lambda n, d: d if n != SSD else re.sub(rb"<ssd:Connection [^>]*/>", b"", d),
      "is not connected"),
     ("an element named twice", text_edit(SSD, 'name="Controller"', 'name="Road"'),
      "element 'Road' is defined twice"),

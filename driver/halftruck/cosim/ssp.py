@@ -253,8 +253,7 @@ def _converted(fmu: _Fmu, name: str, value: float, unit: str | None, tables: lis
 def _parameter_values(pset, fmu: _Fmu, ssd_units: dict, label: str) -> dict:
     """The values of ``ssv:ParameterSet`` ``pset`` for element ``fmu``, each checked against its
     FMU variable (a parameter, of its type) and converted into its unit."""
-    tables = [_unit_table(pset, "ssv", label), ssd_units,
-              {u: fmu.units[u] for u in fmu.units}]
+    tables = [_unit_table(pset, "ssv", label), ssd_units, fmu.units]
     values = {}
     for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
         name = p.get("name")
@@ -371,7 +370,7 @@ def read_ssp(path: Path, folder: Path) -> tuple[System, dict, float | None]:
                 raise SspError(f"{path}: DefaultExperiment startTime = {start:g} s; this master "
                                f"starts every run at 0 s")
             stop = _time(experiment, "stopTime", label)
-            parameters, fmus = {}, {}
+            parameters, fmus, checked = {}, {}, {}
             for i, comp in enumerate(sys_el.findall("ssd:Elements/ssd:Component", NS)):
                 name, source = comp.get("name"), comp.get("source", "")
                 if name in parameters:
@@ -383,7 +382,7 @@ def read_ssp(path: Path, folder: Path) -> tuple[System, dict, float | None]:
                 target = Path(folder) / f"element{i}"
                 target.mkdir()
                 fmus[name] = copy_entry(z, source, target / Path(source).name)
-                fmu = _Fmu(name, fmus[name])
+                fmu = checked[name] = _Fmu(name, fmus[name])
                 if fmu.identifier != name:
                     raise SspError(f"{path}: element {name!r} is {source!r}, the FMU of "
                                    f"{fmu.identifier!r}; each element of the truck's system is "
@@ -413,7 +412,6 @@ def read_ssp(path: Path, folder: Path) -> tuple[System, dict, float | None]:
                     values.update(_parameter_values(pset, fmu, ssd_units,
                                                     f"{path} ({ssv or 'inline values'})"))
                 parameters[name] = values
-                fmus[name] = (fmus[name], fmu)
             connections = [Connection(c.get("startElement"), c.get("startConnector"),
                                       c.get("endElement"), c.get("endConnector"))
                            for c in sys_el.findall("ssd:Connections/ssd:Connection", NS)]
@@ -422,7 +420,6 @@ def read_ssp(path: Path, folder: Path) -> tuple[System, dict, float | None]:
     except (OSError, *ZIP_ERRORS, ET.ParseError) as exc:
         raise SspError(f"{path}: not a readable SSP file: {exc}") from None
     system = System(parameters, connections, sys_el.get("name", "system"))
-    checked = {name: fmu for name, (_, fmu) in fmus.items()}
     for c in connections:
         for element, connector, causality in ((c.start_element, c.start_connector, "output"),
                                               (c.end_element, c.end_connector, "input")):
@@ -446,4 +443,4 @@ def read_ssp(path: Path, folder: Path) -> tuple[System, dict, float | None]:
         check_truck_system(system, defaults)
     except HalftruckError as exc:
         raise SspError(f"{path}: {exc}") from None
-    return system, {name: f for name, (f, _) in fmus.items()}, stop
+    return system, fmus, stop
