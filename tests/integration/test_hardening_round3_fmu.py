@@ -17,6 +17,13 @@ from halftruck.cli import main
 ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.fixture(autouse=True)
+def _session_cache(monkeypatch, cache_dir):
+    """The commands run in this process extract the FMU where the session's runners do: a
+    second extraction would import the FMU's physics from another folder under the same name."""
+    monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
+
+
 
 
 # -- 1. a folder's owner is what the tool recorded, never a file's name ------------------------
