@@ -220,7 +220,7 @@ def test_the_road_components_derivatives_are_its_velocity_and_acceleration():
 
 def test_every_real_variable_has_a_unit_whose_base_units_follow_from_its_symbol():
     base = {"kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "rad": {"rad": 1},
-            "N": {"kg": 1, "m": 1, "s": -2}, "Hz": {"s": -1}, "1": {}}
+            "N": {"kg": 1, "m": 1, "s": -2}, "Pa": {"kg": 1, "m": -1, "s": -2}, "Hz": {"s": -1}, "1": {}}
 
     def exponents(symbol):
         total = {}

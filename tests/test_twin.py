@@ -47,7 +47,7 @@ def test_a_step_is_exact_for_a_road_that_is_a_quintic():
         v = lambda c: sum(k * ck * s ** (k - 1) for k, ck in enumerate(c) if k)
         return np.array([y(cf), v(cf), y(cr), v(cr)])
 
-    z0 = np.random.default_rng(2).normal(size=16) * 1e-3
+    z0 = np.random.default_rng(2).normal(size=len(a_rows)) * 1e-3
     exact = solve_ivp(lambda s, z: a @ z + b @ road(s), (0.0, h), z0, rtol=1e-12,
                       atol=1e-15, method="DOP853").y[:, -1]
     phi, g = T.discretise(a_rows, b_rows, h)

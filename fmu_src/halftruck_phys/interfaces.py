@@ -31,19 +31,22 @@ BASE_UNITS: dict[str, dict[str, int] | None] = {
     "N/m": {"kg": 1, "s": -2},
     "N/m3": {"kg": 1, "m": -2, "s": -2},
     "N4": {"kg": 4, "m": 4, "s": -8},
+    "Pa": {"kg": 1, "m": -1, "s": -2},
     "kg": {"kg": 1},
     "kg.m2": {"kg": 1, "m": 2},
     "m": {"m": 1},
     "m/s": {"m": 1, "s": -1},
     "m/s1.75": None,
     "m/s2": {"m": 1, "s": -2},
+    "m2": {"m": 2},
+    "m2/m": {"m": 1},
     "m3": {"m": 3},
     "rad": {"rad": 1},
     "rad/s": {"rad": 1, "s": -1},
     "s": {"s": 1},
 }
 #: Display units: unit -> {display unit: factor} (display value = factor x value).
-DISPLAY_UNITS: dict[str, dict[str, float]] = {"m/s": {"km/h": 3.6}}
+DISPLAY_UNITS: dict[str, dict[str, float]] = {"m/s": {"km/h": 3.6}, "Pa": {"bar": 1e-5}}
 #: The variables shown in a display unit by default: name -> display unit.
 VARIABLE_DISPLAY_UNITS: dict[str, str] = {"V": "km/h"}
 

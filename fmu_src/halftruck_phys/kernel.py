@@ -1,6 +1,6 @@
 """Equations of motion of the 4-DOF half truck and their fixed-step RK4 integration.
 
-State ``s`` (31 entries):
+State ``s`` (33 entries):
 
 ======  =========  ======================================================================
  0      y_s        sprung-mass CG bounce [m] (up positive)
@@ -19,6 +19,8 @@ State ``s`` (31 entries):
  23-25  front      integrals of f, f^2 and (1 - f)^4 dt, f = F_wf / W_f [s]
  26-28  rear       the same for f = F_wr / W_r
  29-30  Q_travel   integrals of defl_f^2 and defl_r^2 dt [m^2 s] (suspension travel r.m.s.)
+ 31-32  xi         front and rear air spring: air mass moved from the bellows into the
+                   reservoir over the levelled bellows mass [1] (0 for a steel spring)
 ======  =========  ======================================================================
 
 ``F_w* = k_t (y_u - y_r) + c_t (y_u' - y_r')`` is the dynamic wheel load (tyre spring and
@@ -43,7 +45,11 @@ together, with ``d = y_sf - y_uf`` and ``y_sf = y_s + a1 theta``::
     F_f = c_sf d' + k1 (d0 + d) + k2 (d0 + d)^3 - (k1 d0 + k2 d0^3)
 
 ``d0`` is the signed static deflection (0 in paper mode, the negative static compression in
-preloaded mode, where gravity and the static forces cancel exactly). Then::
+preloaded mode, where gravity and the static forces cancel exactly). An air spring
+(:mod:`.air_spring`, levelled: ``d0 = 0``) replaces the spring terms by ``-(F_air - F_0)``,
+``F_air = (p_b - p_atm) A_e(-d)`` with ``p_b = p_0 ((1 - xi) V_0 / V_b)^n`` and ``F_0`` its value
+at the design height; with a reservoir (``p_r = p_0 (1 + xi V_0 / V_r)^n``) ``xi`` follows the
+pipe's law ``p_b - p_r = a xi' + b xi' |xi'|``. Then::
 
     m_s  y_s''  = -F_f - F_r
     I_s  th''   = -a1 F_f + a2 F_r
@@ -57,14 +63,17 @@ import math
 
 from . import _jit
 from ._jit import kernel
+from .air_spring import (A_AREA, A_F0, A_FLAG, A_LAM, A_N, A_P0, A_SLOPE, A_TURB, A_VOLUME,
+                         A_VRATIO, AIR_SIZE, P_ATM)
 from .comfort import MTVV_TAU, N_SECTIONS, SECTION_SIZE, wk_sections
 from .control import hybrid_coefficient
 
-N_STATE = 31
+N_STATE = 33
 S_WK = 12  # first Wk filter state
 S_QW2, S_QW4, S_EW = 20, 21, 22
 S_LOAD_F, S_LOAD_R = 23, 26  # first of the three wheel-load integrals per axle
 S_TRAVEL_F, S_TRAVEL_R = 29, 30  # integrals of the squared suspension travels
+S_GAS_F, S_GAS_R = 31, 32  # the air springs' moved air (xi)
 #: The quadratures (running integrals behind the indices): what an analysis window restarts.
 QUADRATURES = (8, 9, 10, 11, S_QW2, S_QW4, 23, 24, 25, 26, 27, 28, S_TRAVEL_F, S_TRAVEL_R)
 
@@ -78,7 +87,11 @@ P_WK = 29  # the Wk sections' coefficients, SECTION_SIZE per section
 # halftruck_phys.control sets each damper's coefficient at every evaluation; 0: P_CSF, P_CSR).
 P_CONTROLLED = P_WK + N_SECTIONS * SECTION_SIZE
 P_GSKYF, P_GSKYR, P_GGNDF, P_GGNDR, P_CMIN, P_CMAX = range(P_CONTROLLED + 1, P_CONTROLLED + 7)
-N_PARAMS = P_CONTROLLED + 7
+# After the control: one air-spring block per axle (halftruck_phys.air_spring.coefficients;
+# all zero for a steel spring).
+P_AIR_F = P_CONTROLLED + 7
+P_AIR_R = P_AIR_F + AIR_SIZE
+N_PARAMS = P_AIR_R + AIR_SIZE
 #: The damper-control parameters of the vector, in its order (after P_CONTROLLED).
 CONTROL_NAMES = ("G_sky_f", "G_sky_r", "G_gnd_f", "G_gnd_r", "c_min", "c_max")
 VEHICLE_NAMES = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
@@ -93,11 +106,12 @@ N_PEAKS = 8
 
 def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
                  wheel_loads: tuple[float, float] = (1.0, 1.0), unilateral: bool = False,
-                 controlled: bool = False):
+                 controlled: bool = False, air: tuple = (None, None)):
     """Pack the vehicle parameters, signed static deflections [m], static wheel loads [N],
-    the Wk coefficients and the damper control into the kernel vector; ``unilateral``: the
-    tyres leave the road instead of pulling on it (preloaded mode); ``controlled``: the
-    control law sets the damper coefficients (``damping = 2``)."""
+    the Wk coefficients, the damper control and the air springs into the kernel vector;
+    ``unilateral``: the tyres leave the road instead of pulling on it (preloaded mode);
+    ``controlled``: the control law sets the damper coefficients (``damping = 2``); ``air``:
+    the front and rear :class:`~.air_spring.AirSpring` (None: steel)."""
     v = [float(p[name]) for name in VEHICLE_NAMES]
     # Reciprocals: a multiply is several times cheaper than a divide in the inner loop.
     v += [d0f, d0r, 1.0 / p["m_s"], 1.0 / p["I_s"], 1.0 / p["m_uf"], 1.0 / p["m_ur"],
@@ -109,6 +123,8 @@ def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
     v += _WK_COEFFICIENTS
     v += [1.0 if controlled else 0.0]
     v += [float(p.get(name, 0.0)) for name in CONTROL_NAMES]
+    for spring in air:
+        v += spring.coefficients() if spring is not None else [0.0] * AIR_SIZE
     return _jit.array(v)
 
 
@@ -204,6 +220,44 @@ def comfort_derivatives(s, p, u, ds):
 
 
 @kernel(inline=True)
+def air_pressures(d, xi, p, o):
+    """Absolute bellows and reservoir pressures [Pa] of the air-spring block at ``p[o:]`` at
+    deflection ``d`` [m] (extension positive) and moved air ``xi``; NaN where the bellows has
+    no volume left (the run then stops as diverged)."""
+    x = -d
+    v_b = p[o + A_VOLUME] - x * (p[o + A_AREA] + 0.5 * p[o + A_SLOPE] * x)
+    rest = 1.0 - xi
+    if v_b <= 0.0 or rest <= 0.0:
+        return math.nan, math.nan
+    p_b = p[o + A_P0] * (rest * p[o + A_VOLUME] / v_b) ** p[o + A_N]
+    ratio = p[o + A_VRATIO]
+    if ratio == 0.0:
+        return p_b, p_b
+    filled = 1.0 + xi * ratio
+    if filled <= 0.0:
+        return math.nan, math.nan
+    return p_b, p[o + A_P0] * filled ** p[o + A_N]
+
+
+@kernel(inline=True)
+def air_spring(d, xi, p, o, ds, j):
+    """The air spring's suspension force [N] (as the steel spring's terms: pulling body and
+    wheel together when positive, 0 at the design height) at deflection ``d`` and moved air
+    ``xi``; writes ``xi'`` into ``ds[j]`` (the pipe's flow law solved for the flow)."""
+    p_b, p_r = air_pressures(d, xi, p, o)
+    ds[j] = 0.0
+    if p[o + A_VRATIO] != 0.0:
+        dp = p_b - p_r
+        a = p[o + A_LAM]
+        # p_b - p_r = a f + b f |f| for the flow f: the root of the quadratic, in the form
+        # without cancellation (2 c / (a + sqrt(a^2 + 4 b c)), exact at b = 0 too).
+        f = 2.0 * abs(dp) / (a + math.sqrt(a * a + 4.0 * p[o + A_TURB] * abs(dp)))
+        ds[j] = f if dp >= 0.0 else -f
+    area = p[o + A_AREA] - p[o + A_SLOPE] * d
+    return p[o + A_F0] - (p_b - P_ATM) * area
+
+
+@kernel(inline=True)
 def damper_coefficients(s, p):
     """The front and rear damper coefficients [N s/m] at state ``s``: the control law's on
     the body velocity above each axle and the unsprung velocity (``P_CONTROLLED``), else the
@@ -235,8 +289,16 @@ def derivatives(s, p, road, r, ds):
     ef = d0f + d_f
     er = d0r + d_r
     c_f, c_r = damper_coefficients(s, p)
-    f_f = c_f * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
-    f_r = c_r * dd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
+    if p[P_AIR_F + A_FLAG] != 0.0:
+        f_f = c_f * dd_f + air_spring(d_f, s[S_GAS_F], p, P_AIR_F, ds, S_GAS_F)
+    else:
+        f_f = c_f * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
+        ds[S_GAS_F] = 0.0
+    if p[P_AIR_R + A_FLAG] != 0.0:
+        f_r = c_r * dd_r + air_spring(d_r, s[S_GAS_R], p, P_AIR_R, ds, S_GAS_R)
+    else:
+        f_r = c_r * dd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
+        ds[S_GAS_R] = 0.0
     tyre_f, load_f = contact(tyre_force_front(s, p, road, r), wheel_load_front(s, p, road, r),
                              p[P_LOAD_MAX_F])
     tyre_r, load_r = contact(tyre_force_rear(s, p, road, r), wheel_load_rear(s, p, road, r),
@@ -317,7 +379,8 @@ def _update_peaks(s, p, a_s, a_w, peaks):
 #: The signals :func:`fill_signals` writes, in its order.
 SIGNAL_NAMES = ("y_s", "theta", "y_uf", "y_ur", "y_rf", "y_rr", "a_s", "F_tf", "F_tr", "defl_f",
                 "defl_r", "a_w", "F_wf", "F_wr", "P_f", "P_r", "v_rf", "v_rr", "v_sf", "v_sr",
-                "v_uf", "v_ur", "c_f", "c_r")
+                "v_uf", "v_ur", "c_f", "c_r", "p_air_f", "p_air_r", "p_reservoir_f",
+                "p_reservoir_r")
 
 
 @kernel
@@ -355,6 +418,15 @@ def fill_signals(s, p, road, ds, out):
     c_f, c_r = damper_coefficients(s, p)
     out[22] = c_f
     out[23] = c_r
+    out[24] = out[25] = out[26] = out[27] = 0.0
+    if p[P_AIR_F + A_FLAG] != 0.0:
+        p_b, p_r = air_pressures(out[9], s[S_GAS_F], p, P_AIR_F)
+        out[24] = p_b - P_ATM
+        out[26] = p_r - P_ATM
+    if p[P_AIR_R + A_FLAG] != 0.0:
+        p_b, p_r = air_pressures(out[10], s[S_GAS_R], p, P_AIR_R)
+        out[25] = p_b - P_ATM
+        out[27] = p_r - P_ATM
 
 
 @kernel
@@ -417,17 +489,22 @@ def _held(p):
             p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22],
             p[23], p[24], p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[32], p[33],
             p[34], p[35], p[36], p[37], p[38], p[39], p[40], p[41], p[42], p[43], p[44],
-            p[45], p[46], p[47], p[48], p[49], p[50], p[51], p[52], p[53], p[54], p[55])
+            p[45], p[46], p[47], p[48], p[49], p[50], p[51], p[52], p[53], p[54], p[55],
+            p[56], p[57], p[58], p[59], p[60], p[61], p[62], p[63], p[64], p[65], p[66],
+            p[67], p[68], p[69], p[70], p[71], p[72], p[73], p[74], p[75])
 
 
 @kernel(inline=True)
 def _stage(s, h, k, tmp):
-    """``tmp = s + h k`` on the states :func:`derivatives` reads (the motion, the Wk filter and
-    E_w); the quadratures, which nothing reads, are left as they are."""
+    """``tmp = s + h k`` on the states :func:`derivatives` reads (the motion, the Wk filter,
+    E_w and the air springs' moved air); the quadratures, which nothing reads, are left as
+    they are."""
     for j in range(8):
         tmp[j] = s[j] + h * k[j]
     for j in range(S_WK, S_EW + 1):
         tmp[j] = s[j] + h * k[j]
+    tmp[S_GAS_F] = s[S_GAS_F] + h * k[S_GAS_F]
+    tmp[S_GAS_R] = s[S_GAS_R] + h * k[S_GAS_R]
 
 
 #: Layout of the decay-trace recorder vector of :func:`integrate`: the time [s] of the next

@@ -21,7 +21,9 @@ from .parameters import (DAMPING_CONTROLLED, DAMPING_EXTERNAL, PARAM_BY_NAME, RO
 from .profile_file import load_profile
 from .roads import (MAX_ROAD_SAMPLES, grown_samples, input_breakpoints,  # noqa: F401
                     road_param_vector, road_table, sampled_road)
-from .statics import static_suspension_deflections, static_wheel_loads
+from .air_spring import flow_problems
+from .loading import with_load
+from .statics import air_springs, static_suspension_deflections, static_wheel_loads
 
 #: Outputs: name -> (unit, description). Order is the FMU's declaration order.
 OUTPUTS: dict[str, tuple[str, str]] = {
@@ -87,6 +89,21 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "c_f": ("N.s/m", "front damper coefficient in use: c_sf (passive), the clipped input "
                      "c_sf_in (external) or the control law's (controlled)"),
     "c_r": ("N.s/m", "rear damper coefficient in use (as c_f)"),
+    # Air springs (spring_f / spring_r = 1; 0 for a steel spring)
+    "p_air_f": ("Pa", "front air spring: bellows gauge pressure (0: steel spring)"),
+    "p_air_r": ("Pa", "rear air spring: bellows gauge pressure (0: steel spring)"),
+    "p_reservoir_f": ("Pa", "front air spring: reservoir gauge pressure (the bellows' without "
+                            "a reservoir; 0: steel spring)"),
+    "p_reservoir_r": ("Pa", "rear air spring: reservoir gauge pressure (as p_reservoir_f)"),
+    "k_static_f": ("N/m", "front spring's tangent stiffness at the static equilibrium, "
+                          "quasi-static (air: bellows and reservoir as one volume, n p0 A^2 / "
+                          "(V0 + Vr) + (p0 - p_atm) A'; steel: k1 + 3 k2 d0^2)"),
+    "k_static_r": ("N/m", "rear spring's quasi-static tangent stiffness (as k_static_f)"),
+    "k_dynamic_f": ("N/m", "front spring's tangent stiffness at the static equilibrium at high "
+                           "frequency (air: the pipe shut, n p0 A^2 / V0 + (p0 - p_atm) A'; "
+                           "steel: as k_static_f)"),
+    "k_dynamic_r": ("N/m", "rear spring's high-frequency tangent stiffness (as k_dynamic_f)"),
+    "m_s_loaded": ("kg", "sprung mass at the load case (load, payload)"),
     # The linear twin (twin = true): its figures over the same window, sampled every twin step
     "twin_road_damage": ("N4", "the linear twin's road_damage over [t_a, t] (0 without twin)"),
     "twin_ride_rms": ("m/s2", "the linear twin's ride_rms over [t_a, t]"),
@@ -137,6 +154,9 @@ _DECAY_SET = frozenset(DECAY_NAMES)
 TWIN_NAMES = T.TWIN_NAMES
 _TWIN_SET = frozenset(TWIN_NAMES)
 _NO_DECAY = dict.fromkeys(DECAY_NAMES, 0.0)
+#: Figures of the design at its load case, fixed for the run (set at initialisation).
+DESIGN_NAMES = ("k_static_f", "k_static_r", "k_dynamic_f", "k_dynamic_r", "m_s_loaded")
+_DESIGN_SET = frozenset(DESIGN_NAMES)
 _SIGNAL_SET = frozenset(K.SIGNAL_NAMES)
 
 
@@ -194,6 +214,11 @@ def _cached_plan(key, samples, build):
         _plans[key] = (samples, plan, floats)
         _plan_floats[0] += floats
     return plan
+
+
+def _design_defaults() -> dict[str, float]:
+    """:data:`DESIGN_NAMES` before a run is initialised (zeros)."""
+    return dict.fromkeys(DESIGN_NAMES, 0.0)
 
 
 def _load_measures(s, o: int, elapsed: float) -> tuple[float, float]:
@@ -255,6 +280,9 @@ class HalfTruckModel:
         self.state = _jit.zeros(K.N_STATE)
         self.peaks = _jit.zeros(K.N_PEAKS)
         self.static_deflection = (0.0, 0.0)
+        self.body = self.params
+        self.air = (None, None)
+        self._design = _design_defaults()
         self._pvec = _jit.zeros(K.N_PARAMS)
         self._rp = _jit.zeros(8)
         self._samples = _NO_SAMPLES
@@ -355,17 +383,26 @@ class HalfTruckModel:
             raise ModelError("; ".join(problems))
         self._checked = True
         p = self.params
-        self.wheel_loads = static_wheel_loads(p)
+        #: The parameters the equations read: the load case's body (halftruck_phys.loading).
+        self.body = body = with_load(p)
+        self.wheel_loads = static_wheel_loads(body)
         controlled = int(p["damping"]) == DAMPING_CONTROLLED
+        self.air = air_springs(body) if p["gravity"] else (None, None)
+        problems = [msg for spring, axle in zip(self.air, "fr") if spring is not None
+                    for msg in flow_problems(spring, axle, float(p["solver_step"]))]
+        if problems:
+            raise ModelError("; ".join(problems))
         if p["gravity"]:
-            c_f, c_r = static_suspension_deflections(p)
+            c_f, c_r = static_suspension_deflections(body)
             # Compression shortens y_s* - y_u*: the signed static deflection is negative.
             self.static_deflection = (c_f, c_r)
-            self._pvec = K.param_vector(p, -c_f, -c_r, self.wheel_loads, unilateral=True,
-                                        controlled=controlled)
+            self._pvec = K.param_vector(body, -c_f, -c_r, self.wheel_loads, unilateral=True,
+                                        controlled=controlled, air=self.air)
         else:
             self.static_deflection = (0.0, 0.0)
-            self._pvec = K.param_vector(p, wheel_loads=self.wheel_loads, controlled=controlled)
+            self._pvec = K.param_vector(body, wheel_loads=self.wheel_loads,
+                                        controlled=controlled)
+        self._design = self._design_figures()
         self._apply_damper_inputs()
         self._rp = road_param_vector(p)
         self._kind = int(p["road"])
@@ -391,6 +428,7 @@ class HalfTruckModel:
         self.state = _jit.zeros(K.N_STATE)
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.state[i] = float(p[name])
+        self._rest_air()
         self.peaks = _jit.zeros(K.N_PEAKS)
         self._start_trace()
         self._twin = None
@@ -402,6 +440,27 @@ class HalfTruckModel:
         self.peaks[K.PK_DEFLF] = abs(start["defl_f"])
         self.peaks[K.PK_DEFLR] = abs(start["defl_r"])
         self.initialized = True
+
+    def _rest_air(self) -> None:
+        """The air springs' moved air of a body held at rest at the initial deviations: the
+        bellows and the reservoir at one pressure (zero at the equilibrium)."""
+        deflections = (K.deflection_front(self.state, self._pvec),
+                       K.deflection_rear(self.state, self._pvec))
+        for spring, d, j in zip(self.air, deflections, (K.S_GAS_F, K.S_GAS_R)):
+            self.state[j] = spring.shared_pressure_state(-d) if spring is not None else 0.0
+
+    def _design_figures(self) -> dict[str, float]:
+        """:data:`DESIGN_NAMES` of this run's design at its load case."""
+        out = {"m_s_loaded": float(self.body["m_s"])}
+        for spring, axle, k_lin, k_cub, d in zip(self.air, "fr", ("k1", "k3"), ("k2", "k4"),
+                                                 self.static_deflection):
+            if spring is not None:
+                out[f"k_static_{axle}"] = spring.stiffness_low()
+                out[f"k_dynamic_{axle}"] = spring.stiffness_high()
+            else:
+                k = float(self.body[k_lin]) + 3.0 * float(self.body[k_cub]) * d * d
+                out[f"k_static_{axle}"] = out[f"k_dynamic_{axle}"] = k
+        return out
 
     def _begin_analysis(self) -> None:
         """Restart every index at the current time, the start of the analysed window: the
@@ -590,7 +649,8 @@ class HalfTruckModel:
     def outputs(self) -> dict[str, float]:
         """Every output of :data:`OUTPUTS` at the current time (computed once per state)."""
         if self._outputs is None:
-            table = {**self.signals(), **self.indices(), **self.decay(), **self.twin()}
+            table = {**self.signals(), **self.indices(), **self.decay(), **self.twin(),
+                     **self._design}
             self._outputs = {name: table[name] for name in OUTPUTS}
         return self._outputs
 
@@ -603,6 +663,8 @@ class HalfTruckModel:
             return self.decay()[name]
         if name in _TWIN_SET:
             return self.twin()[name]
+        if name in _DESIGN_SET:
+            return self._design[name]
         return self.signals()[name]
 
     def output_values(self, names: tuple) -> list[float]:
@@ -617,6 +679,8 @@ class HalfTruckModel:
             table.update(self.decay())
         if not _TWIN_SET.isdisjoint(names):
             table.update(self.twin())
+        if not _DESIGN_SET.isdisjoint(names):
+            table.update(self._design)
         return [table[n] for n in names]
 
     def signals(self) -> dict[str, float]:
@@ -769,17 +833,19 @@ class _Twin:
     PIECE = 1 << 15
 
     def __init__(self, model: "HalfTruckModel"):
-        p = model.params
+        p = model.body
         h = float(p["solver_step"])
         self.model = model
         self.steps_per = T.twin_steps_per(h)
         self.h = self.steps_per * h
         self.start = model.start_time
         d0f, d0r = (-model.static_deflection[0], -model.static_deflection[1])
-        self.fine = T.pack(p, d0f, d0r, model.wheel_loads, self.h)
+        self.fine = T.pack(p, d0f, d0r, model.wheel_loads, self.h, model.air)
         self.z = _jit.zeros(T.N_TWIN)
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.z[i] = float(p[name])
+        self.z[T.Z_GAS] = model.state[K.S_GAS_F]  # the air at rest, as the full model's
+        self.z[T.Z_GAS + 1] = model.state[K.S_GAS_R]
         self.quad = _jit.zeros(T.N_QUAD)
         self.done = 0  # twin steps (of h) taken
         virtual = float(p["twin_lead_in"]) / float(p["V"])
@@ -787,7 +853,7 @@ class _Twin:
         #: Twin steps (of h) before the hand-over: a whole number of virtual steps.
         self.handover_steps = T.VIRTUAL_STEPS * int(math.floor(virtual / coarse + _GRID_SLACK))
         self.handover = self.start + self.handover_steps * self.h
-        self.virtual = (T.pack(p, d0f, d0r, model.wheel_loads, coarse)
+        self.virtual = (T.pack(p, d0f, d0r, model.wheel_loads, coarse, model.air)
                         if self.handover_steps else None)
         self.running = bool(p["twin"])
         self.window = model.analysis_start
@@ -819,8 +885,8 @@ class _Twin:
         m = self.model
         key = ("twin", m._kind, tuple(_jit.tolist(m._rp)), self.start, h, first, n)
         road = _cached_plan(key, m._samples, lambda: [self._road(h, first, n)])[0][1]
-        phi, g, cols, n_cols, out = packed
-        T.propagate(self.z, phi, g, cols, n_cols, road, n, counting, self.quad, out)
+        phi, g, cols, n_cols, out, gas = packed
+        T.propagate(self.z, phi, g, cols, n_cols, road, n, counting, self.quad, out, gas)
 
     def _road(self, h: float, first: int, n: int) -> tuple:
         """``(times, road table)`` of the steps ``first .. first + n - 1`` of ``h`` [s]."""

@@ -43,6 +43,16 @@ DAMPING_NAMES = {DAMPING_PASSIVE: "passive", DAMPING_EXTERNAL: "external",
                  DAMPING_CONTROLLED: "controlled"}
 DAMPING_CODE = {name: code for code, name in DAMPING_NAMES.items()}
 
+#: The ``spring_f`` / ``spring_r`` parameters: the study's steel spring ``k d + k' d^3`` (k1, k2
+#: front; k3, k4 rear) or a levelled air spring (:mod:`halftruck_phys.air_spring`).
+SPRING_STEEL = 0
+SPRING_AIR = 1
+SPRING_NAMES = {SPRING_STEEL: "steel", SPRING_AIR: "air"}
+SPRING_CODE = {name: code for code, name in SPRING_NAMES.items()}
+#: Parameters whose integer codes have names, and those names.
+NAMED_CODES = {"road": ROAD_NAMES, "damping": DAMPING_NAMES, "spring_f": SPRING_NAMES,
+               "spring_r": SPRING_NAMES}
+
 #: ISO 8608:2016 Table 1: geometric mean of the displacement PSD Gd(n0) at n0 = 0.1 cycle/m
 #: per road class, A (1) to H (8) [m^3].
 ISO_CLASSES = "ABCDEFGH"
@@ -107,7 +117,7 @@ class ParamSpec:
             return "true or false"
         if self.kind == "string":
             return f"a path of at most {MAX_STRING} characters (empty: none)"
-        named = {"road": ROAD_NAMES, "damping": DAMPING_NAMES}.get(self.name)
+        named = NAMED_CODES.get(self.name)
         if named:
             codes = [f"{c} ({n})" for c, n in named.items()]
             return ", ".join(codes[:-1]) + " or " + codes[-1]
@@ -131,7 +141,7 @@ class ParamSpec:
 
         Text (a command-line ``NAME=VALUE``) is parsed by kind; typed values (TOML, FMI
         setters) must already be of the kind: a boolean is not a number, ``1.5`` is not an
-        integer. The ``road`` and ``damping`` parameters also take their names.
+        integer. The parameters of :data:`NAMED_CODES` also take their names.
 
         Raises
         ------
@@ -151,10 +161,8 @@ class ParamSpec:
                 if text not in _TRUE_WORDS + _FALSE_WORDS:
                     raise wrong()
                 value = text in _TRUE_WORDS
-            elif self.name == "road" and text in ROAD_CODE:
-                value = ROAD_CODE[text]
-            elif self.name == "damping" and text in DAMPING_CODE:
-                value = DAMPING_CODE[text]
+            elif self.name in NAMED_CODES and text in NAMED_CODES[self.name].values():
+                value = {n: c for c, n in NAMED_CODES[self.name].items()}[text]
             else:
                 try:
                     value = int(text) if self.kind == "integer" else float(text)
@@ -225,6 +233,41 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _nonneg("k4", 2098120.0, "N/m3", "rear suspension cubic stiffness"),
     _nonneg("c_sf", 1190.0, "N.s/m", "front suspension damping"),
     _nonneg("c_sr", 1000.0, "N.s/m", "rear suspension damping"),
+    # Air springs (spring_f / spring_r = 1; halftruck_phys.air_spring), per axle: the axle's
+    # bellows together (a half truck's axle carries both sides' springs)
+    ParamSpec("spring_f", SPRING_STEEL, "", "front spring: 0 steel (k1, k2), 1 air (the "
+              "air_*_f parameters, levelled at the static equilibrium; preloaded mode only)",
+              kind="integer", lower=0, upper=1),
+    ParamSpec("spring_r", SPRING_STEEL, "", "rear spring: 0 steel (k3, k4), 1 air (the "
+              "air_*_r parameters)", kind="integer", lower=0, upper=1),
+    *(spec for axle, where in (("f", "front"), ("r", "rear")) for spec in (
+        _pos(f"air_area_{axle}", 0.09, "m2", f"{where} air spring: effective area A_e at the "
+             f"design ride height (all the axle's bellows)", upper=1.0),
+        ParamSpec(f"air_area_slope_{axle}", 0.0, "m2/m", f"{where} air spring: change of the "
+                  f"effective area per metre of compression (a widening piston: > 0)",
+                  lower=-1.0, upper=1.0),
+        _pos(f"air_volume_{axle}", 0.04, "m3", f"{where} air spring: bellows volume V_0 at the "
+             f"design ride height", upper=1.0),
+        _nonneg(f"air_reservoir_{axle}", 0.0, "m3", f"{where} air spring: volume V_r of the "
+                f"auxiliary reservoir behind the pipe; 0: none", upper=1.0),
+        _pos(f"air_pipe_diameter_{axle}", 0.01, "m", f"{where} air spring: inner diameter of "
+             f"the pipe between bellows and reservoir", upper=0.1),
+        ParamSpec(f"air_pipe_length_{axle}", 1.0, "m", f"{where} air spring: length of the "
+                  f"pipe between bellows and reservoir", lower=0.01, upper=20.0,
+                  why="the pipe's laminar friction is what keeps the flow law's slope at "
+                      "zero flow finite"),
+    )),
+    ParamSpec("air_n", 1.4, "1", "polytropic exponent of the air springs' gas, p / rho^n "
+              "constant: 1 isothermal, 1.4 adiabatic", lower=1.0, upper=1.4),
+    # Load case (halftruck_phys.loading): m_s, I_s, a1, a2 above are the laden truck's; the
+    # payload is the part of it that a lighter load takes away
+    ParamSpec("load", 1.0, "1", "payload carried, as a fraction of the full payload: 1 laden "
+              "(the vehicle above), 0 unladen", lower=0.0, upper=1.0),
+    _nonneg("payload", 5000.0, "kg", "full payload: the part of the laden m_s that is load"),
+    ParamSpec("payload_x", 0.5, "m", "the payload's centre of gravity behind the laden CG",
+              lower=-10.0, upper=10.0),
+    _nonneg("payload_length", 5.0, "m", "length of the payload along the body, uniformly "
+            "spread (its own pitch inertia payload * length^2 / 12)", upper=20.0),
     # Semi-active dampers (damping = 1 or 2): each damper's coefficient within [c_min, c_max]
     ParamSpec("damping", DAMPING_PASSIVE, "", "dampers: 0 passive (c_sf, c_sr); 1 external, "
               "the coefficients from the inputs c_sf_in, c_sr_in, clipped to [c_min, c_max]; 2 "
@@ -332,6 +375,11 @@ def coerce_parameter(name: str, value):
 
 #: The suspension's parameters, which a design sets (the rest is vehicle, road and mode).
 SUSPENSION_NAMES = ("k1", "k2", "k3", "k4", "c_sf", "c_sr")
+#: An air-suspended design's parameters besides its dampers.
+AIR_NAMES = ("spring_f", "spring_r", "air_area_f", "air_area_slope_f", "air_volume_f",
+             "air_reservoir_f", "air_pipe_diameter_f", "air_pipe_length_f", "air_area_r",
+             "air_area_slope_r", "air_volume_r", "air_reservoir_r", "air_pipe_diameter_r",
+             "air_pipe_length_r", "air_n")
 
 
 def defaults() -> dict[str, float | int | bool]:
@@ -407,9 +455,23 @@ def validate(values: dict, ranges: bool = True) -> list[str]:
             problems.append(f"twin_lead_in = {values.get('twin_lead_in'):g} m must not exceed "
                             f"lead_in = {values.get('lead_in', 0.0):g} m (the analysed window "
                             f"is the full model's)")
+    air = [name for name in ("spring_f", "spring_r") if values.get(name) == SPRING_AIR]
+    if air and not values.get("gravity"):
+        problems.append(f"{air[0]} = {SPRING_AIR} (air) needs gravity = true (preloaded mode): "
+                        f"an air spring is levelled to carry its axle's static load, which "
+                        f"paper mode leaves out")
+    problems += _load_case_problems(values)
     if values.get("gravity"):
         for k_lin, k_cub, axle in (("k1", "k2", "front"), ("k3", "k4", "rear")):
+            if values.get(f"spring_{axle[0]}") == SPRING_AIR:
+                continue
             if values.get(k_lin, 1.0) == 0.0 and values.get(k_cub, 1.0) == 0.0:
                 problems.append(f"{k_lin} and {k_cub} are both 0: the {axle} suspension has no "
                                 f"static equilibrium under gravity; need {k_lin} > 0 or {k_cub} > 0")
     return problems
+
+
+def _load_case_problems(values: dict) -> list[str]:
+    """The load case's conditions (:func:`halftruck_phys.loading.loaded_vehicle`)."""
+    from .loading import load_case_problems  # the rule's own module
+    return load_case_problems({**_DEFAULTS, **values})

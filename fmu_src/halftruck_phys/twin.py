@@ -58,7 +58,9 @@ TWIN_STEP = 0.01
 VIRTUAL_STEPS = 4
 
 N_MOTION = 8
-N_TWIN = N_MOTION + 2 * N_SECTIONS  # 16
+#: The air springs' moved air (front, rear) after the Wk states: zero rows for a steel spring.
+Z_GAS = N_MOTION + 2 * N_SECTIONS  # 16
+N_TWIN = Z_GAS + 2  # 18
 N_INPUT = 4
 #: Running sums of the twin (flat vector): sample count, then per sample sums of f_f, f_f^2,
 #: (1 - f_f)^4, f_r, f_r^2, (1 - f_r)^4 (f = F_w / W), F_tf^4, F_tr^4, a_s^2, a_w^2, d_f^2, d_r^2.
@@ -67,25 +69,39 @@ N_INPUT = 4
 N_QUAD = 13
 # The output coefficients of the packed vector (see :func:`pack`).
 (O_KTF, O_KTR, O_CTF, O_CTR, O_INV_WF, O_INV_WR, O_A1, O_A2, O_KF, O_KR, O_CF, O_CR,
- O_INV_MS) = range(13)
-O_AW = 13  # a_w's row over the 16 states (a_w = row . z + d a_s), then d
+ O_INV_MS, O_GF, O_GR) = range(15)
+O_AW = 15  # a_w's row over the 18 states (a_w = row . z + d a_s), then d
 N_OUT = O_AW + N_TWIN + 1
 
 
-def tangent_stiffness(p: dict, d0f: float, d0r: float) -> tuple[float, float]:
+def tangent_stiffness(p: dict, d0f: float, d0r: float, air: tuple = (None, None)
+                      ) -> tuple[float, float]:
     """The springs' tangent stiffness [N/m] at the signed static deflections ``d0f, d0r`` [m]
-    (``F = k d + k' d^3``: ``dF/dd = k + 3 k' d^2``)."""
-    return (float(p["k1"]) + 3.0 * float(p["k2"]) * d0f * d0f,
-            float(p["k3"]) + 3.0 * float(p["k4"]) * d0r * d0r)
+    (``F = k d + k' d^3``: ``dF/dd = k + 3 k' d^2``); an air spring's (``air``: front and rear
+    :class:`~.air_spring.AirSpring` or None) with its moved air held, ``k_high``."""
+    steel = (float(p["k1"]) + 3.0 * float(p["k2"]) * d0f * d0f,
+             float(p["k3"]) + 3.0 * float(p["k4"]) * d0r * d0r)
+    return tuple(k if spring is None else spring.stiffness_high()
+                 for k, spring in zip(steel, air))
 
 
-def linear_system(p: dict, d0f: float, d0r: float) -> tuple[list, list, list]:
+def gas_coupling(air: tuple) -> tuple[float, float]:
+    """``dF/dxi`` [N] of each axle's linearised spring force (the kernel's pull convention):
+    ``n p_0 A_0`` of an air spring with a reservoir, 0 otherwise."""
+    return tuple(0.0 if spring is None or spring.reservoir == 0.0
+                 else spring.n * spring.p0 * spring.area for spring in air)
+
+
+def linear_system(p: dict, d0f: float, d0r: float, air: tuple = (None, None)
+                  ) -> tuple[list, list, list]:
     """``(A, B, aw_row)`` of the twin of ``p`` about the signed static deflections [m]: ``A``
-    16 x 16 and ``B`` 16 x 4 as lists of rows, ``aw_row`` the 17 coefficients of ``a_w`` over
-    the 16 states and ``a_s``.
+    18 x 18 and ``B`` 18 x 4 as lists of rows, ``aw_row`` the 19 coefficients of ``a_w`` over
+    the 18 states and ``a_s``.
 
-    Each row is a linear form over ``(z, u)`` (20 entries), built as the kernel's equations
-    read (:mod:`.kernel`), with the springs at their tangent stiffness and linear tyres.
+    Each row is a linear form over ``(z, u)`` (22 entries), built as the kernel's equations
+    read (:mod:`.kernel`), with the springs at their tangent stiffness, linear tyres and each
+    air spring's pipe at its slope at zero flow (laminar): ``xi' = (n p_0 / a) (A_0 x / V_0 -
+    xi (1 + V_0 / V_r))``, ``x = -d`` the compression, ``a = R_lam m_b0``.
     """
     n = N_TWIN + N_INPUT
 
@@ -103,18 +119,21 @@ def linear_system(p: dict, d0f: float, d0r: float) -> tuple[list, list, list]:
         return row
 
     a1, a2 = float(p["a1"]), float(p["a2"])
-    kf, kr = tangent_stiffness(p, d0f, d0r)
-    # z: 0 y_s, 1 theta, 2 y_uf, 3 y_ur, 4-7 rates, 8-15 Wk; u at 16 + (y_rf, v_rf, y_rr, v_rr)
+    kf, kr = tangent_stiffness(p, d0f, d0r, air)
+    gf, gr = gas_coupling(air)
+    # z: 0 y_s, 1 theta, 2 y_uf, 3 y_ur, 4-7 rates, 8-15 Wk, 16-17 xi; u at 18 + (y_rf, v_rf,
+    # y_rr, v_rr)
+    u0 = N_TWIN
     d_f = form(x0=1.0, x1=a1, x2=-1.0)
     d_r = form(x0=1.0, x1=-a2, x3=-1.0)
     dd_f = form(x4=1.0, x5=a1, x6=-1.0)
     dd_r = form(x4=1.0, x5=-a2, x7=-1.0)
-    f_f = comb((float(p["c_sf"]), dd_f), (kf, d_f))
-    f_r = comb((float(p["c_sr"]), dd_r), (kr, d_r))
-    w_f = comb((float(p["k_tf"]), form(x2=1.0, x16=-1.0)),
-               (float(p["c_tf"]), form(x6=1.0, x17=-1.0)))
-    w_r = comb((float(p["k_tr"]), form(x3=1.0, x18=-1.0)),
-               (float(p["c_tr"]), form(x7=1.0, x19=-1.0)))
+    f_f = comb((float(p["c_sf"]), dd_f), (kf, d_f), (gf, form(**{f"x{Z_GAS}": 1.0})))
+    f_r = comb((float(p["c_sr"]), dd_r), (kr, d_r), (gr, form(**{f"x{Z_GAS + 1}": 1.0})))
+    w_f = comb((float(p["k_tf"]), form(**{"x2": 1.0, f"x{u0}": -1.0})),
+               (float(p["c_tf"]), form(**{"x6": 1.0, f"x{u0 + 1}": -1.0})))
+    w_r = comb((float(p["k_tr"]), form(**{"x3": 1.0, f"x{u0 + 2}": -1.0})),
+               (float(p["c_tr"]), form(**{"x7": 1.0, f"x{u0 + 3}": -1.0})))
     a_s = comb((-1.0 / float(p["m_s"]), f_f), (-1.0 / float(p["m_s"]), f_r))
     rows = [form(x4=1.0), form(x5=1.0), form(x6=1.0), form(x7=1.0), a_s,
             comb((-a1 / float(p["I_s"]), f_f), (a2 / float(p["I_s"]), f_r)),
@@ -136,6 +155,15 @@ def linear_system(p: dict, d0f: float, d0r: float) -> tuple[list, list, list]:
         carried[o] += cc1
         carried[o + 1] += cc2
         gain *= dd
+    for j, (spring, d) in enumerate(zip(air, (d_f, d_r))):
+        if spring is None or spring.reservoir == 0.0:
+            rows.append(form())
+            continue
+        a = spring.coefficients()
+        rate = spring.n * spring.p0 / a[7]  # n p_0 / (R_lam m_b0)
+        rows.append(comb((-rate * spring.area / spring.volume, d),
+                         (-rate * (1.0 + spring.volume / spring.reservoir),
+                          form(**{f"x{Z_GAS + j}": 1.0}))))
     aw_row[:N_TWIN] = carried
     aw_row[N_TWIN] = gain
     a_rows = [r[:N_TWIN] for r in rows]
@@ -311,17 +339,22 @@ _CACHE_SIZE = 64
 _cache: OrderedDict = OrderedDict()
 
 
-def pack(p: dict, d0f: float, d0r: float, wheel_loads: tuple, h: float):
-    """The flat vectors the propagation kernel reads: ``(phi, g, cols, out)`` for the twin of
-    ``p`` with twin step ``h`` [s]; ``cols`` lists the input columns of ``g`` that are not all
-    zero (a tyre without damping takes no road velocity), ``out`` the output coefficients."""
-    kf, kr = tangent_stiffness(p, d0f, d0r)
+def pack(p: dict, d0f: float, d0r: float, wheel_loads: tuple, h: float,
+         air: tuple = (None, None)):
+    """The flat vectors the propagation kernel reads: ``(phi, g, cols, n_cols, out, gas)`` for
+    the twin of ``p`` with twin step ``h`` [s]; ``cols`` lists the input columns of ``g`` that
+    are not all zero (a tyre without damping takes no road velocity), ``out`` the output
+    coefficients, ``gas`` 1 when an air spring has a reservoir (its states move), else 0."""
+    kf, kr = tangent_stiffness(p, d0f, d0r, air)
+    gf, gr = gas_coupling(air)
     names = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
              "c_sf", "c_sr")
-    key = (tuple(float(p[name]) for name in names), kf, kr, float(h))
+    key = (tuple(float(p[name]) for name in names), kf, kr, float(h),
+           tuple(tuple(spring.coefficients()) + (spring.reservoir,) if spring else ()
+                 for spring in air))
     hit = _cache.get(key)
     if hit is None:
-        a_rows, b_rows, aw_row = linear_system(p, d0f, d0r)
+        a_rows, b_rows, aw_row = linear_system(p, d0f, d0r, air)
         phi, g = discretise(a_rows, b_rows, h)
         cols = [j for j in range(3 * N_INPUT) if any(row[j] != 0.0 for row in g)]
         # By columns (see propagate).
@@ -336,31 +369,33 @@ def pack(p: dict, d0f: float, d0r: float, wheel_loads: tuple, h: float):
     flat_phi, flat_g, cols, aw_row = hit
     out = [float(p["k_tf"]), float(p["k_tr"]), float(p["c_tf"]), float(p["c_tr"]),
            1.0 / wheel_loads[0], 1.0 / wheel_loads[1], float(p["a1"]), float(p["a2"]),
-           kf, kr, float(p["c_sf"]), float(p["c_sr"]), 1.0 / float(p["m_s"])] + list(aw_row)
+           kf, kr, float(p["c_sf"]), float(p["c_sr"]), 1.0 / float(p["m_s"]), gf, gr
+           ] + list(aw_row)
     return (_jit.array(flat_phi), _jit.array(flat_g or [0.0]), _jit.array(cols or [0.0]),
-            len(cols), _jit.array(out))
+            len(cols), _jit.array(out), 1 if (gf or gr) else 0)
 
 
 @kernel
-def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out):
-    """``n_steps`` exact twin steps of ``z`` (16 states) in place.
+def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out, gas):
+    """``n_steps`` exact twin steps of ``z`` (18 states) in place.
 
-    ``phi`` (16 x 16) and ``g`` (16 x ``n_cols``) are stored by columns; ``road`` is the flat
+    ``phi`` (18 x 18) and ``g`` (18 x ``n_cols``) are stored by columns; ``road`` is the flat
     table at the steps' :func:`~.kernel.stage_times` (four entries a row: row ``2i`` the start
     of step ``i``, ``2i+1`` its midpoint, ``2i+2`` its end); ``cols`` the ``n_cols`` input
     columns ``g`` keeps (of ``(u0, um, u1)``, 12 in all). From step index ``counting_from`` on,
-    each step's end state adds its sample to ``quad``.
+    each step's end state adds its sample to ``quad``. ``gas`` 0: no air spring has a
+    reservoir, and the moved-air states (zero rows and columns) are skipped.
 
-    Written out over the 16 entries: sixteen independent sums in scalars run about twice as
-    fast as a loop over a scratch array (measured), in the same order (the same numbers). The
-    motion's rows of ``phi`` are zero over the Wk states and are skipped.
+    Written out over the 18 entries: independent sums in scalars run about twice as fast as a
+    loop over a scratch array (measured), in the same order (the same numbers). The Wk states
+    feed only the Wk rows, and are skipped elsewhere.
     """
     for i in range(n_steps):
         r = 8 * i
-        t0, t1, t2, t3, t4, t5, t6, t7, t8, t9, t10, t11, t12, t13, t14, t15 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        t0, t1, t2, t3, t4, t5, t6, t7, t8, t9, t10, t11, t12, t13, t14, t15, t16, t17 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         for b in range(8):
             zb = z[b]
-            o = 16 * b
+            o = 18 * b
             t0 += phi[o + 0] * zb
             t1 += phi[o + 1] * zb
             t2 += phi[o + 2] * zb
@@ -377,9 +412,11 @@ def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out):
             t13 += phi[o + 13] * zb
             t14 += phi[o + 14] * zb
             t15 += phi[o + 15] * zb
+            t16 += phi[o + 16] * zb
+            t17 += phi[o + 17] * zb
         for b in range(8, 16):
             zb = z[b]
-            o = 16 * b
+            o = 18 * b
             t8 += phi[o + 8] * zb
             t9 += phi[o + 9] * zb
             t10 += phi[o + 10] * zb
@@ -388,9 +425,31 @@ def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out):
             t13 += phi[o + 13] * zb
             t14 += phi[o + 14] * zb
             t15 += phi[o + 15] * zb
+        if gas:
+            for b in range(16, 18):
+                zb = z[b]
+                o = 18 * b
+                t0 += phi[o + 0] * zb
+                t1 += phi[o + 1] * zb
+                t2 += phi[o + 2] * zb
+                t3 += phi[o + 3] * zb
+                t4 += phi[o + 4] * zb
+                t5 += phi[o + 5] * zb
+                t6 += phi[o + 6] * zb
+                t7 += phi[o + 7] * zb
+                t8 += phi[o + 8] * zb
+                t9 += phi[o + 9] * zb
+                t10 += phi[o + 10] * zb
+                t11 += phi[o + 11] * zb
+                t12 += phi[o + 12] * zb
+                t13 += phi[o + 13] * zb
+                t14 += phi[o + 14] * zb
+                t15 += phi[o + 15] * zb
+                t16 += phi[o + 16] * zb
+                t17 += phi[o + 17] * zb
         for c in range(n_cols):
             uc = road[r + int(cols[c])]
-            o = 16 * c
+            o = 18 * c
             t0 += g[o + 0] * uc
             t1 += g[o + 1] * uc
             t2 += g[o + 2] * uc
@@ -407,6 +466,8 @@ def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out):
             t13 += g[o + 13] * uc
             t14 += g[o + 14] * uc
             t15 += g[o + 15] * uc
+            t16 += g[o + 16] * uc
+            t17 += g[o + 17] * uc
         z[0] = t0
         z[1] = t1
         z[2] = t2
@@ -423,6 +484,8 @@ def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out):
         z[13] = t13
         z[14] = t14
         z[15] = t15
+        z[16] = t16
+        z[17] = t17
         if i >= counting_from:
             _sample(z, road, r + 8, quad, out)
 
@@ -442,16 +505,16 @@ def _sample(z, road, r, quad, out):
     a2 = out[7]
     d_f = z[0] + a1 * z[1] - z[2]
     d_r = z[0] - a2 * z[1] - z[3]
-    f_f = out[10] * (z[4] + a1 * z[5] - z[6]) + out[8] * d_f
-    f_r = out[11] * (z[4] - a2 * z[5] - z[7]) + out[9] * d_r
+    f_f = out[10] * (z[4] + a1 * z[5] - z[6]) + out[8] * d_f + out[13] * z[16]
+    f_r = out[11] * (z[4] - a2 * z[5] - z[7]) + out[9] * d_r + out[14] * z[17]
     t_f = out[0] * (z[2] - road[r])
     t_r = out[1] * (z[3] - road[r + 2])
     w_f = (t_f + out[2] * (z[6] - road[r + 1])) * out[4]
     w_r = (t_r + out[3] * (z[7] - road[r + 3])) * out[5]
     a_s = -(f_f + f_r) * out[12]
-    a_w = out[13 + 16] * a_s
+    a_w = out[15 + 18] * a_s
     for j in range(8, 16):
-        a_w += out[13 + j] * z[j]
+        a_w += out[15 + j] * z[j]
     quad[0] += 1.0
     quad[1] += w_f
     quad[2] += w_f * w_f
@@ -502,8 +565,10 @@ def twin_steps_per(solver_step: float) -> int:
 def full_state_from(z, state) -> None:
     """Put the twin's state ``z`` into the full model's ``state``: the motion (deviations from
     the equilibrium in both) and the Wk filter; the quadratures and the running mean square
-    behind MTVV are left as they are."""
+    behind MTVV are left as they are; the air springs' moved air goes over too."""
     for j in range(N_MOTION):
         state[j] = z[j]
     for j in range(2 * N_SECTIONS):
         state[K.S_WK + j] = z[N_MOTION + j]
+    state[K.S_GAS_F] = z[Z_GAS]
+    state[K.S_GAS_R] = z[Z_GAS + 1]

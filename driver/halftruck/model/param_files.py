@@ -10,8 +10,8 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from halftruck_phys.parameters import (DAMPING_CODE, PARAM_BY_NAME, ROAD_CODE, ParameterError,
-                                       coerce_parameter)
+from halftruck_phys.parameters import NAMED_CODES as _CODE_NAMES
+from halftruck_phys.parameters import PARAM_BY_NAME, ParameterError, coerce_parameter
 
 from halftruck.core.errors import HalftruckError
 from halftruck.storage.files import InputReadError, read_input_text
@@ -19,7 +19,7 @@ from halftruck.storage.files import InputReadError, read_input_text
 
 
 #: Parameters that also take a name, in TOML as text: name -> {name: code}.
-NAMED_CODES = {"road": ROAD_CODE, "damping": DAMPING_CODE}
+NAMED_CODES = {param: {n: c for c, n in names.items()} for param, names in _CODE_NAMES.items()}
 
 
 class InputFileError(HalftruckError, ValueError):

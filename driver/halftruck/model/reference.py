@@ -53,6 +53,8 @@ from halftruck_phys.parameters import (DAMPING_CONTROLLED, DAMPING_PASSIVE, ROAD
 from halftruck_phys.roads import (random_road_length_needed, road_param_vector,
                                   road_table, sampled_road)
 
+from halftruck.model.reference_air import (P_ATM, ReferenceAirSpring, air_axles,
+                                           reference_load_case)
 from halftruck.records.simulation import SimulationRun
 from halftruck.records.profile import profile_points
 
@@ -145,10 +147,20 @@ class ReferenceModel:
         p = defaults()
         p.update(params or {})
         self.p = p
-        a1, a2 = p["a1"], p["a2"]
+        body = reference_load_case(p)  # the load case's body: its own composition
+        a1, a2 = body["a1"], body["a2"]
+        self.body = body
         self.G = np.array([[1.0, a1, -1.0, 0.0], [1.0, -a2, 0.0, -1.0]])
-        self.M = np.diag([p["m_s"], p["I_s"], p["m_uf"], p["m_ur"]])
-        ks = np.diag([p["k1"], p["k3"]])
+        self.M = np.diag([body["m_s"], body["I_s"], p["m_uf"], p["m_ur"]])
+        self.air_axles = air_axles(p)
+        if self.air_axles and not p["gravity"]:
+            raise ValueError("an air spring needs gravity = true: it is levelled for its load")
+        # The lever rule: the static shares of the body weight on the front and rear spring.
+        weight = GRAVITY * body["m_s"]
+        self.spring_loads = np.array([weight * a2, weight * a1]) / (a1 + a2)
+        self.air = {i: ReferenceAirSpring(p, "fr"[i], self.spring_loads[i])
+                    for i in self.air_axles}
+        ks = np.diag([0.0 if i in self.air else p[k] for i, k in enumerate(("k1", "k3"))])
         damping = int(p.get("damping", DAMPING_PASSIVE))
         if damping not in (DAMPING_PASSIVE, DAMPING_CONTROLLED):
             raise ValueError(f"damping = {damping}: the reference has passive (0) and "
@@ -166,7 +178,14 @@ class ReferenceModel:
         self.C_susp = self.G.T @ cs @ self.G
         self.K = self.K_susp + np.diag([0.0, 0.0, p["k_tf"], p["k_tr"]])
         self.C = self.C_susp + np.diag([0.0, 0.0, p["c_tf"], p["c_tr"]])
-        self.k_cubic = np.array([p["k2"], p["k4"]])
+        self.k_cubic = np.array([0.0 if i in self.air else p[k]
+                                 for i, k in enumerate(("k2", "k4"))])
+        # The pressure states after the Wk filter and E_w: per air axle, from this offset.
+        self.gas_slots, n_gas = {}, 0
+        for i, spring in self.air.items():
+            self.gas_slots[i] = slice(n_gas, n_gas + spring.n_states)
+            n_gas += spring.n_states
+        self.n_gas = n_gas
         self.Minv = np.linalg.inv(self.M)
         self.gravity = bool(p["gravity"])
         self.gvec = GRAVITY * (self.M @ np.array([1.0, 0.0, 1.0, 1.0])) if self.gravity \
@@ -189,20 +208,79 @@ class ReferenceModel:
 
     # -- pieces -------------------------------------------------------------------------------
     def restoring(self, q: np.ndarray) -> np.ndarray:
-        """Spring forces K q + f_nl(q) [N, N m] at absolute coordinates ``q``."""
+        """Spring forces K q + f_nl(q) [N, N m] at absolute coordinates ``q`` (an air spring
+        held at rest there: its levelled air at one pressure)."""
         d = self.G @ q
-        return self.K @ q + self.G.T @ (self.k_cubic * d**3)
+        force = self.K @ q + self.G.T @ (self.k_cubic * d**3)
+        for i, spring in self.air.items():
+            force = force - self.G[i] * spring.static_push(-d[i])
+        return force
 
     def tangent_stiffness(self, q: np.ndarray) -> np.ndarray:
-        """d(restoring)/dq at ``q``: springs linearised as ``k + 3 k' d^2`` [N/m, N m/rad]."""
+        """d(restoring)/dq at ``q`` of the steel springs and tyres: springs linearised as
+        ``k + 3 k' d^2`` [N/m, N m/rad]; an air spring's stiffness depends on the frequency
+        and is not in it (:meth:`air_stiffness`, :meth:`linear_state_matrix`)."""
         return self.K + self.G.T @ np.diag(3.0 * self.k_cubic * (self.G @ q) ** 2) @ self.G
+
+    def _restoring_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """d(restoring)/dq at ``q`` with the air springs at rest (a central difference of
+        their static curves): the equilibrium solve's Jacobian."""
+        jac = self.tangent_stiffness(q)
+        d = self.G @ q
+        for i, spring in self.air.items():
+            h = 1e-7
+            k = (spring.static_push(-d[i] + h) - spring.static_push(-d[i] - h)) / (2 * h)
+            jac = jac + k * np.outer(self.G[i], self.G[i])
+        return jac
+
+    def air_stiffness(self, omega: np.ndarray) -> np.ndarray:
+        """(N, 4, 4) complex stiffness the air springs add at ``omega`` [rad/s] (zero without
+        air springs): ``sum_i G_i' K_i(w) G_i``."""
+        omega = np.asarray(omega, dtype=float)
+        out = np.zeros((omega.size, 4, 4), dtype=complex)
+        for i, spring in self.air.items():
+            out += spring.complex_stiffness(omega)[:, None, None] * np.outer(self.G[i],
+                                                                             self.G[i])
+        return out
+
+    def linear_state_matrix(self, k: np.ndarray | None = None) -> np.ndarray:
+        """The state matrix of the motion linearised about the equilibrium, states ``(q, q',
+        P_i)``: ``k`` the steel springs' and tyres' stiffness (default :attr:`K`), each air
+        spring at its levelled state (``P_i`` the deviation of its reservoir's pressure, one
+        state per air spring with a reservoir; one without has its high-frequency
+        stiffness)."""
+        k = (self.K if k is None else k).copy()
+        extra = [(i, s.linear_rows()) for i, s in self.air.items()]
+        for i, spring in self.air.items():
+            if spring.n_states == 1:
+                k = k + spring.high_frequency_stiffness() * np.outer(self.G[i], self.G[i])
+        reservoirs = [(i, rows) for i, rows in extra if rows is not None]
+        n, m = 4, len(reservoirs)
+        a = np.zeros((2 * n + m, 2 * n + m))
+        a[:n, n:2 * n] = np.eye(n)
+        a[n:2 * n, :n] = -self.Minv @ k
+        a[n:2 * n, n:2 * n] = -self.Minv @ self.C
+        for j, (i, (b_x, b_p, r_x, r_p)) in enumerate(reservoirs):
+            g = self.G[i]
+            # push = b_x x + b_P P with x = -g q, acting as +g' push on the coordinates.
+            a[n:2 * n, :n] += self.Minv @ np.outer(g, -b_x * g)
+            a[n:2 * n, 2 * n + j] += self.Minv @ (g * b_p)
+            a[2 * n + j, :n] = -r_x * g
+            a[2 * n + j, 2 * n + j] = r_p
+        return a
+
+    def rest_linear_gas(self, q_dev: np.ndarray) -> np.ndarray:
+        """The reservoir states of :meth:`linear_state_matrix` for a body held at rest at the
+        deviation ``q_dev`` from the equilibrium."""
+        return np.array([s.rest_reservoir_deviation(-(self.G[i] @ q_dev))
+                         for i, s in self.air.items() if s.n_states == 2])
 
     def static_equilibrium(self, gvec: np.ndarray | None = None) -> np.ndarray:
         """Absolute coordinates where springs carry gravity (``gvec``, default the mode's) on
         a flat road."""
         gvec = self.gvec if gvec is None else gvec
         sol = root(lambda q: self.restoring(q) + gvec, self._equilibrium_guess(gvec),
-                   jac=self.tangent_stiffness, method="hybr")
+                   jac=self._restoring_jacobian, method="hybr")
         residual = np.max(np.abs(self.restoring(sol.x) + gvec))
         if residual > 1e-8 * np.max(np.abs(gvec)):
             raise RuntimeError(f"no static equilibrium: {sol.message} (residual {residual:g} N)")
@@ -214,18 +292,21 @@ class ReferenceModel:
         tyre its axle's load. From q = 0 a pure cubic spring (k = 0) has no tangent stiffness
         and the solve stalls."""
         p = self.p
-        l = p["a1"] + p["a2"]
+        l = self.body["a1"] + self.body["a2"]
         body = gvec[0]  # weight of the body [N] (gvec enters as restoring + gvec = 0)
-        loads = np.array([body * p["a2"] / l, body * p["a1"] / l])
+        loads = np.array([body * self.body["a2"] / l, body * self.body["a1"] / l])
         compress = []
-        for k, kc, w in zip((p["k1"], p["k3"]), self.k_cubic, loads):
+        for i, (k, kc, w) in enumerate(zip((p["k1"], p["k3"]), self.k_cubic, loads)):
+            if i in self.air:  # levelled: at its design height under this load
+                compress.append(0.0)
+                continue
             roots = np.roots([kc, 0.0, k, -abs(w)]) if kc else np.array([abs(w) / k])
             real = roots[np.abs(roots.imag) < 1e-9].real
             compress.append(np.sign(w) * real[real >= 0].min())
         wheel = -(np.array([gvec[2], gvec[3]]) + loads) / np.array([p["k_tf"], p["k_tr"]])
         body_points = wheel - np.array(compress)
         theta = (body_points[0] - body_points[1]) / l
-        return np.array([body_points[1] + p["a2"] * theta, theta, wheel[0], wheel[1]])
+        return np.array([body_points[1] + self.body["a2"] * theta, theta, wheel[0], wheel[1]])
 
     def road(self, t) -> np.ndarray:
         """(n, 4) road inputs y_rf, y_rf', y_rr, y_rr' at times ``t``."""
@@ -255,27 +336,39 @@ class ReferenceModel:
         return (self.k_tyre * (r[..., [0, 2]] - q[..., 2:4])
                 + self.c_tyre * (r[..., [1, 3]] - v[..., 2:4]))
 
-    def _forces(self, q: np.ndarray, v: np.ndarray, tyre: np.ndarray) -> np.ndarray:
+    def _forces(self, q: np.ndarray, v: np.ndarray, tyre: np.ndarray,
+                gas: np.ndarray | None = None) -> np.ndarray:
         """Generalised forces [N, N m] of the suspension, gravity and the tyre forces ``tyre``
-        on the wheels, for states of shape (4,) or (n, 4)."""
+        on the wheels, for states of shape (4,) or (n, 4); ``gas`` the air springs' pressure
+        states, shape (..., n_gas)."""
         d = q @ self.G.T
         force = -(v @ self.C_susp.T) - q @ self.K_susp.T - (self.k_cubic * d**3) @ self.G - self.gvec
         if self.controlled:
             force = force - self.damper_forces(v) @ self.G
+        for i, spring in self.air.items():
+            p_b = gas[..., self.gas_slots[i].start]
+            force = force + np.multiply.outer(spring.push(-d[..., i], p_b), self.G[i])
         force[..., 2:4] += tyre
         return force
 
     def rhs(self, t: float, x: np.ndarray, on_road=(True, True)) -> np.ndarray:
-        """Motion (8 states), the Wk filter states and the running mean square of a_w;
-        ``on_road``: which tyres touch the road (a tyre in the air exerts no force)."""
+        """Motion (8 states), the Wk filter states, the running mean square of a_w and the air
+        springs' pressures; ``on_road``: which tyres touch the road (a tyre in the air exerts
+        no force)."""
         q, v = x[:4], x[4:8]
         xf, e = x[8:8 + self.n_wk], x[8 + self.n_wk]
+        gas = x[9 + self.n_wk:]
         r = self.road(t)[0]
-        force = self._forces(q, v, self.tyre_forces(q, v, r) * np.asarray(on_road, dtype=float))
+        force = self._forces(q, v, self.tyre_forces(q, v, r) * np.asarray(on_road, dtype=float),
+                             gas)
         acc = self.Minv @ force
         a, b, c, d = self.wk
         a_w = (c @ xf)[0] + d[0, 0] * acc[0]
-        return np.concatenate([v, acc, a @ xf + b[:, 0] * acc[0], [(a_w**2 - e) / MTVV_TAU]])
+        gas_rates = []
+        for i, spring in self.air.items():
+            gas_rates += spring.rates(-(self.G[i] @ q), -(self.G[i] @ v), gas[self.gas_slots[i]])
+        return np.concatenate([v, acc, a @ xf + b[:, 0] * acc[0], [(a_w**2 - e) / MTVV_TAU],
+                               gas_rates])
 
     def breakpoints(self, t_end: float) -> list[float]:
         """Times where the road input has a kink or jump: integrate across none of them."""
@@ -323,7 +416,9 @@ class ReferenceModel:
         t_dense = np.linspace(t_a, t_end, n_dense + 1)
         t_all = np.union1d(t_dense, np.asarray(t_out, dtype=float))
         edges = [0.0, *self.breakpoints(t_end), t_end]
-        x = np.concatenate([self.q0, np.zeros(4 + self.n_wk + 1)])
+        gas0 = [v for i, spring in self.air.items()
+                for v in spring.rest_pressures(-(self.G[i] @ self.q0))]
+        x = np.concatenate([self.q0, np.zeros(4 + self.n_wk + 1), gas0])
         states = np.empty((t_all.size, x.size))
         on_road = np.ones((t_all.size, 2), dtype=bool)
         self.contact_changes = []  # (time [s], wheel 0 front / 1 rear, on the road after)
@@ -379,7 +474,8 @@ class ReferenceModel:
         r = self.road(t)
         tyre_raw = self.tyre_forces(q, v, r)  # the force each tyre would exert on the road
         tyre = tyre_raw * on_road
-        force = self._forces(q, v, tyre)
+        gas = x[:, 9 + self.n_wk:]
+        force = self._forces(q, v, tyre, gas)
         acc = force @ self.Minv.T
         dq = q - self.q_eq
         defl = dq @ self.G.T
@@ -390,7 +486,13 @@ class ReferenceModel:
         spring = self.k_tyre * (r[:, [0, 2]] - q[:, 2:4]) * on_road + static
         load = tyre + static
         load_raw = tyre_raw + static  # negative where a tyre would pull
+        pressures = {}
+        for i in self.air:
+            axle, slot = "fr"[i], self.gas_slots[i]
+            pressures[f"p_air_{axle}"] = gas[:, slot.start] - P_ATM
+            pressures[f"p_reservoir_{axle}"] = gas[:, slot.stop - 1] - P_ATM
         return {
+            **pressures,
             "a_w": xf @ c[0] + d[0, 0] * acc[:, 0],
             "E_w": x[:, 8 + self.n_wk],
             "P_f": load[:, 0], "P_r": load[:, 1], "P_raw_f": load_raw[:, 0],

@@ -41,7 +41,7 @@ import numpy as np
 from scipy.integrate import simpson
 from scipy.special import ndtr
 
-from halftruck_phys.parameters import ISO_N0, ROAD_ISO, defaults, iso_gd_n0
+from halftruck_phys.parameters import ISO_N0, ROAD_ISO, SPRING_AIR, defaults, iso_gd_n0
 
 from halftruck.core.errors import HalftruckError
 from halftruck.model.reference import ReferenceModel, wk_sections_tf
@@ -119,8 +119,8 @@ def check_linear(params: dict) -> dict:
     """Every parameter of ``params`` over the defaults, refused unless the spectral method
     applies: a linear suspension on an ISO 8608 road."""
     p = {**defaults(), **params}
-    for name in ("k2", "k4"):
-        if p[name] != 0.0:
+    for name, axle in (("k2", "f"), ("k4", "r")):
+        if p[name] != 0.0 and int(p[f"spring_{axle}"]) != SPRING_AIR:
             raise SpectralError(f"{name} = {p[name]:g} N/m^3: exact spectral figures need a "
                                 f"linear suspension (k2 = k4 = 0)")
     if p["road"] != ROAD_ISO:
@@ -156,11 +156,12 @@ def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | 
     """
     p = {**defaults(), **params}
     omega = np.asarray(omega, dtype=float)
-    rm = model or ReferenceModel({**p, "gravity": False})
+    rm = model or ReferenceModel({**p, "gravity": has_air(p)})
     tau = (p["a1"] + p["a2"]) / p["V"]
     road = np.stack([np.ones_like(omega), np.exp(-1j * omega * tau)], axis=-1)  # (N, 2)
     tyre = rm.k_tyre + 1j * omega[:, None] * rm.c_tyre  # (N, 2)
-    system = (-(omega**2)[:, None, None] * rm.M + 1j * omega[:, None, None] * rm.C + rm.K)
+    system = (-(omega**2)[:, None, None] * rm.M + 1j * omega[:, None, None] * rm.C + rm.K
+              + rm.air_stiffness(omega))
     force = np.zeros((omega.size, 4), dtype=complex)
     force[:, 2:4] = tyre * road
     q = batched_solve(system, force)  # (N, 4)
@@ -176,6 +177,12 @@ def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | 
         "defl_r": q @ rm.G[1],
         "y_s": q[:, 0], "theta": q[:, 1], "y_uf": q[:, 2], "y_ur": q[:, 3],
     }
+
+
+def has_air(p: dict) -> bool:
+    """Whether ``p`` has an air spring (whose levelled state needs gravity: the mode of its
+    linearisation is the preloaded one)."""
+    return SPRING_AIR in (int(p.get("spring_f", 0)), int(p.get("spring_r", 0)))
 
 
 def batched_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -228,7 +235,7 @@ def spectral_figures(params: dict, points_per_decade: int = POINTS_PER_DECADE
         For a nonlinear suspension or another road.
     """
     p = check_linear(params)
-    rm = reference_model({**p, "gravity": False})
+    rm = reference_model({**p, "gravity": has_air(p)})
     check_damped(rm, points_per_decade)
     return _figures(p, rm, points_per_decade)
 
@@ -241,11 +248,11 @@ def least_resolved_damping(points_per_decade: int = POINTS_PER_DECADE) -> float:
 
 
 def state_matrix(rm: ReferenceModel, k: np.ndarray | None = None) -> np.ndarray:
-    """The 8 x 8 state matrix of the linear motion ``M q'' + C q' + K q = 0`` of ``rm``
-    (``k``: another stiffness, e.g. the tangent one), states ``(q, q')``."""
-    k = rm.K if k is None else k
-    n = rm.M.shape[0]
-    return np.block([[np.zeros((n, n)), np.eye(n)], [-rm.Minv @ k, -rm.Minv @ rm.C]])
+    """The state matrix of the linear motion ``M q'' + C q' + K q = 0`` of ``rm`` (``k``:
+    another stiffness of the steel springs and tyres, e.g. the tangent one), states ``(q,
+    q')`` and, per air spring with a reservoir, its pressure
+    (:meth:`ReferenceModel.linear_state_matrix`): 8 x 8 without one."""
+    return rm.linear_state_matrix(k)
 
 
 def modes(rm: ReferenceModel) -> list[tuple[float, float, float]]:
@@ -348,6 +355,10 @@ def _figures(p: dict, rm: ReferenceModel, points_per_decade: int) -> SpectralRes
         "pull_fraction_r": float(ndtr(-1.0 / dlc_r)) if dlc_r > 0 else 0.0,
     }
     notes = []
+    if rm.air:
+        notes.append("the air springs are linearised about their levelled state (the pipe's "
+                     "flow at its laminar slope): exact for that linear spring, an "
+                     "approximation of the polytropic one for small strokes")
     worst = max(figures["pull_fraction_f"], figures["pull_fraction_r"])
     if worst > 1e-4:
         notes.append(f"a linear tyre would pull on the road {100 * worst:.3g} % of the time: "

@@ -195,9 +195,10 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
     rm = ReferenceModel(p)
     lam, vec = np.linalg.eig(state_matrix(rm, rm.tangent_stiffness(rm.q_eq)))
     dev = rear_held_deviation(p, rear_lift_force(p, DROP_LIFT))
-    x0 = np.array([dev["y_s0"], dev["theta0"], dev["y_uf0"], dev["y_ur0"], 0, 0, 0, 0])
+    q_dev = np.array([dev["y_s0"], dev["theta0"], dev["y_uf0"], dev["y_ur0"]])
+    x0 = np.concatenate([q_dev, np.zeros(4), rm.rest_linear_gas(q_dev)])
     coef = np.linalg.solve(vec, x0)
-    above_rear_axle = np.array([1.0, -p["a2"], 0.0, 0.0])  # y_s - a2 theta
+    above_rear_axle = np.array([1.0, -rm.body["a2"], 0.0, 0.0])  # y_s - a2 theta
     share = np.abs(above_rear_axle @ vec[:4, :] * coef)
     # The trace's peaks show the oscillating modes the low-pass keeps: an overdamped mode only
     # shifts the trace, wheel hop is filtered out.
