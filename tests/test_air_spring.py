@@ -237,3 +237,45 @@ def test_the_spring_parameters_take_their_names():
     assert m.params["spring_r"] == 1
     with pytest.raises(ModelError, match="spring_f .* allowed 0 \\(steel\\) or 1 \\(air\\)"):
         m.set("spring_f", "rubber")
+
+
+def test_an_air_problem_limits_softness_pressure_and_annex_ii():
+    from halftruck.optim.problem import (AIR_CONSTRAINTS, AIR_DEFAULT_S, AIR_PRESSURE_LIMIT,
+                                         SuspensionProblem)
+
+    problem = SuspensionProblem("air", "bump", None, base_params={"gravity": True})
+    assert problem.s == AIR_DEFAULT_S
+    assert problem.constraint_names[:len(AIR_CONSTRAINTS)] == AIR_CONSTRAINTS
+    assert "rf_frequency" in problem.constraint_names  # Annex II always on
+    x = problem.xl + 0.5 * (problem.xu - problem.xl)
+    p = problem.to_params(x)
+    # The equivalent static deflection W / k_static, k_static from the gas law.
+    for axle, d, w in zip("fr", problem.static_deflections(x), lever_loads(p)):
+        k_low = closed_forms(p, axle)[1]
+        assert d == pytest.approx(w / k_low, rel=1e-12)
+    design = problem.evaluate_outcome(x, {"road_damage": 1.0, "max_defl_f": 0.0,
+                                          "max_defl_r": 0.0})
+    w_f = lever_loads(p)[0]
+    assert design.constraints["pressure_front"] == pytest.approx(
+        (w_f / p["air_area_f"] - AIR_PRESSURE_LIMIT) / AIR_PRESSURE_LIMIT)
+
+
+def test_an_air_design_whose_pipe_is_too_fast_is_infeasible_unsimulated():
+    from halftruck.optim.problem import SuspensionProblem
+
+    problem = SuspensionProblem("air", "bump", None, base_params={"gravity": True},
+                                bounds={"air_pipe_diameter_f": (0.03, 0.03)})
+    why = problem.unrunnable(problem.xl)
+    assert "air_pipe_diameter_f = 0.03 m" in why and "too stiff to integrate" in why
+    # The default box is integrable everywhere: its fastest corner still takes 2 steps.
+    default = SuspensionProblem("air", "bump", None, base_params={"gravity": True})
+    fastest = [hi if "pipe" in n else lo for n, lo, hi in zip(default.names, default.xl,
+                                                             default.xu)]
+    assert default.unrunnable(fastest) == ""
+
+
+def test_a_paper_mode_air_problem_is_refused():
+    from halftruck.optim.problem import ProblemError, SuspensionProblem
+
+    with pytest.raises(ProblemError, match="needs the preloaded mode"):
+        SuspensionProblem("air", "bump", None)

@@ -28,7 +28,7 @@ RECORDS = {
     "validate": "metrics.json", "simulate": "indices.json", "speeds": "speeds.json",
     "sensitivity": "sensitivity.json", "road-friendly": "road_friendly.json",
     "spectral": "spectral.json", "export": "HOSTING.md", "cosim": "indices.json",
-    "semiactive": "semiactive.json",
+    "semiactive": "semiactive.json", "compare-suspensions": "comparison.json",
 }
 
 

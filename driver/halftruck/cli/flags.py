@@ -147,13 +147,37 @@ def add_speed(group, help: str = "forward speed [km/h] (default: the parameter V
     group.add_argument("--speed", type=finite("--speed"), metavar="KMH", help=help)
 
 
+#: ``--load``'s words: the payload fraction each stands for.
+LOAD_WORDS = {"laden": 1.0, "unladen": 0.0}
+
+
+def load_fraction(text: str) -> float:
+    """``--load``: laden, unladen or the payload fraction in [0, 1]."""
+    word = text.strip().lower()
+    if word in LOAD_WORDS:
+        return LOAD_WORDS[word]
+    try:
+        value = float(word)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"--load must be laden, unladen or a payload fraction "
+                                         f"in [0, 1], got {text!r}")
+    return value
+
+
 def add_params(group, help: str = "TOML file of parameters (top level or a [params] table)",
                pairs: bool = True) -> None:
-    """--params TOML (and --set NAME=VALUE): parameters over the FMU's defaults."""
+    """--params TOML (and --set NAME=VALUE): parameters over the FMU's defaults; --load the
+    load case (the parameter ``load``)."""
     group.add_argument("--params", type=file_path("--params"), metavar="TOML", help=help)
     if pairs:
         group.add_argument("--set", action="append", metavar="NAME=VALUE", dest="pairs",
                            help="set one parameter (repeatable; wins over --params)")
+    group.add_argument("--load", type=load_fraction, metavar="LOAD",
+                       help="load case: laden (the vehicle parameters, load = 1), unladen "
+                            "(load = 0: the body without its payload, docs/model.md) or the "
+                            "payload fraction in between (default: the parameter load, 1)")
 
 
 def add_mode(group, both: bool = False) -> None:

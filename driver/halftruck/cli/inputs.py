@@ -43,6 +43,12 @@ def explicit_params(args) -> dict:
         return dict(known)
     explicit = read_params(args.params) if args.params else {}
     explicit.update(parse_pairs(getattr(args, "pairs", None)))
+    load = getattr(args, "load", None)
+    if load is not None:
+        if "load" in explicit and float(explicit["load"]) != load:
+            raise UsageError(f"--load {load:g} contradicts load = {explicit['load']:g} given "
+                             f"as a parameter; drop one of them")
+        explicit["load"] = load
     args._explicit = dict(explicit)
     return explicit
 
@@ -184,6 +190,9 @@ def point_problem(args):
     from halftruck.optim.bounds import read_bounds
     from halftruck.optim.problem import SuspensionProblem
 
+    if args.s is None and args.suspension != "air":
+        raise UsageError(f"--s is required for the {args.suspension} suspension: the allowed "
+                         f"static deflection [m]")
     explicit = study_params(args)
     params = in_mode(args.mode, with_speed(explicit, args.speed), explicit)
     bounds = read_bounds(args.bounds) if args.bounds else {}

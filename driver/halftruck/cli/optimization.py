@@ -19,7 +19,7 @@ def register(sub) -> None:
     from halftruck.optim.ga import OPERATORS, GASettings
     from halftruck.optim.nsga import ALGORITHMS, ParetoSettings
     from halftruck.optim.objectives import OBJECTIVES
-    from halftruck.optim.problem import SUSPENSIONS
+    from halftruck.optim.problem import POINT_SUSPENSIONS
 
     ga_flags = flags.parent()
     flags.add_settings_flags(ga_flags.add_argument_group(
@@ -42,11 +42,17 @@ def register(sub) -> None:
                    "model linearised about its static equilibrium")
 
     point_flags = flags.parent()  # one problem: suspension, road, static limit
-    point_flags.add_argument("--suspension", required=True, choices=list(SUSPENSIONS))
+    point_flags.add_argument("--suspension", required=True, choices=list(POINT_SUSPENSIONS),
+                             help="linear or nonlinear steel springs (k1..k4), or levelled air "
+                                  "springs (air: area, volume, reservoir and pipe per axle, "
+                                  "the dampers; Annex II's conditions always on)")
     point_flags.add_argument("--road", required=True, metavar="ROAD",
                              help=f"road: {ROAD_SPEC_HELP}")
-    point_flags.add_argument("--s", required=True, type=flags.finite("--s"),
-                             help="allowed static deflection [m], > 0")
+    point_flags.add_argument("--s", type=flags.finite("--s"),
+                             help="allowed static deflection [m], > 0 (steel springs: "
+                                  "required; air springs: their equivalent static deflection "
+                                  "W / k_static, the softness a steel spring's s limits, "
+                                  "default 0.25: a 1-Hz body)")
     flags.add_mode(point_flags)
 
     o = sub.add_parser("optimize", parents=[point_flags, ga_flags, problem_flags],
@@ -195,7 +201,7 @@ def cmd_pareto(args) -> int:
     problem = ParetoProblem(base, args.objectives)
     why = base.static_infeasibility()
     if why is not None:  # before the output folder is made: nothing is written
-        raise UsageError(f"--s {args.s:g}: {why}")
+        raise UsageError(f"--s {args.s:g}: {why}" if args.s is not None else why)
     result = finished_or_run(front_folder(args.out, problem, settings, model_id(args.fmu)), args,
                              lambda ex: pareto_front(problem, ex, settings, out_dir=args.out,
                                                      log=log))

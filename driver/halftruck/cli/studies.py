@@ -19,6 +19,22 @@ SEMIACTIVE_SETS = {**{n: "use --road iso:X instead" for n in ("road", "road_file
                    "V": "use --design-speed and --speeds instead"}
 
 
+#: What the suspension comparison sets itself: its roads, speeds, loads and designs.
+COMPARE_SETS = {**{n: "use --road instead" for n in ("road", "road_file", "iso_class")},
+                "V": "use --speed instead", "load": "the comparison runs both loads",
+                **{n: "use --design KIND=RESULT (an optimize result) instead"
+                   for n in ("k1", "k2", "k3", "k4", "c_sf", "c_sr", "spring_f", "spring_r")}}
+
+
+def add_roads_and_speeds(parser, speeds: str, roads: str = "iso:B,iso:C,iso:D") -> None:
+    """--road (a comma list) and --speed (a grid) of a study over roads and speeds."""
+    parser.add_argument("--road", default=roads,
+                        help=f"comma list of roads: {ROAD_SPEC_HELP} (default {roads})")
+    parser.add_argument("--speed", default=speeds,
+                        help=f"speeds [km/h]: START:STOP:STEP or a comma list (default "
+                             f"{speeds})")
+
+
 def register(sub, design) -> None:
     from halftruck.optim.objectives import OBJECTIVES
     from halftruck.studies.semiactive import SemiActiveSettings
@@ -45,6 +61,32 @@ def register(sub, design) -> None:
     sa.set_defaults(run=cmd_semiactive,
                     interrupted="the GA's checkpoint in DIR/ga is kept: run it again to resume")
 
+    cs = sub.add_parser("compare-suspensions", help="the best linear and cubic steel springs "
+                        "against the best air suspension, laden and unladen",
+                        description="Optimise (or take from --design) the linear steel, the "
+                        "cubic steel and the air suspension at ISO C, 80 km/h, laden; judge all "
+                        "three on every --road and --speed, laden and unladen, on fresh "
+                        "realisations (road-stress factor, the study's road damage, DLC, a_w, "
+                        "travel, lift-off with 95 % intervals, exact figures for the linear "
+                        "design) and by the Annex II test at both loads; hold the air/steel DLC "
+                        "ratio against OECD DIVINE's 'about half'. Writes DIR/comparison.json, "
+                        "DIR/comparison.png and DIR/report.md (the GA runs in DIR/design_*).")
+    add_roads_and_speeds(cs, "60,80,100")
+    cs.add_argument("--design", action="append", default=[], metavar="KIND=RESULT",
+                    help="take the linear, nonlinear or air design from an optimize "
+                         "result.json instead of optimising it (repeatable)")
+    cs.add_argument("--s", type=flags.positive("--s"), default=None,
+                    help="static-deflection limit of the designs optimised here [m], the same "
+                         "for all three (an air design's: W / k_static; default 0.15)")
+    flags.add_realizations(cs)
+    cg = cs.add_argument_group("the truck (parameters over the FMU's defaults)")
+    flags.add_params(cg)
+    flags.add_executor(cg)
+    flags.add_out(cs)
+    cs.set_defaults(run=cmd_compare_suspensions,
+                    interrupted="the GA runs in DIR/design_* are checkpointed: run it again to "
+                                "resume them")
+
     from halftruck.records.sensitivity import (DEFAULT_OUTPUTS, METHODS,
                                                SENSITIVITY_REALIZATIONS)
 
@@ -65,10 +107,7 @@ def register(sub, design) -> None:
                        "DIR/speeds.json, DIR/speeds.csv, DIR/speeds.png and DIR/report.md "
                        "(road damage, fourth-power road-stress factor, DLC, ISO 2631-1 "
                        "weighted comfort against speed).")
-    q.add_argument("--road", default="iso:B,iso:C,iso:D",
-                   help=f"comma list of roads: {ROAD_SPEC_HELP} (default iso:B,iso:C,iso:D)")
-    q.add_argument("--speed", default="20:100:10",
-                   help="speeds [km/h]: START:STOP:STEP or a comma list (default 20:100:10)")
+    add_roads_and_speeds(q, "20:100:10")
     flags.add_record(q)
     q.add_argument("--duration", type=flags.positive("--duration"), default=None,
                    help="analysed time of every run after its lead-in [s], instead of a "
@@ -250,4 +289,50 @@ def cmd_semiactive(args) -> int:
             result = semiactive(executor, settings, base, out_dir=args.out, log=log)
         write_semiactive(args.out, result)
     print(summary_text(result, args.out))
+    return 0
+
+
+def cmd_compare_suspensions(args) -> int:
+    from halftruck.model.road_spec import check_distinct, labelled, parse_roads, parse_speeds
+    from halftruck.reports.comparison import write_comparison
+    from halftruck.storage.output_folder import OutputFolder
+    from halftruck.studies.compare import (DEFAULT_S, KINDS, check_plans, compare_suspensions,
+                                           design_from_result, find_design)
+
+    if getattr(args, "load", None) is not None:
+        raise UsageError("--load: the comparison runs both loads (laden and unladen)")
+    explicit = refuse_study_sets(explicit_params(args), COMPARE_SETS, "the comparison")
+    base = {**explicit, "gravity": True}
+    roads, speeds = parse_roads(args.road), parse_speeds(args.speed)
+    check_distinct(roads, base)
+    roads = labelled(roads, base)
+    given = {}
+    for item in args.design:
+        kind, sep, path = item.partition("=")
+        if not sep or kind not in KINDS or not path:
+            raise UsageError(f"--design {item!r} must be KIND=RESULT with KIND one of "
+                             f"{', '.join(KINDS)}")
+        if kind in given:
+            raise UsageError(f"--design {kind} is given twice")
+        given[kind] = design_from_result(kind, flags.file_path("--design")(path))
+    s = DEFAULT_S if args.s is None else args.s
+    if args.s is not None and all(k in given for k in KINDS):
+        raise UsageError("--s limits the designs optimised here, and all three come from "
+                         "--design: drop it")
+    k = realizations(args.realizations)
+    if given:
+        check_plans(base, given, roads, speeds, k)
+    flags.check_workers(args.workers)
+    folder = OutputFolder(args.out, "compare-suspensions")
+    folder.check()
+    model_id(args.fmu)
+    with folder, simulations(args) as executor:
+        designs = {kind: given[kind] if kind in given else
+                   find_design(kind, executor, base, s, out_dir=args.out, log=log)
+                   for kind in KINDS}
+        check_plans(base, designs, roads, speeds, k)
+        cmp = compare_suspensions(executor, designs, base, roads, speeds, k, log=log)
+        write_comparison(args.out, cmp)
+    print(f"compared {', '.join(designs)} on {len(roads)} roads x {len(speeds)} speeds, "
+          f"laden and unladen, in {cmp.wall_time_s:.0f} s -> {args.out / 'report.md'}")
     return 0

@@ -56,6 +56,7 @@ import functools
 import math
 
 from halftruck_phys.parameters import (DAMPING_PASSIVE, PARAM_BY_NAME, ROAD_ISO, ROAD_RANDOM,
+                                       SPRING_AIR,
                                        defaults)
 from halftruck_phys.twin_names import TWIN_NAMES, TWIN_OF
 
@@ -212,7 +213,8 @@ def is_linear(params: dict) -> bool:
     """Whether the design of ``params`` is its own linear twin wherever its tyres stay on the
     road: linear springs and passive dampers."""
     p = {**defaults(), **params}
-    return p["k2"] == 0.0 and p["k4"] == 0.0 and int(p["damping"]) == DAMPING_PASSIVE
+    return (p["k2"] == 0.0 and p["k4"] == 0.0 and int(p["damping"]) == DAMPING_PASSIVE
+            and SPRING_AIR not in (int(p["spring_f"]), int(p["spring_r"])))
 
 
 #: Frequency points per decade of a twin's expectation, times its least damping ratio: its

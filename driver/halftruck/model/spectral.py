@@ -385,10 +385,13 @@ def output_psd(params: dict, f_hz: np.ndarray, names=("F_wf", "a_s")) -> dict:
 
 def exact_figures(params: dict) -> dict | None:
     """The exact stationary :data:`FIGURES` of ``params`` when it is a linear design on an ISO
-    8608 road (what a random-road estimate is checked against), else None."""
+    8608 road (what a random-road estimate is checked against), else None (an air spring's
+    figures here are its linearisation's: an approximation, not the design's exact value)."""
     try:
-        check_linear(params)
+        p = check_linear(params)
     except SpectralError:
+        return None
+    if has_air(p):
         return None
     return dict(spectral_figures(params).figures)
 

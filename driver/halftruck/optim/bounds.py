@@ -1,4 +1,4 @@
-"""Reading the user's design bounds (``--bounds``): ``[linear]`` / ``[nonlinear]`` tables of
+"""Reading the user's design bounds (``--bounds``): ``[linear]`` / ``[nonlinear]`` / ``[air]`` tables of
 ``name = [low, high]`` (SI), checked against the problem's design box."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from halftruck.model.param_files import InputFileError, read_toml
-from halftruck.optim.problem import SUSPENSIONS, ProblemError, design_box
+from halftruck.optim.problem import POINT_SUSPENSIONS, ProblemError, design_box
 
 
 def read_bounds(path: Path, flag: str = "--bounds") -> dict:
@@ -14,9 +14,9 @@ def read_bounds(path: Path, flag: str = "--bounds") -> dict:
     data = read_toml(path, flag)
     out = {}
     for susp, table in data.items():
-        if susp not in SUSPENSIONS or not isinstance(table, dict):
-            raise InputFileError(f"{flag} {path}: top-level tables must be [linear] or "
-                                 f"[nonlinear], got {susp!r}")
+        if susp not in POINT_SUSPENSIONS or not isinstance(table, dict):
+            raise InputFileError(f"{flag} {path}: top-level tables must be [linear], "
+                                 f"[nonlinear] or [air], got {susp!r}")
         try:  # every table, also one the command does not use: a typo there is still a typo
             design_box(susp, table)
         except ProblemError as exc:

@@ -92,10 +92,14 @@ class Evaluator:
         """``(indices or None, error)`` of each design of ``xs``, in one batch of every design's
         realisations; a design's indices are their means (one realisation on a deterministic
         road: its own indices)."""
-        runs = [self.problem.runs(x) for x in xs]
+        reasons = [self.problem.unrunnable(x) for x in xs]
+        runs = [[] if why else self.problem.runs(x) for x, why in zip(xs, reasons)]
         outcomes = self.executor.map_runs([r for rs in runs for r in rs], self.problem.duration)
         out, start = [], 0
-        for rs in runs:
+        for rs, why in zip(runs, reasons):
+            if why:
+                out.append((None, why))
+                continue
             if len(rs) == 1 and not rs[0].get("twin"):  # its own indices are the means
                 indices, error = outcomes[start]
                 start += 1

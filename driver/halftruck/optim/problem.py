@@ -19,9 +19,10 @@ import math
 
 import numpy as np
 
-from halftruck_phys.parameters import (ROAD_PROFILE, SUSPENSION_NAMES, ParameterError,
-                                       coerce_parameter, defaults)
-from halftruck_phys.statics import axle_loads, cubic_spring_deflection
+from halftruck_phys.parameters import (ROAD_PROFILE, SPRING_AIR, SUSPENSION_NAMES,
+                                       ParameterError, coerce_parameter, defaults)
+from halftruck_phys.air_spring import flow_problems
+from halftruck_phys.statics import air_springs, cubic_spring_deflection, suspension_loads
 
 from halftruck.core.errors import HalftruckError
 from halftruck.core.modes import mode_of
@@ -36,7 +37,25 @@ from halftruck.records.profile import RoadProfile
 from halftruck.standards.road_friendly import LINEAR_CONSTRAINTS, linear_checks
 
 SUSPENSIONS = ("linear", "nonlinear")
+#: The suspensions one optimisation poses (a sweep over ``s`` takes the steel ones only: an air
+#: spring has no static deflection).
+POINT_SUSPENSIONS = SUSPENSIONS + ("air",)
 TRAVEL_LIMIT = 0.2
+#: Largest levelled gauge pressure [Pa] an air design may need to carry its laden axle: a round
+#: 8 bar, within the maximum working pressures of commercial-vehicle bellows (about 7-10 bar).
+AIR_PRESSURE_LIMIT = 8e5
+#: An air design's constraints. A levelled spring stands at its ride height under any load, so
+#: ``s`` limits what a static deflection limits in a steel spring, its softness: the equivalent
+#: static deflection ``W / k_static`` (a linear spring of the same quasi-static stiffness would
+#: sink that far; ``g / (2 pi f)^2`` of the body on it). Its levelled pressure is limited too,
+#: and Annex II's conditions are always on.
+AIR_CONSTRAINTS = ("static_front", "static_rear", "pressure_front", "pressure_rear",
+                   "travel_front", "travel_rear")
+#: An air design's ``s`` when none is given [m]: a 1.0-Hz body on its springs (g / (2 pi)^2),
+#: the soft end of commercial-vehicle air suspensions.
+AIR_DEFAULT_S = 0.25
+#: An air design's variables per axle besides its damper (FMU parameters of that axle).
+AIR_AXLE_VARIABLES = ("air_area", "air_volume", "air_reservoir", "air_pipe_diameter")
 #: Largest allowed static deflection s [m]: a suspension that sinks more than this under its
 #: static load is no vehicle suspension (the study's grid ends at 0.3 m).
 MAX_S = 10.0
@@ -50,6 +69,16 @@ DEFAULT_BOUNDS = {
                "c_sf": (5e3, 60e3), "c_sr": (5e3, 60e3)},
     "nonlinear": {"k1": (0.0, 500e3), "k2": (0.0, 1e8), "k3": (0.0, 500e3), "k4": (0.0, 1e8),
                   "c_sf": (5e3, 60e3), "c_sr": (5e3, 60e3)},
+    # Per axle, two rolling-lobe bellows of the ranges commercial-vehicle catalogues list
+    # (effective diameters about 180-320 mm, 10-60 l at design height), a reservoir of 5-50 l
+    # per bellows behind a 1-m pipe of 3-6 mm (docs/optimization.md), the study's damper range.
+    # Over this box the pipe's laminar time constant stays above 2.9 ms, two solver steps at
+    # the default 1 ms (the flow's RK4 limit, halftruck_phys.air_spring); bellows without a
+    # reservoir: bounds air_reservoir_f = air_reservoir_r = [0, 0].
+    "air": {**{f"{name}_{axle}": box for axle in ("f", "r") for name, box in (
+        ("air_area", (0.05, 0.16)), ("air_volume", (0.02, 0.12)), ("air_reservoir", (0.01, 0.1)),
+        ("air_pipe_diameter", (0.003, 0.006)))},
+        "c_sf": (5e3, 60e3), "c_sr": (5e3, 60e3)},
 }
 
 #: Violation given to a design whose simulation failed: worse than any computed violation.
@@ -129,7 +158,7 @@ class SuspensionProblem:
     """
 
     #: The suspension types this class poses (a subclass adds its own).
-    KINDS = SUSPENSIONS
+    KINDS = POINT_SUSPENSIONS
 
     def __init__(self, suspension: str, road: str, s: float, *, bounds: dict | None = None,
                  base_params: dict | None = None, travel_limit: float = TRAVEL_LIMIT,
@@ -143,6 +172,11 @@ class SuspensionProblem:
             spec = parse_road(road)
         except RoadSpecError as exc:
             raise ProblemError(str(exc)) from None
+        #: Whether the design is an air suspension (levelled springs: no static limit s).
+        self.air = suspension == "air"
+        if self.air:
+            s = AIR_DEFAULT_S if s is None else s
+            road_friendly = True
         if isinstance(s, bool) or not (isinstance(s, (int, float)) and math.isfinite(s)
                                        and 0 < s <= MAX_S):
             raise ProblemError(f"s = {s!r} must be a static deflection in (0, {MAX_S:g}] m")
@@ -153,7 +187,8 @@ class SuspensionProblem:
         self.road_spec = spec
         self.road = spec.text
         self.road_friendly = bool(road_friendly)
-        self.constraint_names = CONSTRAINTS + (LINEAR_CONSTRAINTS if self.road_friendly else ())
+        self.constraint_names = ((AIR_CONSTRAINTS if self.air else CONSTRAINTS)
+                                 + (LINEAR_CONSTRAINTS if self.road_friendly else ()))
         self.s = float(s)
         self.travel_limit = float(travel_limit)
         self.twin = bool(twin)
@@ -176,6 +211,11 @@ class SuspensionProblem:
             except ParameterError as exc:
                 raise ProblemError(f"base_params: {exc}") from None
         params.update(spec.params)
+        if self.air:
+            if not params["gravity"]:
+                raise ProblemError("an air suspension is levelled for its load: it needs the "
+                                   "preloaded mode (gravity = true, --mode preloaded)")
+            params.update({"spring_f": SPRING_AIR, "spring_r": SPRING_AIR})
         if self.record_inputs["lead_in"] is None and "lead_in" in (base_params or {}):
             self.record_inputs["lead_in"] = params["lead_in"]
         self.base_params = params
@@ -186,7 +226,8 @@ class SuspensionProblem:
                                             else realizations, "realizations")
         except RealizationError as exc:
             raise ProblemError(str(exc)) from None
-        self.loads = axle_loads(params["m_s"], params["a1"], params["a2"])
+        #: The static loads [N] of the front and rear suspension at the load case.
+        self.loads = suspension_loads(params)
         #: The lead-in and record on a random road (None elsewhere).
         self.record_plan: RecordPlan | None = None
         self._plan_record()
@@ -227,7 +268,7 @@ class SuspensionProblem:
         import itertools
 
         found = []
-        for corner in itertools.product((0, 1), repeat=self.n_var):
+        for corner in self._corners():
             x = [self.xu[i] if c else self.xl[i] for i, c in enumerate(corner)]
             x = self._statically_feasible(x)
             if x is None:
@@ -240,11 +281,46 @@ class SuspensionProblem:
                 continue  # no static equilibrium: no design of the problem
         return found or [self.to_params(0.5 * (self.xl + self.xu))]
 
+    def _corners(self):
+        """The corners of the box :meth:`plan_designs` plans over: every corner; for an air
+        design the front and rear variables of a kind at the same end (32, not 1024)."""
+        import itertools
+
+        if not self.air:
+            return itertools.product((0, 1), repeat=self.n_var)
+        kinds = sorted({n.rsplit("_", 1)[0] if n.startswith("air_") else "c"
+                        for n in self.names})
+
+        def kind(name):
+            return name.rsplit("_", 1)[0] if name.startswith("air_") else "c"
+
+        return ([ends[kinds.index(kind(n))] for n in self.names]
+                for ends in itertools.product((0, 1), repeat=len(kinds)))
+
     def _statically_feasible(self, x: list) -> list | None:
         """``x`` with each axle's stiffness raised to meet ``s`` (the linear stiffness, else the
-        cubic, within the bounds), or None when neither can."""
+        cubic, within the bounds), or None when neither can; an air design's area raised to
+        carry its axle within :data:`AIR_PRESSURE_LIMIT`."""
         x = list(x)
         idx = {n: i for i, n in enumerate(self.names)}
+        if self.air:
+            for axle, w in zip("fr", self.loads):
+                i = idx[f"air_area_{axle}"]
+                need = w / AIR_PRESSURE_LIMIT
+                if x[i] < need:
+                    if need > self.xu[i]:
+                        return None
+                    x[i] = need
+            # Soft enough only: the bellows shrunk to the volume that meets s.
+            for axle, d in zip("fr", self.static_deflections(x)):
+                if d > self.s:
+                    i, r = idx[f"air_volume_{axle}"], idx[f"air_reservoir_{axle}"]
+                    # d grows with the whole volume V_0 + V_r (k_static = n p0 A^2 / it).
+                    need = (x[i] + x[r]) * self.s / d - x[r]
+                    if need < self.xl[i]:
+                        return None
+                    x[i] = need
+            return x
         pairs = ((("k_sf", None), ("k_sr", None)) if self.suspension == "linear"
                  else (("k1", "k2"), ("k3", "k4")))
         for (lin, cub), w in zip(pairs, self.loads):
@@ -286,6 +362,8 @@ class SuspensionProblem:
     def suspension_params(self, x) -> dict:
         """The six FMU suspension parameters [SI] of design ``x``."""
         v = dict(zip(self.names, map(float, x)))
+        if self.air:
+            return v
         if self.suspension == "linear":
             v = {"k1": v["k_sf"], "k2": 0.0, "k3": v["k_sr"], "k4": 0.0, **v}
         return {k: v[k] for k in SUSPENSION_NAMES}
@@ -304,6 +382,17 @@ class SuspensionProblem:
         """The runs design ``x`` is judged by: one per realisation of the road."""
         return realizations(self.to_params(x), self.realizations)
 
+    def unrunnable(self, x) -> str:
+        """Why design ``x`` cannot be simulated at all (empty when it can): an air design whose
+        pipe lets the air settle faster than the integrator can follow (bounds widened past
+        :data:`DEFAULT_BOUNDS`'). Such a design is infeasible with that reason, unsimulated."""
+        if not self.air:
+            return ""
+        p = self.to_params(x)
+        springs = air_springs(p)
+        return "; ".join(msg for spring, axle in zip(springs, "fr")
+                         for msg in flow_problems(spring, axle, float(p["solver_step"])))
+
     def from_unit(self, u) -> np.ndarray:
         """Map the unit cube [0, 1]^n to the bounds."""
         return self.xl + np.asarray(u, dtype=float) * (self.xu - self.xl)
@@ -317,22 +406,43 @@ class SuspensionProblem:
                            ) -> tuple[float, float]:
         """Static deflection of the front and rear suspension [m] (closed form);
         ``suspension_params``: those of ``x``, when the caller has them already."""
+        if self.air:  # the equivalent static deflections W / k_static (see AIR_CONSTRAINTS)
+            p = self.to_params(x)
+            return tuple(w / spring.stiffness_low()
+                         for w, spring in zip(self.loads, air_springs(p)))
         sp = suspension_params or self.suspension_params(x)
         w_f, w_r = self.loads
         return (cubic_spring_deflection(sp["k1"], sp["k2"], w_f),
                 cubic_spring_deflection(sp["k3"], sp["k4"], w_r))
+
+    def levelled_pressures(self, x) -> tuple[float, float]:
+        """The gauge pressures [Pa] an air design's bellows hold to carry the front and rear
+        axle at the load case (``W / A``)."""
+        v = dict(zip(self.names, map(float, x)))
+        return tuple(w / v[f"air_area_{axle}"] for axle, w in zip("fr", self.loads))
+
+    def point_label(self) -> str:
+        """What names this point beside suspension and road: ``s=...``."""
+        return f"s={self.s:g}"
 
     def min_static_deflection(self) -> tuple[float, float]:
         """Smallest static deflection attainable inside the bounds (stiffest springs) [m]."""
         return self.static_deflections(self.xu)
 
     def statically_feasible_exists(self) -> bool:
+        if self.air:
+            return max(self.levelled_pressures(self.xu)) <= AIR_PRESSURE_LIMIT
         return max(self.min_static_deflection()) <= self.s
 
     def static_infeasibility(self) -> str | None:
         """Why no design inside the bounds can meet ``s`` (None when one can)."""
         if self.statically_feasible_exists():
             return None
+        if self.air:
+            p_f, p_r = self.levelled_pressures(self.xu)
+            return (f"the largest bellows inside the bounds need {p_f / 1e5:.3g} bar front, "
+                    f"{p_r / 1e5:.3g} bar rear to carry the truck; at most "
+                    f"{AIR_PRESSURE_LIMIT / 1e5:g} bar is allowed")
         d_f, d_r = self.min_static_deflection()
         return (f"the stiffest springs inside the bounds give static deflections front "
                 f"{d_f:.4g} m, rear {d_r:.4g} m; s = {self.s:g} m cannot be met")
@@ -346,9 +456,13 @@ class SuspensionProblem:
         x = [float(v) for v in x]
         sp = self.suspension_params(x)
         d_f, d_r = self.static_deflections(x, sp)
-        g = {"static_front": (d_f - self.s) / self.s, "static_rear": (d_r - self.s) / self.s}
         static = {"front": d_f, "rear": d_r}
-        if self.mode == "preloaded":
+        g = {"static_front": (d_f - self.s) / self.s, "static_rear": (d_r - self.s) / self.s}
+        if self.air:
+            p_f, p_r = self.levelled_pressures(x)
+            g.update({"pressure_front": (p_f - AIR_PRESSURE_LIMIT) / AIR_PRESSURE_LIMIT,
+                      "pressure_rear": (p_r - AIR_PRESSURE_LIMIT) / AIR_PRESSURE_LIMIT})
+        if self.mode == "preloaded" and not self.air:
             for axle, (k_lin, k_cub) in (("front", ("k1", "k2")), ("rear", ("k3", "k4"))):
                 if sp[k_lin] == 0.0 and sp[k_cub] == 0.0:
                     error = (f"no static equilibrium: {k_lin} = {k_cub} = 0, the {axle} "

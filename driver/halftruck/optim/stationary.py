@@ -82,3 +82,66 @@ def exact_optimum(problem: SuspensionProblem, seed: int = 1, popsize: int = 20,
     return {"x": [float(v) for v in x], "params": problem.suspension_params(x),
             "road_damage": float(exact.figures["road_damage"]), "figures": exact.figures,
             "evaluations": count[0]}
+
+
+def linearised_air_optimum(problem: SuspensionProblem, seed: int = 1, popsize: int = 15,
+                           maxiter: int = 100) -> dict:
+    """The air design of least *linearised* stationary road damage: differential evolution on
+    the spectral road damage of the design linearised about its levelled state (the pipe at
+    its laminar slope), with the problem's pressure limit (the areas' lower ends raised to
+    ``W / p_max``), its equivalent static deflection ``W / k_static <= s`` and Annex II's
+    three linearised conditions as constraints (scipy's
+    feasibility rules), then a bounded local polish of the feasible result. The travel limit
+    is left out as for :func:`exact_optimum`.
+
+    An approximation of the air design's optimum, not its exact value: the bellows' polytropic
+    stiffness and the pipe's turbulent loss are linearised. What it is for is an optimum found
+    by another optimiser on another objective: a GA design simulated close to it, and this
+    design simulated close to the GA's, say the two searches agree.
+
+    Returns
+    -------
+    dict
+        As :func:`exact_optimum`, the figures the linearised ones.
+    """
+    from scipy.optimize import NonlinearConstraint, differential_evolution
+
+    from halftruck.optim.problem import AIR_PRESSURE_LIMIT
+    from halftruck.standards.road_friendly import linear_checks
+
+    if not problem.air:
+        raise SpectralError("the linearised air optimum needs an air suspension problem")
+    names = list(problem.names)
+    lo, hi = problem.xl.copy(), problem.xu.copy()
+    for axle, w in zip("fr", problem.loads):
+        i = names.index(f"air_area_{axle}")
+        lo[i] = max(lo[i], w / AIR_PRESSURE_LIMIT)
+        if lo[i] > hi[i]:
+            raise SpectralError(problem.static_infeasibility() or "no area carries the axle")
+    span = hi - lo
+    count = [0]
+
+    def design(u):
+        return lo + np.clip(u, 0.0, 1.0) * span
+
+    def objective(u):
+        count[0] += 1
+        return math.log(stationary_road_damage(problem, design(u)))
+
+    def checks(u):
+        x = design(u)
+        g = linear_checks(problem.to_params(x))
+        static = [(d - problem.s) / problem.s for d in problem.static_deflections(x)]
+        return [g[name] for name in sorted(g)] + static
+
+    unit = [(0.0, 1.0)] * len(names)
+    found = differential_evolution(objective, unit, seed=seed, popsize=popsize,
+                                   maxiter=maxiter, tol=1e-8, polish=False,
+                                   constraints=NonlinearConstraint(checks, -np.inf, 0.0))
+    x = design(found.x)
+    figures = spectral_figures(problem.to_params(x))
+    return {"x": [float(v) for v in x], "params": problem.suspension_params(x),
+            "road_damage": float(figures.figures["road_damage"]), "figures": figures.figures,
+            "checks": dict(zip([*sorted(linear_checks(problem.to_params(x))), "static_front",
+                                "static_rear"], checks(found.x))),
+            "evaluations": count[0]}

@@ -137,7 +137,8 @@ class OptimizationResult:
     @property
     def point_key(self) -> str:
         """``mode/suspension/road/s``: the point's name in a sweep (e.g. ``verify.json``)."""
-        return f"{self.mode}/{self.suspension}/{self.road}/{self.s:.4f}"
+        return (f"{self.mode}/{self.suspension}/{self.road}/"
+                + ("air" if self.s is None else f"{self.s:.4f}"))
 
     @property
     def evaluations(self) -> int:
@@ -188,7 +189,7 @@ class OptimizationResult:
             d = {**d, "road_damage": d["training"]["road_damage"],
                  "indices": d["training"]["indices"]}
         design = Design.from_dict(d) if d.get("x") is not None else None
-        return cls(suspension=str(d["suspension"]), road=str(d["road"]), s=float(d["s"]),
+        return cls(suspension=str(d["suspension"]), road=str(d["road"]), s=None if d["s"] is None else float(d["s"]),
                    message=str(d["message"]), design=design, chosen=d.get("chosen"),
                    ga=GARun.from_dict(d["ga"]) if d.get("ga") else None,
                    refinement=Refinement.from_dict(d["refinement"]) if d.get("refinement")

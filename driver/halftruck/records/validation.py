@@ -53,6 +53,9 @@ class ValidationResult:
     not_run : list of tuple
         ``(case name, reason)`` of each case that could not run here (an FMU it needs is
         missing); the validation passes only when every case ran and passed.
+    stiffness : list of tuple
+        ``(case, CaseMetrics, rows)`` per air-spring stiffness case, ``rows`` one dict per
+        load, axle and limit (FMU, closed form, relative difference).
     """
 
     fmu_name: str
@@ -60,9 +63,10 @@ class ValidationResult:
     spectral: list = field(default_factory=list)
     pooled: list = field(default_factory=list)
     not_run: list = field(default_factory=list)
+    stiffness: list = field(default_factory=list)
 
     def _every(self) -> list:
-        return [row[1] for row in self.cases + self.spectral + self.pooled]
+        return [row[1] for row in self.cases + self.stiffness + self.spectral + self.pooled]
 
     @property
     def passed(self) -> bool:

@@ -26,8 +26,8 @@ def write_validation(out_dir: Path, result) -> None:
         save_figure(psd_figure(psd, title=f"{case.name}: simulated and exact PSDs"),
                     out_dir / f"{case.name}.png")
     atomic_write(out_dir / "report.md", _markdown(result.cases, result.passed, result.fmu_name)
-                 + _not_run_markdown(result.not_run) + _spectral_markdown(result.spectral)
-                 + _pooled_markdown(result.pooled))
+                 + _not_run_markdown(result.not_run) + _stiffness_markdown(result.stiffness)
+                 + _spectral_markdown(result.spectral) + _pooled_markdown(result.pooled))
     write_json(out_dir / "metrics.json", result.metrics())
 
 
@@ -82,6 +82,23 @@ def _markdown(results, passed: bool, fmu_name: str) -> str:
         if m.failures:
             lines += ["", "Failures:", *[f"- {f}" for f in m.failures]]
     lines.append("")
+    return "\n".join(lines)
+
+
+def _stiffness_markdown(cases) -> str:
+    if not cases:
+        return ""
+    lines = ["## Air-spring stiffness against its closed forms", ""]
+    for case, m, rows in cases:
+        lines += [f"### {case.name}", "", case.description, "",
+                  "| load | axle | limit | FMU [N/m] | closed form [N/m] | relative difference "
+                  "| tolerance |", "|---|---|---|---|---|---|---|"]
+        for row in rows:
+            key = f"{row['axle']}_{row['limit'].replace(' ', '_')}_load{row['load']:g}"
+            lines.append(f"| {row['load']:g} | {row['axle']} | {row['limit']} | "
+                         f"{row['fmu']:.9g} | {row['closed_form']:.9g} | "
+                         f"{row['rel_diff']:+.2e} | {m.tolerances[key]:g} |")
+        lines += _verdict(m)
     return "\n".join(lines)
 
 

@@ -23,7 +23,7 @@ OWNER_FORMAT = "halftruck-folder"
 
 #: The commands that write an output folder (the owner record names one of them).
 COMMANDS = ("pareto", "optimize", "sweep", "validate", "simulate", "speeds", "sensitivity",
-            "road-friendly", "spectral", "export", "cosim", "semiactive")
+            "road-friendly", "spectral", "export", "cosim", "semiactive", "compare-suspensions")
 
 #: A run's checkpoint (its one home; :mod:`halftruck.storage.run_folder` writes it).
 CHECKPOINT_NAME = "checkpoint.json"

@@ -117,7 +117,7 @@ def exact_of(problem: SuspensionProblem, design) -> dict | None:
 
 
 def _label(problem: SuspensionProblem) -> str:
-    return f"{problem.suspension}/{problem.road}/s={problem.s:g}"
+    return f"{problem.suspension}/{problem.road}/{problem.point_label()}"
 
 
 def _base(problem, settings, executor) -> dict:
@@ -213,6 +213,7 @@ def _run(problem, executor, settings, folder, replay, log, progress,
             from halftruck.reports.plots import convergence_figure
 
             drawn = convergence_figure(history, title=f"{problem.suspension} suspension, "
-                                       f"{problem.road} road, s = {problem.s:g} m")
+                                       f"{problem.road} road, "
+                                       f"{problem.point_label().replace('=', ' = ')}")
         folder.write_result(result, drawn)
     return result

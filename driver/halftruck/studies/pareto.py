@@ -84,7 +84,7 @@ def pareto_front(problem: ParetoProblem, executor, settings: ParetoSettings | No
 
 def _label(problem: ParetoProblem) -> str:
     b = problem.base
-    return f"front {','.join(problem.objective_names)} {b.suspension}/{b.road}/s={b.s:g}"
+    return f"front {','.join(problem.objective_names)} {b.suspension}/{b.road}/{b.point_label()}"
 
 
 def _run(problem, executor, settings, folder, replay, log, progress, stop_after,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from halftruck_phys.model import INDEX_NAMES
-from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR
+from halftruck_phys.parameters import TABLE3_LINEAR, TABLE4_NONLINEAR, defaults
 
 from halftruck.core.errors import UsageError
 from halftruck.fmu.runner import FmuRunner
@@ -50,6 +50,17 @@ class CosimCase(ValidationCase):
 
     host: str = "python"
 
+
+#: The air-suspended truck of the validation: levelled bellows on both axles of the Table 4
+#: vehicle, each with a reservoir behind a 5-6 mm pipe (its flow mostly turbulent on a road),
+#: a widening piston at the front, and dampers of the air-suspended truck's size.
+AIR_DESIGN = {**TABLE4_NONLINEAR, "gravity": True, "spring_f": 1, "spring_r": 1,
+              "air_reservoir_f": 0.04, "air_reservoir_r": 0.03, "air_pipe_diameter_f": 0.006,
+              "air_pipe_diameter_r": 0.005, "air_area_slope_f": 0.05, "c_sf": 8000.0,
+              "c_sr": 7000.0}
+#: The same bellows without reservoirs: nearly linear for a road's strokes (what a spectral
+#: comparison can hold to its exact figures).
+AIR_BELLOWS = {**AIR_DESIGN, "air_reservoir_f": 0.0, "air_reservoir_r": 0.0}
 
 CASES: tuple[ValidationCase, ...] = (
     ValidationCase("linear_sine", "linear suspension (Table 3), sine road, 10 s (study Fig. 2)",
@@ -96,6 +107,24 @@ CASES: tuple[ValidationCase, ...] = (
                    "profile (ISO class B with a 25-mm joint at 300 m), 72 km/h, 10 s",
                    {**TABLE3_LINEAR, "c_tf": 700.0, "c_tr": 700.0, "road": 5,
                     "road_file": str(example_profile_path()), "V": 20.0}, 10.0),
+    ValidationCase("air_reservoir_bump",
+                   "air springs with reservoirs (AIR_DESIGN: bellows 0.09 m2, 40 l, reservoirs "
+                   "40 / 30 l behind 6 / 5 mm pipes), laden, bump road, 5 s: the FMU's "
+                   "moved-air state against the reference's two pressure states",
+                   {**AIR_DESIGN, "road": 2}, 5.0),
+    ValidationCase("air_reservoir_unladen_bump",
+                   "the same air truck unladen (load = 0: the payload rule's 4000-kg body, "
+                   "re-levelled bellows), bump road, 5 s", {**AIR_DESIGN, "road": 2,
+                                                           "load": 0.0}, 5.0),
+    ValidationCase("steel_unladen_bump",
+                   "Table 4 steel springs, unladen (load = 0), gravity on, bump road, 5 s: the "
+                   "laden design's springs under the light body", {**TABLE4_NONLINEAR, "road": 2,
+                                                                    "gravity": True,
+                                                                    "load": 0.0}, 5.0),
+    ValidationCase("air_reservoir_iso_c",
+                   "the air truck with reservoirs, ISO 8608 class C road (seed 2), 80 km/h, 5 s",
+                   {**AIR_DESIGN, "road": 4, "iso_class": 3, "road_seed": 2, "V": 80 / 3.6},
+                   5.0),
     CosimCase("cosim_ssp_bump",
               "HalfTruck.ssp: the truck (Table 4, gravity on, road = 6) driven by Road.fmu's "
               "bump, 5 s, in the project's Python master (Gauss-Seidel, 1 ms, held inputs), "
@@ -121,6 +150,12 @@ SPECTRAL_CASES: tuple[SpectralCase, ...] = (
                  "80 km/h, 80 km after its planned lead-in: simulation vs exact spectral "
                  "figures, and the PSDs of a 20-km record against |H|^2 G",
                  {**TABLE3_LINEAR, "road": 4, "iso_class": 3, "road_seed": 1, "V": 80 / 3.6},
+                 80_000.0),
+    SpectralCase("air_bellows_iso_c_spectral",
+                 "air springs without reservoirs (AIR_BELLOWS), ISO 8608 class C road (seed 4), "
+                 "80 km/h, 80 km after its planned lead-in: the polytropic bellows against the "
+                 "exact figures of its linearisation, and the PSDs of a 20-km record",
+                 {**AIR_BELLOWS, "road": 4, "iso_class": 3, "road_seed": 4, "V": 80 / 3.6},
                  80_000.0),
 )
 #: The spectral case's PSD record [m] and sampling interval [s] (200 Hz: above twice the road
@@ -149,12 +184,85 @@ POOLED_CASES: tuple[PooledCase, ...] = (
                "80 km/h, 64 realisations of 500 m, each after the planned lead-in",
                {**TABLE3_LINEAR, "c_tf": 0.0, "c_tr": 0.0, "road": 4, "iso_class": 3,
                 "V": 80 / 3.6, "gravity": True}, 64, 500.0),
+    PooledCase("pooled_air_bellows_iso_c",
+               "air springs without reservoirs (AIR_BELLOWS), ISO 8608 class C, 80 km/h, 64 "
+               "realisations of 500 m, each after the planned lead-in, against the exact "
+               "figures of the linearised bellows",
+               {**AIR_BELLOWS, "road": 4, "iso_class": 3, "V": 80 / 3.6}, 64, 500.0),
     PooledCase("pooled_iso_c_well_damped",
                "Table 3 springs with 10 kN s/m dampers, ISO 8608 class C, 80 km/h, 64 "
                "realisations of 500 m, each after the planned lead-in",
                {**TABLE3_LINEAR, "c_sf": 10_000.0, "c_sr": 10_000.0, "c_tf": 0.0, "c_tr": 0.0,
                 "road": 4, "iso_class": 3, "V": 80 / 3.6, "gravity": True}, 64, 500.0),
 )
+@dataclass
+class StiffnessCase:
+    """An air spring's stiffness read off the FMU against its closed forms: the body held at
+    rest ``step`` [m] above and below the equilibrium over each axle (the bellows' gauge
+    pressure at t = 0 times its area: the force), with the reservoir (bellows and reservoir at
+    one pressure, the quasi-static limit ``n p0 A^2 / (V0 + Vr)``) and without (the bellows
+    alone, the limit with the pipe shut, ``n p0 A^2 / V0``), laden and unladen."""
+
+    name: str
+    description: str
+    params: dict
+    step: float = 1e-4
+
+
+STIFFNESS_CASES: tuple[StiffnessCase, ...] = (
+    StiffnessCase("air_stiffness_closed_forms",
+                  "AIR_DESIGN's bellows (the front piston's slope set to 0: the force is the "
+                  "pressure times A_0) laden and unladen: the static stiffness with its "
+                  "reservoir and the bellows alone from the FMU's pressures, against n p0 "
+                  "A^2 / (V0 + Vr) and n p0 A^2 / V0, p0 from the reference's own lever rule",
+                  {**AIR_DESIGN, "air_area_slope_f": 0.0, "road": 1, "y_r": 0.0}),
+)
+#: Relative tolerance of a stiffness read off the FMU (a central difference of +-0.1 mm:
+#: truncation below 1e-7).
+STIFFNESS_TOL = 1e-6
+
+
+def stiffness_rows(case: StiffnessCase, runner: FmuRunner) -> list[dict]:
+    """One row per load, axle and limit: the FMU's stiffness, the closed form, the relative
+    difference."""
+    rows = []
+    for load in (1.0, 0.0):
+        for limit in ("static", "bellows alone"):
+            p = {**defaults(), **case.params, "load": load}
+            if limit == "bellows alone":
+                p.update({"air_reservoir_f": 0.0, "air_reservoir_r": 0.0})
+            ref = ReferenceModel(p)  # its own lever rule: the levelled pressures
+            for i, axle in enumerate("fr"):
+                spring = ref.air[i]
+                pressures = []
+                for sign in (1.0, -1.0):
+                    wheel = "y_uf0" if axle == "f" else "y_ur0"
+                    run = runner.run({**p, wheel: sign * case.step}, 1e-3,
+                                     output_interval=1e-3, outputs=(f"p_air_{axle}",))
+                    pressures.append(float(run.series[f"p_air_{axle}"][0]))
+                area = p[f"air_area_{axle}"]
+                measured = area * (pressures[0] - pressures[1]) / (2 * case.step)
+                volume = p[f"air_volume_{axle}"] + p[f"air_reservoir_{axle}"]
+                expected = p["air_n"] * spring.p0 * area**2 / volume
+                rows.append({"load": load, "axle": axle, "limit": limit,
+                             "fmu": measured, "closed_form": expected,
+                             "rel_diff": measured / expected - 1.0})
+    return rows
+
+
+def compare_stiffness(case: StiffnessCase, rows: list[dict]) -> CaseMetrics:
+    rel, tol, failures = {}, {}, []
+    for row in rows:
+        key = f"{row['axle']}_{row['limit'].replace(' ', '_')}_load{row['load']:g}"
+        rel[key], tol[key] = row["rel_diff"], STIFFNESS_TOL
+        if not abs(row["rel_diff"]) <= STIFFNESS_TOL:
+            failures.append(f"{key} relative difference {row['rel_diff']:+.3g} > "
+                            f"{STIFFNESS_TOL:g}")
+    return CaseMetrics(name=case.name, passed=not failures, max_abs_error=0.0, nrmse=0.0,
+                       peak=0.0, index_rel_diff=rel, tolerances=tol, failures=failures,
+                       description=case.description)
+
+
 #: Figures a pooled case compares (standard deviations and the road damage, a mean).
 POOLED_FIGURES = ("dlc_f", "dlc_r", "ride_rms", "ride_rms_w", "travel_rms_f", "travel_rms_r",
                   "road_damage")
@@ -237,14 +345,15 @@ def compare(case: ValidationCase, fmu: SimulationRun, ref: SimulationRun) -> Cas
 
 
 def select_cases(names: list[str] | None) -> tuple[tuple, tuple, tuple]:
-    """The FMU-vs-reference, spectral and pooled cases named (``--case``; all when None)."""
+    """The FMU-vs-reference (with the stiffness cases), spectral and pooled cases named
+    (``--case``; all when None)."""
     if not names:
-        return CASES, SPECTRAL_CASES, POOLED_CASES
-    known = {c.name: c for c in CASES + SPECTRAL_CASES + POOLED_CASES}
+        return CASES + STIFFNESS_CASES, SPECTRAL_CASES, POOLED_CASES
+    known = {c.name: c for c in CASES + STIFFNESS_CASES + SPECTRAL_CASES + POOLED_CASES}
     unknown = [n for n in names if n not in known]
     if unknown:
         raise UsageError(f"--case {unknown[0]!r} unknown; allowed: {', '.join(known)}")
-    return (tuple(c for c in CASES if c.name in names),
+    return (tuple(c for c in CASES + STIFFNESS_CASES if c.name in names),
             tuple(c for c in SPECTRAL_CASES if c.name in names),
             tuple(c for c in POOLED_CASES if c.name in names))
 
@@ -318,6 +427,9 @@ def run_case(case, fmu_path: Path, runner: FmuRunner | None = None) -> tuple:
         fmu, ref = cosimulated(case, fmu_path)
         return case, compare(case, fmu, ref), fmu, ref
     runner = _runner_for(fmu_path, runner)
+    if isinstance(case, StiffnessCase):
+        rows = stiffness_rows(case, runner)
+        return case, compare_stiffness(case, rows), rows
     if isinstance(case, SpectralCase):
         plan = plan_record(case.params, 1, length=case.length_m, twin=False)
         params = {**case.params, "lead_in": plan.lead_in_m}
@@ -371,6 +483,11 @@ def _rows(cases: list, fmu_path: Path, runner: FmuRunner | None, workers: int):
 def _line(row) -> str:
     case, metrics = row[0], row[1]
     verdict = "PASS" if metrics.passed else "FAIL"
+    if isinstance(case, (SpectralCase, PooledCase, StiffnessCase)):
+        fmt = "{:+.1e}" if isinstance(case, StiffnessCase) else "{:+.2%}"
+        return (f"{case.name}: {verdict} ("
+                + ", ".join(f"{k} {fmt.format(v)}" for k, v in metrics.index_rel_diff.items())
+                + ")")
     if isinstance(case, (SpectralCase, PooledCase)):
         return (f"{case.name}: {verdict} ("
                 + ", ".join(f"{k} {v:+.2%}" for k, v in metrics.index_rel_diff.items()) + ")")
@@ -379,7 +496,7 @@ def _line(row) -> str:
             f"{metrics.index_rel_diff['ride_rms_w']:+.1e})")
 
 
-def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, log=print,
+def validate(fmu_path: Path, cases=CASES + STIFFNESS_CASES, *, runner: FmuRunner | None = None, log=print,
              spectral_cases=SPECTRAL_CASES, pooled_cases=POOLED_CASES,
              workers: int = 1) -> ValidationResult:
     """Run every case on the FMU and the reference and compare them; return the record (its
@@ -400,7 +517,8 @@ def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, lo
     try:
         for row in _rows(ready, Path(fmu_path), runner, 1 if runner is not None else workers):
             kind = (result.spectral if isinstance(row[0], SpectralCase) else result.pooled
-                    if isinstance(row[0], PooledCase) else result.cases)
+                    if isinstance(row[0], PooledCase) else result.stiffness
+                    if isinstance(row[0], StiffnessCase) else result.cases)
             kind.append(row)
             log(_line(row))
     finally:
@@ -410,7 +528,7 @@ def validate(fmu_path: Path, cases=CASES, *, runner: FmuRunner | None = None, lo
     return result
 
 
-def run_validation(fmu_path: Path, out_dir: Path, cases=CASES, *, runner: FmuRunner | None = None,
+def run_validation(fmu_path: Path, out_dir: Path, cases=CASES + STIFFNESS_CASES, *, runner: FmuRunner | None = None,
                    log=print, spectral_cases=SPECTRAL_CASES, pooled_cases=POOLED_CASES,
                    workers: int = 1) -> dict:
     """The validation's entry point: :func:`validate`, then its report, one PNG per case and
