@@ -240,12 +240,13 @@ def test_the_spring_parameters_take_their_names():
 
 
 def test_an_air_problem_limits_softness_pressure_and_annex_ii():
-    from halftruck.optim.problem import (AIR_CONSTRAINTS, AIR_DEFAULT_S, AIR_PRESSURE_LIMIT,
-                                         SuspensionProblem)
+    from halftruck.optim.problem import AIR_CONSTRAINTS, AIR_PRESSURE_LIMIT, SuspensionProblem
 
-    problem = SuspensionProblem("air", "bump", None, base_params={"gravity": True})
-    assert problem.s == AIR_DEFAULT_S
-    assert problem.constraint_names[:len(AIR_CONSTRAINTS)] == AIR_CONSTRAINTS
+    free = SuspensionProblem("air", "bump", None, base_params={"gravity": True})
+    assert free.s is None and "static_front" not in free.constraint_names
+    problem = SuspensionProblem("air", "bump", 0.2, base_params={"gravity": True})
+    assert problem.constraint_names[:2 + len(AIR_CONSTRAINTS)] == (
+        "static_front", "static_rear", *AIR_CONSTRAINTS)
     assert "rf_frequency" in problem.constraint_names  # Annex II always on
     x = problem.xl + 0.5 * (problem.xu - problem.xl)
     p = problem.to_params(x)
@@ -255,6 +256,8 @@ def test_an_air_problem_limits_softness_pressure_and_annex_ii():
         assert d == pytest.approx(w / k_low, rel=1e-12)
     design = problem.evaluate_outcome(x, {"road_damage": 1.0, "max_defl_f": 0.0,
                                           "max_defl_r": 0.0})
+    d_f = problem.static_deflections(x)[0]
+    assert design.constraints["static_front"] == pytest.approx((d_f - 0.2) / 0.2)
     w_f = lever_loads(p)[0]
     assert design.constraints["pressure_front"] == pytest.approx(
         (w_f / p["air_area_f"] - AIR_PRESSURE_LIMIT) / AIR_PRESSURE_LIMIT)

@@ -92,8 +92,8 @@ def test_optimize_air_then_compare_with_the_given_designs(fmu_path, tmp_path, in
         assert rc == 0
         results[kind] = json.loads((out / "result.json").read_text())
     air = results["air"]
-    assert set(air["constraints"]) >= {"static_front", "pressure_front", "rf_frequency"}
-    assert air["problem"]["s"] == 0.25  # the air default: a 1-Hz body
+    assert set(air["constraints"]) >= {"pressure_front", "travel_front", "rf_frequency"}
+    assert air["problem"]["s"] is None  # levelled: no static deflection to limit
     out = tmp_path / "cmp"
     rc = main(["compare-suspensions", "--fmu", str(fmu_path), "--road", "iso:C", "--speed",
                "80", "--realizations", "2", "--workers", "2", "--out", str(out),

@@ -91,6 +91,8 @@ def add_system_flags(group) -> None:
     group.add_argument("--stop", type=flags.positive("--stop"), metavar="S",
                        help="the SSD's stop time [s] (default: the road's duration, 5 s for the "
                        "bump, 10 s otherwise)")
+    flags.add_params(group, help="the truck's parameters in the SSP (over the study's Table 4; "
+                                 "e.g. air springs: spring_f = 1), a TOML file")
 
 
 def system_from(args):
@@ -104,8 +106,12 @@ def system_from(args):
     from halftruck.model.param_files import parse_pairs
     from halftruck.model.road_spec import parse_road
 
+    from halftruck.cli.inputs import explicit_params, refuse_contradictions
+
     spec = parse_road(args.road or "bump")
-    truck = with_speed(dict(spec.params), args.speed)
+    explicit = explicit_params(args)
+    refuse_contradictions(explicit, [spec], speeds_kmh=args.speed)
+    truck = with_speed({**explicit, **spec.params}, args.speed)
     controller = None
     if args.controller is not None:
         pairs = [p.strip() for p in args.controller.split(",")]
@@ -133,7 +139,9 @@ def cmd_export(args) -> int:
         system, stop = system_from(args)  # a bad road or gain is refused before any build
     else:
         given = [f for f, v in (("--road", args.road), ("--speed", args.speed),
-                                ("--controller", args.controller), ("--stop", args.stop))
+                                ("--controller", args.controller), ("--stop", args.stop),
+                                ("--params", args.params), ("--set", args.pairs),
+                                ("--load", args.load))
                  if v is not None]
         if given:
             raise UsageError(f"{given[0]} describes the co-simulated system, which only "

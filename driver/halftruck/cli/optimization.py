@@ -50,9 +50,9 @@ def register(sub) -> None:
                              help=f"road: {ROAD_SPEC_HELP}")
     point_flags.add_argument("--s", type=flags.finite("--s"),
                              help="allowed static deflection [m], > 0 (steel springs: "
-                                  "required; air springs: their equivalent static deflection "
-                                  "W / k_static, the softness a steel spring's s limits, "
-                                  "default 0.25: a 1-Hz body)")
+                                  "required; air springs, levelled, have none: optional, it "
+                                  "then limits their equivalent static deflection W / "
+                                  "k_static)")
     flags.add_mode(point_flags)
 
     o = sub.add_parser("optimize", parents=[point_flags, ga_flags, problem_flags],

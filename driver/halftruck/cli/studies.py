@@ -76,8 +76,8 @@ def register(sub, design) -> None:
                     help="take the linear, nonlinear or air design from an optimize "
                          "result.json instead of optimising it (repeatable)")
     cs.add_argument("--s", type=flags.positive("--s"), default=None,
-                    help="static-deflection limit of the designs optimised here [m], the same "
-                         "for all three (an air design's: W / k_static; default 0.15)")
+                    help="static-deflection limit of the steel designs optimised here [m] "
+                         "(default 0.15; the air design, levelled, has none)")
     flags.add_realizations(cs)
     cg = cs.add_argument_group("the truck (parameters over the FMU's defaults)")
     flags.add_params(cg)
@@ -123,7 +123,8 @@ def register(sub, design) -> None:
                         description="Sobol indices (first and total order, bootstrap 95 % "
                         "intervals, checked at N and 2N) and Morris elementary effects of the "
                         "outputs to the suspension, vehicle and road factors, over ranges from "
-                        "--ranges or the documented defaults (springs and dampers x0.5..1.5, "
+                        "--ranges or the documented defaults (springs and dampers x0.5..1.5, an air "
+                        "axle's bellows, reservoir and pipe x0.8..1.2, "
                         "sprung mass and speed x0.75..1.25, tyre stiffness x0.7..1.3, ISO class "
                         "+-1). Writes DIR/sensitivity.json, DIR/sensitivity.png and "
                         "DIR/report.md.")
@@ -316,8 +317,8 @@ def cmd_compare_suspensions(args) -> int:
             raise UsageError(f"--design {kind} is given twice")
         given[kind] = design_from_result(kind, flags.file_path("--design")(path))
     s = DEFAULT_S if args.s is None else args.s
-    if args.s is not None and all(k in given for k in KINDS):
-        raise UsageError("--s limits the designs optimised here, and all three come from "
+    if args.s is not None and all(k in given for k in ("linear", "nonlinear")):
+        raise UsageError("--s limits the steel designs optimised here, and both come from "
                          "--design: drop it")
     k = realizations(args.realizations)
     if given:

@@ -44,16 +44,14 @@ TRAVEL_LIMIT = 0.2
 #: Largest levelled gauge pressure [Pa] an air design may need to carry its laden axle: a round
 #: 8 bar, within the maximum working pressures of commercial-vehicle bellows (about 7-10 bar).
 AIR_PRESSURE_LIMIT = 8e5
-#: An air design's constraints. A levelled spring stands at its ride height under any load, so
-#: ``s`` limits what a static deflection limits in a steel spring, its softness: the equivalent
-#: static deflection ``W / k_static`` (a linear spring of the same quasi-static stiffness would
-#: sink that far; ``g / (2 pi f)^2`` of the body on it). Its levelled pressure is limited too,
-#: and Annex II's conditions are always on.
-AIR_CONSTRAINTS = ("static_front", "static_rear", "pressure_front", "pressure_rear",
-                   "travel_front", "travel_rear")
-#: An air design's ``s`` when none is given [m]: a 1.0-Hz body on its springs (g / (2 pi)^2),
-#: the soft end of commercial-vehicle air suspensions.
-AIR_DEFAULT_S = 0.25
+#: An air design's constraints. A levelled spring stands at its ride height under any load:
+#: the static deflection that keeps a steel spring stiff does not bind it (that is what lets
+#: an air suspension be soft). In its place its levelled pressure is limited, its travel as a
+#: steel spring's, and Annex II's three conditions (the 2.0-Hz limit among them) are always on.
+#: A given ``s`` limits its equivalent static deflection ``W / k_static`` too (the deflection a
+#: linear spring of the same quasi-static stiffness would take: ``static_front``,
+#: ``static_rear`` first).
+AIR_CONSTRAINTS = ("pressure_front", "pressure_rear", "travel_front", "travel_rear")
 #: An air design's variables per axle besides its damper (FMU parameters of that axle).
 AIR_AXLE_VARIABLES = ("air_area", "air_volume", "air_reservoir", "air_pipe_diameter")
 #: Largest allowed static deflection s [m]: a suspension that sinks more than this under its
@@ -83,6 +81,14 @@ DEFAULT_BOUNDS = {
 
 #: Violation given to a design whose simulation failed: worse than any computed violation.
 FAILED_VIOLATION = 1e9
+
+
+def limit_text(s: float | None) -> str:
+    """A problem's static limit in words (``s`` of its record; None: an air design's)."""
+    if s is None:
+        return (f"levelled air springs (no static deflection; levelled pressure <= "
+                f"{AIR_PRESSURE_LIMIT / 1e5:g} bar)")
+    return f"static deflection s <= {s:g} m"
 
 
 class ProblemError(HalftruckError, ValueError):
@@ -175,10 +181,10 @@ class SuspensionProblem:
         #: Whether the design is an air suspension (levelled springs: no static limit s).
         self.air = suspension == "air"
         if self.air:
-            s = AIR_DEFAULT_S if s is None else s
             road_friendly = True
-        if isinstance(s, bool) or not (isinstance(s, (int, float)) and math.isfinite(s)
-                                       and 0 < s <= MAX_S):
+        if (s is not None or not self.air) and (
+                isinstance(s, bool) or not (isinstance(s, (int, float)) and math.isfinite(s)
+                                            and 0 < s <= MAX_S)):
             raise ProblemError(f"s = {s!r} must be a static deflection in (0, {MAX_S:g}] m")
         if not (isinstance(travel_limit, (int, float)) and math.isfinite(travel_limit)
                 and travel_limit > 0):
@@ -187,9 +193,11 @@ class SuspensionProblem:
         self.road_spec = spec
         self.road = spec.text
         self.road_friendly = bool(road_friendly)
-        self.constraint_names = ((AIR_CONSTRAINTS if self.air else CONSTRAINTS)
+        static = ("static_front", "static_rear") if s is not None else ()
+        self.constraint_names = ((static + AIR_CONSTRAINTS if self.air else CONSTRAINTS)
                                  + (LINEAR_CONSTRAINTS if self.road_friendly else ()))
-        self.s = float(s)
+        #: The static-deflection limit [m]; None: an air design without one.
+        self.s = None if s is None else float(s)
         self.travel_limit = float(travel_limit)
         self.twin = bool(twin)
         try:
@@ -311,9 +319,9 @@ class SuspensionProblem:
                     if need > self.xu[i]:
                         return None
                     x[i] = need
-            # Soft enough only: the bellows shrunk to the volume that meets s.
+            # Stiff enough only: the bellows shrunk to the volume that meets s.
             for axle, d in zip("fr", self.static_deflections(x)):
-                if d > self.s:
+                if self.s is not None and d > self.s:
                     i, r = idx[f"air_volume_{axle}"], idx[f"air_reservoir_{axle}"]
                     # d grows with the whole volume V_0 + V_r (k_static = n p0 A^2 / it).
                     need = (x[i] + x[r]) * self.s / d - x[r]
@@ -422,16 +430,20 @@ class SuspensionProblem:
         return tuple(w / v[f"air_area_{axle}"] for axle, w in zip("fr", self.loads))
 
     def point_label(self) -> str:
-        """What names this point beside suspension and road: ``s=...``."""
-        return f"s={self.s:g}"
+        """What names this point beside suspension and road: ``s=...`` (``no s``: an air
+        design without one)."""
+        return "no s" if self.s is None else f"s={self.s:g}"
 
     def min_static_deflection(self) -> tuple[float, float]:
         """Smallest static deflection attainable inside the bounds (stiffest springs) [m]."""
         return self.static_deflections(self.xu)
 
     def statically_feasible_exists(self) -> bool:
-        if self.air:
-            return max(self.levelled_pressures(self.xu)) <= AIR_PRESSURE_LIMIT
+        if self.air:  # the stiffest bellows (largest area, least volume) for s
+            stiff = [hi if "area" in n else lo for n, lo, hi in zip(self.names, self.xl,
+                                                                     self.xu)]
+            return (max(self.levelled_pressures(self.xu)) <= AIR_PRESSURE_LIMIT
+                    and (self.s is None or max(self.static_deflections(stiff)) <= self.s))
         return max(self.min_static_deflection()) <= self.s
 
     def static_infeasibility(self) -> str | None:
@@ -440,9 +452,12 @@ class SuspensionProblem:
             return None
         if self.air:
             p_f, p_r = self.levelled_pressures(self.xu)
-            return (f"the largest bellows inside the bounds need {p_f / 1e5:.3g} bar front, "
-                    f"{p_r / 1e5:.3g} bar rear to carry the truck; at most "
-                    f"{AIR_PRESSURE_LIMIT / 1e5:g} bar is allowed")
+            if max(p_f, p_r) > AIR_PRESSURE_LIMIT:
+                return (f"the largest bellows inside the bounds need {p_f / 1e5:.3g} bar front, "
+                        f"{p_r / 1e5:.3g} bar rear to carry the truck; at most "
+                        f"{AIR_PRESSURE_LIMIT / 1e5:g} bar is allowed")
+            return (f"the stiffest bellows inside the bounds (largest area, least volume) have "
+                    f"an equivalent static deflection above s = {self.s:g} m")
         d_f, d_r = self.min_static_deflection()
         return (f"the stiffest springs inside the bounds give static deflections front "
                 f"{d_f:.4g} m, rear {d_r:.4g} m; s = {self.s:g} m cannot be met")
@@ -457,7 +472,8 @@ class SuspensionProblem:
         sp = self.suspension_params(x)
         d_f, d_r = self.static_deflections(x, sp)
         static = {"front": d_f, "rear": d_r}
-        g = {"static_front": (d_f - self.s) / self.s, "static_rear": (d_r - self.s) / self.s}
+        g = ({} if self.s is None else
+             {"static_front": (d_f - self.s) / self.s, "static_rear": (d_r - self.s) / self.s})
         if self.air:
             p_f, p_r = self.levelled_pressures(x)
             g.update({"pressure_front": (p_f - AIR_PRESSURE_LIMIT) / AIR_PRESSURE_LIMIT,

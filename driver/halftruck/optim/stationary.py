@@ -89,7 +89,7 @@ def linearised_air_optimum(problem: SuspensionProblem, seed: int = 1, popsize: i
     """The air design of least *linearised* stationary road damage: differential evolution on
     the spectral road damage of the design linearised about its levelled state (the pipe at
     its laminar slope), with the problem's pressure limit (the areas' lower ends raised to
-    ``W / p_max``), its equivalent static deflection ``W / k_static <= s`` and Annex II's
+    ``W / p_max``), its equivalent static deflection ``W / k_static <= s`` (given one) and Annex II's
     three linearised conditions as constraints (scipy's
     feasibility rules), then a bounded local polish of the feasible result. The travel limit
     is left out as for :func:`exact_optimum`.
@@ -131,7 +131,8 @@ def linearised_air_optimum(problem: SuspensionProblem, seed: int = 1, popsize: i
     def checks(u):
         x = design(u)
         g = linear_checks(problem.to_params(x))
-        static = [(d - problem.s) / problem.s for d in problem.static_deflections(x)]
+        static = ([] if problem.s is None else
+                  [(d - problem.s) / problem.s for d in problem.static_deflections(x)])
         return [g[name] for name in sorted(g)] + static
 
     unit = [(0.0, 1.0)] * len(names)
@@ -142,6 +143,9 @@ def linearised_air_optimum(problem: SuspensionProblem, seed: int = 1, popsize: i
     figures = spectral_figures(problem.to_params(x))
     return {"x": [float(v) for v in x], "params": problem.suspension_params(x),
             "road_damage": float(figures.figures["road_damage"]), "figures": figures.figures,
-            "checks": dict(zip([*sorted(linear_checks(problem.to_params(x))), "static_front",
-                                "static_rear"], checks(found.x))),
+            "checks": dict(zip([*sorted(linear_checks(problem.to_params(x))),
+                                *(() if problem.s is None else ("static_front",
+                                                                "static_rear"))],
+                               checks(found.x))),
+            "feasible": bool(max(checks(found.x)) <= 0.0),
             "evaluations": count[0]}

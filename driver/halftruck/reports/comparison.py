@@ -89,11 +89,16 @@ def report(cmp) -> str:
                     p = cmp.point(kind, load, road, v)
                     lines.append(f"| {road} | {v:g} | {load} | {NAMES.get(kind, kind)} | "
                                  + " | ".join(_cell(p, n) for n in COLUMNS) + " |")
+                    lifted = max((p.indices or {}).get(f"liftoff_{a}", {}).get("mean", 0.0)
+                                 for a in "fr") if p.indices else 0.0
+                    why = (f"; a tyre left the road {lifted:.2%} of the time, and the exact "
+                           f"figures are those of a linear tyre that pulls instead"
+                           if lifted > 0 else "")
                     for name, x in against_exact(p.indices, p.exact).items():
                         if name in COLUMNS and not x["inside"]:
                             excluded.append(f"{kind} {load} {road} {v:g} km/h: {name}'s "
                                             f"interval excludes its exact value "
-                                            f"{x['exact']:.5g} ({x['relative']:+.2%})")
+                                            f"{x['exact']:.5g} ({x['relative']:+.2%}){why}")
     linear_exact = any(p.exact for loads in cmp.studies.get("linear", {}).values()
                        for p in loads.points)
     if linear_exact:
@@ -117,9 +122,15 @@ def _annex(cmp) -> list[str]:
     for kind, loads in cmp.annex.items():
         for load, v in loads.items():
             lines.append(f"| {NAMES.get(kind, kind)} | {load} | "
-                         f"{'PASS' if v['passed'] else 'FAIL'} | {v['frequency_hz']:.3f} | "
-                         f"{v['damping_mean']:.3f} | {v['damping_removed']:.3f} |")
+                         f"{'PASS' if v['passed'] else 'FAIL'} | {_num(v['frequency_hz'])} | "
+                         f"{_num(v['damping_mean'])} | {_num(v['damping_removed'])} |")
     return lines + [""]
+
+
+def _num(value, fmt: str = ".3f") -> str:
+    """A verdict's figure; JSON's null is an infinite one (no oscillation: at least critical
+    damping)."""
+    return "inf" if value is None else format(value, fmt)
 
 
 def _range(cmp, kind: str, load: str, name: str) -> tuple[float, float]:
@@ -176,6 +187,6 @@ def _divine(cmp) -> list[str]:
 def write_comparison(out_dir: Path, cmp) -> None:
     """The comparison's files into ``out_dir`` (made if missing)."""
     ensure_output_dir(out_dir)
+    write_json(out_dir / "comparison.json", cmp.to_dict())
     save_figure(comparison_figure(cmp), out_dir / "comparison.png")
     atomic_write(out_dir / "report.md", report(cmp))
-    write_json(out_dir / "comparison.json", cmp.to_dict())

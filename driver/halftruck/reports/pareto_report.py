@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 from halftruck.core.modes import mode_of
 from halftruck.optim.front import best_within
 from halftruck.optim.objectives import OBJECTIVES
+from halftruck.optim.problem import limit_text
 from halftruck.storage.files import atomic_write, save_figure
 from halftruck.storage.tables import csv_text
 
@@ -75,7 +76,8 @@ def pair_figure(result, a: str, b: str) -> Figure:
     ax.set_xlabel(OBJECTIVES[a].axis_label())
     ax.set_ylabel(OBJECTIVES[b].axis_label())
     base = result.problem
-    ax.set_title(f"{base['suspension']} suspension, {base['road']} road, s = {base['s']:g} m")
+    limit = "no s" if base["s"] is None else f"s = {base['s']:g} m"
+    ax.set_title(f"{base['suspension']} suspension, {base['road']} road, {limit}")  # short
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -138,8 +140,8 @@ def report(result, verify: dict | None = None) -> str:
     objs = result.objectives
     s = result.settings
     lines = [f"# Pareto front: {', '.join(objs)}", "",
-             f"{p['suspension'].capitalize()} suspension, road `{p['road']}`, static "
-             f"deflection s <= {p['s']:g} m, travel <= {p['travel_limit']:g} m"
+             f"{p['suspension'].capitalize()} suspension, road `{p['road']}`, "
+             f"{limit_text(p['s'])}, travel <= {p['travel_limit']:g} m"
              + (", Annex II conditions (linearised)" if p.get("road_friendly") else "")
              + f", {p['duration']:g} s at {p['base_params']['V'] * 3.6:.4g} km/h, "
              f"{mode_of(p['base_params'])} mode"

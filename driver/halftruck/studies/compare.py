@@ -31,9 +31,9 @@ KINDS = ("linear", "nonlinear", "air")
 #: Where every design is optimised: the issue's and the semi-active study's design point.
 DESIGN_ROAD = "iso:C"
 DESIGN_SPEED_KMH = 80.0
-#: The designs' static-deflection limit s [m] (a leaf-sprung truck's order): the same for all
-#: three, so that none is softer by its problem (an air design's is its equivalent static
-#: deflection W / k_static, :data:`~halftruck.optim.problem.AIR_CONSTRAINTS`).
+#: The steel designs' static-deflection limit s [m] (a leaf-sprung truck's order). The air
+#: design has none: levelling is what lets an air spring be soft; its pressure, travel and
+#: Annex II's conditions bound it (:data:`~halftruck.optim.problem.AIR_CONSTRAINTS`).
 DEFAULT_S = 0.15
 #: The judging runs' seeds start this far above ``road_seed``: fresh realisations, none of
 #: which an optimiser chose its design on (those start at ``road_seed``).
@@ -46,7 +46,8 @@ def design_problem(kind: str, base: dict, s: float):
     from halftruck.optim.problem import SuspensionProblem
 
     params = {**base, "V": DESIGN_SPEED_KMH / 3.6, "gravity": True, "load": 1.0}
-    return SuspensionProblem(kind, DESIGN_ROAD, s, base_params=params)
+    return SuspensionProblem(kind, DESIGN_ROAD, None if kind == "air" else s,
+                             base_params=params)
 
 
 def find_design(kind: str, executor, base: dict, s: float, out_dir: Path | None = None,
@@ -74,7 +75,7 @@ def find_design(kind: str, executor, base: dict, s: float, out_dir: Path | None 
     return DesignChoice(kind, _design_params(kind, result.design.params),
                         f"the GA optimum of `halftruck optimize --suspension {kind} --road "
                         f"{DESIGN_ROAD} --speed {DESIGN_SPEED_KMH:g}"
-                        + f" --s {s:g}` (laden): "
+                        + ("" if kind == "air" else f" --s {s:g}") + "` (laden): "
                         + result.message)
 
 

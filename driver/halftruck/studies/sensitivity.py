@@ -11,8 +11,9 @@ What varies (a *factor*) and over which range:
 Default ranges (:data:`DEFAULT_RANGES`) are factors of the design's own value: suspension
 springs and dampers x 0.5 .. 1.5, sprung mass (the load) x 0.75 .. 1.25, speed x 0.75 .. 1.25
 (60 .. 100 km/h at 80 km/h), tyre stiffness x 0.7 .. 1.3, and on an ISO road its class
-+-1 (B .. D at class C). A factor whose design value is 0 (k2, k4 of a linear suspension) is
-left out. A TOML file replaces them: a ``[ranges]`` table of ``name = [low, high]`` in SI
++-1 (B .. D at class C); an air axle's bellows area, volume, reservoir and pipe x 0.8 .. 1.2
+in place of its steel springs. A factor whose design value is 0 (k2, k4 of a linear
+suspension) is left out. A TOML file replaces them: a ``[ranges]`` table of ``name = [low, high]`` in SI
 (only the names it lists vary).
 
 Every run lasts the same time (``length`` of road at the design's speed): all outputs are time
@@ -77,10 +78,30 @@ def gd_of_class(c: float) -> float:
     return 16e-6 * 4.0 ** (c - 1.0)
 
 
+#: An air axle's factors in place of its steel springs' (x0.8..1.2: wider, the pipe's flow can
+#: leave what the integrator follows, and the pressure its limit).
+AIR_RANGES = {"air_area": (0.8, 1.2), "air_volume": (0.8, 1.2), "air_reservoir": (0.8, 1.2),
+              "air_pipe_diameter": (0.8, 1.2)}
+_STEEL_OF = {"f": ("k1", "k2"), "r": ("k3", "k4")}
+
+
 def default_ranges(params: dict) -> dict:
-    """The :data:`DEFAULT_RANGES` of a design (every FMU parameter, SI) as name -> (lo, hi)."""
+    """The :data:`DEFAULT_RANGES` of a design (every FMU parameter, SI) as name -> (lo, hi);
+    an air axle's :data:`AIR_RANGES` in place of its steel springs' (which it does not use)."""
+    from halftruck_phys.parameters import SPRING_AIR
+
+    table = dict(DEFAULT_RANGES)
+    for axle, steel in _STEEL_OF.items():
+        if int(params.get(f"spring_{axle}", 0)) == SPRING_AIR:
+            for name in steel:
+                table.pop(name, None)
+            if float(params.get(f"air_reservoir_{axle}", 0.0)) == 0.0:
+                table.update({f"{k}_{axle}": v for k, v in AIR_RANGES.items()
+                              if k in ("air_area", "air_volume")})
+            else:
+                table.update({f"{k}_{axle}": v for k, v in AIR_RANGES.items()})
     out = {}
-    for name, (a, b) in DEFAULT_RANGES.items():
+    for name, (a, b) in table.items():
         if name == "iso_class":
             if int(params["road"]) == ROAD_ISO:
                 c = float(params["iso_class"])
