@@ -362,15 +362,16 @@ def test_indices_alone_equal_those_among_all_outputs():
     assert m.output("road_damage") != alone["road_damage"]
 
 
-def test_the_kernels_parameter_tuple_holds_the_whole_parameter_vector():
+def test_the_kernels_parameter_tuple_holds_the_parameter_vector_up_to_the_air_springs():
     """integrate() reads the parameters through kernel._held, a literal tuple of the vector's
-    entries: it must have every entry, in order (a new parameter needs a new entry there)."""
+    entries before the air springs' blocks (which it reads from the vector itself): it must
+    have every one of those, in order (a new parameter there needs a new entry)."""
     from halftruck_phys import kernel as K
     from halftruck_phys.parameters import defaults
 
     v = K.param_vector(defaults(), 0.01, 0.02, (40e3, 30e3), unilateral=True)
-    assert len(v) == K.N_PARAMS
-    assert [float(x) for x in K._held(v)] == [float(x) for x in v]
+    assert len(v) == K.N_PARAMS == K.P_AIR_F + 2 * K.AIR_SIZE
+    assert [float(x) for x in K._held(v)] == [float(x) for x in v][:K.P_AIR_F]
     # The static spring force it carries is the springs' own law at the static deflection.
     d = defaults()
     assert v[K.P_F0F] == d["k1"] * 0.01 + d["k2"] * 0.01 ** 3

@@ -271,11 +271,14 @@ def damper_coefficients(s, p):
 
 
 @kernel(inline=True)
-def derivatives(s, p, road, r, ds):
+def derivatives(s, p, pa, road, r, ds):
     """Time derivative of the state; returns the sprung-mass CG acceleration a_s and its Wk
     weighting a_w [m/s^2].
 
-    ``road[4r:4r+4]`` holds y_rf, y_rf', y_rr, y_rr' at the time of this evaluation.
+    ``road[4r:4r+4]`` holds y_rf, y_rf', y_rr, y_rr' at the time of this evaluation. ``p`` is
+    the parameter vector or its first :data:`P_AIR_F` entries as :func:`_held`'s tuple, ``pa``
+    the whole vector, where the air springs' blocks are read (only when an axle has one: a
+    steel truck's inner loop holds no more values than it reads).
     """
     a1 = p[P_A1]
     a2 = p[P_A2]
@@ -289,16 +292,15 @@ def derivatives(s, p, road, r, ds):
     ef = d0f + d_f
     er = d0r + d_r
     c_f, c_r = damper_coefficients(s, p)
-    if p[P_AIR_F + A_FLAG] != 0.0:
-        f_f = c_f * dd_f + air_spring(d_f, s[S_GAS_F], p, P_AIR_F, ds, S_GAS_F)
-    else:
-        f_f = c_f * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
-        ds[S_GAS_F] = 0.0
-    if p[P_AIR_R + A_FLAG] != 0.0:
-        f_r = c_r * dd_r + air_spring(d_r, s[S_GAS_R], p, P_AIR_R, ds, S_GAS_R)
-    else:
-        f_r = c_r * dd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
-        ds[S_GAS_R] = 0.0
+    f_f = c_f * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
+    f_r = c_r * dd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
+    ds[S_GAS_F] = 0.0
+    ds[S_GAS_R] = 0.0
+    if pa is not None:  # None: a steel truck, compiled without the air springs' code
+        if pa[P_AIR_F + A_FLAG] != 0.0:
+            f_f = c_f * dd_f + air_spring(d_f, s[S_GAS_F], pa, P_AIR_F, ds, S_GAS_F)
+        if pa[P_AIR_R + A_FLAG] != 0.0:
+            f_r = c_r * dd_r + air_spring(d_r, s[S_GAS_R], pa, P_AIR_R, ds, S_GAS_R)
     tyre_f, load_f = contact(tyre_force_front(s, p, road, r), wheel_load_front(s, p, road, r),
                              p[P_LOAD_MAX_F])
     tyre_r, load_r = contact(tyre_force_rear(s, p, road, r), wheel_load_rear(s, p, road, r),
@@ -388,7 +390,7 @@ def fill_signals(s, p, road, ds, out):
     """Write the :data:`SIGNAL_NAMES` at state ``s`` with road inputs ``road[0:4]`` into
     ``out`` in one call (a host reading outputs every step would otherwise pay one kernel
     call per signal). ``ds`` is scratch of :data:`N_STATE` entries."""
-    a_s, a_w = derivatives(s, p, road, 0, ds)
+    a_s, a_w = derivatives(s, p, p, road, 0, ds)
     out[0] = s[0]
     out[1] = s[1]
     out[2] = s[2]
@@ -484,14 +486,13 @@ def fill_step_grid(t0, t_end, start, h, k_first, k_last, inner, n_inner, slack, 
 def _held(p):
     """The parameter vector as a tuple: the compiler then keeps its values in registers instead
     of reloading them after every store into a state array (which it cannot prove is not
-    ``p``)."""
+    ``p``). Only the entries before the air springs' blocks (:data:`P_AIR_F`): those a
+    steel truck's steps read."""
     return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11],
             p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22],
             p[23], p[24], p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[32], p[33],
             p[34], p[35], p[36], p[37], p[38], p[39], p[40], p[41], p[42], p[43], p[44],
-            p[45], p[46], p[47], p[48], p[49], p[50], p[51], p[52], p[53], p[54], p[55],
-            p[56], p[57], p[58], p[59], p[60], p[61], p[62], p[63], p[64], p[65], p[66],
-            p[67], p[68], p[69], p[70], p[71], p[72], p[73], p[74], p[75])
+            p[45], p[46], p[47], p[48], p[49], p[50], p[51], p[52], p[53], p[54], p[55])
 
 
 @kernel(inline=True)
@@ -529,7 +530,7 @@ def decay_sample(s, p, level):
 
 
 @kernel
-def integrate(s, boundaries, p, road, peaks, work, trace, rec):
+def integrate(s, boundaries, p, road, peaks, work, trace, rec, pa):
     """Advance ``s`` in place by classical RK4 steps between consecutive ``boundaries`` [s].
 
     ``road`` is the flat table of road inputs at :func:`stage_times` (four entries a row): row
@@ -539,7 +540,9 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec):
     single boundary: at the given state, which is how callers evaluate it without stepping).
     ``trace`` receives :func:`decay_sample` at every step end that is a sample time of the
     :func:`recorder` ``rec`` (sample times must be step boundaries: the model puts them on the
-    step grid), while it has room.
+    step grid), while it has room. ``pa``: the parameter vector again when an axle has an air
+    spring, None for a steel truck (whose steps are then compiled without the air springs'
+    code: their calls cost a steel truck a fifth of its speed even where never taken).
 
     Returns
     -------
@@ -557,7 +560,7 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec):
     room = len(trace)
     # The slope at the end of one step is the first stage of the next (FSAL), and it also
     # gives the end-of-step acceleration for the peaks: four evaluations per step, not five.
-    peaks[PK_A_LAST] = derivatives(s, p, road, 0, k1)[0]
+    peaks[PK_A_LAST] = derivatives(s, p, pa, road, 0, k1)[0]
     qf, qr = relative_contact_loads(s, p, road, 0)
     for i in range(n_steps):
         h = boundaries[i + 1] - boundaries[i]
@@ -567,11 +570,11 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec):
         # The stages need only the states the derivatives read (motion, Wk filter, E_w); the
         # quadratures enter the final combination alone.
         _stage(s, half, k1, tmp)
-        derivatives(tmp, p, road, r + 1, k2)
+        derivatives(tmp, p, pa, road, r + 1, k2)
         _stage(s, half, k2, tmp)
-        derivatives(tmp, p, road, r + 1, k3)
+        derivatives(tmp, p, pa, road, r + 1, k3)
         _stage(s, h, k3, tmp)
-        derivatives(tmp, p, road, r + 2, k4)
+        derivatives(tmp, p, pa, road, r + 2, k4)
         finite = True
         for j in range(n):
             tmp[j] = s[j] + sixth * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
@@ -581,7 +584,7 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec):
             return i
         for j in range(n):
             s[j] = tmp[j]
-        a_end, aw_end = derivatives(s, p, road, r + 2, k1)
+        a_end, aw_end = derivatives(s, p, pa, road, r + 2, k1)
         _update_peaks(s, p, a_end, aw_end, peaks)
         if boundaries[i + 1] >= next_sample and taken < room:
             trace[taken] = decay_sample(s, p, rec[RC_LEVEL])

@@ -455,12 +455,7 @@ def validate(values: dict, ranges: bool = True) -> list[str]:
             problems.append(f"twin_lead_in = {values.get('twin_lead_in'):g} m must not exceed "
                             f"lead_in = {values.get('lead_in', 0.0):g} m (the analysed window "
                             f"is the full model's)")
-    air = [name for name in ("spring_f", "spring_r") if values.get(name) == SPRING_AIR]
-    if air and not values.get("gravity"):
-        problems.append(f"{air[0]} = {SPRING_AIR} (air) needs gravity = true (preloaded mode): "
-                        f"an air spring is levelled to carry its axle's static load, which "
-                        f"paper mode leaves out")
-    problems += _load_case_problems(values)
+    problems += design_problems(values)
     if values.get("gravity"):
         for k_lin, k_cub, axle in (("k1", "k2", "front"), ("k3", "k4", "rear")):
             if values.get(f"spring_{axle[0]}") == SPRING_AIR:
@@ -471,7 +466,17 @@ def validate(values: dict, ranges: bool = True) -> list[str]:
     return problems
 
 
-def _load_case_problems(values: dict) -> list[str]:
-    """The load case's conditions (:func:`halftruck_phys.loading.loaded_vehicle`)."""
+def design_problems(values: dict) -> list[str]:
+    """The conditions between the design's own parameters, whatever the road: an air spring
+    needs the preloaded mode, and the payload must fit the laden body
+    (:func:`halftruck_phys.loading.load_case_problems`). A command checks them before it
+    runs anything; :func:`validate` includes them."""
     from .loading import load_case_problems  # the rule's own module
-    return load_case_problems({**_DEFAULTS, **values})
+
+    problems = []
+    air = [name for name in ("spring_f", "spring_r") if values.get(name) == SPRING_AIR]
+    if air and not values.get("gravity"):
+        problems.append(f"{air[0]} = {SPRING_AIR} (air) needs gravity = true (preloaded mode): "
+                        f"an air spring is levelled to carry its axle's static load, which "
+                        f"paper mode leaves out")
+    return problems + load_case_problems({**_DEFAULTS, **values})

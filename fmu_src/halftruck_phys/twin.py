@@ -412,8 +412,6 @@ def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out, 
             t13 += phi[o + 13] * zb
             t14 += phi[o + 14] * zb
             t15 += phi[o + 15] * zb
-            t16 += phi[o + 16] * zb
-            t17 += phi[o + 17] * zb
         for b in range(8, 16):
             zb = z[b]
             o = 18 * b
@@ -426,6 +424,13 @@ def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out, 
             t14 += phi[o + 14] * zb
             t15 += phi[o + 15] * zb
         if gas:
+            # The moved air: its rows over the motion and the road, and its columns (which
+            # feed every row). Apart from the steel truck's loops, which stay at 16 sums.
+            for b in range(8):
+                zb = z[b]
+                o = 18 * b
+                t16 += phi[o + 16] * zb
+                t17 += phi[o + 17] * zb
             for b in range(16, 18):
                 zb = z[b]
                 o = 18 * b
@@ -447,6 +452,11 @@ def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out, 
                 t15 += phi[o + 15] * zb
                 t16 += phi[o + 16] * zb
                 t17 += phi[o + 17] * zb
+            for c in range(n_cols):
+                uc = road[r + int(cols[c])]
+                o = 18 * c
+                t16 += g[o + 16] * uc
+                t17 += g[o + 17] * uc
         for c in range(n_cols):
             uc = road[r + int(cols[c])]
             o = 18 * c
@@ -466,8 +476,6 @@ def propagate(z, phi, g, cols, n_cols, road, n_steps, counting_from, quad, out, 
             t13 += g[o + 13] * uc
             t14 += g[o + 14] * uc
             t15 += g[o + 15] * uc
-            t16 += g[o + 16] * uc
-            t17 += g[o + 17] * uc
         z[0] = t0
         z[1] = t1
         z[2] = t2

@@ -37,7 +37,8 @@ def test_the_fmu_levels_each_bellows_for_its_load_case(fmu_path):
     runner = FmuRunner(fmu_path)
     try:
         for load in (1.0, 0.0):
-            p = {"gravity": True, "spring_f": 1, "spring_r": 1, "load": load}
+            p = {"gravity": True, "spring_f": 1, "spring_r": 1, "load": load, "road": 1,
+                 "y_r": 0.0}
             run = runner.run(p, 0.01, output_interval=0.01,
                              outputs=("p_air_f", "p_air_r", "m_s_loaded"))
             d = defaults()
@@ -50,7 +51,7 @@ def test_the_fmu_levels_each_bellows_for_its_load_case(fmu_path):
             w_r = m * G * a1 / (a1 + a2)
             assert run.series["m_s_loaded"][0] == pytest.approx(m, rel=1e-12)
             assert run.series["p_air_f"][0] * d["air_area_f"] == pytest.approx(w_f, rel=1e-12)
-            assert run.series["p_air_r"][-1] * d["air_area_r"] == pytest.approx(w_r, rel=1e-9)
+            assert run.series["p_air_r"][0] * d["air_area_r"] == pytest.approx(w_r, rel=1e-12)
     finally:
         runner.close()
 
@@ -82,16 +83,28 @@ def test_bad_load_and_air_input_is_one_line(capsys, tmp_path, argv, needle, fmu_
     one_line(capsys, [*argv, "--fmu", str(fmu_path), "--out", str(tmp_path / "o")], needle)
 
 
+#: This session's air optimum on ISO C at 80 km/h (docs/optimization.md), the areas a little
+#: above the pressure limit: bounds that pin a tiny GA to a design known to be feasible.
+AIR_OPTIMUM = {"air_area_f": 0.062, "air_volume_f": 0.12, "air_reservoir_f": 0.092,
+               "air_pipe_diameter_f": 0.006, "air_area_r": 0.051, "air_volume_r": 0.12,
+               "air_reservoir_r": 0.058, "air_pipe_diameter_r": 0.006, "c_sf": 5000.0,
+               "c_sr": 5000.0}
+
+
 def test_optimize_air_then_compare_with_the_given_designs(fmu_path, tmp_path, in_cache):
+    bounds = tmp_path / "air_bounds.toml"
+    bounds.write_text("[air]\n" + "".join(f"{k} = [{v!r}, {v!r}]\n"
+                                          for k, v in AIR_OPTIMUM.items()))
     results = {}
     for kind in ("linear", "nonlinear", "air"):
         out = tmp_path / kind
-        s = [] if kind == "air" else ["--s", "0.15"]
+        s = ["--bounds", str(bounds)] if kind == "air" else ["--s", "0.15"]
         rc = main(["optimize", "--fmu", str(fmu_path), "--suspension", kind, "--road", "bump",
                    *s, *TINY, "--out", str(out)])
         assert rc == 0
         results[kind] = json.loads((out / "result.json").read_text())
     air = results["air"]
+    assert air["feasible"] and air["road_friendly"]["passed"], air["message"]
     assert set(air["constraints"]) >= {"pressure_front", "travel_front", "rf_frequency"}
     assert air["problem"]["s"] is None  # levelled: no static deflection to limit
     out = tmp_path / "cmp"

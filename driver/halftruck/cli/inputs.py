@@ -19,10 +19,18 @@ def log(msg: str) -> None:
 
 
 def in_mode(mode: str | None, params: dict, explicit: dict) -> dict:
-    """``params`` in ``mode`` (``--mode``; see :func:`halftruck.core.modes.with_mode`)."""
+    """``params`` in ``mode`` (``--mode``; see :func:`halftruck.core.modes.with_mode`), refused
+    in one line when the design contradicts itself (an air spring in paper mode, a payload
+    the body cannot hold: :func:`halftruck_phys.parameters.design_problems`)."""
+    from halftruck_phys.parameters import design_problems
+
     from halftruck.core.modes import with_mode
 
-    return with_mode(params, mode, explicit)
+    params = with_mode(params, mode, explicit)
+    problems = design_problems(params)
+    if problems:
+        raise UsageError(problems[0])
+    return params
 
 
 def with_speed(params: dict, kmh: float | None) -> dict:

@@ -29,7 +29,7 @@ def register(sub) -> None:
     g = problem_flags.add_argument_group("problem and simulations")
     flags.add_executor(g)
     g.add_argument("--bounds", type=flags.file_path("--bounds"), metavar="TOML",
-                   help="bounds overrides: [linear]/[nonlinear] tables of name = [low, high] (SI)")
+                   help="bounds overrides: [linear]/[nonlinear]/[air] tables of name = [low, high] (SI)")
     flags.add_params(g, help="fixed FMU parameters (vehicle, mode) as for simulate", pairs=False)
     flags.add_speed(g)
     flags.add_record(g)
