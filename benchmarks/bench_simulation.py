@@ -114,6 +114,13 @@ def main() -> int:
             return m.indices()
 
         kernel_only = kernel_run(params, 10.0)
+        # The same truck on air springs with reservoirs (preloaded: they need their load), and
+        # its steel twin in the same mode: what the air springs' states and flow law cost.
+        air = {"gravity": True, "spring_f": 1, "spring_r": 1, "air_reservoir_f": 0.04,
+               "air_reservoir_r": 0.03, "air_pipe_diameter_f": 0.006,
+               "air_pipe_diameter_r": 0.005}
+        kernel_air = kernel_run({**params, **air}, 10.0)
+        kernel_steel_preloaded = kernel_run({**params, "gravity": True}, 10.0)
 
         fresh = iter(range(1, 10**9))
 
@@ -126,6 +133,8 @@ def main() -> int:
             "fmu_new_road": new_road,
             "model": model_run,
             "kernel": kernel_only,
+            "kernel_air": kernel_air,
+            "kernel_steel_preloaded": kernel_steel_preloaded,
         }
         medians = interleaved_medians(timed, args.repeat)
         t_fmu, t_model, t_kernel = medians["fmu"], medians["model"], medians["kernel"]
@@ -153,6 +162,9 @@ def main() -> int:
         "fmu_new_road_ms": medians["fmu_new_road"] * 1e3,
         "model_direct_ms": t_model * 1e3,
         "kernel_integrate_ms": t_kernel * 1e3,
+        "kernel_air_ms": medians["kernel_air"] * 1e3,
+        "kernel_steel_preloaded_ms": medians["kernel_steel_preloaded"] * 1e3,
+        "ratio_air_over_steel": medians["kernel_air"] / medians["kernel_steel_preloaded"],
         "scipy_reference_ms": t_ref * 1e3,
         "ratio_fmu_over_model": t_fmu / t_model,
         "ratio_fmu_over_kernel": t_fmu / t_kernel,
@@ -176,6 +188,9 @@ def main() -> int:
           f"{figures['model_direct_ms']:8.3f} ms")
     print(f"  kernel integrate() alone:                                  "
           f"{figures['kernel_integrate_ms']:8.3f} ms")
+    print(f"    preloaded, steel springs / air springs with reservoirs:  "
+          f"{figures['kernel_steel_preloaded_ms']:8.3f} / {figures['kernel_air_ms']:.3f} ms "
+          f"(ratio {figures['ratio_air_over_steel']:.2f})")
     print(f"  scipy reference (DOP853, rtol 1e-10):                      "
           f"{figures['scipy_reference_ms']:8.1f} ms")
     print(f"  ratio FMU / direct model: {figures['ratio_fmu_over_model']:.2f}   "

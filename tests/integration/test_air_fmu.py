@@ -125,3 +125,24 @@ def test_optimize_air_then_compare_with_the_given_designs(fmu_path, tmp_path, in
     point = cmp["studies"]["air"]["laden"]["points"][0]
     assert point["dlc_r"]["realizations"] == 2
     assert cmp["studies"]["air"]["laden"]["params"]["road_seed"] >= 10_000
+
+
+def test_pareto_and_the_annex_test_take_an_air_design(fmu_path, tmp_path, in_cache):
+    bounds = tmp_path / "air_bounds.toml"
+    bounds.write_text("[air]\n" + "".join(f"{k} = [{v!r}, {v!r}]\n"
+                                          for k, v in AIR_OPTIMUM.items()))
+    out = tmp_path / "front"
+    rc = main(["pareto", "--fmu", str(fmu_path), "--suspension", "air", "--road", "bump",
+               "--bounds", str(bounds), "--population", "4", "--generations", "1",
+               "--out", str(out)])
+    assert rc == 0
+    front = json.loads((out / "front.json").read_text())
+    assert front["problem"]["suspension"] == "air" and front["problem"]["s"] is None
+    assert "levelled air springs (no static deflection" in (out / "report.md").read_text()
+    rf = tmp_path / "rf"
+    rc = main(["road-friendly", "--fmu", str(fmu_path), *AIR,
+               *[f for k, v in AIR_OPTIMUM.items() for f in ("--set", f"{k}={v}")],
+               "--out", str(rf)])
+    verdict = json.loads((rf / "road_friendly.json").read_text())
+    # The design the optimiser found passes, as its result said (docs/optimization.md).
+    assert rc == 0 and verdict["passed"], verdict["checks"]
