@@ -29,7 +29,8 @@ def register(sub) -> None:
     g = problem_flags.add_argument_group("problem and simulations")
     flags.add_executor(g)
     g.add_argument("--bounds", type=flags.file_path("--bounds"), metavar="TOML",
-                   help="bounds overrides: [linear]/[nonlinear]/[air] tables of name = [low, high] (SI)")
+                   help="bounds overrides: [linear]/[nonlinear]/[air] tables of name = "
+                        "[low, high] (SI)")
     flags.add_params(g, help="fixed FMU parameters (vehicle, mode) as for simulate", pairs=False)
     flags.add_speed(g)
     flags.add_record(g)
@@ -58,7 +59,9 @@ def register(sub) -> None:
     o = sub.add_parser("optimize", parents=[point_flags, ga_flags, problem_flags],
                        help="GA road-damage optimisation",
                        description="Minimise the FMU's road damage over the suspension for one "
-                       "road and static-deflection limit s. Writes DIR/result.json and "
+                       "road and static-deflection limit s (levelled air springs take none: "
+                       "their pressure, travel and Annex II bound them). Writes DIR/result.json "
+                       "and "
                        "DIR/convergence.png; checkpoints at most every 2 s and at a stop, and "
                        "resumes when the same command is run again.")
     flags.add_out(o)

@@ -123,8 +123,8 @@ def register(sub, design) -> None:
                         description="Sobol indices (first and total order, bootstrap 95 % "
                         "intervals, checked at N and 2N) and Morris elementary effects of the "
                         "outputs to the suspension, vehicle and road factors, over ranges from "
-                        "--ranges or the documented defaults (springs and dampers x0.5..1.5, an air "
-                        "axle's bellows, reservoir and pipe x0.8..1.2, "
+                        "--ranges or the documented defaults (springs and dampers x0.5..1.5, an "
+                        "air axle's bellows, reservoir and pipe x0.8..1.2, "
                         "sprung mass and speed x0.75..1.25, tyre stiffness x0.7..1.3, ISO class "
                         "+-1). Writes DIR/sensitivity.json, DIR/sensitivity.png and "
                         "DIR/report.md.")

@@ -1,5 +1,5 @@
-"""Reading the user's design bounds (``--bounds``): ``[linear]`` / ``[nonlinear]`` / ``[air]`` tables of
-``name = [low, high]`` (SI), checked against the problem's design box."""
+"""Reading the user's design bounds (``--bounds``): ``[linear]``, ``[nonlinear]``, ``[air]``
+tables of ``name = [low, high]`` (SI), checked against the problem's design box."""
 
 from __future__ import annotations
 
