@@ -375,11 +375,6 @@ def coerce_parameter(name: str, value):
 
 #: The suspension's parameters, which a design sets (the rest is vehicle, road and mode).
 SUSPENSION_NAMES = ("k1", "k2", "k3", "k4", "c_sf", "c_sr")
-#: An air-suspended design's parameters besides its dampers.
-AIR_NAMES = ("spring_f", "spring_r", "air_area_f", "air_area_slope_f", "air_volume_f",
-             "air_reservoir_f", "air_pipe_diameter_f", "air_pipe_length_f", "air_area_r",
-             "air_area_slope_r", "air_volume_r", "air_reservoir_r", "air_pipe_diameter_r",
-             "air_pipe_length_r", "air_n")
 
 
 def defaults() -> dict[str, float | int | bool]:

@@ -65,6 +65,11 @@ def is_air(p: dict, axle: str) -> bool:
     return int(p.get(f"spring_{axle}", 0)) == SPRING_AIR
 
 
+def has_air(p: dict) -> bool:
+    """Whether either axle of ``p`` has an air spring."""
+    return is_air(p, "f") or is_air(p, "r")
+
+
 def suspension_loads(p: dict, g: float = G) -> tuple[float, float]:
     """Static loads [N] of the front and rear suspension of ``p`` at its load case."""
     q = with_load(p)

@@ -91,10 +91,16 @@ AIR_OPTIMUM = {"air_area_f": 0.062, "air_volume_f": 0.12, "air_reservoir_f": 0.0
                "c_sr": 5000.0}
 
 
+def pinned_bounds(folder):
+    """A --bounds file whose [air] box is the single design :data:`AIR_OPTIMUM`."""
+    path = folder / "air_bounds.toml"
+    path.write_text("[air]\n" + "".join(f"{k} = [{v!r}, {v!r}]\n"
+                                        for k, v in AIR_OPTIMUM.items()))
+    return path
+
+
 def test_optimize_air_then_compare_with_the_given_designs(fmu_path, tmp_path, in_cache):
-    bounds = tmp_path / "air_bounds.toml"
-    bounds.write_text("[air]\n" + "".join(f"{k} = [{v!r}, {v!r}]\n"
-                                          for k, v in AIR_OPTIMUM.items()))
+    bounds = pinned_bounds(tmp_path)
     results = {}
     for kind in ("linear", "nonlinear", "air"):
         out = tmp_path / kind
@@ -128,9 +134,7 @@ def test_optimize_air_then_compare_with_the_given_designs(fmu_path, tmp_path, in
 
 
 def test_pareto_and_the_annex_test_take_an_air_design(fmu_path, tmp_path, in_cache):
-    bounds = tmp_path / "air_bounds.toml"
-    bounds.write_text("[air]\n" + "".join(f"{k} = [{v!r}, {v!r}]\n"
-                                          for k, v in AIR_OPTIMUM.items()))
+    bounds = pinned_bounds(tmp_path)
     out = tmp_path / "front"
     rc = main(["pareto", "--fmu", str(fmu_path), "--suspension", "air", "--road", "bump",
                "--bounds", str(bounds), "--population", "4", "--generations", "1",

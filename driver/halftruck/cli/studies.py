@@ -328,10 +328,10 @@ def cmd_compare_suspensions(args) -> int:
     folder.check()
     model_id(args.fmu)
     with folder, simulations(args) as executor:
-        designs = {kind: given[kind] if kind in given else
-                   find_design(kind, executor, base, s, out_dir=args.out, log=log)
-                   for kind in KINDS}
-        check_plans(base, designs, roads, speeds, k)
+        found = {kind: find_design(kind, executor, base, s, out_dir=args.out, log=log)
+                 for kind in KINDS if kind not in given}
+        check_plans(base, found, roads, speeds, k)  # the given ones were checked above
+        designs = {kind: given.get(kind) or found[kind] for kind in KINDS}
         cmp = compare_suspensions(executor, designs, base, roads, speeds, k, log=log)
         write_comparison(args.out, cmp)
     print(f"compared {', '.join(designs)} on {len(roads)} roads x {len(speeds)} speeds, "

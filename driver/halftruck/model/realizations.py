@@ -56,8 +56,8 @@ import functools
 import math
 
 from halftruck_phys.parameters import (DAMPING_PASSIVE, PARAM_BY_NAME, ROAD_ISO, ROAD_RANDOM,
-                                       SPRING_AIR,
                                        defaults)
+from halftruck_phys.statics import has_air
 from halftruck_phys.twin_names import TWIN_NAMES, TWIN_OF
 
 _TWIN_SET = frozenset(TWIN_NAMES)
@@ -214,7 +214,7 @@ def is_linear(params: dict) -> bool:
     road: linear springs and passive dampers."""
     p = {**defaults(), **params}
     return (p["k2"] == 0.0 and p["k4"] == 0.0 and int(p["damping"]) == DAMPING_PASSIVE
-            and SPRING_AIR not in (int(p["spring_f"]), int(p["spring_r"])))
+            and not has_air(p))
 
 
 #: Frequency points per decade of a twin's expectation, times its least damping ratio: its

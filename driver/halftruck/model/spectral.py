@@ -41,7 +41,8 @@ import numpy as np
 from scipy.integrate import simpson
 from scipy.special import ndtr
 
-from halftruck_phys.parameters import ISO_N0, ROAD_ISO, SPRING_AIR, defaults, iso_gd_n0
+from halftruck_phys.parameters import ISO_N0, ROAD_ISO, defaults, iso_gd_n0
+from halftruck_phys.statics import has_air, is_air
 
 from halftruck.core.errors import HalftruckError
 from halftruck.model.reference import ReferenceModel, wk_sections_tf
@@ -120,7 +121,7 @@ def check_linear(params: dict) -> dict:
     applies: a linear suspension on an ISO 8608 road."""
     p = {**defaults(), **params}
     for name, axle in (("k2", "f"), ("k4", "r")):
-        if p[name] != 0.0 and int(p[f"spring_{axle}"]) != SPRING_AIR:
+        if p[name] != 0.0 and not is_air(p, axle):
             raise SpectralError(f"{name} = {p[name]:g} N/m^3: exact spectral figures need a "
                                 f"linear suspension (k2 = k4 = 0)")
     if p["road"] != ROAD_ISO:
@@ -177,12 +178,6 @@ def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | 
         "defl_r": q @ rm.G[1],
         "y_s": q[:, 0], "theta": q[:, 1], "y_uf": q[:, 2], "y_ur": q[:, 3],
     }
-
-
-def has_air(p: dict) -> bool:
-    """Whether ``p`` has an air spring (whose levelled state needs gravity: the mode of its
-    linearisation is the preloaded one)."""
-    return SPRING_AIR in (int(p.get("spring_f", 0)), int(p.get("spring_r", 0)))
 
 
 def batched_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -52,8 +52,6 @@ AIR_PRESSURE_LIMIT = 8e5
 #: linear spring of the same quasi-static stiffness would take: ``static_front``,
 #: ``static_rear`` first).
 AIR_CONSTRAINTS = ("pressure_front", "pressure_rear", "travel_front", "travel_rear")
-#: An air design's variables per axle besides its damper (FMU parameters of that axle).
-AIR_AXLE_VARIABLES = ("air_area", "air_volume", "air_reservoir", "air_pipe_diameter")
 #: Largest allowed static deflection s [m]: a suspension that sinks more than this under its
 #: static load is no vehicle suspension (the study's grid ends at 0.3 m).
 MAX_S = 10.0

@@ -88,11 +88,11 @@ _STEEL_OF = {"f": ("k1", "k2"), "r": ("k3", "k4")}
 def default_ranges(params: dict) -> dict:
     """The :data:`DEFAULT_RANGES` of a design (every FMU parameter, SI) as name -> (lo, hi);
     an air axle's :data:`AIR_RANGES` in place of its steel springs' (which it does not use)."""
-    from halftruck_phys.parameters import SPRING_AIR
+    from halftruck_phys.statics import is_air
 
     table = dict(DEFAULT_RANGES)
     for axle, steel in _STEEL_OF.items():
-        if int(params.get(f"spring_{axle}", 0)) == SPRING_AIR:
+        if is_air(params, axle):
             for name in steel:
                 table.pop(name, None)
             if float(params.get(f"air_reservoir_{axle}", 0.0)) == 0.0:
