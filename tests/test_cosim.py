@@ -145,9 +145,10 @@ def test_the_hybrid_law_against_its_definition():
     assert hybrid_coefficient(0.0, 0.0, 0.3, -0.3, 100.0, 8000.0) == 100.0
 
 
-def test_the_controlled_truck_is_the_sampled_controller_as_the_sample_shrinks():
+@pytest.mark.parametrize("lag", [0.0, 0.015])
+def test_the_controlled_truck_is_the_sampled_controller_as_the_sample_shrinks(lag):
     gains = {"G_gnd_f": 5000.0, "G_gnd_r": 5000.0, "G_sky_f": 2000.0, "G_sky_r": 2000.0,
-             "c_min": 300.0, "c_max": 10000.0}
+             "c_min": 300.0, "c_max": 10000.0, "damper_lag": lag}
     inside = _truck({**gains, "damping": 2})
     inside.advance(3.0)
     assert inside.outputs()["c_f"] >= 300.0
@@ -165,11 +166,17 @@ def test_the_controlled_truck_is_the_sampled_controller_as_the_sample_shrinks():
             m.set_input("c_sf_in", c_sf)
             m.set_input("c_sr_in", c_sr)
             m.advance((k + 1) * h)
+            c.advance((k + 1) * h)  # the valve follows the held command through its lag
         return m.outputs()["road_damage"]
 
     target = inside.outputs()["road_damage"]
     errors = [abs(sampled(h) / target - 1) for h in (4e-3, 2e-3, 1e-3)]
-    assert errors[0] > errors[1] > errors[2] and errors[2] < 2e-3, errors
+    if lag == 0.0:  # a memoryless law: the sample-and-hold error shrinks with the sample
+        assert errors[0] > errors[1] > errors[2] and errors[2] < 2e-3, errors
+    else:
+        # The valve's lag smooths the held command: already at a 4-ms sample the sampled
+        # controller (its lag exact) is the law inside the truck (its lag by RK4) to 3e-4.
+        assert max(errors) < 1e-3, errors
 
 
 def test_a_snapshot_holds_the_inputs_and_their_derivatives():

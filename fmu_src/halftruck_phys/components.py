@@ -39,7 +39,8 @@ ROAD_OUTPUTS: dict[str, tuple[str, str]] = {
 ACCELERATION_STEP = 1e-5
 
 #: The controller FMU's parameters (the same specs as the truck's ``damping = 2``).
-CONTROLLER_PARAMETERS = ("G_sky_f", "G_sky_r", "G_gnd_f", "G_gnd_r", "c_min", "c_max")
+CONTROLLER_PARAMETERS = ("G_sky_f", "G_sky_r", "G_gnd_f", "G_gnd_r", "c_min", "c_max",
+                         "damper_lag")
 #: The controller's inputs: name -> (unit, description, start); the truck's outputs.
 CONTROLLER_INPUTS: dict[str, tuple[str, str, float]] = {
     "v_sf": ("m/s", "vertical velocity of the body above the front axle", 0.0),
@@ -49,10 +50,11 @@ CONTROLLER_INPUTS: dict[str, tuple[str, str, float]] = {
 }
 #: The controller's outputs: name -> (unit, description).
 CONTROLLER_OUTPUTS: dict[str, tuple[str, str]] = {
-    "c_sf": ("N.s/m", "front damper coefficient: clip((G_sky_f v_sf - G_gnd_f v_uf) / (v_sf - "
-                      "v_uf), c_min, c_max)"),
-    "c_sr": ("N.s/m", "rear damper coefficient: clip((G_sky_r v_sr - G_gnd_r v_ur) / (v_sr - "
-                      "v_ur), c_min, c_max)"),
+    "c_sf": ("N.s/m", "front damper coefficient: the command clip((G_sky_f v_sf - G_gnd_f "
+                      "v_uf) / (v_sf - v_uf), c_min, c_max) through the valve's first-order "
+                      "lag damper_lag (the command held over each communication step)"),
+    "c_sr": ("N.s/m", "rear damper coefficient: the command clip((G_sky_r v_sr - G_gnd_r "
+                      "v_ur) / (v_sr - v_ur), c_min, c_max) through the lag (as c_sf)"),
 }
 
 
@@ -193,7 +195,12 @@ class RoadModel(_Component):
 
 
 class ControllerModel(_Component):
-    """The hybrid law's damper coefficients (:data:`CONTROLLER_OUTPUTS`) for its inputs."""
+    """The hybrid law's damper coefficients (:data:`CONTROLLER_OUTPUTS`) for its inputs.
+
+    A sampled controller: the law's command from the inputs at a communication point is held
+    over the step, and the valve's coefficient follows it through the first-order lag
+    ``damper_lag``, exactly (``c <- c_cmd + (c - c_cmd) exp(-h / lag)``); the outputs are the
+    valve's coefficients. At the start the valve has the command of the start's inputs."""
 
     PARAMETER_NAMES = CONTROLLER_PARAMETERS
     INPUTS = CONTROLLER_INPUTS
@@ -203,11 +210,35 @@ class ControllerModel(_Component):
         if not p["c_min"] <= p["c_max"]:
             raise ModelError(f"c_min = {p['c_min']:g} N.s/m must not exceed c_max = "
                              f"{p['c_max']:g} N.s/m")
+        self.valves = None  # set from the inputs at the first read or step
+
+    def _commands(self) -> tuple[float, float]:
+        p, u = self.params, self.inputs
+        return (hybrid_coefficient(p["G_sky_f"], p["G_gnd_f"], u["v_sf"], u["v_uf"],
+                                   p["c_min"], p["c_max"]),
+                hybrid_coefficient(p["G_sky_r"], p["G_gnd_r"], u["v_sr"], u["v_ur"],
+                                   p["c_min"], p["c_max"]))
+
+    def _valves(self) -> tuple[float, float]:
+        if self.valves is None or self.params["damper_lag"] == 0.0:
+            self.valves = self._commands()
+        return self.valves
+
+    def _reach(self, t_end: float) -> None:
+        lag = self.params["damper_lag"]
+        held = self._valves()
+        if lag > 0.0 and t_end > self.time:
+            keep = math.exp(-(t_end - self.time) / lag)
+            self.valves = tuple(c + (v - c) * keep for v, c in zip(held, self._commands()))
 
     def output_values(self, names) -> list[float]:
-        p, u = self.params, self.inputs
-        c = {"c_sf": hybrid_coefficient(p["G_sky_f"], p["G_gnd_f"], u["v_sf"], u["v_uf"],
-                                        p["c_min"], p["c_max"]),
-             "c_sr": hybrid_coefficient(p["G_sky_r"], p["G_gnd_r"], u["v_sr"], u["v_ur"],
-                                        p["c_min"], p["c_max"])}
+        c = dict(zip(("c_sf", "c_sr"), self._valves()))
         return [float(c[n]) for n in names]
+
+    def get_snapshot(self) -> dict:
+        return {**super().get_snapshot(), "valves": self.valves}
+
+    def set_snapshot(self, snap: dict) -> None:
+        super().set_snapshot(snap)
+        valves = snap.get("valves")
+        self.valves = None if valves is None else tuple(map(float, valves))

@@ -1,6 +1,6 @@
 """Equations of motion of the 4-DOF half truck and their fixed-step RK4 integration.
 
-State ``s`` (33 entries):
+State ``s`` (37 entries):
 
 ======  =========  ======================================================================
  0      y_s        sprung-mass CG bounce [m] (up positive)
@@ -21,6 +21,9 @@ State ``s`` (33 entries):
  29-30  Q_travel   integrals of defl_f^2 and defl_r^2 dt [m^2 s] (suspension travel r.m.s.)
  31-32  xi         front and rear air spring: air mass moved from the bellows into the
                    reservoir over the levelled bellows mass [1] (0 for a steel spring)
+ 33-34  c_lag      front and rear damper coefficient behind the valve's first-order lag
+                   [N s/m] (controlled dampers with damper_lag > 0; else unused)
+ 35-36  Q_damper   integrals of the front and rear damper force squared dt [N^2 s]
 ======  =========  ======================================================================
 
 ``F_w* = k_t (y_u - y_r) + c_t (y_u' - y_r')`` is the dynamic wheel load (tyre spring and
@@ -43,6 +46,9 @@ Suspension force (front; rear alike with k3, k4, c_sr), positive when it pulls b
 together, with ``d = y_sf - y_uf`` and ``y_sf = y_s + a1 theta``::
 
     F_f = c_sf d' + k1 (d0 + d) + k2 (d0 + d)^3 - (k1 d0 + k2 d0^3)
+
+A semi-active damper's force ``c d'`` (``c`` the control law's or an input's coefficient,
+through the valve's lag for the law) is clipped to ``+-F_damper_max``; a passive one's is not.
 
 ``d0`` is the signed static deflection (0 in paper mode, the negative static compression in
 preloaded mode, where gravity and the static forces cancel exactly). An air spring
@@ -68,14 +74,17 @@ from .air_spring import (A_AREA, A_F0, A_FLAG, A_LAM, A_N, A_P0, A_SLOPE, A_TURB
 from .comfort import MTVV_TAU, N_SECTIONS, SECTION_SIZE, wk_sections
 from .control import hybrid_coefficient
 
-N_STATE = 33
+N_STATE = 37
 S_WK = 12  # first Wk filter state
 S_QW2, S_QW4, S_EW = 20, 21, 22
 S_LOAD_F, S_LOAD_R = 23, 26  # first of the three wheel-load integrals per axle
 S_TRAVEL_F, S_TRAVEL_R = 29, 30  # integrals of the squared suspension travels
 S_GAS_F, S_GAS_R = 31, 32  # the air springs' moved air (xi)
+S_COEF_F, S_COEF_R = 33, 34  # the lagged damper coefficients
+S_FORCE_F, S_FORCE_R = 35, 36  # integrals of the squared damper forces
 #: The quadratures (running integrals behind the indices): what an analysis window restarts.
-QUADRATURES = (8, 9, 10, 11, S_QW2, S_QW4, 23, 24, 25, 26, 27, 28, S_TRAVEL_F, S_TRAVEL_R)
+QUADRATURES = (8, 9, 10, 11, S_QW2, S_QW4, 23, 24, 25, 26, 27, 28, S_TRAVEL_F, S_TRAVEL_R,
+               S_FORCE_F, S_FORCE_R)
 
 # Layout of the vehicle-parameter vector.
 (P_MS, P_IS, P_MUF, P_MUR, P_A1, P_A2, P_KTF, P_KTR, P_CTF, P_CTR,
@@ -84,12 +93,14 @@ QUADRATURES = (8, 9, 10, 11, S_QW2, S_QW4, 23, 24, 25, 26, 27, 28, S_TRAVEL_F, S
  P_LOAD_MAX_F, P_LOAD_MAX_R, P_F0F, P_F0R) = range(29)
 P_WK = 29  # the Wk sections' coefficients, SECTION_SIZE per section
 # After the Wk sections: the damper control (P_CONTROLLED 1: the hybrid law of
-# halftruck_phys.control sets each damper's coefficient at every evaluation; 0: P_CSF, P_CSR).
+# halftruck_phys.control sets each damper's coefficient at every evaluation; 0: P_CSF, P_CSR),
+# the reciprocal of the valve's lag (0: none) and the dampers' force limit (inf: none).
 P_CONTROLLED = P_WK + N_SECTIONS * SECTION_SIZE
-P_GSKYF, P_GSKYR, P_GGNDF, P_GGNDR, P_CMIN, P_CMAX = range(P_CONTROLLED + 1, P_CONTROLLED + 7)
+(P_GSKYF, P_GSKYR, P_GGNDF, P_GGNDR, P_CMIN, P_CMAX, P_INV_LAG,
+ P_FORCE_MAX) = range(P_CONTROLLED + 1, P_CONTROLLED + 9)
 # After the control: one air-spring block per axle (halftruck_phys.air_spring.coefficients;
 # all zero for a steel spring).
-P_AIR_F = P_CONTROLLED + 7
+P_AIR_F = P_CONTROLLED + 9
 P_AIR_R = P_AIR_F + AIR_SIZE
 N_PARAMS = P_AIR_R + AIR_SIZE
 #: The damper-control parameters of the vector, in its order (after P_CONTROLLED).
@@ -106,12 +117,15 @@ N_PEAKS = 8
 
 def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
                  wheel_loads: tuple[float, float] = (1.0, 1.0), unilateral: bool = False,
-                 controlled: bool = False, air: tuple = (None, None)):
+                 controlled: bool = False, air: tuple = (None, None),
+                 force_max: float = math.inf):
     """Pack the vehicle parameters, signed static deflections [m], static wheel loads [N],
     the Wk coefficients, the damper control and the air springs into the kernel vector;
     ``unilateral``: the tyres leave the road instead of pulling on it (preloaded mode);
-    ``controlled``: the control law sets the damper coefficients (``damping = 2``); ``air``:
-    the front and rear :class:`~.air_spring.AirSpring` (None: steel)."""
+    ``controlled``: the control law sets the damper coefficients (``damping = 2``), through
+    the valve's lag ``damper_lag`` [s]; ``air``: the front and rear
+    :class:`~.air_spring.AirSpring` (None: steel); ``force_max``: the dampers' force limit
+    [N] (inf: none, a passive damper)."""
     v = [float(p[name]) for name in VEHICLE_NAMES]
     # Reciprocals: a multiply is several times cheaper than a divide in the inner loop.
     v += [d0f, d0r, 1.0 / p["m_s"], 1.0 / p["I_s"], 1.0 / p["m_uf"], 1.0 / p["m_ur"],
@@ -123,6 +137,8 @@ def param_vector(p: dict, d0f: float = 0.0, d0r: float = 0.0,
     v += _WK_COEFFICIENTS
     v += [1.0 if controlled else 0.0]
     v += [float(p.get(name, 0.0)) for name in CONTROL_NAMES]
+    lag = float(p.get("damper_lag", 0.0)) if controlled else 0.0
+    v += [1.0 / lag if lag > 0.0 else 0.0, float(force_max)]
     for spring in air:
         v += spring.coefficients() if spring is not None else [0.0] * AIR_SIZE
     return _jit.array(v)
@@ -258,16 +274,44 @@ def air_spring(d, xi, p, o, ds, j):
 
 
 @kernel(inline=True)
-def damper_coefficients(s, p):
-    """The front and rear damper coefficients [N s/m] at state ``s``: the control law's on
-    the body velocity above each axle and the unsprung velocity (``P_CONTROLLED``), else the
-    vector's c_sf, c_sr (passive, or an external input the model wrote there)."""
-    if p[P_CONTROLLED] == 0.0:
-        return p[P_CSF], p[P_CSR]
+def commanded_coefficients(s, p):
+    """The front and rear damper coefficients [N s/m] the control law commands at state ``s``
+    from the body velocity above each axle and the unsprung velocity."""
     v_sf = s[4] + p[P_A1] * s[5]
     v_sr = s[4] - p[P_A2] * s[5]
     return (hybrid_coefficient(p[P_GSKYF], p[P_GGNDF], v_sf, s[6], p[P_CMIN], p[P_CMAX]),
             hybrid_coefficient(p[P_GSKYR], p[P_GGNDR], v_sr, s[7], p[P_CMIN], p[P_CMAX]))
+
+
+@kernel(inline=True)
+def damper_coefficients(s, p, ds):
+    """The front and rear damper coefficients [N s/m] in use at state ``s``: with the control
+    law (``P_CONTROLLED``) its command, or with a lag the valve's coefficient, which follows
+    the command as ``c' = (c_cmd - c) / damper_lag`` (written into ``ds[S_COEF_F]``,
+    ``ds[S_COEF_R]``); else the vector's c_sf, c_sr (passive, or an external input the model
+    wrote there)."""
+    ds[S_COEF_F] = 0.0
+    ds[S_COEF_R] = 0.0
+    if p[P_CONTROLLED] == 0.0:
+        return p[P_CSF], p[P_CSR]
+    c_f, c_r = commanded_coefficients(s, p)
+    inv_lag = p[P_INV_LAG]
+    if inv_lag == 0.0:
+        return c_f, c_r
+    ds[S_COEF_F] = (c_f - s[S_COEF_F]) * inv_lag
+    ds[S_COEF_R] = (c_r - s[S_COEF_R]) * inv_lag
+    return s[S_COEF_F], s[S_COEF_R]
+
+
+@kernel(inline=True)
+def damper_force(c, rate, force_max):
+    """The damper's force ``c rate`` [N] clipped to ``+-force_max`` (its saturation)."""
+    f = c * rate
+    if f > force_max:
+        return force_max
+    if f < -force_max:
+        return -force_max
+    return f
 
 
 @kernel(inline=True)
@@ -291,16 +335,18 @@ def derivatives(s, p, pa, road, r, ds):
     d0r = p[P_D0R]
     ef = d0f + d_f
     er = d0r + d_r
-    c_f, c_r = damper_coefficients(s, p)
-    f_f = c_f * dd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
-    f_r = c_r * dd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
+    c_f, c_r = damper_coefficients(s, p, ds)
+    fd_f = damper_force(c_f, dd_f, p[P_FORCE_MAX])
+    fd_r = damper_force(c_r, dd_r, p[P_FORCE_MAX])
+    f_f = fd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
+    f_r = fd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
     ds[S_GAS_F] = 0.0
     ds[S_GAS_R] = 0.0
     if pa is not None:  # None: a steel truck, compiled without the air springs' code
         if pa[P_AIR_F + A_FLAG] != 0.0:
-            f_f = c_f * dd_f + air_spring(d_f, s[S_GAS_F], pa, P_AIR_F, ds, S_GAS_F)
+            f_f = fd_f + air_spring(d_f, s[S_GAS_F], pa, P_AIR_F, ds, S_GAS_F)
         if pa[P_AIR_R + A_FLAG] != 0.0:
-            f_r = c_r * dd_r + air_spring(d_r, s[S_GAS_R], pa, P_AIR_R, ds, S_GAS_R)
+            f_r = fd_r + air_spring(d_r, s[S_GAS_R], pa, P_AIR_R, ds, S_GAS_R)
     tyre_f, load_f = contact(tyre_force_front(s, p, road, r), wheel_load_front(s, p, road, r),
                              p[P_LOAD_MAX_F])
     tyre_r, load_r = contact(tyre_force_rear(s, p, road, r), wheel_load_rear(s, p, road, r),
@@ -326,6 +372,8 @@ def derivatives(s, p, pa, road, r, ds):
     _load_integrands(load_r * p[P_INV_WR], ds, S_LOAD_R)
     ds[S_TRAVEL_F] = d_f * d_f
     ds[S_TRAVEL_R] = d_r * d_r
+    ds[S_FORCE_F] = fd_f * fd_f
+    ds[S_FORCE_R] = fd_r * fd_r
     return a_s, a_w
 
 
@@ -417,7 +465,7 @@ def fill_signals(s, p, road, ds, out):
     out[19] = s[4] - p[P_A2] * s[5]
     out[20] = s[6]
     out[21] = s[7]
-    c_f, c_r = damper_coefficients(s, p)
+    c_f, c_r = damper_coefficients(s, p, ds)
     out[22] = c_f
     out[23] = c_r
     out[24] = out[25] = out[26] = out[27] = 0.0
@@ -492,13 +540,14 @@ def _held(p):
             p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22],
             p[23], p[24], p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[32], p[33],
             p[34], p[35], p[36], p[37], p[38], p[39], p[40], p[41], p[42], p[43], p[44],
-            p[45], p[46], p[47], p[48], p[49], p[50], p[51], p[52], p[53], p[54], p[55])
+            p[45], p[46], p[47], p[48], p[49], p[50], p[51], p[52], p[53], p[54], p[55],
+            p[56], p[57])
 
 
 @kernel(inline=True)
 def _stage(s, h, k, tmp):
     """``tmp = s + h k`` on the states :func:`derivatives` reads (the motion, the Wk filter,
-    E_w and the air springs' moved air); the quadratures, which nothing reads, are left as
+    E_w, the air springs' moved air and the lagged damper coefficients); the quadratures, which nothing reads, are left as
     they are."""
     for j in range(8):
         tmp[j] = s[j] + h * k[j]
@@ -506,6 +555,8 @@ def _stage(s, h, k, tmp):
         tmp[j] = s[j] + h * k[j]
     tmp[S_GAS_F] = s[S_GAS_F] + h * k[S_GAS_F]
     tmp[S_GAS_R] = s[S_GAS_R] + h * k[S_GAS_R]
+    tmp[S_COEF_F] = s[S_COEF_F] + h * k[S_COEF_F]
+    tmp[S_COEF_R] = s[S_COEF_R] + h * k[S_COEF_R]
 
 
 #: Layout of the decay-trace recorder vector of :func:`integrate`: the time [s] of the next

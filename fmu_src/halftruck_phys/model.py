@@ -15,8 +15,8 @@ from . import decay as D
 from . import kernel as K
 from . import twin as T
 from .control import clip_coefficient
-from .parameters import (DAMPING_CONTROLLED, DAMPING_EXTERNAL, PARAM_BY_NAME, ROAD_EXTERNAL,
-                         ROAD_PROFILE, SAMPLED_ROADS, ParameterError, coerce_parameter,
+from .parameters import (DAMPING_CONTROLLED, DAMPING_EXTERNAL, DAMPING_PASSIVE, PARAM_BY_NAME,
+                         ROAD_EXTERNAL, ROAD_PROFILE, SAMPLED_ROADS, ParameterError, coerce_parameter,
                          defaults, validate)
 from .profile_file import load_profile
 from .roads import (MAX_ROAD_SAMPLES, grown_samples, input_breakpoints,  # noqa: F401
@@ -68,6 +68,9 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "liftoff_r": ("1", "fraction of [t_a, t] the rear tyre is off the road (as liftoff_f)"),
     "travel_rms_f": ("m", "r.m.s. of defl_f over [t_a, t] (the front suspension travel)"),
     "travel_rms_r": ("m", "r.m.s. of defl_r over [t_a, t] (the rear suspension travel)"),
+    "damper_force_rms_f": ("N", "r.m.s. over [t_a, t] of the front damper's force (what an "
+                                "actuator in its place would have to give)"),
+    "damper_force_rms_r": ("N", "r.m.s. over [t_a, t] of the rear damper's force"),
     "decay_frequency": ("Hz", "Directive 96/53/EC Annex II: frequency of the free decay of the "
                               "body above the rear axle, (n - 1) / (t_n - t_1) over its n "
                               "compression peaks since decay_start (0 with fewer than two; 0 "
@@ -87,7 +90,8 @@ OUTPUTS: dict[str, tuple[str, str]] = {
     "v_uf": ("m/s", "front unsprung-mass vertical velocity (the ground-hook velocity)"),
     "v_ur": ("m/s", "rear unsprung-mass vertical velocity"),
     "c_f": ("N.s/m", "front damper coefficient in use: c_sf (passive), the clipped input "
-                     "c_sf_in (external) or the control law's (controlled)"),
+                     "c_sf_in (external) or the control law's behind the valve's lag "
+                     "damper_lag (controlled)"),
     "c_r": ("N.s/m", "rear damper coefficient in use (as c_f)"),
     # Air springs (spring_f / spring_r = 1; 0 for a steel spring)
     "p_air_f": ("Pa", "front air spring: bellows gauge pressure (0: steel spring)"),
@@ -143,7 +147,7 @@ _ROAD_INPUT_COLUMN = {name: j for j, name in enumerate(ROAD_INPUTS)}
 INDEX_NAMES = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r",
                "ride_rms_w", "vdv_w", "mtvv", "crest_factor_w", "dlc_f", "dlc_r",
                "road_stress_f", "road_stress_r", "liftoff_f", "liftoff_r", "travel_rms_f",
-               "travel_rms_r")
+               "travel_rms_r", "damper_force_rms_f", "damper_force_rms_r")
 
 _INDEX_SET = frozenset(INDEX_NAMES)
 
@@ -388,6 +392,9 @@ class HalfTruckModel:
         self.body = body = with_load(p)
         self.wheel_loads = static_wheel_loads(body)
         controlled = int(p["damping"]) == DAMPING_CONTROLLED
+        # A semi-active damper saturates; a passive one is the study's linear damper.
+        force_max = (math.inf if int(p["damping"]) == DAMPING_PASSIVE
+                     else float(p["F_damper_max"]))
         self.air = air_springs(body) if p["gravity"] else (None, None)
         problems = [msg for spring, axle in zip(self.air, "fr") if spring is not None
                     for msg in flow_problems(spring, axle, float(p["solver_step"]))]
@@ -398,11 +405,12 @@ class HalfTruckModel:
             # Compression shortens y_s* - y_u*: the signed static deflection is negative.
             self.static_deflection = (c_f, c_r)
             self._pvec = K.param_vector(body, -c_f, -c_r, self.wheel_loads, unilateral=True,
-                                        controlled=controlled, air=self.air)
+                                        controlled=controlled, air=self.air,
+                                        force_max=force_max)
         else:
             self.static_deflection = (0.0, 0.0)
             self._pvec = K.param_vector(body, wheel_loads=self.wheel_loads,
-                                        controlled=controlled)
+                                        controlled=controlled, force_max=force_max)
         self._design = self._design_figures()
         #: What the kernel reads the air springs from (None: a steel truck, see integrate).
         self._air_vec = self._pvec if any(a is not None for a in self.air) else None
@@ -432,6 +440,7 @@ class HalfTruckModel:
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.state[i] = float(p[name])
         self._rest_air()
+        self._rest_valves()
         self.peaks = _jit.zeros(K.N_PEAKS)
         self._start_trace()
         self._twin = None
@@ -451,6 +460,13 @@ class HalfTruckModel:
                        K.deflection_rear(self.state, self._pvec))
         for spring, d, j in zip(self.air, deflections, (K.S_GAS_F, K.S_GAS_R)):
             self.state[j] = spring.shared_pressure_state(-d) if spring is not None else 0.0
+
+    def _rest_valves(self) -> None:
+        """The lagged damper coefficients at the start: what the law commands there (a valve
+        that has followed the law up to the start)."""
+        c_f, c_r = K.commanded_coefficients(self.state, self._pvec)
+        self.state[K.S_COEF_F] = c_f
+        self.state[K.S_COEF_R] = c_r
 
     def _design_figures(self) -> dict[str, float]:
         """:data:`DESIGN_NAMES` of this run's design at its load case."""
@@ -572,6 +588,7 @@ class HalfTruckModel:
             twin.advance_to(reach)
             self._forget()
             T.full_state_from(twin.z, self.state)
+            self._rest_valves()
             self.time = reach
             if reach == t_end:
                 return
@@ -741,9 +758,11 @@ class HalfTruckModel:
             lift_r = self.peaks[K.PK_LIFT_R] / elapsed
             travel_f = math.sqrt(max(s[K.S_TRAVEL_F], 0.0) / elapsed)
             travel_r = math.sqrt(max(s[K.S_TRAVEL_R], 0.0) / elapsed)
+            force_f = math.sqrt(max(s[K.S_FORCE_F], 0.0) / elapsed)
+            force_r = math.sqrt(max(s[K.S_FORCE_R], 0.0) / elapsed)
         else:
             road_damage = ride_rms = vdv = crest = ride_w = vdv_w = crest_w = 0.0
-            dlc_f = dlc_r = lift_f = lift_r = travel_f = travel_r = 0.0
+            dlc_f = dlc_r = lift_f = lift_r = travel_f = travel_r = force_f = force_r = 0.0
             stress_f = stress_r = 1.0  # the limit for a run that has not left the static load
         return {
             "road_damage": road_damage, "ride_rms": ride_rms, "vdv": vdv,
@@ -754,6 +773,7 @@ class HalfTruckModel:
             "dlc_f": dlc_f, "dlc_r": dlc_r, "road_stress_f": stress_f, "road_stress_r": stress_r,
             "liftoff_f": lift_f, "liftoff_r": lift_r,
             "travel_rms_f": travel_f, "travel_rms_r": travel_r,
+            "damper_force_rms_f": force_f, "damper_force_rms_r": force_r,
         }
 
     # -- state snapshot -----------------------------------------------------------------------

@@ -282,6 +282,13 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _nonneg("G_gnd_f", 0.0, "N.s/m", "front ground-hook gain of the control law (front "
             "unsprung velocity)", upper=1e7),
     _nonneg("G_gnd_r", 0.0, "N.s/m", "rear ground-hook gain of the control law", upper=1e7),
+    # A real semi-active damper: its valve follows the commanded coefficient with a first-order
+    # lag (10-30 ms in published rigs), and its force saturates.
+    _nonneg("damper_lag", 0.015, "s", "time constant of the first-order lag between the control "
+            "law's commanded coefficient and the damper's (damping = 2; 0: none; a lag under two "
+            "solver steps is refused)", upper=0.05),
+    _pos("F_damper_max", 40e3, "N", "largest force of a semi-active damper per axle (damping = "
+         "1 or 2): its force c v_rel is clipped to +-F_damper_max", upper=1e7),
     # Indices
     _nonneg("rho", 1.0, "1", "weight of the rear tyre in the road-damage index", upper=100.0),
     # Mode
@@ -400,6 +407,20 @@ TABLE4_NONLINEAR = {
 }
 
 
+#: A lag integrated by RK4 needs this many solver steps per time constant (RK4 is stable to
+#: h / tau = 2.79; at two steps per tau a step's decay is within 4e-4 of the exponential's).
+MIN_STEPS_PER_LAG = 2.0
+
+
+def lag_problems(lag: float, step: float) -> list[str]:
+    """Why a damper lag of ``lag`` [s] cannot be integrated at solver step ``step`` [s]."""
+    if 0.0 < lag < MIN_STEPS_PER_LAG * step:
+        return [f"damper_lag = {lag:g} s is under {MIN_STEPS_PER_LAG:g} solver steps "
+                f"({step:g} s): use 0 (no lag), a lag of at least "
+                f"{MIN_STEPS_PER_LAG * step:g} s, or a smaller solver_step"]
+    return []
+
+
 def validate(values: dict, ranges: bool = True) -> list[str]:
     """Check a full parameter dict; return one message per problem (empty when valid).
 
@@ -435,6 +456,8 @@ def validate(values: dict, ranges: bool = True) -> list[str]:
         c_min, c_max = values.get("c_min", 300.0), values.get("c_max", 20000.0)
         if not c_min <= c_max:
             problems.append(f"c_min = {c_min:g} N.s/m must not exceed c_max = {c_max:g} N.s/m")
+    if values.get("damping", DAMPING_PASSIVE) == DAMPING_CONTROLLED:
+        problems += lag_problems(values.get("damper_lag", 0.015), values.get("solver_step", 1e-3))
     interval = values.get("decay_interval", 0.0)
     if interval:
         steps = interval / values.get("solver_step", 1e-3)

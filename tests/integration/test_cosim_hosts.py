@@ -140,15 +140,22 @@ def test_an_iso_road_through_road_fmu_matches_the_internal_road(component_fmus, 
         assert abs(err) < 1e-3, (name, err)
 
 
-def test_the_ground_hook_system_converges_to_the_law_inside_the_truck(component_fmus, shim):
-    system = truck_system({"road": 2}, controller=GROUND_HOOK)
+@pytest.mark.parametrize("lag", [0.0, 0.015])
+def test_the_ground_hook_system_converges_to_the_law_inside_the_truck(component_fmus, shim,
+                                                                      lag):
+    system = truck_system({"road": 2}, controller={**GROUND_HOOK, "damper_lag": lag})
     reference = hosts.internal_reference(system, component_fmus["HalfTruck"], 5.0)
     errors = []
     for step in (4e-3, 2e-3, 1e-3):
         settings = CosimSettings(stop=5.0, step=step, method="gauss-seidel")
         result = hosts.run_in_host("python", system, component_fmus, settings, record=("y_s",))
         errors.append(abs(hosts.coupling_error(result.indices, reference)["road_damage"]))
-    assert errors[0] > errors[1] > errors[2] and errors[2] < 3e-3, errors
+    if lag == 0.0:  # a memoryless law: the sample-and-hold error shrinks with the step
+        assert errors[0] > errors[1] > errors[2] and errors[2] < 3e-3, errors
+    else:
+        # Controller.fmu's valve lags exactly, the truck's law by RK4: within 1e-2 at a 4-ms
+        # step (a quarter of the lag) and 1e-3 at 1 ms.
+        assert errors[0] < 1e-2 and errors[2] < 1e-3, errors
 
 
 def test_cosim_command_writes_outputs_and_indices(bump_ssp, tmp_path, shim):

@@ -35,7 +35,10 @@ outputs recorded through an FMI host. **Semi-active dampers** (``damping = 2``) 
 as forces, not coefficients: each damper delivers, of the forces it can give at its extension
 rate ``v_rel`` (between ``c_min v_rel`` and ``c_max v_rel``), the one nearest the force the
 ideal sky-hook and ground-hook dampers would put between body and wheel, ``G_sky v_s - G_gnd
-v_u`` (Karnopp et al. 1974; Valasek et al. 1997).
+v_u`` (Karnopp et al. 1974; Valasek et al. 1997). A real valve lags: with ``damper_lag > 0``
+the coefficient that force implies at the rate (``c_min`` where the rate is zero) is the
+command, and the damper's coefficient is a state following it at that first-order lag. A
+semi-active damper's force saturates at ``+-F_damper_max``.
 """
 
 from __future__ import annotations
@@ -166,6 +169,8 @@ class ReferenceModel:
             raise ValueError(f"damping = {damping}: the reference has passive (0) and "
                              f"controlled (2) dampers")
         self.controlled = damping == DAMPING_CONTROLLED
+        self.lag = float(p["damper_lag"]) if self.controlled else 0.0
+        self.n_valves = 2 if self.lag > 0.0 else 0
         # The body points above the axles, whose absolute velocities a sky-hook reads.
         self.body_points = np.array([[1.0, a1, 0.0, 0.0], [1.0, -a2, 0.0, 0.0]])
         self.gains = (np.array([p["G_sky_f"], p["G_sky_r"]]),
@@ -317,17 +322,34 @@ class ReferenceModel:
                               (-1, 4))
         return np.reshape(road_table(self.kind, self._rp, self._samples, t), (-1, 4))
 
-    def damper_forces(self, v: np.ndarray) -> np.ndarray:
-        """Semi-active damper forces [N] along each suspension's extension (pulling body and
-        wheel together when positive), for velocities ``v`` of shape (..., 4): the attainable
-        force nearest the ideal sky-hook and ground-hook one (see the module)."""
+    def _nearest_forces(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The attainable forces [N] nearest the ideal sky-hook and ground-hook ones (see the
+        module) and the extension rates [m/s], for velocities ``v`` of shape (..., 4)."""
         v_body = v @ self.body_points.T
         v_wheel = v[..., 2:4]
         v_rel = v_body - v_wheel
         g_sky, g_gnd = self.gains
         ideal = g_sky * v_body - g_gnd * v_wheel
         ends = np.stack([self.p["c_min"] * v_rel, self.p["c_max"] * v_rel])
-        return np.clip(ideal, ends.min(axis=0), ends.max(axis=0))
+        return np.clip(ideal, ends.min(axis=0), ends.max(axis=0)), v_rel
+
+    def commanded(self, v: np.ndarray) -> np.ndarray:
+        """The coefficients [N s/m] the nearest forces imply at the rate (``c_min`` at rest):
+        what a lagging valve is commanded to."""
+        force, v_rel = self._nearest_forces(v)
+        moving = v_rel != 0.0
+        return np.where(moving, force / np.where(moving, v_rel, 1.0), self.p["c_min"])
+
+    def damper_forces(self, v: np.ndarray, valves: np.ndarray | None = None) -> np.ndarray:
+        """Semi-active damper forces [N] along each suspension's extension (pulling body and
+        wheel together when positive), for velocities ``v`` of shape (..., 4): the attainable
+        force nearest the ideal one, or the valves' coefficients ``valves`` (..., 2) times the
+        rate when the valve lags; at most ``F_damper_max`` either way."""
+        force, v_rel = self._nearest_forces(v)
+        if self.n_valves:
+            force = valves * v_rel
+        limit = self.p["F_damper_max"]
+        return np.clip(force, -limit, limit)
 
     def tyre_forces(self, q: np.ndarray, v: np.ndarray, r: np.ndarray) -> np.ndarray:
         """Upward forces [N] of the front and rear tyre on their wheels while on the road,
@@ -337,14 +359,14 @@ class ReferenceModel:
                 + self.c_tyre * (r[..., [1, 3]] - v[..., 2:4]))
 
     def _forces(self, q: np.ndarray, v: np.ndarray, tyre: np.ndarray,
-                gas: np.ndarray | None = None) -> np.ndarray:
+                gas: np.ndarray | None = None, valves: np.ndarray | None = None) -> np.ndarray:
         """Generalised forces [N, N m] of the suspension, gravity and the tyre forces ``tyre``
         on the wheels, for states of shape (4,) or (n, 4); ``gas`` the air springs' pressure
-        states, shape (..., n_gas)."""
+        states, shape (..., n_gas); ``valves`` the lagging valves' coefficients (..., 2)."""
         d = q @ self.G.T
         force = -(v @ self.C_susp.T) - q @ self.K_susp.T - (self.k_cubic * d**3) @ self.G - self.gvec
         if self.controlled:
-            force = force - self.damper_forces(v) @ self.G
+            force = force - self.damper_forces(v, valves) @ self.G
         for i, spring in self.air.items():
             p_b = gas[..., self.gas_slots[i].start]
             force = force + np.multiply.outer(spring.push(-d[..., i], p_b), self.G[i])
@@ -357,18 +379,20 @@ class ReferenceModel:
         no force)."""
         q, v = x[:4], x[4:8]
         xf, e = x[8:8 + self.n_wk], x[8 + self.n_wk]
-        gas = x[9 + self.n_wk:]
+        gas = x[9 + self.n_wk:9 + self.n_wk + self.n_gas]
+        valves = x[9 + self.n_wk + self.n_gas:]
         r = self.road(t)[0]
         force = self._forces(q, v, self.tyre_forces(q, v, r) * np.asarray(on_road, dtype=float),
-                             gas)
+                             gas, valves)
         acc = self.Minv @ force
         a, b, c, d = self.wk
         a_w = (c @ xf)[0] + d[0, 0] * acc[0]
         gas_rates = []
         for i, spring in self.air.items():
             gas_rates += spring.rates(-(self.G[i] @ q), -(self.G[i] @ v), gas[self.gas_slots[i]])
+        valve_rates = (self.commanded(v) - valves) / self.lag if self.n_valves else []
         return np.concatenate([v, acc, a @ xf + b[:, 0] * acc[0], [(a_w**2 - e) / MTVV_TAU],
-                               gas_rates])
+                               gas_rates, valve_rates])
 
     def breakpoints(self, t_end: float) -> list[float]:
         """Times where the road input has a kink or jump: integrate across none of them."""
@@ -418,7 +442,9 @@ class ReferenceModel:
         edges = [0.0, *self.breakpoints(t_end), t_end]
         gas0 = [v for i, spring in self.air.items()
                 for v in spring.rest_pressures(-(self.G[i] @ self.q0))]
-        x = np.concatenate([self.q0, np.zeros(4 + self.n_wk + 1), gas0])
+        # A lagging valve starts at its command at the start (at rest: c_min).
+        valves0 = self.commanded(np.zeros(4)) if self.n_valves else []
+        x = np.concatenate([self.q0, np.zeros(4 + self.n_wk + 1), gas0, valves0])
         states = np.empty((t_all.size, x.size))
         on_road = np.ones((t_all.size, 2), dtype=bool)
         self.contact_changes = []  # (time [s], wheel 0 front / 1 rear, on the road after)
@@ -474,8 +500,9 @@ class ReferenceModel:
         r = self.road(t)
         tyre_raw = self.tyre_forces(q, v, r)  # the force each tyre would exert on the road
         tyre = tyre_raw * on_road
-        gas = x[:, 9 + self.n_wk:]
-        force = self._forces(q, v, tyre, gas)
+        gas = x[:, 9 + self.n_wk:9 + self.n_wk + self.n_gas]
+        valves = x[:, 9 + self.n_wk + self.n_gas:]
+        force = self._forces(q, v, tyre, gas, valves)
         acc = force @ self.Minv.T
         dq = q - self.q_eq
         defl = dq @ self.G.T
@@ -503,7 +530,16 @@ class ReferenceModel:
             "F_tf": self.wheel_loads[0] - spring[:, 0],
             "F_tr": self.wheel_loads[1] - spring[:, 1],
             "defl_f": defl[:, 0], "defl_r": defl[:, 1],
+            **dict(zip(("F_df", "F_dr"), self._damper_signals(v, valves).T)),
         }
+
+    def _damper_signals(self, v: np.ndarray, valves: np.ndarray) -> np.ndarray:
+        """The dampers' forces [N] along the extension, shape (n, 2): the passive dampers'
+        ``c_s v_rel``, or the semi-active ones'."""
+        if self.controlled:
+            return self.damper_forces(v, valves)
+        v_rel = v @ self.G.T
+        return v_rel * np.array([self.p["c_sf"], self.p["c_sr"]])
 
     def _indices(self, t: np.ndarray, s: dict) -> dict:
         duration = t[-1] - t[0]
@@ -535,6 +571,8 @@ class ReferenceModel:
             "crest_factor_w": float(np.max(np.abs(a_w)) / rms_w) if rms_w > 0 else 0.0,
             "travel_rms_f": float(np.sqrt(simpson(s["defl_f"] ** 2, x=t) / duration)),
             "travel_rms_r": float(np.sqrt(simpson(s["defl_r"] ** 2, x=t) / duration)),
+            "damper_force_rms_f": float(np.sqrt(simpson(s["F_df"] ** 2, x=t) / duration)),
+            "damper_force_rms_r": float(np.sqrt(simpson(s["F_dr"] ** 2, x=t) / duration)),
             **load,
         }
 
@@ -543,7 +581,7 @@ class ReferenceModel:
 INDEX_FORMULAS = ("road_damage", "ride_rms", "vdv", "crest_factor", "max_defl_f", "max_defl_r",
                   "ride_rms_w", "vdv_w", "mtvv", "crest_factor_w", "travel_rms_f",
                   "travel_rms_r", "dlc_f", "dlc_r", "road_stress_f", "road_stress_r",
-                  "liftoff_f", "liftoff_r")
+                  "liftoff_f", "liftoff_r", "damper_force_rms_f", "damper_force_rms_r")
 
 
 def time_below_zero(t: np.ndarray, y: np.ndarray) -> float:

@@ -14,6 +14,7 @@ INDEX_TOL = {"road_damage": 1e-3, "ride_rms": 1e-3, "vdv": 1e-3,
              "ride_rms_w": 1e-3, "vdv_w": 1e-3, "mtvv": 2e-3, "crest_factor_w": 2e-3,
              "dlc_f": 1e-3, "dlc_r": 1e-3, "road_stress_f": 1e-3, "road_stress_r": 1e-3,
              "travel_rms_f": 1e-3, "travel_rms_r": 1e-3,
+             "damper_force_rms_f": 1e-3, "damper_force_rms_r": 1e-3,
              # A lift-off's start and end fall inside the FMU's 1-ms steps: its airborne time
              # converges as O(h^2) (1.6 % at 1 ms, 0.2 % at 0.5 ms on the class E case).
              "liftoff_f": 3e-2, "liftoff_r": 3e-2}

@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from halftruck_phys.parameters import PARAM_BY_NAME, SUSPENSION_NAMES, defaults
+from halftruck_phys.parameters import DAMPING_PASSIVE, PARAM_BY_NAME, SUSPENSION_NAMES, defaults
 from halftruck_phys.statics import rear_held_deviation, rear_lift_force, static_wheel_loads
 
 from halftruck.core.errors import SimulationFailure
@@ -318,7 +318,8 @@ def road_friendly_tests(executor, designs: list[dict], traces: bool = False
         for dampers in ("fitted", "removed"):
             base = dict(full)
             if dampers == "removed":
-                base.update({"c_sf": 0.0, "c_sr": 0.0})
+                # No dampers at all: a semi-active truck's law has nothing left to set.
+                base.update({"c_sf": 0.0, "c_sr": 0.0, "damping": DAMPING_PASSIVE})
             for method in METHODS:
                 try:
                     p, t0, t1, level = _test_setup(base, method, made)

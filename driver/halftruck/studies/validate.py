@@ -62,6 +62,11 @@ AIR_DESIGN = {**TABLE4_NONLINEAR, "gravity": True, "spring_f": 1, "spring_r": 1,
 #: comparison can hold to its exact figures).
 AIR_BELLOWS = {**AIR_DESIGN, "air_reservoir_f": 0.0, "air_reservoir_r": 0.0}
 
+#: The semi-active truck of the ground-hook cases (Table 4 springs on the bump, preloaded).
+GROUND_HOOK_BUMP = {**TABLE4_NONLINEAR, "road": 2, "gravity": True, "damping": 2,
+                    "G_gnd_f": 5000.0, "G_gnd_r": 5000.0, "G_sky_f": 1000.0,
+                    "G_sky_r": 1000.0, "c_min": 300.0, "c_max": 10000.0}
+
 CASES: tuple[ValidationCase, ...] = (
     ValidationCase("linear_sine", "linear suspension (Table 3), sine road, 10 s (study Fig. 2)",
                    {**TABLE3_LINEAR, "road": 1}, 10.0),
@@ -99,9 +104,15 @@ CASES: tuple[ValidationCase, ...] = (
                    "sky-hook 1000 N s/m, coefficients in [300, 10000] N s/m) on the Table 4 "
                    "springs, gravity on, bump road, 5 s: the FMU's coefficient law against the "
                    "reference's own force law",
-                   {**TABLE4_NONLINEAR, "road": 2, "gravity": True, "damping": 2,
-                    "G_gnd_f": 5000.0, "G_gnd_r": 5000.0, "G_sky_f": 1000.0, "G_sky_r": 1000.0,
-                    "c_min": 300.0, "c_max": 10000.0}, 5.0),
+                   {**GROUND_HOOK_BUMP, "damper_lag": 0.0}, 5.0),
+    ValidationCase("preloaded_lagged_saturating_dampers_bump",
+                   "semi-active dampers as preloaded_ground_hook_bump behind a 15 ms valve lag "
+                   "(the default) and saturating at 800 N per axle (both axles saturate), "
+                   "gravity on, the bump at the start, 5 s: the FMU's lagged coefficient state "
+                   "against the reference's own (the bump at the start: a truck at rest has no "
+                   "defined command, and the reference's equilibrium is exact only to 1e-16 m/s)",
+                   {**GROUND_HOOK_BUMP, "damper_lag": 0.015, "F_damper_max": 800.0,
+                    "bump_start": 0.0}, 5.0),
     ValidationCase("linear_measured_profile",
                    "linear suspension (Table 3, tyre damping 700 N s/m), the shipped example "
                    "profile (ISO class B with a 25-mm joint at 300 m), 72 km/h, 10 s",
