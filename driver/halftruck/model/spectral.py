@@ -323,13 +323,39 @@ def reference_model(p: dict) -> ReferenceModel:
                             f"stiffnesses") from None
 
 
-def _figures(p: dict, rm: ReferenceModel, points_per_decade: int) -> SpectralResult:
-    """The figures of the (linear, or linearised) model ``rm`` on the ISO road of ``p``."""
-    n_min, n_max, v = float(p["road_n_min"]), float(p["road_n_max"]), float(p["V"])
+def band_grid(p: dict, points_per_decade: int = POINTS_PER_DECADE
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The spatial frequencies [cycle/m] of the ISO band of ``p`` (geometric, an even number of
+    Simpson intervals) and the road's displacement PSD ``Gd`` there [m^3]."""
+    n_min, n_max = float(p["road_n_min"]), float(p["road_n_max"])
     count = max(int(points_per_decade * math.log10(n_max / n_min)), 64)
     count += count % 2  # Simpson: an even number of intervals
     n = np.geomspace(n_min, n_max, count + 1)
-    gd = iso_gd_n0(p) * (n / ISO_N0) ** (-p["road_waviness"])
+    return n, iso_gd_n0(p) * (n / ISO_N0) ** (-p["road_waviness"])
+
+
+def gaussian_figures(sigma_load: tuple, sigma_tyre: tuple, wheel_loads: tuple,
+                     rho: float) -> dict:
+    """The wheel-load figures of Gaussian dynamic wheel loads of r.m.s. ``sigma_load`` and tyre
+    spring forces of r.m.s. ``sigma_tyre`` (front, rear) [N] on static loads ``wheel_loads``:
+    DLC, the fourth-power road-stress factor ``1 + 6 DLC^2 + 3 DLC^4`` (the mean of ``(1 -
+    F_w / W)^4``), road damage ``3 (sigma_tf^4 + rho sigma_tr^4)`` and the time a linear tyre
+    would pull, ``Q(1 / DLC)``."""
+    out = {}
+    for axle, sigma, w in zip("fr", sigma_load, wheel_loads):
+        dlc = float(sigma) / float(w)
+        out[f"dlc_{axle}"] = dlc
+        out[f"road_stress_{axle}"] = 1.0 + 6.0 * dlc**2 + 3.0 * dlc**4
+        out[f"pull_fraction_{axle}"] = float(ndtr(-1.0 / dlc)) if dlc > 0 else 0.0
+    out["road_damage"] = 3.0 * (float(sigma_tyre[0]) ** 4 + rho * float(sigma_tyre[1]) ** 4)
+    return out
+
+
+def _figures(p: dict, rm: ReferenceModel, points_per_decade: int) -> SpectralResult:
+    """The figures of the (linear, or linearised) model ``rm`` on the ISO road of ``p``."""
+    n, gd = band_grid(p, points_per_decade)
+    count = n.size - 1
+    n_min, n_max, v = float(n[0]), float(n[-1]), float(p["V"])
     transfer = frequency_response(p, 2.0 * np.pi * n * v, rm)
     sigma, bandwidth = {}, {}  # of the signals, and the equivalent bandwidths [cycle/m]
     psds = np.abs(np.stack([transfer[name] for name in SIGNALS])) ** 2 * gd  # [unit^2/(c/m)]
@@ -337,17 +363,15 @@ def _figures(p: dict, rm: ReferenceModel, points_per_decade: int) -> SpectralRes
     for name, var, square in zip(SIGNALS, map(float, variances), map(float, squares)):
         sigma[name] = math.sqrt(var)
         bandwidth[name] = var**2 / square if var > 0 else math.inf
-    w_f, w_r = rm.wheel_loads
-    dlc_f, dlc_r = sigma["F_wf"] / w_f, sigma["F_wr"] / w_r
+    loads = gaussian_figures((sigma["F_wf"], sigma["F_wr"]), (sigma["F_tf"], sigma["F_tr"]),
+                             rm.wheel_loads, p["rho"])
     figures = {
-        "dlc_f": dlc_f, "dlc_r": dlc_r,
-        "road_stress_f": 1.0 + 6.0 * dlc_f**2 + 3.0 * dlc_f**4,
-        "road_stress_r": 1.0 + 6.0 * dlc_r**2 + 3.0 * dlc_r**4,
-        "road_damage": 3.0 * (sigma["F_tf"] ** 4 + p["rho"] * sigma["F_tr"] ** 4),
+        "dlc_f": loads["dlc_f"], "dlc_r": loads["dlc_r"],
+        "road_stress_f": loads["road_stress_f"], "road_stress_r": loads["road_stress_r"],
+        "road_damage": loads["road_damage"],
         "ride_rms": sigma["a_s"], "ride_rms_w": sigma["a_w"],
         "travel_rms_f": sigma["defl_f"], "travel_rms_r": sigma["defl_r"],
-        "pull_fraction_f": float(ndtr(-1.0 / dlc_f)) if dlc_f > 0 else 0.0,
-        "pull_fraction_r": float(ndtr(-1.0 / dlc_r)) if dlc_r > 0 else 0.0,
+        "pull_fraction_f": loads["pull_fraction_f"], "pull_fraction_r": loads["pull_fraction_r"],
     }
     notes = []
     if rm.air:
