@@ -16,6 +16,8 @@ from halftruck_phys.model import INPUTS, HalfTruckModel, ModelError
 from halftruck_phys.parameters import TABLE4_NONLINEAR
 from halftruck_phys.roads import road_param_vector, road_table
 
+from halftruck.model.realizations import OPTIMIZE_REALIZATIONS
+
 ROAD_INPUTS = ("y_rf_in", "v_rf_in", "y_rr_in", "v_rr_in")
 
 
@@ -334,6 +336,35 @@ def test_the_semiactive_problem_keeps_the_springs_and_varies_only_the_gains():
     again = SemiActiveProblem.from_description(problem.describe())
     assert again.describe() == problem.describe()
     assert problem.record_plan is not None and problem.record_plan.lead_in_m > 0
+    # The controlled truck is not its own linear twin: it takes the realisations of any
+    # nonlinear design (its record is planned on passive, linear trucks), not just one.
+    assert problem.realizations == OPTIMIZE_REALIZATIONS > 1
+    # At equal travel: the r.m.s. travel limits are constraints, met when g <= 0.
+    fair = SemiActiveProblem(springs, (5e3, 6e4), "iso:C", 0.15, travel_rms=(6e-3, 7e-3),
+                             base_params={"gravity": True, "V": 80 / 3.6, "damper_lag": 0.02})
+    assert fair.constraint_names[-2:] == ("travel_rms_front", "travel_rms_rear")
+    assert fair.run_constraints({"travel_rms_f": 6.6e-3, "travel_rms_r": 7e-3}) == \
+        pytest.approx({"travel_rms_front": 0.1, "travel_rms_rear": 0.0})
+    back = SemiActiveProblem.from_description(fair.describe())
+    assert back.travel_rms == (6e-3, 7e-3) and back.base_params["damper_lag"] == 0.02
+
+
+def test_a_corner_falls_short_where_its_dlc_gain_is_lost_or_under_its_share():
+    from halftruck.studies.semiactive import KEPT_SHARE, _dlc_gain_short
+
+    design = {"dlc_f": {"change": -0.15}, "dlc_r": {"change": -0.14}}
+
+    def corner(front, rear):
+        return {"dlc_f": {"change": front[0], "ci95": list(front[1])},
+                "dlc_r": {"change": rear[0], "ci95": list(rear[1])}}
+
+    assert not _dlc_gain_short(corner((-0.14, (-0.15, -0.13)), (-0.13, (-0.14, -0.12))), design)
+    # The interval meets no change on one axle.
+    assert _dlc_gain_short(corner((-0.14, (-0.15, -0.13)), (-0.01, (-0.03, 0.01))), design)
+    # Under KEPT_SHARE of the design point's reduction on the front axle.
+    front = -0.15 * KEPT_SHARE + 0.005
+    assert _dlc_gain_short(corner((front, (front - 0.01, front + 0.01)),
+                                  (-0.13, (-0.14, -0.12))), design)
 
 
 def test_the_road_component_reads_a_measured_profile_as_the_truck_does():

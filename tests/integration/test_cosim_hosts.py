@@ -201,13 +201,15 @@ def test_semiactive_compares_on_common_roads_and_reports_its_numbers(fmu_path, t
     out = tmp_path / "sa"
     assert main(["semiactive", "--fmu", str(fmu_path), "--out", str(out), "--population", "4",
                  "--generations", "1", "--realizations", "4", "--speeds", "80",
-                 "--workers", "2"]) == 0
+                 "--map-roads", "C", "--map-speeds", "80", "--map-realizations", "4",
+                 "--lags", "0,15", "--reoptimize", "1", "--workers", "2"]) == 0
     data = json.loads((out / "semiactive.json").read_text())
     row = data["speeds"][0]
     passive, semi = row["figures"]["passive"], row["figures"]["semiactive"]
     assert passive["dlc_f"]["realizations"] == 4 == semi["dlc_f"]["realizations"]
-    for name in ("dlc_f", "dlc_r", "road_stress_f", "ride_rms_w", "travel_rms_r", "road_damage"):
-        c = row["change"][name]
+    for name in ("dlc_f", "dlc_r", "road_stress_f", "ride_rms_w", "travel_rms_r", "road_damage",
+                 "damper_force_rms_f"):
+        c = row["change"]["semiactive"][name]
         assert c["ci95"][0] <= c["change"] <= c["ci95"][1], name
         # The paired change is the change of the pooled figures (their ratio).
         assert c["change"] == pytest.approx(semi[name]["mean"] / passive[name]["mean"] - 1,
@@ -215,6 +217,31 @@ def test_semiactive_compares_on_common_roads_and_reports_its_numbers(fmu_path, t
     limits = data["semiactive"]["limits"]
     assert limits == [5000.0, 60000.0]
     assert row["exact_passive"]["dlc_f"]["exact"] > 0
+    # The passive truck's simulated damper force is its damper's c v_rel: near the active
+    # limit's exact passive figure (the same design through the state space).
+    exact_force = data["active"]["passive"]["force"]
+    for j, axle in enumerate("fr"):
+        est = passive[f"damper_force_rms_{axle}"]
+        assert abs(est["mean"] / exact_force[j] - 1) < 0.1
+    # Three seeds, free and at the passive travel; the lags; both loads of the map.
+    assert [r["seed"] for r in data["seeds"]] == [1, 2, 3] == [r["seed"]
+                                                                for r in data["fair"]["runs"]]
+    assert data["fair"]["travel_rms_limit"] == pytest.approx(
+        [data["passive"]["exact"]["travel_rms_f"], data["passive"]["exact"]["travel_rms_r"]])
+    assert set(data["lags"]["row"]["change"]) == {"lag_0", "lag_15"}
+    assert {(c["load"], c["road"]) for c in data["map"]} == {("laden", "iso:C"),
+                                                              ("unladen", "iso:C")}
+    assert [f["truck"] for f in data["failsafe"]] == ["stuck at c_min", "stuck at c_max",
+                                                     "working semi-active", "passive"]
+    # A damper stuck soft has less damping than one stuck hard (Annex II's D).
+    assert data["failsafe"][0]["damping_mean"] < data["failsafe"][1]["damping_mean"]
+    # The active limit lies below the passive optimum at the passive travel and force.
+    point = data["active"]["points"]["passive"]
+    assert point["reached"]
+    assert all(a < b for a, b in zip(point["figures"]["dlc"], data["active"]["passive"]["dlc"]))
     report = (out / "report.md").read_text()
-    assert _change(row["change"]["dlc_f"]) in report  # the report's numbers are the record's
+    assert _change(row["change"]["semiactive"]["dlc_f"]) in report  # the record's numbers
     assert "Valasek" in report and data["published"]["80 km/h dlc_f"] in report
+    assert "Hrovat" in report and "Annex II" in report and (out / "active_limit.png").exists()
+    # What the road sees comes first.
+    assert report.index("road-stress factor") < report.index("DLC by")

@@ -40,17 +40,23 @@ def register(sub, design) -> None:
     from halftruck.studies.semiactive import SemiActiveSettings
 
     sa = sub.add_parser("semiactive", help="semi-active dampers (optimised sky-hook/ground-hook "
-                        "gains) against the best passive design of the same static deflection",
+                        "gains) against the best passive design and the active limit",
                         description="Find the best linear passive design of static deflection "
                         "limit --s on the ISO road at --design-speed (the exact stationary "
                         "optimum), give its springs semi-active dampers within the passive "
-                        "problem's damper bounds, optimise the four gains of the hybrid law "
-                        "with the GA, and judge both trucks on the same fresh ISO realisations "
-                        "at every --speeds: road stress, DLC, weighted acceleration, suspension "
-                        "travel, lift-off and road damage with 95 % intervals, and the change "
-                        "with its paired interval, held against the published ~20 % lower "
-                        "tyre force (Valasek et al. 1997). Writes DIR/semiactive.json, "
-                        "DIR/report.md and the GA's run in DIR/ga (resumable).")
+                        "problem's damper bounds (behind the valve's lag damper_lag, 15 ms by "
+                        "default), optimise the four gains of the hybrid law with the GA from "
+                        "each of --seeds, freely and with the passive r.m.s. travel as a limit, "
+                        "and judge the trucks on the same fresh ISO realisations at every "
+                        "--speeds (road stress, road damage, DLC, a_w, travel, lift-off, damper "
+                        "force with 95 % intervals and paired changes), at every --lags, and "
+                        "over the map --map-roads x --map-speeds x --map-loads (re-optimising "
+                        "up to --reoptimize corners where the gain is lost); run Annex II with "
+                        "the dampers stuck at c_min and c_max; and place the trucks against the "
+                        "active limit (the LQR optimum at their travel and force, Hrovat 1997). "
+                        "Each claim is held against its published figure. Writes "
+                        "DIR/semiactive.json, DIR/report.md, DIR/active_limit.png and the GAs' "
+                        "runs in DIR/ga (resumable).")
     sg = sa.add_argument_group("study")
     flags.add_settings_flags(sg, SemiActiveSettings, {})
     bg = sa.add_argument_group("the truck (parameters over the FMU's defaults)")
@@ -264,6 +270,8 @@ def cmd_sensitivity(args) -> int:
 
 
 def cmd_semiactive(args) -> int:
+    from halftruck_phys.parameters import PARAM_BY_NAME, lag_problems
+
     from halftruck.cli.inputs import in_mode
     from halftruck.reports.semiactive import summary_text, write_semiactive
     from halftruck.storage.output_folder import OutputFolder
@@ -281,6 +289,11 @@ def cmd_semiactive(args) -> int:
                for n in ("c_min", "c_max")}}
     explicit = refuse_study_sets(explicit_params(args), sets, "semiactive")
     base = in_mode(args.mode, explicit, explicit)
+    # The controlled truck's own conditions (its base runs passive: in_mode cannot see them).
+    problems = lag_problems(*(base.get(n, PARAM_BY_NAME[n].default)
+                              for n in ("damper_lag", "solver_step")))
+    if problems:
+        raise UsageError(problems[0])
     flags.check_workers(args.workers)
     model_id(args.fmu)
     folder = OutputFolder(args.out, "semiactive")

@@ -247,7 +247,9 @@ def twin_expectations(params: dict) -> dict | None:
     """The exact stationary figures of the linear twin of ``params`` on its ISO 8608 road (the
     reference's tangent linearisation, :func:`~halftruck.model.spectral.linearised_figures`),
     or None where there are none (another road, a mode that does not decay)."""
-    p = {**defaults(), **params}
+    # The twin's dampers are c_sf, c_sr whatever sets the truck's: a semi-active truck's twin
+    # is the passive one (the reference of damping = 2 would leave them out).
+    p = {**defaults(), **params, "damping": DAMPING_PASSIVE}
     if int(p["road"]) != ROAD_ISO:
         return None
     p.pop("road_seed", None)  # every realisation's twin has the same expectation

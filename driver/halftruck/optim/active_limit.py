@@ -59,8 +59,9 @@ from halftruck.records.serial import Record
 FORCE_MULTIPLES = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0, 4.0, 6.0)
 #: The travel budgets of the surface, as multiples of the passive design's r.m.s. travel.
 TRAVEL_MULTIPLES = (0.75, 1.0, 1.25, 1.5)
-#: Largest multiplier the dual search may give (a budget it cannot meet then shows as missed).
-_MULTIPLIER_MAX = 1e8
+#: Largest multiplier the dual search may give (in units of a DLC squared, ~1e-3; a budget it
+#: cannot meet then shows as missed): with the force floor it keeps R within 1e12 of singular.
+_MULTIPLIER_MAX = 1e4
 #: Least weight of the force squared over the static wheel load squared (in units of a DLC
 #: squared): a tenth of it makes the Riccati equation's closed loop come out unstable on the
 #: quarter car (measured); this one needs about 500 kN r.m.s. of the white road model's force.
@@ -215,7 +216,10 @@ def lqr_gain(plant: LinearPlant, weights: np.ndarray, budget: Budget) -> np.ndar
     if budget.travel is not None:
         t = plant.travel / np.asarray(budget.travel)[:, None]
         q = q + t.T @ np.diag(weights[:m]) @ t
-    r = np.diag(weights[m:] / np.asarray(budget.force) ** 2)
+    r_diag = weights[m:] / np.asarray(budget.force) ** 2
+    # One axle's force priced 1e12 times the other's is as good as free: the Riccati solver
+    # refuses an R that is numerically singular.
+    r = np.diag(np.maximum(r_diag, _R_SPREAD * r_diag.max()))
     p = solve_continuous_are(plant.A, plant.B, q, r)
     return np.linalg.solve(r, plant.B.T @ p)
 
@@ -301,7 +305,9 @@ def _dual(plant: LinearPlant, budget: Budget, psd: float, start: np.ndarray | No
         return -value / scale, -grad / scale
 
     n_var = 2 * m if travel_on else m
-    z0 = np.zeros(n_var) if start is None else np.log(np.maximum(start, _FREE))
+    # In log space a multiplier at its floor has no gradient left: each search starts with
+    # every multiplier at least _START (in units of a DLC squared), from where it can fall.
+    z0 = np.zeros(n_var) if start is None else np.log(np.maximum(start, _START))
     top = math.log(_MULTIPLIER_MAX)
     floors = _FORCE_FLOOR * (np.asarray(budget.force) / plant.wheel_loads) ** 2
     bounds = ([(math.log(_FREE), top)] * (m if travel_on else 0)
@@ -341,6 +347,14 @@ class LimitPoint(Record):
     model_figures: dict
     multipliers: list
     gain: list = field(default_factory=list)
+    reached: bool = True
+
+
+
+def combined_dlc(dlc) -> float:
+    """``sqrt(mean(DLC^2))`` over the axles of ``dlc``: the limit's objective as one DLC."""
+    dlc = list(dlc)
+    return math.sqrt(sum(v * v for v in dlc) / len(dlc))
 
 
 #: How close the exact figures of a binding budget come to it (relative), and the rounds of
@@ -349,6 +363,10 @@ BUDGET_TOLERANCE = 1e-4
 _BUDGET_ROUNDS = 12
 #: Below this a multiplier is at its bound: its budget does not bind.
 _FREE = 1e-9
+#: Least ratio of one axle's force weight to the other's the Riccati equation is given.
+_R_SPREAD = 1e-12
+#: Least multiplier a search starts from (see :func:`_dual`).
+_START = 1e-5
 #: A model budget this many times the requested one is not corrected further.
 _RUNAWAY = 4.0
 
@@ -372,11 +390,12 @@ def limit_point(plant: LinearPlant, params: dict, force: np.ndarray,
         lam, gain = _dual(plant, budget, psd, start)
         start = lam
         exact = exact_figures(plant, gain, params)
-        wanted = [(budget.force, force, exact["force"], lam[-m:])]
+        model = model_figures(plant, gain, psd)
+        wanted = [(budget.force, force, exact["force"], model["force"], lam[-m:])]
         if travel is not None:
-            wanted.append((budget.travel, travel, exact["travel"], lam[:m]))
+            wanted.append((budget.travel, travel, exact["travel"], model["travel"], lam[:m]))
         worst = 0.0
-        for model_budget, target, got, mult in wanted:
+        for model_budget, target, got, in_model, mult in wanted:
             for j in range(m):
                 # A budget binds when exceeded, or when its multiplier is on and the model's
                 # budget has not run away (the band-limited road can cap a figure below a
@@ -385,15 +404,22 @@ def limit_point(plant: LinearPlant, params: dict, force: np.ndarray,
                                                  and model_budget[j] < _RUNAWAY * target[j])
                 if binding:
                     worst = max(worst, abs(got[j] / target[j] - 1.0))
-                    model_budget[j] *= target[j] / got[j]
+                    # From the model's own figure: a budget the model met with room to spare
+                    # (its multiplier off) moves to where the exact figure meets the target.
+                    model_budget[j] = in_model[j] * target[j] / got[j]
         if worst <= BUDGET_TOLERANCE:
             break
     model = model_figures(plant, gain, psd)
+    # Not reached: no controller within the force keeps the travel (the multipliers ran to
+    # their bound and a budget is still exceeded).
+    slack = 1.0 + 10.0 * BUDGET_TOLERANCE
+    reached = bool(np.all(exact["force"] <= force * slack)
+                   and (travel is None or np.all(exact["travel"] <= travel * slack)))
     return LimitPoint(
         travel_budget=None if travel is None else [float(v) for v in travel],
         force_budget=[float(v) for v in force],
         figures=_plain(exact), model_figures=_plain(model),
-        multipliers=[float(v) for v in lam], gain=gain.tolist())
+        multipliers=[float(v) for v in lam], gain=gain.tolist(), reached=reached)
 
 
 def _plain(d: dict) -> dict:

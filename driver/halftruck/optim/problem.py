@@ -163,6 +163,9 @@ class SuspensionProblem:
 
     #: The suspension types this class poses (a subclass adds its own).
     KINDS = POINT_SUSPENSIONS
+    #: Whether every design of the box is linear when the designs its record is planned on are
+    #: (a controlled truck's record is planned on passive ones, and it is not linear).
+    box_is_linear = True
 
     def __init__(self, suspension: str, road: str, s: float, *, bounds: dict | None = None,
                  base_params: dict | None = None, travel_limit: float = TRAVEL_LIMIT,
@@ -237,7 +240,8 @@ class SuspensionProblem:
         #: The lead-in and record on a random road (None elsewhere).
         self.record_plan: RecordPlan | None = None
         self._plan_record()
-        if realizations is None and self.record_plan is not None and self.record_plan.linear:
+        if (realizations is None and self.record_plan is not None and self.record_plan.linear
+                and self.box_is_linear):
             # Every design of the box is its own linear twin: its figures are exact, and one
             # realisation gives its maxima and checks that no tyre leaves the road.
             self.realizations = OWN_TWIN_REALIZATIONS
@@ -495,11 +499,16 @@ class SuspensionProblem:
         g["travel_rear"] = (indices["max_defl_r"] - self.travel_limit) / self.travel_limit
         if self.road_friendly:
             g.update(linear_checks({**self.base_params, **sp}))
+        g.update(self.run_constraints(indices))
         violation = float(sum(max(0.0, g[c]) for c in self.constraint_names))
         return Design(x=x, params=sp,
                       road_damage=float(indices["road_damage"]), indices=dict(indices),
                       static_deflection=static,
                       constraints={c: g[c] for c in self.constraint_names}, violation=violation)
+
+    def run_constraints(self, indices: dict) -> dict:
+        """Constraints a subclass adds from a run's indices (``g <= 0`` when met)."""
+        return {}
 
     def describe(self) -> dict:
         """Everything that defines the problem, as JSON data (see :meth:`from_description`)."""

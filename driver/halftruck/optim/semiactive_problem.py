@@ -11,7 +11,6 @@ any one instant. The variables are the four gains ``G_sky_f, G_sky_r, G_gnd_f, G
 
 from __future__ import annotations
 
-from halftruck_phys.components import CONTROLLER_PARAMETERS
 from halftruck_phys.parameters import DAMPING_CONTROLLED, SUSPENSION_NAMES
 
 from halftruck.optim.problem import DEFAULT_BOUNDS, ProblemError, SuspensionProblem
@@ -20,6 +19,10 @@ SEMIACTIVE = "semiactive"
 GAINS = ("G_sky_f", "G_sky_r", "G_gnd_f", "G_gnd_r")
 #: Gain bounds [N s/m]: up to the passive box's largest damper coefficient.
 DEFAULT_BOUNDS[SEMIACTIVE] = {name: (0.0, 60e3) for name in GAINS}
+#: The r.m.s. travel constraints of a comparison at equal travel.
+RMS_CONSTRAINTS = ("travel_rms_front", "travel_rms_rear")
+#: What the problem sets itself over its base parameters (a description's base leaves them).
+_SET_HERE = (*GAINS, "c_min", "c_max", "damping")
 
 
 class SemiActiveProblem(SuspensionProblem):
@@ -32,13 +35,19 @@ class SemiActiveProblem(SuspensionProblem):
         ``c_sf``, ``c_sr`` are kept in the records and unused by the controlled dampers).
     limits : tuple of float
         ``(c_min, c_max)`` of the semi-active dampers [N s/m].
+    travel_rms : tuple of float, optional
+        ``(front, rear)`` r.m.s. suspension travel the controlled truck may use at most [m]
+        (constraints ``travel_rms_front``, ``travel_rms_rear``): the passive truck's, for a
+        comparison at equal travel. None: only the peak travel of the passive problem.
     **kwargs
         As :class:`SuspensionProblem` (road, ``s``, base parameters, record, realisations).
     """
 
     KINDS = (SEMIACTIVE,)
+    box_is_linear = False  # the law's truck is not its own twin: it takes the realisations
 
-    def __init__(self, springs: dict, limits: tuple, road: str, s: float, **kwargs):
+    def __init__(self, springs: dict, limits: tuple, road: str, s: float,
+                 travel_rms: tuple | None = None, **kwargs):
         missing = [n for n in SUSPENSION_NAMES if n not in springs]
         if missing:
             raise ProblemError(f"springs: {', '.join(missing)} missing")
@@ -51,6 +60,20 @@ class SemiActiveProblem(SuspensionProblem):
         base = {**kwargs.pop("base_params", {}), **self.springs, "c_min": c_min,
                 "c_max": c_max, "damping": DAMPING_CONTROLLED}
         super().__init__(SEMIACTIVE, road, s, base_params=base, **kwargs)
+        self.travel_rms = None
+        if travel_rms is not None:
+            self.travel_rms = tuple(map(float, travel_rms))
+            if len(self.travel_rms) != 2 or not all(v > 0 for v in self.travel_rms):
+                raise ProblemError(f"travel_rms {travel_rms!r}: two r.m.s. travels > 0 m "
+                                   f"(front, rear)")
+            self.constraint_names = tuple(self.constraint_names) + RMS_CONSTRAINTS
+
+    def run_constraints(self, indices: dict) -> dict:
+        """The r.m.s. travel limits, when given."""
+        if self.travel_rms is None:
+            return {}
+        return {name: (indices[f"travel_rms_{axle}"] - limit) / limit
+                for name, axle, limit in zip(RMS_CONSTRAINTS, "fr", self.travel_rms)}
 
     def plan_designs(self) -> list[dict]:
         """The record is planned on the truck's passive dampers at the two ends of the
@@ -68,17 +91,19 @@ class SemiActiveProblem(SuspensionProblem):
         return [float(suspension_params[n]) for n in self.names]
 
     def describe(self) -> dict:
-        return {**super().describe(), "springs": self.springs, "limits": list(self.limits)}
+        return {**super().describe(), "springs": self.springs, "limits": list(self.limits),
+                "travel_rms": None if self.travel_rms is None else list(self.travel_rms)}
 
     @classmethod
     def from_description(cls, desc: dict) -> "SemiActiveProblem":
         try:
             record = desc.get("record") or {}
             base = {k: v for k, v in desc["base_params"].items()
-                    if k not in SUSPENSION_NAMES and k not in CONTROLLER_PARAMETERS}
+                    if k not in SUSPENSION_NAMES and k not in _SET_HERE}
             if record.get("lead_in") is None:
                 base.pop("lead_in", None)
             return cls(desc["springs"], tuple(desc["limits"]), desc["road"], desc["s"],
+                       travel_rms=desc.get("travel_rms"),
                        bounds={n: tuple(v) for n, v in desc["bounds"].items()},
                        base_params=base, travel_limit=desc["travel_limit"],
                        realizations=desc.get("realizations"),
