@@ -159,3 +159,32 @@ def test_the_half_truck_limit_is_refused_for_what_it_does_not_model():
         AL.road_velocity_psd({**ROAD, "road_waviness": 2.5})
     with pytest.raises(AL.ActiveLimitError, match="road = 1"):
         AL.road_velocity_psd({"road": 1})
+
+
+def test_the_hamiltonian_riccati_solution_solves_the_equation_as_well_as_scipys():
+    """The Hamiltonian-eigenvector solution on the half truck, at weightings from even to the
+    force floor: it satisfies the Riccati equation at least as closely as scipy's Schur
+    solver (which at the floor leaves a residual of 1e-7), stabilises the loop, and its
+    controller has scipy's figures."""
+    from scipy.linalg import solve_continuous_are
+
+    plant = AL.half_truck_plant({**ROAD, "k1": 324.9e3, "k3": 300e3, "k2": 0.0, "k4": 0.0})
+    psd = AL.road_velocity_psd(ROAD)
+    budget = AL.Budget(travel=np.array([7e-3, 8e-3]), force=np.array([2e3, 2e3]))
+    for weights in ([1e-3, 1e-3, 1e-3, 1e-3], [0.0, 0.0, AL._FORCE_FLOOR, 1e-2],
+                    [1e1, 1e-5, 1e2, 1e2]):
+        q, r = AL.lqr_weights(plant, np.array(weights), budget)
+        g = plant.B @ np.linalg.solve(r, plant.B.T)
+
+        def residual(p):
+            res = plant.A.T @ p + p @ plant.A - p @ g @ p + q
+            return np.abs(res).max() / (np.abs(q).max() + np.abs(p @ g @ p).max())
+
+        mine = AL.riccati(plant.A, plant.B, q, r)
+        theirs = solve_continuous_are(plant.A, plant.B, q, r)
+        assert residual(mine) <= max(1e-12, residual(theirs))
+        assert np.all(np.linalg.eigvals(plant.A - g @ mine).real < 0)
+        figures = [AL.model_figures(plant, np.linalg.solve(r, plant.B.T @ p), psd)
+                   for p in (mine, theirs)]
+        for name in ("dlc", "travel", "force"):
+            np.testing.assert_allclose(figures[0][name], figures[1][name], rtol=1e-5)

@@ -40,7 +40,7 @@ the rear road from the front wheel) could do better still: that is not this limi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.integrate import simpson
@@ -59,9 +59,9 @@ from halftruck.records.serial import Record
 FORCE_MULTIPLES = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0, 4.0, 6.0)
 #: The travel budgets of the surface, as multiples of the passive design's r.m.s. travel.
 TRAVEL_MULTIPLES = (0.75, 1.0, 1.25, 1.5)
-#: Largest multiplier the dual search may give (in units of a DLC squared, ~1e-3; a budget it
-#: cannot meet then shows as missed): with the force floor it keeps R within 1e12 of singular.
-_MULTIPLIER_MAX = 1e4
+#: Largest multiplier the dual search may give, in units of a DLC squared (about 3e-3 here: a
+#: budget then weighs 3e4 times the objective); a budget it cannot meet shows as not reached.
+_MULTIPLIER_MAX = 1e2
 #: Least weight of the force squared over the static wheel load squared (in units of a DLC
 #: squared): a tenth of it makes the Riccati equation's closed loop come out unstable on the
 #: quarter car (measured); this one needs about 500 kN r.m.s. of the white road model's force.
@@ -206,10 +206,11 @@ class Budget:
     force: np.ndarray
 
 
-def lqr_gain(plant: LinearPlant, weights: np.ndarray, budget: Budget) -> np.ndarray:
-    """The LQR gain of cost ``sum sigma(F_w)^2 / W^2 + l_T sigma(d)^2 / T^2 + l_F sigma(u)^2 /
-    F^2`` with ``weights = (l_T per axle, l_F per axle)`` (``l_T`` ignored without a travel
-    budget)."""
+def lqr_weights(plant: LinearPlant, weights: np.ndarray,
+                budget: Budget) -> tuple[np.ndarray, np.ndarray]:
+    """The state and input weights ``(Q, R)`` of cost ``sum sigma(F_w)^2 / W^2 + l_T
+    sigma(d)^2 / T^2 + l_F sigma(u)^2 / F^2`` with ``weights = (l_T per axle, l_F per axle)``
+    (``l_T`` ignored without a travel budget)."""
     m = plant.axles
     load_x = plant.load / plant.wheel_loads[:, None]
     q = load_x.T @ load_x
@@ -219,9 +220,42 @@ def lqr_gain(plant: LinearPlant, weights: np.ndarray, budget: Budget) -> np.ndar
     r_diag = weights[m:] / np.asarray(budget.force) ** 2
     # One axle's force priced 1e12 times the other's is as good as free: the Riccati solver
     # refuses an R that is numerically singular.
-    r = np.diag(np.maximum(r_diag, _R_SPREAD * r_diag.max()))
-    p = solve_continuous_are(plant.A, plant.B, q, r)
-    return np.linalg.solve(r, plant.B.T @ p)
+    return q, np.diag(np.maximum(r_diag, _R_SPREAD * r_diag.max()))
+
+
+def lqr_gain(plant: LinearPlant, weights: np.ndarray, budget: Budget) -> np.ndarray:
+    """The LQR gain ``K`` (force ``u = -K x``) of the cost of :func:`lqr_weights`."""
+    q, r = lqr_weights(plant, weights, budget)
+    return np.linalg.solve(r, plant.B.T @ riccati(plant.A, plant.B, q, r))
+
+
+#: Relative residual under which the Hamiltonian's eigenvector solution of the Riccati
+#: equation is taken (else scipy's Schur-based solver decides).
+_CARE_RESIDUAL = 1e-9
+
+
+def riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The stabilising solution ``P`` of ``A'P + PA - P B R^-1 B' P + Q = 0``: from the stable
+    eigenvectors of the Hamiltonian ``[[A, -B R^-1 B'], [-Q, -A']]`` (MacFarlane 1963; for
+    these 8 states some 50 times faster than ``scipy.linalg.solve_continuous_are``), checked by
+    its residual and its closed loop, and by scipy's solver where that check fails."""
+    n = a.shape[0]
+    g = b @ np.linalg.solve(r, b.T)
+    ham = np.block([[a, -g], [-q, -a.T]])
+    try:
+        values, vectors = np.linalg.eig(ham)
+        stable = vectors[:, values.real < 0.0]
+        if stable.shape[1] == n:
+            p = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
+            p = 0.5 * (p + p.T)
+            residual = a.T @ p + p @ a - p @ g @ p + q
+            scale = np.abs(q).max() + np.abs(p @ g @ p).max()
+            if (np.abs(residual).max() <= _CARE_RESIDUAL * scale
+                    and np.all(np.linalg.eigvals(a - g @ p).real < 0.0)):
+                return p
+    except np.linalg.LinAlgError:
+        pass
+    return solve_continuous_are(a, b, q, r)
 
 
 def model_figures(plant: LinearPlant, gain: np.ndarray, psd: float) -> dict:
@@ -289,11 +323,18 @@ def _dual(plant: LinearPlant, budget: Budget, psd: float, start: np.ndarray | No
     travel_on = budget.travel is not None
     scale = 1.0  # set from the first evaluation: the objective then is of order one
 
+    best = {"value": math.inf, "z": None, "gain": None}
+
     def negative_dual(z):
         lam = np.exp(z)
         weights = np.concatenate([lam[:m] if travel_on else np.zeros(m), lam[-m:]])
-        gain = lqr_gain(plant, weights, budget)
-        fig = model_figures(plant, gain, psd)
+        try:
+            gain = lqr_gain(plant, weights, budget)
+            fig = model_figures(plant, gain, psd)
+        except (ValueError, np.linalg.LinAlgError):
+            # An extreme weighting the Riccati solver cannot take (or an unstable loop): far
+            # worse than any solved point, and downhill towards smaller multipliers.
+            return _FAILED, np.ones_like(z)
         used_f = (fig["force"] / budget.force) ** 2
         value = float(np.sum(fig["dlc"] ** 2)) + float(np.sum(lam[-m:] * (used_f - 1.0)))
         grad_f = lam[-m:] * (used_f - 1.0)
@@ -302,6 +343,8 @@ def _dual(plant: LinearPlant, budget: Budget, psd: float, start: np.ndarray | No
             used_t = (fig["travel"] / budget.travel) ** 2
             value += float(np.sum(lam[:m] * (used_t - 1.0)))
             grad = np.concatenate([lam[:m] * (used_t - 1.0), grad_f])
+        if -value / scale < best["value"]:
+            best.update(value=-value / scale, z=np.array(z), gain=gain)
         return -value / scale, -grad / scale
 
     n_var = 2 * m if travel_on else m
@@ -313,12 +356,16 @@ def _dual(plant: LinearPlant, budget: Budget, psd: float, start: np.ndarray | No
     bounds = ([(math.log(_FREE), top)] * (m if travel_on else 0)
               + [(math.log(f), top) for f in floors])
     z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
-    scale = max(abs(negative_dual(z0)[0]), 1e-12)
-    found = minimize(negative_dual, z0, jac=True, method="L-BFGS-B", bounds=bounds,
-                     options={"maxiter": 500, "ftol": 1e-13, "gtol": 1e-10})
-    lam = np.exp(found.x)
-    weights = np.concatenate([lam[:m] if travel_on else np.zeros(m), lam[-m:]])
-    return lam, lqr_gain(plant, weights, budget)
+    first = negative_dual(z0)[0]
+    if first == _FAILED:
+        raise ActiveLimitError("the Riccati equation of the limit's first weighting has no "
+                               "stabilising solution: no limit at this budget")
+    scale = max(abs(first), 1e-12)
+    best["value"] = math.inf  # values from here on are on the final scale
+    minimize(negative_dual, z0, jac=True, method="L-BFGS-B", bounds=bounds,
+             options={"maxiter": 200, "ftol": 1e-13, "gtol": 1e-10})
+    # The best dual value evaluated (the last iterate, unless a step failed).
+    return np.exp(best["z"]), best["gain"]
 
 
 @dataclass
@@ -348,6 +395,7 @@ class LimitPoint(Record):
     multipliers: list
     gain: list = field(default_factory=list)
     reached: bool = True
+    carried: bool = False
 
 
 
@@ -361,10 +409,16 @@ def combined_dlc(dlc) -> float:
 #: the search that corrects the LQR model's budgets for the road model's error.
 BUDGET_TOLERANCE = 1e-4
 _BUDGET_ROUNDS = 12
+#: Frequency points per decade of the correction rounds' exact figures (the final figures
+#: take the default grid): the closed loops are well damped, and this grid's figures agree
+#: with the default's to 1e-6.
+_ROUND_POINTS = 400
 #: Below this a multiplier is at its bound: its budget does not bind.
 _FREE = 1e-9
 #: Least ratio of one axle's force weight to the other's the Riccati equation is given.
 _R_SPREAD = 1e-12
+#: The negated dual value given to a weighting the Riccati solver cannot take.
+_FAILED = 1e12
 #: Least multiplier a search starts from (see :func:`_dual`).
 _START = 1e-5
 #: A model budget this many times the requested one is not corrected further.
@@ -389,12 +443,13 @@ def limit_point(plant: LinearPlant, params: dict, force: np.ndarray,
     for _ in range(_BUDGET_ROUNDS):
         lam, gain = _dual(plant, budget, psd, start)
         start = lam
-        exact = exact_figures(plant, gain, params)
+        exact = exact_figures(plant, gain, params, _ROUND_POINTS)
         model = model_figures(plant, gain, psd)
         wanted = [(budget.force, force, exact["force"], model["force"], lam[-m:])]
         if travel is not None:
             wanted.append((budget.travel, travel, exact["travel"], model["travel"], lam[:m]))
         worst = 0.0
+        at_top = False
         for model_budget, target, got, in_model, mult in wanted:
             for j in range(m):
                 # A budget binds when exceeded, or when its multiplier is on and the model's
@@ -404,11 +459,14 @@ def limit_point(plant: LinearPlant, params: dict, force: np.ndarray,
                                                  and model_budget[j] < _RUNAWAY * target[j])
                 if binding:
                     worst = max(worst, abs(got[j] / target[j] - 1.0))
+                    at_top = at_top or (got[j] > target[j] * (1.0 + BUDGET_TOLERANCE)
+                                        and mult[j] >= 0.999 * _MULTIPLIER_MAX)
                     # From the model's own figure: a budget the model met with room to spare
                     # (its multiplier off) moves to where the exact figure meets the target.
                     model_budget[j] = in_model[j] * target[j] / got[j]
-        if worst <= BUDGET_TOLERANCE:
-            break
+        if worst <= BUDGET_TOLERANCE or at_top:
+            break  # met, or a budget still exceeded at the largest multiplier: none meets it
+    exact = exact_figures(plant, gain, params)
     model = model_figures(plant, gain, psd)
     # Not reached: no controller within the force keeps the travel (the multipliers ran to
     # their bound and a budget is still exceeded).
@@ -433,11 +491,19 @@ def passive_point(plant: LinearPlant, params: dict, dampers: np.ndarray) -> dict
 
 
 def limit_curve(plant: LinearPlant, params: dict, forces: list, travel=None) -> list:
-    """:func:`limit_point` at each force budget of ``forces`` (per-axle arrays), the travel
-    budget ``travel`` held; each point's search starts from the last one's multipliers."""
+    """:func:`limit_point` at each force budget of ``forces`` (per-axle arrays, rising), the
+    travel budget ``travel`` held; each point's search starts from the last one's multipliers,
+    and again from the default ones where that does not reach the budget. Where neither does
+    but a smaller budget was reached, that controller meets this budget too: it is carried
+    (``carried``), a bound on the limit the search could not better."""
     out, start = [], None
     for force in forces:
         point = limit_point(plant, params, force, travel, start)
+        if not point.reached and start is not None:
+            point = limit_point(plant, params, force, travel, None)
+        previous = next((p for p in reversed(out) if p.reached), None)
+        if not point.reached and previous is not None:
+            point = replace(previous, force_budget=point.force_budget, carried=True)
         start = np.asarray(point.multipliers)
         out.append(point)
     return out

@@ -144,13 +144,27 @@ def _active_section(result) -> list[str]:
                   + " x the passive force no linear controller keeps the passive travel (the "
                   "dual's multipliers ran to their bound with the travel still over its "
                   "budget)."]
-    loose = [(m, pt) for m, pt in zip(a["force_multiples"], a["curve_loose"]) if pt["reached"]]
     lines += [
         "",
-        f"With {a['travel_multiple_loose']:g} x the passive travel allowed the curve falls to "
-        + ", ".join(f"{pt['figures']['dlc'][0]:.4f} / {pt['figures']['dlc'][1]:.4f} at "
-                    f"{m:g} x" for m, pt in loose)
-        + " (front / rear).",
+        "### The surface over travel and force",
+        "",
+        "The limit's combined DLC, sqrt((DLC_f^2 + DLC_r^2) / 2), at each budget of r.m.s. "
+        "travel (rows) and force (columns), both as multiples of the passive truck's; '-' "
+        "where no linear controller meets both. The passive truck's own combined DLC is "
+        f"{combined_dlc(pas['dlc']):.4f}.",
+        "",
+        "| travel, force | " + " | ".join(f"{m:g} x" for m in a["force_multiples"]) + " |",
+        "|---|" + "---|" * len(a["force_multiples"]),
+    ]
+    for t, row in zip(a["travel_multiples"], a["surface"]):
+        lines.append(f"| {t:g} x | " + " | ".join(
+            (f"{combined_dlc(pt['figures']['dlc']):.4f}" + (" (c)" if pt.get("carried") else ""))
+            if pt["reached"] else "-" for pt in row) + " |")
+    if any(pt.get("carried") for row in a["surface"] for pt in row):
+        lines += ["", "(c): the search did not reach this budget, and the controller of the "
+                  "largest smaller force budget it reached meets it: a bound on the limit, "
+                  "carried."]
+    lines += [
         "",
         "### Where the trucks lie",
         "",
@@ -457,11 +471,11 @@ def active_limit_figure(result):
     fig = Figure(figsize=(9, 4), layout="constrained")
     for j, axle in enumerate(("front", "rear")):
         ax = fig.add_subplot(1, 2, j + 1)
-        for key, label in (("curve", "limit, passive travel"),
-                           ("curve_loose", f"limit, {a['travel_multiple_loose']:g} x travel")):
-            reached = [pt for pt in a[key] if pt["reached"]]
+        for t, row in zip(a["travel_multiples"], a["surface"]):
+            reached = [pt for pt in row if pt["reached"]]
             ax.plot([pt["figures"]["force"][j] / 1e3 for pt in reached],
-                    [pt["figures"]["dlc"][j] for pt in reached], marker=".", label=label)
+                    [pt["figures"]["dlc"][j] for pt in reached], marker=".",
+                    lw=2.0 if t == 1.0 else 1.0, label=f"limit, {t:g} x passive travel")
         ax.plot(a["passive"]["force"][j] / 1e3, a["passive"]["dlc"][j], "ks", label="passive")
         for name, marker, label in (("semiactive", "r^", "semi-active"),
                                     ("fair", "gv", "semi-active, fair travel")):

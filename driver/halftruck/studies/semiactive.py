@@ -324,9 +324,10 @@ def _corner_base(base: dict, road_class: str, load: str) -> dict:
 
 def _active_limit(passive_params: dict, base: dict, semi_row: dict, fair_row: dict | None,
                   log) -> dict:
-    """The active limit at the design point (see :mod:`halftruck.optim.active_limit`): the
-    curve at the passive truck's travel over force budgets, the points at the passive,
-    semi-active and fair-travel trucks' own travel and force, and the road model's error."""
+    """The active limit at the design point (see :mod:`halftruck.optim.active_limit`): its
+    surface over force and travel budgets (multiples of the passive truck's), the curve at the
+    passive travel, and the points at the passive, semi-active and fair-travel trucks' own
+    travel and force."""
     import numpy as np
 
     from halftruck.optim import active_limit as AL
@@ -336,9 +337,10 @@ def _active_limit(passive_params: dict, base: dict, semi_row: dict, fair_row: di
     passive = AL.passive_point(plant, p, dampers)
     travel = np.array(passive["travel"])
     force = np.array(passive["force"])
-    curve = AL.limit_curve(plant, p, [force * m for m in AL.FORCE_MULTIPLES], travel)
-    loose = AL.limit_curve(plant, p, [force * m for m in AL.FORCE_MULTIPLES],
-                           travel * AL.TRAVEL_MULTIPLES[-1])
+    # The surface: a curve over the force budgets at each travel budget (1 x: the passive's).
+    surface = {t: AL.limit_curve(plant, p, [force * m for m in AL.FORCE_MULTIPLES],
+                                 travel * t) for t in AL.TRAVEL_MULTIPLES}
+    curve = surface[1.0]
     points = {"passive": AL.limit_point(plant, p, force, travel).to_dict()}
     trucks = {"semiactive": semi_row}
     if fair_row is not None:
@@ -350,12 +352,13 @@ def _active_limit(passive_params: dict, base: dict, semi_row: dict, fair_row: di
         simulated[name] = {"travel": t.tolist(), "force": fo.tolist(),
                            "dlc": [figs[f"dlc_{a}"]["mean"] for a in "fr"]}
         points[name] = AL.limit_point(plant, p, fo, t).to_dict()
-    log(f"active limit: {len(curve) + len(loose) + len(points)} LQR optima")
+    log(f"active limit: {sum(map(len, surface.values())) + len(points)} LQR optima")
     return {"method": "H2/LQR full-state feedback without preview (Hrovat 1997)",
             "passive": passive, "simulated": simulated,
             "force_multiples": list(AL.FORCE_MULTIPLES),
-            "travel_multiple_loose": AL.TRAVEL_MULTIPLES[-1],
-            "curve": [pt.to_dict() for pt in curve], "curve_loose": [pt.to_dict() for pt in loose],
+            "travel_multiples": list(AL.TRAVEL_MULTIPLES),
+            "curve": [pt.to_dict() for pt in curve],
+            "surface": [[pt.to_dict() for pt in surface[t]] for t in AL.TRAVEL_MULTIPLES],
             "points": points}
 
 
