@@ -121,6 +121,12 @@ def main() -> int:
                "air_pipe_diameter_r": 0.005}
         kernel_air = kernel_run({**params, **air}, 10.0)
         kernel_steel_preloaded = kernel_run({**params, "gravity": True}, 10.0)
+        # Its semi-active twin: the hybrid law behind the valve's 15-ms lag, the force limited
+        # (the gains of docs/optimization.md's design): what the control and the valve cost.
+        semiactive = {"gravity": True, "damping": 2, "damper_lag": 0.015, "G_sky_f": 28e3,
+                      "G_sky_r": 24.4e3, "G_gnd_f": 1e3, "G_gnd_r": 0.9e3, "c_min": 5e3,
+                      "c_max": 60e3}
+        kernel_semiactive = kernel_run({**params, **semiactive}, 10.0)
 
         fresh = iter(range(1, 10**9))
 
@@ -135,6 +141,7 @@ def main() -> int:
             "kernel": kernel_only,
             "kernel_air": kernel_air,
             "kernel_steel_preloaded": kernel_steel_preloaded,
+            "kernel_semiactive": kernel_semiactive,
         }
         medians = interleaved_medians(timed, args.repeat)
         t_fmu, t_model, t_kernel = medians["fmu"], medians["model"], medians["kernel"]
@@ -165,6 +172,9 @@ def main() -> int:
         "kernel_air_ms": medians["kernel_air"] * 1e3,
         "kernel_steel_preloaded_ms": medians["kernel_steel_preloaded"] * 1e3,
         "ratio_air_over_steel": medians["kernel_air"] / medians["kernel_steel_preloaded"],
+        "kernel_semiactive_ms": medians["kernel_semiactive"] * 1e3,
+        "ratio_semiactive_over_steel": (medians["kernel_semiactive"]
+                                        / medians["kernel_steel_preloaded"]),
         "scipy_reference_ms": t_ref * 1e3,
         "ratio_fmu_over_model": t_fmu / t_model,
         "ratio_fmu_over_kernel": t_fmu / t_kernel,
@@ -191,6 +201,9 @@ def main() -> int:
     print(f"    preloaded, steel springs / air springs with reservoirs:  "
           f"{figures['kernel_steel_preloaded_ms']:8.3f} / {figures['kernel_air_ms']:.3f} ms "
           f"(ratio {figures['ratio_air_over_steel']:.2f})")
+    print(f"    preloaded, semi-active (hybrid law, 15-ms valve lag):    "
+          f"{figures['kernel_semiactive_ms']:8.3f} ms "
+          f"(ratio to steel {figures['ratio_semiactive_over_steel']:.2f})")
     print(f"  scipy reference (DOP853, rtol 1e-10):                      "
           f"{figures['scipy_reference_ms']:8.1f} ms")
     print(f"  ratio FMU / direct model: {figures['ratio_fmu_over_model']:.2f}   "

@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from halftruck_phys import _jit
 from halftruck_phys import kernel as K
 from halftruck_phys import twin as T
 from halftruck_phys.loading import loaded_vehicle
@@ -73,8 +72,7 @@ def closed_forms(p, axle):
 def kernel_force(m, axle, d, xi):
     """The kernel's spring force [N] (pull convention) at deflection ``d``, moved air ``xi``."""
     o = K.P_AIR_F if axle == "f" else K.P_AIR_R
-    ds = _jit.zeros(K.N_STATE)
-    return K.air_spring(d, xi, m._pvec, o, ds, 0), ds[0]
+    return K.air_spring(d, xi, m._pvec, o)
 
 
 @pytest.mark.parametrize("load", [1.0, 0.0])

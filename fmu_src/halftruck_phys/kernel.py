@@ -256,21 +256,22 @@ def air_pressures(d, xi, p, o):
 
 
 @kernel(inline=True)
-def air_spring(d, xi, p, o, ds, j):
+def air_spring(d, xi, p, o):
     """The air spring's suspension force [N] (as the steel spring's terms: pulling body and
     wheel together when positive, 0 at the design height) at deflection ``d`` and moved air
-    ``xi``; writes ``xi'`` into ``ds[j]`` (the pipe's flow law solved for the flow)."""
+    ``xi``, and ``xi'`` [1/s] (the pipe's flow law solved for the flow); the caller stores
+    ``xi'`` with the other derivatives at the end (see :func:`damper_coefficients`)."""
     p_b, p_r = air_pressures(d, xi, p, o)
-    ds[j] = 0.0
+    rate = 0.0
     if p[o + A_VRATIO] != 0.0:
         dp = p_b - p_r
         a = p[o + A_LAM]
         # p_b - p_r = a f + b f |f| for the flow f: the root of the quadratic, in the form
         # without cancellation (2 c / (a + sqrt(a^2 + 4 b c)), exact at b = 0 too).
         f = 2.0 * abs(dp) / (a + math.sqrt(a * a + 4.0 * p[o + A_TURB] * abs(dp)))
-        ds[j] = f if dp >= 0.0 else -f
+        rate = f if dp >= 0.0 else -f
     area = p[o + A_AREA] - p[o + A_SLOPE] * d
-    return p[o + A_F0] - (p_b - P_ATM) * area
+    return p[o + A_F0] - (p_b - P_ATM) * area, rate
 
 
 @kernel(inline=True)
@@ -284,23 +285,22 @@ def commanded_coefficients(s, p):
 
 
 @kernel(inline=True)
-def damper_coefficients(s, p, ds):
-    """The front and rear damper coefficients [N s/m] in use at state ``s``: with the control
-    law (``P_CONTROLLED``) its command, or with a lag the valve's coefficient, which follows
-    the command as ``c' = (c_cmd - c) / damper_lag`` (written into ``ds[S_COEF_F]``,
-    ``ds[S_COEF_R]``); else the vector's c_sf, c_sr (passive, or an external input the model
-    wrote there)."""
-    ds[S_COEF_F] = 0.0
-    ds[S_COEF_R] = 0.0
+def damper_coefficients(s, p):
+    """The front and rear damper coefficients [N s/m] in use at state ``s`` and their rates
+    [N s/m / s]: with the control law (``P_CONTROLLED``) its command, or with a lag the
+    valve's coefficient, which follows the command as ``c' = (c_cmd - c) / damper_lag``; else
+    the vector's c_sf, c_sr (passive, or an external input the model wrote there), at rest."""
+    # The rates are returned, not written into ds here: a store to ds ahead of the rest of
+    # the derivatives makes the compiler reload every state it reads after it (ds might alias
+    # s), which cost the passive steel truck a third of its speed (measured).
     if p[P_CONTROLLED] == 0.0:
-        return p[P_CSF], p[P_CSR]
+        return p[P_CSF], p[P_CSR], 0.0, 0.0
     c_f, c_r = commanded_coefficients(s, p)
     inv_lag = p[P_INV_LAG]
     if inv_lag == 0.0:
-        return c_f, c_r
-    ds[S_COEF_F] = (c_f - s[S_COEF_F]) * inv_lag
-    ds[S_COEF_R] = (c_r - s[S_COEF_R]) * inv_lag
-    return s[S_COEF_F], s[S_COEF_R]
+        return c_f, c_r, 0.0, 0.0
+    return (s[S_COEF_F], s[S_COEF_R], (c_f - s[S_COEF_F]) * inv_lag,
+            (c_r - s[S_COEF_R]) * inv_lag)
 
 
 @kernel(inline=True)
@@ -335,18 +335,20 @@ def derivatives(s, p, pa, road, r, ds):
     d0r = p[P_D0R]
     ef = d0f + d_f
     er = d0r + d_r
-    c_f, c_r = damper_coefficients(s, p, ds)
+    c_f, c_r, rate_c_f, rate_c_r = damper_coefficients(s, p)
     fd_f = damper_force(c_f, dd_f, p[P_FORCE_MAX])
     fd_r = damper_force(c_r, dd_r, p[P_FORCE_MAX])
     f_f = fd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
     f_r = fd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
-    ds[S_GAS_F] = 0.0
-    ds[S_GAS_R] = 0.0
+    rate_xi_f = 0.0
+    rate_xi_r = 0.0
     if pa is not None:  # None: a steel truck, compiled without the air springs' code
         if pa[P_AIR_F + A_FLAG] != 0.0:
-            f_f = fd_f + air_spring(d_f, s[S_GAS_F], pa, P_AIR_F, ds, S_GAS_F)
+            f_air, rate_xi_f = air_spring(d_f, s[S_GAS_F], pa, P_AIR_F)
+            f_f = fd_f + f_air
         if pa[P_AIR_R + A_FLAG] != 0.0:
-            f_r = fd_r + air_spring(d_r, s[S_GAS_R], pa, P_AIR_R, ds, S_GAS_R)
+            f_air, rate_xi_r = air_spring(d_r, s[S_GAS_R], pa, P_AIR_R)
+            f_r = fd_r + f_air
     tyre_f, load_f = contact(tyre_force_front(s, p, road, r), wheel_load_front(s, p, road, r),
                              p[P_LOAD_MAX_F])
     tyre_r, load_r = contact(tyre_force_rear(s, p, road, r), wheel_load_rear(s, p, road, r),
@@ -374,6 +376,10 @@ def derivatives(s, p, pa, road, r, ds):
     ds[S_TRAVEL_R] = d_r * d_r
     ds[S_FORCE_F] = fd_f * fd_f
     ds[S_FORCE_R] = fd_r * fd_r
+    ds[S_GAS_F] = rate_xi_f
+    ds[S_GAS_R] = rate_xi_r
+    ds[S_COEF_F] = rate_c_f
+    ds[S_COEF_R] = rate_c_r
     return a_s, a_w
 
 
@@ -465,7 +471,7 @@ def fill_signals(s, p, road, ds, out):
     out[19] = s[4] - p[P_A2] * s[5]
     out[20] = s[6]
     out[21] = s[7]
-    c_f, c_r = damper_coefficients(s, p, ds)
+    c_f, c_r = damper_coefficients(s, p)[:2]
     out[22] = c_f
     out[23] = c_r
     out[24] = out[25] = out[26] = out[27] = 0.0
