@@ -16,8 +16,8 @@ from . import kernel as K
 from . import twin as T
 from .control import clip_coefficient
 from .parameters import (DAMPING_CONTROLLED, DAMPING_EXTERNAL, DAMPING_PASSIVE, PARAM_BY_NAME,
-                         ROAD_EXTERNAL, ROAD_PROFILE, SAMPLED_ROADS, ParameterError, coerce_parameter,
-                         defaults, validate)
+                         ROAD_EXTERNAL, ROAD_PROFILE, SAMPLED_ROADS, ParameterError,
+                         coerce_parameter, defaults, validate)
 from .profile_file import load_profile
 from .roads import (MAX_ROAD_SAMPLES, grown_samples, input_breakpoints,  # noqa: F401
                     road_param_vector, road_table, sampled_road)

@@ -457,7 +457,8 @@ def validate(values: dict, ranges: bool = True) -> list[str]:
         if not c_min <= c_max:
             problems.append(f"c_min = {c_min:g} N.s/m must not exceed c_max = {c_max:g} N.s/m")
     if values.get("damping", DAMPING_PASSIVE) == DAMPING_CONTROLLED:
-        problems += lag_problems(values.get("damper_lag", 0.015), values.get("solver_step", 1e-3))
+        problems += lag_problems(values.get("damper_lag", PARAM_BY_NAME["damper_lag"].default),
+                                 values.get("solver_step", 1e-3))
     interval = values.get("decay_interval", 0.0)
     if interval:
         steps = interval / values.get("solver_step", 1e-3)

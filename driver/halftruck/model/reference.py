@@ -345,9 +345,10 @@ class ReferenceModel:
         wheel together when positive), for velocities ``v`` of shape (..., 4): the attainable
         force nearest the ideal one, or the valves' coefficients ``valves`` (..., 2) times the
         rate when the valve lags; at most ``F_damper_max`` either way."""
-        force, v_rel = self._nearest_forces(v)
         if self.n_valves:
-            force = valves * v_rel
+            force = valves * (v @ self.body_points.T - v[..., 2:4])
+        else:
+            force = self._nearest_forces(v)[0]
         limit = self.p["F_damper_max"]
         return np.clip(force, -limit, limit)
 

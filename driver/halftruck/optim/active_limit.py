@@ -237,7 +237,7 @@ _CARE_RESIDUAL = 1e-9
 def riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
     """The stabilising solution ``P`` of ``A'P + PA - P B R^-1 B' P + Q = 0``: from the stable
     eigenvectors of the Hamiltonian ``[[A, -B R^-1 B'], [-Q, -A']]`` (MacFarlane 1963; for
-    these 8 states some 50 times faster than ``scipy.linalg.solve_continuous_are``), checked by
+    the half truck's 8 states some 8 times faster than ``scipy.linalg.solve_continuous_are``), checked by
     its residual and its closed loop, and by scipy's solver where that check fails."""
     n = a.shape[0]
     g = b @ np.linalg.solve(r, b.T)
@@ -396,7 +396,6 @@ class LimitPoint(Record):
     gain: list = field(default_factory=list)
     reached: bool = True
     carried: bool = False
-
 
 
 def combined_dlc(dlc) -> float:

@@ -128,7 +128,8 @@ def _active_section(result) -> list[str]:
         "rear | travel front / rear [mm] | LQR model's DLC front / rear |",
         "|---|---|---|---|---|---|",
     ]
-    for m, pt in zip(a["force_multiples"], a["curve"]):
+    curve = a["surface"][a["travel_multiples"].index(1.0)]  # at the passive travel
+    for m, pt in zip(a["force_multiples"], curve):
         f, md = pt["figures"], pt["model_figures"]
         if not pt["reached"]:
             lines.append(f"| {m:g} | {f['force'][0] / 1e3:.3f} / {f['force'][1] / 1e3:.3f} | "
@@ -138,7 +139,7 @@ def _active_section(result) -> list[str]:
         lines.append(f"| {m:g} | {f['force'][0] / 1e3:.3f} / {f['force'][1] / 1e3:.3f} | "
                      f"{f['dlc'][0]:.4f} | {f['dlc'][1]:.4f} | {f['travel'][0] * 1e3:.3f} / "
                      f"{f['travel'][1] * 1e3:.3f} | {md['dlc'][0]:.4f} / {md['dlc'][1]:.4f} |")
-    unreached = [m for m, pt in zip(a["force_multiples"], a["curve"]) if not pt["reached"]]
+    unreached = [m for m, pt in zip(a["force_multiples"], curve) if not pt["reached"]]
     if unreached:
         lines += ["", "Not reachable: with " + ", ".join(f"{m:g}" for m in unreached)
                   + " x the passive force no linear controller keeps the passive travel (the "
@@ -223,8 +224,9 @@ def _seed_section(result) -> list[str]:
 def _lag_section(result) -> list[str]:
     row = result.lags["row"]
     lines = ["## The valve's lag", "",
-             f"The chosen gains (seed {result.semiactive['seed']}, optimised at the default "
-             "15 ms lag) at each lag, on the same fresh roads at the design speed:", "",
+             f"The chosen gains (seed {result.semiactive['seed']}, optimised at a "
+             f"{result.semiactive['damper_lag'] * 1e3:g} ms lag) at each lag, on the same fresh "
+             "roads at the design speed:", "",
              "| lag [ms] | DLC change front | DLC change rear | road-stress change rear | "
              "a_w change |", "|---|---|---|---|---|"]
     for ms in result.lags["ms"]:
@@ -240,8 +242,9 @@ def _map_section(result) -> list[str]:
              f"The design's gains on every road, speed and load, each corner on "
              f"{result.settings['map_realizations']} fresh realisations: the paired DLC change "
              "front / rear with its 95 % interval. Marked (*) where the gain falls short (an "
-             "interval that does not exclude no change, or under 80 % of the design point's "
-             "reduction on either axle).", ""]
+             "interval that does not exclude no change, or under "
+             f"{result.settings['kept_share'] * 100:g} % of the design point's reduction on "
+             "either axle).", ""]
     speeds = sorted({c["speed_kmh"] for c in result.map})
     for load in dict.fromkeys(c["load"] for c in result.map):
         lines += [f"### {load}", "",
@@ -464,8 +467,8 @@ def report_text(result) -> str:
 
 
 def active_limit_figure(result):
-    """The active limit's curves (DLC against r.m.s. force per axle at the passive travel and
-    at the loose travel) with the passive and semi-active trucks marked."""
+    """The active limit's curves (DLC against r.m.s. force per axle, one per travel budget of
+    the surface) with the passive and semi-active trucks marked."""
     from matplotlib.figure import Figure
     a = result.active
     fig = Figure(figsize=(9, 4), layout="constrained")

@@ -41,9 +41,12 @@ against their published figures too (:mod:`halftruck.reports.semiactive`).
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from halftruck_phys.parameters import PARAM_BY_NAME
 
 from halftruck.core.errors import UsageError
 from halftruck.core.settings import SEED_RANGE_TEXT, check_settings, seed_ok, setting
@@ -216,11 +219,32 @@ def paired_change(a: list[float], b: list[float], kind: str) -> dict:
     return {"change": figure(ratio), "ci95": [figure(ratio - half), figure(ratio + half)]}
 
 
-def _judge(executor, designs: dict, base: dict, kmh: float, k: int, skip: int,
-           figures: tuple = FIGURES, limits: tuple = (5e3, 60e3)) -> dict:
+class RunMemo:
+    """The outcomes of the study's runs by their parameters and duration: the same truck on the
+    same realisation is simulated once however many comparisons it is in (the design speed's
+    row and the seeds' spread, the lag curve's default lag, a re-optimised corner's design
+    gains). A run is deterministic, so its outcome is the same either way."""
+
+    def __init__(self, executor):
+        self.executor = executor
+        self.outcomes: dict = {}
+
+    def map_runs(self, runs: list[dict], duration: float) -> list:
+        from halftruck_phys.parameters import defaults
+        # Keyed by the full parameter set: a default given or left out is the same run.
+        keys = [(json.dumps({**defaults(), **p}, sort_keys=True), duration) for p in runs]
+        new = {key: p for key, p in zip(keys, runs) if key not in self.outcomes}
+        for key, outcome in zip(new, self.executor.map_runs(list(new.values()), duration)):
+            self.outcomes[key] = outcome
+        return [self.outcomes[key] for key in keys]
+
+
+def _judge(memo: RunMemo, designs: dict, base: dict, kmh: float, k: int, skip: int,
+           figures: tuple, limits: tuple) -> dict:
     """Every design of ``designs`` (name -> parameters; ``passive`` the baseline) at one speed
     on the same ``k`` realisations (seeds after ``skip``): pooled figures with intervals, and
-    each other design's paired change from passive."""
+    each other design's paired change from passive. ``limits``: the dampers' ``(c_min,
+    c_max)`` [N s/m], whose passive trucks the record is planned on."""
     from halftruck.model.record_plan import plan_over
     from halftruck.model.spectral import exact_figures
     speed = kmh / 3.6
@@ -233,7 +257,7 @@ def _judge(executor, designs: dict, base: dict, kmh: float, k: int, skip: int,
         for j, p in enumerate(realizations({**params, "lead_in": plan.lead_in_m}, k, skip)):
             batch.append(p)
             slots.append((name, j))
-    outcomes = executor.map_runs(batch, plan.duration)
+    outcomes = memo.map_runs(batch, plan.duration)
     per = {name: [None] * k for name in runs}
     for (name, j), outcome in zip(slots, outcomes):
         per[name][j] = outcome
@@ -325,8 +349,8 @@ def _corner_base(base: dict, road_class: str, load: str) -> dict:
 def _active_limit(passive_params: dict, base: dict, semi_row: dict, fair_row: dict | None,
                   log) -> dict:
     """The active limit at the design point (see :mod:`halftruck.optim.active_limit`): its
-    surface over force and travel budgets (multiples of the passive truck's), the curve at the
-    passive travel, and the points at the passive, semi-active and fair-travel trucks' own
+    surface over force and travel budgets (multiples of the passive truck's; its row at 1 x
+    the travel is the curve at the passive travel), and the points at the passive, semi-active and fair-travel trucks' own
     travel and force."""
     import numpy as np
 
@@ -340,7 +364,6 @@ def _active_limit(passive_params: dict, base: dict, semi_row: dict, fair_row: di
     # The surface: a curve over the force budgets at each travel budget (1 x: the passive's).
     surface = {t: AL.limit_curve(plant, p, [force * m for m in AL.FORCE_MULTIPLES],
                                  travel * t) for t in AL.TRAVEL_MULTIPLES}
-    curve = surface[1.0]
     points = {"passive": AL.limit_point(plant, p, force, travel).to_dict()}
     trucks = {"semiactive": semi_row}
     if fair_row is not None:
@@ -357,7 +380,6 @@ def _active_limit(passive_params: dict, base: dict, semi_row: dict, fair_row: di
             "passive": passive, "simulated": simulated,
             "force_multiples": list(AL.FORCE_MULTIPLES),
             "travel_multiples": list(AL.TRAVEL_MULTIPLES),
-            "curve": [pt.to_dict() for pt in curve],
             "surface": [[pt.to_dict() for pt in surface[t]] for t in AL.TRAVEL_MULTIPLES],
             "points": points}
 
@@ -407,8 +429,9 @@ def semiactive(executor, settings: SemiActiveSettings, base_params: dict, *,
     spread = {"passive": {**passive, "damping": 0}}
     spread.update({f"free_seed{r['seed']}": controlled(r["gains"]) for r in free_runs})
     spread.update({f"fair_seed{r['seed']}": controlled(r["gains"]) for r in fair_runs})
-    at_design = _judge(executor, spread, base, settings.design_speed, settings.realizations,
-                       skip, limits=limits)
+    memo = RunMemo(executor)
+    at_design = _judge(memo, spread, base, settings.design_speed, settings.realizations,
+                       skip, FIGURES, limits)
     for r in free_runs:
         r["change"] = at_design["change"][f"free_seed{r['seed']}"]
         r["figures"] = at_design["figures"][f"free_seed{r['seed']}"]
@@ -420,14 +443,14 @@ def semiactive(executor, settings: SemiActiveSettings, base_params: dict, *,
                "fair": controlled(fair_gains)}
     rows = []
     for kmh in settings.speed_list():
-        rows.append(_judge(executor, designs, base, kmh, settings.realizations, skip,
-                           limits=limits))
+        rows.append(_judge(memo, designs, base, kmh, settings.realizations, skip, FIGURES,
+                           limits))
         log(f"judged at {kmh:g} km/h on {settings.realizations} fresh realisations")
     lag_designs = {"passive": {**passive, "damping": 0}}
     lag_designs.update({f"lag_{ms:g}": controlled(gains, damper_lag=ms / 1000.0)
                         for ms in settings.lag_list()})
-    lag_row = _judge(executor, lag_designs, base, settings.design_speed, settings.realizations,
-                     skip, limits=limits)
+    lag_row = _judge(memo, lag_designs, base, settings.design_speed, settings.realizations,
+                     skip, FIGURES, limits)
     log(f"judged the chosen gains at {len(lag_designs) - 1} valve lags")
     design_row = at_design["change"][f"free_seed{chosen['seed']}"]
     corners = []
@@ -435,8 +458,8 @@ def semiactive(executor, settings: SemiActiveSettings, base_params: dict, *,
         for road_class in settings.map_road_list():
             at = _corner_base(base, road_class, load)
             for kmh in settings.map_speed_list():
-                row = _judge(executor, {"passive": designs["passive"],
-                                        "semiactive": designs["semiactive"]}, at, kmh,
+                row = _judge(memo, {"passive": designs["passive"],
+                                    "semiactive": designs["semiactive"]}, at, kmh,
                              settings.map_realizations, skip, MAP_FIGURES, limits)
                 corners.append({"road": f"iso:{road_class}", "load": load, "speed_kmh": kmh,
                                 "figures": row["figures"], "change": row["change"]["semiactive"],
@@ -464,9 +487,9 @@ def semiactive(executor, settings: SemiActiveSettings, base_params: dict, *,
                                 f"corner-{road_class}-{corner['speed_kmh']:g}-{corner['load']}",
                                 log)
         new_gains = dict(zip(gains, map(float, best.x)))
-        row = _judge(executor, {"passive": designs["passive"],
-                                "semiactive": designs["semiactive"],
-                                "reoptimized": controlled(new_gains)},
+        row = _judge(memo, {"passive": designs["passive"],
+                            "semiactive": designs["semiactive"],
+                            "reoptimized": controlled(new_gains)},
                      _corner_base(base, road_class, corner["load"]), corner["speed_kmh"],
                      settings.map_realizations, skip, MAP_FIGURES, limits)
         reopt.append({"road": corner["road"], "load": corner["load"],
@@ -489,10 +512,12 @@ def semiactive(executor, settings: SemiActiveSettings, base_params: dict, *,
         for f in ("dlc_f", "dlc_r"):
             published[f"{row['speed_kmh']:g} km/h {f}"] = verdict(row["change"]["semiactive"][f])
     return SemiActiveResult(
-        settings=vars(settings) | {"limits": list(limits)},
+        settings=vars(settings) | {"limits": list(limits), "kept_share": KEPT_SHARE},
         passive={"params": passive, "road_damage_exact": found["road_damage"],
                  "exact": exact},
         semiactive={"gains": gains, "seed": chosen["seed"], "limits": list(limits),
+                    "damper_lag": float(designs["semiactive"].get(
+                        "damper_lag", PARAM_BY_NAME["damper_lag"].default)),
                     "road_damage_optimised": chosen["road_damage_optimised"],
                     "ga_evaluations": chosen["evaluations"],
                     "constraints": chosen["constraints"]},
