@@ -1,7 +1,9 @@
-"""Build ``models/HalfTruck.fmu``: a thin entry point to :mod:`halftruck.fmu.build` (the same
-as ``halftruck build-fmu``), kept for a clone's habits and scripts.
+"""Build ``models/HalfTruck.fmu``, ``models/Road.fmu`` and ``models/Controller.fmu``: a thin
+entry point to :mod:`halftruck.fmu.build` (the same as ``halftruck build-fmu``), kept for a
+clone's habits and scripts.
 
-Usage: ``python build_fmu.py [--out models/HalfTruck.fmu] [--no-shim] [--if-changed]``.
+Usage: ``python build_fmu.py [--out models/HalfTruck.fmu] [--component NAME|all] [--no-shim]
+[--if-changed]`` (``--component`` defaults to ``all``).
 """
 
 from __future__ import annotations

@@ -600,9 +600,10 @@ def add_build_flags(parser) -> None:
                         "existing folder to build HalfTruck.fmu in; the road's and the "
                         "controller's go beside it as Road.fmu, Controller.fmu. Only a new file "
                         "or an FMU this tool built is replaced")
-    parser.add_argument("--component", choices=(*COMPONENTS, "all"), default=MODEL_IDENTIFIER,
-                        help="which FMU to build: the truck (default), its road source, its "
-                        "damper controller, or all three")
+    parser.add_argument("--component", choices=(*COMPONENTS, "all"), default="all",
+                        help="which FMU to build: all three (default: every FMU the project "
+                        "ships, so that validate's co-simulated cases run), or only the truck, "
+                        "its road source or its damper controller")
     parser.add_argument("--no-shim", action="store_true",
                         help="do not compile the fmi2Error status shim")
     parser.add_argument("--if-changed", action="store_true",
