@@ -4,9 +4,12 @@
 compiler (the README's optional part): tests that need the shim then skip, saying why.
 """
 
+import fcntl
+import json
 import os
 import shutil
 import zipfile
+from pathlib import Path
 
 import pytest
 
@@ -22,9 +25,28 @@ def cache_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def component_fmus(tmp_path_factory, cache_dir):
-    """The three FMUs of one build (one staging, one JIT warm-up): name -> path."""
-    folder = tmp_path_factory.mktemp("fmu")
+def component_fmus(tmp_path_factory, worker_id):
+    """The three FMUs of one build (one staging, one JIT warm-up): name -> path.
+
+    One build per test session, shared by the xdist workers: the first worker to get here
+    builds into the session's common temp folder under a lock, the others wait and take its
+    files (a build is about a minute of one core; each worker used to make its own)."""
+    if worker_id == "master":  # not under xdist
+        folder = tmp_path_factory.mktemp("fmu")
+        return _build_all(folder)
+    folder = tmp_path_factory.getbasetemp().parent / "shared_fmu"
+    folder.mkdir(exist_ok=True)
+    with open(folder / "build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        built = folder / "built.json"
+        if built.is_file():
+            return {c: Path(p) for c, p in json.loads(built.read_text()).items()}
+        fmus = _build_all(folder)
+        built.write_text(json.dumps({c: str(p) for c, p in fmus.items()}))
+        return fmus
+
+
+def _build_all(folder: Path) -> dict:
     return build_fmu.build_components({c: folder / f"{c}.fmu" for c in build_fmu.COMPONENTS},
                                       quiet=True, shim=not NO_SHIM)
 

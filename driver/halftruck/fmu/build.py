@@ -254,6 +254,21 @@ m.update({"decay_interval": 2e-3, "y_s0": -0.01})
 m.initialize(0.0, 0.5)
 m.advance(0.5)
 m.outputs()
+# The air springs' steps are their own compilation of the kernels (a steel truck's prune the
+# air branch): without them here every process that runs an air truck compiled for ~20 s.
+for extra in ({"road": 2}, {"road": 4, "twin": True, "lead_in": 20.0, "twin_lead_in": 10.0},
+              {"road": 1, "decay_interval": 2e-3, "y_s0": -0.01},
+              {"road": 2, "damping": 2, "spring_r": 0}):
+    m = phys.HalfTruckModel()
+    m.update({"gravity": True, "spring_f": 1, "spring_r": 1, **extra})
+    m.initialize(0.0, 0.5)
+    m.advance(0.5)
+    m.outputs()
+m = phys.HalfTruckModel()  # a semi-active truck (lagged, saturating valves) on the road input
+m.update({"gravity": True, "damping": 2, "road": 6})
+m.initialize(0.0, 0.5)
+m.advance(0.5)
+m.outputs()
 for road in (1, 2, 3, 4):  # the road and the controller components
     r = phys.RoadModel()
     r.set("road", road)
