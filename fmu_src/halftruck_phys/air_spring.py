@@ -63,6 +63,13 @@ PIPE_LOSS = 1.5
 #: at least this many solver steps (RK4 is stable to 2.8, accurate from about 2).
 MIN_STEPS_PER_TAU = 2.0
 
+#: Largest levelled gauge pressure [Pa] a truck's air system can fill a bellows to: the
+#: compressor's governor cuts out at about 10 bar on most commercial vehicles and at 12.5 bar
+#: on the high-pressure systems, and the levelling valve fills the bellows from those
+#: reservoirs, never above them. A design levelled above it cannot be built on any truck (the
+#: optimiser's design constraint, 8 bar within the bellows' working pressure, is stricter).
+MAX_LEVELLED_GAUGE = 12.5e5
+
 #: Layout of one axle's block in the kernel's parameter vector (see :func:`coefficients`).
 (A_FLAG, A_AREA, A_SLOPE, A_VOLUME, A_P0, A_N, A_VRATIO, A_LAM, A_TURB, A_F0) = range(10)
 AIR_SIZE = 10
@@ -147,7 +154,37 @@ class AirSpring:
         return self.volume - self.area * x - 0.5 * self.slope * x * x
 
     def effective_area(self, x: float) -> float:
+        """``A_e`` [m^2] at compression ``x`` [m]."""
         return self.area + self.slope * x
+
+    def compression_stroke(self) -> float:
+        """Compression [m] from the design height at which the bellows' travel ends: its volume
+        ``V_0 - A_0 x - A' x^2 / 2`` is exhausted or, first, its effective area ``A_0 + A' x``
+        vanishes (a narrowing piston, ``A' < 0``: while ``A_e > 0`` the volume falls, so the
+        first of the two ends it); inf if neither happens."""
+        ends = []
+        if self.slope < 0.0:
+            ends.append(-self.area / self.slope)
+        disc = self.area * self.area + 2.0 * self.slope * self.volume
+        if disc >= 0.0:
+            # The smaller positive root of A' x^2 / 2 + A_0 x - V_0 = 0 in the form without
+            # cancellation (V_0 / A_0 at A' = 0).
+            ends.append(2.0 * self.volume / (self.area + math.sqrt(disc)))
+        return min(ends) if ends else math.inf
+
+    def extension_stroke(self, xi: float = 0.0) -> float:
+        """Extension [m] from the design height at which the bellows' gauge pressure falls to
+        zero with the fraction ``1 - xi`` of its levelled air in it (0: levelled, the pipe shut;
+        a rolling lobe cannot pull, beyond it the model is no spring), or, first, at which a
+        widening piston's effective area vanishes."""
+        # p_0 ((1 - xi) V_0 / V_b)^n = p_atm: the bellows volume at zero gauge pressure.
+        v_atm = (1.0 - xi) * self.volume * (self.p0 / P_ATM) ** (1.0 / self.n)
+        grow = v_atm - self.volume  # V_b - V_0 = A_0 e - A' e^2 / 2 at extension e
+        ends = [] if self.slope <= 0.0 else [self.area / self.slope]
+        disc = self.area * self.area - 2.0 * self.slope * grow
+        if disc >= 0.0:
+            ends.append(2.0 * grow / (self.area + math.sqrt(disc)))
+        return min(ends) if ends else math.inf
 
     def static_force(self, x: float) -> float:
         """Force [N] at compression ``x`` [m] held long enough for the two volumes to share
@@ -210,3 +247,36 @@ def flow_problems(spring: AirSpring, axle: str, solver_step: float) -> list[str]
             f"s): the flow is too stiff to integrate; narrow or lengthen the pipe, shorten "
             f"solver_step, or count the reservoir in air_volume_{axle} (an open pipe is one "
             f"volume)"]
+
+
+def spring_problems(spring: AirSpring, axle: str, case: str) -> list[str]:
+    """Why the levelled air spring of axle ``axle`` (``"f"``, ``"r"``) at load case ``case``
+    (words for the message) is no spring a truck can have (empty when it is one).
+
+    * Its quasi-static stiffness :meth:`AirSpring.stiffness_low` must be positive: a spring
+      that pushes harder as it extends, or gives way as it is compressed, has no stable static
+      equilibrium at its design height (and ``stiffness_high`` >= ``stiffness_low``).
+    * Its levelled gauge pressure ``W / A_0`` must be at most :data:`MAX_LEVELLED_GAUGE`.
+    """
+    area, slope, volume, reservoir = AXLE_NAMES[axle][:4]
+    problems = []
+    k_low = spring.stiffness_low()
+    if not k_low > 0.0:
+        gauge = spring.gauge_pressure
+        # k_low > 0 <=> A' > -n p0 A0^2 / ((V0 + Vr) (p0 - p_atm)).
+        least = -spring.n * spring.p0 * spring.area**2 / ((spring.volume + spring.reservoir)
+                                                           * gauge)
+        problems.append(
+            f"{slope} = {spring.slope:g} m2/m with {area} = {spring.area:g} m2, {volume} = "
+            f"{spring.volume:g} m3 and {reservoir} = {spring.reservoir:g} m3 gives the "
+            f"levelled air spring ({case}) a quasi-static stiffness n p0 A0^2 / (V0 + Vr) + "
+            f"(p0 - p_atm) A' = {k_low / 1e3:.4g} kN/m <= 0: it has no stable static "
+            f"equilibrium; need {slope} > {least:.4g} m2/m (or a smaller volume)")
+    gauge = spring.gauge_pressure
+    if not gauge <= MAX_LEVELLED_GAUGE:
+        problems.append(
+            f"{area} = {spring.area:g} m2 must carry {spring.load / 1e3:.4g} kN ({case}) at a "
+            f"levelled gauge pressure of {gauge / 1e5:.4g} bar, above the "
+            f"{MAX_LEVELLED_GAUGE / 1e5:g} bar a truck's air system can fill a bellows to; need "
+            f"{area} >= {spring.load / MAX_LEVELLED_GAUGE:.4g} m2")
+    return problems

@@ -241,17 +241,26 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("spring_r", SPRING_STEEL, "", "rear spring: 0 steel (k3, k4), 1 air (the "
               "air_*_r parameters)", kind="integer", lower=0, upper=1),
     *(spec for axle, where in (("f", "front"), ("r", "rear")) for spec in (
-        _pos(f"air_area_{axle}", 0.09, "m2", f"{where} air spring: effective area A_e at the "
-             f"design ride height (all the axle's bellows)", upper=1.0),
+        ParamSpec(f"air_area_{axle}", 0.09, "m2", f"{where} air spring: effective area A_e "
+                  f"at the design ride height (all the axle's bellows)", lower=1e-3, upper=1.0,
+                  why="from a 36-mm bellows to a square metre (a smaller area needs more "
+                      "pressure than any air system fills, and its levelled pressure W / A "
+                      "overflows)"),
         ParamSpec(f"air_area_slope_{axle}", 0.0, "m2/m", f"{where} air spring: change of the "
                   f"effective area per metre of compression (a widening piston: > 0)",
                   lower=-1.0, upper=1.0),
-        _pos(f"air_volume_{axle}", 0.04, "m3", f"{where} air spring: bellows volume V_0 at the "
-             f"design ride height", upper=1.0),
+        ParamSpec(f"air_volume_{axle}", 0.04, "m3", f"{where} air spring: bellows volume V_0 "
+                  f"at the design ride height", lower=1e-3, upper=1.0,
+                  why="from a litre (a truck's bellows hold several) to a cubic metre: with "
+                      "less, its stiffness n p0 A^2 / V0 overflows and its stroke V0 / A0 "
+                      "vanishes"),
         _nonneg(f"air_reservoir_{axle}", 0.0, "m3", f"{where} air spring: volume V_r of the "
                 f"auxiliary reservoir behind the pipe; 0: none", upper=1.0),
-        _pos(f"air_pipe_diameter_{axle}", 0.01, "m", f"{where} air spring: inner diameter of "
-             f"the pipe between bellows and reservoir", upper=0.1),
+        ParamSpec(f"air_pipe_diameter_{axle}", 0.01, "m", f"{where} air spring: inner "
+                  f"diameter of the pipe between bellows and reservoir", lower=1e-3, upper=0.1,
+                  why="a pipe from 1 mm (a damping orifice; narrower, the reservoir is shut "
+                      "off and its laminar resistance, ~ 1 / d^4, leaves floating point) to "
+                      "100 mm"),
         ParamSpec(f"air_pipe_length_{axle}", 1.0, "m", f"{where} air spring: length of the "
                   f"pipe between bellows and reservoir", lower=0.01, upper=20.0,
                   why="the pipe's laminar friction is what keeps the flow law's slope at "
@@ -487,10 +496,15 @@ def validate(values: dict, ranges: bool = True) -> list[str]:
 
 def design_problems(values: dict) -> list[str]:
     """The conditions between the design's own parameters, whatever the road: an air spring
-    needs the preloaded mode, and the payload must fit the laden body
-    (:func:`halftruck_phys.loading.load_case_problems`). A command checks them before it
-    runs anything; :func:`validate` includes them."""
-    from .loading import load_case_problems  # the rule's own module
+    needs the preloaded mode, the payload must fit the laden body
+    (:func:`halftruck_phys.loading.load_case_problems`), and each air spring levelled at the
+    load case must be a spring a truck can have
+    (:func:`halftruck_phys.air_spring.spring_problems`: a positive quasi-static stiffness, a
+    pressure its air system can fill). A command checks them before it runs anything;
+    :func:`validate` includes them."""
+    from .air_spring import AXLE_NAMES, spring_problems  # the rules' own modules
+    from .loading import load_case_problems
+    from .statics import air_springs
 
     problems = []
     air = [name for name in ("spring_f", "spring_r") if values.get(name) == SPRING_AIR]
@@ -498,4 +512,17 @@ def design_problems(values: dict) -> list[str]:
         problems.append(f"{air[0]} = {SPRING_AIR} (air) needs gravity = true (preloaded mode): "
                         f"an air spring is levelled to carry its axle's static load, which "
                         f"paper mode leaves out")
-    return problems + load_case_problems({**_DEFAULTS, **values})
+    full = {**_DEFAULTS, **values}
+    load_problems = load_case_problems(full)
+    if air and values.get("gravity") and not load_problems:
+        # Levelled only from values in their ranges (a value outside is reported already).
+        names = ("m_s", "I_s", "a1", "a2", "air_n", "load", "payload", "payload_x",
+                 "payload_length", *(n for axle in "fr" for n in AXLE_NAMES[axle]))
+        if not any(PARAM_BY_NAME[n].check(full[n]) for n in names):
+            load = float(full["load"])
+            case = {1.0: "laden, load = 1", 0.0: "unladen, load = 0"}.get(load,
+                                                                        f"load = {load:g}")
+            for spring, axle in zip(air_springs(full), "fr"):
+                if spring is not None:
+                    problems += spring_problems(spring, axle, case)
+    return problems + load_problems
