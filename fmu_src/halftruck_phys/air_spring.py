@@ -280,3 +280,26 @@ def spring_problems(spring: AirSpring, axle: str, case: str) -> list[str]:
             f"{MAX_LEVELLED_GAUGE / 1e5:g} bar a truck's air system can fill a bellows to; need "
             f"{area} >= {spring.load / MAX_LEVELLED_GAUGE:.4g} m2")
     return problems
+
+
+def travel_end_reason(spring: AirSpring, axle: str, time: float, deflection: float,
+                      xi: float) -> str:
+    """The reason a run stops where axle ``axle``'s bellows leaves its travel at ``time`` [s],
+    at ``deflection`` [m] (extension positive) with moved air ``xi`` [1]: which end, the
+    deflection and the stroke there, and that the model has no stops (the cause is the road
+    and the suspension, not the solver step)."""
+    where = {"f": "front", "r": "rear"}[axle]
+    if deflection < 0.0:
+        end = (f"compression {-deflection:.4g} m against its stroke of "
+               f"{spring.compression_stroke():.4g} m (where the bellows' volume is exhausted "
+               f"or its effective area vanishes)")
+        stop = "bump stop"
+    else:
+        end = (f"extension {deflection:.4g} m against its stroke of "
+               f"{spring.extension_stroke(xi):.4g} m (where its gauge pressure falls to zero: "
+               f"a rolling lobe cannot pull)")
+        stop = "rebound stop"
+    return (f"the {where} air spring reached the end of its travel at t = {time:.6g} s: {end}; "
+            f"the model has no {stop}, so the run stops: the road is too rough for this "
+            f"suspension (a longer stroke, a stiffer spring, more damping, a smoother road or "
+            f"a lower speed)")

@@ -238,14 +238,19 @@ def comfort_derivatives(s, p, u, ds):
 @kernel(inline=True)
 def air_pressures(d, xi, p, o):
     """Absolute bellows and reservoir pressures [Pa] of the air-spring block at ``p[o:]`` at
-    deflection ``d`` [m] (extension positive) and moved air ``xi``; NaN where the bellows has
-    no volume left (the run then stops as diverged)."""
+    deflection ``d`` [m] (extension positive) and moved air ``xi``; NaN beyond the bellows'
+    travel: in compression where its volume is exhausted, in extension where its gauge
+    pressure falls to zero (a rolling lobe cannot pull), at either end where its effective
+    area vanishes. There is no bump stop: the run stops there, and the model names the end
+    (:meth:`halftruck_phys.model.HalfTruckModel.advance`)."""
     x = -d
     v_b = p[o + A_VOLUME] - x * (p[o + A_AREA] + 0.5 * p[o + A_SLOPE] * x)
     rest = 1.0 - xi
-    if v_b <= 0.0 or rest <= 0.0:
+    if v_b <= 0.0 or rest <= 0.0 or p[o + A_AREA] + p[o + A_SLOPE] * x <= 0.0:
         return math.nan, math.nan
     p_b = p[o + A_P0] * (rest * p[o + A_VOLUME] / v_b) ** p[o + A_N]
+    if p_b <= P_ATM:
+        return math.nan, math.nan
     ratio = p[o + A_VRATIO]
     if ratio == 0.0:
         return p_b, p_b
@@ -260,8 +265,11 @@ def air_spring(d, xi, p, o):
     """The air spring's suspension force [N] (as the steel spring's terms: pulling body and
     wheel together when positive, 0 at the design height) at deflection ``d`` and moved air
     ``xi``, and ``xi'`` [1/s] (the pipe's flow law solved for the flow); the caller stores
-    ``xi'`` with the other derivatives at the end (see :func:`damper_coefficients`)."""
+    ``xi'`` with the other derivatives at the end (see :func:`damper_coefficients`). Both
+    NaN beyond the bellows' travel (:func:`air_pressures`): the NaN rate marks the axle."""
     p_b, p_r = air_pressures(d, xi, p, o)
+    if p_b != p_b:
+        return math.nan, math.nan
     rate = 0.0
     if p[o + A_VRATIO] != 0.0:
         dp = p_b - p_r

@@ -21,7 +21,7 @@ from .parameters import (DAMPING_CONTROLLED, DAMPING_EXTERNAL, DAMPING_PASSIVE, 
 from .profile_file import load_profile
 from .roads import (MAX_ROAD_SAMPLES, grown_samples, input_breakpoints,  # noqa: F401
                     road_param_vector, road_table, sampled_road)
-from .air_spring import flow_problems
+from .air_spring import flow_problems, travel_end_reason
 from .loading import with_load
 from .statics import air_springs, static_suspension_deflections, static_wheel_loads
 
@@ -243,6 +243,12 @@ class DivergenceError(ModelError):
 
     #: The FMU's ``error_code`` for it: the slave sets it, a host reads it (one home for both).
     error_code = 4
+
+
+class TravelEndError(DivergenceError):
+    """An air spring left its travel (:func:`halftruck_phys.air_spring.travel_end_reason`):
+    the model has no bump or rebound stop. Like a divergence it is the design's own failure
+    on its road (a study counts the design infeasible), so it shares its error code."""
 
 
 def set_parameter(params: dict, name: str, value, initialized: bool) -> None:
@@ -637,6 +643,12 @@ class HalfTruckModel:
                                self._trace, self._rec, self._air_vec)
             if done < len(seg) - 1:
                 self.time = float(seg[done])
+                reason = self._travel_end(float(seg[done + 1]) - self.time)
+                if reason:
+                    raise TravelEndError(reason)
+                # Not an air spring's end of travel: the passive truck's motion is bounded
+                # (springs and tyres store energy, dampers only take it), so what grows without
+                # bound is the explicit integration's error: a mode too fast for the step.
                 raise DivergenceError(
                     f"non-finite state in the step from t = {self.time:.6g} s; the parameters "
                     f"make the model diverge (try a smaller solver_step)")
@@ -644,6 +656,33 @@ class HalfTruckModel:
         # road_table(t_end) gives it).
         self._road_now = plan[-1][1][-4:]
         self.time = t_end
+
+    def _travel_end(self, h: float) -> str:
+        """Why the step of ``h`` [s] from the current (last finite) state failed if an air
+        spring left its travel in it (empty otherwise). The kernel's work arrays still hold the
+        step's stage derivatives (FSAL slope, two midpoints, end): the first stage that is not
+        finite is where the run stopped, and a NaN air rate in it names the axle
+        (:func:`halftruck_phys.kernel.air_spring`)."""
+        if self._air_vec is None:
+            return ""
+        k1, k2, k3, k4, _ = self._work
+        s = self.state
+        # The stage states: s, s + h/2 k1, s + h/2 k2, s + h k3 at t, t + h/2, t + h/2, t + h.
+        for k, prev, frac in ((k1, None, 0.0), (k2, k1, 0.5), (k3, k2, 0.5), (k4, k3, 1.0)):
+            if all(math.isfinite(k[j]) for j in range(8)):
+                continue
+            stage = _jit.array(_jit.tolist(s))
+            if prev is not None:
+                for j in range(K.N_STATE):
+                    stage[j] = s[j] + frac * h * prev[j]
+            deflections = (K.deflection_front(stage, self._pvec),
+                           K.deflection_rear(stage, self._pvec))
+            reasons = [travel_end_reason(spring, axle, self.time + frac * h, d, stage[j])
+                       for spring, axle, d, j in zip(self.air, "fr", deflections,
+                                                     (K.S_GAS_F, K.S_GAS_R))
+                       if spring is not None and math.isnan(k[j])]
+            return "; ".join(reasons)
+        return ""
 
     def _plan(self, t_end: float) -> list:
         """The steps from now to ``t_end``: one ``(boundaries, road table)`` per segment.

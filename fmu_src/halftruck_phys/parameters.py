@@ -216,21 +216,25 @@ def _nonneg(name, default, unit, description, upper=math.inf):
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     # Vehicle: Table 1
-    _pos("m_s", 9000.0, "kg", "sprung mass"),
+    # Bounds wide of any road vehicle, where the arithmetic stays finite: a larger mass's
+    # weight, a lighter one's reciprocal or a longer lever arm's moment overflows.
+    _pos("m_s", 9000.0, "kg", "sprung mass", upper=1e7),
     _pos("I_s", 20439.0, "kg.m2", "pitch moment of inertia of the sprung mass about its CG"),
-    _pos("m_uf", 450.0, "kg", "front unsprung mass"),
-    _pos("m_ur", 550.0, "kg", "rear unsprung mass"),
-    _pos("a1", 2.340, "m", "distance from CG to the front suspension"),
-    _pos("a2", 2.885, "m", "distance from CG to the rear suspension"),
+    ParamSpec("m_uf", 450.0, "kg", "front unsprung mass", lower=1.0, upper=1e6),
+    ParamSpec("m_ur", 550.0, "kg", "rear unsprung mass", lower=1.0, upper=1e6),
+    _pos("a1", 2.340, "m", "distance from CG to the front suspension", upper=100.0),
+    _pos("a2", 2.885, "m", "distance from CG to the rear suspension", upper=100.0),
     _pos("k_tf", 101115.0, "N/m", "front tyre stiffness"),
     _pos("k_tr", 101115.0, "N/m", "rear tyre stiffness"),
     _nonneg("c_tf", 700.0, "N.s/m", "front tyre damping"),
     _nonneg("c_tr", 700.0, "N.s/m", "rear tyre damping"),
     # Suspension: Table 4 (nonlinear validation set); linear is k2 = k4 = 0
     _nonneg("k1", 66824.4, "N/m", "front suspension linear stiffness (k_sf when linear)"),
-    _nonneg("k2", 3098210.0, "N/m3", "front suspension cubic stiffness"),
+    # Cubic stiffness up to 1e20 N/m3 (a spring locked solid within 0.1 mm under any
+    # truck's load); beyond it 3 k2 d0^2 and the cube in the kernel overflow.
+    _nonneg("k2", 3098210.0, "N/m3", "front suspension cubic stiffness", upper=1e20),
     _nonneg("k3", 66824.4, "N/m", "rear suspension linear stiffness (k_sr when linear)"),
-    _nonneg("k4", 2098120.0, "N/m3", "rear suspension cubic stiffness"),
+    _nonneg("k4", 2098120.0, "N/m3", "rear suspension cubic stiffness", upper=1e20),
     _nonneg("c_sf", 1190.0, "N.s/m", "front suspension damping"),
     _nonneg("c_sr", 1000.0, "N.s/m", "rear suspension damping"),
     # Air springs (spring_f / spring_r = 1; halftruck_phys.air_spring), per axle: the axle's
