@@ -312,6 +312,10 @@ class HalfTruckModel:
         self.analysing = True
         #: The linear twin (:mod:`halftruck_phys.twin`), None when the run has none.
         self._twin = None
+        #: Warnings for the host's log (the FMU's slave logs and empties it): what a read
+        #: returned that is no result (see :meth:`indices`).
+        self.warnings: list[str] = []
+        self._warned_window = False
         # outputs(), signals(), indices() and the road input at the current state, until the
         # state changes
         self._forget()
@@ -442,6 +446,17 @@ class HalfTruckModel:
             self._samples = self._held
         self.analysis_start = self.start_time + float(p["lead_in"]) / float(p["V"])
         self.analysing = not p["lead_in"] > 0.0
+        if (not self.analysing and self.stop_time is not None
+                and self.analysis_start >= self.stop_time
+                - _GRID_SLACK * float(p["solver_step"])):
+            raise ModelError(
+                f"lead_in = {p['lead_in']:g} m at V = {p['V']:.4g} m/s starts the analysed "
+                f"window at t = {self.analysis_start:.6g} s, at or after the stop time "
+                f"{self.stop_time:.6g} s: no index would ever count; need lead_in < "
+                f"{(self.stop_time - self.start_time) * float(p['V']):.6g} m (V times the "
+                f"run's length) or a later stop time")
+        self.warnings = []
+        self._warned_window = False
         self.state = _jit.zeros(K.N_STATE)
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.state[i] = float(p[name])
@@ -759,6 +774,8 @@ class HalfTruckModel:
     def twin(self) -> dict[str, float]:
         """The linear twin's :data:`TWIN_NAMES` over the analysed window so far (zeros, and
         unit stress factors, without a twin)."""
+        if self._twin is not None and self._before_window():
+            return dict.fromkeys(TWIN_NAMES, math.nan)
         return T.figures(self._twin.quad if self._twin is not None else (0.0,),
                          float(self.params["rho"]))
 
@@ -778,7 +795,24 @@ class HalfTruckModel:
         """The free-decay trace recorded so far [m] (empty without one)."""
         return _jit.tolist(self._trace[:int(self._rec[K.RC_COUNT])])
 
+    def _before_window(self) -> bool:
+        """Whether the run has not reached its analysed window: the indices have no value yet
+        (NaN, not the zeros of an empty window that would pose as results), and the first
+        read says so once in :attr:`warnings` (a host may read every output at every step,
+        so this is no error)."""
+        if self.analysing:
+            return False
+        if not self._warned_window:
+            self._warned_window = True
+            self.warnings.append(
+                f"the indices read at t = {self.time:.6g} s are NaN: the analysed window starts "
+                f"at t = {self.analysis_start:.6g} s (lead_in / V after the start), and no "
+                f"index has a value before it")
+        return True
+
     def _compute_indices(self) -> dict[str, float]:
+        if self._before_window():
+            return dict.fromkeys(INDEX_NAMES, math.nan)
         s = self.state
         p = self.params
         elapsed = self.time - self.analysis_start if self.analysing else 0.0

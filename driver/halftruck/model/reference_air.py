@@ -56,10 +56,15 @@ def air_axles(p: dict) -> list[int]:
     return [i for i, axle in enumerate("fr") if int(p.get(f"spring_{axle}", 0)) == SPRING_AIR]
 
 
+class TravelEnd(RuntimeError):
+    """The reference's air spring left its travel: the model has no bump or rebound stop."""
+
+
 class ReferenceAirSpring:
     """One axle's air spring levelled for ``load`` [N] (see the module)."""
 
     def __init__(self, p: dict, axle: str, load: float):
+        self.axle = {"f": "front", "r": "rear"}[axle]
         self.A0 = float(p[f"air_area_{axle}"])
         self.A1 = float(p[f"air_area_slope_{axle}"])
         self.V0 = float(p[f"air_volume_{axle}"])
@@ -100,12 +105,28 @@ class ReferenceAirSpring:
     def rates(self, x, x_dot, pressures):
         """Time derivatives of the pressure states at compression ``x`` [m], rate ``x_dot``."""
         p_b = pressures[0]
+        self.check_travel(x, p_b)
         mdot = self.flow(p_b - pressures[1]) if self.n_states == 2 else 0.0
         dp_b = self.n * p_b / self.volume(x) * (self.area(x) * x_dot - mdot / self.density(p_b))
         if self.n_states == 1:
             return [dp_b]
         p_r = pressures[1]
         return [dp_b, self.n * p_r * mdot / (self.Vr * self.density(p_r))]
+
+    def check_travel(self, x, p_b) -> None:
+        """Raise :class:`TravelEnd` where compression ``x`` [m] and bellows pressure ``p_b``
+        [Pa] lie beyond the bellows' travel: no volume or no effective area left (compressed
+        through), or no gauge pressure (extended until the lobe would have to pull). The
+        integration would otherwise go on through a state that is no spring."""
+        if self.volume(x) <= 0.0 or self.area(x) <= 0.0:
+            raise TravelEnd(f"the {self.axle} air spring is compressed {x:.4g} m, through its "
+                            f"volume V0 = {self.V0:g} m3 (area {self.area(x):.4g} m2 left): "
+                            f"the model has no bump stop; the road is too rough for it")
+        if p_b <= P_ATM:
+            raise TravelEnd(f"the {self.axle} air spring is extended {-x:.4g} m until its "
+                            f"gauge pressure is {(p_b - P_ATM) / 1e5:.3g} bar: a rolling lobe "
+                            f"cannot pull and the model has no rebound stop; the road is too "
+                            f"rough for it")
 
     def rest_pressures(self, x) -> list:
         """The pressure states of the spring held at rest at compression ``x``: the levelled

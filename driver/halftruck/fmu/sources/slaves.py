@@ -215,8 +215,13 @@ class PhysicsSlave(Fmi2Slave):
         if names is None:
             names = _output_reads.setdefault(key, _output_names(self._vr_table, key[1]))
         if names and self.model.initialized:
-            return [float(v) for v in self.model.output_values(names)]
-        return [float(self._read(vr, "real")) for vr in vrs]
+            values = [float(v) for v in self.model.output_values(names)]
+        else:
+            values = [float(self._read(vr, "real")) for vr in vrs]
+        warnings = getattr(self.model, "warnings", None)
+        while warnings:  # e.g. indices read before the analysed window (NaN)
+            self.log(warnings.pop(0), Fmi2Status.warning, category="logStatusWarning")
+        return values
 
     def get_integer(self, vrs):
         return [int(self._read(vr, "integer")) for vr in vrs]
