@@ -68,11 +68,17 @@ def test_indices_do_not_depend_on_the_hosts_communication_steps_across_the_windo
         assert stepped[name] == pytest.approx(value, rel=1e-12, abs=1e-300), name
 
 
-def test_before_the_window_every_index_is_at_its_start_value():
-    m = run(OFF_GRID, 1.0)  # the window starts at 1.866 s
+def test_before_the_window_no_index_poses_as_a_result():
+    # Was: zeros (and unit stress factors) before the window, which read as results of an
+    # empty window; now NaN with one warning (a run to 1.0 s alone is refused at initialise).
+    m = HalfTruckModel()
+    m.update(OFF_GRID)
+    m.initialize(0.0, 4.0)
+    m.advance(1.0)  # the window starts at 1.866 s
     ind = m.indices()
-    assert ind["road_damage"] == 0.0 and ind["dlc_f"] == 0.0 and ind["travel_rms_f"] == 0.0
-    assert ind["road_stress_f"] == 1.0
+    assert all(math.isnan(ind[n]) for n in ("road_damage", "dlc_f", "travel_rms_f",
+                                              "road_stress_f")), ind
+    assert len(m.warnings) == 1
 
 
 def test_a_snapshot_inside_the_lead_in_and_inside_the_window_resumes_exactly():
