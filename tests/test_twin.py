@@ -90,8 +90,14 @@ def test_the_twin_counts_only_the_analysed_window_however_the_host_steps():
     # virtual steps hands over the same state as one long step.
     started = {**params, "twin_lead_in": 300.0}
     assert run(started, 40.0, steps=5000).outputs() == run(started, 40.0).outputs()
-    before = run(params, 10.0).outputs()  # inside the 18-s lead-in: nothing counted yet
-    assert before["twin_dlc_f"] == 0.0 and before["twin_road_stress_f"] == 1.0
+    # Inside the 18-s lead-in nothing is counted yet: NaN, not zeros posing as results (was
+    # 0 and a unit stress factor; a run that stops at 10 s is now refused at initialise).
+    m = HalfTruckModel()
+    m.update(params)
+    m.initialize(0.0, 40.0)
+    m.advance(10.0)
+    before = m.outputs()
+    assert math.isnan(before["twin_dlc_f"]) and math.isnan(before["twin_road_stress_f"])
 
 
 def test_a_stationary_start_is_the_same_as_driving_the_lead_in():
