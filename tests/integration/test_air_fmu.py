@@ -75,6 +75,11 @@ def test_simulate_takes_a_load_case(fmu_path, tmp_path, in_cache):
     (["simulate", "--road", "bump", "--mode", "paper", *AIR],
      "spring_f = 1 (air) needs gravity = true"),
     (["optimize", "--suspension", "linear", "--road", "bump"], "--s is required for the linear"),
+    # The probe: a levelled bellows with -359 kN/m and a 97-bar one ran (fail on dc44070).
+    (["simulate", "--road", "bump", *AIR, "--set", "air_area_slope_f=-1"],
+     "no stable static equilibrium; need air_area_slope_f > -0.3366"),
+    (["simulate", "--road", "bump", *AIR, "--set", "air_area_f=0.005"],
+     "levelled gauge pressure of 97.47 bar, above the 12.5 bar"),
     (["compare-suspensions", "--load", "unladen"], "--load: the comparison runs both loads"),
     (["compare-suspensions", "--design", "steel=x.json"], "must be KIND=RESULT"),
 ])
@@ -150,3 +155,24 @@ def test_pareto_and_the_annex_test_take_an_air_design(fmu_path, tmp_path, in_cac
     verdict = json.loads((rf / "road_friendly.json").read_text())
     # The design the optimiser found passes, as its result said (docs/optimization.md).
     assert rc == 0 and verdict["passed"], verdict["checks"]
+
+
+def test_the_fmu_refuses_an_unstable_bellows_and_stops_at_the_end_of_travel(fmu_path,
+                                                                           cache_dir):
+    """fmi2Error with the logged reason (each failed silently or wrongly on dc44070)."""
+    from halftruck.fmu.runner import FmuRunError
+
+    runner = FmuRunner(fmu_path, cache_dir=cache_dir)
+    air = {"gravity": True, "spring_f": 1, "spring_r": 1, "road": 2}
+    with pytest.raises(FmuRunError, match="air_area_slope_f = -1 .* no stable static"):
+        runner.run({**air, "air_area_slope_f": -1.0}, 0.1)
+    with pytest.raises(FmuRunError, match="air_pipe_diameter_f = 1e-300 is outside"):
+        runner.run({**air, "air_reservoir_f": 0.02, "air_pipe_diameter_f": 1e-300}, 0.1)
+    # The front bellows held 0.5 m down: beyond its 0.04 / 0.09 = 0.444-m stroke.
+    with pytest.raises(FmuRunError, match="front air spring reached the end of its travel "
+                                          "at t = 0 s: compression 0.5 m against its stroke "
+                                          "of 0.4444 m") as err:
+        runner.run({**air, "y_s0": -0.5 * 2.885 / 5.225, "theta0": -0.5 / 5.225}, 0.1)
+    assert err.value.diverged and "solver_step" not in str(err.value)
+    with pytest.raises(FmuRunError, match="lead_in = 1000 m .* at or after the stop time 2 s"):
+        runner.run({"road": 2, "lead_in": 1000.0}, 2.0)
