@@ -21,7 +21,7 @@ from .parameters import (DAMPING_CONTROLLED, DAMPING_EXTERNAL, DAMPING_PASSIVE, 
 from .profile_file import load_profile
 from .roads import (MAX_ROAD_SAMPLES, grown_samples, input_breakpoints,  # noqa: F401
                     road_param_vector, road_table, sampled_road)
-from .air_spring import flow_problems
+from .air_spring import flow_problems, travel_end_reason
 from .loading import with_load
 from .statics import air_springs, static_suspension_deflections, static_wheel_loads
 
@@ -245,6 +245,12 @@ class DivergenceError(ModelError):
     error_code = 4
 
 
+class TravelEndError(DivergenceError):
+    """An air spring left its travel (:func:`halftruck_phys.air_spring.travel_end_reason`):
+    the model has no bump or rebound stop. Like a divergence it is the design's own failure
+    on its road (a study counts the design infeasible), so it shares its error code."""
+
+
 def set_parameter(params: dict, name: str, value, initialized: bool) -> None:
     """``params[name] = value`` checked against its range; :class:`ModelError` naming it.
 
@@ -306,6 +312,10 @@ class HalfTruckModel:
         self.analysing = True
         #: The linear twin (:mod:`halftruck_phys.twin`), None when the run has none.
         self._twin = None
+        #: Warnings for the host's log (the FMU's slave logs and empties it): what a read
+        #: returned that is no result (see :meth:`indices`).
+        self.warnings: list[str] = []
+        self._warned_window = False
         # outputs(), signals(), indices() and the road input at the current state, until the
         # state changes
         self._forget()
@@ -436,6 +446,17 @@ class HalfTruckModel:
             self._samples = self._held
         self.analysis_start = self.start_time + float(p["lead_in"]) / float(p["V"])
         self.analysing = not p["lead_in"] > 0.0
+        if (not self.analysing and self.stop_time is not None
+                and self.analysis_start >= self.stop_time
+                - _GRID_SLACK * float(p["solver_step"])):
+            raise ModelError(
+                f"lead_in = {p['lead_in']:g} m at V = {p['V']:.4g} m/s starts the analysed "
+                f"window at t = {self.analysis_start:.6g} s, at or after the stop time "
+                f"{self.stop_time:.6g} s: no index would ever count; need lead_in < "
+                f"{(self.stop_time - self.start_time) * float(p['V']):.6g} m (V times the "
+                f"run's length) or a later stop time")
+        self.warnings = []
+        self._warned_window = False
         self.state = _jit.zeros(K.N_STATE)
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.state[i] = float(p[name])
@@ -637,6 +658,12 @@ class HalfTruckModel:
                                self._trace, self._rec, self._air_vec)
             if done < len(seg) - 1:
                 self.time = float(seg[done])
+                reason = self._travel_end(float(seg[done + 1]) - self.time)
+                if reason:
+                    raise TravelEndError(reason)
+                # Not an air spring's end of travel: the passive truck's motion is bounded
+                # (springs and tyres store energy, dampers only take it), so what grows without
+                # bound is the explicit integration's error: a mode too fast for the step.
                 raise DivergenceError(
                     f"non-finite state in the step from t = {self.time:.6g} s; the parameters "
                     f"make the model diverge (try a smaller solver_step)")
@@ -644,6 +671,33 @@ class HalfTruckModel:
         # road_table(t_end) gives it).
         self._road_now = plan[-1][1][-4:]
         self.time = t_end
+
+    def _travel_end(self, h: float) -> str:
+        """Why the step of ``h`` [s] from the current (last finite) state failed if an air
+        spring left its travel in it (empty otherwise). The kernel's work arrays still hold the
+        step's stage derivatives (FSAL slope, two midpoints, end): the first stage that is not
+        finite is where the run stopped, and a NaN air rate in it names the axle
+        (:func:`halftruck_phys.kernel.air_spring`)."""
+        if self._air_vec is None:
+            return ""
+        k1, k2, k3, k4, _ = self._work
+        s = self.state
+        # The stage states: s, s + h/2 k1, s + h/2 k2, s + h k3 at t, t + h/2, t + h/2, t + h.
+        for k, prev, frac in ((k1, None, 0.0), (k2, k1, 0.5), (k3, k2, 0.5), (k4, k3, 1.0)):
+            if all(math.isfinite(k[j]) for j in range(8)):
+                continue
+            stage = _jit.array(_jit.tolist(s))
+            if prev is not None:
+                for j in range(K.N_STATE):
+                    stage[j] = s[j] + frac * h * prev[j]
+            deflections = (K.deflection_front(stage, self._pvec),
+                           K.deflection_rear(stage, self._pvec))
+            reasons = [travel_end_reason(spring, axle, self.time + frac * h, d, stage[j])
+                       for spring, axle, d, j in zip(self.air, "fr", deflections,
+                                                     (K.S_GAS_F, K.S_GAS_R))
+                       if spring is not None and math.isnan(k[j])]
+            return "; ".join(reasons)
+        return ""
 
     def _plan(self, t_end: float) -> list:
         """The steps from now to ``t_end``: one ``(boundaries, road table)`` per segment.
@@ -720,6 +774,8 @@ class HalfTruckModel:
     def twin(self) -> dict[str, float]:
         """The linear twin's :data:`TWIN_NAMES` over the analysed window so far (zeros, and
         unit stress factors, without a twin)."""
+        if self._twin is not None and self._before_window():
+            return dict.fromkeys(TWIN_NAMES, math.nan)
         return T.figures(self._twin.quad if self._twin is not None else (0.0,),
                          float(self.params["rho"]))
 
@@ -739,7 +795,24 @@ class HalfTruckModel:
         """The free-decay trace recorded so far [m] (empty without one)."""
         return _jit.tolist(self._trace[:int(self._rec[K.RC_COUNT])])
 
+    def _before_window(self) -> bool:
+        """Whether the run has not reached its analysed window: the indices have no value yet
+        (NaN, not the zeros of an empty window that would pose as results), and the first
+        read says so once in :attr:`warnings` (a host may read every output at every step,
+        so this is no error)."""
+        if self.analysing:
+            return False
+        if not self._warned_window:
+            self._warned_window = True
+            self.warnings.append(
+                f"the indices read at t = {self.time:.6g} s are NaN: the analysed window starts "
+                f"at t = {self.analysis_start:.6g} s (lead_in / V after the start), and no "
+                f"index has a value before it")
+        return True
+
     def _compute_indices(self) -> dict[str, float]:
+        if self._before_window():
+            return dict.fromkeys(INDEX_NAMES, math.nan)
         s = self.state
         p = self.params
         elapsed = self.time - self.analysis_start if self.analysing else 0.0
