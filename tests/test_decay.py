@@ -149,3 +149,61 @@ def test_a_decay_interval_off_the_step_grid_is_refused_with_its_name():
     m = HalfTruckModel()
     with pytest.raises(ModelError, match=r"decay_interval = 2.0 is outside the allowed range"):
         m.set("decay_interval", 2.0)
+
+
+# -- one compression peak per half-cycle (ripple on a compression makes no peak) -------------
+def _peaks_of(x, dt=DT):
+    """The compression peaks the kernel keeps on an already filtered trace ``x``."""
+    x = np.asarray(x, dtype=float)
+    pt, ph = np.zeros(len(x) // 2 + 1), np.zeros(len(x) // 2 + 1)
+    count = D.compression_peaks(x, 0, len(x), 0.0, dt, pt, ph)
+    return pt[:count], ph[:count]
+
+
+def test_a_minimum_without_a_rebound_since_the_last_peak_is_the_same_compression():
+    """A 1-Hz decay whose first compression carries a narrow hump: two minima in one
+    compression, the trace never back at the level between them. One compression is one
+    peak (the deeper minimum), and the peaks stay one period apart."""
+    t = np.arange(0.0, 6.0, DT)
+    x = -0.05 * np.exp(-0.3 * t) * np.cos(2 * math.pi * (t - 0.5))  # compressions at 0.5 + k
+    x += 0.03 * np.exp(-((t - 0.45) / 0.02) ** 2)  # a hump inside the first compression
+    assert x[(t > 0.3) & (t < 0.7)].max() < 0.0  # no rebound inside it
+    pt, ph = _peaks_of(x)
+    assert np.diff(pt) == pytest.approx(1.0, abs=0.06)
+    # the minima of exp(-s t) cos(w (t - 0.5)): atan(s / w) / w before each compression
+    shift = math.atan(0.3 / (2 * math.pi)) / (2 * math.pi)
+    assert pt[1:] == pytest.approx(0.5 + np.arange(1, len(pt)) - shift, abs=1e-4)
+    assert ph[0] == pytest.approx(-x[(t > 0.3) & (t < 0.7)].min(), rel=1e-3)
+
+
+def test_minima_closer_than_the_low_passes_period_are_one_compression():
+    """The same decay with a spike that crosses the level inside the first compression: a
+    rebound, but the two minima are 0.06 s apart, under one period of the 5-Hz cut-off
+    (0.2 s), so no body motion the filter passes can have made them: one peak."""
+    t = np.arange(0.0, 6.0, DT)
+    x = -0.05 * np.exp(-0.3 * t) * np.cos(2 * math.pi * (t - 0.5))
+    x += 0.07 * np.exp(-((t - 0.47) / 0.01) ** 2)
+    assert x[(t > 0.46) & (t < 0.48)].max() > 0.0  # it does cross the level
+    pt, ph = _peaks_of(x)
+    assert D.MIN_PEAK_SPACING == pytest.approx(1.0 / D.LOWPASS_HZ)
+    assert np.diff(pt).min() > D.MIN_PEAK_SPACING
+    assert np.diff(pt) == pytest.approx(1.0, abs=0.06)
+
+
+def test_wheel_hop_ripple_through_the_low_pass_does_not_raise_the_frequency():
+    """A 1.6-Hz body decay (zeta 0.08) under a 9.4-Hz wheel hop of 1.5 x its amplitude
+    (zeta 0.02): the 5-Hz low-pass leaves 7 % of the hop, enough for extra minima on the
+    compressions (a stiff steel design on real tyres read 2.03 Hz instead of 1.74 that way).
+    The figures are the body mode's within the hop's shift of the peak times."""
+    zeta, f_d, f_w = 0.08, 1.6, 9.4
+    t = np.arange(0.0, 12.0 + DT / 2, DT)
+    w_d = 2 * math.pi * f_d
+    sigma = zeta * w_d / math.sqrt(1 - zeta ** 2)
+    w_w = 2 * math.pi * f_w
+    x = (-0.05 * np.exp(-sigma * t) * np.cos(w_d * t)
+         - 0.075 * np.exp(-0.02 * w_w * t) * np.cos(w_w * t + 0.7))
+    got = D.decay_test(x, len(x), 0.0, DT, 0.5 / f_d, keep=True)
+    delta = 2 * math.pi * zeta / math.sqrt(1 - zeta ** 2)
+    assert got["frequency"] == pytest.approx(f_d, rel=0.01)
+    assert got["damping"] == pytest.approx(delta / (2 * math.pi), rel=0.05)
+    assert np.diff(got["peak_times"]).min() > 0.9 / f_d

@@ -16,12 +16,20 @@ displacement directly above the rear axle about its final static level, recorded
 2. The compression peaks (minima below 0) of the filtered trace from the analysis start on:
    each interior minimum refined by the parabola through it and its two neighbours; a trace
    that starts at rest at a compression (a release test) counts its start as the first peak.
-   Peaks below :data:`PEAK_FLOOR` of the first are dropped: the oscillation has died there.
+   One peak per compression half-cycle: a compression peak of an oscillation is separated
+   from the previous one by a rebound to or above the static level, and by at least one
+   period of the low-pass's cut-off (:data:`MIN_PEAK_SPACING`; the filter passes no body
+   motion faster than that). A minimum without both belongs to the previous peak's
+   compression (wheel-hop ripple, or a second mode's wiggle, on it), and the deeper of the two
+   is that compression's peak. Peaks below :data:`PEAK_FLOOR` of the first are dropped: the
+   oscillation has died there.
 3. Frequency ``(n - 1) / (t_n - t_1)`` over the ``n`` peaks; the logarithmic decrement
    ``delta`` per cycle is the least-squares slope of ``-ln A`` over the peak number (with two
    peaks: ``ln(A1 / A2)`` exactly), ``D = delta / (2 pi)`` and the viscous damping ratio
-   ``zeta = delta / sqrt(4 pi^2 + delta^2)``. Fewer than two peaks: the trace does not
-   oscillate; frequency 0 Hz, ``D = inf``, ``zeta = 1`` (the limit of the definitions).
+   ``zeta = delta / sqrt(4 pi^2 + delta^2)``. Fewer than two peaks: the trace shows no
+   oscillation to measure, and neither the frequency nor D is measured. The outputs then
+   hold the placeholders 0 Hz, ``D = inf``, ``zeta = 1`` with ``peaks`` < 2, which the
+   driver reads as "not measured" (``halftruck.standards.road_friendly``), never as values.
 
 The kernels run on both backends of :mod:`halftruck_phys._jit`; the FMU gives the figures as
 outputs (``decay_*``) after one ``doStep``, with no per-step call from its host.
@@ -38,6 +46,10 @@ from ._jit import kernel
 LOWPASS_HZ = 5.0
 #: Peaks smaller than this fraction of the first are left out.
 PEAK_FLOOR = 0.01
+#: Shortest time [s] between two compression peaks of body motion: one period of the
+#: low-pass's cut-off. An oscillation the filter passes has a longer period; two minima closer
+#: than this are ripple on one compression, not two cycles.
+MIN_PEAK_SPACING = 1.0 / LOWPASS_HZ
 #: Samples of even extension at each end before filtering (3 x the filter's length, as
 #: ``scipy.signal.filtfilt`` pads by default).
 PAD = 9
@@ -107,9 +119,16 @@ def compression_peaks(x, first, n, t_first, dt, pt, ph):
     """Compression peaks of ``x[first:n]`` (sample ``first`` at ``t_first`` [s], ``dt`` apart)
     into ``pt`` (times [s]) and ``ph`` (depths [m], positive); returns how many were kept
     (those of at least :data:`PEAK_FLOOR` of the first). ``pt`` and ``ph`` need room for
-    ``(n - first) // 2 + 1`` entries."""
+    ``(n - first) // 2 + 1`` entries.
+
+    One peak per compression half-cycle: a minimum counts as a new peak only when the trace has
+    rebounded to or above the static level since the last peak kept and lies at least
+    :data:`MIN_PEAK_SPACING` after it; otherwise it belongs to the last peak's half-cycle, and
+    the deeper of the two stands (ripple riding on the body's compression makes no peak).
+    """
     count = 0
     floor = 0.0
+    rebounded = False  # the trace has been at or above the level since the last peak kept
     if n - first > 1 and x[first] < 0.0 and x[first + 1] >= x[first]:
         pt[0] = t_first
         ph[0] = -x[first]
@@ -117,18 +136,31 @@ def compression_peaks(x, first, n, t_first, dt, pt, ph):
         count = 1
     for i in range(first + 1, n - 1):
         b = x[i]
-        if b < 0.0 and b < x[i - 1] and b <= x[i + 1]:
+        if b >= 0.0:
+            rebounded = True
+        elif b < x[i - 1] and b <= x[i + 1]:
             a = x[i - 1]
             c = x[i + 1]
             den = a - 2.0 * b + c
             shift = 0.5 * (a - c) / den if den != 0.0 else 0.0
             depth = -(b - 0.25 * (a - c) * shift)
-            if count == 0:
-                floor = PEAK_FLOOR * depth
-            if depth >= floor:
-                pt[count] = t_first + (i - first) * dt + shift * dt
-                ph[count] = depth
-                count += 1
+            time = t_first + (i - first) * dt + shift * dt
+            if count > 0 and (not rebounded or time - pt[count - 1] < MIN_PEAK_SPACING):
+                # The same compression as the last peak: the deeper minimum is its peak.
+                if depth > ph[count - 1]:
+                    pt[count - 1] = time
+                    ph[count - 1] = depth
+                    if count == 1:
+                        floor = PEAK_FLOOR * depth
+                rebounded = False
+            else:
+                if count == 0:
+                    floor = PEAK_FLOOR * depth
+                if depth >= floor:
+                    pt[count] = time
+                    ph[count] = depth
+                    count += 1
+                    rebounded = False
     return count
 
 
