@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from halftruck_phys.parameters import SUSPENSION_NAMES
 
 from halftruck.core.modes import mode_of
 from halftruck.records.serial import Record
+from halftruck.records.suspension import fitted_suspension
 
 
 @dataclass
@@ -91,6 +91,6 @@ class SpeedStudy(Record):
 
     def json_extra(self) -> dict:
         return {"mode": mode_of(self.params),
-                "suspension": {k: self.params[k] for k in SUSPENSION_NAMES}}
+                "suspension": fitted_suspension(self.params)}
 
 

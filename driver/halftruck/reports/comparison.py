@@ -9,6 +9,7 @@ from matplotlib.figure import Figure
 
 from halftruck.model.realizations import against_exact, plus_minus
 from halftruck.records.comparison import DIVINE_BAND, DIVINE_DLC_RATIO, LOADS
+from halftruck.standards.road_friendly import verdict_label
 from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
 
 #: The report's columns, what the road sees first: name -> (heading, scale, format).
@@ -116,21 +117,23 @@ def _annex(cmp) -> list[str]:
     lines = ["## Directive 96/53/EC Annex II", "",
              "The test in simulation (`halftruck road-friendly`: an 80-mm step, a pull-down and "
              "a drop, dampers fitted and removed). The Annex defines it at maximum load; the "
-             "unladen verdict is the same test on the empty truck.", "",
-             "| suspension | load | verdict | frequency [Hz] | damping D | dampers removed |",
-             "|---|---|---|---|---|---|"]
+             "unladen verdict is the same test on the empty truck (not the Annex's verdict). "
+             "A figure no test could measure (fewer than two compression peaks) is "
+             "\"not measured\", and a verdict with one is NOT MEASURED, never a pass.", "",
+             "| suspension | load | verdict | frequency [Hz] | damping D | dampers removed | "
+             "measured from |",
+             "|---|---|---|---|---|---|---|"]
     for kind, loads in cmp.annex.items():
         for load, v in loads.items():
-            lines.append(f"| {NAMES.get(kind, kind)} | {load} | "
-                         f"{'PASS' if v['passed'] else 'FAIL'} | {_num(v['frequency_hz'])} | "
-                         f"{_num(v['damping_mean'])} | {_num(v['damping_removed'])} |")
+            lines.append(f"| {NAMES.get(kind, kind)} | {load} | {verdict_label(v)} | "
+                         f"{_num(v['frequency_hz'])} | {_num(v['damping_mean'])} | "
+                         f"{_num(v['damping_removed'])} | {v.get('measurement', '-')} |")
     return lines + [""]
 
 
 def _num(value, fmt: str = ".3f") -> str:
-    """A verdict's figure; JSON's null is an infinite one (no oscillation: at least critical
-    damping)."""
-    return "inf" if value is None else format(value, fmt)
+    """A verdict's figure; JSON's null is one no test measured."""
+    return "not measured" if value is None else format(value, fmt)
 
 
 def _range(cmp, kind: str, load: str, name: str) -> tuple[float, float]:

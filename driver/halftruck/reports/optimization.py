@@ -6,6 +6,7 @@ from pathlib import Path
 
 from halftruck.model.realizations import against_exact
 from halftruck.reports.stationary import excluded_lines
+from halftruck.standards.road_friendly import FAIL, NOT_MEASURED, PASS, verdict_label
 
 
 def summary_line(result, where: Path) -> str:
@@ -14,7 +15,9 @@ def summary_line(result, where: Path) -> str:
     if result.design is None:
         return f"{result.message} -> {where}"
     rf = result.road_friendly or {}
-    verdict = {True: "passes", False: "fails"}.get(rf.get("passed"), "has no verdict in")
+    label = verdict_label(rf) if "passed" in rf and rf.get("passed") is not None else None
+    verdict = {PASS: "passes", FAIL: "fails", NOT_MEASURED: "is not measured by"}.get(
+        label, "has no verdict in")
     fresh = result.fresh_realizations or {}
     on_fresh = ""
     if fresh.get("road_damage", {}).get("ci95"):
@@ -28,8 +31,9 @@ def summary_line(result, where: Path) -> str:
                      f"{'' if c['inside'] else ', outside the interval'})")
     plan = (result.problem.get("record") or {}).get("plan")
     line = (f"{result.message}; road damage {result.design.road_damage:.6g} N^4 "
-            f"({result.chosen}){on_fresh}; {verdict} the Annex II road-friendly test -> "
-            f"{where}")
+            f"({result.chosen}){on_fresh}; {verdict} the Annex II road-friendly test"
+            + (f" ({rf['measurement']})" if label and rf.get("measurement") else "")
+            + f" -> {where}")
     if plan:
         from halftruck.model.record_plan import RecordPlan
 

@@ -16,6 +16,7 @@ from halftruck.core.modes import mode_of
 from halftruck.optim.front import best_within
 from halftruck.optim.objectives import OBJECTIVES
 from halftruck.optim.problem import limit_text
+from halftruck.standards.road_friendly import NOT_MEASURED, verdict_label
 from halftruck.storage.files import atomic_write, save_figure
 from halftruck.storage.tables import csv_text
 
@@ -37,8 +38,8 @@ def front_csv(result) -> str:
     cons = list(result.front[0].design.constraints)
     objs = result.objectives
     head = (["index", "knee"] + [f"x_{n}" for n in names] + params + objs + cons
-            + ["static_front_m", "static_rear_m", "rf_passed", "rf_frequency_hz", "rf_damping",
-               "rf_damping_removed"])
+            + ["static_front_m", "static_rear_m", "rf_passed", "rf_outcome", "rf_frequency_hz",
+               "rf_damping", "rf_damping_removed"])
     rows = []
     for i, p in enumerate(result.front):
         d, rf = p.design, p.road_friendly
@@ -46,7 +47,8 @@ def front_csv(result) -> str:
                + [_fmt(d.params[k]) for k in params] + [_fmt(p.objectives[o]) for o in objs]
                + [_fmt(d.constraints[c]) for c in cons]
                + [_fmt(d.static_deflection["front"]), _fmt(d.static_deflection["rear"]),
-                  str(bool(rf["passed"])).lower(), _fmt(rf["frequency_hz"]), _fmt(rf["damping"]),
+                  str(bool(rf["passed"])).lower(), verdict_label(rf), _fmt(rf["frequency_hz"]),
+                  _fmt(rf["damping"]),
                   _fmt(rf["damping_removed"])])
         rows.append(row)
     return csv_text(head, rows)
@@ -130,8 +132,11 @@ def _rf_text(verdict) -> str:
         return "--"
     if verdict.get("passed") is None:
         return f"no verdict ({verdict.get('error', verdict.get('note', ''))})"
-    return (f"{'pass' if verdict['passed'] else 'fail'}: {verdict['frequency_hz']:.2f} Hz, "
-            f"D {100 * verdict['damping_mean']:.1f} %")
+    f, d = verdict.get("frequency_hz"), verdict.get("damping_mean")
+    return (f"{verdict_label(verdict)}: "
+            + (f"{f:.2f} Hz" if f is not None else "frequency not measured") + ", "
+            + (f"D {100 * d:.1f} %" if d is not None else "D not measured")
+            + (f" (from {verdict['measurement']})" if verdict.get("measurement") else ""))
 
 
 def report(result, verify: dict | None = None) -> str:
@@ -208,10 +213,13 @@ def report(result, verify: dict | None = None) -> str:
             f"buys {t['improvement_pct']:.0f} % less {OBJECTIVES[t['target']].label}"
             for t in first) + "."]
     passed = sum(bool(pt.road_friendly["passed"]) for pt in result.front)
+    unmeasured = sum(verdict_label(pt.road_friendly) == NOT_MEASURED for pt in result.front)
     lines += ["", "## Road-friendliness along the front", "",
               f"{passed} of {len(result.front)} front designs meet Directive 96/53/EC Annex II "
               f"by the linearised model (body frequency, damping and damping with the dampers "
-              f"removed; `front.csv` columns `rf_*`).", ""]
+              f"removed; `front.csv` columns `rf_*`); {unmeasured} are damped so much that the "
+              f"Annex's test would see no second compression peak (not measured, not a pass).",
+              ""]
     hv = [h for h in result.history if h["hypervolume"] is not None]
     if hv:
         lines += ["## Convergence", "",

@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from halftruck.storage.files import atomic_write, save_figure, write_json
+from halftruck.standards.road_friendly import verdict_label, verdict_why
 
 #: Figure -> (label, unit, scale, format) of the report's tables, in the report's order.
 LABELS = {
@@ -314,17 +315,22 @@ def _annex_limits(result) -> str:
             f"axle at most {c['frequency']['limit_hz']:g} Hz")
 
 
+def _measured(value, fmt: str = ".3f") -> str:
+    """An Annex II figure, or "not measured" where no test could measure it."""
+    return "not measured" if value is None else format(value, fmt)
+
+
 def _failsafe_section(result) -> list[str]:
     if not result.failsafe:
         return []
     lines = ["## Fail-safe: Directive 96/53/EC Annex II", "",
              f"The Annex's conditions, read as written: {_annex_limits(result)}.", "",
-             "| truck | frequency [Hz] | D | D, dampers removed | verdict |",
-             "|---|---|---|---|---|"]
+             "| truck | frequency [Hz] | D | D, dampers removed | verdict | measured from |",
+             "|---|---|---|---|---|---|"]
     for f in result.failsafe:
-        lines.append(f"| {f['truck']} | {f['frequency_hz']:.3f} | {f['damping_mean']:.3f} | "
-                     f"{f['damping_removed']:.3f} | {'PASS' if f['passed'] else 'FAIL'} "
-                     + ", ".join(n for n, c in f["checks"].items() if not c["passed"]) + " |")
+        lines.append(f"| {f['truck']} | {_measured(f['frequency_hz'])} | "
+                     f"{_measured(f['damping_mean'])} | {_measured(f['damping_removed'])} | "
+                     f"{verdict_label(f)} {verdict_why(f)} | {f.get('measurement', '-')} |")
     lines.append("")
     return lines
 
@@ -407,8 +413,9 @@ def _published_section(result) -> list[str]:
         lines.append(
             f"- **Fail-safe, against Annex II's own limits** ({_annex_limits(result)}): "
             + "; ".join(
-                f"{name} {'passes' if v['passed'] else 'fails'} (D {v['damping_mean']:.3f}, "
-                f"{v['frequency_hz']:.2f} Hz)" for name, v in verdicts.items()) + ".")
+                f"{name}: {verdict_label(v)} (D {_measured(v['damping_mean'])}, "
+                f"{_measured(v['frequency_hz'], '.2f')} Hz)" for name, v in verdicts.items())
+            + ".")
     lines.append("")
     return lines
 

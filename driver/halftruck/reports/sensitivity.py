@@ -9,11 +9,12 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from halftruck_phys.parameters import ROAD_ISO, SUSPENSION_NAMES
+from halftruck_phys.parameters import ROAD_ISO
 
 from halftruck.core.modes import mode_of
 from halftruck.optim.objectives import OBJECTIVES
 from halftruck.records.sensitivity import BOOTSTRAP, MORRIS_LEVELS
+from halftruck.records.suspension import suspension_text
 from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
 
 
@@ -53,7 +54,7 @@ def report(result) -> str:
     road = ("ISO 8608 class " + "ABCDEFGH"[int(p["iso_class"]) - 1] if int(p["road"]) == ROAD_ISO
             else f"road {int(p['road'])}")
     lines = ["# Global sensitivity", "",
-             f"Design: {', '.join(f'{k} = {p[k]:g}' for k in SUSPENSION_NAMES)} (SI); "
+             f"Design: {suspension_text(p)} (SI); "
              f"{road}, {p['V'] * 3.6:.4g} km/h, "
              f"{mode_of(p)} mode; every run {result.duration_s:g} s"
              + (f" after a {result.lead_in_s:.4g}-s lead-in (four decay times of the slowest "

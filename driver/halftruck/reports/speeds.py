@@ -11,13 +11,13 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 from halftruck_phys.comfort import evaluation_method
-from halftruck_phys.parameters import SUSPENSION_NAMES
 
 from halftruck.core.modes import mode_of
 from halftruck.model.realizations import (against_exact, estimator_sentence, plus_minus,
                                           separated)
 from halftruck.model.record_plan import RecordPlan
 from halftruck.reports.stationary import excluded_lines
+from halftruck.records.suspension import suspension_text
 from halftruck.storage.files import atomic_write, ensure_output_dir, save_figure, write_json
 from halftruck.storage.tables import csv_text
 
@@ -175,7 +175,7 @@ def report(study) -> str:
                        for p in study.points)
     planned = [p for p in study.points if p.plan]
     lines = ["# Speed and road study", "",
-             f"Design: {', '.join(f'{k} = {study.params[k]:g}' for k in SUSPENSION_NAMES)} (SI); "
+             f"Design: {suspension_text(study.params)} (SI); "
              f"{mode_of(study.params)} mode. Roads: "
              f"{', '.join(study.roads)}; speeds {', '.join(f'{v:g}' for v in study.speeds_kmh)} "
              f"km/h; each run "

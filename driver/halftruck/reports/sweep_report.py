@@ -23,6 +23,7 @@ from halftruck.optim.ga import GASettings
 from halftruck.optim.problem import SuspensionProblem
 from halftruck.records.results import OptimizationResult
 from halftruck.records.sweep import SweepRecord
+from halftruck.standards.road_friendly import NOT_MEASURED, verdict_label, verdict_why
 from halftruck.storage.files import atomic_write, read_json_file, save_figure, write_json
 from halftruck.storage.tables import csv_text
 
@@ -253,7 +254,7 @@ def standards_md(results: list[OptimizationResult], standards: dict | None) -> s
             continue
         if row.get("exact"):
             exact_rows.append(row)
-        verdict = {True: "PASS", False: "FAIL"}.get(rf.get("passed"), "-")
+        verdict = verdict_label(rf)
         lines.append(
             f"| {row['mode']} | {row['suspension']} | {row['road']} | {row['design']} | "
             f"{_pm(x['road_damage'], 1e13, 4)} | {_pm(x['road_stress_f'], 1, 5)} / "
@@ -264,18 +265,19 @@ def standards_md(results: list[OptimizationResult], standards: dict | None) -> s
     lines += _exact_md(exact_rows)
     verdicts = [r.road_friendly for r in results if r.road_friendly]
     passed = sum(v.get("passed") is True for v in verdicts)
+    unmeasured = sum(verdict_label(v) == NOT_MEASURED for v in verdicts)
     lines += ["", f"Annex II over all {len(verdicts)} optimised designs of the sweep: {passed} "
-              f"pass. Per point (frequency [Hz] / mean damping D [%] / D with dampers removed "
+              f"pass, {unmeasured} not measured (a figure no test could measure). Per point (frequency [Hz] / mean damping D [%] / D with dampers removed "
               f"[%]):", "", "| mode | suspension | road | s [m] | Annex II | f [Hz] | D [%] | "
               "D removed [%] | why |", "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         v = r.road_friendly
         if not v:
             continue
-        why = "; ".join(name for name, c in (v.get("checks") or {}).items()
-                        if not c.get("passed")) or ("-" if v.get("passed") else v.get("error", ""))
-        lines.append(f"| {r.mode} | {r.suspension} | {r.road} | {r.s:g} | "
-                     f"{ {True: 'PASS', False: 'FAIL'}.get(v.get('passed'), '-') } | "
+        why = verdict_why(v) or ("-" if v.get("passed") else v.get("error", ""))
+        if v.get("measurement"):
+            why += f" (from {v['measurement']})"
+        lines.append(f"| {r.mode} | {r.suspension} | {r.road} | {r.s:g} | {verdict_label(v)} | "
                      f"{_fmt(v.get('frequency_hz'), 1, 3)} | {_fmt(v.get('damping_mean'), 0.01, 3)}"
                      f" | {_fmt(v.get('damping_removed'), 0.01, 3)} | {why} |")
     return "\n".join(lines) + "\n"

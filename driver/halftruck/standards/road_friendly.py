@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from halftruck_phys.parameters import DAMPING_PASSIVE, PARAM_BY_NAME, SUSPENSION_NAMES, defaults
+from halftruck_phys.parameters import DAMPING_PASSIVE, PARAM_BY_NAME, defaults
 from halftruck_phys.statics import rear_held_deviation, rear_lift_force, static_wheel_loads
 
 from halftruck.core.errors import SimulationFailure
@@ -141,32 +141,67 @@ def _traced(p: dict, t_start: float, t_end: float, level: float):
     return p, t_start, t_end, level
 
 
+#: A free decay gives a frequency and a decrement from at least this many compression peaks.
+MIN_PEAKS = 2
+
+
 @dataclass
 class DecayTest:
     """One simulated Annex II excitation and what its trace shows (the FMU's ``decay_*``
-    outputs, :mod:`halftruck_phys.decay`); the trace itself only when it was recorded."""
+    outputs, :mod:`halftruck_phys.decay`); the trace itself only when it was recorded.
+
+    With fewer than :data:`MIN_PEAKS` compression peaks the trace shows no oscillation to
+    measure: ``frequency_hz``, ``damping_annex`` and ``damping_ratio`` are then ``None`` (not
+    measured), never 0 Hz or infinite damping.
+    """
 
     method: str
     dampers: str  # "fitted" or "removed"
-    frequency_hz: float  # (n - 1) / (t_n - t_1); 0 with fewer than two compression peaks
-    damping_annex: float  # decrement / (2 pi), the Annex's D
-    damping_ratio: float  # the exact viscous ratio of the same decrement
+    frequency_hz: float | None  # (n - 1) / (t_n - t_1) [Hz]; None: not measured
+    damping_annex: float | None  # decrement / (2 pi), the Annex's D; None: not measured
+    damping_ratio: float | None  # the exact viscous ratio of the same decrement
     peaks: int  # compression peaks behind the figures
     time: np.ndarray | None = field(default=None, repr=False)
     trace: np.ndarray | None = field(default=None, repr=False)  # low-passed, about the level [m]
     peak_times: np.ndarray | None = None
     peak_heights: np.ndarray | None = None
 
+    @property
+    def measured(self) -> bool:
+        """Whether the trace oscillated enough to give a frequency and a damping."""
+        return self.peaks >= MIN_PEAKS
+
+    @property
+    def label(self) -> str:
+        """``"step (dampers fitted)"``: which test this is."""
+        return f"{self.method} (dampers {self.dampers})"
+
+    def reason(self) -> str:
+        """Why the test measured nothing ("" when it did)."""
+        from halftruck_phys.decay import PEAK_FLOOR  # imports numba: not at --help
+
+        if self.measured:
+            return ""
+        return (f"{self.label} saw {self.peaks} compression peak{'' if self.peaks == 1 else 's'}"
+                f" above {100 * PEAK_FLOOR:g} % of the first (a frequency and a damping need "
+                f"{MIN_PEAKS})")
+
     @classmethod
     def from_outputs(cls, method: str, dampers: str, indices: dict) -> "DecayTest":
-        """The test of one run from the FMU's ``decay_*`` outputs."""
+        """The test of one run from the FMU's ``decay_*`` outputs (whose placeholders with
+        fewer than two peaks, 0 Hz and D = inf, are read as not measured)."""
+        peaks = int(indices["decay_peaks"])
+        if peaks < MIN_PEAKS:
+            return cls(method, dampers, None, None, None, peaks)
         return cls(method, dampers, indices["decay_frequency"], indices["decay_damping"],
-                   indices["decay_damping_ratio"], int(indices["decay_peaks"]))
+                   indices["decay_damping_ratio"], peaks)
 
     def to_dict(self) -> dict:
-        out = {"method": self.method, "dampers": self.dampers, "frequency_hz": self.frequency_hz,
-               "damping_annex": self.damping_annex, "damping_ratio": self.damping_ratio,
-               "peaks": self.peaks}
+        out = {"method": self.method, "dampers": self.dampers, "measured": self.measured,
+               "frequency_hz": self.frequency_hz, "damping_annex": self.damping_annex,
+               "damping_ratio": self.damping_ratio, "peaks": self.peaks}
+        if not self.measured:
+            out["reason"] = self.reason()
         if self.peak_times is not None:
             out.update({"peak_times_s": self.peak_times, "peak_depths_m": self.peak_heights})
         return jsonable(out)
@@ -216,81 +251,257 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
             "dominance": float(2.0 * share[best] / share.sum())}
 
 
+#: The verdict's three outcomes: every condition measured and met; a measured condition
+#: violated; nothing measured fails, but a condition could not be measured.
+PASS, FAIL, NOT_MEASURED = "PASS", "FAIL", "NOT MEASURED"
+
+
+def outcome_of(checks: dict) -> str:
+    """:data:`PASS`, :data:`FAIL` or :data:`NOT_MEASURED` from checks whose ``passed`` is
+    True, False or None (not measured): a measured violation fails whatever else is unknown."""
+    states = [c["passed"] for c in checks.values()]
+    if any(p is not None and not p for p in states):
+        return FAIL
+    return NOT_MEASURED if any(p is None for p in states) else PASS
+
+
+def verdict_label(verdict: dict | None) -> str:
+    """The outcome of a verdict record (:meth:`RoadFriendlyResult.verdict`, :func:`linear_verdict`,
+    or one written before verdicts had an ``outcome``: then from its checks, a null value
+    being not measured); ``"-"`` without a verdict. The one place reports read it from."""
+    if not verdict:
+        return "-"
+    if verdict.get("outcome"):
+        return verdict["outcome"]
+    checks = verdict.get("checks") or {}
+    values = [c.get("value", c.get("value_hz")) if isinstance(c, dict) else c
+              for c in checks.values()]
+    if verdict.get("passed") and any(v is None or (isinstance(v, float) and not math.isfinite(v))
+                                     for v in values):
+        return NOT_MEASURED
+    return PASS if verdict.get("passed") else FAIL
+
+
+def verdict_why(verdict: dict | None) -> str:
+    """``"fails frequency; not measured: damping"``: the conditions behind a verdict record's
+    outcome (a simulated verdict's ``checks`` or :func:`linear_verdict`'s g-values); "" when it
+    passes."""
+    if not verdict:
+        return ""
+    checks = verdict.get("checks") or {}
+    failed = [n for n, c in checks.items()
+              if (c.get("passed") is False if isinstance(c, dict) else c > 0.0)]
+    unknown = [n for n, c in checks.items() if isinstance(c, dict) and c.get("passed") is None]
+    parts = ([f"fails {', '.join(failed)}"] if failed else []) + (
+        [f"not measured: {', '.join(unknown)}"] if unknown else [])
+    if not unknown and verdict.get("not_measured"):
+        parts.append(f"not measured ({verdict['not_measured']})")
+    return "; ".join(parts)
+
+
+def _largest_measurable_damping() -> float:
+    """The largest D whose second compression peak the Annex's test still sees: ``exp(-2 pi
+    D)`` of the first at :data:`halftruck_phys.decay.PEAK_FLOOR`, ``D = ln(1 / floor) / 2 pi``
+    (0.733 at 1 %; viscous ratio 0.591)."""
+    from halftruck_phys.decay import PEAK_FLOOR  # imports numba: not at --help
+
+    return math.log(1.0 / PEAK_FLOOR) / (2.0 * math.pi)
+
+
+def _ratio_of_annex_damping(d: float) -> float:
+    """The viscous ratio ``zeta = D / sqrt(1 + D^2)`` of an Annex D (the inverse of
+    :func:`annex_damping`)."""
+    return d / math.sqrt(1.0 + d * d)
+
+
 def linear_verdict(params: dict) -> dict:
     """Annex II's verdict from the linearised model (:func:`rear_body_mode` with the dampers
     fitted and removed): frequency [Hz], D and D without dampers, the three conditions as
-    ``g <= 0`` values (``checks``, the optimiser's ``--road-friendly`` constraints) and
-    ``passed`` when all three hold. Costs two eigen-analyses, no simulation."""
+    ``g <= 0`` values (``checks``, the optimiser's ``--road-friendly`` constraints), the
+    ``outcome`` (:func:`outcome_of`) and ``passed`` (outcome PASS). Costs two eigen-analyses,
+    no simulation.
+
+    The Annex measures D and the frequency from the free oscillation's peaks: a mode damped so
+    much that its second compression peak falls under the test's 1 % floor
+    (``D > ln(100) / 2 pi = 0.733``), or no oscillating mode at all, shows the test nothing to
+    measure and so cannot show D > 0.2: such a design does not pass. ``rf_damping`` is
+    therefore a band, ``0.2 < D <= 0.733``, continuous in the viscous ratio zeta up to critical
+    damping (where a design with no oscillating mode stays), so that the GA, DE and COBYLA can
+    follow it back into the band; ``rf_removed`` compares the two D's capped at 0.733, the
+    largest a test can measure.
+    """
     fitted = rear_body_mode(params, dampers=True)
     removed = rear_body_mode(params, dampers=False)
+    d_max = _largest_measurable_damping()
+    zeta_max = _ratio_of_annex_damping(d_max)
+
+    def measurable(mode: dict) -> bool:
+        return mode["oscillatory"] and annex_damping(mode["damping_ratio"]) <= d_max
+
     d_fitted = annex_damping(fitted["damping_ratio"])
     d_removed = annex_damping(removed["damping_ratio"])
+    zeta_floor = _ratio_of_annex_damping(DAMPING_LIMIT)
     checks = {
         "rf_frequency": (fitted["frequency_hz"] - FREQUENCY_LIMIT) / FREQUENCY_LIMIT,
-        "rf_damping": (DAMPING_LIMIT - d_fitted) / DAMPING_LIMIT,
+        # Too little damping below, too much to measure above, both in the viscous ratio
+        # (finite, continuous up to zeta = 1), normalised by the band's lower end.
+        "rf_damping": max(zeta_floor - fitted["damping_ratio"],
+                          fitted["damping_ratio"] - zeta_max) / zeta_floor,
         # Normalised by the limit's value at the smallest allowed D, so it stays finite.
-        "rf_removed": ((d_removed - REMOVED_RATIO_LIMIT * d_fitted)
+        "rf_removed": ((min(d_removed, d_max) - REMOVED_RATIO_LIMIT * min(d_fitted, d_max))
                        / (REMOVED_RATIO_LIMIT * DAMPING_LIMIT)),
     }
-    return {"method": "linearised", "passed": all(v <= 0.0 for v in checks.values()),
-            "frequency_hz": fitted["frequency_hz"], "damping": d_fitted,
-            "damping_removed": d_removed, "checks": checks}
+    seen, seen_removed = measurable(fitted), measurable(removed)
+    states = {"frequency": bool(checks["rf_frequency"] <= 0.0) if seen else None,
+              "damping": bool(checks["rf_damping"] <= 0.0) if seen else None,
+              "dampers_removed": (bool(checks["rf_removed"] <= 0.0) if seen and seen_removed
+                                  else None)}
+    outcome = outcome_of({k: {"passed": v} for k, v in states.items()})
+    why = [f"linearised, dampers {name}: "
+           + ("no oscillating body mode" if not mode["oscillatory"] else
+              f"D = {annex_damping(mode['damping_ratio']):.3g}, the second compression peak "
+              f"under the {100 * math.exp(-2 * math.pi * d_max):.3g} % floor")
+           for name, mode, ok in (("fitted", fitted, seen), ("removed", removed, seen_removed))
+           if not ok]
+    return {"method": "linearised", "outcome": outcome, "passed": outcome == PASS,
+            "frequency_hz": fitted["frequency_hz"] if seen else None,
+            "damping": d_fitted if seen else None,
+            "damping_removed": d_removed if seen_removed else None,
+            "frequency_removed_hz": removed["frequency_hz"] if seen_removed else None,
+            "not_measured": "; ".join(why), "checks": checks}
 
 
 def linear_checks(params: dict) -> dict:
     """Annex II's three conditions from :func:`linear_verdict`, as ``g <= 0`` values:
-    frequency, damping and removed-damper ratio (the optimiser's ``--road-friendly``)."""
+    frequency, damping (a band: enough to pass, not so much that the test sees no second
+    peak) and removed-damper ratio (the optimiser's ``--road-friendly``)."""
     return linear_verdict(params)["checks"]
 
 
 def annex_damping(zeta: float) -> float:
     """The Annex's ``D = ln(A1/A2) / (2 pi)`` of a viscous mode of damping ratio ``zeta``:
     ``zeta / sqrt(1 - zeta^2)`` (its decrement is ``2 pi zeta / sqrt(1 - zeta^2)``); a mode at
-    or above critical damping has no second peak, taken as D = inf."""
+    or above critical damping has no second peak: inf, which no test measures (callers judge
+    it as not measured, never as a pass)."""
     return zeta / math.sqrt(1.0 - zeta * zeta) if zeta < 1.0 else math.inf
 
 
 #: Constraint names of :func:`linear_checks`.
 LINEAR_CONSTRAINTS = ("rf_frequency", "rf_damping", "rf_removed")
 
+#: The load fraction (parameter ``load``) the Annex defines its test at: maximum load (2.1).
+ANNEX_LOAD = 1.0
+
+
+def _measured_by(tests: list) -> str:
+    """``"step 3, pull-down 2 peaks"``: the tests behind a figure and their peaks."""
+    return ", ".join(f"{t.method} {t.peaks}" for t in tests) + " peaks"
+
+
+def _check(value, limit, passed, tests: list, unit: str = "") -> dict:
+    """One condition: its value and limit (None: not measured), whether it holds (None: not
+    measured), the tests that measured it and those that could not, with why."""
+    measured = [t for t in tests if t.measured]
+    out = {f"value{unit}": value, f"limit{unit}": limit,
+           "passed": None if value is None or limit is None else bool(passed),
+           "measured_by": [t.label for t in measured],
+           "peaks": {t.label: t.peaks for t in tests},
+           "not_measured": [t.reason() for t in tests if not t.measured]}
+    if out["passed"] is None:
+        out["reason"] = ("; ".join(out["not_measured"]) if value is None
+                         else "its limit (50 % of D) is not measured")
+    return out
+
 
 @dataclass
 class RoadFriendlyResult:
-    """The Annex II verdict for one suspension, with the simulated tests behind it."""
+    """The Annex II verdict for one suspension, with the simulated tests behind it.
+
+    ``frequency_hz`` is the highest measured frequency with the dampers fitted, ``damping_mean``
+    the mean D over the fitted tests that measured it, ``damping_removed`` likewise with the
+    dampers removed, ``frequency_removed_hz`` the highest undamped frequency (reported, not
+    judged: the Annex judges the test as run); None where no test measured it. ``outcome`` is
+    :data:`PASS`, :data:`FAIL` or :data:`NOT_MEASURED`; ``passed`` is True only for PASS.
+    """
 
     params: dict
     tests: list
-    frequency_hz: float
-    damping_mean: float
-    damping_removed: float
+    frequency_hz: float | None
+    damping_mean: float | None
+    damping_removed: float | None
     checks: dict
     passed: bool
     modal: dict
     model: str = ""
     note: str = ""
+    outcome: str = ""
+    frequency_removed_hz: float | None = None
+
+    @property
+    def load(self) -> float:
+        """The load fraction the test ran at (parameter ``load``; 1: the Annex's)."""
+        return float(self.params.get("load", ANNEX_LOAD))
+
+    def load_note(self) -> str:
+        """What the verdict is at a load other than the Annex's maximum load ("" at it)."""
+        if self.load == ANNEX_LOAD:
+            return ""
+        return (f"at load = {self.load:g} (1 is laden), not the Annex's maximum load (2.1): "
+                f"not the Annex's verdict")
 
     def to_dict(self) -> dict:
+        from halftruck.records.suspension import fitted_suspension
+
         return jsonable({
             "standard": "Council Directive 96/53/EC, Annex II (sections 2-4)",
-            # The test is defined at maximum load under gravity: always the loaded truck.
-            "mode": "preloaded", "passed": self.passed, "frequency_hz": self.frequency_hz,
-            "damping_mean": self.damping_mean, "damping_removed": self.damping_removed,
-            "checks": self.checks, "suspension": {k: self.params[k] for k in SUSPENSION_NAMES},
+            # The test is defined at maximum load under gravity: always the preloaded truck.
+            "mode": "preloaded", "load": self.load, "annex_load": not self.load_note(),
+            "load_note": self.load_note(), "outcome": self.outcome, "passed": self.passed,
+            "frequency_hz": self.frequency_hz, "damping_mean": self.damping_mean,
+            "damping_removed": self.damping_removed,
+            "frequency_removed_hz": self.frequency_removed_hz, "measurement": self.measurement(),
+            "checks": self.checks, "suspension": fitted_suspension(self.params),
             "tests": [t.to_dict() for t in self.tests], "linearised": self.modal,
             "params": self.params, "model": self.model, "note": self.note})
 
     def verdict(self) -> dict:
         """The verdict and its figures without the traces (for ``result.json`` and reports)."""
         d = self.to_dict()
-        return {k: d[k] for k in ("standard", "passed", "frequency_hz", "damping_mean",
-                                  "damping_removed", "checks", "linearised", "note")}
+        return {k: d[k] for k in ("standard", "load", "annex_load", "load_note", "outcome",
+                                  "passed", "frequency_hz", "damping_mean", "damping_removed",
+                                  "frequency_removed_hz", "measurement", "checks",
+                                  "linearised", "note")}
+
+    def measurement(self) -> str:
+        """Which tests and how many peaks each figure rests on."""
+        fitted = [t for t in self.tests if t.dampers == "fitted"]
+        removed = [t for t in self.tests if t.dampers == "removed"]
+        return (f"dampers fitted: {_measured_by(fitted)}; dampers removed: "
+                f"{_measured_by(removed)} (a figure needs {MIN_PEAKS})")
 
     def summary(self) -> str:
-        """One line: verdict and the three figures."""
-        return (f"{'PASS' if self.passed else 'FAIL'}: frequency {self.frequency_hz:.3f} Hz "
-                f"(<= {FREQUENCY_LIMIT:g}), mean damping {100 * self.damping_mean:.1f} % "
-                f"(> {100 * DAMPING_LIMIT:g} %), dampers removed "
-                f"{100 * self.damping_removed:.1f} % (<= {100 * REMOVED_RATIO_LIMIT:g} % of D)")
+        """One line: the outcome, the three figures with the tests behind them (or why they
+        were not measured), the undamped frequency, and the load when it is not the Annex's."""
+        def figure(name, value, text, check):
+            if value is None:
+                return f"{name} not measured"
+            return f"{name} {text} ({check})"
+
+        f, d, r = self.frequency_hz, self.damping_mean, self.damping_removed
+        parts = [figure("frequency", f, f"{f:.3f} Hz" if f is not None else "",
+                        f"<= {FREQUENCY_LIMIT:g}"),
+                 figure("mean damping", d, f"{100 * d:.1f} %" if d is not None else "",
+                        f"> {100 * DAMPING_LIMIT:g} %"),
+                 figure("dampers removed", r, f"{100 * r:.1f} %" if r is not None else "",
+                        f"<= {100 * REMOVED_RATIO_LIMIT:g} % of D")]
+        line = f"{self.outcome}: {', '.join(parts)}"
+        if self.frequency_removed_hz is not None:
+            line += f"; undamped {self.frequency_removed_hz:.3f} Hz (not judged)"
+        line += f"; from {self.measurement()}"
+        if self.load_note():
+            line += f"; {self.load_note()}"
+        return line
+
 
 def road_friendly_tests(executor, designs: list[dict], traces: bool = False
                         ) -> list[RoadFriendlyResult]:
@@ -368,27 +579,38 @@ class RoadFriendlyError(SimulationFailure, RuntimeError):
 
 
 def _verdict(full: dict, tests: list, skipped: dict | None = None) -> RoadFriendlyResult:
+    """The verdict from the tests that measured something: the highest measured frequency and
+    the mean D over the tests that measured it (dampers fitted, and removed); a condition no
+    test measured is not measured (:data:`NOT_MEASURED`), never 0 Hz or infinite damping."""
     fitted = [t for t in tests if t.dampers == "fitted"]
     removed = [t for t in tests if t.dampers == "removed"]
-    freq = max(t.frequency_hz for t in fitted)
-    d_mean = float(np.mean([t.damping_annex for t in fitted]))
-    d_removed = float(np.mean([t.damping_annex for t in removed]))
+    seen = [t for t in fitted if t.measured]
+    seen_removed = [t for t in removed if t.measured]
+    freq = max(t.frequency_hz for t in seen) if seen else None
+    d_mean = float(np.mean([t.damping_annex for t in seen])) if seen else None
+    d_removed = (float(np.mean([t.damping_annex for t in seen_removed])) if seen_removed
+                 else None)
+    f_removed = max(t.frequency_hz for t in seen_removed) if seen_removed else None
+    removed_limit = REMOVED_RATIO_LIMIT * d_mean if d_mean is not None else None
     checks = {
-        "frequency": {"value_hz": freq, "limit_hz": FREQUENCY_LIMIT,
-                      "passed": bool(freq <= FREQUENCY_LIMIT)},
-        "damping": {"value": d_mean, "limit": DAMPING_LIMIT, "passed": bool(d_mean > DAMPING_LIMIT)},
-        "dampers_removed": {"value": d_removed, "limit": REMOVED_RATIO_LIMIT * d_mean,
-                            "passed": bool(d_removed <= REMOVED_RATIO_LIMIT * d_mean)},
+        "frequency": _check(freq, FREQUENCY_LIMIT, freq is not None and freq <= FREQUENCY_LIMIT,
+                            fitted, "_hz"),
+        "damping": _check(d_mean, DAMPING_LIMIT, d_mean is not None and d_mean > DAMPING_LIMIT,
+                          fitted),
+        "dampers_removed": _check(d_removed, removed_limit,
+                                  None not in (d_removed, removed_limit)
+                                  and d_removed <= removed_limit, removed),
     }
-    still = [f"{t.method} (dampers {t.dampers})" for t in tests if t.peaks < 2]
-    notes = [f"no oscillation (fewer than two compression peaks) in: {', '.join(still)}; "
-             f"taken as 0 Hz and at least critical damping"] if still else []
+    still = [t.reason() for t in tests if not t.measured]
+    notes = [f"not measured: {'; '.join(still)}. The Annex measures D and the frequency from "
+             f"the free oscillation's peaks: a test without them shows no D > 0.2"] if still else []
     notes += [f"not applicable, {why}; the Annex asks for one of the three methods, and the "
               f"others decide" for why in (skipped or {}).values()]
     note = "; ".join(notes)
     modal = {"dampers_fitted": rear_body_mode(full, True),
              "dampers_removed": rear_body_mode(full, False)}
+    outcome = outcome_of(checks)
     return RoadFriendlyResult(params=full, tests=tests, frequency_hz=freq, damping_mean=d_mean,
                               damping_removed=d_removed, checks=checks,
-                              passed=all(c["passed"] for c in checks.values()), modal=modal,
-                              note=note)
+                              passed=outcome == PASS, modal=modal, note=note, outcome=outcome,
+                              frequency_removed_hz=f_removed)
