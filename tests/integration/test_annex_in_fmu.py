@@ -24,22 +24,31 @@ AGREEMENT = 1e-6
 
 
 def _compression_peaks(t, x):
+    """Interior minima below 0 (and a release's start), one per compression: a minimum is a
+    new peak only after the trace has been at or above 0 since the last peak and at least
+    1 / 5 Hz after it; otherwise the deeper of the two is that compression's peak."""
     times, heights = [], []
+    rebounded = False
     if len(x) > 1 and x[0] < 0 and x[1] >= x[0]:
         times.append(t[0])
         heights.append(-x[0])
     for i in range(1, len(x) - 1):
-        if x[i] < 0 and x[i] < x[i - 1] and x[i] <= x[i + 1]:
+        if x[i] >= 0:
+            rebounded = True
+        elif x[i] < x[i - 1] and x[i] <= x[i + 1]:
             a, b, c = x[i - 1], x[i], x[i + 1]
             den = a - 2 * b + c
             shift = 0.5 * (a - c) / den if den != 0 else 0.0
-            times.append(t[i] + shift * (t[i + 1] - t[i]))
-            heights.append(-(b - 0.25 * (a - c) * shift))
-    times, heights = np.array(times), np.array(heights)
-    if len(heights):
-        keep = heights >= 0.01 * heights[0]
-        times, heights = times[keep], heights[keep]
-    return times, heights
+            when, depth = t[i] + shift * (t[i + 1] - t[i]), -(b - 0.25 * (a - c) * shift)
+            if times and (not rebounded or when - times[-1] < 1 / 5.0):
+                if depth > heights[-1]:
+                    times[-1], heights[-1] = when, depth
+                rebounded = False
+            elif not times or depth >= 0.01 * heights[0]:
+                times.append(when)
+                heights.append(depth)
+                rebounded = False
+    return np.array(times), np.array(heights)
 
 
 def traced_test(runner, p, t0, t1, level):
@@ -53,7 +62,7 @@ def traced_test(runner, p, t0, t1, level):
     window = t >= t0 - 1e-12
     pt, ph = _compression_peaks(t[window], low[window])
     if len(ph) < 2:
-        return 0.0, math.inf, 1.0, len(ph)
+        return None, None, None, len(ph)  # not measured
     f = (len(pt) - 1) / (pt[-1] - pt[0])
     delta = -float(np.polyfit(np.arange(len(ph)), np.log(ph), 1)[0])
     return f, delta / (2 * math.pi), delta / math.sqrt(4 * math.pi ** 2 + delta ** 2), len(ph)
@@ -83,10 +92,11 @@ def test_the_fmus_decay_outputs_agree_with_the_traced_computation(runner, runner
         f, d, zeta, peaks = traced_test(runner, p, t0, t1, level)
         where = f"{label} {test.method} dampers {test.dampers}"
         assert test.peaks == peaks, where
-        assert test.frequency_hz == pytest.approx(f, rel=AGREEMENT), where
-        if math.isinf(d):
-            assert math.isinf(test.damping_annex), where
+        if f is None:
+            assert test.frequency_hz is None and test.damping_annex is None, where
+            assert not test.measured, where
         else:
+            assert test.frequency_hz == pytest.approx(f, rel=AGREEMENT), where
             assert test.damping_annex == pytest.approx(d, rel=AGREEMENT), where
             assert test.damping_ratio == pytest.approx(zeta, rel=AGREEMENT), where
         checked += 1

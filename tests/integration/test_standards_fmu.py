@@ -73,6 +73,36 @@ def test_linearised_constraints_agree_with_the_simulated_verdict(runner_executor
     assert (g["rf_frequency"] <= 0) == result.checks["frequency"]["passed"]
 
 
+#: The issue's exact linear optimum on real tyres: its dampers leave no second compression peak.
+LINEAR_OPTIMUM = {"k1": 324886.3, "k2": 0.0, "k3": 263512.7, "k4": 0.0, "c_sf": 60000.0,
+                  "c_sr": 46438.5, "k_tf": 1.75e6, "k_tr": 3.5e6}
+
+
+def test_a_truck_that_does_not_oscillate_is_not_measured_not_a_pass(fmu_path, tmp_path,
+                                                                    cache_dir, monkeypatch):
+    """It printed `PASS: frequency 0.000 Hz (<= 2), mean damping inf %`, its JSON a null D.
+    Through the FMU and the command: every fitted test sees one compression peak, so neither
+    the frequency nor D is measured; the undamped truck rings at 2.09 Hz (the linear modes'
+    2.0916 Hz), reported."""
+    monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
+    out = tmp_path / "rf"
+    pairs = [a for k, v in LINEAR_OPTIMUM.items() for a in ("--set", f"{k}={v}")]
+    assert main(["road-friendly", "--fmu", str(fmu_path), "--workers", "1", *pairs,
+                 "--out", str(out)]) == 0
+    rf = json.loads((out / "road_friendly.json").read_text())
+    assert rf["outcome"] == "NOT MEASURED" and rf["passed"] is False
+    assert rf["frequency_hz"] is None and rf["damping_mean"] is None
+    fitted = [t for t in rf["tests"] if t["dampers"] == "fitted"]
+    assert [t["peaks"] for t in fitted] == [1, 1, 1]
+    assert all(t["frequency_hz"] is None and "saw 1 compression peak" in t["reason"]
+               for t in fitted)
+    for check in rf["checks"].values():
+        assert check["passed"] is not True or None not in (
+            check.get("value", check.get("value_hz")), check.get("limit", check.get("limit_hz")))
+    assert rf["frequency_removed_hz"] == pytest.approx(2.0916, rel=0.01)
+    assert rf["annex_load"] is True
+
+
 def test_road_friendly_and_speeds_commands(fmu_path, tmp_path, cache_dir, monkeypatch):
     monkeypatch.setenv("HALFTRUCK_CACHE_DIR", str(cache_dir))
     out = tmp_path / "rf"

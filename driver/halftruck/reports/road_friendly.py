@@ -17,9 +17,10 @@ def road_friendly_figure(result) -> Figure:
     axes = fig.subplots(len(METHODS), 1, sharex=False)
     for ax, method in zip(np.atleast_1d(axes), METHODS):
         for test in (t for t in result.tests if t.method == method):
+            seen = (f"f {test.frequency_hz:.3g} Hz, D {100 * test.damping_annex:.1f} %"
+                    if test.measured else f"not measured ({test.peaks} compression peaks)")
             line, = ax.plot(test.time, 1e3 * test.trace,
-                            label=f"dampers {test.dampers}: f {test.frequency_hz:.3g} Hz, "
-                                  f"D {100 * test.damping_annex:.1f} %")
+                            label=f"dampers {test.dampers}: {seen}")
             ax.plot(test.peak_times, -1e3 * test.peak_heights, "o", ms=4,
                     color=line.get_color())
         ax.set_title(f"{method}", fontsize=9)
@@ -27,7 +28,7 @@ def road_friendly_figure(result) -> Figure:
         ax.legend(fontsize=7)
         ax.grid(True, alpha=0.3)
     np.atleast_1d(axes)[-1].set_xlabel("time [s]")
-    fig.suptitle(f"Directive 96/53/EC Annex II: {result.summary()}", fontsize=9)
+    fig.suptitle(f"Directive 96/53/EC Annex II: {result.summary()}", fontsize=7, wrap=True)
     return fig
 
 

@@ -493,7 +493,8 @@ class RoadFriendlyResult:
                  figure("mean damping", d, f"{100 * d:.1f} %" if d is not None else "",
                         f"> {100 * DAMPING_LIMIT:g} %"),
                  figure("dampers removed", r, f"{100 * r:.1f} %" if r is not None else "",
-                        f"<= {100 * REMOVED_RATIO_LIMIT:g} % of D")]
+                        f"<= {100 * REMOVED_RATIO_LIMIT:g} % of D"
+                        + ("" if d is not None else ", D not measured"))]
         line = f"{self.outcome}: {', '.join(parts)}"
         if self.frequency_removed_hz is not None:
             line += f"; undamped {self.frequency_removed_hz:.3f} Hz (not judged)"
