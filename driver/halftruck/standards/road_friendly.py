@@ -43,8 +43,20 @@ Each run is one ``doStep`` over the record: the FMU samples the trace every
 as :mod:`halftruck_phys.decay` documents (zero-phase 5 Hz low-pass, compression peaks refined
 by parabolas, least-squares decrement over all peaks above 1 % of the first).
 
-The verdict takes the highest frequency of the three, the mean D of the three (the Annex's
-"mean damping ratio") and the mean D with the dampers removed. :func:`rear_body_mode` gives the
+The verdict takes the highest measured frequency, the mean D over the tests that measured it
+(the Annex's "mean damping ratio") and likewise the mean D with the dampers removed.
+
+Reading of the Directive for a suspension that does not oscillate: the Annex measures D and the
+frequency from the free oscillation's peaks, so a test whose trace shows fewer than two
+compression peaks (above 1 % of the first) measured neither, and a suspension that does not
+oscillate cannot show D > 0.2 by the Annex's method: it is not recognised as road-friendly. Such
+a test's figures are None ("not measured", with the test and its peaks), never 0 Hz or D = inf.
+The verdict has three outcomes (:func:`outcome_of`): :data:`PASS` (every condition measured and
+met), :data:`FAIL` (a measured condition violated), :data:`NOT_MEASURED` (nothing measured
+fails, but a condition could not be measured); ``passed`` is True only for PASS. The frequency
+is judged on the test as the Directive runs it (dampers fitted); the undamped frequency is
+reported, not judged. The test is defined at maximum load (2.1): a verdict at another ``load``
+says it is not the Annex's. :func:`rear_body_mode` gives the
 same quantities from the model linearised about the static equilibrium (tangent stiffness
 ``k + 3 k' d^2``): the cheap form used as optimisation constraints.
 """
@@ -217,7 +229,8 @@ def rear_body_mode(params: dict, dampers: bool = True) -> dict:
     ``halftruck_phys.decay.LOWPASS_HZ`` (those whose peaks the measured trace shows), the one
     with the largest share of the motion above the rear axle is returned with its damped frequency,
     natural frequency, damping ratio and that share (``dominance``: its amplitude, with its
-    conjugate's, over the sum of all modes'). No such mode: 0 Hz and critical damping.
+    conjugate's, over the sum of all modes'). No such mode: ``oscillatory`` False with the
+    placeholders 0 Hz and damping ratio 1, which :func:`linear_verdict` judges as not measured.
     """
     p = {**defaults(), **params, "gravity": True}
     if not dampers:
