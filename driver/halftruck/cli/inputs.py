@@ -136,20 +136,78 @@ def refuse_contradictions(explicit: dict, roads=(), speed_text: str | None = Non
 
 
 #: Parameters a design study sets itself, and the flag that sets each: a --params entry for
-#: them would be silently overwritten.
+#: them would be silently overwritten. The suspension's own parameters are the kind's
+#: (:func:`refuse_suspension_conflicts`).
 _STUDY_SETS = {"road": "use --road", "road_file": "use --road profile:PATH",
-               "iso_class": "use --road iso:X",
-               **{n: "use --bounds (a design variable)" for n in
-                  ("k1", "k2", "k3", "k4", "c_sf", "c_sr")}}
+               "iso_class": "use --road iso:X"}
 
 
-def study_params(args) -> dict:
-    """:func:`explicit_params` of an optimisation (``optimize``, ``sweep``, ``pareto``),
-    refusing the parameters the study itself sets (a design variable, the road) and a ``V``
-    that contradicts ``--speed``."""
+def study_params(args, kinds=None) -> dict:
+    """:func:`explicit_params` of an optimisation (``optimize``, ``sweep``, ``pareto``) of the
+    suspension ``kinds`` (default ``--suspension``), refusing the parameters the study itself
+    sets (the road, a design variable), those that contradict or are not read by its kinds
+    (:func:`refuse_suspension_conflicts`) and a ``V`` that contradicts ``--speed``."""
     explicit = refuse_study_sets(explicit_params(args), _STUDY_SETS, "an optimisation")
+    refuse_suspension_conflicts(explicit, kinds or [args.suspension], "an optimisation")
     refuse_contradictions(explicit, speeds_kmh=args.speed)
     return explicit
+
+
+#: The design variables' FMU names where they differ (the linear suspension's k_sf, k_sr).
+_VARIABLE_PARAMETER = {"k_sf": "k1", "k_sr": "k3"}
+
+
+def refuse_suspension_conflicts(explicit: dict, kinds, study: str) -> None:
+    """Refuse a fixed parameter (``--params``/``--set``) that an optimisation of each
+    suspension of ``kinds`` (``linear``, ``nonlinear``, ``air``) would overwrite or never
+    read: one of its design variables (:data:`~halftruck.optim.problem.DEFAULT_BOUNDS`), a
+    ``spring_f``/``spring_r`` other than the kind's springs (steel, or air on both axles), or
+    a parameter only the other spring reads (``air_*`` on steel springs, ``k1``..``k4`` on air
+    springs). The one home of that rule for every study that optimises a suspension.
+
+    Raises
+    ------
+    UsageError
+        One line naming the parameter, its value, the suspension and what to do instead.
+    """
+    from halftruck_phys.parameters import (PARAMETERS, SPRING_AIR, SPRING_NAMES,
+                                           SPRING_STEEL, ParameterError, coerce_parameter)
+
+    from halftruck.optim.problem import DEFAULT_BOUNDS
+
+    air_only = [p.name for p in PARAMETERS if p.name.startswith("air_")]
+    for kind in kinds:
+        air = kind == "air"
+        variables = [_VARIABLE_PARAMETER.get(n, n) for n in DEFAULT_BOUNDS[kind]]
+        if kind == "linear":
+            variables += ["k2", "k4"]  # set to 0: the linear spring has no cubic term
+        for name in variables:
+            if name in explicit:
+                what = ("the linear suspension has none (k2 = k4 = 0)" if name in ("k2", "k4")
+                        and kind == "linear" else
+                        f"use --bounds (a design variable of the {kind} suspension)")
+                raise UsageError(f"--params/--set {name}: {study} sets {name} itself; {what}")
+        fitted = SPRING_AIR if air else SPRING_STEEL
+        springs = "air springs" if air else "steel springs"
+        for name in ("spring_f", "spring_r"):
+            if name not in explicit:
+                continue
+            try:
+                code = coerce_parameter(name, explicit[name])
+            except ParameterError as exc:
+                raise UsageError(str(exc)) from None
+            if code != fitted:
+                raise UsageError(f"--params/--set {name} = {explicit[name]!r} "
+                                 f"({SPRING_NAMES.get(code, code)}) contradicts the {kind} "
+                                 f"suspension, which fits {springs} on both axles; drop "
+                                 f"{name}" + ("" if air else " or optimise --suspension air"))
+        unread = ("k1", "k2", "k3", "k4") if air else air_only
+        for name in unread:
+            if name in explicit:
+                reader = "a steel spring" if air else "an air spring"
+                raise UsageError(f"--params/--set {name} = {_shown(explicit[name])} is read "
+                                 f"only by {reader}, and the {kind} suspension fits {springs} "
+                                 f"on both axles; drop {name}")
 
 
 def refuse_study_sets(explicit: dict, sets: dict, study: str) -> dict:
@@ -175,16 +233,9 @@ def design_params(args) -> dict:
 
     params = dict({"table3": TABLE3_LINEAR, "table4": TABLE4_NONLINEAR}.get(args.setup, {}))
     if args.result is not None:
-        from halftruck.records.results import OptimizationResult
-        from halftruck.storage.files import InputReadError, read_json_file
+        from halftruck.studies.result_files import read_result
 
-        try:
-            result = OptimizationResult.from_dict(read_json_file(args.result, "--result"))
-        except InputReadError as exc:
-            raise UsageError(str(exc)) from None
-        except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as exc:
-            raise UsageError(f"--result {args.result}: not a halftruck result.json "
-                             f"({type(exc).__name__})") from None
+        result = read_result(args.result, f"--result {args.result}")
         if result.design is None:
             raise UsageError(f"--result {args.result}: the run has no design ({result.message})")
         params.update(result.problem.get("base_params", {}))

@@ -154,7 +154,7 @@ def cmd_sweep(args) -> int:
     suspensions = flags.split(args.suspension, SUSPENSIONS, "--suspension")
     roads = [r.text for r in parse_roads(args.road)]
     s_values = parse_s_grid(args.s)
-    explicit = study_params(args)
+    explicit = study_params(args, suspensions)
     params = with_speed(explicit, args.speed)
     bounds = read_bounds(args.bounds) if args.bounds else {}
     if args.mode is None:  # both, unless --params fixes gravity

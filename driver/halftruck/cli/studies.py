@@ -6,7 +6,8 @@ from __future__ import annotations
 from halftruck.cli import flags
 from halftruck.cli.inputs import (design_params, explicit_params, log, model_id, realizations,
                                   refuse_contradictions, refuse_realizations_off_random_roads,
-                                  refuse_study_sets, simulations, with_speed)
+                                  refuse_study_sets, refuse_suspension_conflicts,
+                                  simulations, with_speed)
 from halftruck.core.errors import UsageError
 from halftruck.model.road_spec import ROAD_SPEC_HELP
 
@@ -23,7 +24,10 @@ SEMIACTIVE_SETS = {**{n: "use --road iso:X instead" for n in ("road", "road_file
 COMPARE_SETS = {**{n: "use --road instead" for n in ("road", "road_file", "iso_class")},
                 "V": "use --speed instead", "load": "the comparison runs both loads",
                 **{n: "use --design KIND=RESULT (an optimize result) instead"
-                   for n in ("k1", "k2", "k3", "k4", "c_sf", "c_sr", "spring_f", "spring_r")}}
+                   for n in ("k1", "k2", "k3", "k4", "c_sf", "c_sr", "spring_f", "spring_r")},
+                **{f"{n}_{axle}": "use --design air=RESULT (an optimize result) instead"
+                   for n in ("air_area", "air_volume", "air_reservoir", "air_pipe_diameter")
+                   for axle in "fr"}}
 
 
 def add_roads_and_speeds(parser, speeds: str, roads: str = "iso:B,iso:C,iso:D") -> None:
@@ -288,6 +292,8 @@ def cmd_semiactive(args) -> int:
             **{n: "the semi-active dampers span the passive problem's damper bounds"
                for n in ("c_min", "c_max")}}
     explicit = refuse_study_sets(explicit_params(args), sets, "semiactive")
+    # Its passive design is a linear steel one: an air spring's parameters would go unread.
+    refuse_suspension_conflicts(explicit, ["linear"], "semiactive")
     base = in_mode(args.mode, explicit, explicit)
     # The controlled truck's own conditions (its base runs passive: in_mode cannot see them).
     problems = lag_problems(*(base.get(n, PARAM_BY_NAME[n].default)
@@ -328,7 +334,7 @@ def cmd_compare_suspensions(args) -> int:
                              f"{', '.join(KINDS)}")
         if kind in given:
             raise UsageError(f"--design {kind} is given twice")
-        given[kind] = design_from_result(kind, flags.file_path("--design")(path))
+        given[kind] = design_from_result(kind, flags.file_path("--design")(path), base)
     s = DEFAULT_S if args.s is None else args.s
     if args.s is not None and all(k in given for k in ("linear", "nonlinear")):
         raise UsageError("--s limits the steel designs optimised here, and both come from "

@@ -87,25 +87,46 @@ def _design_params(kind: str, params: dict) -> dict:
     return out
 
 
-def design_from_result(kind: str, path: Path) -> DesignChoice:
-    """The design of an ``optimize`` ``result.json`` at ``path``, checked to be a ``kind``."""
-    import json
+#: The truck a design is judged on, beside its suspension: the vehicle and its payload, and
+#: for an air design the fixed parameters of its springs. A design optimised on another truck
+#: (another tyre, another body) is no design of the compared one.
+TRUCK_NAMES = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
+               "payload", "payload_x", "payload_length")
+AIR_TRUCK_NAMES = ("air_area_slope_f", "air_area_slope_r", "air_pipe_length_f",
+                   "air_pipe_length_r", "air_n")
 
-    from halftruck.records.results import OptimizationResult
-    from halftruck.storage.files import InputReadError, read_input_text
 
-    try:
-        result = OptimizationResult.from_dict(json.loads(read_input_text(path, "--design")))
-    except InputReadError as exc:
-        raise UsageError(str(exc)) from None
-    except (ValueError, TypeError, KeyError, AttributeError) as exc:
-        raise UsageError(f"--design {kind}={path}: not a halftruck result.json "
-                         f"({type(exc).__name__})") from None
+def refuse_other_truck(kind: str, path: Path, designed: dict, base: dict) -> None:
+    """Refuse a ``--design`` optimised on another truck than the comparison's (``base``: its
+    fixed parameters over the defaults): every design is judged on the one truck, so a
+    design's fixed parameters must be the comparison's. One line naming the parameter, both
+    values and how to make them agree."""
+    judged = {**defaults(), **base}
+    names = TRUCK_NAMES + (AIR_TRUCK_NAMES if kind == "air" else ())
+    for name in names:
+        mine, theirs = designed.get(name, defaults()[name]), judged[name]
+        if float(mine) != float(theirs):
+            raise UsageError(f"--design {kind}={path}: it was optimised with {name} = "
+                             f"{float(mine):g}, and the comparison's truck has {name} = "
+                             f"{float(theirs):g}; designs are compared on one truck: give "
+                             f"the comparison --set {name}={float(mine):g} (or --params), or "
+                             f"a design optimised on this truck")
+
+
+def design_from_result(kind: str, path: Path, base: dict | None = None) -> DesignChoice:
+    """The design of an ``optimize`` ``result.json`` at ``path``, checked to be a ``kind`` and
+    (``base``: the comparison's fixed parameters) to be a design of the compared truck
+    (:func:`refuse_other_truck`)."""
+    from halftruck.studies.result_files import read_result
+
+    result = read_result(path, f"--design {kind}={path}")
     if result.suspension != kind:
         raise UsageError(f"--design {kind}={path}: it is a {result.suspension} design")
     if result.design is None or not result.feasible:
         raise UsageError(f"--design {kind}={path}: the run has no feasible design "
                          f"({result.message})")
+    if base is not None:
+        refuse_other_truck(kind, path, result.problem.get("base_params", {}), base)
     return DesignChoice(kind, _design_params(kind, result.design.params),
                         f"{path} ({result.suspension} on {result.road}: {result.message})")
 

@@ -1,0 +1,143 @@
+"""Hardening, fourth round (the driver's input probe), the fast tier: parameters that contradict
+the optimised suspension, result files on another truck or with parameters out of range, bounds
+and lags refused only after a long run, intervals of non-negative figures below zero, and the
+small wording and lock faults. Each case failed on dc44070 (a design of the wrong spring, a
+design judged on the wrong truck, a traceback, an exit 1 after the run, a negative bound)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from cli_checks import one_line
+
+from halftruck_phys.parameters import PARAM_BY_NAME, SPRING_AIR, defaults
+
+
+# -- 1. a fixed parameter that contradicts the optimised suspension ----------------------------
+@pytest.mark.parametrize("suspension, entry, needle", [
+    # an air-sprung front axle in a "linear" result, and a steel spring's k1 reported for it
+    ("linear", "spring_f = 1", "spring_f = 1 (air) contradicts the linear suspension"),
+    ("nonlinear", "spring_r = 1", "spring_r = 1 (air) contradicts the nonlinear suspension"),
+    # silently overridden to air
+    ("air", "spring_f = 0", "spring_f = 0 (steel) contradicts the air suspension"),
+    # a design variable given as fixed: accepted, then overwritten by the GA
+    ("air", "air_area_f = 0.1", "an optimisation sets air_area_f itself; use --bounds"),
+    ("air", "air_pipe_diameter_r = 0.004", "sets air_pipe_diameter_r itself"),
+    # read only by the spring that is not fitted
+    ("linear", "air_area_f = 0.1", "air_area_f = 0.1 is read only by an air spring"),
+    ("air", "k1 = 2e5", "k1 = 200000 is read only by a steel spring"),
+    ("linear", "k2 = 1e6", "the linear suspension has none (k2 = k4 = 0)"),
+])
+@pytest.mark.parametrize("command", ["optimize", "pareto"])
+def test_a_fixed_parameter_that_contradicts_the_suspension_is_refused(
+        tmp_path, capsys, command, suspension, entry, needle):
+    params = tmp_path / "p.toml"
+    params.write_text(entry + "\n")
+    argv = [command, "--suspension", suspension, "--road", "iso:C", "--params", str(params),
+            "--out", str(tmp_path / "o")]
+    if suspension != "air":
+        argv += ["--s", "0.15"]
+    one_line(capsys, argv, needle)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_fixed_parameter_that_agrees_with_the_suspension_is_kept():
+    from halftruck.cli.inputs import refuse_suspension_conflicts
+
+    refuse_suspension_conflicts({"spring_f": 0, "spring_r": "steel", "k_tf": 1e6}, ["linear"],
+                                "an optimisation")
+    refuse_suspension_conflicts({"spring_f": 1, "air_n": 1.0, "air_pipe_length_f": 2.0},
+                                ["air"], "an optimisation")
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["sweep", "--suspension", "linear,nonlinear"], "air_area_f = 0.1 is read only by an air"),
+    (["semiactive"], "air_area_f = 0.1 is read only by an air spring"),
+    (["compare-suspensions"], "--params/--set air_area_f: the comparison sets air_area_f "
+                              "itself; use --design air=RESULT"),
+])
+def test_every_study_of_a_suspension_refuses_what_contradicts_it(tmp_path, capsys, argv,
+                                                                  needle):
+    params = tmp_path / "p.toml"
+    params.write_text("air_area_f = 0.1\n")
+    one_line(capsys, argv + ["--params", str(params), "--out", str(tmp_path / "o")], needle)
+
+
+# -- 2, 3. a result file: its truck and its parameters -----------------------------------------
+AIR_DESIGN = {"air_area_f": 0.08, "air_volume_f": 0.05, "air_reservoir_f": 0.02,
+              "air_pipe_diameter_f": 0.004, "air_area_r": 0.12, "air_volume_r": 0.06,
+              "air_reservoir_r": 0.03, "air_pipe_diameter_r": 0.005,
+              "c_sf": 20e3, "c_sr": 25e3}
+
+
+def _result_file(path, design=None, truck=None, kind="air"):
+    """A feasible ``optimize`` result record of ``kind`` with ``design`` (its design variables)
+    optimised on ``truck`` (fixed parameters over the defaults)."""
+    from halftruck.records.design import Design
+    from halftruck.records.results import OptimizationResult
+
+    design = dict(AIR_DESIGN if design is None else design)
+    base = {**defaults(), "gravity": True, "road": 4, "V": 80 / 3.6, **(truck or {})}
+    if kind == "air":
+        base.update({"spring_f": SPRING_AIR, "spring_r": SPRING_AIR})
+    record = OptimizationResult(
+        suspension=kind, road="iso:C", s=None, message="feasible optimum",
+        design=Design(x=list(design.values()), params=design, road_damage=1e15),
+        problem={"suspension": kind, "base_params": base})
+    path.write_text(json.dumps(record.to_dict()))
+    return path
+
+
+def test_a_design_on_another_truck_is_refused_naming_both_values(tmp_path, capsys):
+    # optimised on tyres of 1e6 N/m, judged without a word on the 101 kN/m truck before
+    path = _result_file(tmp_path / "air.json", truck={"k_tf": 1e6, "k_tr": 1e6})
+    err = one_line(capsys, ["compare-suspensions", "--design", f"air={path}", "--out",
+                            str(tmp_path / "o")], "optimised with k_tf = 1e+06")
+    assert f"the comparison's truck has k_tf = {PARAM_BY_NAME['k_tf'].default:g}" in err
+    assert "--set k_tf=1e+06" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_design_on_the_comparisons_truck_is_taken(tmp_path):
+    from halftruck.studies.compare import design_from_result
+
+    path = _result_file(tmp_path / "air.json", truck={"k_tf": 1e6, "k_tr": 1e6})
+    choice = design_from_result("air", path, {"k_tf": 1e6, "k_tr": 1e6, "gravity": True})
+    assert choice.params["air_area_f"] == AIR_DESIGN["air_area_f"]
+    assert choice.params["spring_f"] == SPRING_AIR
+
+
+@pytest.mark.parametrize("field, value, needle", [
+    # a numpy LinAlgError in the judging before
+    ("c_sf", math.nan, "design: c_sf = nan is outside the allowed range [0, inf) N.s/m"),
+    # an FMU error after the plans before
+    ("air_area_f", 5.0, "design: air_area_f = 5.0 is outside the allowed range (0, 1] m2"),
+    ("air_volume_r", -0.1, "air_volume_r = -0.1 is outside the allowed range (0, 1] m3"),
+])
+@pytest.mark.parametrize("command", ["compare-suspensions", "road-friendly", "speeds",
+                                     "sensitivity", "spectral"])
+def test_a_result_files_parameters_are_checked_at_load(tmp_path, capsys, command, field,
+                                                       value, needle):
+    path = _result_file(tmp_path / "bad.json", design={**AIR_DESIGN, field: value})
+    flag = ["--design", f"air={path}"] if command == "compare-suspensions" else ["--result",
+                                                                                str(path)]
+    where = f"--design air={path}" if command == "compare-suspensions" else f"--result {path}"
+    err = one_line(capsys, [command, *flag, "--out", str(tmp_path / "o")], needle)
+    assert err.startswith(f"halftruck: error: {where}: "), err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_result_files_fixed_parameters_are_checked_at_load(tmp_path, capsys):
+    path = _result_file(tmp_path / "bad.json", truck={"m_s": -1.0})
+    one_line(capsys, ["road-friendly", "--result", str(path), "--out", str(tmp_path / "o")],
+             "problem.base_params: m_s = -1.0 is outside the allowed range (0, inf) kg")
+
+
+def test_a_result_file_whose_parameters_contradict_each_other_is_refused(tmp_path, capsys):
+    # an air spring in paper mode: validate's condition between parameters, at load
+    path = _result_file(tmp_path / "bad.json", truck={"gravity": False})
+    one_line(capsys, ["road-friendly", "--result", str(path), "--out", str(tmp_path / "o")],
+             "needs gravity = true (preloaded mode)")
