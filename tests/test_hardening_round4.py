@@ -141,3 +141,67 @@ def test_a_result_file_whose_parameters_contradict_each_other_is_refused(tmp_pat
     path = _result_file(tmp_path / "bad.json", truck={"gravity": False})
     one_line(capsys, ["road-friendly", "--result", str(path), "--out", str(tmp_path / "o")],
              "needs gravity = true (preloaded mode)")
+
+
+# -- 4. bounds and lags refused when read, not after the run -----------------------------------
+@pytest.mark.parametrize("command", ["optimize", "pareto", "sweep"])
+def test_a_bound_outside_its_parameters_range_is_refused_at_once(tmp_path, capsys, command):
+    # exit 1 on fmi2SetReal after 20 s of GA before; the range is the table's, (0, 1] m2
+    bounds = tmp_path / "b.toml"
+    bounds.write_text("[air]\nair_area_f = [0.05, 2]\n")
+    argv = [command, "--bounds", str(bounds), "--out", str(tmp_path / "o")]
+    if command != "sweep":
+        argv += ["--suspension", "air", "--road", "iso:C"]
+    err = one_line(capsys, argv, "air_area_f = [0.05, 2]: its high end 2 is outside "
+                                 "air_area_f's allowed range")
+    assert PARAM_BY_NAME["air_area_f"].allowed() in err
+
+
+def test_the_bounds_check_reads_the_parameter_tables_range(tmp_path, capsys, monkeypatch):
+    """A range tightened in the table (as air_pipe_diameter's is being) is the bound's limit at
+    once, before the driver divides by the bound (a ZeroDivisionError before)."""
+    import dataclasses
+
+    import halftruck_phys.parameters as parameters
+
+    tight = dataclasses.replace(PARAM_BY_NAME["air_pipe_diameter_f"], lower=1e-3,
+                                lower_open=False)
+    monkeypatch.setitem(parameters.PARAM_BY_NAME, "air_pipe_diameter_f", tight)
+    bounds = tmp_path / "b.toml"
+    bounds.write_text("[air]\nair_pipe_diameter_f = [1e-300, 1e-299]\n")
+    one_line(capsys, ["optimize", "--suspension", "air", "--road", "iso:C", "--bounds",
+                      str(bounds), "--out", str(tmp_path / "o")],
+             "its low end 1e-300 is outside air_pipe_diameter_f's allowed range [0.001, 0.1] m")
+
+
+@pytest.mark.parametrize("argv, needle", [
+    # "under 2 solver steps" after 27 s before, though --help said 0-50 ms
+    (["--lags", "0,1"], "--lags 1 ms: damper_lag = 0.001 s is under 2 solver steps"),
+    (["--lags", "3", "--set", "solver_step=0.002"], "--lags 3 ms: damper_lag = 0.003 s is "
+                                                    "under 2 solver steps (0.002 s)"),
+])
+def test_a_lag_the_solver_cannot_integrate_is_refused_at_parse_time(tmp_path, capsys, argv,
+                                                                   needle):
+    one_line(capsys, ["semiactive", *argv, "--out", str(tmp_path / "o")], needle)
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_lag_help_states_the_solver_rule(capsys):
+    from halftruck.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["semiactive", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "0 (no lag) or at least 2 solver steps (2 ms at the default solver_step" in text
+
+
+def test_the_map_roads_take_a_road_as_the_road_flag_writes_it():
+    from halftruck.studies.semiactive import SemiActiveSettings
+
+    # refused as road 'iso:ISO:C' before
+    assert SemiActiveSettings(map_roads="iso:C,D").map_road_list() == ["C", "D"]
+
+
+def test_a_map_road_that_is_no_iso_class_is_refused_naming_the_flag(tmp_path, capsys):
+    one_line(capsys, ["semiactive", "--map-roads", "iso:C,Q", "--out", str(tmp_path / "o")],
+             "--map-roads 'iso:C,Q': ISO 8608 classes A..H (C or iso:C)")

@@ -296,8 +296,10 @@ def cmd_semiactive(args) -> int:
     refuse_suspension_conflicts(explicit, ["linear"], "semiactive")
     base = in_mode(args.mode, explicit, explicit)
     # The controlled truck's own conditions (its base runs passive: in_mode cannot see them).
-    problems = lag_problems(*(base.get(n, PARAM_BY_NAME[n].default)
-                              for n in ("damper_lag", "solver_step")))
+    step = base.get("solver_step", PARAM_BY_NAME["solver_step"].default)
+    problems = lag_problems(base.get("damper_lag", PARAM_BY_NAME["damper_lag"].default), step)
+    for ms in settings.lag_list():  # the lag curve's valves: the same rule, before any run
+        problems += [f"--lags {ms:g} ms: {p}" for p in lag_problems(ms / 1000.0, step)]
     if problems:
         raise UsageError(problems[0])
     flags.check_workers(args.workers)

@@ -46,7 +46,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from halftruck_phys.parameters import PARAM_BY_NAME
+from halftruck_phys.parameters import ISO_CLASSES, MIN_STEPS_PER_LAG, PARAM_BY_NAME
 
 from halftruck.core.errors import UsageError
 from halftruck.core.settings import SEED_RANGE_TEXT, check_settings, seed_ok, setting
@@ -106,7 +106,11 @@ class SemiActiveSettings:
     seeds: str = setting("1,2,3", "GA seeds, comma-separated, at least 3 (the spread of the "
                          "gains); the first also seeds the passive optimum's search")
     lags: str = setting("0,5,10,15,20,30,50", "valve lags the chosen gains are judged at [ms], "
-                        "comma-separated, each in [0, 50]")
+                        f"comma-separated, each in [0, 50]: 0 (no lag) or at least "
+                        f"{MIN_STEPS_PER_LAG:g} solver steps ("
+                        f"{MIN_STEPS_PER_LAG * PARAM_BY_NAME['solver_step'].default * 1e3:g} ms "
+                        f"at the default solver_step of "
+                        f"{PARAM_BY_NAME['solver_step'].default * 1e3:g} ms)")
     map_roads: str = setting("B,C,D,E", "ISO 8608 classes of the off-design map")
     map_speeds: str = setting("40,60,80,100", "speeds of the off-design map [km/h]")
     map_loads: str = setting("laden,unladen", "load cases of the off-design map (laden, unladen)")
@@ -135,9 +139,13 @@ class SemiActiveSettings:
         return found
 
     def map_road_list(self) -> list[str]:
-        found = _csv(self.map_roads, "map-roads", lambda v: v.upper(), limit=8)
+        # A class (C) or the road it names (iso:C), as --road takes it.
+        found = _csv(self.map_roads, "map-roads", lambda v: v.upper().removeprefix("ISO:"),
+                     limit=8)
         for c in found:
-            parse_road(f"iso:{c}")
+            if c not in ISO_CLASSES or len(c) != 1:
+                raise UsageError(f"--map-roads {self.map_roads!r}: ISO 8608 classes A..H "
+                                 f"(C or iso:C), comma-separated")
         return found
 
     def map_speed_list(self) -> list[float]:
