@@ -205,3 +205,97 @@ def test_the_map_roads_take_a_road_as_the_road_flag_writes_it():
 def test_a_map_road_that_is_no_iso_class_is_refused_naming_the_flag(tmp_path, capsys):
     one_line(capsys, ["semiactive", "--map-roads", "iso:C,Q", "--out", str(tmp_path / "o")],
              "--map-roads 'iso:C,Q': ISO 8608 classes A..H (C or iso:C)")
+
+
+# -- 5. the small ones --------------------------------------------------------------------------
+def test_an_interval_of_a_non_negative_figure_stays_at_or_above_zero():
+    from halftruck.model.realizations import control_variate, interval, t_quantile
+
+    # K = 2: t = 12.7, and the plain t interval of road damage reached below zero before
+    found = interval([1.0, 0.0], "mean")
+    half = t_quantile(1) * math.sqrt(0.5 / 2)
+    assert found["ci95"] == [0.0, pytest.approx(0.5 + half)]
+    assert found["mean"] == 0.5
+    cv = control_variate([1.0, 0.2, 0.1], [1.1, 0.25, 0.05], 0.2, "mean")
+    assert cv["ci95"][0] == 0.0 and cv["ci95"][1] > cv["mean"] > 0.0
+    # an interval clear of zero is the t interval itself
+    assert interval([10.0, 11.0, 12.0])["ci95"] == pytest.approx(
+        [11.0 - t_quantile(2) / math.sqrt(3), 11.0 + t_quantile(2) / math.sqrt(3)])
+
+
+def test_a_variance_the_control_variate_raised_is_said_to_be_more():
+    from halftruck.model.realizations import estimator_sentence
+
+    raised = {"dlc_f": {"estimator": "control variate", "variance_reduction": 0.566}}
+    text = estimator_sentence(raised)
+    assert "variance is 1.77 times more than plain means'" in text  # "0.566 times less" before
+    assert "less" not in text
+    both = {**raised, "dlc_r": {"estimator": "control variate", "variance_reduction": 3.0}}
+    assert "1.77 times more to 3 times less" in estimator_sentence(both)
+
+
+def _dead_pid() -> int:
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+def _holder(tmp_path, record: str):
+    """A process (a worker forked from a run, left behind) holding ``DIR/.lock`` with
+    ``record`` in it; returns the process and the folder."""
+    import subprocess
+    import sys
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    lock = folder / ".lock"
+    lock.write_text(record)
+    code = ("import fcntl, sys, time; f = open(sys.argv[1]); fcntl.flock(f, fcntl.LOCK_EX); "
+            "print('held', flush=True); time.sleep(60)")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(lock)], stdout=subprocess.PIPE,
+                            text=True)
+    assert proc.stdout.readline().strip() == "held"
+    return proc, folder
+
+
+def test_a_lock_of_a_dead_run_is_taken_over_saying_so(tmp_path, capsys):
+    import socket
+
+    from halftruck.storage.files import FolderLock
+
+    record = f"pid {_dead_pid()} on {socket.gethostname()} since 2025-01-01 00:00:00: halftruck"
+    proc, folder = _holder(tmp_path, record)
+    try:
+        with FolderLock(folder) as lock:  # refused as "in use by another run" before
+            assert lock.held
+            assert "took over the stale lock" in capsys.readouterr().err
+            assert (folder / ".lock").read_text().startswith(f"pid {__import__('os').getpid()} ")
+        assert (folder / ".lock").read_text() == ""  # released: no record left behind
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_a_lock_of_a_live_run_is_still_refused(tmp_path):
+    import os
+    import socket
+
+    from halftruck.storage.files import FolderLock, OutputError
+
+    proc, folder = _holder(tmp_path, "")
+    try:
+        (folder / ".lock").write_text(f"pid {proc.pid} on {socket.gethostname()} since "
+                                      f"2025-01-01 00:00:00: halftruck")
+        with pytest.raises(OutputError, match=f"in use by another run \\(pid {proc.pid} "):
+            FolderLock(folder).acquire()
+        other = f"pid {_dead_pid()} on another-host.example since 2025-01-01 00:00:00: x"
+        (folder / ".lock").write_text(other)  # another host's pid means nothing here
+        with pytest.raises(OutputError, match="another-host.example"):
+            FolderLock(folder).acquire()
+        assert os.path.exists(folder / ".lock")
+    finally:
+        proc.kill()
+        proc.wait()

@@ -22,14 +22,20 @@ def test_interval_is_the_student_t_interval_of_the_mean():
     mean, s = np.mean(values), np.std(values, ddof=1)
     t3 = 3.182446305284263  # Student's t, 97.5 %, 3 degrees of freedom (tables)
     assert got["mean"] == pytest.approx(mean, rel=1e-15) and got["realizations"] == 4
-    assert got["ci95"] == pytest.approx([mean - t3 * s / 2, mean + t3 * s / 2], rel=1e-9)
+    # A non-negative figure's interval is the t interval intersected with [0, inf) (the t
+    # interval's lower end is -0.71 here; dc44070 kept it below zero).
+    assert mean - t3 * s / 2 < 0.0
+    assert got["ci95"] == pytest.approx([0.0, mean + t3 * s / 2], rel=1e-9)
+    assert interval(values, signed=True)["ci95"] == pytest.approx(
+        [mean - t3 * s / 2, mean + t3 * s / 2], rel=1e-9)
     assert interval([3.0]) == {"mean": 3.0, "ci95": None, "realizations": 1, "pooled": "mean"}
 
 
 def test_the_interval_covers_the_true_mean_95_times_in_100():
     rng = random.Random(5)
     hits = sum(lo <= 0.0 <= hi for lo, hi in
-               (interval([rng.gauss(0, 1) for _ in range(8)])["ci95"] for _ in range(4000)))
+               (interval([rng.gauss(0, 1) for _ in range(8)], signed=True)["ci95"]
+                for _ in range(4000)))
     assert 0.94 < hits / 4000 < 0.96
 
 

@@ -45,7 +45,8 @@ Each pooled figure is ``{"mean": x, "ci95": [lo, hi], "realizations": K, "pooled
 interval of the mean of the pooled powers ``v_k = x_k^p`` (``p`` = 1, 2, 4),
 ``m +- t s / sqrt(K)`` with ``t`` the 97.5 % quantile with ``K - 1`` degrees of freedom, mapped
 through the monotone ``v -> v^(1/p)``: a transformed interval, whose coverage is that of the t
-interval of the mean power (tested). Two designs (or speeds) compared on the same seeds see the
+interval of the mean power (tested), intersected with ``[0, inf)``: every pooled figure is
+non-negative, so that keeps the coverage. Two designs (or speeds) compared on the same seeds see the
 same roads (common random numbers), so their difference is far less noisy than either figure; a
 ranking is still stated only where the intervals separate (:func:`separated`).
 """
@@ -139,10 +140,11 @@ def t_quantile(dof: int) -> float:
     return float(t.ppf(0.975, dof))
 
 
-def interval(values: list[float], kind: str = "mean") -> dict:
+def interval(values: list[float], kind: str = "mean", signed: bool = False) -> dict:
     """The pooled estimate of independent ``values`` with its 95 % confidence interval
-    (``kind``: :data:`POOL_POWER`'s; see the module docstring); one value gives no interval
-    (``ci95`` None)."""
+    (``kind``: :data:`POOL_POWER`'s; see the module docstring), intersected with ``[0, inf)``
+    unless the figure is ``signed`` (every pooled index is non-negative); one value gives no
+    interval (``ci95`` None)."""
     k = len(values)
     power = POOL_POWER[kind]
     powers = values if power == 1 else [v ** power for v in values]
@@ -154,8 +156,18 @@ def interval(values: list[float], kind: str = "mean") -> dict:
         return out
     var = math.fsum((v - mean) ** 2 for v in powers) / (k - 1)
     half = t_quantile(k - 1) * math.sqrt(var / k)
-    out["ci95"] = [_root(mean - half, power), _root(mean + half, power)]
+    low, high = _root(mean - half, power), _root(mean + half, power)
+    out["ci95"] = [low, high] if signed else _nonnegative(low, high)
     return out
+
+
+def _nonnegative(low: float, high: float) -> list[float]:
+    """``[low, high]`` intersected with ``[0, inf)``: every pooled figure (an index of
+    :data:`POOLING`: a mean of non-negative values, an r.m.s., a dose, a maximum of a
+    magnitude) is >= 0, so the intersection holds the true value whenever the interval does
+    (its coverage is kept), and a t interval at few realisations (K = 2: t = 12.7) no longer
+    reaches below zero."""
+    return [max(low, 0.0), max(high, 0.0)]
 
 
 def _root(v: float, power: int) -> float:
@@ -203,7 +215,7 @@ def control_variate(values: list[float], twins: list[float], expected: float,
     if dof == k - 2 and s_ww > 0:
         spread += (mean_w - e_w) ** 2 / s_ww
     half = t_quantile(dof) * math.sqrt(var_e * spread)
-    out["ci95"] = [_root(mean - half, power), _root(mean + half, power)]
+    out["ci95"] = _nonnegative(_root(mean - half, power), _root(mean + half, power))
     var_v = math.fsum((x - mean_v) ** 2 for x in v) / (k - 1)
     out["variance_reduction"] = var_v / var_e if var_e > 0 else math.inf
     return out
@@ -377,9 +389,17 @@ def estimator_sentence(summary: dict | None) -> str:
                 "plus the pooled correction).")
     middle = reductions[len(reductions) // 2]
     return (f"Figures with a linear twin are control-variate estimates (the twin's exact value "
-            f"plus the pooled correction, `docs/model.md`): their variance is {middle:.3g} times "
-            f"less than plain means' (median over the figures; {reductions[0]:.3g} to "
-            f"{reductions[-1]:.3g}).")
+            f"plus the pooled correction, `docs/model.md`): their variance is "
+            f"{_times(middle)} than plain means' (median over the figures; "
+            f"{_times(reductions[0])} to {_times(reductions[-1])}).")
+
+
+def _times(reduction: float) -> str:
+    """A variance ratio (plain over estimate) in words: ``3 times less`` where the control
+    variate reduced the variance, ``1.77 times more`` where it raised it (a ratio under 1)."""
+    if reduction >= 1.0:
+        return f"{reduction:.3g} times less"
+    return f"{1.0 / reduction:.3g} times more" if reduction > 0 else "infinitely more"
 
 
 def plus_minus(x: dict, fmt: str = ".4g", scale: float = 1.0, half_fmt: str = ".2g") -> str:

@@ -168,12 +168,36 @@ def ensure_output_dir(path: Path, flag: str = "--out") -> Path:
     return path
 
 
+def stale_holder(holder: str) -> bool:
+    """Whether the lock record ``holder`` (``pid N on HOST since ...``) names a process of
+    this host that is not alive (a lock of another host, or a record not in that form, is
+    never stale: nothing here can tell)."""
+    import re
+
+    found = re.match(r"pid (\d+) on (\S+) since ", holder)
+    if not found or found.group(2) != socket.gethostname():
+        return False
+    pid = int(found.group(1))
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # alive, another user's
+        return False
+    return False
+
+
 class FolderLock:
     """An exclusive lock on an output folder, held while a run writes into it.
 
-    The lock is ``flock`` on ``DIR/.lock`` (released by the kernel if the process dies, so a
-    crash never leaves a stale lock); the file records who holds it, for the message the next
-    run shows.
+    The lock is ``flock`` on ``DIR/.lock`` (released by the kernel when the last process that
+    holds the file open ends); the file records who holds it (``pid N on HOST since ...``), for
+    the message the next run shows. A process forked from an interrupted run (a worker left
+    behind) still holds the flock though its owner is gone: a lock held for a pid that is not
+    alive on this host is stale, and is taken over (a fresh ``.lock`` renamed over it, saying
+    so on stderr). A lock of another host is never judged: its pid means nothing here.
     """
 
     NAME = ".lock"
@@ -186,14 +210,41 @@ class FolderLock:
     def held(self) -> bool:
         return self._fd is not None
 
-    def _take(self, fd: int) -> None:
+    def _take(self, fd: int, take_over: bool = False) -> int:
+        """Lock ``fd`` (the open ``.lock``) and return the descriptor that holds the lock: a
+        fresh one when a stale lock was taken over (``take_over``; else the stale lock only
+        passes :meth:`check_free`)."""
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            if take_over:  # a record left by a run that ended without releasing (killed)
+                holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip()
+                if stale_holder(holder):
+                    print(f"halftruck: {self.path.parent}: took over the stale lock of an "
+                          f"interrupted run ({holder}: that process is not alive)",
+                          file=sys.stderr)
+            return fd
         except BlockingIOError:
-            holder = os.read(fd, 4096).decode("utf-8", "replace").strip() or "another process"
+            holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip()
+        if stale_holder(holder):
+            if not take_over:
+                return fd
             os.close(fd)
-            raise OutputError(f"{self.path.parent} is in use by another run ({holder}); wait "
-                              f"for it to finish or use another output folder") from None
+            return self._replace(holder)
+        os.close(fd)
+        raise OutputError(f"{self.path.parent} is in use by another run ("
+                          f"{holder or 'another process'}); wait for it to finish or use "
+                          f"another output folder")
+
+    def _replace(self, holder: str) -> int:
+        """A fresh, locked ``.lock`` renamed over the stale one held for ``holder``."""
+        fresh = self.path.with_name(f"{self.NAME}.{os.getpid()}")
+        fd = os.open(fresh, os.O_RDWR | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | os.O_CLOEXEC,
+                     0o644)
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a new file: no one else holds it
+        os.replace(fresh, self.path)
+        print(f"halftruck: {self.path.parent}: took over the stale lock of an interrupted run "
+              f"({holder}: that process is not alive)", file=sys.stderr)
+        return fd
 
     def check_free(self) -> None:
         """Raise :class:`OutputError` naming the holder when another run holds the folder
@@ -204,15 +255,14 @@ class FolderLock:
             return
         except OSError as exc:
             raise OutputError(f"{self.path.parent}: cannot read its lock ({exc.strerror})") from None
-        self._take(fd)
-        os.close(fd)
+        os.close(self._take(fd))
 
     def acquire(self) -> "FolderLock":
         try:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
         except OSError as exc:
             raise OutputError(f"{self.path.parent}: cannot take its lock ({exc.strerror})") from None
-        self._take(fd)
+        fd = self._take(fd, take_over=True)
         os.ftruncate(fd, 0)
         os.write(fd, (f"pid {os.getpid()} on {socket.gethostname()} since "
                       f"{time.strftime('%Y-%m-%d %H:%M:%S')}: "
@@ -223,6 +273,10 @@ class FolderLock:
 
     def release(self) -> None:
         if self._fd is not None:
+            try:  # no record left behind: a record in a free lock means a killed run
+                os.ftruncate(self._fd, 0)
+            except OSError:
+                pass
             os.close(self._fd)  # closing drops the flock
             self._fd = None
 
