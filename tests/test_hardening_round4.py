@@ -137,10 +137,11 @@ def test_a_result_files_fixed_parameters_are_checked_at_load(tmp_path, capsys):
 
 
 def test_a_result_file_whose_parameters_contradict_each_other_is_refused(tmp_path, capsys):
-    # an air spring in paper mode: validate's condition between parameters, at load
-    path = _result_file(tmp_path / "bad.json", truck={"gravity": False})
-    one_line(capsys, ["road-friendly", "--result", str(path), "--out", str(tmp_path / "o")],
-             "needs gravity = true (preloaded mode)")
+    # a steel front axle without stiffness under gravity: validate's condition, at load
+    design = {"k1": 0.0, "k2": 0.0, "k3": 3e5, "k4": 0.0, "c_sf": 2e4, "c_sr": 2e4}
+    path = _result_file(tmp_path / "bad.json", design=design, kind="linear")
+    one_line(capsys, ["compare-suspensions", "--design", f"linear={path}", "--out",
+                      str(tmp_path / "o")], "k1 and k2 are both 0")
 
 
 # -- 4. bounds and lags refused when read, not after the run -----------------------------------
