@@ -205,7 +205,7 @@ def test_the_map_roads_take_a_road_as_the_road_flag_writes_it():
 
 def test_a_map_road_that_is_no_iso_class_is_refused_naming_the_flag(tmp_path, capsys):
     one_line(capsys, ["semiactive", "--map-roads", "iso:C,Q", "--out", str(tmp_path / "o")],
-             "--map-roads 'iso:C,Q': ISO 8608 classes A..H (C or iso:C)")
+             "--map-roads 'iso:C,Q': iso:Q is no ISO 8608 road; classes A..H")
 
 
 # -- 5. the small ones --------------------------------------------------------------------------

@@ -144,8 +144,8 @@ class SemiActiveSettings:
                      limit=8)
         for c in found:
             if c not in ISO_CLASSES or len(c) != 1:
-                raise UsageError(f"--map-roads {self.map_roads!r}: ISO 8608 classes A..H "
-                                 f"(C or iso:C), comma-separated")
+                raise UsageError(f"--map-roads {self.map_roads!r}: iso:{c} is no ISO 8608 "
+                                 f"road; classes A..H (C or iso:C), comma-separated")
         return found
 
     def map_speed_list(self) -> list[float]:
