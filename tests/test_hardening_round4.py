@@ -114,8 +114,8 @@ def test_a_design_on_the_comparisons_truck_is_taken(tmp_path):
     # a numpy LinAlgError in the judging before
     ("c_sf", math.nan, "design: c_sf = nan is outside the allowed range [0, inf) N.s/m"),
     # an FMU error after the plans before
-    ("air_area_f", 5.0, "design: air_area_f = 5.0 is outside the allowed range (0, 1] m2"),
-    ("air_volume_r", -0.1, "air_volume_r = -0.1 is outside the allowed range (0, 1] m3"),
+    ("air_area_f", 5.0, "design: air_area_f = 5.0 is outside the allowed range [0.001, 1] m2"),
+    ("air_volume_r", -0.1, "air_volume_r = -0.1 is outside the allowed range [0.001, 1] m3"),
 ])
 @pytest.mark.parametrize("command", ["compare-suspensions", "road-friendly", "speeds",
                                      "sensitivity", "spectral"])
@@ -133,7 +133,7 @@ def test_a_result_files_parameters_are_checked_at_load(tmp_path, capsys, command
 def test_a_result_files_fixed_parameters_are_checked_at_load(tmp_path, capsys):
     path = _result_file(tmp_path / "bad.json", truck={"m_s": -1.0})
     one_line(capsys, ["road-friendly", "--result", str(path), "--out", str(tmp_path / "o")],
-             "problem.base_params: m_s = -1.0 is outside the allowed range (0, inf) kg")
+             "problem.base_params: m_s = -1.0 is outside the allowed range (0, 1e+07] kg")
 
 
 def test_a_result_file_whose_parameters_contradict_each_other_is_refused(tmp_path, capsys):

@@ -47,7 +47,7 @@ def test_simulate_writes_csv_indices_and_plot(fmu_path, tmp_path, cache_dir, mon
 
 
 @pytest.mark.parametrize("args,needle", [
-    (["simulate", "--set", "m_s=-3"], "m_s = -3.0 is outside the allowed range (0, inf) kg"),
+    (["simulate", "--set", "m_s=-3"], "m_s = -3.0 is outside the allowed range (0, 1e+07] kg"),
     (["simulate", "--set", "road=9"], "road = 9 is outside the allowed range 1 (sine)"),
     (["simulate", "--set", "mass=3"], "unknown parameter 'mass'"),
     (["simulate", "--set", "gravity=maybe"], "gravity = 'maybe' is not true or false"),
