@@ -32,3 +32,23 @@ def test_a_lone_build_writes_the_truck_the_road_and_the_controller(tmp_path, req
 def test_one_component_is_built_only_when_asked_for(tmp_path, requested):
     assert build.main(["--out", str(tmp_path / "HalfTruck.fmu"), "--component", "HalfTruck"]) == 0
     assert requested == [{"HalfTruck": tmp_path / "HalfTruck.fmu"}]
+
+
+def test_every_jit_warm_up_run_is_one_the_model_accepts():
+    """The warm-up compiles the kernels the FMU ships in its numba cache by running the model
+    once per kernel variant; a run the model refuses (an air truck's twin whose lead-in of 20 m
+    at 50 km/h starts its window at 1.44 s, after its 0.5-s stop) ended it, and every FMU then
+    compiled at first use (~20 s per process). Run here with the JIT off: the same calls in
+    plain Python, seconds instead of the compilation."""
+    import os
+    import subprocess
+    import sys
+
+    guard = "if not phys._jit.JIT_ENABLED:\n    raise SystemExit(0)\n"
+    assert guard in build.WARM_UP
+    src = Path(__file__).resolve().parents[1] / "fmu_src"
+    env = {**os.environ, "HALFTRUCK_DISABLE_JIT": "1"}
+    result = subprocess.run([sys.executable, "-c", build.WARM_UP.replace(guard, ""), str(src),
+                             "halftruck_phys"], env=env, capture_output=True, text=True,
+                            timeout=600)
+    assert result.returncode == 0, result.stderr

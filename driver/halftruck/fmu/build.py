@@ -256,7 +256,8 @@ m.advance(0.5)
 m.outputs()
 # The air springs' steps are their own compilation of the kernels (a steel truck's prune the
 # air branch): without them here every process that runs an air truck compiled for ~20 s.
-for extra in ({"road": 2}, {"road": 4, "twin": True, "lead_in": 20.0, "twin_lead_in": 10.0},
+# (Each run's lead-in ends before its stop time: a window that starts after it is refused.)
+for extra in ({"road": 2}, {"road": 4, "twin": True, "lead_in": 5.0, "twin_lead_in": 2.5},
               {"road": 1, "decay_interval": 2e-3, "y_s0": -0.01},
               {"road": 2, "damping": 2, "spring_r": 0}):
     m = phys.HalfTruckModel()
