@@ -18,6 +18,14 @@ existing cluster reached through its scheduler's address.
   not see it, the jobs run in this process and only their simulations go to the cluster
   (:meth:`DaskExecutor.shares_folder` decides, by a token file). A stop (Ctrl-C) reaches the
   running jobs through a ``distributed.Event``; they checkpoint and end.
+* **Orderly worker close.** A worker closes (the cluster's close after a stop, a nanny's
+  restart, ``dask worker`` stopped) while its task thread may still simulate: distributed
+  tears the plugins down before it stops the task threads. The plugin's teardown therefore
+  asks the jobs there to stop (they checkpoint), waits a bounded time for the tasks using the
+  FMU to end, and only then frees the instance (:meth:`~halftruck.fmu.runner.FmuRunner.close`
+  waits for a run under way, so no FMI call reaches a freed instance). A batch or job the
+  closing worker did not finish is handed back to the scheduler (``distributed.Reschedule``),
+  which runs it elsewhere, instead of failing the study.
 """
 
 from __future__ import annotations
@@ -50,6 +58,46 @@ CONNECT_TIMEOUT = 30.0
 STOP_POLL = 0.5
 #: Modules a worker must import to run the FMU.
 WORKER_MODULES = ("halftruck", "halftruck.fmu.runner", "fmpy", "numpy")
+#: Seconds a closing worker gives its jobs to checkpoint and end, and its batches to finish
+#: the run under way, before it frees the FMU (a nanny stops a worker after about 4 s of a
+#: cluster's close: a run still going then ends with its process, never on a freed instance).
+TEARDOWN_SECONDS = 3.0
+
+
+class _WorkerFmu(LocalExecutor):
+    """A worker's executor of one FMU: how many jobs run on it now, and whether the worker
+    closes."""
+
+    def __init__(self, runner, model_id: str):
+        super().__init__(runner, model_id)
+        #: Set by the plugin's teardown: the jobs here stop, no new task starts.
+        self.closing = threading.Event()
+        self._jobs = 0
+        self._count = threading.Lock()
+
+    @contextlib.contextmanager
+    def use(self, job: bool):
+        """The executor for one task (``job``: a job, which the teardown waits for; a batch
+        is not waited for: its next run refuses). A task the closing worker cannot finish
+        goes back to the scheduler (``distributed.Reschedule``) instead of failing."""
+        with self._count:
+            if self.closing.is_set():
+                raise distributed.Reschedule()
+            self._jobs += job
+        try:
+            yield self
+        except Exception:
+            if self.closing.is_set():  # the runner closed under the task: no fault of its own
+                raise distributed.Reschedule() from None
+            raise
+        finally:
+            with self._count:
+                self._jobs -= job
+
+    @property
+    def jobs_running(self) -> int:
+        """Jobs using the FMU now."""
+        return self._jobs
 
 
 class FmuWorkerPlugin(WorkerPlugin):
@@ -76,14 +124,25 @@ class FmuWorkerPlugin(WorkerPlugin):
         try:
             runner = FmuRunner(path, instance_name=f"dask-{worker.name}",
                                cache_dir=folder / "cache")
-            executors[self.sha256] = LocalExecutor(runner, self.sha256)
+            executors[self.sha256] = _WorkerFmu(runner, self.sha256)
         except BaseException as exc:  # reported by the batch that needs it, with the reason
             failures[self.sha256] = f"{type(exc).__name__}: {exc}"
 
-    def teardown(self, worker):
-        local = worker.__dict__.get("_halftruck_executors", {}).pop(self.sha256, None)
-        if local is not None:
-            local.runner.close()
+    async def teardown(self, worker):
+        """Stop the jobs here, wait (at most :data:`TEARDOWN_SECONDS`) for them to checkpoint
+        and end, then free the FMU once the run under way is done. It runs on the worker's
+        event loop, which the jobs' stop events need, so the waits do not block it."""
+        local = worker.__dict__.get("_halftruck_executors", {}).get(self.sha256)
+        if local is None:
+            return
+        local.closing.set()
+        deadline = time.monotonic() + TEARDOWN_SECONDS
+        while local.jobs_running and time.monotonic() < deadline:
+            await asyncio.sleep(0.02)
+        # A batch's next run refuses at once (the runner is closed); the run under way ends
+        # first. Past the deadline the run frees the instance itself when it returns.
+        await asyncio.to_thread(local.runner.close, max(0.0, deadline - time.monotonic()))
+        worker.__dict__["_halftruck_executors"].pop(self.sha256, None)
 
 
 def _installed(worker, sha256: str) -> tuple[LocalExecutor | None, str]:
@@ -96,7 +155,7 @@ def _installed(worker, sha256: str) -> tuple[LocalExecutor | None, str]:
         sha256, "the FMU plugin did not run here")
 
 
-def _local(sha256: str) -> LocalExecutor:
+def _local(sha256: str) -> _WorkerFmu:
     """This worker's executor of the FMU ``sha256``; ExecutorError naming why not."""
     worker = distributed.get_worker()
     local, why = _installed(worker, sha256)
@@ -106,19 +165,23 @@ def _local(sha256: str) -> LocalExecutor:
 
 
 def _batch(sha256: str, method: str, *args):
-    return timed(_local(sha256), method, *args)
+    with _local(sha256).use(job=False) as local:
+        return timed(local, method, *args)
 
 
 class _RemoteStop:
     """``interrupt.STOP`` inside a job: asks the client's ``distributed.Event`` at most every
     :data:`STOP_POLL` seconds."""
 
-    def __init__(self, name: str):
+    def __init__(self, name: str, closing: threading.Event | None = None):
         self.name = name
+        self.closing = closing  # the worker's own close: set, the job stops too
         self._set = False
         self._next = 0.0
 
     def is_set(self) -> bool:
+        if self.closing is not None and self.closing.is_set():
+            return True
         now = time.monotonic()
         if not self._set and now >= self._next:
             self._next = now + STOP_POLL
@@ -133,12 +196,17 @@ class _RemoteStop:
 
 
 def _job(sha256: str, stop_name: str, fn, item):
-    local = _local(sha256)
-    saved, interrupt.STOP = interrupt.STOP, _RemoteStop(stop_name)
-    try:
-        return run_task(fn, local, item)
-    finally:
-        interrupt.STOP = saved
+    with _local(sha256).use(job=True) as local:
+        saved, interrupt.STOP = interrupt.STOP, _RemoteStop(stop_name, local.closing)
+        try:
+            result = run_task(fn, local, item)
+        finally:
+            interrupt.STOP = saved
+        if result[0] != "ok" and local.closing.is_set():
+            # Stopped (checkpointed) or failed because this worker closes, not by the
+            # client's stop: the scheduler runs it again elsewhere, from its checkpoint.
+            raise distributed.Reschedule()
+        return result
 
 
 def _probe_worker(modules):

@@ -4,6 +4,11 @@ pythonfmu re-creates the Python slave on fmi2Reset, so every parameter is applie
 run. Instantiating once and resetting is the fast path (an instantiation re-imports nothing but
 costs a model-description pass in pythonfmu); :meth:`FmuRunner.close` frees the instance and
 unloads the binary, and a later runner instantiates afresh.
+
+A runner may be closed from another thread than the one running it (a Dask worker's plugin
+tears down on the worker's event loop while a task thread simulates): a run holds the
+runner's lock for all its FMI calls, and the instance is freed only under that lock, so no
+call reaches a freed instance and no free lands in the middle of a call.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ import itertools
 import os
 import shutil
 import tempfile
+import threading
 import zipfile
 from ctypes import byref
 from pathlib import Path
@@ -280,7 +286,10 @@ class FmuRunner:
         self.fmu = self._inst.fmu
         self.messages = self._inst.messages
         self._needs_reset = False
-        self._closed = False
+        #: Held by a run for all its FMI calls; the instance is freed only under it.
+        self._busy = threading.Lock()
+        self._closed = False  # no run starts any more
+        self._freed = False
         out_names = [v.name for v in self.model_description.modelVariables
                      if v.causality == "output"]
         self.output_names = tuple(out_names)
@@ -379,10 +388,18 @@ class FmuRunner:
         Raises
         ------
         FmuRunError
-            When an FMI call fails, with the FMU's logged reason.
+            When an FMI call fails, with the FMU's logged reason, or the runner is closed.
         """
-        if self._closed:
-            raise FmuRunError("runner is closed")
+        with self._busy:
+            try:
+                if self._closed:
+                    raise FmuRunError("runner is closed")
+                return self._run(params, stop_time, output_interval, outputs)
+            finally:
+                if self._closed:  # closed while this run was under way: freed now it is done
+                    self._free()
+
+    def _run(self, params, stop_time, output_interval, outputs) -> SimulationRun:
         names = tuple(outputs) if outputs is not None else self.output_names
         refs = [self.variables[n].valueReference for n in names]
         self.messages.clear()
@@ -438,10 +455,37 @@ class FmuRunner:
                                               map(float, index_values))),
                              source="fmu")
 
-    def close(self) -> None:
-        """Free the instance and unload the binary (the runner is unusable afterwards)."""
-        if not self._closed:
-            self._closed = True
+    def close(self, timeout: float | None = None) -> bool:
+        """Free the instance and unload the binary (the runner is unusable afterwards: a later
+        :meth:`run` raises FmuRunError). Safe from any thread, and more than once.
+
+        A run under way in another thread is not cut short: this waits for it and frees the
+        instance after its last FMI call.
+
+        Parameters
+        ----------
+        timeout : float, optional
+            Longest wait for a run under way [s] (``None``: as long as it takes). When it
+            ends first, the run frees the instance itself as it returns.
+
+        Returns
+        -------
+        bool
+            Whether the instance is freed on return (False: it will be, by the run under way).
+        """
+        self._closed = True  # before the wait: no further run starts
+        if not self._busy.acquire(timeout=-1 if timeout is None else max(0.0, timeout)):
+            return False
+        try:
+            self._free()
+        finally:
+            self._busy.release()
+        return True
+
+    def _free(self) -> None:
+        """Free the instance once (the caller holds ``_busy``)."""
+        if not self._freed:
+            self._freed = True
             self._inst.free()
 
     def __enter__(self):
