@@ -190,3 +190,37 @@ def test_ctrl_c_on_the_embedded_cluster_stops_the_jobs_and_the_rerun_resumes(fmu
     a = json.loads((tmp_path / "dask" / "sweep.json").read_text())
     b = json.loads((tmp_path / "serial" / "sweep.json").read_text())
     assert clock_free(a) == clock_free(b)
+
+
+def test_a_second_stop_closes_the_cluster_under_running_jobs_without_touching_a_freed_fmu(
+        fmu_path, tmp_path, cache_dir):
+    # A second SIGTERM (or Ctrl-C) ends the command at once, closing the embedded cluster while
+    # the jobs still simulate. distributed tears the workers' plugins down before it stops
+    # their task threads, and the plugin freed the FMU under a job's run: the run's next call
+    # reached a freed instance ("fmi2GetReal called with 0x..., which is no live instance").
+    # Now the teardown stops the jobs and frees the FMU after the run under way.
+    out = tmp_path / "twice"
+    args = [sys.executable, "-m", "halftruck", "sweep", "--suspension", "linear", "--road",
+            "sine", "--s", "0.1,0.15", "--mode", "paper", "--generations", "20",
+            "--executor", "dask", "--workers", "2", "--fmu", str(fmu_path), "--out", str(out)]
+    env = {**os.environ, "HALFTRUCK_CACHE_DIR": str(cache_dir)}
+    proc = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "points").glob("*/checkpoint.json")):  # the jobs simulate
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGTERM)
+        time.sleep(0.1)  # the jobs learn of the first stop within STOP_POLL (0.5 s)
+        proc.send_signal(signal.SIGTERM)
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "no live instance" not in err, err
+    assert "interrupted" in err and "Traceback" not in err
+    # The workers' teardown waits at most TEARDOWN_SECONDS for the jobs, then one run.
+    assert time.monotonic() - t0 < 20
