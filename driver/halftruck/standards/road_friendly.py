@@ -459,8 +459,8 @@ class RoadFriendlyResult:
         """What the verdict is at a load other than the Annex's maximum load ("" at it)."""
         if self.load == ANNEX_LOAD:
             return ""
-        return (f"at load = {self.load:g} (1 is laden), not the Annex's maximum load (2.1): "
-                f"not the Annex's verdict")
+        return (f"at load = {self.load:g} (1 is laden), not the Annex's maximum load (its "
+                f"section 2.1): not the Annex's verdict")
 
     def to_dict(self) -> dict:
         from halftruck.records.suspension import fitted_suspension
