@@ -242,8 +242,9 @@ def test_rebuild_if_changed_keeps_an_fmu_of_the_same_sources(fmu_path, has_shim,
 
 
 def test_build_fmu_into_a_folder_and_over_its_own_fmus_only(component_fmus, tmp_path):
-    """An existing folder gets HalfTruck.fmu inside it (it failed, leaving a .part file), and
-    the FMUs this tool built are recognised as its own, so a rebuild may replace them."""
+    """An existing folder gets HalfTruck.fmu (with Road.fmu and Controller.fmu) inside it (it
+    failed, leaving a .part file), and the FMUs this tool built are recognised as its own, so
+    a rebuild may replace them."""
     from halftruck.fmu import build as build_fmu
 
     for component, path in component_fmus.items():
@@ -252,9 +253,11 @@ def test_build_fmu_into_a_folder_and_over_its_own_fmus_only(component_fmus, tmp_
         assert not build_fmu.is_own_fmu(path, other)
     folder = tmp_path / "bdir"
     folder.mkdir()
-    assert build_fmu.main(["--out", str(folder)]) == 0
-    assert sorted(p.name for p in folder.iterdir()) == ["HalfTruck.fmu"]
-    assert build_fmu.is_own_fmu(folder / "HalfTruck.fmu", "HalfTruck")
+    assert build_fmu.main(["--out", str(folder)]) == 0  # every FMU the project ships
+    assert sorted(p.name for p in folder.iterdir()) == ["Controller.fmu", "HalfTruck.fmu",
+                                                        "Road.fmu"]
+    for component in component_fmus:
+        assert build_fmu.is_own_fmu(folder / f"{component}.fmu", component)
     (tmp_path / "mine.fmu").write_text("not yours")
     assert build_fmu.main(["--out", str(tmp_path / "mine.fmu")]) == 2
     assert (tmp_path / "mine.fmu").read_text() == "not yours"
