@@ -302,10 +302,43 @@ def _warm_jit_cache(stage: Path, package: str) -> list[Path]:
 _warmed: dict = {}
 
 
+def _jit_store(tag: str) -> Path | None:
+    """Where the warm-up's numba cache of source tag ``tag`` is kept between processes: under
+    the FMU cache root (:func:`halftruck.fmu.runner.cache_root`), keyed by the tag (every
+    source and this module), the Python and the numba version (numba's own index also checks
+    the CPU, and recompiles at first use on another). None without numba."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from halftruck.fmu.runner import cache_root
+
+    try:
+        numba = version("numba")
+    except PackageNotFoundError:
+        return None
+    return cache_root() / "jit" / f"{tag}-{sys.implementation.cache_tag}-numba{numba}"
+
+
 def _warmed_cache(stage: Path, package: str, tag: str, tmp: Path) -> list[Path]:
-    """:func:`_warm_jit_cache`, once per source tag and process: later builds reuse its files."""
+    """:func:`_warm_jit_cache`, once per source tag and machine: later builds, in this process
+    or another (a rebuild, a test session's second build), reuse its files. The warm-up
+    compiles every variant of the kernels, about a minute of one core."""
     if tag not in _warmed:
-        _warmed[tag] = [(f.name, f.read_bytes()) for f in _warm_jit_cache(stage, package)]
+        store = _jit_store(tag)
+        if store is not None and (store / "complete").is_file():
+            _warmed[tag] = [(f.name, f.read_bytes()) for f in sorted(store.iterdir())
+                            if f.suffix in (".nbi", ".nbc")]
+        else:
+            _warmed[tag] = [(f.name, f.read_bytes()) for f in _warm_jit_cache(stage, package)]
+            if store is not None and _warmed[tag]:
+                part = store.with_name(f"{store.name}.{uuid.uuid4().hex}.part")
+                part.mkdir(parents=True)
+                for name, data in _warmed[tag]:
+                    (part / name).write_bytes(data)
+                (part / "complete").write_text("")
+                try:
+                    part.rename(store)
+                except OSError:  # another build stored the same files first
+                    shutil.rmtree(part, ignore_errors=True)
     folder = tmp / f"jit_{tag}"
     folder.mkdir(exist_ok=True)
     files = []
