@@ -58,7 +58,7 @@ def kernel_run(params: dict, stop_time: float):
     road = m._road_at(K.stage_times(pts))
     work = K.work_arrays()
     return lambda: K.integrate(m.state.copy(), pts, m._pvec, road, np.zeros(K.N_PEAKS), work,
-                               np.zeros(1), K.recorder(), m._air_vec)
+                               np.zeros(1), K.recorder(), m._air_vec, m._damper_vec)
 
 
 def median_time(fn, repeat: int) -> float:

@@ -40,7 +40,7 @@ def test_the_valve_follows_its_command_at_the_lag_and_saturates_at_the_force_lim
     s[K.S_COEF_F], s[K.S_COEF_R] = 4000.0, 9000.0
     ds = _jit.zeros(K.N_STATE)
     road = _jit.zeros(4)
-    K.derivatives(s, m._pvec, None, road, 0, ds)
+    K.derivatives(s, m._pvec, None, m._damper_vec, road, 0, ds)
     p = m.params
     v_sf, v_sr = s[4] + p["a1"] * s[5], s[4] - p["a2"] * s[5]
     commands = (hybrid_coefficient(p["G_sky_f"], p["G_gnd_f"], v_sf, s[6], 300.0, 1e4),
@@ -61,7 +61,7 @@ def test_without_a_lag_the_damper_takes_the_command_at_once():
     s = _moving_state(m)
     s[K.S_COEF_F] = 1234.0  # ignored without a lag
     ds = _jit.zeros(K.N_STATE)
-    K.derivatives(s, m._pvec, None, _jit.zeros(4), 0, ds)
+    K.derivatives(s, m._pvec, None, m._damper_vec, _jit.zeros(4), 0, ds)
     c_f, _ = K.commanded_coefficients(s, m._pvec)
     rate_f = s[4] + m.params["a1"] * s[5] - s[6]
     assert ds[K.S_COEF_F] == 0.0
@@ -74,9 +74,32 @@ def test_a_passive_damper_has_no_force_limit():
     m.initialize(0.0, 1.0)
     s = _moving_state(m)
     ds = _jit.zeros(K.N_STATE)
-    K.derivatives(s, m._pvec, None, _jit.zeros(4), 0, ds)
+    K.derivatives(s, m._pvec, None, m._damper_vec, _jit.zeros(4), 0, ds)
     rate_f = s[4] + m.params["a1"] * s[5] - s[6]
     assert ds[K.S_FORCE_F] == pytest.approx((50e3 * rate_f) ** 2, rel=1e-12)
+
+
+def test_passive_dampers_take_the_pruned_path_and_move_as_an_unsaturated_external_damper():
+    """A passive truck's steps are compiled without the law, the valve's lag and the force limit
+    (the kernel gets None for its damper vector); the same truck with external dampers held at
+    its c_sf, c_sr, within c_min..c_max and far under the force limit, takes the general path:
+    the same force c d' at every stage, so the same motion and indices, bit for bit."""
+    base = {**TABLE4_NONLINEAR, "road": 1, "c_sf": 4000.0, "c_sr": 6000.0}
+    passive = HalfTruckModel()
+    passive.update(base)
+    passive.initialize(0.0, 3.0)
+    external = HalfTruckModel()
+    external.update({**base, "damping": 1, "c_min": 300.0, "c_max": 1e4,
+                     "F_damper_max": 1e7})
+    external.initialize(0.0, 3.0)
+    external.set_input("c_sf_in", 4000.0)
+    external.set_input("c_sr_in", 6000.0)
+    assert passive._damper_vec is None and external._damper_vec is external._pvec
+    passive.advance(3.0)
+    external.advance(3.0)
+    assert passive.indices() == external.indices()
+    assert list(passive.state)[:K.S_COEF_F] == list(external.state)[:K.S_COEF_F]
+    assert passive.indices()["damper_force_rms_f"] > 0.0  # the dampers did work
 
 
 def test_the_integrated_valve_decays_to_its_command_as_the_exponential():

@@ -315,14 +315,17 @@ def damper_force(c, rate, force_max):
 
 
 @kernel(inline=True)
-def derivatives(s, p, pa, road, r, ds):
+def derivatives(s, p, pa, pc, road, r, ds):
     """Time derivative of the state; returns the sprung-mass CG acceleration a_s and its Wk
     weighting a_w [m/s^2].
 
     ``road[4r:4r+4]`` holds y_rf, y_rf', y_rr, y_rr' at the time of this evaluation. ``p`` is
     the parameter vector or its first :data:`P_AIR_F` entries as :func:`_held`'s tuple, ``pa``
     the whole vector, where the air springs' blocks are read (only when an axle has one: a
-    steel truck's inner loop holds no more values than it reads).
+    steel truck's inner loop holds no more values than it reads). ``pc``: the vector again
+    when the dampers are semi-active (controlled or an external input: coefficients from the
+    law or the input, the valve's lag, the force limit), None for passive dampers, whose
+    force is then compiled as the plain ``c_s d'`` (no law, lag or clipping code).
     """
     a1 = p[P_A1]
     a2 = p[P_A2]
@@ -335,9 +338,15 @@ def derivatives(s, p, pa, road, r, ds):
     d0r = p[P_D0R]
     ef = d0f + d_f
     er = d0r + d_r
-    c_f, c_r, rate_c_f, rate_c_r = damper_coefficients(s, p)
-    fd_f = damper_force(c_f, dd_f, p[P_FORCE_MAX])
-    fd_r = damper_force(c_r, dd_r, p[P_FORCE_MAX])
+    if pc is None:  # passive dampers: no command, no valve to lag, no force limit
+        fd_f = p[P_CSF] * dd_f
+        fd_r = p[P_CSR] * dd_r
+        rate_c_f = 0.0
+        rate_c_r = 0.0
+    else:
+        c_f, c_r, rate_c_f, rate_c_r = damper_coefficients(s, p)
+        fd_f = damper_force(c_f, dd_f, p[P_FORCE_MAX])
+        fd_r = damper_force(c_r, dd_r, p[P_FORCE_MAX])
     f_f = fd_f + p[P_K1] * ef + p[P_K2] * ef * ef * ef - p[P_F0F]
     f_r = fd_r + p[P_K3] * er + p[P_K4] * er * er * er - p[P_F0R]
     rate_xi_f = 0.0
@@ -444,7 +453,7 @@ def fill_signals(s, p, road, ds, out):
     """Write the :data:`SIGNAL_NAMES` at state ``s`` with road inputs ``road[0:4]`` into
     ``out`` in one call (a host reading outputs every step would otherwise pay one kernel
     call per signal). ``ds`` is scratch of :data:`N_STATE` entries."""
-    a_s, a_w = derivatives(s, p, p, road, 0, ds)
+    a_s, a_w = derivatives(s, p, p, p, road, 0, ds)
     out[0] = s[0]
     out[1] = s[1]
     out[2] = s[2]
@@ -551,18 +560,20 @@ def _held(p):
 
 
 @kernel(inline=True)
-def _stage(s, h, k, tmp):
+def _stage(s, h, k, tmp, pc):
     """``tmp = s + h k`` on the states :func:`derivatives` reads (the motion, the Wk filter,
-    E_w, the air springs' moved air and the lagged damper coefficients); the quadratures, which nothing reads, are left as
-    they are."""
+    E_w, the air springs' moved air and, with semi-active dampers (``pc`` not None), the
+    lagged damper coefficients); the quadratures, which nothing reads, are left as they
+    are."""
     for j in range(8):
         tmp[j] = s[j] + h * k[j]
     for j in range(S_WK, S_EW + 1):
         tmp[j] = s[j] + h * k[j]
     tmp[S_GAS_F] = s[S_GAS_F] + h * k[S_GAS_F]
     tmp[S_GAS_R] = s[S_GAS_R] + h * k[S_GAS_R]
-    tmp[S_COEF_F] = s[S_COEF_F] + h * k[S_COEF_F]
-    tmp[S_COEF_R] = s[S_COEF_R] + h * k[S_COEF_R]
+    if pc is not None:
+        tmp[S_COEF_F] = s[S_COEF_F] + h * k[S_COEF_F]
+        tmp[S_COEF_R] = s[S_COEF_R] + h * k[S_COEF_R]
 
 
 #: Layout of the decay-trace recorder vector of :func:`integrate`: the time [s] of the next
@@ -587,7 +598,7 @@ def decay_sample(s, p, level):
 
 
 @kernel
-def integrate(s, boundaries, p, road, peaks, work, trace, rec, pa):
+def integrate(s, boundaries, p, road, peaks, work, trace, rec, pa, pc):
     """Advance ``s`` in place by classical RK4 steps between consecutive ``boundaries`` [s].
 
     ``road`` is the flat table of road inputs at :func:`stage_times` (four entries a row): row
@@ -599,7 +610,9 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec, pa):
     :func:`recorder` ``rec`` (sample times must be step boundaries: the model puts them on the
     step grid), while it has room. ``pa``: the parameter vector again when an axle has an air
     spring, None for a steel truck (whose steps are then compiled without the air springs'
-    code: their calls cost a steel truck a fifth of its speed even where never taken).
+    code: their calls cost a steel truck a fifth of its speed even where never taken); ``pc``
+    likewise the vector for semi-active dampers (``damping`` controlled or external), None for
+    passive ones (compiled without the control law, the valve's lag and the force limit).
 
     Returns
     -------
@@ -617,7 +630,7 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec, pa):
     room = len(trace)
     # The slope at the end of one step is the first stage of the next (FSAL), and it also
     # gives the end-of-step acceleration for the peaks: four evaluations per step, not five.
-    peaks[PK_A_LAST] = derivatives(s, p, pa, road, 0, k1)[0]
+    peaks[PK_A_LAST] = derivatives(s, p, pa, pc, road, 0, k1)[0]
     qf, qr = relative_contact_loads(s, p, road, 0)
     for i in range(n_steps):
         h = boundaries[i + 1] - boundaries[i]
@@ -626,12 +639,12 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec, pa):
         r = 2 * i
         # The stages need only the states the derivatives read (motion, Wk filter, E_w); the
         # quadratures enter the final combination alone.
-        _stage(s, half, k1, tmp)
-        derivatives(tmp, p, pa, road, r + 1, k2)
-        _stage(s, half, k2, tmp)
-        derivatives(tmp, p, pa, road, r + 1, k3)
-        _stage(s, h, k3, tmp)
-        derivatives(tmp, p, pa, road, r + 2, k4)
+        _stage(s, half, k1, tmp, pc)
+        derivatives(tmp, p, pa, pc, road, r + 1, k2)
+        _stage(s, half, k2, tmp, pc)
+        derivatives(tmp, p, pa, pc, road, r + 1, k3)
+        _stage(s, h, k3, tmp, pc)
+        derivatives(tmp, p, pa, pc, road, r + 2, k4)
         finite = True
         for j in range(n):
             tmp[j] = s[j] + sixth * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
@@ -641,7 +654,7 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec, pa):
             return i
         for j in range(n):
             s[j] = tmp[j]
-        a_end, aw_end = derivatives(s, p, pa, road, r + 2, k1)
+        a_end, aw_end = derivatives(s, p, pa, pc, road, r + 2, k1)
         _update_peaks(s, p, a_end, aw_end, peaks)
         if boundaries[i + 1] >= next_sample and taken < room:
             trace[taken] = decay_sample(s, p, rec[RC_LEVEL])

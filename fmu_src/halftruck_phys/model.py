@@ -287,6 +287,7 @@ class HalfTruckModel:
         self.body = self.params
         self.air = (None, None)
         self._air_vec = None
+        self._damper_vec = None
         self._design = _design_defaults()
         self._pvec = _jit.zeros(K.N_PARAMS)
         self._rp = _jit.zeros(8)
@@ -414,6 +415,8 @@ class HalfTruckModel:
         self._design = self._design_figures()
         #: What the kernel reads the air springs from (None: a steel truck, see integrate).
         self._air_vec = self._pvec if any(a is not None for a in self.air) else None
+        #: What the kernel reads the semi-active dampers from (None: passive, see integrate).
+        self._damper_vec = None if int(p["damping"]) == DAMPING_PASSIVE else self._pvec
         self._apply_damper_inputs()
         self._rp = road_param_vector(p)
         self._kind = int(p["road"])
@@ -634,7 +637,7 @@ class HalfTruckModel:
             plan = _cached_plan(key, self._samples, lambda: self._plan(t_end))
         for seg, road in plan:
             done = K.integrate(self.state, seg, self._pvec, road, self.peaks, self._work,
-                               self._trace, self._rec, self._air_vec)
+                               self._trace, self._rec, self._air_vec, self._damper_vec)
             if done < len(seg) - 1:
                 self.time = float(seg[done])
                 raise DivergenceError(
