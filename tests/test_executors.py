@@ -94,3 +94,29 @@ def test_a_stand_in_without_map_tasks_runs_the_jobs_here_in_order():
     out = map_tasks(ex, job, [1, 3], log=lines.append)
     assert [len(o) for o in out] == [1, 3] and ex.calls == 4
     assert lines == ["item 1", "item 3"]
+
+
+def _child_thread_counts():
+    import os
+
+    from halftruck.execution.executors import NUMERIC_THREAD_VARIABLES
+
+    return {name: os.environ.get(name) for name in NUMERIC_THREAD_VARIABLES}
+
+
+def test_spawned_workers_run_numerics_on_one_thread_unless_the_user_chose(monkeypatch):
+    """A pool starts one worker per core; BLAS threads of their own then wait for cores the
+    other workers hold (a spectral evaluation 16 x slower on 2 cores). A worker spawned after
+    single_threaded_workers() sees one thread per library, and a user's own count stands."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from halftruck.execution.executors import NUMERIC_THREAD_VARIABLES, single_threaded_workers
+
+    for name in NUMERIC_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")
+    single_threaded_workers()
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        seen = pool.submit(_child_thread_counts).result()
+    assert seen == {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "3"}
