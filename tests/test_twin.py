@@ -56,6 +56,27 @@ def test_a_step_is_exact_for_a_road_that_is_a_quintic():
     assert np.allclose(stepped, exact, rtol=1e-7, atol=1e-9 * np.abs(exact).max())
 
 
+@pytest.mark.parametrize("numpy_backend", [True, False])
+def test_the_virtual_step_from_the_power_is_the_exponential_of_the_longer_step(numpy_backend,
+                                                                              monkeypatch):
+    """The virtual lead-in's 40-ms matrices are the 10-ms step's augmented exponential to the
+    fourth power, rescaled (one exponential for both): they must be the exact discretisation
+    over 40 ms, which a direct exponential gives, to round-off (3 steps too: an odd power)."""
+    from halftruck_phys import _jit
+
+    p = {**HalfTruckModel().params, **LINEAR}
+    d0f, d0r = (-d for d in static_suspension_deflections(p))
+    a_rows, b_rows, _ = T.linear_system(p, d0f, d0r)
+    if not numpy_backend:
+        monkeypatch.setattr(_jit, "_np", None)
+    for ratio in (3, T.VIRTUAL_STEPS):
+        (phi_h, g_h), (phi, g) = T.discretise_steps(a_rows, b_rows, 0.01, ratio)
+        phi_direct, g_direct = T.discretise(a_rows, b_rows, ratio * 0.01)
+        assert (phi_h, g_h) == T.discretise(a_rows, b_rows, 0.01)
+        assert np.allclose(phi, phi_direct, rtol=0, atol=1e-11 * np.abs(phi_direct).max())
+        assert np.allclose(g, g_direct, rtol=0, atol=1e-11 * np.abs(g_direct).max())
+
+
 def test_the_twin_of_a_linear_design_is_the_full_model():
     m = run({**LINEAR, "road_seed": 3, "twin": True}, 200.0)
     out = m.outputs()

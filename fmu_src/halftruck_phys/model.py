@@ -866,7 +866,6 @@ class _Twin:
         self.h = self.steps_per * h
         self.start = model.start_time
         d0f, d0r = (-model.static_deflection[0], -model.static_deflection[1])
-        self.fine = T.pack(p, d0f, d0r, model.wheel_loads, self.h, model.air)
         self.z = _jit.zeros(T.N_TWIN)
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.z[i] = float(p[name])
@@ -879,8 +878,12 @@ class _Twin:
         #: Twin steps (of h) before the hand-over: a whole number of virtual steps.
         self.handover_steps = T.VIRTUAL_STEPS * int(math.floor(virtual / coarse + _GRID_SLACK))
         self.handover = self.start + self.handover_steps * self.h
-        self.virtual = (T.pack(p, d0f, d0r, model.wheel_loads, coarse, model.air)
-                        if self.handover_steps else None)
+        # The virtual steps' matrices are the twin step's to the power VIRTUAL_STEPS (one
+        # exponential for both).
+        packed = T.pack_steps(p, d0f, d0r, model.wheel_loads, self.h, model.air,
+                              T.VIRTUAL_STEPS if self.handover_steps else 1)
+        self.fine = packed[0]
+        self.virtual = packed[1] if self.handover_steps else None
         self.running = bool(p["twin"])
         self.window = model.analysis_start
 

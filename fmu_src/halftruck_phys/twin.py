@@ -258,6 +258,10 @@ def _hermite_to_taylor() -> list:
     return _solve(rows, [[1.0 if i == j else 0.0 for j in range(6)] for i in range(6)])
 
 
+#: :func:`_hermite_to_taylor`, a constant: computed once.
+_TAYLOR = _hermite_to_taylor()
+
+
 def discretise(a_rows: list, b_rows: list, h: float) -> tuple[list, list]:
     """``(Phi, G)`` of ``z' = A z + B u`` over a step ``h`` [s], exactly, for a road whose
     elevation under each wheel is the quintic through its values and rates at the step's
@@ -270,11 +274,47 @@ def discretise(a_rows: list, b_rows: list, h: float) -> tuple[list, list]:
     ``w_5' = 0``: the top row of its exponential maps the Taylor coefficients at the start, which
     :func:`_hermite_to_taylor` makes of the table's entries.
     """
-    if _jit._np is not None:
-        return _discretise_numpy(a_rows, b_rows, h)
+    return discretise_steps(a_rows, b_rows, h, 1)[0]
+
+
+def discretise_steps(a_rows: list, b_rows: list, h: float, ratio: int) -> list:
+    """:func:`discretise` over ``h`` and, for ``ratio`` > 1, also over ``ratio h``: a list of
+    one or two ``(Phi, G)``.
+
+    The longer step's augmented exponential is the shorter one's to the power ``ratio``
+    (``exp(M ratio h) = exp(M h)^ratio``; in the scaled time of each step the chain's ``w_k``
+    carry ``h^k``, so the power is rescaled by ``ratio^k``): two matrix products for
+    ``ratio`` 4 instead of a second exponential, the same matrices to round-off.
+    """
     n = len(a_rows)
-    chain = 6
+    e = _augmented(a_rows, b_rows, h)
+    out = [_step_matrices(e, n, h)]
+    if ratio > 1:
+        out.append(_step_matrices(_rescaled(_power(e, ratio), n, ratio), n, ratio * h))
+    return out
+
+
+_CHAIN = 6  # the Taylor coefficients of one wheel's road quintic (w_0 .. w_5)
+
+
+def _augmented(a_rows: list, b_rows: list, h: float):
+    """Van Loan's augmented exponential of a step ``h`` in scaled time (see :func:`discretise`):
+    a numpy array with numpy, else a list of rows."""
+    n = len(a_rows)
+    chain = _CHAIN
     size = n + 2 * chain
+    np = _jit._np
+    if np is not None:
+        a, b = np.array(a_rows, dtype=float), np.array(b_rows, dtype=float)
+        big = np.zeros((size, size))
+        big[:n, :n] = a * h
+        for wheel in range(2):
+            o = n + chain * wheel
+            big[:n, o] = b[:, 2 * wheel] * h
+            big[:n, o + 1] = b[:, 2 * wheel + 1]
+            for k in range(chain - 1):
+                big[o + k, o + k + 1] = 1.0
+        return expm_array(big)
     big = [[0.0] * size for _ in range(size)]
     for i in range(n):
         for j in range(n):
@@ -287,9 +327,50 @@ def discretise(a_rows: list, b_rows: list, h: float) -> tuple[list, list]:
         o = n + chain * wheel
         for k in range(chain - 1):
             big[o + k][o + k + 1] = 1.0  # scaled time: w_k' = w_(k+1) with w_k = y^(k) h^k
-    e = expm(big)
+    return expm(big)
+
+
+def _power(e, ratio: int):
+    """``e^ratio`` (``ratio`` >= 1) by repeated squaring."""
+    np = _jit._np
+    mul = (lambda x, y: x @ y) if np is not None else _matmul
+    result = None
+    while True:
+        if ratio & 1:
+            result = e if result is None else mul(result, e)
+        ratio >>= 1
+        if not ratio:
+            return result
+        e = mul(e, e)
+
+
+def _rescaled(e, n: int, ratio: int):
+    """The augmented exponential ``e`` of a step in the scaled time of a step ``ratio`` times
+    as long: ``D e D^-1`` with ``D`` 1 on the states and ``ratio^k`` on each chain's ``w_k``."""
+    scale = [1.0] * n + [float(ratio) ** k for _ in range(2) for k in range(_CHAIN)]
+    np = _jit._np
+    if np is not None:
+        d = np.array(scale)
+        return e * d[:, None] / d[None, :]
+    return [[v * scale[i] / scale[j] for j, v in enumerate(row)] for i, row in enumerate(e)]
+
+
+def _step_matrices(e, n: int, h: float) -> tuple[list, list]:
+    """``(Phi, G)`` of a step ``h`` from its augmented exponential ``e`` (lists of rows)."""
+    chain = _CHAIN
+    np = _jit._np
+    if np is not None:
+        taylor = np.array(_TAYLOR)  # (k, q)
+        g = np.zeros((n, 12))
+        for wheel in range(2):
+            o = n + chain * wheel
+            mapped = e[:n, o:o + chain] @ taylor  # (n, q)
+            for q, (sigma, d) in enumerate(_HERMITE_POINTS):
+                col = 4 * int(round(2 * sigma)) + 2 * wheel + d
+                g[:, col] = mapped[:, q] * (h if d == 1 else 1.0)
+        return e[:n, :n].tolist(), g.tolist()
     phi = [row[:n] for row in e[:n]]
-    taylor = _hermite_to_taylor()
+    taylor = _TAYLOR
     g = []
     for i in range(n):
         row = [0.0] * 12
@@ -306,33 +387,6 @@ def discretise(a_rows: list, b_rows: list, h: float) -> tuple[list, list]:
     return phi, g
 
 
-def _discretise_numpy(a_rows: list, b_rows: list, h: float) -> tuple[list, list]:
-    """:func:`discretise` on numpy arrays (the same algebra; a design's matrices in a tenth of
-    a millisecond instead of two)."""
-    np = _jit._np
-    a, b = np.array(a_rows, dtype=float), np.array(b_rows, dtype=float)
-    n, chain = a.shape[0], 6
-    size = n + 2 * chain
-    big = np.zeros((size, size))
-    big[:n, :n] = a * h
-    for wheel in range(2):
-        o = n + chain * wheel
-        big[:n, o] = b[:, 2 * wheel] * h
-        big[:n, o + 1] = b[:, 2 * wheel + 1]
-        for k in range(chain - 1):
-            big[o + k, o + k + 1] = 1.0
-    e = expm_array(big)
-    taylor = np.array(_hermite_to_taylor())  # (k, q)
-    g = np.zeros((n, 12))
-    for wheel in range(2):
-        o = n + chain * wheel
-        mapped = e[:n, o:o + chain] @ taylor  # (n, q)
-        for q, (sigma, d) in enumerate(_HERMITE_POINTS):
-            col = 4 * int(round(2 * sigma)) + 2 * wheel + d
-            g[:, col] = mapped[:, q] * (h if d == 1 else 1.0)
-    return e[:n, :n].tolist(), g.tolist()
-
-
 #: Discretisations kept per process (key: the twin's coefficients and the step): an
 #: optimisation runs each design on several realisations in a row.
 _CACHE_SIZE = 64
@@ -345,34 +399,45 @@ def pack(p: dict, d0f: float, d0r: float, wheel_loads: tuple, h: float,
     the twin of ``p`` with twin step ``h`` [s]; ``cols`` lists the input columns of ``g`` that
     are not all zero (a tyre without damping takes no road velocity), ``out`` the output
     coefficients, ``gas`` 1 when an air spring has a reservoir (its states move), else 0."""
+    return pack_steps(p, d0f, d0r, wheel_loads, h, air, 1)[0]
+
+
+def pack_steps(p: dict, d0f: float, d0r: float, wheel_loads: tuple, h: float,
+               air: tuple = (None, None), ratio: int = 1) -> list:
+    """:func:`pack`'s vectors for the twin step ``h`` [s] and, for ``ratio`` > 1, also for
+    the step ``ratio h`` (the virtual lead-in's): a list of one or two. The two come from one
+    linear system and one exponential (:func:`discretise_steps`)."""
     kf, kr = tangent_stiffness(p, d0f, d0r, air)
     gf, gr = gas_coupling(air)
     names = ("m_s", "I_s", "m_uf", "m_ur", "a1", "a2", "k_tf", "k_tr", "c_tf", "c_tr",
              "c_sf", "c_sr")
-    key = (tuple(float(p[name]) for name in names), kf, kr, float(h),
+    key = (tuple(float(p[name]) for name in names), kf, kr, float(h), int(ratio),
            tuple(tuple(spring.coefficients()) + (spring.reservoir,) if spring else ()
                  for spring in air))
     hit = _cache.get(key)
     if hit is None:
         a_rows, b_rows, aw_row = linear_system(p, d0f, d0r, air)
-        phi, g = discretise(a_rows, b_rows, h)
-        cols = [j for j in range(3 * N_INPUT) if any(row[j] != 0.0 for row in g)]
-        # By columns (see propagate).
-        flat_phi = [phi[a][b] for b in range(N_TWIN) for a in range(N_TWIN)]
-        flat_g = [g[a][j] for j in cols for a in range(N_TWIN)]
-        hit = (flat_phi, flat_g, cols, aw_row)
+        hit = []
+        for phi, g in discretise_steps(a_rows, b_rows, h, ratio):
+            cols = [j for j in range(3 * N_INPUT) if any(row[j] != 0.0 for row in g)]
+            # By columns (see propagate).
+            flat_phi = [phi[a][b] for b in range(N_TWIN) for a in range(N_TWIN)]
+            flat_g = [g[a][j] for j in cols for a in range(N_TWIN)]
+            hit.append((flat_phi, flat_g, cols))
+        hit = (hit, aw_row)
         _cache[key] = hit
         while len(_cache) > _CACHE_SIZE:
             _cache.popitem(last=False)
     else:
         _cache.move_to_end(key)
-    flat_phi, flat_g, cols, aw_row = hit
+    steps, aw_row = hit
     out = [float(p["k_tf"]), float(p["k_tr"]), float(p["c_tf"]), float(p["c_tr"]),
            1.0 / wheel_loads[0], 1.0 / wheel_loads[1], float(p["a1"]), float(p["a2"]),
            kf, kr, float(p["c_sf"]), float(p["c_sr"]), 1.0 / float(p["m_s"]), gf, gr
            ] + list(aw_row)
-    return (_jit.array(flat_phi), _jit.array(flat_g or [0.0]), _jit.array(cols or [0.0]),
-            len(cols), _jit.array(out), 1 if (gf or gr) else 0)
+    return [(_jit.array(flat_phi), _jit.array(flat_g or [0.0]), _jit.array(cols or [0.0]),
+             len(cols), _jit.array(out), 1 if (gf or gr) else 0)
+            for flat_phi, flat_g, cols in steps]
 
 
 @kernel
