@@ -34,7 +34,9 @@ simulated realisation may be from these exact figures.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -159,7 +161,7 @@ def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | 
     omega = np.asarray(omega, dtype=float)
     rm = model or ReferenceModel({**p, "gravity": has_air(p)})
     tau = (p["a1"] + p["a2"]) / p["V"]
-    road = np.stack([np.ones_like(omega), np.exp(-1j * omega * tau)], axis=-1)  # (N, 2)
+    road, weighting = _road_and_weighting(omega, tau)  # (N, 2), (N,)
     tyre = rm.k_tyre + 1j * omega[:, None] * rm.c_tyre  # (N, 2)
     system = (-(omega**2)[:, None, None] * rm.M + 1j * omega[:, None, None] * rm.C + rm.K
               + rm.air_stiffness(omega))
@@ -173,11 +175,34 @@ def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | 
         "F_tf": rm.k_tyre[0] * (q[:, 2] - road[:, 0]),
         "F_tr": rm.k_tyre[1] * (q[:, 3] - road[:, 1]),
         "a_s": a_s,
-        "a_w": wk_response(omega / (2.0 * np.pi)) * a_s,
+        "a_w": weighting * a_s,
         "defl_f": q @ rm.G[0],
         "defl_r": q @ rm.G[1],
         "y_s": q[:, 0], "theta": q[:, 1], "y_uf": q[:, 2], "y_ur": q[:, 3],
     }
+
+
+#: Frequency grids whose road terms :func:`_road_and_weighting` keeps (per process).
+_GRID_TERMS_SIZE = 16
+_grid_terms: OrderedDict = OrderedDict()
+
+
+def _road_and_weighting(omega: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """The road under both wheels per unit front elevation, ``[1, exp(-i w tau)]`` (N, 2), and
+    Wk at ``omega`` [rad/s]. A study's designs share the grid, the speed and the wheelbase, so
+    these are kept for a few grids (read-only arrays; the same numbers as computed afresh)."""
+    key = (omega.tobytes(), float(tau))
+    hit = _grid_terms.get(key)
+    if hit is None:
+        road = np.stack([np.ones_like(omega), np.exp(-1j * omega * tau)], axis=-1)
+        weighting = wk_response(omega / (2.0 * np.pi))
+        road.flags.writeable = weighting.flags.writeable = False
+        hit = _grid_terms[key] = (road, weighting)
+        while len(_grid_terms) > _GRID_TERMS_SIZE:
+            _grid_terms.popitem(last=False)
+    else:
+        _grid_terms.move_to_end(key)
+    return hit
 
 
 def batched_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -357,11 +382,20 @@ def band_grid(p: dict, points_per_decade: int = POINTS_PER_DECADE
               ) -> tuple[np.ndarray, np.ndarray]:
     """The spatial frequencies [cycle/m] of the ISO band of ``p`` (geometric, an even number of
     Simpson intervals) and the road's displacement PSD ``Gd`` there [m^3]."""
-    n_min, n_max = float(p["road_n_min"]), float(p["road_n_max"])
+    return _band(float(p["road_n_min"]), float(p["road_n_max"]), points_per_decade,
+                 iso_gd_n0(p), p["road_waviness"])
+
+
+@functools.lru_cache(maxsize=32)
+def _band(n_min: float, n_max: float, points_per_decade, gd_n0: float, waviness
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`band_grid` of its scalars, kept (read-only arrays): a study's designs share it."""
     count = max(int(points_per_decade * math.log10(n_max / n_min)), 64)
     count += count % 2  # Simpson: an even number of intervals
     n = np.geomspace(n_min, n_max, count + 1)
-    return n, iso_gd_n0(p) * (n / ISO_N0) ** (-p["road_waviness"])
+    gd = gd_n0 * (n / ISO_N0) ** (-waviness)
+    n.flags.writeable = gd.flags.writeable = False
+    return n, gd
 
 
 def gaussian_figures(sigma_load: tuple, sigma_tyre: tuple, wheel_loads: tuple,
