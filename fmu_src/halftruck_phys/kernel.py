@@ -387,8 +387,9 @@ def derivatives(s, p, pa, pc, road, r, ds):
     ds[S_FORCE_R] = fd_r * fd_r
     ds[S_GAS_F] = rate_xi_f
     ds[S_GAS_R] = rate_xi_r
-    ds[S_COEF_F] = rate_c_f
-    ds[S_COEF_R] = rate_c_r
+    if pc is not None:  # passive: the lagged coefficients are neither read nor advanced
+        ds[S_COEF_F] = rate_c_f
+        ds[S_COEF_R] = rate_c_r
     return a_s, a_w
 
 
@@ -646,14 +647,24 @@ def integrate(s, boundaries, p, road, peaks, work, trace, rec, pa, pc):
         _stage(s, h, k3, tmp, pc)
         derivatives(tmp, p, pa, pc, road, r + 2, k4)
         finite = True
-        for j in range(n):
+        # Passive dampers: the lagged coefficients (S_COEF_F, S_COEF_R) stay as they are.
+        top = n if pc is not None else S_COEF_F
+        for j in range(top):
             tmp[j] = s[j] + sixth * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
             if not math.isfinite(tmp[j]):
                 finite = False
+        if pc is None:
+            for j in range(S_FORCE_F, n):
+                tmp[j] = s[j] + sixth * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+                if not math.isfinite(tmp[j]):
+                    finite = False
         if not finite:
             return i
-        for j in range(n):
+        for j in range(top):
             s[j] = tmp[j]
+        if pc is None:
+            for j in range(S_FORCE_F, n):
+                s[j] = tmp[j]
         a_end, aw_end = derivatives(s, p, pa, pc, road, r + 2, k1)
         _update_peaks(s, p, a_end, aw_end, peaks)
         if boundaries[i + 1] >= next_sample and taken < room:
