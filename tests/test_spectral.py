@@ -94,29 +94,3 @@ def test_a_short_realisation_scatters_by_about_its_statistical_error():
               for s in range(1, 9)]
     spread = np.std(values) / exact.figures["dlc_f"]
     assert spread < 2 * se  # the synthesis (random phases) scatters less than a Gaussian
-
-
-def test_the_wheel_block_solve_is_the_linear_solve_of_the_half_trucks_systems():
-    """wheel_block_solve eliminates the two wheels (a diagonal block: nothing joins them but
-    the body) and solves the body's 2 x 2 Schur complement: on systems of that structure,
-    forced on the wheels, it must give LAPACK's solution to round-off; any other system or
-    forcing goes to the general elimination."""
-    from halftruck.model.spectral import batched_solve, wheel_block_solve
-
-    rng = np.random.default_rng(7)
-    n = 500
-    a = rng.normal(size=(n, 4, 4)) + 1j * rng.normal(size=(n, 4, 4))
-    a[:, 2, 3] = a[:, 3, 2] = 0.0
-    b = np.zeros((n, 4), dtype=complex)
-    b[:, 2:] = rng.normal(size=(n, 2)) + 1j * rng.normal(size=(n, 2))
-    exact = np.linalg.solve(a, b[..., None])[..., 0]
-    assert np.allclose(wheel_block_solve(a, b), exact, rtol=1e-10, atol=0)
-    # Coupled wheels, or a force on the body: the general path, still the solution.
-    coupled = a.copy()
-    coupled[:, 2, 3] = 1.0 + 2.0j
-    assert np.allclose(wheel_block_solve(coupled, b),
-                       np.linalg.solve(coupled, b[..., None])[..., 0], rtol=1e-10, atol=0)
-    pushed = b.copy()
-    pushed[:, 0] = 3.0
-    assert np.allclose(wheel_block_solve(a, pushed), batched_solve(a, pushed), rtol=1e-10,
-                       atol=0)

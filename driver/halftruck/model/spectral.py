@@ -167,7 +167,7 @@ def frequency_response(params: dict, omega: np.ndarray, model: ReferenceModel | 
               + rm.air_stiffness(omega))
     force = np.zeros((omega.size, 4), dtype=complex)
     force[:, 2:4] = tyre * road
-    q = wheel_block_solve(system, force)  # (N, 4)
+    q = batched_solve(system, force)  # (N, 4)
     a_s = -(omega**2) * q[:, 0]
     return {
         "F_wf": tyre[:, 0] * (q[:, 2] - road[:, 0]),
@@ -228,36 +228,6 @@ def batched_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     for row in range(n - 1, -1, -1):
         x[:, row] = (b[:, row] - np.einsum("kj,kj->k", a[:, row, row + 1:], x[:, row + 1:])
                      ) / a[:, row, row]
-    return x
-
-
-def wheel_block_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``x`` with ``a[k] x[k] = b[k]`` for the half truck's (N, 4, 4) systems over the
-    coordinates ``(y_s, theta, y_uf, y_ur)``, forced on the wheels only (``b[:, :2] = 0``).
-
-    The two wheels couple only through the body (each suspension joins its wheel to the body;
-    nothing joins the wheels), so their block is diagonal and its Schur complement leaves a
-    2 x 2 system per frequency on the body: a few array operations over all N frequencies,
-    about a fifth of :func:`batched_solve`'s cost, the same solutions to round-off. A system
-    of another structure goes to :func:`batched_solve`."""
-    if (b[:, :2].any() or a[:, 2, 3].any() or a[:, 3, 2].any()):
-        return batched_solve(a, b)
-    d2, d3 = a[:, 2, 2], a[:, 3, 3]
-    # The wheels' rows solved for their coordinates: y_u = (b_u - a_u,body q_body) / a_uu.
-    w2, w3 = b[:, 2] / d2, b[:, 3] / d3
-    c2, c3 = a[:, :2, 2] / d2[:, None], a[:, :2, 3] / d3[:, None]  # (N, 2)
-    s00 = a[:, 0, 0] - c2[:, 0] * a[:, 2, 0] - c3[:, 0] * a[:, 3, 0]
-    s01 = a[:, 0, 1] - c2[:, 0] * a[:, 2, 1] - c3[:, 0] * a[:, 3, 1]
-    s10 = a[:, 1, 0] - c2[:, 1] * a[:, 2, 0] - c3[:, 1] * a[:, 3, 0]
-    s11 = a[:, 1, 1] - c2[:, 1] * a[:, 2, 1] - c3[:, 1] * a[:, 3, 1]
-    r0 = -(c2[:, 0] * b[:, 2] + c3[:, 0] * b[:, 3])
-    r1 = -(c2[:, 1] * b[:, 2] + c3[:, 1] * b[:, 3])
-    det = s00 * s11 - s01 * s10
-    x = np.empty(b.shape, dtype=complex)
-    x[:, 0] = (r0 * s11 - s01 * r1) / det
-    x[:, 1] = (s00 * r1 - s10 * r0) / det
-    x[:, 2] = w2 - (a[:, 2, 0] * x[:, 0] + a[:, 2, 1] * x[:, 1]) / d2
-    x[:, 3] = w3 - (a[:, 3, 0] * x[:, 0] + a[:, 3, 1] * x[:, 1]) / d3
     return x
 
 
