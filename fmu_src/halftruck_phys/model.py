@@ -293,6 +293,7 @@ class HalfTruckModel:
         self.body = self.params
         self.air = (None, None)
         self._air_vec = None
+        self._damper_vec = None
         self._design = _design_defaults()
         self._pvec = _jit.zeros(K.N_PARAMS)
         self._rp = _jit.zeros(8)
@@ -424,6 +425,8 @@ class HalfTruckModel:
         self._design = self._design_figures()
         #: What the kernel reads the air springs from (None: a steel truck, see integrate).
         self._air_vec = self._pvec if any(a is not None for a in self.air) else None
+        #: What the kernel reads the semi-active dampers from (None: passive, see integrate).
+        self._damper_vec = None if int(p["damping"]) == DAMPING_PASSIVE else self._pvec
         self._apply_damper_inputs()
         self._rp = road_param_vector(p)
         self._kind = int(p["road"])
@@ -655,7 +658,7 @@ class HalfTruckModel:
             plan = _cached_plan(key, self._samples, lambda: self._plan(t_end))
         for seg, road in plan:
             done = K.integrate(self.state, seg, self._pvec, road, self.peaks, self._work,
-                               self._trace, self._rec, self._air_vec)
+                               self._trace, self._rec, self._air_vec, self._damper_vec)
             if done < len(seg) - 1:
                 self.time = float(seg[done])
                 reason = self._travel_end(float(seg[done + 1]) - self.time)
@@ -936,7 +939,6 @@ class _Twin:
         self.h = self.steps_per * h
         self.start = model.start_time
         d0f, d0r = (-model.static_deflection[0], -model.static_deflection[1])
-        self.fine = T.pack(p, d0f, d0r, model.wheel_loads, self.h, model.air)
         self.z = _jit.zeros(T.N_TWIN)
         for i, name in enumerate(("y_s0", "theta0", "y_uf0", "y_ur0")):
             self.z[i] = float(p[name])
@@ -949,8 +951,12 @@ class _Twin:
         #: Twin steps (of h) before the hand-over: a whole number of virtual steps.
         self.handover_steps = T.VIRTUAL_STEPS * int(math.floor(virtual / coarse + _GRID_SLACK))
         self.handover = self.start + self.handover_steps * self.h
-        self.virtual = (T.pack(p, d0f, d0r, model.wheel_loads, coarse, model.air)
-                        if self.handover_steps else None)
+        # The virtual steps' matrices are the twin step's to the power VIRTUAL_STEPS (one
+        # exponential for both).
+        packed = T.pack_steps(p, d0f, d0r, model.wheel_loads, self.h, model.air,
+                              T.VIRTUAL_STEPS if self.handover_steps else 1)
+        self.fine = packed[0]
+        self.virtual = packed[1] if self.handover_steps else None
         self.running = bool(p["twin"])
         self.window = model.analysis_start
 
