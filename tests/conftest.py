@@ -1,5 +1,8 @@
 import os
+import shutil
+import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 # Before any test module imports numpy: one BLAS thread per process, as the package sets for
@@ -9,3 +12,55 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))  # for build_fmu.py
+
+#: The folder the controller's background build writes the session's FMUs into; its xdist
+#: workers inherit the variable and read the FMUs there (tests/integration/shared_build.py).
+FMU_DIR_ENV = "HALFTRUCK_TEST_FMU_DIR"
+INTEGRATION = ROOT / "tests" / "integration"
+
+
+def _runs_integration(config) -> bool:
+    """Whether the session's paths include the integration tier (the default ones do)."""
+    for arg in config.args or [str(ROOT / "tests")]:
+        path = Path(arg.split("::")[0]).resolve()
+        if path == INTEGRATION or INTEGRATION in path.parents or path in INTEGRATION.parents:
+            return True
+    return False
+
+
+def pytest_configure(config):
+    """On an xdist controller whose session runs integration tests: start the FMU build in a
+    process of its own, so it runs beside the unit tests instead of holding up the first worker
+    that needs an FMU (the other one then waited on its lock)."""
+    if hasattr(config, "workerinput"):
+        if os.environ.get(FMU_DIR_ENV):
+            # A worker yields to the build while both want a core (CFS weights 335 against
+            # 1024): the build then has a core to itself and is done when the unit tier is,
+            # instead of the first FMU test waiting about two minutes for it.
+            os.nice(5)
+        return
+    if (not config.getoption("numprocesses", None) or os.environ.get(FMU_DIR_ENV)
+            or not _runs_integration(config)):
+        return
+    folder = Path(tempfile.mkdtemp(prefix="halftruck-test-fmus-"))
+    os.environ[FMU_DIR_ENV] = str(folder)
+    config._halftruck_build = (folder, subprocess.Popen(
+        [sys.executable, str(INTEGRATION / "shared_build.py"), str(folder)], cwd=ROOT))
+
+
+def pytest_unconfigure(config):
+    started = getattr(config, "_halftruck_build", None)
+    if started is not None:
+        folder, proc = started
+        if proc.poll() is None:  # the session ended before the build did (-x, Ctrl-C)
+            proc.kill()
+        proc.wait()
+        os.environ.pop(FMU_DIR_ENV, None)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The unit tier first, the integration tier last (a stable sort: each file's order
+    kept): xdist hands files out in this order, so both workers run unit tests while the
+    session's FMU build (:func:`pytest_configure`) finishes, instead of waiting on it."""
+    items.sort(key=lambda item: INTEGRATION in Path(str(item.fspath)).resolve().parents)

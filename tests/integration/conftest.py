@@ -4,8 +4,6 @@
 compiler (the README's optional part): tests that need the shim then skip, saying why.
 """
 
-import fcntl
-import json
 import os
 import shutil
 import zipfile
@@ -13,10 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from halftruck.fmu import build as build_fmu
 from halftruck.fmu import host_check
 
-NO_SHIM = os.environ.get("HALFTRUCK_TEST_NO_SHIM") == "1"
+from tests.conftest import FMU_DIR_ENV
+from tests.integration import shared_build
+
+NO_SHIM = shared_build.NO_SHIM
 
 
 @pytest.fixture(scope="session")
@@ -28,27 +28,14 @@ def cache_dir(tmp_path_factory):
 def component_fmus(tmp_path_factory, worker_id):
     """The three FMUs of one build (one staging, one JIT warm-up): name -> path.
 
-    One build per test session, shared by the xdist workers: the first worker to get here
-    builds into the session's common temp folder under a lock, the others wait and take its
-    files (a build is about a minute of one core; each worker used to make its own)."""
+    One build per test session, shared by the xdist workers (:mod:`shared_build`): started by
+    the controller at the session's start into ``$HALFTRUCK_TEST_FMU_DIR``, or else built by
+    the first worker to get here into the session's common temp folder."""
     if worker_id == "master":  # not under xdist
-        folder = tmp_path_factory.mktemp("fmu")
-        return _build_all(folder)
-    folder = tmp_path_factory.getbasetemp().parent / "shared_fmu"
-    folder.mkdir(exist_ok=True)
-    with open(folder / "build.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
-        built = folder / "built.json"
-        if built.is_file():
-            return {c: Path(p) for c, p in json.loads(built.read_text()).items()}
-        fmus = _build_all(folder)
-        built.write_text(json.dumps({c: str(p) for c, p in fmus.items()}))
-        return fmus
-
-
-def _build_all(folder: Path) -> dict:
-    return build_fmu.build_components({c: folder / f"{c}.fmu" for c in build_fmu.COMPONENTS},
-                                      quiet=True, shim=not NO_SHIM)
+        return shared_build.build_all(tmp_path_factory.mktemp("fmu"))
+    folder = os.environ.get(FMU_DIR_ENV)
+    return shared_build.shared_fmus(Path(folder) if folder else
+                                    tmp_path_factory.getbasetemp().parent / "shared_fmu")
 
 
 @pytest.fixture(scope="session")
