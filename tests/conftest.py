@@ -5,9 +5,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-# Before any test module imports numpy: one BLAS thread per process, as the package sets for
-# its own entry points (halftruck/__init__.py says why).
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import halftruck  # noqa: E402,F401  before any test module imports numpy: one numeric thread
+#                  per process (halftruck.NUMERIC_THREAD_VARIABLES says why)
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:

@@ -96,27 +96,31 @@ def test_a_stand_in_without_map_tasks_runs_the_jobs_here_in_order():
     assert lines == ["item 1", "item 3"]
 
 
-def _child_thread_counts():
-    import os
-
-    from halftruck.execution.executors import NUMERIC_THREAD_VARIABLES
-
-    return {name: os.environ.get(name) for name in NUMERIC_THREAD_VARIABLES}
-
-
-def test_spawned_workers_run_numerics_on_one_thread_unless_the_user_chose(monkeypatch):
+def test_spawned_workers_run_numerics_on_one_thread_unless_the_user_chose(tmp_path):
     """A pool starts one worker per core; BLAS threads of their own then wait for cores the
-    other workers hold (a spectral evaluation 16 x slower on 2 cores). A worker spawned after
-    single_threaded_workers() sees one thread per library, and a user's own count stands."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    other workers hold (a spectral evaluation 16 x slower on 2 cores). A process that imported
+    halftruck, and the workers it spawns, see one thread per library, and a user's own count
+    stands (a fresh interpreter: this one imported halftruck long ago)."""
+    import json
+    import os
+    import subprocess
+    import sys
 
-    from halftruck.execution.executors import NUMERIC_THREAD_VARIABLES, single_threaded_workers
-
-    for name in NUMERIC_THREAD_VARIABLES:
-        monkeypatch.delenv(name, raising=False)
-    monkeypatch.setenv("MKL_NUM_THREADS", "3")
-    single_threaded_workers()
-    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-        seen = pool.submit(_child_thread_counts).result()
-    assert seen == {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "3"}
+    script = tmp_path / "spawn_one.py"
+    script.write_text(
+        "import json, multiprocessing, os\n"
+        "from concurrent.futures import ProcessPoolExecutor\n"
+        "import halftruck\n"
+        "def counts():\n"
+        "    return {n: os.environ.get(n) for n in halftruck.NUMERIC_THREAD_VARIABLES}\n"
+        "if __name__ == '__main__':\n"
+        "    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as p:\n"
+        "        print(json.dumps(p.submit(counts).result()))\n")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    env["MKL_NUM_THREADS"] = "3"
+    out = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+                                      "MKL_NUM_THREADS": "3"}

@@ -339,21 +339,6 @@ def die_with_parent(parent_pid: int, pdeathsig: bool = True) -> None:
 _worker_local: LocalExecutor | None = None
 _worker_failure = ""
 
-#: The numerical libraries' thread counts (OpenBLAS, OpenMP, MKL) a worker process runs on.
-NUMERIC_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def single_threaded_workers() -> None:
-    """Make the processes spawned from now on run numpy's BLAS and LAPACK on one thread each
-    (where the user set no count): a pool starts a worker per core, and a library thread then
-    waits for a core the other workers hold. A twin's spectral expectation took 16 ms instead
-    of 1 ms that way (its products' helper threads waiting a scheduler slice each, measured on
-    2 cores). Set in this process's environment, which spawned children inherit; the numpy
-    already loaded here keeps its threads."""
-    for name in NUMERIC_THREAD_VARIABLES:
-        os.environ.setdefault(name, "1")
-
-
 def _worker_init(fmu_path: str, cache_dir, stop_event, parent_pid: int, pdeathsig: bool):
     # The parent handles Ctrl-C and SIGTERM and relays a stop through ``stop_event``; a worker
     # must not die half-way through a batch.
@@ -506,7 +491,6 @@ class ProcessExecutor:
             raise ExecutorError(f"cannot extract {Path(fmu_path).name} into the cache "
                                 f"{cache_dir or 'folder'}: {exc.strerror or exc}") from None
         context = mp.get_context("spawn")
-        single_threaded_workers()
         self._stop = context.Event()
         # The workers are spawned by the thread that first submits, this one (see
         # die_with_parent: PR_SET_PDEATHSIG fires when that thread ends).

@@ -478,9 +478,6 @@ def _rows(cases: list, fmu_path: Path, runner: FmuRunner | None, workers: int):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from halftruck.execution.executors import single_threaded_workers
-
-    single_threaded_workers()  # a worker per core: no library threads competing for them
     # spawn: a forked child would inherit the parent's loaded FMU binaries and their state.
     with ProcessPoolExecutor(min(workers, len(cases)),
                              mp_context=multiprocessing.get_context("spawn")) as pool:
