@@ -234,60 +234,83 @@ WARM_UP = """
 import importlib, sys
 sys.path.insert(0, sys.argv[1])
 phys = importlib.import_module(sys.argv[2])
+part = sys.argv[3] if len(sys.argv) > 3 else "all"
 if not phys._jit.JIT_ENABLED:
     raise SystemExit(0)
-for road in (1, 2, 3):
-    m = phys.HalfTruckModel()
-    m.set("road", road)
-    m.initialize(0.0, 0.5)
-    m.outputs()  # the signals before the first step (the road from road_table)
-    for t in (0.25, 0.5):
-        m.advance(t)
-    m.outputs()  # and after a step (the road from the step's plan)
-m = phys.HalfTruckModel()  # the linear twin, with a stationary start
-m.update({"road": 4, "twin": True, "lead_in": 20.0, "twin_lead_in": 10.0})
-m.initialize(0.0, 3.0)
-m.advance(3.0)
-m.outputs()
-m = phys.HalfTruckModel()  # the Annex II free-decay trace and its analysis
-m.update({"decay_interval": 2e-3, "y_s0": -0.01})
-m.initialize(0.0, 0.5)
-m.advance(0.5)
-m.outputs()
-# The air springs' steps are their own compilation of the kernels (a steel truck's prune the
-# air branch): without them here every process that runs an air truck compiled for ~20 s.
-# (Each run's lead-in ends before its stop time: a window that starts after it is refused.)
-for extra in ({"road": 2}, {"road": 4, "twin": True, "lead_in": 5.0, "twin_lead_in": 2.5},
-              {"road": 1, "decay_interval": 2e-3, "y_s0": -0.01},
-              {"road": 2, "damping": 2, "spring_r": 0}):
-    m = phys.HalfTruckModel()
-    m.update({"gravity": True, "spring_f": 1, "spring_r": 1, **extra})
+
+
+def steel():
+    for road in (1, 2, 3):
+        m = phys.HalfTruckModel()
+        m.set("road", road)
+        m.initialize(0.0, 0.5)
+        m.outputs()  # the signals before the first step (the road from road_table)
+        for t in (0.25, 0.5):
+            m.advance(t)
+        m.outputs()  # and after a step (the road from the step's plan)
+    m = phys.HalfTruckModel()  # the linear twin, with a stationary start
+    m.update({"road": 4, "twin": True, "lead_in": 20.0, "twin_lead_in": 10.0})
+    m.initialize(0.0, 3.0)
+    m.advance(3.0)
+    m.outputs()
+    m = phys.HalfTruckModel()  # the Annex II free-decay trace and its analysis
+    m.update({"decay_interval": 2e-3, "y_s0": -0.01})
     m.initialize(0.0, 0.5)
     m.advance(0.5)
     m.outputs()
-m = phys.HalfTruckModel()  # a semi-active truck (lagged, saturating valves) on the road input
-m.update({"gravity": True, "damping": 2, "road": 6})
-m.initialize(0.0, 0.5)
-m.advance(0.5)
-m.outputs()
-for road in (1, 2, 3, 4):  # the road and the controller components
-    r = phys.RoadModel()
-    r.set("road", road)
-    r.initialize(0.0, 0.5)
-    r.output_values(("y_rf", "v_rf"))
-    r.output_derivative("v_rf")
-c = phys.ControllerModel()
-c.initialize(0.0, 0.5)
-c.output_values(("c_sf", "c_sr"))
+    m = phys.HalfTruckModel()  # a semi-active truck (lagged, saturating valves), road input
+    m.update({"gravity": True, "damping": 2, "road": 6})
+    m.initialize(0.0, 0.5)
+    m.advance(0.5)
+    m.outputs()
+    for road in (1, 2, 3, 4):  # the road and the controller components
+        r = phys.RoadModel()
+        r.set("road", road)
+        r.initialize(0.0, 0.5)
+        r.output_values(("y_rf", "v_rf"))
+        r.output_derivative("v_rf")
+    c = phys.ControllerModel()
+    c.initialize(0.0, 0.5)
+    c.output_values(("c_sf", "c_sr"))
+
+
+def air():
+    # The air springs' steps are their own compilation of the kernels (a steel truck's prune
+    # the air branch): without them here every process that runs an air truck compiled for
+    # ~20 s. (Each run's lead-in ends before its stop time: a later window is refused.)
+    for extra in ({"road": 2}, {"road": 4, "twin": True, "lead_in": 5.0, "twin_lead_in": 2.5},
+                  {"road": 1, "decay_interval": 2e-3, "y_s0": -0.01},
+                  {"road": 2, "damping": 2, "spring_r": 0}):
+        m = phys.HalfTruckModel()
+        m.update({"gravity": True, "spring_f": 1, "spring_r": 1, **extra})
+        m.initialize(0.0, 0.5)
+        m.advance(0.5)
+        m.outputs()
+
+
+if part in ("steel", "all"):
+    steel()
+if part in ("air", "all"):
+    air()
 """
 
 
 def _warm_jit_cache(stage: Path, package: str) -> list[Path]:
-    """Compile the kernels in a clean process; return the numba cache files it wrote."""
+    """Compile the kernels in clean processes; return the numba cache files they wrote.
+
+    The steel and the air trucks' variants (about 50 s of one core each) compile in two
+    processes at once into the stage's ``__pycache__``; numba re-reads a function's index before
+    it adds an entry, but two saves of one index at the same instant could lose one, so a last
+    pass runs every variant again in one process: it loads what is there (a few seconds) and
+    compiles what is not."""
     env = {k: v for k, v in os.environ.items()
            if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT", "HALFTRUCK_DISABLE_JIT")}
-    result = subprocess.run([sys.executable, "-c", WARM_UP, str(stage), package], env=env,
-                            capture_output=True, text=True)
+    command = [sys.executable, "-c", WARM_UP, str(stage), package]
+    parts = [subprocess.Popen([*command, part], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for part in ("steel", "air")]
+    for proc in parts:
+        proc.communicate()
+    result = subprocess.run([*command, "all"], env=env, capture_output=True, text=True)
     if result.returncode != 0:
         print(f"warning: JIT warm-up failed, the FMU will compile at first use:\n"
               f"{result.stderr.strip()}", file=sys.stderr)
