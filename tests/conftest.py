@@ -1,3 +1,4 @@
+import hashlib
 import os
 import shutil
 import subprocess
@@ -27,11 +28,44 @@ def _runs_integration(config) -> bool:
     return False
 
 
+def _one_compile_per_kernel_across_processes() -> None:
+    """Let one process at a time compile (or load) each numba kernel of the physics: the two
+    xdist workers otherwise compile the same kernels of ``fmu_src`` at the same moment (about
+    20 s of a core each), and numba's on-disk cache (``cache=True``) only serves the one that
+    comes second. With a file lock per kernel around numba's compile entry, the second worker
+    waits and then loads what the first saved. Compiling an outer kernel compiles its callees
+    through another path, so a process holds one of these locks at a time: no deadlock."""
+    try:
+        import fcntl
+        from numba.core import dispatcher
+    except ImportError:  # no numba (the plain-Python backend) or no fcntl: nothing to share
+        return
+    folder = Path(tempfile.gettempdir()) / f"halftruck-numba-locks-{os.getuid()}"
+    folder.mkdir(exist_ok=True)
+    compile_for_args = dispatcher.Dispatcher._compile_for_args
+    if getattr(compile_for_args, "_halftruck_locked", False):
+        return
+
+    def locked(self, *args, **kws):
+        func = self.py_func
+        name = hashlib.sha256(f"{func.__module__}.{func.__qualname__}".encode()).hexdigest()
+        with open(folder / name[:24], "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                return compile_for_args(self, *args, **kws)
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+    locked._halftruck_locked = True
+    dispatcher.Dispatcher._compile_for_args = locked
+
+
 def pytest_configure(config):
     """On an xdist controller whose session runs integration tests: start the FMU build in a
     process of its own, so it runs beside the unit tests instead of holding up the first worker
     that needs an FMU (the other one then waited on its lock)."""
     if hasattr(config, "workerinput"):
+        _one_compile_per_kernel_across_processes()
         if os.environ.get(FMU_DIR_ENV):
             # A worker yields to the build while both want a core (CFS weights 335 against
             # 1024): the build then has a core to itself and is done when the unit tier is,
