@@ -1,4 +1,4 @@
-"""Command line: ``halftruck validate | simulate | spectral | optimize | sweep | verify | pareto
+"""Command line: ``halftruck validate | simulate | spectral | vehicle | optimize | sweep | verify | pareto
 | verify-front | road-friendly | speeds | sensitivity | build-fmu | export | check-host``.
 
 One module per command group (:mod:`~halftruck.cli.model`, :mod:`~halftruck.cli.optimization`,

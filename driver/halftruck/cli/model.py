@@ -1,4 +1,4 @@
-"""Commands on the model itself: ``validate``, ``simulate``, ``spectral``."""
+"""Commands on the model itself: ``validate``, ``simulate``, ``spectral``, ``vehicle``."""
 
 from __future__ import annotations
 
@@ -72,6 +72,19 @@ def register(sub, design) -> None:
                     f"given as a parameter, else {DEFAULT_SPECTRAL_KMH:g})")
     flags.add_out(sp, required=False, help="also write DIR/spectral.json")
     sp.set_defaults(run=cmd_spectral)
+
+    ve = sub.add_parser("vehicle", help="a vehicle's description, static axle loads and modes",
+                        description="Print a vehicle of the catalogue (study, rigid2, rigid3, "
+                        "artic5) or of a TOML file (docs/vehicles.md): its units, hitches and "
+                        "axles, and for each suspension variant (steel, air) laden and unladen "
+                        "its static axle and hitch loads and the modes of its linearised "
+                        "equations. --json prints the same in SI units.")
+    ve.add_argument("vehicle", metavar="NAME|FILE",
+                    help="a catalogue name (study, rigid2, rigid3, artic5) or a TOML file")
+    ve.add_argument("--variant", choices=("steel", "air"), default=None,
+                    help="only this suspension variant (default: every one it has)")
+    ve.add_argument("--json", action="store_true", help="print JSON (SI units) instead")
+    ve.set_defaults(run=cmd_vehicle)
 
 
 def cmd_validate(args) -> int:
@@ -162,4 +175,15 @@ def cmd_spectral(args) -> int:
         with folder:
             write_spectral(args.out, points)
         print(f"-> {args.out / 'spectral.json'}")
+    return 0
+
+
+def cmd_vehicle(args) -> int:
+    import json
+
+    from halftruck.model.vehicles import resolve_vehicle, summary, summary_text
+
+    record = summary(resolve_vehicle(args.vehicle),
+                     variants=[args.variant] if args.variant else None)
+    print(json.dumps(record.to_dict(), indent=1) if args.json else summary_text(record))
     return 0

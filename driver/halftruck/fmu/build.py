@@ -156,7 +156,8 @@ def source_hash() -> str:
     h = hashlib.sha256()
     for path, name in sorted([(SLAVE, "slaves.py"), (SHIM, "shim/status_shim.c"),
                               *((p, "halftruck_phys/" + p.relative_to(PHYSICS).as_posix())
-                                for p in PHYSICS.rglob("*.py") if "__pycache__" not in p.parts)],
+                                for pattern in ("*.py", "*.toml")  # code and vehicle data
+                                for p in PHYSICS.rglob(pattern) if "__pycache__" not in p.parts)],
                              key=lambda item: item[1]):
         h.update(name.encode())
         h.update(path.read_bytes())
