@@ -55,10 +55,10 @@ def study_vehicle(p: dict | None = None) -> Vehicle:
     return Vehicle(
         name="study", title="the seed study's two-axle half truck (its Tables 1, 3 and 4)",
         units=(Unit("body", m_e, i_e, x_e, Payload(m_p, length, x_p)),), hitches=(),
-        axles=axles, seat=Seat("body", 0.0),
+        axles=axles, seat=Seat("body", at_cg=True),
         sources={"units": "the study's Table 1 (laden body) and the payload parameters",
                  "axles": "the study's Tables 1 and 4",
-                 "seat": "the study's comfort point: the sprung mass's CG"})
+                 "seat": "the study's comfort point: the sprung mass's CG (at each load case)"})
 
 
 def read_vehicle_file(path: str, name: str | None = None) -> Vehicle:

@@ -666,3 +666,16 @@ def input_breakpoints(kind: int, rp) -> tuple[float, ...]:
     if int(kind) == ROAD_SINE:
         return (float(rp[RP_TD]),)
     return ()
+
+
+def sampled_elevation(samples, inv_dx: float, x: float) -> tuple[float, float]:
+    """Elevation [m] and slope [1] of a sampled road (grid spacing ``1 / inv_dx``) at position
+    ``x`` [m]: the C1 Catmull-Rom profile the kernel reads (:func:`_segment`), flat before 0.
+    Plain Python, one position (the vehicle model's road, :mod:`.vehicle_model`)."""
+    u = x * inv_dx
+    if u <= 0.0:
+        return 0.0, 0.0
+    k = int(u)
+    z0, m0, c2, c3 = _segment(samples, k)
+    s = u - k
+    return z0 + s * (m0 + s * (c2 + s * c3)), (m0 + s * (2.0 * c2 + 3.0 * s * c3)) * inv_dx

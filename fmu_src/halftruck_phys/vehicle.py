@@ -192,10 +192,26 @@ class Axle:
 
 @dataclass(frozen=True)
 class Seat:
-    """Where the driver sits: a position on a unit (the ISO 2631-1 comfort figures' point)."""
+    """Where the driver sits: a position on a unit (the ISO 2631-1 comfort figures' point).
+
+    Parameters
+    ----------
+    unit : str
+        The unit.
+    x : float
+        The seat's position [m] on the unit's axis.
+    at_cg : bool
+        Instead, the unit's centre of gravity at each load case (the study's comfort point:
+        its sprung mass's CG, which moves with the load).
+    """
 
     unit: str
-    x: float
+    x: float = 0.0
+    at_cg: bool = False
+
+    def position(self, x_cg: float) -> float:
+        """The seat's position [m] on its unit's axis, the unit's CG being at ``x_cg``."""
+        return x_cg if self.at_cg else self.x
 
 
 @dataclass(frozen=True)
@@ -356,7 +372,7 @@ def _record(cls, table, path: str, problems: list, nested=None, key_prefix=""):
         elif key in ("name", "unit", "front", "rear", "title", "spring"):
             if not isinstance(value, str) or not value.strip():
                 problems.append(f"{sub} = {value!r} is not a name (non-empty text)")
-        elif key == "drive":
+        elif key in ("drive", "at_cg"):
             if not isinstance(value, bool):
                 problems.append(f"{sub} = {value!r} is not true or false")
         values[key] = value

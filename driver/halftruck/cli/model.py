@@ -70,6 +70,13 @@ def register(sub, design) -> None:
     sp.add_argument("--speed", default=None,
                     help=f"speeds [km/h]: START:STOP:STEP or a comma list (default: V when "
                     f"given as a parameter, else {DEFAULT_SPECTRAL_KMH:g})")
+    sp.add_argument("--vehicle", metavar="NAME|FILE", default="study",
+                    help="the vehicle: study (the parameter table's half truck, default), a "
+                    "catalogue vehicle (rigid2, rigid3, artic5) or a TOML file "
+                    "(docs/vehicles.md); for another than study, --set and --params take only "
+                    "the road's fields, V and load, and the table has one DLC per axle")
+    sp.add_argument("--variant", choices=("steel", "air"), default="steel",
+                    help="the vehicle's suspension variant (default steel)")
     flags.add_out(sp, required=False, help="also write DIR/spectral.json")
     sp.set_defaults(run=cmd_spectral)
 
@@ -146,6 +153,11 @@ def cmd_spectral(args) -> int:
     from halftruck.reports.spectral import SHOWN, write_spectral
     from halftruck.storage.output_folder import OutputFolder
 
+    if args.vehicle != "study":
+        return _vehicle_spectral(args)
+    if args.variant != "steel":
+        raise UsageError("--variant air: the study vehicle's springs are the parameter "
+                         "table's (spring_f, spring_r = 1 for air)")
     params = design_params(args)
     explicit = explicit_params(args)
     roads = parse_roads(args.road)
@@ -186,4 +198,78 @@ def cmd_vehicle(args) -> int:
     record = summary(resolve_vehicle(args.vehicle),
                      variants=[args.variant] if args.variant else None)
     print(json.dumps(record.to_dict(), indent=1) if args.json else summary_text(record))
+    return 0
+
+
+#: The parameters a catalogue vehicle's spectral figures take from --set / --params: the road,
+#: the speed and the load case (its suspension is its file's).
+VEHICLE_SPECTRAL_PARAMS = ("iso_class", "road_gd_n0", "road_waviness", "road_n_min",
+                           "road_n_max", "V", "load")
+
+
+def _vehicle_spectral(args) -> int:
+    from halftruck_phys.parameters import defaults
+    from halftruck_phys.vehicle import VehicleError, variant
+
+    from halftruck.model.road_spec import parse_roads, parse_speeds
+    from halftruck.model.vehicle_spectral import vehicle_spectral_figures
+    from halftruck.model.vehicles import VehicleInputError, linearised, resolve_vehicle
+    from halftruck.storage.files import write_json
+    from halftruck.storage.output_folder import OutputFolder
+
+    if args.setup or args.result:
+        raise UsageError(f"--{'setup' if args.setup else 'result'}: --vehicle {args.vehicle} "
+                         f"takes its design from its vehicle file")
+    explicit = explicit_params(args)
+    other = sorted(set(explicit) - set(VEHICLE_SPECTRAL_PARAMS))
+    if other:
+        raise UsageError(f"--set {other[0]}: --vehicle {args.vehicle} takes its suspension "
+                         f"from its vehicle file; --set and --params take only "
+                         f"{', '.join(VEHICLE_SPECTRAL_PARAMS)}")
+    try:
+        vehicle = variant(resolve_vehicle(args.vehicle), args.variant)
+    except VehicleError as e:
+        raise VehicleInputError(str(e)) from None
+    load = float(explicit.get("load", 1.0))
+    linearised(vehicle, load)  # its statics, refused in one line when it has none
+    roads = parse_roads(args.road)
+    for road in roads:
+        if road.kind != "iso":
+            raise UsageError(f"--road {road.text}: exact spectral figures need an ISO 8608 "
+                             f"road (iso:A .. iso:H)")
+    if args.speed is None:
+        speeds = [explicit["V"] * 3.6] if "V" in explicit else [DEFAULT_SPECTRAL_KMH]
+    else:
+        speeds = parse_speeds(args.speed)
+    folder = OutputFolder(args.out, "spectral") if args.out is not None else None
+    if folder is not None:
+        folder.check()
+    points = []
+    for road in roads:
+        p = {**defaults(), **explicit, **road.params}
+        for kmh in speeds:
+            try:
+                points.append((road.text, kmh, vehicle_spectral_figures(vehicle, p, kmh / 3.6,
+                                                                        load)))
+            except ValueError as e:
+                raise VehicleInputError(f"--vehicle {args.vehicle}: {e}") from None
+    names = [a.name for a in vehicle.axles]
+    width = max(7, *(len(r) for r in (road.text for road in roads)))
+    print(f"{vehicle.name} ({args.variant}, load {load:g}): DLC per axle, seat a_w [m/s2]")
+    print(f"{'road':{width}s} km/h " + " ".join(f"{n:>10s}" for n in names) + "       a_w")
+    for text, kmh, r in points:
+        print(f"{text:{width}s} {kmh:4g} " + " ".join(f"{d:10.4f}" for d in r.dlc)
+              + f" {r.ride_rms_w:9.4f}")
+        worst = max(r.pull_fraction)
+        if worst > 1e-4:
+            axle = names[r.pull_fraction.index(worst)]
+            print(f"        note: a linear tyre of axle {axle} would pull on the road "
+                  f"{100 * worst:.3g} % of the time: a real tyre lifts off then")
+    if folder is not None:
+        with folder:
+            write_json(args.out / "spectral.json",
+                       {"vehicle": vehicle.name, "variant": args.variant, "load": load,
+                        "points": [{"road": t, "speed_kmh": k, **r.to_dict()}
+                                   for t, k, r in points]})
+        print(f"-> {args.out / 'spectral.json'}")
     return 0

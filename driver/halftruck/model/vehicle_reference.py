@@ -34,7 +34,7 @@ from scipy.optimize import root
 from halftruck_phys.parameters import G
 from halftruck_phys.vehicle import Vehicle
 
-from halftruck.model.reference_air import ReferenceAirSpring
+from halftruck.model.reference_air import P_ATM, ReferenceAirSpring
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,11 @@ class VehicleReference:
         row[2 * j] = 1.0
         row[2 * j + 1] = -(x - self.units[j][1])
         return row
+
+    def seat_row(self) -> np.ndarray:
+        """The driver's seat's vertical motion as a row over the coordinates."""
+        seat = self.v.seat
+        return self.point(seat.unit, seat.position(self.units[self.unit_index[seat.unit]][1]))
 
     def _gravity(self) -> np.ndarray:
         f = np.zeros(self.n)
@@ -171,6 +176,106 @@ class VehicleReference:
             k += k_t * np.outer(self.ext[i], self.ext[i])
             c += s.damping * np.outer(self.ext[i], self.ext[i])
         return m, c, k
+
+    def simulate(self, road, t_out: np.ndarray, initial: np.ndarray | None = None,
+                 rtol: float = 1e-9, atol: float = 1e-12) -> dict:
+        """The nonlinear vehicle from rest on ``road`` (a function of time giving each axle's
+        ``(r, r')``, arrays of the axles), by ``scipy.integrate.solve_ivp`` (DOP853) in these
+        absolute coordinates. Each evaluation solves the saddle-point system of the motion
+        and the hitch constraints' forces, ``[[M, A^T], [A, 0]] [q'', lambda] = [f, 0]``:
+        nothing is eliminated.
+
+        Springs: a steel spring's force ``k c + k3 c^3`` at compression ``c = -g . q`` from its
+        free length; a levelled air spring's ``(p - p_atm) A(x)``, its bellows polytropic
+        from its state at rest (``p = p_0 (V_0 / V(x))^n``, ``x = c`` from the design height,
+        ``p_0`` carrying its static load on ``A(x_0)``). Dampers ``c c'``; tyres ``k_t (r - z)
+        + c_t (r' - z')``, zero where that would pull (this reference has no lift-off events:
+        a run whose tyre leaves the road is refused).
+
+        Returns
+        -------
+        dict
+            ``t``, ``wheel_loads`` (times x axles) [N], ``seat_acceleration`` [m/s^2].
+        """
+        from scipy.integrate import solve_ivp
+
+        statics = self.statics()
+        m, _, _ = self.matrices(statics)
+        nh = len(self.hitch_rows)
+        saddle = np.zeros((self.n + nh, self.n + nh))
+        saddle[:self.n, :self.n] = m
+        saddle[:self.n, self.n:] = self.hitch_rows.T
+        saddle[self.n:, :self.n] = self.hitch_rows
+        saddle_inv = np.linalg.inv(saddle)
+        gravity = self._gravity()
+        axles = self.v.axles
+        kt = np.array([a.tyre_stiffness for a in axles])
+        ct = np.array([a.tyre_damping for a in axles])
+        rest = {}
+        for i, a in enumerate(axles):
+            s = a.suspension
+            if s.spring == "air":
+                if s.air_reservoir > 0.0:
+                    raise ValueError(f"axle {a.name!r}: the vehicle reference's air springs "
+                                     f"have no reservoir")
+                x0 = -self.ext[i] @ statics.q
+                rest[i] = (P_ATM + statics.suspension_loads[i] / (s.air_area + s.air_area_slope
+                                                                  * x0),
+                           s.air_volume - s.air_area * x0 - 0.5 * s.air_area_slope * x0 * x0)
+        pulled = []
+        steel = np.array([a.suspension.spring == "steel" for a in axles])
+        k_lin = np.array([a.suspension.k for a in axles])
+        k_cub = np.array([a.suspension.k3 for a in axles])
+        damping = np.array([a.suspension.damping for a in axles])
+        area0 = np.array([a.suspension.air_area for a in axles])
+        slope = np.array([a.suspension.air_area_slope for a in axles])
+        volume = np.array([a.suspension.air_volume for a in axles])
+        p_rest = np.array([rest[i][0] if i in rest else P_ATM for i in range(len(axles))])
+        v_rest = np.array([rest[i][1] if i in rest else 1.0 for i in range(len(axles))])
+
+        def forces(q, qd, t):
+            r, rd = road(t)
+            c = -self.ext @ q  # each suspension's compression and its rate
+            cd = -self.ext @ qd
+            vol = volume - area0 * c - 0.5 * slope * c * c
+            air = (p_rest * (v_rest / np.where(steel, 1.0, vol)) ** self.air_n - P_ATM) * (
+                area0 + slope * c)
+            spring = np.where(steel, k_lin * c + k_cub * c**3, air)
+            f = -gravity + self.ext.T @ (spring + damping * cd)
+            z = self.axle_dof @ q
+            zd = self.axle_dof @ qd
+            contact = kt * (r - z) + ct * (rd - zd)
+            if np.any(contact < 0.0):
+                pulled.append(t)
+            contact = np.maximum(contact, 0.0)
+            f += self.axle_dof.T @ contact
+            return f, contact
+
+        def rhs(t, y):
+            q, qd = y[:self.n], y[self.n:]
+            f, _ = forces(q, qd, t)
+            acc = (saddle_inv @ np.concatenate([f, np.zeros(nh)]))[:self.n]
+            return np.concatenate([qd, acc])
+
+        y0 = np.concatenate([statics.q, np.zeros(self.n)])
+        if initial is not None:
+            y0[:self.n] += initial
+        sol = solve_ivp(rhs, (0.0, float(t_out[-1])), y0, method="DOP853", t_eval=t_out,
+                        rtol=rtol, atol=atol, max_step=2e-3)
+        if not sol.success:
+            raise RuntimeError(f"vehicle reference: {sol.message}")
+        if pulled:
+            raise ValueError(f"a tyre of {self.v.name!r} leaves the road at t = "
+                             f"{pulled[0]:.3f} s: this reference has no lift-off events")
+        loads, seat = [], []
+        seat_row = self.seat_row()
+        for k, t in enumerate(sol.t):
+            q, qd = sol.y[:self.n, k], sol.y[self.n:, k]
+            f, contact = forces(q, qd, t)
+            acc = (saddle_inv @ np.concatenate([f, np.zeros(nh)]))[:self.n]
+            loads.append(contact)
+            seat.append(seat_row @ acc)
+        return {"t": sol.t, "wheel_loads": np.array(loads), "seat_acceleration": np.array(seat)}
 
     def eigenvalues(self) -> np.ndarray:
         """The eigenvalues (upper half plane) of the constrained linearised vehicle."""
