@@ -34,6 +34,47 @@ if os.environ.get("HALFTRUCK_DISABLE_JIT", "0") not in ("1", "true", "yes"):
         _numba_njit = None
         _np = None
 
+
+def _lock_cache_saves() -> None:
+    """Make numba's on-disk cache save one entry at a time across processes.
+
+    numba saves a compiled variant by reading the function's index, adding the variant under
+    the first free data-file number and writing both back. Two processes that save variants
+    of one function at once (a pool's workers compiling on a CPU the shipped cache was not
+    built for, the FMU build's two warm-up processes) can both take number 1: the index then
+    names one variant and the data file holds the other's machine code, which the next
+    process loads for the wrong signature (numba issue #10128). An exclusive ``flock`` on a
+    lock file beside the index around the whole save makes it atomic. Where ``fcntl`` is
+    missing (Windows) numba's own behaviour stays.
+    """
+    try:
+        import fcntl
+        from numba.core import caching
+    except ImportError:
+        return
+    save = caching.IndexDataCacheFile.save
+    if getattr(save, "_halftruck_locked", False):
+        return
+
+    def locked_save(self, key, data):
+        try:
+            lock = open(f"{self._index_path}.lock", "a")
+        except OSError:  # numba chose a writable folder; if not, save as numba would
+            return save(self, key, data)
+        with lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                return save(self, key, data)
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+    locked_save._halftruck_locked = True
+    caching.IndexDataCacheFile.save = locked_save
+
+
+if _numba_njit is not None:
+    _lock_cache_saves()
+
 #: Whether the kernels are compiled (the numba backend).
 JIT_ENABLED = BACKEND == "numba"
 
