@@ -22,11 +22,12 @@ def requested(monkeypatch):
     return asked
 
 
-def test_a_lone_build_writes_the_truck_the_road_and_the_controller(tmp_path, requested):
+def test_a_lone_build_writes_the_truck_the_road_the_controller_and_the_vehicles(
+        tmp_path, requested):
     assert build.main(["--out", str(tmp_path / "HalfTruck.fmu")]) == 0
-    assert requested == [{"HalfTruck": tmp_path / "HalfTruck.fmu", "Road": tmp_path / "Road.fmu",
-                          "Controller": tmp_path / "Controller.fmu"}]
-    assert set(build.COMPONENTS) == {"HalfTruck", "Road", "Controller"}
+    names = ("HalfTruck", "Road", "Controller", "Rigid2", "Rigid3", "Artic5")
+    assert requested == [{name: tmp_path / f"{name}.fmu" for name in names}]
+    assert build.COMPONENTS == names
 
 
 def test_one_component_is_built_only_when_asked_for(tmp_path, requested):

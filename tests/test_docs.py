@@ -134,3 +134,13 @@ def test_every_halftruck_command_in_the_readme_and_the_usage_doc_parses():
     for cmd in commands:
         args = build_parser().parse_args(shlex.split(cmd)[1:])
         assert args.command == shlex.split(cmd)[1], cmd
+
+
+def test_the_vehicle_fmus_outputs_are_documented_with_their_units():
+    from halftruck_phys.vehicle_fmu import AXLE_OUTPUTS, SEAT_OUTPUTS
+
+    section = _section("## The vehicles' FMUs")
+    for stem, (unit, _) in AXLE_OUTPUTS.items():
+        assert f"| `{stem}_<axle>` | output | real | {unit} |" in section, stem
+    for name, (unit, _) in SEAT_OUTPUTS.items():
+        assert f"`{name}`" in section and f"| output | real | {unit} |" in section, name

@@ -7,6 +7,10 @@ as ``halftruck_phys`` for shared data (parameter table, road profiles).
 
 import importlib
 
+# The vehicle catalogue's files are read now, while this package's folder certainly exists
+# (inside an FMU it is a resource folder the host may delete once that instance is freed).
+from . import catalogue as _catalogue  # noqa: F401,E402
+
 #: Where each top-level name lives. They load on first use (PEP 562), so reading the parameter
 #: table (``halftruck_phys.parameters``) does not import numba and compile nothing: the driver's
 #: ``--help`` and argument errors stay fast. The slave's first ``_phys.HalfTruckModel`` loads it.
@@ -14,14 +18,16 @@ _LAZY = {"BACKEND": "_jit", "INDEX_NAMES": "model", "DECAY_NAMES": "model", "OUT
          "HalfTruckModel": "model", "RoadModel": "components", "ControllerModel": "components",
          "interface": "interfaces",
          "ModelError": "model", "DivergenceError": "model", "PARAMETERS": "parameters", "PARAM_BY_NAME": "parameters",
-         "defaults": "parameters"}
+         "defaults": "parameters",
+         "Rigid2Model": "vehicle_fmu", "Rigid3Model": "vehicle_fmu", "Artic5Model": "vehicle_fmu"}
 
 __all__ = ["BACKEND", "HalfTruckModel", "RoadModel", "ControllerModel", "INPUTS", "interface", "ModelError", "DivergenceError", "OUTPUTS", "INDEX_NAMES", "DECAY_NAMES", "PARAMETERS",
            "PARAM_BY_NAME", "defaults"]
 
 
 _SUBMODULES = ("_jit", "comfort", "components", "control", "decay", "files", "interfaces", "kernel", "model",
-               "parameters", "profile_file", "roads", "statics", "twin", "twin_names")
+               "parameters", "profile_file", "roads", "statics", "twin", "twin_names", "vehicle", "assembly",
+               "catalogue", "vehicle_model", "vehicle_fmu")
 
 
 def __getattr__(name):

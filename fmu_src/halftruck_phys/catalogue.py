@@ -23,6 +23,20 @@ FOLDER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "vehicles")
 NAMES = ("study", "rigid2", "rigid3", "artic5")
 
 
+def _read_catalogue() -> dict:
+    """The catalogue files' tables, read once when this module is imported: an FMU's
+    resource folder, where the package lives, can be gone by the time a later instance in the
+    same process asks for a vehicle (the package stays imported from the first one's folder)."""
+    tables = {}
+    for name in NAMES[1:]:
+        with open(os.path.join(FOLDER, f"{name}.toml"), "rb") as f:
+            tables[name] = tomllib.load(f)
+    return tables
+
+
+_TABLES = _read_catalogue()
+
+
 def study_vehicle(p: dict | None = None) -> Vehicle:
     """The study's half truck for the parameters ``p`` (the defaults where missing).
 
@@ -87,7 +101,8 @@ def vehicle(name_or_path: str, p: dict | None = None) -> Vehicle:
     if name_or_path == "study":
         return study_vehicle(p)
     if name_or_path in NAMES:
-        return read_vehicle_file(os.path.join(FOLDER, f"{name_or_path}.toml"), name_or_path)
+        return vehicle_from_table(_TABLES[name_or_path], name_or_path,
+                                  where=f"catalogue vehicle {name_or_path}")
     if not os.path.isfile(name_or_path):
         raise VehicleError(f"vehicle {name_or_path!r} is neither a catalogue vehicle "
                            f"({', '.join(NAMES)}) nor a file")

@@ -1,7 +1,8 @@
 """The FMUs' variables: one table per FMU, from which the slave declares them and the build
 writes their units (``UnitDefinitions``) into ``modelDescription.xml``.
 
-Three FMUs make the co-simulated truck: ``HalfTruck`` (the vehicle, :mod:`.model`), ``Road``
+Each catalogue vehicle but the study's has an FMU of its own (:mod:`.vehicle_fmu`). Three FMUs
+make the co-simulated truck: ``HalfTruck`` (the vehicle, :mod:`.model`), ``Road``
 (its road as a signal source, :class:`.components.RoadModel`) and ``Controller`` (the
 semi-active damper law, :class:`.components.ControllerModel`). Every unit comes from its one
 home: the parameter table (:data:`.parameters.PARAMETERS`), the truck's
@@ -102,10 +103,11 @@ class Interface:
         return any(v.derivative for v in self.variables if v.causality == "output")
 
 
-def _parameters(names=None) -> list[Variable]:
+def _parameters(names=None, specs=None) -> list[Variable]:
     from .parameters import PARAM_BY_NAME, PARAMETERS
 
-    specs = PARAMETERS if names is None else [PARAM_BY_NAME[n] for n in names]
+    if specs is None:
+        specs = PARAMETERS if names is None else [PARAM_BY_NAME[n] for n in names]
     return [Variable(s.name, "parameter", s.kind, s.unit if s.kind == "real" else "",
                      f"{s.description}{f' [{s.unit}]' if s.unit else ''}; allowed {s.allowed()}",
                      "fixed") for s in specs]
@@ -149,7 +151,29 @@ def _build() -> dict[str, Interface]:
             "ControllerModel",
             tuple(_parameters(C.CONTROLLER_PARAMETERS) + controller_inputs
                   + _outputs(C.CONTROLLER_OUTPUTS))),
+        **{ident: _vehicle_interface(ident) for ident in _vehicle_fmus()},
     }
+
+
+def _vehicle_fmus() -> dict:
+    from .vehicle_fmu import VEHICLE_FMUS
+
+    return VEHICLE_FMUS
+
+
+def _vehicle_interface(ident: str) -> Interface:
+    """A catalogue vehicle's FMU (:mod:`.vehicle_fmu`): per-axle outputs, its seat's."""
+    from . import vehicle_fmu as F
+    from .catalogue import vehicle
+
+    v = vehicle(F.VEHICLE_FMUS[ident])
+    return Interface(
+        ident,
+        f"{v.title}: its {len(v.axles)} axles' wheel loads and indices and its seat's comfort, "
+        f"on a bump or an ISO 8608 road (halftruck_phys.vehicle_model).",
+        f"{ident}Model",
+        tuple(_parameters(specs=F.parameter_specs())
+              + _outputs(F.output_table(F.VEHICLE_FMUS[ident]))))
 
 
 _interfaces: dict | None = None

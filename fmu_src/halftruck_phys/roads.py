@@ -676,6 +676,11 @@ def sampled_elevation(samples, inv_dx: float, x: float) -> tuple[float, float]:
     if u <= 0.0:
         return 0.0, 0.0
     k = int(u)
-    z0, m0, c2, c3 = _segment(samples, k)
+    # The kernel's own arithmetic, as plain Python (a compiled call from here would cost a
+    # compilation at first use and a dispatch at every call).
+    z0, m0, c2, c3 = _SEGMENT(samples, k)
     s = u - k
     return z0 + s * (m0 + s * (c2 + s * c3)), (m0 + s * (2.0 * c2 + 3.0 * s * c3)) * inv_dx
+
+
+_SEGMENT = getattr(_segment, "py_func", _segment)

@@ -263,64 +263,111 @@ class VehicleModel:
             u = c1 * x1 + c2 * x2 + d * u
         return dx, a_seat, u, contacts
 
-    # -- a run ------------------------------------------------------------------------------
+    # -- a run, step by step ----------------------------------------------------------------
+
+    def reset(self, x_start: float = 0.0, analyse_from: float = 0.0,
+              initial: dict | None = None, duration: float = 10.0) -> None:
+        """Put the vehicle at rest (plus ``initial``: coordinate index -> deviation [m, rad])
+        at t = 0 with its first axle at road position ``x_start`` [m]; the running indices
+        count from ``analyse_from`` [s]; ``duration`` [s]: how much road to realise first
+        (an ISO road grows when a run goes further)."""
+        self.x_start = float(x_start)
+        self.analyse_from = float(analyse_from)
+        if self.road == "iso":
+            self._grow(self.x_start + self.speed * duration + 10.0)
+        self.t = 0.0
+        self.x = [0.0] * (2 * self.nq + 2 * len(self.wk))
+        for j, value in (initial or {}).items():
+            self.x[j] = float(value)
+        na = len(self.v.axles)
+        self.sums = {"n": 0, "P": [0.0] * na, "P2": [0.0] * na, "S4": [0.0] * na,
+                     "air": [0.0] * na, "travel": [0.0] * na, "a2": 0.0, "aw2": 0.0}
+        self.signals = self._signals()
+
+    def _signals(self) -> dict:
+        """The current signals: per axle the contact force, the dynamic load, the
+        suspension travel (extension from rest) and the damper force; the seat's
+        acceleration and its Wk-weighted value."""
+        nq = self.nq
+        q, qd = self.x[:nq], self.x[nq:2 * nq]
+        road = self.roads(self.t)
+        springs, dampers, contacts = self._forces(q, qd, road)
+        _, a_seat, a_w, _ = self._derivative(self.x, self.t)
+        travel = [sum(gj * qj for gj, qj in zip(g, q)) for g in self.ext]
+        return {"P": contacts, "F_w": [p - w for p, w in zip(contacts,
+                                                             self.statics.wheel_loads)],
+                "travel": travel, "damper": dampers, "a_seat": a_seat, "a_w": a_w}
+
+    def _step(self, h: float) -> None:
+        x, t = self.x, self.t
+        k1, _, _, _ = self._derivative(x, t)
+        x2 = [a + 0.5 * h * b for a, b in zip(x, k1)]
+        k2, _, _, _ = self._derivative(x2, t + 0.5 * h)
+        x3 = [a + 0.5 * h * b for a, b in zip(x, k2)]
+        k3, _, _, _ = self._derivative(x3, t + 0.5 * h)
+        x4 = [a + h * b for a, b in zip(x, k3)]
+        k4, _, _, _ = self._derivative(x4, t + h)
+        x = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
+             for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+        if not all(math.isfinite(v) for v in x):
+            raise VehicleModelError(f"the state left the finite numbers at t = {t + h:g} s: "
+                                    f"try a smaller solver_step")
+        self.x, self.t = x, t + h
+        sig = self.signals = self._signals()
+        if self.t >= self.analyse_from - 1e-12:
+            acc = self.sums
+            acc["n"] += 1
+            for i, w in enumerate(self.statics.wheel_loads):
+                p_i = sig["P"][i]
+                acc["P"][i] += p_i
+                acc["P2"][i] += p_i * p_i
+                acc["S4"][i] += (p_i / w) ** 4
+                if p_i <= 0.0:
+                    acc["air"][i] += h
+                acc["travel"][i] = max(acc["travel"][i], abs(sig["travel"][i]))
+            acc["a2"] += sig["a_seat"] ** 2
+            acc["aw2"] += sig["a_w"] ** 2
+
+    def advance(self, t_end: float) -> None:
+        """Integrate to ``t_end`` [s] in steps of the solver step (a shorter last one)."""
+        while self.t < t_end - 1e-12 * max(1.0, t_end):
+            self._step(min(self.h, t_end - self.t))
+
+    def running_indices(self) -> dict:
+        """The indices over the steps since ``analyse_from``: per axle ``dlc`` (std of the
+        contact force over W), ``road_stress`` (mean (P / W)^4), ``time_in_air_s`` and
+        ``max_travel_m``; ``ride_rms``, ``ride_rms_w`` at the seat (0 before any step)."""
+        acc = self.sums
+        n = acc["n"]
+        if n == 0:
+            na = len(self.v.axles)
+            return {"dlc": [0.0] * na, "road_stress": [0.0] * na, "time_in_air_s": [0.0] * na,
+                    "max_travel_m": [0.0] * na, "ride_rms": 0.0, "ride_rms_w": 0.0}
+        dlc = []
+        for i, w in enumerate(self.statics.wheel_loads):
+            mean = acc["P"][i] / n
+            var = max(acc["P2"][i] / n - mean * mean, 0.0)
+            dlc.append(math.sqrt(var) / w)
+        return {"dlc": dlc, "road_stress": [s4 / n for s4 in acc["S4"]],
+                "time_in_air_s": list(acc["air"]), "max_travel_m": list(acc["travel"]),
+                "ride_rms": math.sqrt(acc["a2"] / n), "ride_rms_w": math.sqrt(acc["aw2"] / n)}
 
     def simulate(self, duration: float, x_start: float = 0.0, analyse_from: float = 0.0,
                  initial: dict | None = None) -> VehicleRun:
         """Run for ``duration`` [s], the first axle starting at road position ``x_start`` [m]
         (the others behind it; the road is flat before 0), the indices over ``t >=
         analyse_from`` [s]; ``initial``: coordinate index -> initial deviation [m, rad]."""
-        self.x_start = float(x_start)
-        if self.road == "iso":
-            self._grow(self.x_start + self.speed * duration + 10.0)
-        nq, h = self.nq, self.h
-        x = [0.0] * (2 * nq + 2 * len(self.wk))
-        for j, value in (initial or {}).items():
-            x[j] = float(value)
-        steps = int(round(duration / h))
-        times, loads, seat, weighted = [], [], [], []
-        travel = [0.0] * len(self.v.axles)
-        for k in range(steps):
-            t = k * h
-            k1, _, _, _ = self._derivative(x, t)
-            x2 = [a + 0.5 * h * b for a, b in zip(x, k1)]
-            k2, _, _, _ = self._derivative(x2, t + 0.5 * h)
-            x3 = [a + 0.5 * h * b for a, b in zip(x, k2)]
-            k3, _, _, _ = self._derivative(x3, t + 0.5 * h)
-            x4 = [a + h * b for a, b in zip(x, k3)]
-            k4, _, _, _ = self._derivative(x4, t + h)
-            x = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
-                 for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
-            _, a_seat, a_w, contacts = self._derivative(x, t + h)
-            if not all(math.isfinite(v) for v in x):
-                raise VehicleModelError(f"the state left the finite numbers at t = {t + h:g} s: "
-                                        f"try a smaller solver_step")
-            times.append(t + h)
-            if t + h >= analyse_from:
-                for i, g in enumerate(self.ext):
-                    e = abs(sum(gj * qj for gj, qj in zip(g, x[:nq])))
-                    travel[i] = max(travel[i], e)
-            loads.append(contacts)
-            seat.append(a_seat)
-            weighted.append(a_w)
-        indices = self._indices(times, loads, seat, weighted, analyse_from)
-        indices["max_travel_m"] = travel
+        self.reset(x_start, analyse_from, initial, duration)
+        steps = int(round(duration / self.h))
+        times, loads, seat = [], [], []
+        for _ in range(steps):
+            self._step(self.h)
+            times.append(self.t)
+            loads.append(self.signals["P"])
+            seat.append(self.signals["a_seat"])
+        indices = self.running_indices()
+        if self.sums["n"] < 2:
+            raise VehicleModelError(f"the analysed window from {analyse_from:g} s holds "
+                                    f"{self.sums['n']} step(s): run longer")
         return VehicleRun(times=times, wheel_loads=loads, seat_acceleration=seat,
                           indices=indices, static_wheel_loads=tuple(self.statics.wheel_loads))
-
-    def _indices(self, times, loads, seat, weighted, start):
-        keep = [k for k, t in enumerate(times) if t >= start]
-        if len(keep) < 2:
-            raise VehicleModelError(f"the analysed window from {start:g} s holds "
-                                    f"{len(keep)} step(s): run longer")
-        n = len(keep)
-        out = {"dlc": [], "road_stress": [], "time_in_air_s": []}
-        for i, w in enumerate(self.statics.wheel_loads):
-            values = [loads[k][i] for k in keep]
-            mean = sum(values) / n  # the DLC is the std of the dynamic load, as the FMU's
-            out["dlc"].append(math.sqrt(sum((v - mean) ** 2 for v in values) / n) / w)
-            out["road_stress"].append(sum((v / w) ** 4 for v in values) / n)
-            out["time_in_air_s"].append(sum(self.h for v in values if v <= 0.0))
-        out["ride_rms"] = math.sqrt(sum(seat[k] ** 2 for k in keep) / n)
-        out["ride_rms_w"] = math.sqrt(sum(weighted[k] ** 2 for k in keep) / n)
-        return out

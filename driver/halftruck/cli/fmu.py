@@ -11,12 +11,14 @@ from halftruck.cli.inputs import require_fmu
 
 
 def register(sub) -> None:
-    b = sub.add_parser("build-fmu", help="build HalfTruck.fmu (and Road.fmu, Controller.fmu) "
-                       "from the installed package",
+    b = sub.add_parser("build-fmu", help="build HalfTruck.fmu (and Road.fmu, Controller.fmu, "
+                       "the catalogue vehicles' Rigid2.fmu, Rigid3.fmu, Artic5.fmu) from the "
+                       "installed package",
                        description="Build the FMI 2.0 co-simulation FMUs from the sources the "
                        "package ships (physics, slaves, status shim; pythonfmu and a C compiler "
                        "for the shim), so an installed wheel needs no checkout: the truck, its "
-                       "road as a signal source and its semi-active damper controller.")
+                       "road as a signal source, its semi-active damper controller and one FMU "
+                       "per catalogue vehicle (docs/vehicles.md).")
     add_build_flags(b)
     b.set_defaults(run=cmd_build_fmu)
 

@@ -1,5 +1,6 @@
-"""Build ``HalfTruck.fmu``, ``Road.fmu`` and ``Controller.fmu`` (FMI 2.0 co-simulation) with
-pythonfmu, from the installed package.
+"""Build ``HalfTruck.fmu``, ``Road.fmu``, ``Controller.fmu`` and the catalogue vehicles'
+``Rigid2.fmu``, ``Rigid3.fmu``, ``Artic5.fmu`` (FMI 2.0 co-simulation) with pythonfmu, from the
+installed package.
 
 Everything the build needs ships in the wheel: the physics package ``halftruck_phys``, the
 slaves ``halftruck/fmu/sources/slaves.py`` and the shim ``halftruck/fmu/sources/shim/status_shim.c``;
@@ -64,8 +65,9 @@ PHYSICS = Path(importlib.util.find_spec("halftruck_phys").submodule_search_locat
 SLAVE = SOURCES / "slaves.py"
 SHIM = SOURCES / "shim" / "status_shim.c"
 #: The FMUs this build makes (model identifiers, the classes of ``slaves.py``); the first is
-#: the truck.
-COMPONENTS = ("HalfTruck", "Road", "Controller")
+#: the truck, then its road and its controller, then the catalogue vehicles'
+#: (:mod:`halftruck_phys.vehicle_fmu`).
+COMPONENTS = ("HalfTruck", "Road", "Controller", "Rigid2", "Rigid3", "Artic5")
 MODEL_IDENTIFIER = COMPONENTS[0]
 INNER_LIBRARY = "pythonfmu-export.so"
 
@@ -670,13 +672,14 @@ def add_build_flags(parser) -> None:
     :func:`main` and ``halftruck build-fmu``."""
     parser.add_argument("--out", type=_out_path, default=DEFAULT_FMU,
                         help=f"destination of the truck's .fmu (default: {DEFAULT_FMU}), or an "
-                        "existing folder to build HalfTruck.fmu in; the road's and the "
-                        "controller's go beside it as Road.fmu, Controller.fmu. Only a new file "
+                        "existing folder to build HalfTruck.fmu in; the road's, the "
+                        "controller's and the catalogue vehicles' go beside it as Road.fmu, "
+                        "Controller.fmu, Rigid2.fmu, Rigid3.fmu and Artic5.fmu. Only a new file "
                         "or an FMU this tool built is replaced")
     parser.add_argument("--component", choices=(*COMPONENTS, "all"), default="all",
-                        help="which FMU to build: all three (default: every FMU the project "
-                        "ships, so that validate's co-simulated cases run), or only the truck, "
-                        "its road source or its damper controller")
+                        help="which FMU to build: all (default: every FMU the project ships, so "
+                        "that validate's co-simulated cases run), or only the truck, its road "
+                        "source, its damper controller or one catalogue vehicle's")
     parser.add_argument("--no-shim", action="store_true",
                         help="do not compile the fmi2Error status shim")
     parser.add_argument("--if-changed", action="store_true",
@@ -686,7 +689,8 @@ def add_build_flags(parser) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Build the HalfTruck FMI 2.0 co-simulation FMU "
-                                     "(and its Road and Controller FMUs).")
+                                     "(and its Road and Controller FMUs, and the catalogue "
+                                     "vehicles' Rigid2, Rigid3 and Artic5).")
     add_build_flags(parser)
     args = parser.parse_args(argv)
     try:

@@ -4,8 +4,9 @@
 Thin by design: one class, :class:`PhysicsSlave`, declares an FMU's variables from its table in
 :mod:`halftruck_phys.interfaces` and forwards to that FMU's model in the pure physics package,
 whose import name the build (``halftruck.fmu.build``) replaces with a content-hashed one (see
-``PHYSICS_PACKAGE``). ``HalfTruck``, ``Road`` and ``Controller`` are its three FMUs; each FMU
-ships this module and runs the one class its model identifier names.
+``PHYSICS_PACKAGE``). ``HalfTruck``, ``Road`` and ``Controller`` are the co-simulated truck's
+FMUs, ``Rigid2``, ``Rigid3`` and ``Artic5`` the catalogue vehicles'; each FMU ships this module
+and runs the one class its model identifier names.
 
 The slave never lets an exception escape into pythonfmu (which would turn it into fmi2Fatal and
 free this object). A failure is logged with its reason and recorded in ``error_code``; the
@@ -321,3 +322,7 @@ def _slave(model: str):
 HalfTruck = _slave("HalfTruck")
 Road = _slave("Road")
 Controller = _slave("Controller")
+# The catalogue vehicles' FMUs (halftruck_phys.vehicle_fmu).
+Rigid2 = _slave("Rigid2")
+Rigid3 = _slave("Rigid3")
+Artic5 = _slave("Artic5")
