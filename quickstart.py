@@ -78,11 +78,8 @@ def main(argv: list[str]) -> int:
         extra = argv[1:]
         if not any(a in ("-n", "--numprocesses") or a.startswith(("-n", "--numprocesses="))
                    for a in extra):
-            # Two processes, one test file each at a time (pytest-xdist; -n 0: serial), in
-            # the order tests/conftest.py gives them: xdist would otherwise hand out the files
-            # with the most tests first, the FMU tests among them, which then waited a minute
-            # for the session's FMU build while unit tests were left to do.
-            extra = ["-n", "2", "--dist", "loadfile", "--no-loadscope-reorder", *extra]
+            # Two processes, one test file each at a time (pytest-xdist; -n 0: serial).
+            extra = ["-n", "2", "--dist", "loadfile", *extra]
         return subprocess.run([str(PY), "-m", "pytest", *extra], cwd=ROOT).returncode
     if argv:
         raise SystemExit(f"unknown command {argv[0]!r}; use no argument or 'test'")

@@ -92,25 +92,13 @@ def pytest_unconfigure(config):
         shutil.rmtree(folder, ignore_errors=True)
 
 
-#: Test files of a minute or more of one worker (measured on 2 cores, `--durations=0`), run
-#: first within their tier: xdist hands a worker its next file when it finishes one, so the
-#: longest files start first and the session does not end on one worker running a long file
-#: while the other idles (longest processing time first).
-LONG_FILES = ("test_cli.py", "test_faults.py", "test_cosim_hosts.py", "test_dask.py",
-              "test_optimize_fmu.py", "test_stationary.py", "test_pareto_fmu.py",
-              "test_annex_in_fmu.py", "test_hosts.py", "test_hardening_round3.py",
-              "test_cosim.py", "test_air_spring.py", "test_reference.py")
-
-
 def pytest_collection_modifyitems(config, items):
-    """The unit tier first, the integration tier last, each with its long files first (a
-    stable sort: each file's order kept): xdist hands files out in this order, so both workers
-    run unit tests while the session's FMU build (:func:`pytest_configure`) finishes, instead
-    of waiting on it, and both finish at about the same time."""
-    def key(item):
-        path = Path(str(item.fspath)).resolve()
-        name = path.name
-        return (INTEGRATION in path.parents,
-                LONG_FILES.index(name) if name in LONG_FILES else len(LONG_FILES))
+    """The unit tier first, the integration tier last (a stable sort: each file's order kept).
 
-    items.sort(key=key)
+    A serial run (``-n 0``) runs them in this order. Under xdist's ``--dist loadfile`` the
+    scheduler hands out the files with the most tests first and keeps this order only among
+    files of equal count, so unit and integration files mix. Measured on 2 cores, that mix ran
+    the suite faster (9 min 41 s) than this order kept with ``--no-loadscope-reorder`` (10 min
+    39 s and 10 min 56 s). The integration tests' waits on subprocesses, signals and clusters
+    then overlap the unit tier's compilation."""
+    items.sort(key=lambda item: INTEGRATION in Path(str(item.fspath)).resolve().parents)

@@ -11,8 +11,8 @@ A name that is not in the catalogue is read as the path of a TOML file.
 
 from __future__ import annotations
 
+import json
 import os
-import tomllib
 
 from .parameters import SPRING_AIR, defaults
 from .vehicle import (Axle, Payload, Seat, Suspension, Unit, Vehicle, VehicleError,
@@ -23,15 +23,32 @@ FOLDER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "vehicles")
 NAMES = ("study", "rigid2", "rigid3", "artic5")
 
 
-def _read_catalogue() -> dict:
-    """The catalogue files' tables, read once when this module is imported: an FMU's
-    resource folder, where the package lives, can be gone by the time a later instance in the
-    same process asks for a vehicle (the package stays imported from the first one's folder)."""
+#: The catalogue's tables as JSON, which the FMU build writes beside the TOML files: a host's
+#: Python may lack tomllib (3.10), and JSON every Python reads.
+CATALOGUE_JSON = "catalogue.json"
+
+
+def catalogue_tables() -> dict:
+    """The catalogue files' tables (name -> the TOML file's table), from the TOML files."""
+    import tomllib
+
     tables = {}
     for name in NAMES[1:]:
         with open(os.path.join(FOLDER, f"{name}.toml"), "rb") as f:
             tables[name] = tomllib.load(f)
     return tables
+
+
+def _read_catalogue() -> dict:
+    """The catalogue's tables, read once when this module is imported: an FMU's resource
+    folder, where the package lives, can be gone by the time a later instance in the same
+    process asks for a vehicle (the package stays imported from the first one's folder).
+    Inside an FMU from its JSON copy, else from the TOML files."""
+    path = os.path.join(FOLDER, CATALOGUE_JSON)
+    if os.path.isfile(path):
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+    return catalogue_tables()
 
 
 _TABLES = _read_catalogue()
@@ -84,6 +101,8 @@ def read_vehicle_file(path: str, name: str | None = None) -> Vehicle:
         When the file cannot be read, is not TOML, or describes no valid vehicle (the message
         names the file and the field).
     """
+    import tomllib
+
     name = name or os.path.splitext(os.path.basename(path))[0]
     try:
         with open(path, "rb") as f:

@@ -242,9 +242,9 @@ def test_rebuild_if_changed_keeps_an_fmu_of_the_same_sources(fmu_path, has_shim,
 
 
 def test_build_fmu_into_a_folder_and_over_its_own_fmus_only(component_fmus, tmp_path):
-    """An existing folder gets HalfTruck.fmu (with Road.fmu and Controller.fmu) inside it (it
-    failed, leaving a .part file), and the FMUs this tool built are recognised as its own, so
-    a rebuild may replace them."""
+    """An existing folder gets HalfTruck.fmu (with Road.fmu, Controller.fmu and the vehicles')
+    inside it (it failed, leaving a .part file), and the FMUs this tool built are recognised as
+    its own, so a rebuild may replace them."""
     from halftruck.fmu import build as build_fmu
 
     for component, path in component_fmus.items():
@@ -254,8 +254,9 @@ def test_build_fmu_into_a_folder_and_over_its_own_fmus_only(component_fmus, tmp_
     folder = tmp_path / "bdir"
     folder.mkdir()
     assert build_fmu.main(["--out", str(folder)]) == 0  # every FMU the project ships
-    assert sorted(p.name for p in folder.iterdir()) == ["Controller.fmu", "HalfTruck.fmu",
-                                                        "Road.fmu"]
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        f"{c}.fmu" for c in build_fmu.COMPONENTS)
+    assert len(build_fmu.COMPONENTS) == 6  # the truck, its road and controller, 3 vehicles
     for component in component_fmus:
         assert build_fmu.is_own_fmu(folder / f"{component}.fmu", component)
     (tmp_path / "mine.fmu").write_text("not yours")

@@ -43,6 +43,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import importlib.util
+import json
 import os
 import re
 import shutil
@@ -194,6 +195,10 @@ def _stage(stage: Path, tag: str, component: str) -> tuple[Path, Path]:
     package = f"halftruck_phys_{tag}"
     pkg_dir = stage / package
     shutil.copytree(PHYSICS, pkg_dir, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    # The vehicle catalogue as JSON too: the host's Python may have no tomllib (3.10).
+    from halftruck_phys.catalogue import CATALOGUE_JSON, catalogue_tables
+
+    (pkg_dir / "vehicles" / CATALOGUE_JSON).write_text(json.dumps(catalogue_tables(), indent=1))
     text = SLAVE.read_text()
     text, n = re.subn(r'^PHYSICS_PACKAGE = "halftruck_phys"$', f'PHYSICS_PACKAGE = "{package}"',
                       text, flags=re.M)
