@@ -97,8 +97,9 @@ def pytest_collection_modifyitems(config, items):
 
     A serial run (``-n 0``) runs them in this order. Under xdist's ``--dist loadfile`` the
     scheduler hands out the files with the most tests first and keeps this order only among
-    files of equal count, so unit and integration files mix. Measured on 2 cores, that mix ran
-    the suite faster (9 min 41 s) than this order kept with ``--no-loadscope-reorder`` (10 min
-    39 s and 10 min 56 s). The integration tests' waits on subprocesses, signals and clusters
-    then overlap the unit tier's compilation."""
+    files of equal count, so unit and integration files mix. On 2 cores that mix ran faster
+    (9 min 41 s) than this order kept with ``--no-loadscope-reorder`` (10 min 56 s and, a few
+    tests more, 10 min 39 s): one run each, and runs here vary by about a minute. The
+    integration tests' waits on subprocesses, signals and clusters then overlap the unit
+    tier's compilation."""
     items.sort(key=lambda item: INTEGRATION in Path(str(item.fspath)).resolve().parents)
