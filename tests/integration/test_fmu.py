@@ -263,3 +263,34 @@ def test_build_fmu_into_a_folder_and_over_its_own_fmus_only(component_fmus, tmp_
     assert build_fmu.main(["--out", str(tmp_path / "mine.fmu")]) == 2
     assert (tmp_path / "mine.fmu").read_text() == "not yours"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bdir", "mine.fmu"]
+
+
+def test_the_fmus_numba_cache_serves_every_kernel_variant_without_compiling(fmu_path,
+                                                                            tmp_path):
+    """The warm-up's two processes (steel, air) leave a complete cache in the FMU: a fresh
+    process that runs every variant the warm-up runs loads each kernel and compiles none
+    (numba's cache-miss counters all zero). A lost index entry would show as a miss."""
+    import subprocess
+
+    from halftruck.fmu import build as build_fmu
+
+    with zipfile.ZipFile(fmu_path) as z:
+        z.extractall(tmp_path)
+    resources = tmp_path / "resources"
+    package = next(p.name for p in resources.iterdir() if p.name.startswith("halftruck_phys_"))
+    script = build_fmu.WARM_UP + """
+from numba.core.registry import CPUDispatcher
+misses = hits = 0
+for name, module in list(sys.modules.items()):
+    if not name.startswith(sys.argv[2]):
+        continue
+    for value in vars(module).values():
+        if isinstance(value, CPUDispatcher):
+            misses += sum(value.stats.cache_misses.values())
+            hits += sum(value.stats.cache_hits.values())
+print(hits, misses)
+"""
+    out = subprocess.run([sys.executable, "-c", script, str(resources), package, "all"],
+                         capture_output=True, text=True, check=True, timeout=300).stdout
+    hits, misses = map(int, out.split()[-2:])
+    assert hits > 10 and misses == 0, (hits, misses)

@@ -306,22 +306,25 @@ if part in ("air", "all"):
 def _warm_jit_cache(stage: Path, package: str) -> list[Path]:
     """Compile the kernels in clean processes; return the numba cache files they wrote.
 
-    The steel and the air trucks' variants (about 50 s of one core each) compile in two
-    processes at once into the stage's ``__pycache__``; numba re-reads a function's index before
-    it adds an entry, but two saves of one index at the same instant could lose one, so a last
-    pass runs every variant again in one process: it loads what is there (a few seconds) and
-    compiles what is not."""
+    The steel and the air trucks' variants (about 40 s of one core each) compile in two
+    processes at once into the stage's ``__pycache__``. Two saves into one function's index
+    at the same instant used to lose an entry (or swap two variants' code), which a third,
+    serial pass over every variant made up for; the physics package now saves one entry at
+    a time across processes (``halftruck_phys._jit``, numba issue #10128), so the two
+    processes' saves all stand and that pass is gone."""
     env = {k: v for k, v in os.environ.items()
            if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT", "HALFTRUCK_DISABLE_JIT")}
     command = [sys.executable, "-c", WARM_UP, str(stage), package]
     parts = [subprocess.Popen([*command, part], env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True) for part in ("steel", "air")]
+    failed = []
     for proc in parts:
-        proc.communicate()
-    result = subprocess.run([*command, "all"], env=env, capture_output=True, text=True)
-    if result.returncode != 0:
+        _, err = proc.communicate()
+        if proc.returncode != 0:
+            failed.append(err.strip())
+    if failed:
         print(f"warning: JIT warm-up failed, the FMU will compile at first use:\n"
-              f"{result.stderr.strip()}", file=sys.stderr)
+              f"{failed[0]}", file=sys.stderr)
         return []
     cache = stage / package / "__pycache__"
     return sorted(p for p in cache.glob("*") if p.suffix in (".nbi", ".nbc"))
