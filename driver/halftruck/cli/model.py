@@ -118,9 +118,7 @@ def cmd_simulate(args) -> int:
     from halftruck.core.workload import Workload, check_workload
     from halftruck.model.realizations import is_random
     from halftruck.model.road_spec import parse_road
-    from halftruck.reports.simulation import summary_text, write_simulation
     from halftruck.storage.output_folder import OutputFolder
-    from halftruck.studies.simulate import plan_simulation, simulate
 
     explicit = explicit_params(args)
     spec = parse_road(args.road) if args.road else None
@@ -131,6 +129,11 @@ def cmd_simulate(args) -> int:
                    else is_random({**defaults(), **params}))
     refuse_realizations_off_random_roads(args, [{**params, **(spec.params if spec else {})}])
     interval = args.interval or (1e-2 if random_road else 1e-3)
+    # The flags are checked: only now the FMU runner (numba) and the report (matplotlib),
+    # 0.7 s of imports a refused command line does not pay.
+    from halftruck.reports.simulation import summary_text, write_simulation
+    from halftruck.studies.simulate import plan_simulation, simulate
+
     params, road, duration, plan = plan_simulation(
         params, spec, args.duration, interval, lead_in=args.lead_in, length=args.length,
         realizations_count=k, twin=not args.plain)
@@ -149,8 +152,6 @@ def cmd_simulate(args) -> int:
 
 def cmd_spectral(args) -> int:
     from halftruck.model.road_spec import check_distinct, labelled, parse_roads, parse_speeds
-    from halftruck.model.spectral import spectral_study
-    from halftruck.reports.spectral import SHOWN, write_spectral
     from halftruck.storage.output_folder import OutputFolder
 
     if args.vehicle != "study":
@@ -175,6 +176,10 @@ def cmd_spectral(args) -> int:
     folder = OutputFolder(args.out, "spectral") if args.out is not None else None
     if folder is not None:
         folder.check()
+    # The flags are checked: only now scipy (1.5 s of imports a refused command line skips).
+    from halftruck.model.spectral import spectral_study
+    from halftruck.reports.spectral import SHOWN, write_spectral
+
     points = spectral_study(params, roads, speeds)
     width = max(7, *(len(road.text) for road in roads))
     print(f"{'road':{width}s} km/h " + " ".join(f"{n:>13s}" for n in SHOWN))

@@ -191,10 +191,8 @@ def cmd_road_friendly(args) -> int:
 
 def cmd_speeds(args) -> int:
     from halftruck.model.road_spec import check_distinct, labelled, parse_roads, parse_speeds
-    from halftruck.reports.speeds import write_speeds
     from halftruck.storage.output_folder import OutputFolder
     from halftruck.core.workload import check_workload
-    from halftruck.studies.speeds import run_speed_study, speed_plans, speeds_workload
 
     params = design_params(args)
     roads, speeds = parse_roads(args.road), parse_speeds(args.speed)
@@ -203,6 +201,11 @@ def cmd_speeds(args) -> int:
     roads = labelled(roads, params)
     refuse_realizations_off_random_roads(args, [{**params, **r.params} for r in roads])
     k = realizations(args.realizations)
+    # The flags are checked: only now the study's libraries (scipy, the FMU runner), about
+    # 2 s of imports a refused command line skips.
+    from halftruck.reports.speeds import write_speeds
+    from halftruck.studies.speeds import run_speed_study, speed_plans, speeds_workload
+
     plans = speed_plans(params, roads, speeds, length=args.length, duration=args.duration,
                         lead_in=args.lead_in, realizations_per_point=k, twin=not args.plain)
     size = check_workload(speeds_workload(params, roads, speeds, plans, k), "this speed study",
