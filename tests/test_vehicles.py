@@ -282,3 +282,19 @@ def test_the_vehicle_command_prints_and_writes_json(tmp_path):
 def test_the_summary_of_a_variant_it_lacks_is_refused():
     with pytest.raises(Exception, match="has no 'air' variant"):
         summary(resolve_vehicle("study"), variants=["air"])
+
+
+@pytest.mark.parametrize("command", ["simulate", "speeds", "optimize", "pareto", "sensitivity",
+                                     "road-friendly", "compare-suspensions", "semiactive"])
+def test_a_command_that_runs_only_the_study_refuses_another_vehicle_in_one_line(command, capsys,
+                                                                              tmp_path):
+    from halftruck.cli import main
+
+    required = {"optimize": ["--suspension", "linear", "--road", "sine", "--s", "0.15"],
+                "pareto": ["--suspension", "linear", "--road", "sine", "--s", "0.15"]}
+    assert main([command, *required.get(command, []), "--vehicle", "rigid2", "--out",
+                 str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert f"--vehicle rigid2: {command} runs only the study's half truck so far" in err
+    assert not (tmp_path / "o").exists()

@@ -19,7 +19,7 @@ from halftruck_phys.files import shortened
 from halftruck.cli import fmu, model, optimization, studies
 from halftruck.cli.flags import Parser, design_flags
 from halftruck.core import interrupt
-from halftruck.core.errors import HalftruckError, SimulationFailure
+from halftruck.core.errors import HalftruckError, SimulationFailure, UsageError
 
 __all__ = ["build_parser", "main"]
 
@@ -33,7 +33,27 @@ def build_parser() -> Parser:
     optimization.register(sub)
     studies.register(sub, design)
     fmu.register(sub)
+    for name in VEHICLE_PENDING:
+        sub.choices[name].add_argument(
+            "--vehicle", metavar="NAME|FILE", default=None,
+            help="only study (the parameter table's half truck) for now: this command does "
+            "not yet run other vehicles (docs/vehicles.md says which do)")
     return parser
+
+
+#: The commands the issue asks to take --vehicle that still run only the study's half truck:
+#: they take the flag and refuse any other vehicle in one line that says so.
+VEHICLE_PENDING = ("simulate", "speeds", "optimize", "pareto", "sensitivity", "road-friendly",
+                   "compare-suspensions", "semiactive")
+
+
+def refuse_pending_vehicle(args) -> None:
+    """A ``--vehicle`` other than ``study`` on a command of :data:`VEHICLE_PENDING`: one line."""
+    vehicle = getattr(args, "vehicle", None)
+    if args.command in VEHICLE_PENDING and vehicle not in (None, "study"):
+        raise UsageError(f"--vehicle {vehicle}: {args.command} runs only the study's half "
+                         f"truck so far; other vehicles run in spectral --vehicle, halftruck "
+                         f"vehicle and their own FMUs (docs/vehicles.md)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
             stream.reconfigure(errors="backslashreplace")
     try:
         args = build_parser().parse_args(argv)
+        refuse_pending_vehicle(args)
         interrupted = getattr(args, "interrupted", interrupted)
         interrupt.set_note(interrupted)
         return args.run(args)
