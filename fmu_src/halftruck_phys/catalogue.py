@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 
+from .loading import tare_body
 from .parameters import SPRING_AIR, defaults
 from .vehicle import (Axle, Payload, Seat, Suspension, Unit, Vehicle, VehicleError,
                       vehicle_from_table)
@@ -63,11 +64,8 @@ def study_vehicle(p: dict | None = None) -> Vehicle:
     CG (the front axle at ``-a1``, the rear at ``a2``).
     """
     p = {**defaults(), **(p or {})}
-    m_s, m_p, x_p = float(p["m_s"]), float(p["payload"]), float(p["payload_x"])
-    length = float(p["payload_length"])
-    m_e = m_s - m_p
-    x_e = -m_p * x_p / m_e if m_e > 0.0 else 0.0
-    i_e = float(p["I_s"]) - m_p * length**2 / 12.0 - m_p * x_p * x_p - m_e * x_e * x_e
+    m_p, x_p, length = float(p["payload"]), float(p["payload_x"]), float(p["payload_length"])
+    m_e, x_e, i_e = tare_body(p)
 
     def suspension(axle: str, k: str, k3: str, c: str) -> Suspension:
         air = int(p[f"spring_{axle}"]) == SPRING_AIR

@@ -24,7 +24,7 @@ from __future__ import annotations
 LOADED_NAMES = ("m_s", "I_s", "a1", "a2")
 
 
-def _tare(p: dict) -> tuple[float, float, float]:
+def tare_body(p: dict) -> tuple[float, float, float]:
     """``(m_e, x_e, I_e)`` of the tare body [kg, m, kg m^2]."""
     m_s, m_p, x_p = float(p["m_s"]), float(p["payload"]), float(p["payload_x"])
     m_e = m_s - m_p
@@ -36,7 +36,7 @@ def _tare(p: dict) -> tuple[float, float, float]:
 
 def load_case_problems(p: dict) -> list[str]:
     """Why the payload does not fit the laden body (empty when it does)."""
-    m_e, x_e, i_e = _tare(p)
+    m_e, x_e, i_e = tare_body(p)
     if p["payload"] == 0.0:
         return []
     if not m_e > 0.0:
@@ -65,7 +65,7 @@ def loaded_vehicle(p: dict) -> dict[str, float]:
     p = {**defaults(), **p}
     if p["payload"] == 0.0:
         return {name: float(p[name]) for name in LOADED_NAMES}
-    m_e, x_e, i_e = _tare(p)
+    m_e, x_e, i_e = tare_body(p)
     m_p, x_p = float(p["payload"]), float(p["payload_x"])
     m = m_e + phi * m_p
     x_c = (1.0 - phi) * m_e * x_e / m

@@ -126,9 +126,6 @@ class VehicleFmuModel(_Component):
 
     def _reach(self, t_end: float) -> None:
         try:
-            if self.model.road == "iso":
-                self.model._grow(self.model.speed * (t_end - self.start_time) + 10.0
-                                 + self.model.offsets[-1])
             self.model.advance(t_end - self.start_time)
         except VehicleModelError as exc:
             raise ModelError(str(exc)) from None

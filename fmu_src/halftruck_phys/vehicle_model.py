@@ -246,13 +246,15 @@ class VehicleModel:
                     force[j] += f * g[j]
             force[self.axle_index[i]] += contacts[i] - self.statics.wheel_loads[i]
         acc = [sum(mij * fj for mij, fj in zip(row, force)) for row in self.minv]
-        return acc, contacts
+        return acc, dampers, contacts
 
     def _derivative(self, x, t):
+        """The state's derivative at ``(x, t)``, the seat's acceleration and its Wk weighting
+        [m/s^2], and each axle's damper and contact forces [N]."""
         nq = self.nq
         q, qd = x[:nq], x[nq:2 * nq]
         road = self.roads(t)
-        acc, contacts = self._acceleration(q, qd, road)
+        acc, dampers, contacts = self._acceleration(q, qd, road)
         a_seat = sum(si * ai for si, ai in zip(self.seat, acc))
         dx = list(qd) + acc
         u = a_seat
@@ -261,7 +263,7 @@ class VehicleModel:
             x1, x2 = x[o + 2 * j], x[o + 2 * j + 1]
             dx += [x2, u - a0 * x1 - a1 * x2]
             u = c1 * x1 + c2 * x2 + d * u
-        return dx, a_seat, u, contacts
+        return dx, a_seat, u, dampers, contacts
 
     # -- a run, step by step ----------------------------------------------------------------
 
@@ -288,11 +290,8 @@ class VehicleModel:
         """The current signals: per axle the contact force, the dynamic load, the
         suspension travel (extension from rest) and the damper force; the seat's
         acceleration and its Wk-weighted value."""
-        nq = self.nq
-        q, qd = self.x[:nq], self.x[nq:2 * nq]
-        road = self.roads(self.t)
-        springs, dampers, contacts = self._forces(q, qd, road)
-        _, a_seat, a_w, _ = self._derivative(self.x, self.t)
+        q = self.x[:self.nq]
+        _, a_seat, a_w, dampers, contacts = self._derivative(self.x, self.t)
         travel = [sum(gj * qj for gj, qj in zip(g, q)) for g in self.ext]
         return {"P": contacts, "F_w": [p - w for p, w in zip(contacts,
                                                              self.statics.wheel_loads)],
@@ -300,13 +299,13 @@ class VehicleModel:
 
     def _step(self, h: float) -> None:
         x, t = self.x, self.t
-        k1, _, _, _ = self._derivative(x, t)
+        k1 = self._derivative(x, t)[0]
         x2 = [a + 0.5 * h * b for a, b in zip(x, k1)]
-        k2, _, _, _ = self._derivative(x2, t + 0.5 * h)
+        k2 = self._derivative(x2, t + 0.5 * h)[0]
         x3 = [a + 0.5 * h * b for a, b in zip(x, k2)]
-        k3, _, _, _ = self._derivative(x3, t + 0.5 * h)
+        k3 = self._derivative(x3, t + 0.5 * h)[0]
         x4 = [a + h * b for a, b in zip(x, k3)]
-        k4, _, _, _ = self._derivative(x4, t + h)
+        k4 = self._derivative(x4, t + h)[0]
         x = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
              for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
         if not all(math.isfinite(v) for v in x):
@@ -329,7 +328,10 @@ class VehicleModel:
             acc["aw2"] += sig["a_w"] ** 2
 
     def advance(self, t_end: float) -> None:
-        """Integrate to ``t_end`` [s] in steps of the solver step (a shorter last one)."""
+        """Integrate to ``t_end`` [s] in steps of the solver step (a shorter last one); an ISO
+        road grows first when the run goes past what was realised."""
+        if self.road == "iso":
+            self._grow(self.x_start + self.speed * t_end + 10.0)
         while self.t < t_end - 1e-12 * max(1.0, t_end):
             self._step(min(self.h, t_end - self.t))
 

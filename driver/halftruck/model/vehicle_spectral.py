@@ -82,7 +82,8 @@ class VehicleSpectralResult:
 
 
 def vehicle_frequency_response(v: Vehicle, load: float, omega: np.ndarray, speed: float,
-                               reference: VehicleReference | None = None) -> dict:
+                               reference: VehicleReference | None = None,
+                               statics=None) -> dict:
     """Complex responses per unit road height under the first axle at ``omega`` [rad/s].
 
     Returns
@@ -91,7 +92,7 @@ def vehicle_frequency_response(v: Vehicle, load: float, omega: np.ndarray, speed
         ``F_w``, ``travel`` (N x axles) [N/m, m/m] and ``a_seat``, ``a_w`` (N) [1/s^2].
     """
     ref = reference or VehicleReference(v, load)
-    m, c, k = ref.matrices()
+    m, c, k = ref.matrices(statics)
     basis = null_space(ref.hitch_rows) if len(ref.hitch_rows) else np.eye(ref.n)
     mr, cr, kr = (basis.T @ x @ basis for x in (m, c, k))
     omega = np.asarray(omega, dtype=float)
@@ -123,7 +124,7 @@ def vehicle_spectral_figures(v: Vehicle, road: dict, speed: float, load: float =
     ref = VehicleReference(v, load)
     statics = ref.statics()
     n, gd = band_grid(road)
-    h = vehicle_frequency_response(v, load, 2.0 * np.pi * n * speed, speed, ref)
+    h = vehicle_frequency_response(v, load, 2.0 * np.pi * n * speed, speed, ref, statics)
 
     def variance_and_bandwidth(transfer):
         psd = np.abs(transfer) ** 2 * gd

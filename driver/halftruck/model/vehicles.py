@@ -61,12 +61,9 @@ def modes(lin: LinearVehicle) -> list[Mode]:
     a[n:, n:] = -np.linalg.solve(m, c)
     values, vectors = np.linalg.eig(a)
     out = []
-    seen_real = []
     for lam, vec in zip(values, vectors.T):
-        if lam.imag < 0.0:
+        if lam.imag < 0.0:  # one of each complex pair; an overdamped pair's two real roots both
             continue
-        if lam.imag == 0.0:  # an overdamped pair gives two real roots: keep them both
-            seen_real.append(lam.real)
         shape = vec[:n]
         energy = np.real(np.conj(shape) * (m @ shape))
         total = energy.sum()
